@@ -1,0 +1,46 @@
+# Build, test and run reflexgait. Needs only python3 (>= 3.10) and cargo.
+# `make help` lists the targets.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.deps
+DEPS   := maturin numpy matplotlib cma imageio imageio-ffmpeg pytest mujoco
+
+.DEFAULT_GOAL := help
+.PHONY: help .venv build demo test bench clean distclean
+
+help: ## list the targets
+	@grep -E '^[a-zA-Z_.-]+:.*## ' $(MAKEFILE_LIST) | \
+		awk 'BEGIN {FS = ":.*## "}; {printf "  %-10s %s\n", $$1, $$2}'
+
+.venv: $(STAMP) ## create .venv and install the build and test dependencies
+
+# the stamp records that the dependencies are installed; delete it to reinstall
+$(STAMP):
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -U pip
+	$(BIN)/pip install $(DEPS)
+	touch $@
+
+build: $(STAMP) ## compile the Rust core and install the package into .venv
+	VIRTUAL_ENV=$(CURDIR)/$(VENV) $(BIN)/maturin develop --release
+
+demo: build ## simulate 60 s of walking with the default parameters into runs/demo
+	$(BIN)/reflexgait simulate --duration 60 --out runs/demo
+	@echo "outputs written to $(CURDIR)/runs/demo"
+
+test: build ## run the Rust and Python test suites
+	cargo test --release -p reflexgait-core
+	$(BIN)/python -m pytest -q
+
+bench: build ## measure single-walk and batch simulation speed
+	$(BIN)/reflexgait bench
+
+clean: ## remove build outputs and caches (keeps .venv and runs/)
+	rm -rf target .pytest_cache
+	rm -f python/reflexgait/*.so
+	find python tests -name __pycache__ -type d -prune -exec rm -rf {} +
+
+distclean: clean ## also remove .venv and runs/
+	rm -rf $(VENV) runs

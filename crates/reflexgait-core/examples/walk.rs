@@ -1,0 +1,20 @@
+//! Walk with a shipped controller and print the gait summary.
+//! Usage: cargo run --release --example walk -- [controller] [params] [duration_s] [dt_s]
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let ctrl = a.get(1).map(|s| s.as_str()).unwrap_or("gh2010");
+    let params = a.get(2).map(|s| s.as_str());
+    let duration: f64 = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(10.0);
+    let mut m = reflexgait_core::load(None, ctrl, params, &[]).unwrap_or_else(|e| panic!("{}", e));
+    if let Some(dt) = a.get(4).and_then(|s| s.parse().ok()) {
+        m = m.with_dt(dt).unwrap();
+    }
+    let t0 = std::time::Instant::now();
+    let out = reflexgait_core::rollout(&m, &reflexgait_core::RolloutOpts { duration, record: false, record_dt: 0.001 });
+    let wall = t0.elapsed().as_secs_f64();
+    println!("{:?}", out.summary);
+    println!("real-time factor {:.0}", out.summary.sim_time / wall);
+    let d = &out.data;
+    println!("q {:?}", d.q);
+    println!("events {:?}", d.events.iter().take(12).map(|e| (format!("{:.3}", e.t), e.side, e.touchdown)).collect::<Vec<_>>());
+}

@@ -1,0 +1,251 @@
+//! A checked reader over parsed TOML tables.
+//!
+//! `toml` (serde) does the parsing; this layer exists because serde's derived errors cannot say
+//! which numeric range a value must lie in, and every rejected value here must name its file,
+//! its full key path and the allowed range.
+
+use crate::error::{ConfigError, Result};
+use std::cell::RefCell;
+use toml::{Table, Value};
+
+/// An inclusive or exclusive numeric bound pair used in error messages and checks.
+#[derive(Clone, Copy, Debug)]
+pub struct Range {
+    lo: f64,
+    hi: f64,
+    lo_open: bool,
+    hi_open: bool,
+}
+
+impl Range {
+    /// [lo, hi]
+    pub fn closed(lo: f64, hi: f64) -> Self {
+        Range { lo, hi, lo_open: false, hi_open: false }
+    }
+    /// (0, hi]
+    pub fn positive(hi: f64) -> Self {
+        Range { lo: 0.0, hi, lo_open: true, hi_open: false }
+    }
+    /// [0, hi]
+    pub fn non_negative(hi: f64) -> Self {
+        Range::closed(0.0, hi)
+    }
+    /// (lo, hi)
+    pub fn open(lo: f64, hi: f64) -> Self {
+        Range { lo, hi, lo_open: true, hi_open: true }
+    }
+    /// True when `x` lies inside.
+    pub fn contains(&self, x: f64) -> bool {
+        x.is_finite()
+            && (if self.lo_open { x > self.lo } else { x >= self.lo })
+            && (if self.hi_open { x < self.hi } else { x <= self.hi })
+    }
+    /// Human form, e.g. `(0, 1e6]`.
+    pub fn describe(&self) -> String {
+        format!(
+            "{}{}, {}{}",
+            if self.lo_open { "(" } else { "[" },
+            fmt_num(self.lo),
+            fmt_num(self.hi),
+            if self.hi_open { ")" } else { "]" }
+        )
+    }
+}
+
+fn fmt_num(x: f64) -> String {
+    if x.is_infinite() {
+        if x > 0.0 { "inf".into() } else { "-inf".into() }
+    } else {
+        format!("{}", x)
+    }
+}
+
+/// Parse TOML text, reporting syntax errors against `file`.
+pub fn parse(file: &str, text: &str) -> Result<Table> {
+    text.parse::<Table>().map_err(|e| {
+        let msg = e.to_string().replace('\n', " ").split_whitespace().collect::<Vec<_>>().join(" ");
+        ConfigError::new(file, "", format!("invalid TOML: {}", msg))
+    })
+}
+
+/// A view of one table, remembering which keys were read so unknown keys can be rejected.
+pub struct Reader<'a> {
+    /// File name used in messages.
+    pub file: &'a str,
+    /// Dotted path of this table.
+    pub path: String,
+    table: &'a Table,
+    used: RefCell<Vec<String>>,
+}
+
+fn type_name(v: &Value) -> &'static str {
+    match v {
+        Value::String(_) => "a string",
+        Value::Integer(_) => "an integer",
+        Value::Float(_) => "a float",
+        Value::Boolean(_) => "a boolean",
+        Value::Datetime(_) => "a datetime",
+        Value::Array(_) => "an array",
+        Value::Table(_) => "a table",
+    }
+}
+
+impl<'a> Reader<'a> {
+    /// Root reader of a file.
+    pub fn new(file: &'a str, table: &'a Table) -> Self {
+        Reader { file, path: String::new(), table, used: RefCell::new(Vec::new()) }
+    }
+
+    /// Full key path of `key` in this table.
+    pub fn key_path(&self, key: &str) -> String {
+        if self.path.is_empty() { key.to_string() } else { format!("{}.{}", self.path, key) }
+    }
+
+    /// An error at `key`.
+    pub fn err(&self, key: &str, msg: impl Into<String>) -> ConfigError {
+        ConfigError::new(self.file, self.key_path(key), msg)
+    }
+
+    fn mark(&self, key: &str) {
+        self.used.borrow_mut().push(key.to_string());
+    }
+
+    /// True when the key is present.
+    pub fn has(&self, key: &str) -> bool {
+        self.table.contains_key(key)
+    }
+
+    /// Raw value, if present.
+    pub fn get(&self, key: &str) -> Option<&'a Value> {
+        self.mark(key);
+        self.table.get(key)
+    }
+
+    fn require(&self, key: &str) -> Result<&'a Value> {
+        self.get(key).ok_or_else(|| self.err(key, "missing required key"))
+    }
+
+    /// A required number in `range`.
+    pub fn f64(&self, key: &str, range: Range) -> Result<f64> {
+        let v = self.require(key)?;
+        self.check_num(key, v, range)
+    }
+
+    /// An optional number in `range`, or `default`.
+    pub fn f64_or(&self, key: &str, default: f64, range: Range) -> Result<f64> {
+        match self.get(key) {
+            None => Ok(default),
+            Some(v) => self.check_num(key, v, range),
+        }
+    }
+
+    /// Check a value that must be a number.
+    pub fn check_num(&self, key: &str, v: &Value, range: Range) -> Result<f64> {
+        let x = match v {
+            Value::Float(f) => *f,
+            Value::Integer(i) => *i as f64,
+            other => return Err(self.err(key, format!("must be a number in {}, got {}", range.describe(), type_name(other)))),
+        };
+        if !x.is_finite() {
+            return Err(self.err(key, format!("must be a finite number in {}, got {}", range.describe(), x)));
+        }
+        if !range.contains(x) {
+            return Err(self.err(key, format!("must be in {}, got {}", range.describe(), x)));
+        }
+        Ok(x)
+    }
+
+    /// A required string.
+    pub fn str(&self, key: &str) -> Result<&'a str> {
+        match self.require(key)? {
+            Value::String(s) => Ok(s.as_str()),
+            other => Err(self.err(key, format!("must be a string, got {}", type_name(other)))),
+        }
+    }
+
+    /// An optional string.
+    pub fn str_opt(&self, key: &str) -> Result<Option<&'a str>> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(Value::String(s)) => Ok(Some(s.as_str())),
+            Some(other) => Err(self.err(key, format!("must be a string, got {}", type_name(other)))),
+        }
+    }
+
+    /// A string that must be one of `allowed`.
+    pub fn choice(&self, key: &str, allowed: &[&str], default: Option<&str>) -> Result<String> {
+        let s = match (self.str_opt(key)?, default) {
+            (Some(s), _) => s,
+            (None, Some(d)) => d,
+            (None, None) => return Err(self.err(key, format!("missing required key (one of {})", allowed.join(", ")))),
+        };
+        if allowed.contains(&s) {
+            Ok(s.to_string())
+        } else {
+            Err(self.err(key, format!("must be one of {}, got \"{}\"", allowed.join(", "), s)))
+        }
+    }
+
+    /// An optional boolean.
+    pub fn bool_or(&self, key: &str, default: bool) -> Result<bool> {
+        match self.get(key) {
+            None => Ok(default),
+            Some(Value::Boolean(b)) => Ok(*b),
+            Some(other) => Err(self.err(key, format!("must be true or false, got {}", type_name(other)))),
+        }
+    }
+
+    /// The `format` key every file carries; only version 1 exists.
+    pub fn format_version(&self) -> Result<()> {
+        let v = self.require("format")?;
+        match v {
+            Value::Integer(1) => Ok(()),
+            _ => Err(self.err("format", format!("must be 1, got {}", v))),
+        }
+    }
+
+    /// A required sub-table.
+    pub fn table(&self, key: &str) -> Result<Reader<'a>> {
+        match self.require(key)? {
+            Value::Table(t) => Ok(Reader { file: self.file, path: self.key_path(key), table: t, used: RefCell::new(Vec::new()) }),
+            other => Err(self.err(key, format!("must be a table, got {}", type_name(other)))),
+        }
+    }
+
+    /// An optional sub-table.
+    pub fn table_opt(&self, key: &str) -> Result<Option<Reader<'a>>> {
+        if self.has(key) { self.table(key).map(Some) } else { self.mark(key); Ok(None) }
+    }
+
+    /// A reader over a table value found at `key_path` (array items and inline tables).
+    pub fn sub(&self, key_path: String, v: &'a Value) -> Result<Reader<'a>> {
+        match v {
+            Value::Table(t) => Ok(Reader { file: self.file, path: key_path, table: t, used: RefCell::new(Vec::new()) }),
+            other => Err(ConfigError::new(self.file, key_path, format!("must be a table, got {}", type_name(other)))),
+        }
+    }
+
+    /// A required array.
+    pub fn array(&self, key: &str) -> Result<&'a Vec<Value>> {
+        match self.require(key)? {
+            Value::Array(a) => Ok(a),
+            other => Err(self.err(key, format!("must be an array, got {}", type_name(other)))),
+        }
+    }
+
+    /// Keys of this table, in file order (toml keeps them sorted; order is deterministic).
+    pub fn keys(&self) -> Vec<&'a String> {
+        self.table.keys().collect()
+    }
+
+    /// Reject keys that were never read.
+    pub fn finish(&self) -> Result<()> {
+        let used = self.used.borrow();
+        for k in self.table.keys() {
+            if !used.iter().any(|u| u == k) {
+                return Err(self.err(k, "unknown key"));
+            }
+        }
+        Ok(())
+    }
+}

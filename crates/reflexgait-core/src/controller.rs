@@ -1,0 +1,756 @@
+//! The reflex controller as data (reference C.1-C.4): rules read from TOML, compiled to flat terms,
+//! evaluated once per accepted step from delayed sensory signals. A rule gives one muscle's
+//! stimulation in one phase (stance or swing) as a sum of terms, clamped to [s_min, s_max].
+//!
+//! Adding a kind of term: one `TermKind` variant, one arm in `Term::eval`, one section in
+//! docs/controller.md, one unit test.
+
+use crate::cfg::{parse, Range, Reader};
+use crate::error::{ConfigError, Result};
+use crate::model::MUSCLE_NAMES;
+use std::path::Path;
+use std::sync::Arc;
+
+/// Gate on a term: which legs in stance it applies to (C.4).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum When {
+    /// always
+    Always,
+    /// only for the trailing leg in double support (DS = 1)
+    Trailing,
+    /// only when the leg is not the trailing leg in double support ([SSup], X11)
+    NotTrailing,
+}
+
+/// The kinds of term, one equation each (docs/controller.md).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TermKind {
+    /// value
+    Constant,
+    /// gain * F(source)/F_max, optionally gated on knee extension beyond an offset
+    Force,
+    /// gain * [l_ce(source)/l_opt - offset] (positive part unless positive_part = false)
+    Length,
+    /// gain * (phi_k - offset) while phi_k > offset and dphi_k/dt > 0
+    KneeOverextension,
+    /// gain * load of the other leg [BW]
+    ContraLoad,
+    /// [kp_share kp (theta - theta_ref) + kd dtheta]_(+/-) * load_gain * own load [BW]
+    TrunkPd,
+    /// gain * (theta at take-off - theta_ref); 0 before the first take-off
+    TakeoffLean,
+}
+
+const KINDS: [(&str, TermKind); 7] = [
+    ("constant", TermKind::Constant),
+    ("force", TermKind::Force),
+    ("length", TermKind::Length),
+    ("knee_overextension", TermKind::KneeOverextension),
+    ("contra_load", TermKind::ContraLoad),
+    ("trunk_pd", TermKind::TrunkPd),
+    ("takeoff_lean", TermKind::TakeoffLean),
+];
+
+/// A number in a rule: a literal or a parameter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Num {
+    /// literal
+    Lit(f64),
+    /// index into the parameter table
+    Param(usize),
+}
+
+/// A declared controller parameter.
+#[derive(Clone, Debug)]
+pub struct ParamDecl {
+    /// name
+    pub name: String,
+    /// default value
+    pub value: f64,
+    /// true when an optimizer may change it
+    pub free: bool,
+    /// lower bound (free parameters)
+    pub min: f64,
+    /// upper bound (free parameters)
+    pub max: f64,
+    /// citation
+    pub source: String,
+}
+
+/// One term of a rule, as written.
+#[derive(Clone, Debug)]
+pub struct TermSpec {
+    /// kind
+    pub kind: TermKind,
+    /// fixed multiplier (e.g. -1 for inhibition)
+    pub scale: f64,
+    /// gate
+    pub when: When,
+    /// muscle index of the sensed muscle (force, length)
+    pub source: usize,
+    /// gain (or value for constants)
+    pub gain: Num,
+    /// offset (length, knee, knee gate) or theta_ref
+    pub offset: Num,
+    /// kp for trunk_pd
+    pub kp: Num,
+    /// kp share for trunk_pd
+    pub kp_share: Num,
+    /// kd for trunk_pd
+    pub kd: Num,
+    /// load gain for trunk_pd
+    pub load_gain: Num,
+    /// positive part on length terms; for trunk_pd: true = [.]+, false = [.]-
+    pub positive: bool,
+    /// optional knee gate offset on force terms (Appendix D VAS, X4)
+    pub knee_gate: Option<Num>,
+    /// sensory delay [s]
+    pub delay: f64,
+}
+
+/// A rule: one muscle, one phase.
+#[derive(Clone, Debug)]
+pub struct RuleSpec {
+    /// muscle index
+    pub muscle: usize,
+    /// true for stance
+    pub stance: bool,
+    /// terms summed
+    pub terms: Vec<TermSpec>,
+}
+
+/// Phase-logic settings (C.4).
+#[derive(Clone, Debug)]
+pub struct GaitSpec {
+    /// stance when the foot's vertical force exceeds this [N]
+    pub contact_threshold: f64,
+    /// delay of the stance flag [s]
+    pub stance_delay: f64,
+    /// delay of the trunk angle sampled at take-off [s]
+    pub takeoff_delay: f64,
+}
+
+/// A parsed, checked controller file.
+#[derive(Clone, Debug)]
+pub struct ControllerSpec {
+    /// controller name
+    pub name: String,
+    /// file it came from
+    pub file: String,
+    /// lower stimulation clamp
+    pub s_min: f64,
+    /// upper stimulation clamp
+    pub s_max: f64,
+    /// gait settings
+    pub gait: GaitSpec,
+    /// declared parameters
+    pub params: Vec<ParamDecl>,
+    /// rules, one per muscle and phase
+    pub rules: Vec<RuleSpec>,
+    /// original text, for the resolved configuration
+    pub text: String,
+}
+
+/// A controller spec with parameter values.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    /// the rules
+    pub spec: Arc<ControllerSpec>,
+    /// one value per declared parameter
+    pub values: Vec<f64>,
+}
+
+impl ControllerSpec {
+    /// Parse and check a controller file.
+    pub fn from_text(file: &str, text: &str) -> Result<ControllerSpec> {
+        let t = parse(file, text)?;
+        let r = Reader::new(file, &t);
+        r.format_version()?;
+        let name = r.str("name")?.to_string();
+        let lim = r.table("limits")?;
+        let s_min = lim.f64("s_min", Range::closed(0.0, 1.0))?;
+        let s_max = lim.f64("s_max", Range::closed(s_min, 1.0))?;
+        lim.finish()?;
+
+        // named delays
+        let dl = r.table("delays")?;
+        let mut delays: Vec<(String, f64)> = Vec::new();
+        for k in dl.keys() {
+            let v = dl.f64(k, Range::closed(0.0, 1.0))?;
+            delays.push((k.clone(), v));
+        }
+        dl.finish()?;
+        let delay_of = |rd: &Reader, key: &str| -> Result<f64> {
+            match rd.get(key) {
+                None => Err(rd.err(key, "missing required key (a name from [delays] or seconds)")),
+                Some(toml::Value::String(s)) => delays
+                    .iter()
+                    .find(|(n, _)| n == s)
+                    .map(|(_, v)| *v)
+                    .ok_or_else(|| rd.err(key, format!("unknown delay \"{}\"; declared: {}", s, delays.iter().map(|d| d.0.as_str()).collect::<Vec<_>>().join(", ")))),
+                Some(v) => rd.check_num(key, v, Range::closed(0.0, 1.0)),
+            }
+        };
+
+        let g = r.table("gait")?;
+        let gait = GaitSpec {
+            contact_threshold: g.f64("contact_threshold", Range::closed(0.0, 1e4))?,
+            stance_delay: delay_of(&g, "stance_delay")?,
+            takeoff_delay: delay_of(&g, "takeoff_delay")?,
+        };
+        g.finish()?;
+
+        // parameters
+        let pt = r.table("params")?;
+        let mut params = Vec::new();
+        for k in pt.keys() {
+            let v = pt.get(k).unwrap();
+            let p = pt.sub(pt.key_path(k), v)?;
+            let free = p.bool_or("free", false)?;
+            let (min, max) = if free {
+                let min = p.f64("min", Range::closed(-1e6, 1e6))?;
+                let max = p.f64("max", Range::closed(-1e6, 1e6))?;
+                if !(max > min) {
+                    return Err(p.err("max", format!("must be greater than min ({})", min)));
+                }
+                (min, max)
+            } else {
+                (f64::NEG_INFINITY, f64::INFINITY)
+            };
+            let value = if free { p.f64("value", Range::closed(min, max))? } else { p.f64("value", Range::closed(-1e6, 1e6))? };
+            let source = p.str_opt("source")?.unwrap_or("").to_string();
+            p.finish()?;
+            params.push(ParamDecl { name: k.clone(), value, free, min, max, source });
+        }
+        pt.finish()?;
+
+        let num_of = |rd: &Reader, key: &str, required: bool| -> Result<Option<Num>> {
+            match rd.get(key) {
+                None if required => Err(rd.err(key, "missing required key (a parameter name or a number)")),
+                None => Ok(None),
+                Some(toml::Value::String(s)) => params
+                    .iter()
+                    .position(|p| &p.name == s)
+                    .map(|i| Some(Num::Param(i)))
+                    .ok_or_else(|| rd.err(key, format!("unknown parameter \"{}\" (declare it under [params])", s))),
+                Some(v) => Ok(Some(Num::Lit(rd.check_num(key, v, Range::closed(-1e6, 1e6))?))),
+            }
+        };
+
+        // rules
+        let mut rules = Vec::new();
+        for (i, rv) in r.array("rule")?.iter().enumerate() {
+            let rr = r.sub(format!("rule[{}]", i), rv)?;
+            let mname = rr.choice("muscle", &MUSCLE_NAMES, None)?;
+            let muscle = MUSCLE_NAMES.iter().position(|m| *m == mname).unwrap();
+            let stance = rr.choice("phase", &["stance", "swing"], None)? == "stance";
+            if rules.iter().any(|x: &RuleSpec| x.muscle == muscle && x.stance == stance) {
+                return Err(rr.err("muscle", format!("a second rule for {} in {}; each muscle has one rule per phase", mname, if stance { "stance" } else { "swing" })));
+            }
+            let mut terms = Vec::new();
+            for (j, tv) in rr.array("terms")?.iter().enumerate() {
+                let tr = rr.sub(format!("rule[{}].terms[{}]", i, j), tv)?;
+                let kname = tr.choice("kind", &KINDS.map(|k| k.0), None)?;
+                let kind = KINDS.iter().find(|k| k.0 == kname).unwrap().1;
+                let when = match tr.choice("when", &["always", "trailing", "not_trailing"], Some("always"))?.as_str() {
+                    "trailing" => When::Trailing,
+                    "not_trailing" => When::NotTrailing,
+                    _ => When::Always,
+                };
+                if !stance && when != When::Always {
+                    return Err(tr.err("when", "only stance rules can depend on double support"));
+                }
+                let scale = tr.f64_or("scale", 1.0, Range::closed(-100.0, 100.0))?;
+                let mut t = TermSpec {
+                    kind, scale, when, source: 0, gain: Num::Lit(0.0), offset: Num::Lit(0.0), kp: Num::Lit(0.0),
+                    kp_share: Num::Lit(1.0), kd: Num::Lit(0.0), load_gain: Num::Lit(0.0), positive: true, knee_gate: None, delay: 0.0,
+                };
+                let src = |tr: &Reader| -> Result<usize> {
+                    let s = tr.choice("source", &MUSCLE_NAMES, None)?;
+                    Ok(MUSCLE_NAMES.iter().position(|m| *m == s).unwrap())
+                };
+                match kind {
+                    TermKind::Constant => t.gain = num_of(&tr, "value", true)?.unwrap(),
+                    TermKind::Force => {
+                        t.source = src(&tr)?;
+                        t.gain = num_of(&tr, "gain", true)?.unwrap();
+                        t.knee_gate = num_of(&tr, "knee_gate", false)?;
+                        t.delay = delay_of(&tr, "delay")?;
+                    }
+                    TermKind::Length => {
+                        t.source = src(&tr)?;
+                        t.gain = num_of(&tr, "gain", true)?.unwrap();
+                        t.offset = num_of(&tr, "offset", true)?.unwrap();
+                        t.positive = tr.bool_or("positive_part", true)?;
+                        t.delay = delay_of(&tr, "delay")?;
+                    }
+                    TermKind::KneeOverextension => {
+                        t.gain = num_of(&tr, "gain", true)?.unwrap();
+                        t.offset = num_of(&tr, "offset", true)?.unwrap();
+                        t.delay = delay_of(&tr, "delay")?;
+                    }
+                    TermKind::ContraLoad => {
+                        t.gain = num_of(&tr, "gain", true)?.unwrap();
+                        t.delay = delay_of(&tr, "delay")?;
+                    }
+                    TermKind::TrunkPd => {
+                        t.positive = tr.choice("part", &["positive", "negative"], None)? == "positive";
+                        t.kp = num_of(&tr, "kp", true)?.unwrap();
+                        t.kp_share = num_of(&tr, "kp_share", false)?.unwrap_or(Num::Lit(1.0));
+                        t.kd = num_of(&tr, "kd", true)?.unwrap();
+                        t.offset = num_of(&tr, "theta_ref", true)?.unwrap();
+                        t.load_gain = num_of(&tr, "load_gain", true)?.unwrap();
+                        t.delay = delay_of(&tr, "delay")?;
+                    }
+                    TermKind::TakeoffLean => {
+                        if stance {
+                            return Err(tr.err("kind", "takeoff_lean acts in swing only"));
+                        }
+                        t.gain = num_of(&tr, "gain", true)?.unwrap();
+                        t.offset = num_of(&tr, "theta_ref", true)?.unwrap();
+                    }
+                }
+                tr.finish()?;
+                terms.push(t);
+            }
+            rr.finish()?;
+            rules.push(RuleSpec { muscle, stance, terms });
+        }
+        for (m, mname) in MUSCLE_NAMES.iter().enumerate() {
+            for stance in [true, false] {
+                if !rules.iter().any(|x| x.muscle == m && x.stance == stance) {
+                    return Err(ConfigError::new(file, "rule", format!("no rule for {} in {}; every muscle needs one stance and one swing rule", mname, if stance { "stance" } else { "swing" })));
+                }
+            }
+        }
+        r.finish()?;
+        Ok(ControllerSpec { name, file: file.to_string(), s_min, s_max, gait, params, rules, text: text.to_string() })
+    }
+
+    /// Index of a parameter by name.
+    pub fn param_index(&self, name: &str) -> Option<usize> {
+        self.params.iter().position(|p| p.name == name)
+    }
+}
+
+impl Controller {
+    /// A controller from a builtin name or a file path.
+    pub fn load(name_or_path: &str) -> Result<Controller> {
+        let builtin = format!("controllers/{}.toml", name_or_path);
+        let spec = if let Some(text) = crate::builtin::get(&builtin) {
+            ControllerSpec::from_text(&builtin, text)?
+        } else if Path::new(name_or_path).is_file() {
+            let text = std::fs::read_to_string(name_or_path).map_err(|e| ConfigError::new(name_or_path, "", format!("cannot read: {}", e)))?;
+            ControllerSpec::from_text(name_or_path, &text)?
+        } else {
+            return Err(ConfigError::new(
+                "<controller>",
+                "controller",
+                format!("\"{}\" is neither a shipped controller ({}) nor a readable file", name_or_path, crate::builtin::controllers().join(", ")),
+            ));
+        };
+        Ok(Controller::from_spec(Arc::new(spec)))
+    }
+
+    /// Defaults from the spec.
+    pub fn from_spec(spec: Arc<ControllerSpec>) -> Controller {
+        let values = spec.params.iter().map(|p| p.value).collect();
+        Controller { spec, values }
+    }
+
+    /// Set one parameter, checking its bounds.
+    pub fn set(&mut self, file: &str, name: &str, value: f64) -> Result<()> {
+        let i = self.spec.param_index(name).ok_or_else(|| {
+            ConfigError::new(file, name, format!("unknown parameter of controller {} (known: {})", self.spec.name, self.spec.params.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", ")))
+        })?;
+        let p = &self.spec.params[i];
+        if !value.is_finite() || value < p.min || value > p.max {
+            let range = if p.free { format!("[{}, {}]", p.min, p.max) } else { "a finite number".into() };
+            return Err(ConfigError::new(file, name, format!("must be in {}, got {}", range, value)));
+        }
+        self.values[i] = value;
+        Ok(())
+    }
+
+    /// Apply a parameter file (`[values]` table) or a shipped set name.
+    pub fn apply_params(&mut self, name_or_path: &str) -> Result<()> {
+        let builtin = format!("controllers/params/{}/{}.toml", self.spec.name, name_or_path);
+        let (file, text) = if let Some(text) = crate::builtin::get(&builtin) {
+            (builtin, text.to_string())
+        } else if Path::new(name_or_path).is_file() {
+            let t = std::fs::read_to_string(name_or_path).map_err(|e| ConfigError::new(name_or_path, "", format!("cannot read: {}", e)))?;
+            (name_or_path.to_string(), t)
+        } else {
+            return Err(ConfigError::new(
+                "<params>",
+                "params",
+                format!("\"{}\" is neither a parameter set shipped for {} ({}) nor a readable file", name_or_path, self.spec.name, crate::builtin::params(&self.spec.name).join(", ")),
+            ));
+        };
+        self.apply_params_text(&file, &text)
+    }
+
+    /// Apply parameter-file text.
+    pub fn apply_params_text(&mut self, file: &str, text: &str) -> Result<()> {
+        let t = parse(file, text)?;
+        let r = Reader::new(file, &t);
+        r.format_version()?;
+        if let Some(c) = r.str_opt("controller")? {
+            if c != self.spec.name {
+                return Err(r.err("controller", format!("this set is for controller \"{}\", not \"{}\"", c, self.spec.name)));
+            }
+        }
+        let _ = r.str_opt("description")?;
+        let _ = r.get("provenance");
+        let v = r.table("values")?;
+        for k in v.keys() {
+            let x = v.f64(k, Range::closed(-1e6, 1e6))?;
+            self.set(file, &format!("values.{}", k), x).map_err(|mut e| {
+                e.key = format!("values.{}", k);
+                e
+            })
+            .or_else(|e| if self.spec.param_index(k).is_some() { self.set(file, k, x).map_err(|mut e2| { e2.key = format!("values.{}", k); e2 }) } else { Err(e) })?;
+        }
+        v.finish()?;
+        r.finish()?;
+        Ok(())
+    }
+
+    /// Value of a number in a rule.
+    #[inline]
+    pub fn num(&self, n: Num) -> f64 {
+        match n {
+            Num::Lit(x) => x,
+            Num::Param(i) => self.values[i],
+        }
+    }
+
+    /// Every delay must be a whole number of steps.
+    pub fn check_dt(&self, dt: f64) -> Result<()> {
+        let mut all = vec![("gait.stance_delay".to_string(), self.spec.gait.stance_delay), ("gait.takeoff_delay".to_string(), self.spec.gait.takeoff_delay)];
+        for (i, r) in self.spec.rules.iter().enumerate() {
+            for (j, t) in r.terms.iter().enumerate() {
+                all.push((format!("rule[{}].terms[{}].delay", i, j), t.delay));
+            }
+        }
+        for (k, d) in all {
+            let n = d / dt;
+            if (n - n.round()).abs() > 1e-6 {
+                return Err(ConfigError::new(&self.spec.file, k, format!("delay {} s is not a whole number of time steps of {} s", d, dt)));
+            }
+        }
+        Ok(())
+    }
+
+    /// Parameter values as TOML text (a file `--params` accepts).
+    pub fn params_toml(&self) -> String {
+        let mut s = format!("format = 1\ncontroller = \"{}\"\n\n[values]\n", self.spec.name);
+        for (p, v) in self.spec.params.iter().zip(&self.values) {
+            s += &format!("{} = {:?}\n", p.name, v);
+        }
+        s
+    }
+}
+
+// ------------------------------------------------------------------ runtime
+
+/// Sensory channels of one leg, in the sensor vector.
+pub mod sensor {
+    /// normalized force F/F_max of muscle m
+    pub const fn force(m: usize) -> usize { m }
+    /// normalized fiber length l_ce/l_opt of muscle m
+    pub const fn length(m: usize) -> usize { 7 + m }
+    /// knee interior angle [rad]
+    pub const KNEE_ANGLE: usize = 14;
+    /// knee angular velocity [rad/s]
+    pub const KNEE_VEL: usize = 15;
+    /// vertical leg load [BW]
+    pub const LOAD: usize = 16;
+    /// foot contact, 0 or 1
+    pub const CONTACT: usize = 17;
+    /// channels per leg
+    pub const PER_LEG: usize = 18;
+    /// trunk pitch [rad], after both legs
+    pub const THETA: usize = 36;
+    /// trunk pitch rate [rad/s]
+    pub const THETA_DOT: usize = 37;
+    /// total number of sensor channels
+    pub const N: usize = 38;
+}
+
+/// A fixed-length delay line over one sensor channel, stored in a shared flat buffer.
+#[derive(Clone, Debug)]
+struct Line {
+    sensor: usize,
+    steps: usize,
+    offset: usize,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum RTerm {
+    Constant { v: f64 },
+    Force { line: usize, gain: f64, gate: Option<(usize, usize, f64)> },
+    Length { line: usize, gain: f64, offset: f64, positive: bool },
+    Knee { phi: usize, phid: usize, gain: f64, offset: f64 },
+    ContraLoad { line: usize, gain: f64 },
+    TrunkPd { th: usize, thd: usize, load: usize, kp: f64, kd: f64, theta_ref: f64, positive: bool, load_gain: f64 },
+    TakeoffLean { gain: f64, theta_ref: f64 },
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Term {
+    kind: RTerm,
+    scale: f64,
+    when: When,
+}
+
+/// Gait state of one leg (C.4).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LegGait {
+    /// in stance (delayed contact flag)
+    pub stance: bool,
+    /// steps since this stance began
+    pub stance_steps: u64,
+    /// trailing leg in double support
+    pub trailing: bool,
+    /// delayed trunk pitch sampled at the last take-off [rad]
+    pub theta_takeoff: f64,
+    /// a take-off has happened
+    pub has_takeoff: bool,
+}
+
+/// Controller memory: delay lines and gait state. Preallocated; `step` allocates nothing.
+#[derive(Clone, Debug)]
+pub struct ControllerData {
+    lines: Vec<Line>,
+    buf: Vec<f64>,
+    /// pushes so far
+    pub n_pushed: u64,
+    head: usize,
+    // terms[side][stance as usize][muscle] -> range into `terms`
+    ranges: [[[(u32, u32); 7]; 2]; 2],
+    terms: Vec<Term>,
+    stance_line: [usize; 2],
+    takeoff_line: usize,
+    s_min: f64,
+    s_max: f64,
+    /// gait state per leg
+    pub gait: [LegGait; 2],
+}
+
+impl ControllerData {
+    /// Compile `c` for time step `dt`.
+    pub fn new(c: &Controller, dt: f64) -> ControllerData {
+        let steps = |d: f64| (d / dt).round() as usize;
+        let mut lines: Vec<Line> = Vec::new();
+        let mut line_of = |sensor: usize, delay: f64| -> usize {
+            let st = steps(delay);
+            if let Some(i) = lines.iter().position(|l| l.sensor == sensor && l.steps == st) {
+                return i;
+            }
+            lines.push(Line { sensor, steps: st, offset: 0 });
+            lines.len() - 1
+        };
+        let sp = &c.spec;
+        let stance_line = [line_of(sensor::CONTACT, sp.gait.stance_delay), line_of(sensor::PER_LEG + sensor::CONTACT, sp.gait.stance_delay)];
+        let takeoff_line = line_of(sensor::THETA, sp.gait.takeoff_delay);
+        let mut terms = Vec::new();
+        let mut ranges = [[[(0u32, 0u32); 7]; 2]; 2];
+        for side in 0..2 {
+            let own = side * sensor::PER_LEG;
+            let other = (1 - side) * sensor::PER_LEG;
+            for rule in &sp.rules {
+                let start = terms.len() as u32;
+                for t in &rule.terms {
+                    let kind = match t.kind {
+                        TermKind::Constant => RTerm::Constant { v: c.num(t.gain) },
+                        TermKind::Force => RTerm::Force {
+                            line: line_of(own + sensor::force(t.source), t.delay),
+                            gain: c.num(t.gain),
+                            gate: t.knee_gate.map(|g| (line_of(own + sensor::KNEE_ANGLE, t.delay), line_of(own + sensor::KNEE_VEL, t.delay), c.num(g))),
+                        },
+                        TermKind::Length => RTerm::Length { line: line_of(own + sensor::length(t.source), t.delay), gain: c.num(t.gain), offset: c.num(t.offset), positive: t.positive },
+                        TermKind::KneeOverextension => RTerm::Knee {
+                            phi: line_of(own + sensor::KNEE_ANGLE, t.delay),
+                            phid: line_of(own + sensor::KNEE_VEL, t.delay),
+                            gain: c.num(t.gain),
+                            offset: c.num(t.offset),
+                        },
+                        TermKind::ContraLoad => RTerm::ContraLoad { line: line_of(other + sensor::LOAD, t.delay), gain: c.num(t.gain) },
+                        TermKind::TrunkPd => RTerm::TrunkPd {
+                            th: line_of(sensor::THETA, t.delay),
+                            thd: line_of(sensor::THETA_DOT, t.delay),
+                            load: line_of(own + sensor::LOAD, t.delay),
+                            kp: c.num(t.kp) * c.num(t.kp_share),
+                            kd: c.num(t.kd),
+                            theta_ref: c.num(t.offset),
+                            positive: t.positive,
+                            load_gain: c.num(t.load_gain),
+                        },
+                        TermKind::TakeoffLean => RTerm::TakeoffLean { gain: c.num(t.gain), theta_ref: c.num(t.offset) },
+                    };
+                    terms.push(Term { kind, scale: t.scale, when: t.when });
+                }
+                ranges[side][rule.stance as usize][rule.muscle] = (start, terms.len() as u32);
+            }
+        }
+        let mut offset = 0;
+        for l in lines.iter_mut() {
+            l.offset = offset;
+            offset += l.steps + 1;
+        }
+        ControllerData {
+            lines,
+            buf: vec![0.0; offset],
+            n_pushed: 0,
+            head: 0,
+            ranges,
+            terms,
+            stance_line,
+            takeoff_line,
+            s_min: sp.s_min,
+            s_max: sp.s_max,
+            gait: [LegGait::default(); 2],
+        }
+    }
+
+    /// Start: fill the stance-flag lines with the initial contact state (the flag has a defined
+    /// history); every other line stays empty until it has seen its delay (the term is then 0).
+    pub fn reset(&mut self, sensors: &[f64; sensor::N]) {
+        self.buf.iter_mut().for_each(|x| *x = 0.0);
+        self.n_pushed = 0;
+        self.head = 0;
+        for side in 0..2 {
+            let l = &self.lines[self.stance_line[side]];
+            let v = sensors[side * sensor::PER_LEG + sensor::CONTACT];
+            for k in 0..=l.steps {
+                self.buf[l.offset + k] = v;
+            }
+            self.gait[side] = LegGait { stance: v > 0.5, ..LegGait::default() };
+        }
+    }
+
+    #[inline]
+    fn read(&self, line: usize) -> Option<f64> {
+        let l = &self.lines[line];
+        if (self.n_pushed as usize) <= l.steps && line != self.stance_line[0] && line != self.stance_line[1] {
+            return None;
+        }
+        // slot written `steps` pushes ago
+        let len = l.steps + 1;
+        let cur = (self.n_pushed as usize + len - 1) % len;
+        let idx = (cur + len - l.steps % len) % len;
+        Some(self.buf[l.offset + idx])
+    }
+
+    /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago.
+    pub fn delayed(&self, sensor: usize, delay_steps: usize) -> Option<f64> {
+        self.lines.iter().position(|l| l.sensor == sensor && l.steps == delay_steps).and_then(|i| self.read(i))
+    }
+
+    /// Push this step's sensors, update the gait state, and write the stimulations [side][muscle].
+    pub fn step(&mut self, sensors: &[f64; sensor::N], stim: &mut [[f64; 7]; 2]) {
+        let _ = self.head;
+        for l in &self.lines {
+            let len = l.steps + 1;
+            let slot = (self.n_pushed as usize) % len;
+            self.buf[l.offset + slot] = sensors[l.sensor];
+        }
+        self.n_pushed += 1;
+
+        // phase logic (C.4)
+        for side in 0..2 {
+            let on = self.read(self.stance_line[side]).unwrap_or(0.0) > 0.5;
+            let g = &mut self.gait[side];
+            if on && !g.stance {
+                g.stance_steps = 0;
+            }
+            if !on && g.stance {
+                if let Some(th) = {
+                    let l = self.takeoff_line;
+                    let lines = &self.lines;
+                    let n = self.n_pushed as usize;
+                    let ln = &lines[l];
+                    if n <= ln.steps { None } else {
+                        let len = ln.steps + 1;
+                        let cur = (n + len - 1) % len;
+                        Some(self.buf[ln.offset + (cur + len - ln.steps % len) % len])
+                    }
+                } {
+                    g.theta_takeoff = th;
+                    g.has_takeoff = true;
+                }
+            }
+            if on {
+                g.stance_steps += 1;
+            }
+            g.stance = on;
+        }
+        let both = self.gait[0].stance && self.gait[1].stance;
+        let (a, b) = (self.gait[0].stance_steps, self.gait[1].stance_steps);
+        self.gait[0].trailing = both && a > b;
+        self.gait[1].trailing = both && b > a;
+
+        // reflex laws (C.3)
+        for side in 0..2 {
+            let g = self.gait[side];
+            for m in 0..7 {
+                let (s, e) = self.ranges[side][g.stance as usize][m];
+                let mut u = 0.0;
+                for t in &self.terms[s as usize..e as usize] {
+                    let active = match t.when {
+                        When::Always => true,
+                        When::Trailing => g.trailing,
+                        When::NotTrailing => !g.trailing,
+                    };
+                    if active {
+                        u += t.scale * self.eval(&t.kind, &g);
+                    }
+                }
+                stim[side][m] = u.clamp(self.s_min, self.s_max);
+            }
+        }
+    }
+
+    #[inline]
+    fn eval(&self, k: &RTerm, g: &LegGait) -> f64 {
+        match *k {
+            RTerm::Constant { v } => v,
+            RTerm::Force { line, gain, gate } => {
+                let f = match self.read(line) { Some(f) => f, None => return 0.0 };
+                if let Some((phi, phid, off)) = gate {
+                    match (self.read(phi), self.read(phid)) {
+                        (Some(p), Some(pd)) if p > off && pd > 0.0 => {}
+                        _ => return 0.0,
+                    }
+                }
+                gain * f
+            }
+            RTerm::Length { line, gain, offset, positive } => match self.read(line) {
+                Some(l) => {
+                    let d = l - offset;
+                    gain * if positive { d.max(0.0) } else { d }
+                }
+                None => 0.0,
+            },
+            RTerm::Knee { phi, phid, gain, offset } => match (self.read(phi), self.read(phid)) {
+                (Some(p), Some(pd)) if p > offset && pd > 0.0 => gain * (p - offset),
+                _ => 0.0,
+            },
+            RTerm::ContraLoad { line, gain } => self.read(line).map_or(0.0, |l| gain * l),
+            RTerm::TrunkPd { th, thd, load, kp, kd, theta_ref, positive, load_gain } => {
+                match (self.read(th), self.read(thd), self.read(load)) {
+                    (Some(t), Some(td), Some(l)) => {
+                        let u = kp * (t - theta_ref) + kd * td;
+                        let part = if positive { u.max(0.0) } else { (-u).max(0.0) };
+                        part * load_gain * l
+                    }
+                    _ => 0.0,
+                }
+            }
+            RTerm::TakeoffLean { gain, theta_ref } => {
+                if g.has_takeoff { gain * (g.theta_takeoff - theta_ref) } else { 0.0 }
+            }
+        }
+    }
+}

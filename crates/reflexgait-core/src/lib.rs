@@ -1,0 +1,49 @@
+//! reflexgait-core: the Geyer & Herr (2010) neuromuscular reflex walking model.
+//!
+//! `Model` (immutable, shareable across threads) holds the body, ground, muscles and compiled
+//! controller; `Data` holds every mutable state. `sim::step` advances one accepted step;
+//! `sim::rollout` runs a whole simulation; `batch` evaluates many in parallel.
+#![warn(missing_docs)]
+
+pub mod batch;
+pub mod builtin;
+pub mod cfg;
+pub mod controller;
+pub mod error;
+pub mod mechanics;
+pub mod model;
+pub mod muscle;
+pub mod sim;
+pub mod terrain;
+
+pub use controller::Controller;
+pub use error::{ConfigError, Result};
+pub use model::{Model, ModelSource};
+pub use sim::{rollout, step, Data, Outcome, RolloutOpts, Summary};
+
+/// Load a model with a controller, a parameter set and overrides, as the CLI does.
+pub fn load(model_dir: Option<&str>, controller: &str, params: Option<&str>, overrides: &[(String, f64)]) -> Result<Model> {
+    let mut c = Controller::load(controller)?;
+    let set = match params {
+        Some(p) => Some(p.to_string()),
+        None => default_params(&c.spec.name),
+    };
+    if let Some(p) = set {
+        c.apply_params(&p)?;
+    }
+    for (k, v) in overrides {
+        c.set("<overrides>", k, *v)?;
+    }
+    let src = match model_dir {
+        None => ModelSource::Builtin,
+        Some(d) => ModelSource::Dir(d.into()),
+    };
+    Model::load(&src, c)
+}
+
+/// The parameter set used when none is given, if the controller is a shipped one.
+pub fn default_params(controller: &str) -> Option<String> {
+    let text = builtin::get("controllers/params/defaults.toml")?;
+    let t: toml::Table = text.parse().ok()?;
+    t.get(controller).and_then(|v| v.as_str()).map(String::from)
+}

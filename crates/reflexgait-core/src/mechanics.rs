@@ -1,0 +1,304 @@
+//! Planar floating-base mechanics of the 7-segment biped (reference A.1-A.2).
+//!
+//! Generalized coordinates q = [x_hip, y_hip, psi_hat, psi_thigh_l, psi_shank_l, psi_foot_l,
+//! psi_thigh_r, psi_shank_r, psi_foot_r]: the hip position and the absolute, counter-clockwise
+//! segment angles (x forward, y up; all zero when standing upright with the feet flat). With
+//! absolute angles every point is the hip plus a sum of rotated segment vectors, so the mass
+//! matrix is a Gram sum of short chains. Interior joint angles (A.2) are
+//!   phi_hip = pi - psi_thigh + psi_hat, phi_knee = pi - psi_thigh + psi_shank,
+//!   phi_ankle = pi/2 - psi_foot + psi_shank.
+//! Dense 9x9 algebra is written out here: a fixed-size Cholesky is a dozen lines, and a linear
+//! algebra crate would add a dependency and generic overhead for nothing else.
+
+use crate::model::Model;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Number of generalized coordinates and velocities.
+pub const NQ: usize = 9;
+/// Index of the first angle of each leg's thigh/shank/foot in q.
+pub const LEG_DOF: [usize; 2] = [3, 6];
+/// Index of the HAT angle.
+pub const HAT_DOF: usize = 2;
+
+/// 2-vector helpers.
+#[inline]
+fn perp(w: [f64; 2]) -> [f64; 2] {
+    [-w[1], w[0]]
+}
+#[inline]
+fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+/// A point as a chain of rotated segment vectors from the hip: p = hip + sum w_k.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Chain {
+    /// number of links used
+    pub n: usize,
+    /// dof index of each link's segment angle
+    pub dof: [usize; 3],
+    /// world vector of each link [m]
+    pub w: [[f64; 2]; 3],
+}
+
+impl Chain {
+    #[inline]
+    fn one(d: usize, w: [f64; 2]) -> Chain {
+        Chain { n: 1, dof: [d, 0, 0], w: [w, [0.0; 2], [0.0; 2]] }
+    }
+    #[inline]
+    fn extend(&self, d: usize, w: [f64; 2]) -> Chain {
+        let mut c = *self;
+        c.dof[c.n] = d;
+        c.w[c.n] = w;
+        c.n += 1;
+        c
+    }
+    /// Position given the hip position.
+    #[inline]
+    pub fn pos(&self, hip: [f64; 2]) -> [f64; 2] {
+        let mut p = hip;
+        for k in 0..self.n {
+            p[0] += self.w[k][0];
+            p[1] += self.w[k][1];
+        }
+        p
+    }
+    /// Velocity J v.
+    #[inline]
+    pub fn vel(&self, v: &[f64; NQ]) -> [f64; 2] {
+        let mut u = [v[0], v[1]];
+        for k in 0..self.n {
+            let p = perp(self.w[k]);
+            u[0] += p[0] * v[self.dof[k]];
+            u[1] += p[1] * v[self.dof[k]];
+        }
+        u
+    }
+    /// Add J^T f to the generalized force.
+    #[inline]
+    pub fn apply(&self, f: [f64; 2], qf: &mut [f64; NQ]) {
+        qf[0] += f[0];
+        qf[1] += f[1];
+        for k in 0..self.n {
+            qf[self.dof[k]] += dot(perp(self.w[k]), f);
+        }
+    }
+    /// Add J^T diag(cx, cy) J to a matrix (a Cartesian damper at this point).
+    #[inline]
+    pub fn add_damping(&self, cx: f64, cy: f64, m: &mut [[f64; NQ]; NQ]) {
+        let mut jx = [0.0; NQ];
+        let mut jy = [0.0; NQ];
+        jx[0] = 1.0;
+        jy[1] = 1.0;
+        for k in 0..self.n {
+            let p = perp(self.w[k]);
+            jx[self.dof[k]] += p[0];
+            jy[self.dof[k]] += p[1];
+        }
+        for i in 0..NQ {
+            if jx[i] == 0.0 && jy[i] == 0.0 {
+                continue;
+            }
+            for j in 0..NQ {
+                m[i][j] += cx * jx[i] * jx[j] + cy * jy[i] * jy[j];
+            }
+        }
+    }
+}
+
+/// Positions, chains and joint angles of one configuration.
+#[derive(Clone, Debug, Default)]
+pub struct Kinematics {
+    /// hip position [m]
+    pub hip: [f64; 2],
+    /// COM chains: hat, then per leg thigh, shank, foot
+    pub com: [Chain; 7],
+    /// contact points: [side][heel, ball]
+    pub contact: [[Chain; 2]; 2],
+    /// knee and ankle chains per side (for drawing)
+    pub knee: [Chain; 2],
+    /// ankle chains per side
+    pub ankle: [Chain; 2],
+    /// interior angles [side][ankle, knee, hip] [rad]
+    pub phi: [[f64; 3]; 2],
+    /// interior angle rates [side][ankle, knee, hip] [rad/s]
+    pub phi_dot: [[f64; 3]; 2],
+}
+
+/// Signs mapping a joint torque (positive increases the interior angle) to generalized forces:
+/// (dof, sign) pairs for [ankle, knee, hip] of a leg whose thigh dof is `t`.
+#[inline]
+pub fn joint_map(t: usize, j: usize) -> [(usize, f64); 2] {
+    match j {
+        0 => [(t + 1, 1.0), (t + 2, -1.0)],
+        1 => [(t + 1, 1.0), (t, -1.0)],
+        _ => [(HAT_DOF, 1.0), (t, -1.0)],
+    }
+}
+
+/// Masses in the COM chain order.
+#[inline]
+pub fn masses(m: &Model) -> [f64; 7] {
+    [m.hat.mass, m.thigh.mass, m.shank.mass, m.foot.mass, m.thigh.mass, m.shank.mass, m.foot.mass]
+}
+
+/// Inertias in the COM chain order.
+#[inline]
+fn inertias(m: &Model) -> [f64; 7] {
+    [m.hat.inertia, m.thigh.inertia, m.shank.inertia, m.foot.inertia, m.thigh.inertia, m.shank.inertia, m.foot.inertia]
+}
+
+/// Own-angle dof of each body.
+pub const BODY_DOF: [usize; 7] = [2, 3, 4, 5, 6, 7, 8];
+
+/// Compute positions, chains and joint angles.
+pub fn kinematics(m: &Model, q: &[f64; NQ], v: &[f64; NQ], k: &mut Kinematics) {
+    k.hip = [q[0], q[1]];
+    let (sh, ch) = q[HAT_DOF].sin_cos();
+    k.com[0] = Chain::one(HAT_DOF, [-sh * m.hat.com, ch * m.hat.com]);
+    let ankle_to_heel = -(m.foot.length - m.foot.ankle_from_ball);
+    let ankle_to_ball = m.foot.ankle_from_ball;
+    let ankle_to_com = m.foot.ankle_from_ball - m.foot.com_from_ball;
+    for side in 0..2 {
+        let t = LEG_DOF[side];
+        let (st, ct) = q[t].sin_cos();
+        let (ss, cs) = q[t + 1].sin_cos();
+        let (sf, cf) = q[t + 2].sin_cos();
+        let thigh_full = [st * m.thigh.length, -ct * m.thigh.length];
+        let shank_full = [ss * m.shank.length, -cs * m.shank.length];
+        let knee = Chain::one(t, thigh_full);
+        let ankle = knee.extend(t + 1, shank_full);
+        k.com[1 + 3 * side] = Chain::one(t, [st * m.thigh.com, -ct * m.thigh.com]);
+        k.com[2 + 3 * side] = knee.extend(t + 1, [ss * m.shank.com, -cs * m.shank.com]);
+        k.com[3 + 3 * side] = ankle.extend(t + 2, [cf * ankle_to_com, sf * ankle_to_com]);
+        k.contact[side][0] = ankle.extend(t + 2, [cf * ankle_to_heel, sf * ankle_to_heel]);
+        k.contact[side][1] = ankle.extend(t + 2, [cf * ankle_to_ball, sf * ankle_to_ball]);
+        k.knee[side] = knee;
+        k.ankle[side] = ankle;
+        k.phi[side] = [FRAC_PI_2 - q[t + 2] + q[t + 1], PI - q[t] + q[t + 1], PI - q[t] + q[HAT_DOF]];
+        k.phi_dot[side] = [v[t + 1] - v[t + 2], v[t + 1] - v[t], v[HAT_DOF] - v[t]];
+    }
+}
+
+/// Mass matrix M(q) (from the chains of `k`).
+pub fn mass_matrix(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ]) {
+    *mm = [[0.0; NQ]; NQ];
+    let ms = masses(m);
+    let is = inertias(m);
+    let mt: f64 = ms.iter().sum();
+    mm[0][0] = mt;
+    mm[1][1] = mt;
+    for b in 0..7 {
+        let c = &k.com[b];
+        let mb = ms[b];
+        for a in 0..c.n {
+            let pa = perp(c.w[a]);
+            let da = c.dof[a];
+            mm[0][da] += mb * pa[0];
+            mm[1][da] += mb * pa[1];
+            for bb in 0..c.n {
+                mm[da][c.dof[bb]] += mb * dot(c.w[a], c.w[bb]);
+            }
+        }
+        mm[BODY_DOF[b]][BODY_DOF[b]] += is[b];
+    }
+    for i in 2..NQ {
+        mm[i][0] = mm[0][i];
+        mm[i][1] = mm[1][i];
+    }
+}
+
+/// Gravity and velocity-product generalized forces: Q = sum_b J_b^T m_b (g + sum_k w_k psidot_k^2).
+pub fn bias_and_gravity(m: &Model, k: &Kinematics, v: &[f64; NQ], qf: &mut [f64; NQ]) {
+    let ms = masses(m);
+    for b in 0..7 {
+        let c = &k.com[b];
+        let mut f = [0.0, -m.gravity];
+        for a in 0..c.n {
+            let w2 = v[c.dof[a]] * v[c.dof[a]];
+            f[0] += c.w[a][0] * w2;
+            f[1] += c.w[a][1] * w2;
+        }
+        c.apply([ms[b] * f[0], ms[b] * f[1]], qf);
+    }
+}
+
+/// Add joint torques [side][ankle, knee, hip] (positive increases the interior angle).
+pub fn apply_joint_torques(tau: &[[f64; 3]; 2], qf: &mut [f64; NQ]) {
+    for side in 0..2 {
+        for j in 0..3 {
+            for (d, s) in joint_map(LEG_DOF[side], j) {
+                qf[d] += s * tau[side][j];
+            }
+        }
+    }
+}
+
+/// Solve A x = b in place for symmetric positive definite A (Cholesky). Returns false when A is
+/// not positive definite (a diverged state).
+pub fn solve_spd(a: &mut [[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
+    for j in 0..NQ {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j][j] = d;
+        for i in (j + 1)..NQ {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= a[i][k] * a[j][k];
+            }
+            a[i][j] = s / d;
+        }
+    }
+    for i in 0..NQ {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= a[i][k] * b[k];
+        }
+        b[i] = s / a[i][i];
+    }
+    for i in (0..NQ).rev() {
+        let mut s = b[i];
+        for k in (i + 1)..NQ {
+            s -= a[k][i] * b[k];
+        }
+        b[i] = s / a[i][i];
+    }
+    true
+}
+
+/// Unconstrained forward dynamics with joint torques only (no contact, limits or muscles):
+/// qacc = M^-1 (Q_gravity + Q_bias + Q_tau). Used to check the rigid-body dynamics.
+pub fn forward_dynamics(m: &Model, q: &[f64; NQ], v: &[f64; NQ], tau: &[[f64; 3]; 2]) -> Option<[f64; NQ]> {
+    let mut k = Kinematics::default();
+    kinematics(m, q, v, &mut k);
+    let mut mm = [[0.0; NQ]; NQ];
+    mass_matrix(m, &k, &mut mm);
+    let mut qf = [0.0; NQ];
+    bias_and_gravity(m, &k, v, &mut qf);
+    apply_joint_torques(tau, &mut qf);
+    if solve_spd(&mut mm, &mut qf) { Some(qf) } else { None }
+}
+
+/// Kinetic and potential energy [J].
+pub fn energy(m: &Model, q: &[f64; NQ], v: &[f64; NQ]) -> (f64, f64) {
+    let mut k = Kinematics::default();
+    kinematics(m, q, v, &mut k);
+    let mut mm = [[0.0; NQ]; NQ];
+    mass_matrix(m, &k, &mut mm);
+    let mut ke = 0.0;
+    for i in 0..NQ {
+        for j in 0..NQ {
+            ke += 0.5 * v[i] * mm[i][j] * v[j];
+        }
+    }
+    let ms = masses(m);
+    let pe: f64 = (0..7).map(|b| ms[b] * m.gravity * k.com[b].pos(k.hip)[1]).sum();
+    (ke, pe)
+}

@@ -1,0 +1,451 @@
+//! The immutable model: body, joints, ground, muscles, initial state, integration settings and the
+//! compiled controller. Loaded from `models/<name>/*.toml` (spec) and checked once; all angles are
+//! stored in radians, all quantities in SI units.
+
+use crate::cfg::{parse, Range, Reader};
+use crate::controller::Controller;
+use crate::error::{ConfigError, Result};
+use crate::terrain::Terrain;
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+/// Where model files come from: a directory on disk or the shipped copy.
+#[derive(Clone, Debug)]
+pub enum ModelSource {
+    /// The shipped `models/gh2010`.
+    Builtin,
+    /// A directory holding the model's TOML files.
+    Dir(PathBuf),
+}
+
+impl ModelSource {
+    /// Read `name` (e.g. `segments.toml`), returning (display path, text).
+    pub fn read(&self, name: &str) -> Result<(String, String)> {
+        match self {
+            ModelSource::Builtin => {
+                let p = format!("models/gh2010/{}", name);
+                let text = crate::builtin::get(&p).ok_or_else(|| ConfigError::new(&p, "", "no such shipped file"))?;
+                Ok((p, text.to_string()))
+            }
+            ModelSource::Dir(d) => {
+                let p = d.join(name);
+                let disp = p.display().to_string();
+                let text = std::fs::read_to_string(&p)
+                    .map_err(|e| ConfigError::new(&disp, "", format!("cannot read: {}", e)))?;
+                Ok((disp, text))
+            }
+        }
+    }
+    /// Directory for resolving relative paths (terrain files).
+    pub fn dir(&self) -> Option<&Path> {
+        match self {
+            ModelSource::Builtin => None,
+            ModelSource::Dir(d) => Some(d.as_path()),
+        }
+    }
+}
+
+/// Mass properties of one rigid segment.
+#[derive(Clone, Debug)]
+pub struct Segment {
+    /// mass [kg]
+    pub mass: f64,
+    /// moment of inertia about the COM [kg m^2]
+    pub inertia: f64,
+    /// length [m]
+    pub length: f64,
+    /// COM distance from the proximal joint along the segment [m] (HAT: above the hip)
+    pub com: f64,
+}
+
+/// The foot: heel, ankle and ball on one line.
+#[derive(Clone, Debug)]
+pub struct Foot {
+    /// mass [kg]
+    pub mass: f64,
+    /// inertia about the COM [kg m^2]
+    pub inertia: f64,
+    /// ball to heel [m]
+    pub length: f64,
+    /// ankle to ball [m]
+    pub ankle_from_ball: f64,
+    /// COM to ball [m]
+    pub com_from_ball: f64,
+}
+
+/// Soft joint limits (A.3), interior angles [rad].
+#[derive(Clone, Debug)]
+pub struct JointLimits {
+    /// k_lim [Nm/rad]
+    pub stiffness: f64,
+    /// omega_max [rad/s]
+    pub max_relax_speed: f64,
+    /// (lower, upper) per joint in the order ankle, knee, hip; None = no limit
+    pub bounds: [(Option<f64>, Option<f64>); 3],
+}
+
+/// Ground contact law parameters (A.4).
+#[derive(Clone, Debug)]
+pub struct ContactParams {
+    /// k_y [N/m]
+    pub stiffness_y: f64,
+    /// v_y,max [m/s]
+    pub max_relax_speed_y: f64,
+    /// k_x [N/m]
+    pub stiffness_x: f64,
+    /// v_x,max [m/s]
+    pub max_relax_speed_x: f64,
+    /// sliding friction coefficient
+    pub mu_slide: f64,
+    /// stiction limit coefficient
+    pub mu_stick: f64,
+    /// slide-to-stick speed [m/s]
+    pub v_stick: f64,
+}
+
+/// Lever law of one muscle at one joint (B.4).
+#[derive(Clone, Debug)]
+pub struct MuscleJoint {
+    /// 0 ankle, 1 knee, 2 hip
+    pub joint: usize,
+    /// true for r = r0 cos(phi - phi_max), false for a constant arm
+    pub variable: bool,
+    /// r0 [m]
+    pub r0: f64,
+    /// phi_max [rad] (variable arms only)
+    pub phi_max: f64,
+    /// phi_ref [rad]
+    pub phi_ref: f64,
+    /// rho, length scaling for pennation and compliance
+    pub rho: f64,
+    /// s in B.4: -1 when the force increases the joint angle, +1 otherwise
+    pub s: f64,
+}
+
+/// One muscle-tendon unit (B.1, B.4).
+#[derive(Clone, Debug)]
+pub struct MuscleParams {
+    /// lower-case name (`sol`, ...)
+    pub name: String,
+    /// F_max [N]
+    pub f_max: f64,
+    /// v_max [l_opt/s]
+    pub v_max: f64,
+    /// l_opt [m]
+    pub l_opt: f64,
+    /// l_slack [m]
+    pub l_slack: f64,
+    /// joints crossed
+    pub joints: Vec<MuscleJoint>,
+}
+
+/// Constants shared by all muscles (B.2).
+#[derive(Clone, Debug)]
+pub struct MuscleShared {
+    /// w
+    pub w: f64,
+    /// c = ln(f_L at w)
+    pub c: f64,
+    /// N
+    pub n: f64,
+    /// K
+    pub k: f64,
+    /// eps_ref
+    pub eps_ref: f64,
+    /// eps_PE
+    pub eps_pe: f64,
+    /// eps_BE
+    pub eps_be: f64,
+    /// tau [s]
+    pub tau_act: f64,
+    /// initial activation
+    pub act_init: f64,
+    /// floor on f_L
+    pub f_l_min: f64,
+    /// upper clamp of f_V
+    pub f_v_max: f64,
+}
+
+/// Initial state (A.5).
+#[derive(Clone, Debug)]
+pub struct InitialState {
+    /// forward speed of the whole body [m/s]
+    pub forward_speed: f64,
+    /// 0 = left leg starts in stance, 1 = right
+    pub stance_side: usize,
+    /// interior joint angles [rad], [side][ankle, knee, hip]
+    pub angles: [[f64; 3]; 2],
+    /// stance-foot sinking as a fraction of the static penetration
+    pub stance_penetration_fraction: f64,
+}
+
+/// Integration and fall detection.
+#[derive(Clone, Debug)]
+pub struct SimParams {
+    /// fixed time step [s]
+    pub dt: f64,
+    /// fall threshold on hip height above ground [m]
+    pub hip_height_min: f64,
+    /// fall threshold on |trunk pitch| [rad]
+    pub trunk_pitch_max: f64,
+}
+
+/// Everything that does not change during a simulation.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// g [m/s^2]
+    pub gravity: f64,
+    /// head-arms-trunk
+    pub hat: Segment,
+    /// thigh (both sides)
+    pub thigh: Segment,
+    /// shank (both sides)
+    pub shank: Segment,
+    /// foot (both sides)
+    pub foot: Foot,
+    /// soft joint limits
+    pub limits: JointLimits,
+    /// contact law
+    pub contact: ContactParams,
+    /// ground profile
+    pub terrain: Terrain,
+    /// muscle constants
+    pub muscle_shared: MuscleShared,
+    /// the seven muscles of one leg, in the order sol, ta, gas, vas, ham, glu, hfl
+    pub muscles: Vec<MuscleParams>,
+    /// initial state
+    pub init: InitialState,
+    /// integration settings
+    pub sim: SimParams,
+    /// reflex controller, parameters applied
+    pub controller: Controller,
+}
+
+/// The muscle order every per-leg array uses.
+pub const MUSCLE_NAMES: [&str; 7] = ["sol", "ta", "gas", "vas", "ham", "glu", "hfl"];
+/// Joint order.
+pub const JOINT_NAMES: [&str; 3] = ["ankle", "knee", "hip"];
+/// Side suffixes.
+pub const SIDES: [&str; 2] = ["l", "r"];
+
+impl Model {
+    /// Total mass [kg].
+    pub fn total_mass(&self) -> f64 {
+        self.hat.mass + 2.0 * (self.thigh.mass + self.shank.mass + self.foot.mass)
+    }
+    /// Body weight [N].
+    pub fn body_weight(&self) -> f64 {
+        self.total_mass() * self.gravity
+    }
+
+    /// Load a model and attach a controller.
+    pub fn load(src: &ModelSource, controller: Controller) -> Result<Model> {
+        let (gravity, hat, thigh, shank, foot) = load_segments(src)?;
+        let limits = load_joints(src)?;
+        let (contact, terrain) = load_contact(src)?;
+        let (muscle_shared, muscles) = load_muscles(src)?;
+        let init = load_init(src)?;
+        let sim = load_sim(src)?;
+        let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller };
+        m.controller.check_dt(m.sim.dt)?;
+        Ok(m)
+    }
+
+    /// A copy with another time step (the delays must still be whole numbers of steps).
+    pub fn with_dt(&self, dt: f64) -> Result<Model> {
+        let mut m = self.clone();
+        if !(dt.is_finite() && dt > 0.0 && dt <= 0.01) {
+            return Err(ConfigError::new("<dt>", "dt", format!("must be in (0, 0.01] s, got {}", dt)));
+        }
+        m.sim.dt = dt;
+        m.controller.check_dt(dt)?;
+        Ok(m)
+    }
+}
+
+fn open(src: &ModelSource, name: &str) -> Result<(String, toml::Table)> {
+    let (disp, text) = src.read(name)?;
+    let t = parse(&disp, &text)?;
+    Ok((disp, t))
+}
+
+fn load_segments(src: &ModelSource) -> Result<(f64, Segment, Segment, Segment, Foot)> {
+    let (file, t) = open(src, "segments.toml")?;
+    let r = Reader::new(&file, &t);
+    r.format_version()?;
+    let gravity = r.f64("gravity", Range::positive(100.0))?;
+    let seg = |key: &str, com_key: &str| -> Result<Segment> {
+        let s = r.table(key)?;
+        let length = s.f64("length", Range::positive(5.0))?;
+        let seg = Segment {
+            mass: s.f64("mass", Range::positive(1000.0))?,
+            inertia: s.f64("inertia", Range::positive(100.0))?,
+            length,
+            com: s.f64(com_key, Range::closed(0.0, length))?,
+        };
+        s.finish()?;
+        Ok(seg)
+    };
+    let hat = seg("hat", "com_from_hip")?;
+    let thigh = seg("thigh", "com_from_proximal")?;
+    let shank = seg("shank", "com_from_proximal")?;
+    let f = r.table("foot")?;
+    let length = f.f64("length", Range::positive(1.0))?;
+    let foot = Foot {
+        mass: f.f64("mass", Range::positive(100.0))?,
+        inertia: f.f64("inertia", Range::positive(10.0))?,
+        length,
+        ankle_from_ball: f.f64("ankle_from_ball", Range::closed(0.0, length))?,
+        com_from_ball: f.f64("com_from_ball", Range::closed(0.0, length))?,
+    };
+    f.finish()?;
+    r.finish()?;
+    Ok((gravity, hat, thigh, shank, foot))
+}
+
+fn load_joints(src: &ModelSource) -> Result<JointLimits> {
+    let (file, t) = open(src, "joints.toml")?;
+    let r = Reader::new(&file, &t);
+    r.format_version()?;
+    let stiffness = r.f64("stiffness_nm_per_deg", Range::non_negative(1e4))? * 180.0 / PI;
+    let max_relax_speed = r.f64("max_relax_speed_deg_per_s", Range::positive(1e4))? * PI / 180.0;
+    let mut bounds = [(None, None); 3];
+    for (j, name) in JOINT_NAMES.iter().enumerate() {
+        if let Some(jt) = r.table_opt(name)? {
+            let lo = if jt.has("lower_deg") { Some(jt.f64("lower_deg", Range::closed(0.0, 360.0))?.to_radians()) } else { None };
+            let hi = if jt.has("upper_deg") { Some(jt.f64("upper_deg", Range::closed(0.0, 360.0))?.to_radians()) } else { None };
+            if let (Some(l), Some(h)) = (lo, hi) {
+                if l >= h {
+                    return Err(jt.err("upper_deg", format!("must be greater than lower_deg ({} deg)", l.to_degrees())));
+                }
+            }
+            jt.finish()?;
+            bounds[j] = (lo, hi);
+        }
+    }
+    r.finish()?;
+    Ok(JointLimits { stiffness, max_relax_speed, bounds })
+}
+
+fn load_contact(src: &ModelSource) -> Result<(ContactParams, Terrain)> {
+    let (file, t) = open(src, "contact.toml")?;
+    let r = Reader::new(&file, &t);
+    r.format_version()?;
+    let c = ContactParams {
+        stiffness_y: r.f64("stiffness_y", Range::positive(1e8))?,
+        max_relax_speed_y: r.f64("max_relax_speed_y", Range::positive(100.0))?,
+        stiffness_x: r.f64("stiffness_x", Range::positive(1e8))?,
+        max_relax_speed_x: r.f64("max_relax_speed_x", Range::positive(100.0))?,
+        mu_slide: r.f64("mu_slide", Range::non_negative(10.0))?,
+        mu_stick: r.f64("mu_stick", Range::non_negative(10.0))?,
+        v_stick: r.f64("v_stick", Range::positive(10.0))?,
+    };
+    let terrain = match r.table_opt("terrain")? {
+        None => Terrain::flat(),
+        Some(tr) => {
+            let terr = Terrain::from_reader(&tr, src.dir())?;
+            tr.finish()?;
+            terr
+        }
+    };
+    r.finish()?;
+    Ok((c, terrain))
+}
+
+fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> {
+    let (file, t) = open(src, "muscles.toml")?;
+    let r = Reader::new(&file, &t);
+    r.format_version()?;
+    let s = r.table("shared")?;
+    let w = s.f64("w", Range::positive(2.0))?;
+    let shared = MuscleShared {
+        w,
+        c: s.f64("f_l_at_w", Range::open(0.0, 1.0))?.ln(),
+        n: s.f64("n", Range::open(1.0, 5.0))?,
+        k: s.f64("k", Range::positive(100.0))?,
+        eps_ref: s.f64("eps_ref", Range::positive(1.0))?,
+        eps_pe: s.f64("eps_pe", Range::positive(5.0))?,
+        eps_be: s.f64("eps_be", Range::positive(5.0))?,
+        tau_act: s.f64("tau_act", Range::positive(1.0))?,
+        act_init: s.f64("act_init", Range::closed(0.0, 1.0))?,
+        f_l_min: s.f64("f_l_min", Range::positive(1.0))?,
+        f_v_max: s.f64("f_v_max", Range::closed(1.0, 10.0))?,
+    };
+    s.finish()?;
+    if shared.f_v_max > shared.n {
+        return Err(s.err("f_v_max", format!("must be in [1, n = {}] so the eccentric law stays defined", shared.n)));
+    }
+    let mut muscles = Vec::new();
+    for name in MUSCLE_NAMES {
+        let m = r.table(name)?;
+        let mut joints = Vec::new();
+        for (i, jv) in m.array("joints")?.iter().enumerate() {
+            let j = m.sub(format!("{}.joints[{}]", m.path, i), jv)?;
+            let jname = j.choice("joint", &JOINT_NAMES, None)?;
+            let joint = JOINT_NAMES.iter().position(|n| *n == jname).unwrap();
+            let lever = j.choice("lever", &["variable", "constant"], None)?;
+            let variable = lever == "variable";
+            let phi_max = if variable { j.f64("phi_max_deg", Range::closed(0.0, 360.0))?.to_radians() } else { 0.0 };
+            joints.push(MuscleJoint {
+                joint,
+                variable,
+                r0: j.f64("r0", Range::positive(1.0))?,
+                phi_max,
+                phi_ref: j.f64("phi_ref_deg", Range::closed(0.0, 360.0))?.to_radians(),
+                rho: j.f64("rho", Range::positive(2.0))?,
+                s: if j.bool_or("increases_angle", false)? { -1.0 } else { 1.0 },
+            });
+            if !j.has("increases_angle") {
+                return Err(j.err("increases_angle", "missing required key (true or false)"));
+            }
+            j.finish()?;
+        }
+        if joints.is_empty() {
+            return Err(m.err("joints", "must list at least one joint"));
+        }
+        let _ = m.str_opt("source")?;
+        muscles.push(MuscleParams {
+            name: name.to_string(),
+            f_max: m.f64("f_max", Range::positive(1e5))?,
+            v_max: m.f64("v_max", Range::positive(100.0))?,
+            l_opt: m.f64("l_opt", Range::positive(2.0))?,
+            l_slack: m.f64("l_slack", Range::positive(2.0))?,
+            joints,
+        });
+        m.finish()?;
+    }
+    r.finish()?;
+    Ok((shared, muscles))
+}
+
+fn load_init(src: &ModelSource) -> Result<InitialState> {
+    let (file, t) = open(src, "initial_state.toml")?;
+    let r = Reader::new(&file, &t);
+    r.format_version()?;
+    let forward_speed = r.f64("forward_speed", Range::closed(-5.0, 5.0))?;
+    let side = r.choice("stance_side", &["l", "r"], None)?;
+    let stance_penetration_fraction = r.f64("stance_penetration_fraction", Range::closed(0.0, 5.0))?;
+    let mut angles = [[0.0; 3]; 2];
+    for (s, key) in ["left", "right"].iter().enumerate() {
+        let l = r.table(key)?;
+        angles[s][0] = l.f64("ankle_deg", Range::closed(30.0, 180.0))?.to_radians();
+        angles[s][1] = l.f64("knee_deg", Range::closed(30.0, 190.0))?.to_radians();
+        angles[s][2] = l.f64("hip_deg", Range::closed(60.0, 260.0))?.to_radians();
+        l.finish()?;
+    }
+    r.finish()?;
+    Ok(InitialState { forward_speed, stance_side: if side == "l" { 0 } else { 1 }, angles, stance_penetration_fraction })
+}
+
+fn load_sim(src: &ModelSource) -> Result<SimParams> {
+    let (file, t) = open(src, "simulation.toml")?;
+    let r = Reader::new(&file, &t);
+    r.format_version()?;
+    let p = SimParams {
+        dt: r.f64("dt", Range::positive(0.01))?,
+        hip_height_min: r.f64("hip_height_min", Range::closed(0.0, 2.0))?,
+        trunk_pitch_max: r.f64("trunk_pitch_max_deg", Range::positive(180.0))?.to_radians(),
+    };
+    r.finish()?;
+    Ok(p)
+}

@@ -1,0 +1,131 @@
+//! Hill-type muscle-tendon unit of GH2010 (reference B.2-B.4): curves, lengths and lever arms,
+//! contraction and activation dynamics. Pure functions of scalars; `sim` owns the states.
+
+use crate::model::{MuscleParams, MuscleShared};
+
+/// Force-length factor f_L = exp(c |(l_ce - l_opt)/(w l_opt)|^3), floored at `f_l_min` (B.3).
+#[inline]
+pub fn force_length(l_ce_norm: f64, sh: &MuscleShared) -> f64 {
+    let x = ((l_ce_norm - 1.0) / sh.w).abs();
+    (sh.c * x * x * x).exp().max(sh.f_l_min)
+}
+
+/// Series elastic force F_SE = F_max (eps/eps_ref)^2 for eps > 0 [N].
+#[inline]
+pub fn series_force(l_se: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
+    let eps = (l_se - m.l_slack) / m.l_slack;
+    if eps > 0.0 {
+        let e = eps / sh.eps_ref;
+        m.f_max * e * e
+    } else {
+        0.0
+    }
+}
+
+/// Parallel elastic force, for l_ce > l_opt [N].
+#[inline]
+pub fn parallel_force(l_ce: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
+    if l_ce > m.l_opt {
+        let e = (l_ce - m.l_opt) / (sh.eps_pe * m.l_opt);
+        m.f_max * e * e
+    } else {
+        0.0
+    }
+}
+
+/// Buffer elastic force, for l_ce < (1 - w) l_opt [N].
+#[inline]
+pub fn buffer_force(l_ce: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
+    let l_min = (1.0 - sh.w) * m.l_opt;
+    if l_ce < l_min {
+        let e = (l_min - l_ce) / (sh.eps_be * m.l_opt);
+        m.f_max * e * e
+    } else {
+        0.0
+    }
+}
+
+/// Forward force-velocity law f_V(v), v in l_opt * v_max per second, negative for shortening (B.3).
+pub fn force_velocity(v: f64, sh: &MuscleShared) -> f64 {
+    if v <= 0.0 {
+        (1.0 + v) / (1.0 - sh.k * v)
+    } else {
+        sh.n + (sh.n - 1.0) * (v - 1.0) / (7.56 * sh.k * v + 1.0)
+    }
+}
+
+/// Inverse force-velocity law v(f_V), with f_V clamped to [0, f_v_max] (B.3, F6).
+#[inline]
+pub fn inverse_force_velocity(f_v: f64, sh: &MuscleShared) -> f64 {
+    let f = f_v.clamp(0.0, sh.f_v_max);
+    if f < 1.0 {
+        (f - 1.0) / (sh.k * f + 1.0)
+    } else {
+        (f - 1.0) / (7.56 * sh.k * (sh.n - f) + sh.n - 1.0)
+    }
+}
+
+/// Musculotendon length from interior joint angles [ankle, knee, hip] [m] (B.4).
+#[inline]
+pub fn mtu_length(m: &MuscleParams, phi: &[f64; 3]) -> f64 {
+    let mut l = m.l_opt + m.l_slack;
+    for j in &m.joints {
+        let p = phi[j.joint];
+        let d = if j.variable { (p - j.phi_max).sin() - (j.phi_ref - j.phi_max).sin() } else { p - j.phi_ref };
+        l += j.s * j.rho * j.r0 * d;
+    }
+    l
+}
+
+/// Lever arm r(phi) at one crossing [m] (B.4).
+#[inline]
+pub fn lever_arm(j: &crate::model::MuscleJoint, phi: f64) -> f64 {
+    if j.variable { j.r0 * (phi - j.phi_max).cos() } else { j.r0 }
+}
+
+/// Result of one contraction-dynamics evaluation.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MuscleEval {
+    /// muscle force F_m = F_SE [N]
+    pub force: f64,
+    /// fiber velocity dl_ce/dt [m/s]
+    pub v_ce: f64,
+}
+
+/// Muscle force and fiber velocity from activation, fiber length and MTU length (B.3, F5).
+#[inline]
+pub fn contraction(act: f64, l_ce: f64, l_mtu: f64, m: &MuscleParams, sh: &MuscleShared) -> MuscleEval {
+    let f_se = series_force(l_mtu - l_ce, m, sh);
+    let f_be = buffer_force(l_ce, m, sh);
+    let f_pe = parallel_force(l_ce, m, sh);
+    let f_l = force_length(l_ce / m.l_opt, sh);
+    // the PE is scaled by f_V together with the CE, as in the Simulink block (F5)
+    let f_v = (f_se + f_be) / (act * m.f_max * f_l + f_pe);
+    let v = inverse_force_velocity(f_v, sh);
+    MuscleEval { force: f_se, v_ce: v * m.v_max * m.l_opt }
+}
+
+/// Fiber length in static equilibrium (f_V = 1) at activation `act` (F15), by bisection: the
+/// residual F_SE + F_BE - A F_max f_L - F_PE falls monotonically enough for a bracketing search,
+/// and this runs once per muscle at start-up.
+pub fn equilibrium_fiber_length(act: f64, l_mtu: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
+    let g = |l: f64| {
+        series_force(l_mtu - l, m, sh) + buffer_force(l, m, sh) - act * m.f_max * force_length(l / m.l_opt, sh) - parallel_force(l, m, sh)
+    };
+    let (mut lo, mut hi) = (1e-6 * m.l_opt, l_mtu.max(2e-6 * m.l_opt));
+    if g(hi) > 0.0 {
+        return hi;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if g(mid) > 0.0 { lo = mid } else { hi = mid }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Exact first-order activation update over `dt` for a stimulation held constant (B.3):
+/// A(t + dt) = S + (A - S) exp(-dt/tau).
+#[inline]
+pub fn activation_step(act: f64, stim: f64, decay: f64) -> f64 {
+    stim + (act - stim) * decay
+}

@@ -1,0 +1,695 @@
+//! Simulation: `Data` (all mutable state), one accepted step, rollouts, gait events and summaries.
+//!
+//! One step at time t_n, in order:
+//!   1. kinematics of q_n, v_n;
+//!   2. ground contact (A.4) and soft joint limits (A.3): spring parts explicit, damping parts
+//!      collected into a matrix D and integrated implicitly;
+//!   3. muscle forces and fiber velocities from the muscle states (B.3);
+//!   4. sensors into the delay lines, gait state, reflex stimulations (C);
+//!   5. (M + dt D) v_{n+1} = M v_n + dt Q,  q_{n+1} = q_n + dt v_{n+1} (semi-implicit Euler);
+//!   6. activation (exact for a held stimulation) and fiber length (explicit Euler) advance;
+//!   7. stick-slip latches switch.
+//! Every memory (delays, activations, fiber lengths, gait state, latches) advances exactly once
+//! per accepted step, never per force evaluation (reference E.3).
+
+use crate::controller::{sensor, ControllerData};
+use crate::mechanics::{self, joint_map, Chain, Kinematics, LEG_DOF, NQ};
+use crate::model::{Model, MUSCLE_NAMES, SIDES};
+use crate::muscle;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Why a run ended early.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Status {
+    /// still going
+    Running,
+    /// fell: hip too low
+    HipTooLow,
+    /// fell: trunk pitch beyond the limit
+    TrunkPitch,
+    /// the state became non-finite or the mass matrix lost definiteness
+    Diverged,
+}
+
+impl Status {
+    /// Reason string for summaries; None while running.
+    pub fn reason(&self) -> Option<&'static str> {
+        match self {
+            Status::Running => None,
+            Status::HipTooLow => Some("hip_below_threshold"),
+            Status::TrunkPitch => Some("trunk_pitch_limit"),
+            Status::Diverged => Some("diverged"),
+        }
+    }
+}
+
+/// Stick-slip latch of one contact point.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ContactPoint {
+    /// true while sliding (also out of contact)
+    pub sliding: bool,
+    /// anchor x of stiction [m]
+    pub x0: f64,
+    /// applied force [N]
+    pub force: [f64; 2],
+}
+
+/// A gait event: touchdown or lift-off of one leg.
+#[derive(Clone, Copy, Debug)]
+pub struct Event {
+    /// time [s]
+    pub t: f64,
+    /// 0 left, 1 right
+    pub side: usize,
+    /// true for touchdown
+    pub touchdown: bool,
+    /// ankle x of this leg [m]
+    pub x_ankle: f64,
+    /// ankle x of the other leg [m]
+    pub x_ankle_other: f64,
+}
+
+/// Debounced contact per leg, for gait events (not the controller's flag).
+#[derive(Clone, Copy, Debug, Default)]
+struct EventLeg {
+    state: bool,
+    pending: Option<(f64, f64, f64)>,
+}
+
+/// Minimum time a contact change must persist to count as a gait event [s]: filters flicker of a
+/// grazing foot without shifting the event time (the event is dated at the start of the change).
+pub const EVENT_DEBOUNCE: f64 = 0.02;
+
+/// Everything that changes during a simulation. Built by [`Data::new`]; `step` allocates nothing.
+#[derive(Clone, Debug)]
+pub struct Data {
+    /// time [s]
+    pub time: f64,
+    /// steps taken
+    pub n_steps: u64,
+    /// generalized coordinates (see mechanics)
+    pub q: [f64; NQ],
+    /// generalized velocities
+    pub v: [f64; NQ],
+    /// kinematics of the current state
+    pub kin: Kinematics,
+    /// fiber length [side][muscle] [m]
+    pub l_ce: [[f64; 7]; 2],
+    /// activation [side][muscle]
+    pub act: [[f64; 7]; 2],
+    /// stimulation of the last step [side][muscle]
+    pub stim: [[f64; 7]; 2],
+    /// muscle force [side][muscle] [N]
+    pub force: [[f64; 7]; 2],
+    /// fiber velocity [side][muscle] [m/s]
+    pub v_ce: [[f64; 7]; 2],
+    /// MTU length [side][muscle] [m]
+    pub l_mtu: [[f64; 7]; 2],
+    /// contact points [side][heel, ball]
+    pub contact: [[ContactPoint; 2]; 2],
+    /// joint-limit torque [side][ankle, knee, hip] [Nm]
+    pub tau_limit: [[f64; 3]; 2],
+    /// muscle joint torque [side][ankle, knee, hip] [Nm]
+    pub tau_muscle: [[f64; 3]; 2],
+    /// controller memory
+    pub ctrl: ControllerData,
+    /// run status
+    pub status: Status,
+    /// gait events so far
+    pub events: Vec<Event>,
+    ev: [EventLeg; 2],
+    /// HAT COM x at the start [m]
+    pub x_com0: f64,
+    /// sensor vector of the last step
+    pub sensors: [f64; sensor::N],
+    /// external force on the HAT COM [N] (zero unless a caller sets it)
+    pub f_ext_hat: [f64; 2],
+    // scratch
+    mm: [[f64; NQ]; NQ],
+    qf: [f64; NQ],
+    decay: f64,
+}
+
+/// Trunk pitch from vertical, forward positive [rad].
+#[inline]
+pub fn theta_trunk(q: &[f64; NQ]) -> f64 {
+    -q[mechanics::HAT_DOF]
+}
+
+impl Data {
+    /// Initial state (A.5) with fiber lengths in static equilibrium (F15).
+    pub fn new(m: &Model) -> Data {
+        let mut d = Data {
+            time: 0.0,
+            n_steps: 0,
+            q: [0.0; NQ],
+            v: [0.0; NQ],
+            kin: Kinematics::default(),
+            l_ce: [[0.0; 7]; 2],
+            act: [[m.muscle_shared.act_init; 7]; 2],
+            stim: [[m.controller.spec.s_min; 7]; 2],
+            force: [[0.0; 7]; 2],
+            v_ce: [[0.0; 7]; 2],
+            l_mtu: [[0.0; 7]; 2],
+            contact: [[ContactPoint { sliding: true, x0: 0.0, force: [0.0; 2] }; 2]; 2],
+            tau_limit: [[0.0; 3]; 2],
+            tau_muscle: [[0.0; 3]; 2],
+            ctrl: ControllerData::new(&m.controller, m.sim.dt),
+            status: Status::Running,
+            events: Vec::new(),
+            ev: [EventLeg::default(); 2],
+            x_com0: 0.0,
+            sensors: [0.0; sensor::N],
+            f_ext_hat: [0.0; 2],
+            mm: [[0.0; NQ]; NQ],
+            qf: [0.0; NQ],
+            decay: (-m.sim.dt / m.muscle_shared.tau_act).exp(),
+        };
+        d.set_initial_pose(m);
+        d
+    }
+
+    fn set_initial_pose(&mut self, m: &Model) {
+        let init = &m.init;
+        let st = init.stance_side;
+        let sw = 1 - st;
+        let [pa, pk, ph] = init.angles[st];
+        // stance foot flat: psi_f = 0; then up the chain (A.2)
+        let psi_f = 0.0;
+        let psi_s = pa - FRAC_PI_2 + psi_f;
+        let psi_t = psi_s + (PI - pk);
+        let psi_h = psi_t - (PI - ph);
+        let [qa, qk, qh] = init.angles[sw];
+        let psi_t2 = psi_h + (PI - qh);
+        let psi_s2 = psi_t2 - (PI - qk);
+        let psi_f2 = psi_s2 + FRAC_PI_2 - qa;
+        let mut q = [0.0; NQ];
+        q[2] = psi_h;
+        let (ts, tw) = (LEG_DOF[st], LEG_DOF[sw]);
+        q[ts] = psi_t;
+        q[ts + 1] = psi_s;
+        q[ts + 2] = psi_f;
+        q[tw] = psi_t2;
+        q[tw + 1] = psi_s2;
+        q[tw + 2] = psi_f2;
+        // stance ankle at x = 0, the flat foot sunk by the static penetration of two points
+        let delta = init.stance_penetration_fraction * m.body_weight() / (2.0 * m.contact.stiffness_y);
+        let ground = m.terrain.height(0.0);
+        let hip_above_ankle = m.thigh.length * psi_t.cos() + m.shank.length * psi_s.cos();
+        let hip_behind = -(m.thigh.length * psi_t.sin() + m.shank.length * psi_s.sin());
+        q[0] = hip_behind;
+        q[1] = ground - delta + hip_above_ankle;
+        let mut v = [0.0; NQ];
+        v[0] = init.forward_speed;
+        self.q = q;
+        self.v = v;
+        mechanics::kinematics(m, &self.q, &self.v, &mut self.kin);
+        for side in 0..2 {
+            for mi in 0..7 {
+                let mp = &m.muscles[mi];
+                let l = muscle::mtu_length(mp, &self.kin.phi[side]);
+                self.l_mtu[side][mi] = l;
+                self.l_ce[side][mi] = muscle::equilibrium_fiber_length(self.act[side][mi], l, mp, &m.muscle_shared);
+            }
+            for p in 0..2 {
+                let x = self.kin.contact[side][p].pos(self.kin.hip)[0];
+                self.contact[side][p].x0 = x;
+            }
+        }
+        self.x_com0 = self.kin.com[0].pos(self.kin.hip)[0];
+        // controller start: contact flags as the feet are now
+        let mut s = [0.0; sensor::N];
+        for side in 0..2 {
+            let on = (0..2).any(|p| {
+                let pos = self.kin.contact[side][p].pos(self.kin.hip);
+                m.terrain.height(pos[0]) - pos[1] > 0.0
+            });
+            s[side * sensor::PER_LEG + sensor::CONTACT] = if on { 1.0 } else { 0.0 };
+            self.ev[side].state = on;
+        }
+        self.ctrl.reset(&s);
+        for side in 0..2 {
+            for mi in 0..7 {
+                let ev = muscle::contraction(self.act[side][mi], self.l_ce[side][mi], self.l_mtu[side][mi], &m.muscles[mi], &m.muscle_shared);
+                self.force[side][mi] = ev.force;
+            }
+        }
+    }
+
+    /// Reserve room for the gait events of a run of `duration` seconds, so stepping never allocates.
+    pub fn reserve_events(&mut self, duration: f64) {
+        self.events.reserve((duration * 8.0) as usize + 16);
+    }
+
+    /// HAT COM x [m].
+    pub fn x_com(&self) -> f64 {
+        self.kin.com[0].pos(self.kin.hip)[0]
+    }
+}
+
+/// Advance one accepted step of `m.sim.dt`. Sets `d.status` on a fall or divergence.
+pub fn step(m: &Model, d: &mut Data) {
+    let dt = m.sim.dt;
+    let bw = m.body_weight();
+    mechanics::kinematics(m, &d.q, &d.v, &mut d.kin);
+    let k = &d.kin;
+
+    // --- ground contact (A.4): explicit springs, implicit dampers
+    let mut damp = [[0.0; NQ]; NQ];
+    let mut qf = [0.0; NQ];
+    let c = &m.contact;
+    let mut leg_fy = [0.0; 2];
+    let mut pt_vel = [[[0.0; 2]; 2]; 2];
+    let mut pt_pos = [[[0.0; 2]; 2]; 2];
+    let mut pt_damp = [[[0.0; 2]; 2]; 2];
+    let mut pt_f0 = [[[0.0; 2]; 2]; 2];
+    for side in 0..2 {
+        for p in 0..2 {
+            let ch: &Chain = &k.contact[side][p];
+            let pos = ch.pos(k.hip);
+            let vel = ch.vel(&d.v);
+            pt_pos[side][p] = pos;
+            pt_vel[side][p] = vel;
+            let (h, slope) = m.terrain.height_slope(pos[0]);
+            let delta = h - pos[1];
+            let cp = &mut d.contact[side][p];
+            if delta <= 0.0 {
+                cp.sliding = true;
+                cp.x0 = pos[0];
+                continue;
+            }
+            let delta_dot = slope * vel[0] - vel[1];
+            let fy = c.stiffness_y * delta * (1.0 + delta_dot / c.max_relax_speed_y);
+            if fy <= 0.0 {
+                cp.sliding = true;
+                cp.x0 = pos[0];
+                continue;
+            }
+            let cy = c.stiffness_y * delta / c.max_relax_speed_y;
+            // explicit part kδ + c_y h' ẋ; the -c_y ẏ part is implicit
+            let fy0 = c.stiffness_y * delta + cy * slope * vel[0];
+            let (fx0, cx) = if cp.sliding {
+                (-vel[0].signum() * c.mu_slide * fy, 0.0)
+            } else {
+                let dx = pos[0] - cp.x0;
+                (-c.stiffness_x * dx, c.stiffness_x * dx.abs() / c.max_relax_speed_x)
+            };
+            pt_f0[side][p] = [fx0, fy0];
+            pt_damp[side][p] = [cx, cy];
+            ch.apply([fx0, fy0], &mut qf);
+            ch.add_damping(cx, cy, &mut damp);
+            leg_fy[side] += fy;
+        }
+    }
+
+    // --- soft joint limits (A.3)
+    let lim = &m.limits;
+    for side in 0..2 {
+        for j in 0..3 {
+            let phi = k.phi[side][j];
+            let rate = k.phi_dot[side][j];
+            let (lo, hi) = lim.bounds[j];
+            let dphi = match (lo, hi) {
+                (_, Some(h)) if phi > h => phi - h,
+                (Some(l), _) if phi < l => phi - l,
+                _ => {
+                    d.tau_limit[side][j] = 0.0;
+                    continue;
+                }
+            };
+            let bracket = 1.0 + dphi.signum() * rate / lim.max_relax_speed;
+            if bracket <= 0.0 {
+                d.tau_limit[side][j] = 0.0;
+                continue;
+            }
+            let tau0 = -lim.stiffness * dphi;
+            let cdamp = lim.stiffness * dphi.abs() / lim.max_relax_speed;
+            d.tau_limit[side][j] = tau0 - cdamp * rate;
+            let map = joint_map(LEG_DOF[side], j);
+            for (da, sa) in map {
+                qf[da] += sa * tau0;
+                for (db, sb) in map {
+                    damp[da][db] += cdamp * sa * sb;
+                }
+            }
+        }
+    }
+
+    // --- muscles (B.3-B.4)
+    let sh = &m.muscle_shared;
+    for side in 0..2 {
+        let phi = k.phi[side];
+        let mut tau = [0.0; 3];
+        for mi in 0..7 {
+            let mp = &m.muscles[mi];
+            let l_mtu = muscle::mtu_length(mp, &phi);
+            let ev = muscle::contraction(d.act[side][mi], d.l_ce[side][mi], l_mtu, mp, sh);
+            d.l_mtu[side][mi] = l_mtu;
+            d.force[side][mi] = ev.force;
+            d.v_ce[side][mi] = ev.v_ce;
+            for jp in &mp.joints {
+                tau[jp.joint] -= jp.s * muscle::lever_arm(jp, phi[jp.joint]) * ev.force;
+            }
+        }
+        d.tau_muscle[side] = tau;
+    }
+    mechanics::apply_joint_torques(&d.tau_muscle, &mut qf);
+
+    // --- sensors, gait state, reflexes (C)
+    for side in 0..2 {
+        let o = side * sensor::PER_LEG;
+        for mi in 0..7 {
+            d.sensors[o + sensor::force(mi)] = d.force[side][mi] / m.muscles[mi].f_max;
+            d.sensors[o + sensor::length(mi)] = d.l_ce[side][mi] / m.muscles[mi].l_opt;
+        }
+        d.sensors[o + sensor::KNEE_ANGLE] = k.phi[side][1];
+        d.sensors[o + sensor::KNEE_VEL] = k.phi_dot[side][1];
+        d.sensors[o + sensor::LOAD] = leg_fy[side] / bw;
+        d.sensors[o + sensor::CONTACT] = if leg_fy[side] > m.controller.spec.gait.contact_threshold { 1.0 } else { 0.0 };
+    }
+    d.sensors[sensor::THETA] = theta_trunk(&d.q);
+    d.sensors[sensor::THETA_DOT] = -d.v[mechanics::HAT_DOF];
+    d.ctrl.step(&d.sensors, &mut d.stim);
+
+    // --- gait events (debounced actual contact)
+    let x_ankle = [k.ankle[0].pos(k.hip)[0], k.ankle[1].pos(k.hip)[0]];
+    for side in 0..2 {
+        let raw = leg_fy[side] > 0.0;
+        let e = &mut d.ev[side];
+        if raw == e.state {
+            e.pending = None;
+        } else {
+            let (t0, xa, xo) = *e.pending.get_or_insert((d.time, x_ankle[side], x_ankle[1 - side]));
+            if d.time - t0 >= EVENT_DEBOUNCE - 1e-12 {
+                e.state = raw;
+                e.pending = None;
+                if d.events.len() < d.events.capacity() {
+                    d.events.push(Event { t: t0, side, touchdown: raw, x_ankle: xa, x_ankle_other: xo });
+                }
+            }
+        }
+    }
+
+    // --- external force on the HAT
+    if d.f_ext_hat != [0.0, 0.0] {
+        k.com[0].apply(d.f_ext_hat, &mut qf);
+    }
+
+    // --- rigid-body step
+    mechanics::mass_matrix(m, k, &mut d.mm);
+    mechanics::bias_and_gravity(m, k, &d.v, &mut qf);
+    let mut rhs = [0.0; NQ];
+    for i in 0..NQ {
+        let mut s = dt * qf[i];
+        for j in 0..NQ {
+            s += d.mm[i][j] * d.v[j];
+            d.mm[i][j] += dt * damp[i][j];
+        }
+        rhs[i] = s;
+    }
+    d.qf = qf;
+    if !mechanics::solve_spd(&mut d.mm, &mut rhs) || rhs.iter().any(|x| !x.is_finite()) {
+        d.status = Status::Diverged;
+        return;
+    }
+    let v_old = d.v;
+    d.v = rhs;
+    for i in 0..NQ {
+        d.q[i] += dt * d.v[i];
+    }
+
+    // --- applied contact forces and stick-slip latches
+    for side in 0..2 {
+        for p in 0..2 {
+            let cp = &mut d.contact[side][p];
+            let [cx, cy] = pt_damp[side][p];
+            if cy == 0.0 {
+                cp.force = [0.0, 0.0];
+                continue;
+            }
+            let ch = &k.contact[side][p];
+            let vn = ch.vel(&d.v);
+            let f = [pt_f0[side][p][0] - cx * vn[0], pt_f0[side][p][1] - cy * vn[1]];
+            cp.force = f;
+            let x_new = pt_pos[side][p][0] + dt * vn[0];
+            if cp.sliding {
+                // the latch closes when the speed falls below v_lim, or when the sliding
+                // velocity changed sign within the step (it passed through zero)
+                let v0 = pt_vel[side][p][0];
+                if vn[0].abs() < c.v_stick || vn[0] * v0 < 0.0 {
+                    cp.sliding = false;
+                    cp.x0 = x_new;
+                } else {
+                    cp.x0 = x_new;
+                }
+            } else if f[0].abs() > c.mu_stick * f[1].max(0.0) {
+                cp.sliding = true;
+                cp.x0 = x_new;
+            }
+        }
+    }
+    let _ = v_old;
+
+    // --- muscle states
+    for side in 0..2 {
+        for mi in 0..7 {
+            d.act[side][mi] = muscle::activation_step(d.act[side][mi], d.stim[side][mi], d.decay);
+            let l = d.l_ce[side][mi] + dt * d.v_ce[side][mi];
+            d.l_ce[side][mi] = l.max(1e-3 * m.muscles[mi].l_opt);
+        }
+    }
+
+    d.time += dt;
+    d.n_steps += 1;
+
+    // --- termination
+    if d.q.iter().chain(d.v.iter()).any(|x| !x.is_finite()) {
+        d.status = Status::Diverged;
+        return;
+    }
+    let hip_h = d.q[1] - m.terrain.height(d.q[0]);
+    if hip_h < m.sim.hip_height_min {
+        d.status = Status::HipTooLow;
+    } else if theta_trunk(&d.q).abs() > m.sim.trunk_pitch_max {
+        d.status = Status::TrunkPitch;
+    }
+}
+
+/// Gait summary of a run (the keys of `summary.json`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Summary {
+    /// completed the requested duration without falling
+    pub walked: bool,
+    /// None, or why the run ended
+    pub fall_reason: Option<String>,
+    /// simulated time [s]
+    pub sim_time: f64,
+    /// forward travel of the HAT COM [m]
+    pub distance: f64,
+    /// distance / sim_time [m/s]
+    pub mean_speed: f64,
+    /// touchdowns after the start
+    pub steps: usize,
+    /// mean distance between the ankles at touchdown [m]
+    pub step_length: f64,
+    /// steps per minute
+    pub cadence: f64,
+    /// mean stance time / stride time
+    pub stance_fraction: f64,
+    /// mean stride time [s]
+    pub stride_time: f64,
+    /// integration steps taken
+    pub n_steps: u64,
+}
+
+/// Summarize a finished run.
+pub fn summarize(m: &Model, d: &Data, duration: f64) -> Summary {
+    let _ = m;
+    let ev = &d.events;
+    let tds: Vec<&Event> = ev.iter().filter(|e| e.touchdown).collect();
+    let steps = tds.len();
+    let step_length = if steps > 0 { tds.iter().map(|e| e.x_ankle - e.x_ankle_other).sum::<f64>() / steps as f64 } else { 0.0 };
+    let cadence = if steps >= 2 { (steps - 1) as f64 / (tds[steps - 1].t - tds[0].t) * 60.0 } else { 0.0 };
+    // stride: touchdown to next touchdown of the same leg, with its lift-off between
+    let (mut sf_sum, mut st_sum, mut n) = (0.0, 0.0, 0usize);
+    for side in 0..2 {
+        let es: Vec<&Event> = ev.iter().filter(|e| e.side == side).collect();
+        for w in es.windows(3) {
+            if w[0].touchdown && !w[1].touchdown && w[2].touchdown {
+                let stride = w[2].t - w[0].t;
+                sf_sum += (w[1].t - w[0].t) / stride;
+                st_sum += stride;
+                n += 1;
+            }
+        }
+    }
+    let distance = d.x_com() - d.x_com0;
+    let sim_time = d.time;
+    Summary {
+        walked: d.status == Status::Running && sim_time >= duration - 0.5 * m.sim.dt,
+        fall_reason: d.status.reason().map(String::from),
+        sim_time,
+        distance,
+        mean_speed: if sim_time > 0.0 { distance / sim_time } else { 0.0 },
+        steps,
+        step_length,
+        cadence,
+        stance_fraction: if n > 0 { sf_sum / n as f64 } else { 0.0 },
+        stride_time: if n > 0 { st_sum / n as f64 } else { 0.0 },
+        n_steps: d.n_steps,
+    }
+}
+
+/// Recorded channels, channel-major, preallocated for the whole run.
+#[derive(Clone, Debug)]
+pub struct Trajectory {
+    /// channel names
+    pub names: Vec<String>,
+    /// one column per channel
+    pub columns: Vec<Vec<f64>>,
+}
+
+/// Names of the generalized coordinates.
+pub const Q_NAMES: [&str; NQ] = ["x_hip", "y_hip", "psi_hat", "psi_thigh_l", "psi_shank_l", "psi_foot_l", "psi_thigh_r", "psi_shank_r", "psi_foot_r"];
+
+impl Trajectory {
+    /// Channel layout, with room for `n` samples.
+    pub fn new(n: usize) -> Trajectory {
+        let mut names: Vec<String> = vec!["time".into()];
+        names.extend(Q_NAMES.iter().map(|s| format!("q_{}", s)));
+        names.extend(Q_NAMES.iter().map(|s| format!("qd_{}", s)));
+        for side in SIDES {
+            for j in ["ankle", "knee", "hip"] {
+                names.push(format!("phi_{}_{}", j, side));
+            }
+        }
+        names.push("theta_trunk".into());
+        for what in ["stim", "act", "force", "lce"] {
+            for side in SIDES {
+                for mname in MUSCLE_NAMES {
+                    names.push(format!("{}_{}_{}", what, mname, side));
+                }
+            }
+        }
+        for side in SIDES {
+            names.push(format!("grf_x_{}", side));
+            names.push(format!("grf_y_{}", side));
+        }
+        for side in SIDES {
+            names.push(format!("stance_{}", side));
+        }
+        names.push("x_com".into());
+        for side in SIDES {
+            for j in ["ankle", "knee", "hip"] {
+                names.push(format!("tau_{}_{}", j, side));
+            }
+        }
+        let columns = names.iter().map(|_| Vec::with_capacity(n)).collect();
+        Trajectory { names, columns }
+    }
+
+    /// Append the current sample. Kinematics and muscle forces are re-evaluated at the recorded
+    /// state so every channel of a sample belongs to the same instant; stimulations are the ones
+    /// held over the step that ended here, and ground forces the ones applied during it.
+    pub fn record(&mut self, m: &Model, d: &Data) {
+        let mut kin = Kinematics::default();
+        mechanics::kinematics(m, &d.q, &d.v, &mut kin);
+        let mut force = [[0.0; 7]; 2];
+        for side in 0..2 {
+            for mi in 0..7 {
+                let l_mtu = muscle::mtu_length(&m.muscles[mi], &kin.phi[side]);
+                force[side][mi] = muscle::contraction(d.act[side][mi], d.l_ce[side][mi], l_mtu, &m.muscles[mi], &m.muscle_shared).force;
+            }
+        }
+        let mut c = 0;
+        let mut put = |x: f64, cols: &mut Vec<Vec<f64>>| {
+            cols[c].push(x);
+            c += 1;
+        };
+        let cols = &mut self.columns;
+        put(d.time, cols);
+        for i in 0..NQ {
+            put(d.q[i], cols);
+        }
+        for i in 0..NQ {
+            put(d.v[i], cols);
+        }
+        for side in 0..2 {
+            for j in 0..3 {
+                put(kin.phi[side][j], cols);
+            }
+        }
+        put(theta_trunk(&d.q), cols);
+        for arr in [&d.stim, &d.act, &force, &d.l_ce] {
+            for side in 0..2 {
+                for mi in 0..7 {
+                    put(arr[side][mi], cols);
+                }
+            }
+        }
+        for side in 0..2 {
+            let f = [d.contact[side][0].force, d.contact[side][1].force];
+            put(f[0][0] + f[1][0], cols);
+            put(f[0][1] + f[1][1], cols);
+        }
+        for side in 0..2 {
+            put(if d.ctrl.gait[side].stance { 1.0 } else { 0.0 }, cols);
+        }
+        put(kin.com[0].pos(kin.hip)[0], cols);
+        for side in 0..2 {
+            for j in 0..3 {
+                put(d.tau_muscle[side][j] + d.tau_limit[side][j], cols);
+            }
+        }
+    }
+}
+
+/// Options for a rollout.
+#[derive(Clone, Debug)]
+pub struct RolloutOpts {
+    /// simulated duration [s]
+    pub duration: f64,
+    /// record a trajectory
+    pub record: bool,
+    /// sample interval of the trajectory [s]; rounded to whole steps
+    pub record_dt: f64,
+}
+
+impl Default for RolloutOpts {
+    fn default() -> Self {
+        RolloutOpts { duration: 10.0, record: false, record_dt: 0.001 }
+    }
+}
+
+/// Result of a rollout.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// gait summary
+    pub summary: Summary,
+    /// trajectory, when recorded
+    pub trajectory: Option<Trajectory>,
+    /// final data
+    pub data: Data,
+}
+
+/// Simulate from the initial state for `opts.duration` or until a fall.
+pub fn rollout(m: &Model, opts: &RolloutOpts) -> Outcome {
+    let mut d = Data::new(m);
+    d.reserve_events(opts.duration);
+    let n_total = (opts.duration / m.sim.dt).round() as u64;
+    let every = ((opts.record_dt / m.sim.dt).round() as u64).max(1);
+    let mut traj = if opts.record { Some(Trajectory::new((n_total / every) as usize + 2)) } else { None };
+    if let Some(t) = traj.as_mut() {
+        t.record(m, &d);
+    }
+    while d.n_steps < n_total && d.status == Status::Running {
+        step(m, &mut d);
+        if d.n_steps % every == 0 && d.status != Status::Diverged {
+            if let Some(t) = traj.as_mut() {
+                t.record(m, &d);
+            }
+        }
+    }
+    let summary = summarize(m, &d, opts.duration);
+    Outcome { summary, trajectory: traj, data: d }
+}

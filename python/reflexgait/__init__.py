@@ -1,0 +1,291 @@
+"""reflexgait: the Geyer & Herr 2010 neuromuscular reflex walking model.
+
+The simulation runs in a compiled Rust core (:mod:`reflexgait._core`); this package adds
+the Python API, file output and the ``reflexgait`` command line.
+
+Example:
+    >>> import reflexgait
+    >>> result = reflexgait.simulate(duration=2.0)
+    >>> {"walked", "distance", "mean_speed"} <= result.summary.keys()
+    True
+    >>> result.trajectory["time"].shape == result.trajectory["x_com"].shape
+    True
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from importlib import metadata as _metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reflexgait import _core
+from reflexgait._core import ConfigError
+from reflexgait.io import atomic_open, atomic_savez, atomic_write_text, json_safe
+
+__all__ = [
+    "ConfigError",
+    "SimResult",
+    "simulate",
+    "list_controllers",
+    "list_params",
+    "default_params",
+    "__version__",
+]
+
+try:
+    __version__: str = _metadata.version("reflexgait")
+except _metadata.PackageNotFoundError:  # running from a source tree without an install
+    __version__ = "0.0.0+unknown"
+
+StrPath = str | os.PathLike[str]
+
+#: File names written by :meth:`SimResult.save`.
+SUMMARY_FILE = "summary.json"
+TRAJECTORY_CSV = "trajectory.csv"
+TRAJECTORY_NPZ = "trajectory.npz"
+CONFIG_FILE = "config.resolved.toml"
+
+
+class SimResult:
+    """Outcome of one simulated walk.
+
+    Attributes:
+        summary: Scalar gait measures: ``walked`` (bool), ``fall_reason`` (str or None),
+            ``sim_time`` [s], ``distance`` [m], ``mean_speed`` [m/s], ``steps``,
+            ``step_length`` [m], ``cadence``, ``stance_fraction``, and possibly more.
+        trajectory: Channel name -> 1-D float64 array of shape ``(n_samples,)``, in the
+            core's channel order (``time`` first), or None if the run was not recorded.
+        config: The fully resolved configuration (model, controller, parameters) as TOML text;
+            saving it next to the outputs makes the run reproducible.
+    """
+
+    __slots__ = ("summary", "trajectory", "config")
+
+    def __init__(
+        self,
+        summary: dict[str, Any],
+        trajectory: Mapping[str, Any] | None,
+        config: str,
+    ) -> None:
+        self.summary: dict[str, Any] = dict(summary)
+        self.trajectory: dict[str, np.ndarray] | None = (
+            None
+            if trajectory is None
+            else {str(k): np.ascontiguousarray(v, dtype=np.float64).reshape(-1) for k, v in trajectory.items()}
+        )
+        self.config: str = config
+
+    def __repr__(self) -> str:
+        n = 0 if not self.trajectory else len(next(iter(self.trajectory.values())))
+        s = self.summary
+        return (
+            f"SimResult(walked={s.get('walked')!r}, sim_time={s.get('sim_time')!r}, "
+            f"distance={s.get('distance')!r}, samples={n})"
+        )
+
+    def save(self, out_dir: StrPath) -> Path:
+        """Write the result to ``out_dir``, creating it if needed.
+
+        Files (each written atomically, replacing any previous version):
+
+        - ``summary.json``: :attr:`summary`; non-finite numbers become ``null``.
+        - ``trajectory.csv``: a header row of channel names, then one row per sample (``%.9g``).
+        - ``trajectory.npz``: one array per channel, same names and order as the CSV.
+        - ``config.resolved.toml``: :attr:`config`.
+
+        The two trajectory files are skipped when the run was not recorded.
+
+        Args:
+            out_dir: Output directory.
+
+        Returns:
+            ``out_dir`` as a :class:`~pathlib.Path`.
+
+        Raises:
+            OSError: If the directory or a file cannot be written.
+        """
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+
+        # summary and resolved config
+        text = json.dumps(json_safe(self.summary), indent=2, allow_nan=False) + "\n"
+        atomic_write_text(out / SUMMARY_FILE, text)
+        atomic_write_text(out / CONFIG_FILE, self.config if self.config.endswith("\n") else self.config + "\n")
+
+        # trajectory, one column / member per channel
+        if self.trajectory is not None:
+            names = list(self.trajectory)
+            with atomic_open(out / TRAJECTORY_CSV, "w") as f:
+                f.write(",".join(names) + "\n")
+                if names:
+                    table = np.column_stack([self.trajectory[n] for n in names])
+                    np.savetxt(f, table, fmt="%.9g", delimiter=",")
+            atomic_savez(out / TRAJECTORY_NPZ, self.trajectory)
+        return out
+
+
+def simulate(
+    controller: str = "gh2010",
+    params: str | os.PathLike[str] | Mapping[str, float] | None = None,
+    duration: float = 10.0,
+    model: StrPath | None = None,
+    *,
+    overrides: Mapping[str, float] | None = None,
+    dt: float | None = None,
+    record: bool = True,
+    terrain: str | None = None,
+) -> SimResult:
+    """Simulate the reflex walker from its initial state for ``duration`` seconds.
+
+    The run stops early if the model falls; ``summary["walked"]`` tells which.
+
+    Args:
+        controller: A shipped controller name (see :func:`list_controllers`) or the path
+            of a controller TOML file.
+        params: Parameter values for the controller's free values. One of: None (the
+            controller's default set, see :func:`default_params`); the name of a shipped
+            set (see :func:`list_params`); the path of a params TOML file (a string
+            containing ``/`` or ending in ``.toml``, or a path object); or a mapping
+            parameter name -> value applied on top of the default set.
+        duration: Simulated time [s]; must be finite and > 0.
+        model: Model directory (holding ``model.toml`` and friends); None for the built-in
+            gh2010 model.
+        overrides: Parameter name -> value applied last, on top of ``params``.
+        dt: Integration time step [s]; None for the model's default.
+        record: Record the trajectory. With False only the summary is computed, which is
+            faster, and :attr:`SimResult.trajectory` is None.
+        terrain: Terrain specification passed to the core; None for flat ground.
+
+    Returns:
+        The :class:`SimResult`.
+
+    Raises:
+        ConfigError: If a name, file or value is rejected (a :class:`ValueError`); the
+            message names the file, key path and allowed range.
+        ValueError: If ``duration`` or ``dt`` is not a finite positive number.
+        FileNotFoundError: If a given model directory, controller file or params file does not exist.
+    """
+    duration = _positive_finite("duration", duration)
+    dt = None if dt is None else _positive_finite("dt", dt)
+
+    # model directory
+    model_arg: str | None = None
+    if model is not None:
+        model_path = Path(model)
+        if not model_path.exists():
+            raise FileNotFoundError(f"model directory not found: {model_path}")
+        if not model_path.is_dir():
+            raise NotADirectoryError(f"model must be a directory: {model_path}")
+        model_arg = str(model_path)
+
+    # controller: shipped name or file
+    if _is_path(controller):
+        controller_arg = _existing_file("controller file", controller)
+    else:
+        controller_arg = str(controller)
+        known = _core.builtin_controllers()
+        if controller_arg not in known:
+            raise ConfigError(f"unknown controller {controller_arg!r}; shipped controllers: {', '.join(known)}")
+
+    # params: default set, shipped set, file or mapping of values
+    merged: dict[str, float] = {}
+    params_arg: str | None = None
+    if isinstance(params, Mapping):
+        merged.update(_float_values("params", params))
+    elif params is not None:
+        params_arg = _existing_file("params file", params) if _is_path(params) else str(params)
+    if overrides is not None:
+        merged.update(_float_values("overrides", overrides))
+
+    summary, trajectory, config = _core.simulate(
+        model_arg,
+        controller_arg,
+        params_arg,
+        merged or None,
+        duration,
+        bool(record),
+        dt,
+        terrain,
+    )
+    return SimResult(summary, trajectory if record else None, config)
+
+
+def list_controllers() -> list[str]:
+    """Names of the shipped controllers, e.g. ``["appendix_d", "gh2010"]``."""
+    return list(_core.builtin_controllers())
+
+
+def list_params(controller: str = "gh2010") -> list[str]:
+    """Names of the parameter sets shipped for ``controller``.
+
+    Args:
+        controller: A shipped controller name.
+
+    Raises:
+        ConfigError: If the controller is unknown.
+    """
+    return list(_core.builtin_params(controller))
+
+
+def default_params(controller: str = "gh2010") -> str:
+    """Name of the parameter set ``controller`` uses when none is given.
+
+    Args:
+        controller: A shipped controller name.
+
+    Raises:
+        ConfigError: If the controller is unknown.
+    """
+    return str(_core.default_params(controller))
+
+
+# --- helpers
+
+
+def _is_path(value: object) -> bool:
+    """Whether a controller/params argument names a file rather than a shipped name."""
+    if isinstance(value, os.PathLike):
+        return True
+    if isinstance(value, str):
+        return "/" in value or os.sep in value or value.endswith(".toml")
+    return False
+
+
+def _existing_file(what: str, value: object) -> str:
+    path = Path(os.fspath(value))  # type: ignore[arg-type]
+    if not path.exists():
+        raise FileNotFoundError(f"{what} not found: {path}")
+    if path.is_dir():
+        raise IsADirectoryError(f"{what} is a directory: {path}")
+    return str(path)
+
+
+def _positive_finite(name: str, value: object) -> float:
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number > 0 [s], got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(x) or x <= 0.0:
+        raise ValueError(f"{name} must be a finite number > 0 [s], got {value!r}")
+    return x
+
+
+def _float_values(what: str, values: Mapping[str, Any]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for key, value in values.items():
+        if not isinstance(key, str):
+            raise ValueError(f"{what}: parameter names must be strings, got {key!r}")
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{what}.{key}: must be a number, got {value!r}") from None
+        if isinstance(value, bool) or not math.isfinite(x):
+            raise ValueError(f"{what}.{key}: must be a finite number, got {value!r}")
+        out[key] = x
+    return out

@@ -1,0 +1,144 @@
+"""Atomic file output.
+
+Every file reflexgait writes goes through these helpers: the content is written to a
+temporary file in the destination directory, flushed and fsynced, then moved over the
+destination with :func:`os.replace`. A reader therefore sees either the old file or the
+complete new one, never a partial write, even if the process is killed mid-way.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import secrets
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+__all__ = ["atomic_open", "atomic_write_text", "atomic_write_bytes", "atomic_savez", "json_safe"]
+
+StrPath = str | os.PathLike[str]
+
+
+@contextlib.contextmanager
+def atomic_open(path: StrPath, mode: str = "w", *, encoding: str = "utf-8") -> Iterator[IO[Any]]:
+    """Open a temporary file that replaces ``path`` when the block exits without error.
+
+    The temporary file lives in the same directory as ``path`` (so the final rename is
+    atomic) and is created with the usual ``0o666 & ~umask`` permissions. On error it is
+    removed and ``path`` is left untouched.
+
+    Args:
+        path: Destination file. Its directory must exist.
+        mode: ``"w"`` for text (UTF-8, ``\\n`` line endings) or ``"wb"`` for bytes.
+        encoding: Text encoding; ignored in binary mode.
+
+    Yields:
+        The open file object.
+
+    Raises:
+        ValueError: If ``mode`` is neither ``"w"`` nor ``"wb"``.
+        OSError: If the temporary file cannot be created or the rename fails.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_open: mode must be 'w' or 'wb', got {mode!r}")
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    fd = os.open(tmp, flags, 0o666)
+    try:
+        if mode == "w":
+            f: IO[Any] = os.fdopen(fd, "w", encoding=encoding, newline="\n")
+        else:
+            f = os.fdopen(fd, "wb")
+    except BaseException:
+        os.close(fd)
+        tmp.unlink(missing_ok=True)
+        raise
+    try:
+        with f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    _fsync_dir(path.parent)
+
+
+def atomic_write_text(path: StrPath, text: str, *, encoding: str = "utf-8") -> None:
+    """Write ``text`` to ``path`` atomically (see :func:`atomic_open`).
+
+    Args:
+        path: Destination file. Its directory must exist.
+        text: Content; ``\\n`` is written as is on every platform.
+        encoding: Text encoding.
+    """
+    with atomic_open(path, "w", encoding=encoding) as f:
+        f.write(text)
+
+
+def atomic_write_bytes(path: StrPath, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_open`).
+
+    Args:
+        path: Destination file. Its directory must exist.
+        data: Content.
+    """
+    with atomic_open(path, "wb") as f:
+        f.write(data)
+
+
+def atomic_savez(path: StrPath, arrays: Mapping[str, np.ndarray], *, compressed: bool = True) -> None:
+    """Save ``arrays`` as an ``.npz`` archive at ``path`` atomically.
+
+    The archive holds one member per key, in the mapping's order. Unlike
+    :func:`numpy.savez`, no ``.npz`` suffix is appended to ``path``.
+
+    Args:
+        path: Destination file. Its directory must exist.
+        arrays: Name -> array.
+        compressed: Use :func:`numpy.savez_compressed` (default) rather than :func:`numpy.savez`.
+    """
+    save = np.savez_compressed if compressed else np.savez
+    with atomic_open(path, "wb") as f:
+        save(f, **dict(arrays))
+
+
+def json_safe(value: Any) -> Any:
+    """Convert ``value`` into something :func:`json.dumps` accepts with ``allow_nan=False``.
+
+    Mappings, lists and tuples are converted recursively, numpy arrays and scalars become
+    Python lists and numbers, and non-finite floats become None (JSON ``null``).
+    """
+    if isinstance(value, Mapping):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Flush a directory entry to disk so a completed rename survives a crash (POSIX only)."""
+    if os.name != "posix":
+        return
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

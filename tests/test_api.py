@@ -1,0 +1,207 @@
+"""The Python API: reflexgait.simulate, SimResult and the listing helpers."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reflexgait
+from reflexgait import ConfigError, SimResult, simulate
+
+MUSCLES = ["sol", "ta", "gas", "vas", "ham", "glu", "hfl"]
+SIDES = ["l", "r"]
+CHANNELS = (
+    ["time", "theta_trunk", "x_com"]
+    + [f"phi_{joint}_{s}" for joint in ("ankle", "knee", "hip") for s in SIDES]
+    + [f"{q}_{m}_{s}" for q in ("stim", "act", "force", "lce") for m in MUSCLES for s in SIDES]
+    + [f"grf_{axis}_{s}" for axis in ("x", "y") for s in SIDES]
+    + [f"stance_{s}" for s in SIDES]
+)
+
+
+@pytest.fixture(scope="module")
+def walk() -> SimResult:
+    return simulate(duration=1.0)
+
+
+def bits(a: np.ndarray) -> bytes:
+    return np.ascontiguousarray(a, dtype=np.float64).tobytes()
+
+
+def comparable(summary: dict) -> str:
+    """Summary as JSON text, so that NaN entries compare equal."""
+    return json.dumps(reflexgait.io.json_safe(summary), sort_keys=True)
+
+
+# --- trajectory contents
+
+
+def test_channels_present(walk: SimResult) -> None:
+    assert walk.trajectory is not None
+    missing = [c for c in CHANNELS if c not in walk.trajectory]
+    assert not missing
+    assert next(iter(walk.trajectory)) == "time"
+
+
+def test_channels_are_float64_vectors_of_equal_length(walk: SimResult) -> None:
+    assert walk.trajectory is not None
+    n = len(walk.trajectory["time"])
+    assert n > 1
+    for name, values in walk.trajectory.items():
+        assert values.dtype == np.float64, name
+        assert values.shape == (n,), name
+        assert np.all(np.isfinite(values)), name
+
+
+def test_time_strictly_increasing(walk: SimResult) -> None:
+    assert walk.trajectory is not None
+    t = walk.trajectory["time"]
+    assert np.all(np.diff(t) > 0)
+    assert t[-1] == pytest.approx(walk.summary["sim_time"], abs=0.02)
+
+
+def test_stimulation_within_bounds(walk: SimResult) -> None:
+    assert walk.trajectory is not None
+    for m in MUSCLES:
+        for s in SIDES:
+            stim = walk.trajectory[f"stim_{m}_{s}"]
+            assert stim.min() >= 0.01 - 1e-12, (m, s)
+            assert stim.max() <= 1.0 + 1e-12, (m, s)
+
+
+def test_stance_flags(walk: SimResult) -> None:
+    assert walk.trajectory is not None
+    for s in SIDES:
+        assert set(np.unique(walk.trajectory[f"stance_{s}"])) <= {0.0, 1.0}
+
+
+def test_summary_keys(walk: SimResult) -> None:
+    expected = {
+        "walked",
+        "fall_reason",
+        "sim_time",
+        "distance",
+        "mean_speed",
+        "steps",
+        "step_length",
+        "cadence",
+        "stance_fraction",
+    }
+    assert expected <= walk.summary.keys()
+    assert isinstance(walk.config, str) and walk.config.strip()
+
+
+# --- determinism and options
+
+
+def test_deterministic(walk: SimResult) -> None:
+    again = simulate(duration=1.0)
+    assert again.trajectory is not None and walk.trajectory is not None
+    assert list(again.trajectory) == list(walk.trajectory)
+    for name in walk.trajectory:
+        assert bits(again.trajectory[name]) == bits(walk.trajectory[name]), name
+    assert comparable(again.summary) == comparable(walk.summary)
+    assert again.config == walk.config
+
+
+def test_record_false_gives_same_summary(walk: SimResult) -> None:
+    quick = simulate(duration=1.0, record=False)
+    assert quick.trajectory is None
+    assert comparable(quick.summary) == comparable(walk.summary)
+
+
+def test_default_params_by_name_matches_default() -> None:
+    by_name = simulate(params=reflexgait.default_params(), duration=0.5, record=False)
+    default = simulate(duration=0.5, record=False)
+    assert comparable(by_name.summary) == comparable(default.summary)
+
+
+def test_appendix_d_controller_runs() -> None:
+    result = simulate(controller="appendix_d", duration=0.5)
+    assert result.trajectory is not None and len(result.trajectory["time"]) > 1
+
+
+# --- listing
+
+
+def test_listing() -> None:
+    controllers = reflexgait.list_controllers()
+    assert {"gh2010", "appendix_d"} <= set(controllers)
+    for c in controllers:
+        names = reflexgait.list_params(c)
+        assert reflexgait.default_params(c) in names
+    assert "paper" in reflexgait.list_params()
+    assert isinstance(reflexgait.__version__, str)
+
+
+# --- errors
+
+
+@pytest.mark.parametrize("duration", [0.0, -1.0, float("nan"), float("inf")])
+def test_bad_duration(duration: float) -> None:
+    with pytest.raises(ValueError, match="duration"):
+        simulate(duration=duration)
+
+
+def test_bad_dt() -> None:
+    with pytest.raises(ValueError, match="dt"):
+        simulate(duration=0.1, dt=-1e-4)
+
+
+def test_config_error_is_value_error() -> None:
+    assert issubclass(ConfigError, ValueError)
+
+
+def test_unknown_controller() -> None:
+    with pytest.raises(ConfigError, match="no_such_controller"):
+        simulate(controller="no_such_controller", duration=0.1)
+
+
+def test_unknown_params_set() -> None:
+    with pytest.raises(ConfigError, match="no_such_set"):
+        simulate(params="no_such_set", duration=0.1)
+
+
+def test_missing_params_file(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError):
+        simulate(params=tmp_path / "missing.toml", duration=0.1)
+
+
+def test_unknown_override() -> None:
+    with pytest.raises(ConfigError, match="no_such_parameter"):
+        simulate(duration=0.1, overrides={"no_such_parameter": 1.0})
+    with pytest.raises(ConfigError, match="no_such_parameter"):
+        simulate(duration=0.1, params={"no_such_parameter": 1.0})
+
+
+# --- saving
+
+
+def test_save_round_trip(walk: SimResult, tmp_path: Path) -> None:
+    out = walk.save(tmp_path / "run")
+    assert walk.trajectory is not None
+    names = list(walk.trajectory)
+
+    with np.load(out / "trajectory.npz") as npz:
+        assert list(npz.files) == names
+        for name in names:
+            assert bits(npz[name]) == bits(walk.trajectory[name]), name
+
+    with open(out / "trajectory.csv") as f:
+        assert f.readline().rstrip("\n") == ",".join(names)
+    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, ndmin=2)
+    expected = np.column_stack([walk.trajectory[n] for n in names])
+    np.testing.assert_allclose(table, expected, rtol=1e-8, atol=1e-12)
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary == reflexgait.io.json_safe(walk.summary)
+    assert (out / "config.resolved.toml").read_text().strip() == walk.config.strip()
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_save_without_trajectory(tmp_path: Path) -> None:
+    out = simulate(duration=0.2, record=False).save(tmp_path / "quick")
+    assert {p.name for p in out.iterdir()} == {"summary.json", "config.resolved.toml"}

@@ -1,0 +1,178 @@
+"""The ``reflexgait`` command line, run as ``python -m reflexgait`` in a subprocess."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SUMMARY_KEYS = {
+    "walked",
+    "fall_reason",
+    "sim_time",
+    "distance",
+    "mean_speed",
+    "steps",
+    "step_length",
+    "cadence",
+    "stance_fraction",
+}
+OUTPUT_FILES = {"summary.json", "trajectory.csv", "trajectory.npz", "config.resolved.toml"}
+
+
+def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "reflexgait", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def assert_usage_error(proc: subprocess.CompletedProcess[str], *needles: str) -> None:
+    """Exit status 2 and exactly one stderr line ``reflexgait: error: ...`` naming each needle."""
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("reflexgait: error: "), lines[0]
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+
+
+# --- bad input
+
+
+def test_unknown_controller(tmp_path: Path) -> None:
+    proc = run_cli("simulate", "--controller", "no_such_controller", "--duration", "0.1", cwd=tmp_path)
+    assert_usage_error(proc, "no_such_controller")
+
+
+def test_missing_controller_file(tmp_path: Path) -> None:
+    proc = run_cli("simulate", "--controller", "missing/controller.toml", "--duration", "0.1", cwd=tmp_path)
+    assert_usage_error(proc, "controller.toml")
+
+
+def test_missing_params_file(tmp_path: Path) -> None:
+    proc = run_cli("simulate", "--params", "missing_params.toml", "--duration", "0.1", cwd=tmp_path)
+    assert_usage_error(proc, "missing_params.toml")
+
+
+def test_unknown_params_set(tmp_path: Path) -> None:
+    proc = run_cli("simulate", "--params", "no_such_set", "--duration", "0.1", cwd=tmp_path)
+    assert_usage_error(proc, "no_such_set")
+
+
+def test_missing_model_dir(tmp_path: Path) -> None:
+    proc = run_cli("simulate", "--model", "no_such_model_dir", "--duration", "0.1", cwd=tmp_path)
+    assert_usage_error(proc, "no_such_model_dir")
+
+
+@pytest.mark.parametrize("flag", ["--duration", "--dt"])
+@pytest.mark.parametrize("value", ["-1", "0", "nan", "inf", "abc"])
+def test_bad_time_values(tmp_path: Path, flag: str, value: str) -> None:
+    proc = run_cli("simulate", f"{flag}={value}", cwd=tmp_path)
+    assert_usage_error(proc, flag, "> 0")
+
+
+def test_params_file_with_unknown_key(tmp_path: Path) -> None:
+    params = tmp_path / "bad_key.toml"
+    params.write_text('format = 1\ncontroller = "gh2010"\n\n[values]\nno_such_parameter = 1.0\n')
+    proc = run_cli("simulate", "--params", str(params), "--duration", "0.1", cwd=tmp_path)
+    assert_usage_error(proc, "no_such_parameter")
+
+
+def test_malformed_params_file(tmp_path: Path) -> None:
+    params = tmp_path / "malformed.toml"
+    params.write_text("format = 1\ngain = = 2\n")
+    proc = run_cli("simulate", "--params", str(params), "--duration", "0.1", cwd=tmp_path)
+    assert_usage_error(proc)
+
+
+def test_unknown_subcommand(tmp_path: Path) -> None:
+    assert_usage_error(run_cli("no_such_command", cwd=tmp_path))
+
+
+# --- simulate
+
+
+def test_simulate_writes_outputs(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    proc = run_cli("simulate", "--duration", "2", "--out", str(out), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert str(out) in proc.stdout
+    assert OUTPUT_FILES <= {p.name for p in out.iterdir()}
+    assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= summary.keys()
+    assert isinstance(summary["walked"], bool)
+
+    # csv header and npz members name the same channels in the same order
+    with open(out / "trajectory.csv") as f:
+        header = f.readline().strip().split(",")
+    with np.load(out / "trajectory.npz") as npz:
+        assert header == list(npz.files)
+        n = len(npz["time"])
+        table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, ndmin=2)
+        assert table.shape == (n, len(header))
+        np.testing.assert_allclose(table[:, 0], npz["time"], rtol=1e-8, atol=1e-12)
+
+    assert (out / "config.resolved.toml").read_text().strip()
+
+
+def test_simulate_json_and_default_out_dir(tmp_path: Path) -> None:
+    proc = run_cli("simulate", "--duration", "0.5", "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert len(lines) == 1
+    assert SUMMARY_KEYS <= json.loads(lines[0]).keys()
+
+    runs = list((tmp_path / "runs").glob("simulate-*"))
+    assert len(runs) == 1
+    assert OUTPUT_FILES <= {p.name for p in runs[0].iterdir()}
+
+
+def test_simulate_quiet(tmp_path: Path) -> None:
+    proc = run_cli("simulate", "--duration", "0.2", "--quiet", "--out", str(tmp_path / "q"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == ""
+
+
+# --- params, bench, help
+
+
+def test_params_list(tmp_path: Path) -> None:
+    proc = run_cli("params", "list", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    names = [line.removesuffix(" (default)") for line in lines]
+    assert "paper" in names
+    assert sum(line.endswith(" (default)") for line in lines) == 1
+
+
+def test_params_list_unknown_controller(tmp_path: Path) -> None:
+    assert_usage_error(run_cli("params", "list", "--controller", "no_such_controller", cwd=tmp_path))
+
+
+def test_bench_json(tmp_path: Path) -> None:
+    proc = run_cli(
+        "bench", "--duration", "0.2", "--repeats", "1", "--batch", "2", "--threads", "1", "--json", cwd=tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr
+    record = json.loads(proc.stdout)
+    assert {"rtf_median", "rtf_all", "steps_per_s"} <= record["single"].keys()
+    assert {"walks_per_s", "sim_s_per_wall_s", "threads"} <= record["batch"].keys()
+    assert record["machine"]["nproc"] >= 1
+
+
+@pytest.mark.parametrize("command", [[], ["simulate"], ["params"], ["params", "list"], ["bench"]])
+def test_help_has_example(tmp_path: Path, command: list[str]) -> None:
+    proc = run_cli(*command, "--help", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "Example:" in proc.stdout

@@ -1,0 +1,75 @@
+"""Atomic file output helpers (reflexgait.io)."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reflexgait.io import atomic_open, atomic_savez, atomic_write_bytes, atomic_write_text, json_safe
+
+
+def leftovers(directory: Path) -> list[str]:
+    return [p.name for p in directory.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_write_text_and_replace(tmp_path: Path) -> None:
+    path = tmp_path / "a.txt"
+    atomic_write_text(path, "one\n")
+    atomic_write_text(path, "two\n")
+    assert path.read_text() == "two\n"
+    assert leftovers(tmp_path) == []
+
+
+def test_write_bytes(tmp_path: Path) -> None:
+    path = tmp_path / "b.bin"
+    atomic_write_bytes(path, b"\x00\x01\xff")
+    assert path.read_bytes() == b"\x00\x01\xff"
+
+
+def test_permissions_follow_umask(tmp_path: Path) -> None:
+    path = tmp_path / "p.txt"
+    atomic_write_text(path, "x")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_failure_keeps_old_file(tmp_path: Path) -> None:
+    path = tmp_path / "c.txt"
+    path.write_text("old")
+    with pytest.raises(RuntimeError):
+        with atomic_open(path, "w") as f:
+            f.write("partial")
+            raise RuntimeError("boom")
+    assert path.read_text() == "old"
+    assert leftovers(tmp_path) == []
+
+
+def test_missing_directory(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError):
+        atomic_write_text(tmp_path / "no" / "such" / "dir.txt", "x")
+
+
+def test_bad_mode(tmp_path: Path) -> None:
+    with pytest.raises(ValueError):
+        with atomic_open(tmp_path / "m", "a"):
+            pass
+
+
+def test_savez_keeps_order_and_name(tmp_path: Path) -> None:
+    path = tmp_path / "t.npz"
+    arrays = {"time": np.arange(3.0), "b": np.ones(3), "a": np.zeros(3)}
+    atomic_savez(path, arrays)
+    assert path.exists() and not (tmp_path / "t.npz.npz").exists()
+    with np.load(path) as npz:
+        assert list(npz.files) == ["time", "b", "a"]
+        np.testing.assert_array_equal(npz["time"], arrays["time"])
+
+
+def test_json_safe() -> None:
+    value = {"a": np.float64(1.5), "b": float("nan"), "c": [np.int64(2), math.inf], "d": np.arange(2), "e": None}
+    assert json_safe(value) == {"a": 1.5, "b": None, "c": [2, None], "d": [0, 1], "e": None}
