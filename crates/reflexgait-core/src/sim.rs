@@ -54,6 +54,21 @@ pub struct ContactPoint {
     pub force: [f64; 2],
 }
 
+#[derive(Clone, Copy, Debug, Default)]
+struct PointStep {
+    pos: [f64; 2],
+    vel: [f64; 2],
+    f0: [f64; 2],
+    damp: [f64; 2],
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct LimitStep {
+    active: bool,
+    tau0: f64,
+    damp: f64,
+}
+
 /// A gait event: touchdown or lift-off of one leg.
 #[derive(Clone, Copy, Debug)]
 pub struct Event {
@@ -254,84 +269,61 @@ pub fn step(m: &Model, d: &mut Data) {
     mechanics::kinematics(m, &d.q, &d.v, &mut d.kin);
     let k = &d.kin;
 
-    // --- ground contact (A.4): explicit springs, implicit dampers
-    let mut damp = [[0.0; NQ]; NQ];
-    let mut qf = [0.0; NQ];
+    // --- ground contact (A.4): springs explicit, dampers implicit
     let c = &m.contact;
+    let mut qf = [0.0; NQ];
     let mut leg_fy = [0.0; 2];
-    let mut pt_vel = [[[0.0; 2]; 2]; 2];
-    let mut pt_pos = [[[0.0; 2]; 2]; 2];
-    let mut pt_damp = [[[0.0; 2]; 2]; 2];
-    let mut pt_f0 = [[[0.0; 2]; 2]; 2];
+    // per point: position, velocity, explicit force, damping (cx, cy); cy = 0 means inactive
+    let mut pts = [[PointStep::default(); 2]; 2];
     for side in 0..2 {
         for p in 0..2 {
             let ch: &Chain = &k.contact[side][p];
-            let pos = ch.pos(k.hip);
-            let vel = ch.vel(&d.v);
-            pt_pos[side][p] = pos;
-            pt_vel[side][p] = vel;
-            let (h, slope) = m.terrain.height_slope(pos[0]);
-            let delta = h - pos[1];
+            let ps = &mut pts[side][p];
+            ps.pos = ch.pos(k.hip);
+            ps.vel = ch.vel(&d.v);
+            let (h, slope) = m.terrain.height_slope(ps.pos[0]);
+            let delta = h - ps.pos[1];
             let cp = &mut d.contact[side][p];
             if delta <= 0.0 {
-                cp.sliding = true;
-                cp.x0 = pos[0];
                 continue;
             }
-            let delta_dot = slope * vel[0] - vel[1];
-            let fy = c.stiffness_y * delta * (1.0 + delta_dot / c.max_relax_speed_y);
+            let fy = c.stiffness_y * delta * (1.0 + (slope * ps.vel[0] - ps.vel[1]) / c.max_relax_speed_y);
             if fy <= 0.0 {
-                cp.sliding = true;
-                cp.x0 = pos[0];
                 continue;
             }
+            let _ = fy;
             let cy = c.stiffness_y * delta / c.max_relax_speed_y;
-            // explicit part kδ + c_y h' ẋ; the -c_y ẏ part is implicit
-            let fy0 = c.stiffness_y * delta + cy * slope * vel[0];
             let (fx0, cx) = if cp.sliding {
-                (-vel[0].signum() * c.mu_slide * fy, 0.0)
+                (-ps.vel[0].signum() * c.mu_slide * fy, 0.0)
             } else {
-                let dx = pos[0] - cp.x0;
+                let dx = ps.pos[0] - cp.x0;
                 (-c.stiffness_x * dx, c.stiffness_x * dx.abs() / c.max_relax_speed_x)
             };
-            pt_f0[side][p] = [fx0, fy0];
-            pt_damp[side][p] = [cx, cy];
-            ch.apply([fx0, fy0], &mut qf);
-            ch.add_damping(cx, cy, &mut damp);
-            leg_fy[side] += fy;
+            // explicit part k δ + c_y h' ẋ; the -c_y ẏ part is implicit
+            ps.f0 = [fx0, c.stiffness_y * delta + cy * slope * ps.vel[0]];
+            ps.damp = [cx, cy];
         }
+        // leg load and contact as sensed: the forces applied over the last step (the explicit
+        // estimate at v_n would overstate impacts many times over)
+        leg_fy[side] = d.contact[side][0].force[1] + d.contact[side][1].force[1];
     }
 
-    // --- soft joint limits (A.3)
+    // --- soft joint limits (A.3): τ = -k Δφ - (k |Δφ| / ω_max) φ̇ while the bracket is positive
     let lim = &m.limits;
+    let mut lims = [[LimitStep::default(); 3]; 2];
     for side in 0..2 {
         for j in 0..3 {
             let phi = k.phi[side][j];
             let rate = k.phi_dot[side][j];
-            let (lo, hi) = lim.bounds[j];
-            let dphi = match (lo, hi) {
+            let dphi = match lim.bounds[j] {
                 (_, Some(h)) if phi > h => phi - h,
                 (Some(l), _) if phi < l => phi - l,
-                _ => {
-                    d.tau_limit[side][j] = 0.0;
-                    continue;
-                }
+                _ => continue,
             };
-            let bracket = 1.0 + dphi.signum() * rate / lim.max_relax_speed;
-            if bracket <= 0.0 {
-                d.tau_limit[side][j] = 0.0;
+            if 1.0 + dphi.signum() * rate / lim.max_relax_speed <= 0.0 {
                 continue;
             }
-            let tau0 = -lim.stiffness * dphi;
-            let cdamp = lim.stiffness * dphi.abs() / lim.max_relax_speed;
-            d.tau_limit[side][j] = tau0 - cdamp * rate;
-            let map = joint_map(LEG_DOF[side], j);
-            for (da, sa) in map {
-                qf[da] += sa * tau0;
-                for (db, sb) in map {
-                    damp[da][db] += cdamp * sa * sb;
-                }
-            }
+            lims[side][j] = LimitStep { active: true, tau0: -lim.stiffness * dphi, damp: lim.stiffness * dphi.abs() / lim.max_relax_speed };
         }
     }
 
@@ -395,60 +387,144 @@ pub fn step(m: &Model, d: &mut Data) {
         k.com[0].apply(d.f_ext_hat, &mut qf);
     }
 
-    // --- rigid-body step
+    // --- rigid-body step: (M + dt D) v+ = M v + dt Q
     mechanics::mass_matrix(m, k, &mut d.mm);
     mechanics::bias_and_gravity(m, k, &d.v, &mut qf);
-    let mut rhs = [0.0; NQ];
+    let mut a0 = d.mm;
+    let mut rhs0 = [0.0; NQ];
     for i in 0..NQ {
         let mut s = dt * qf[i];
         for j in 0..NQ {
             s += d.mm[i][j] * d.v[j];
-            d.mm[i][j] += dt * damp[i][j];
         }
-        rhs[i] = s;
+        rhs0[i] = s;
+    }
+    let _ = &mut a0;
+    // A unilateral element (contact point, joint limit) whose implicit force would pull instead of
+    // push at v+ is switched off and the step solved again: the laws clamp those forces at zero.
+    let mut v_new = [0.0; NQ];
+    let mut solved = false;
+    for _ in 0..4 {
+        let mut a = d.mm;
+        let mut rhs = rhs0;
+        for side in 0..2 {
+            for p in 0..2 {
+                let ps = &pts[side][p];
+                if ps.damp[1] == 0.0 {
+                    continue;
+                }
+                let ch = &k.contact[side][p];
+                let mut f = [0.0; NQ];
+                ch.apply(ps.f0, &mut f);
+                for i in 0..NQ {
+                    rhs[i] += dt * f[i];
+                }
+                ch.add_damping(dt * ps.damp[0], dt * ps.damp[1], &mut a);
+            }
+            for j in 0..3 {
+                let l = &lims[side][j];
+                if !l.active {
+                    continue;
+                }
+                let map = joint_map(LEG_DOF[side], j);
+                for (da, sa) in map {
+                    rhs[da] += dt * sa * l.tau0;
+                    for (db, sb) in map {
+                        a[da][db] += dt * l.damp * sa * sb;
+                    }
+                }
+            }
+        }
+        if !mechanics::solve_spd(&mut a, &mut rhs) || rhs.iter().any(|x| !x.is_finite()) {
+            break;
+        }
+        v_new = rhs;
+        solved = true;
+        let mut changed = false;
+        for side in 0..2 {
+            for p in 0..2 {
+                let ps = &mut pts[side][p];
+                if ps.damp[1] == 0.0 {
+                    continue;
+                }
+                let vn = k.contact[side][p].vel(&v_new);
+                if ps.f0[1] - ps.damp[1] * vn[1] < 0.0 {
+                    ps.damp = [0.0, 0.0];
+                    ps.f0 = [0.0, 0.0];
+                    changed = true;
+                }
+            }
+            for j in 0..3 {
+                let l = &mut lims[side][j];
+                if l.active {
+                    let map = joint_map(LEG_DOF[side], j);
+                    let rate = map[0].1 * v_new[map[0].0] + map[1].1 * v_new[map[1].0];
+                    let tau = l.tau0 - l.damp * rate;
+                    if tau * l.tau0 < 0.0 {
+                        l.active = false;
+                        changed = true;
+                    }
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+        solved = false;
+    }
+    if !solved {
+        // fall back to the last consistent solution only if one exists
+        if v_new.iter().all(|x| *x == 0.0) {
+            d.status = Status::Diverged;
+            return;
+        }
     }
     d.qf = qf;
-    if !mechanics::solve_spd(&mut d.mm, &mut rhs) || rhs.iter().any(|x| !x.is_finite()) {
-        d.status = Status::Diverged;
-        return;
-    }
-    let v_old = d.v;
-    d.v = rhs;
+    d.v = v_new;
     for i in 0..NQ {
         d.q[i] += dt * d.v[i];
+    }
+    for side in 0..2 {
+        for j in 0..3 {
+            let l = &lims[side][j];
+            d.tau_limit[side][j] = if l.active {
+                let map = joint_map(LEG_DOF[side], j);
+                l.tau0 - l.damp * (map[0].1 * d.v[map[0].0] + map[1].1 * d.v[map[1].0])
+            } else {
+                0.0
+            };
+        }
     }
 
     // --- applied contact forces and stick-slip latches
     for side in 0..2 {
         for p in 0..2 {
+            let ps = &pts[side][p];
             let cp = &mut d.contact[side][p];
-            let [cx, cy] = pt_damp[side][p];
-            if cy == 0.0 {
+            let vn = k.contact[side][p].vel(&d.v);
+            let x_new = ps.pos[0] + dt * vn[0];
+            if ps.damp[1] == 0.0 {
+                // out of contact: the latch resets to sliding (A.4)
                 cp.force = [0.0, 0.0];
+                cp.sliding = true;
+                cp.x0 = x_new;
                 continue;
             }
-            let ch = &k.contact[side][p];
-            let vn = ch.vel(&d.v);
-            let f = [pt_f0[side][p][0] - cx * vn[0], pt_f0[side][p][1] - cy * vn[1]];
+            let f = [ps.f0[0] - ps.damp[0] * vn[0], ps.f0[1] - ps.damp[1] * vn[1]];
             cp.force = f;
-            let x_new = pt_pos[side][p][0] + dt * vn[0];
             if cp.sliding {
                 // the latch closes when the speed falls below v_lim, or when the sliding
                 // velocity changed sign within the step (it passed through zero)
-                let v0 = pt_vel[side][p][0];
-                if vn[0].abs() < c.v_stick || vn[0] * v0 < 0.0 {
+                cp.x0 = x_new;
+                if vn[0].abs() < c.v_stick || vn[0] * ps.vel[0] < 0.0 {
                     cp.sliding = false;
-                    cp.x0 = x_new;
-                } else {
-                    cp.x0 = x_new;
                 }
-            } else if f[0].abs() > c.mu_stick * f[1].max(0.0) {
+            } else if f[0].abs() > c.mu_stick * f[1] {
                 cp.sliding = true;
                 cp.x0 = x_new;
             }
         }
     }
-    let _ = v_old;
 
     // --- muscle states
     for side in 0..2 {

@@ -1,1 +1,209 @@
+//! Python binding of reflexgait-core: thin conversions only; behaviour lives in the core.
 
+use numpy::PyArray1;
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use reflexgait_core as core;
+use reflexgait_core::{mechanics, Model, RolloutOpts};
+
+create_exception!(_core, ConfigError, PyValueError, "Rejected input; the message names the file, key path and allowed range.");
+
+fn cfg_err(e: core::ConfigError) -> PyErr {
+    ConfigError::new_err(e.to_string())
+}
+
+fn load_model(model: Option<&str>, controller: &str, params: Option<&str>, overrides: Option<&Bound<'_, PyDict>>, dt: Option<f64>, terrain: Option<&str>) -> PyResult<Model> {
+    let mut ov = Vec::new();
+    if let Some(d) = overrides {
+        for (k, v) in d.iter() {
+            let k: String = k.extract()?;
+            let v: f64 = v.extract().map_err(|_| ConfigError::new_err(format!("<overrides>: {}: must be a number", k)))?;
+            ov.push((k, v));
+        }
+    }
+    let mut m = core::load(model, controller, params, &ov).map_err(cfg_err)?;
+    if let Some(dt) = dt {
+        m = m.with_dt(dt).map_err(cfg_err)?;
+    }
+    if let Some(t) = terrain {
+        m.terrain = core::terrain::Terrain::from_csv(std::path::Path::new(t)).map_err(cfg_err)?;
+    }
+    Ok(m)
+}
+
+fn summary_dict<'py>(py: Python<'py>, s: &core::Summary) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("walked", s.walked)?;
+    d.set_item("fall_reason", s.fall_reason.clone())?;
+    d.set_item("sim_time", s.sim_time)?;
+    d.set_item("distance", s.distance)?;
+    d.set_item("mean_speed", s.mean_speed)?;
+    d.set_item("steps", s.steps)?;
+    d.set_item("step_length", s.step_length)?;
+    d.set_item("cadence", s.cadence)?;
+    d.set_item("stance_fraction", s.stance_fraction)?;
+    d.set_item("stride_time", s.stride_time)?;
+    d.set_item("n_steps", s.n_steps)?;
+    Ok(d)
+}
+
+fn resolved_config(m: &Model, model: Option<&str>, controller: &str, params: Option<&str>, duration: f64) -> String {
+    let mut s = String::from("# Fully resolved configuration of this run.\nformat = 1\n\n");
+    s += &format!("[run]\nmodel = {:?}\ncontroller = {:?}\ncontroller_file = {:?}\nparams = {:?}\nduration = {:?}\ndt = {:?}\n\n",
+        model.unwrap_or("builtin:gh2010"), controller, m.controller.spec.file,
+        params.map(String::from).or_else(|| core::default_params(&m.controller.spec.name)).unwrap_or_default(), duration, m.sim.dt);
+    s += "[terrain]\npoints = [";
+    s += &m.terrain.points().iter().map(|(x, y)| format!("[{:?}, {:?}]", x, y)).collect::<Vec<_>>().join(", ");
+    s += "]\n\n";
+    let p = m.controller.params_toml();
+    s += "[params]\n";
+    s += p.split("[values]\n").nth(1).unwrap_or("");
+    s
+}
+
+/// Names of the shipped controllers.
+#[pyfunction]
+fn builtin_controllers() -> Vec<String> {
+    core::builtin::controllers()
+}
+
+/// Parameter sets shipped for a controller.
+#[pyfunction]
+fn builtin_params(controller: &str) -> Vec<String> {
+    core::builtin::params(controller)
+}
+
+/// The default parameter set of a controller.
+#[pyfunction]
+fn default_params(controller: &str) -> PyResult<String> {
+    core::default_params(controller).ok_or_else(|| ConfigError::new_err(format!("<controller>: controller: no default parameter set for \"{}\"", controller)))
+}
+
+/// Run one walk; returns (summary, trajectory or None, resolved config TOML).
+#[pyfunction]
+#[pyo3(signature = (model, controller, params, overrides, duration, record, dt=None, terrain=None))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    model: Option<&str>,
+    controller: &str,
+    params: Option<&str>,
+    overrides: Option<&Bound<'py, PyDict>>,
+    duration: f64,
+    record: bool,
+    dt: Option<f64>,
+    terrain: Option<&str>,
+) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
+    if !(duration.is_finite() && duration > 0.0 && duration <= 1e5) {
+        return Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)));
+    }
+    let m = load_model(model, controller, params, overrides, dt, terrain)?;
+    let opts = RolloutOpts { duration, record, record_dt: 0.001 };
+    let out = py.detach(|| core::rollout(&m, &opts));
+    let summary = summary_dict(py, &out.summary)?;
+    let traj = match out.trajectory {
+        None => None,
+        Some(t) => {
+            let d = PyDict::new(py);
+            for (name, col) in t.names.into_iter().zip(t.columns) {
+                d.set_item(name, PyArray1::from_vec(py, col))?;
+            }
+            Some(d)
+        }
+    };
+    Ok((summary, traj, resolved_config(&m, model, controller, params, duration)))
+}
+
+/// Time single walks of the default model; returns rtf_median, rtf_all, steps_per_s.
+#[pyfunction]
+fn bench_single<'py>(py: Python<'py>, duration: f64, repeats: usize) -> PyResult<Bound<'py, PyDict>> {
+    let m = core::load(None, "gh2010", None, &[]).map_err(cfg_err)?;
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001 };
+    let (rtf, steps): (Vec<f64>, Vec<f64>) = py.detach(|| {
+        (0..repeats.max(1))
+            .map(|_| {
+                let t0 = std::time::Instant::now();
+                let o = core::rollout(&m, &opts);
+                let w = t0.elapsed().as_secs_f64();
+                (o.summary.sim_time / w, o.summary.n_steps as f64 / w)
+            })
+            .unzip()
+    });
+    let d = PyDict::new(py);
+    d.set_item("rtf_median", median(&rtf))?;
+    d.set_item("rtf_all", rtf)?;
+    d.set_item("steps_per_s", median(&steps))?;
+    d.set_item("dt", m.sim.dt)?;
+    Ok(d)
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let n = s.len();
+    if n == 0 { f64::NAN } else if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
+}
+
+/// Time a parallel batch of walks; returns walks_per_s, sim_s_per_wall_s, threads.
+#[pyfunction]
+#[pyo3(signature = (n, duration, threads=None))]
+fn bench_batch<'py>(py: Python<'py>, n: usize, duration: f64, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+    let m = core::load(None, "gh2010", None, &[]).map_err(cfg_err)?;
+    let models = vec![m; n.max(1)];
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001 };
+    let (wall, sims) = py.detach(|| {
+        let t0 = std::time::Instant::now();
+        let s = core::batch::rollout_batch(&models, &opts, threads);
+        (t0.elapsed().as_secs_f64(), s.iter().map(|x| x.sim_time).sum::<f64>())
+    });
+    let d = PyDict::new(py);
+    d.set_item("walks_per_s", models.len() as f64 / wall)?;
+    d.set_item("sim_s_per_wall_s", sims / wall)?;
+    d.set_item("threads", threads.unwrap_or_else(rayon_threads))?;
+    d.set_item("wall_s", wall)?;
+    Ok(d)
+}
+
+fn rayon_threads() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+}
+
+/// Joint-space forward dynamics without contact, limits or muscles (a check of the mechanics):
+/// qacc for q[9], v[9] and joint torques [side][ankle, knee, hip].
+#[pyfunction]
+#[pyo3(signature = (q, v, tau, model=None))]
+fn forward_dynamics(q: [f64; 9], v: [f64; 9], tau: [[f64; 3]; 2], model: Option<&str>) -> PyResult<Vec<f64>> {
+    let m = core::load(model, "gh2010", None, &[]).map_err(cfg_err)?;
+    mechanics::forward_dynamics(&m, &q, &v, &tau).map(|a| a.to_vec()).ok_or_else(|| PyValueError::new_err("mass matrix not positive definite"))
+}
+
+/// Kinetic and potential energy [J] of a state.
+#[pyfunction]
+#[pyo3(signature = (q, v, model=None))]
+fn energy(q: [f64; 9], v: [f64; 9], model: Option<&str>) -> PyResult<(f64, f64)> {
+    let m = core::load(model, "gh2010", None, &[]).map_err(cfg_err)?;
+    Ok(mechanics::energy(&m, &q, &v))
+}
+
+/// Names of the generalized coordinates, in order.
+#[pyfunction]
+fn coordinate_names(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    PyList::new(py, core::sim::Q_NAMES)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("ConfigError", m.py().get_type::<ConfigError>())?;
+    m.add_function(wrap_pyfunction!(builtin_controllers, m)?)?;
+    m.add_function(wrap_pyfunction!(builtin_params, m)?)?;
+    m.add_function(wrap_pyfunction!(default_params, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_single, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(forward_dynamics, m)?)?;
+    m.add_function(wrap_pyfunction!(energy, m)?)?;
+    m.add_function(wrap_pyfunction!(coordinate_names, m)?)?;
+    Ok(())
+}
