@@ -192,7 +192,8 @@ def test_mass_matrix_matches_mujoco(mj) -> None:
         data.qpos[:], _ = mjcf.q_to_mujoco(q, np.zeros(9))
         mujoco.mj_forward(model, data)
         m_mj = full_mass_matrix(model, data)
-        t = mjcf._T  # qvel_mj = T v, so M_core = T^T M_mj T
+        t = np.column_stack([mjcf.q_to_mujoco(col, col)[1] for col in eye])  # qvel_mj = T v
+        # KE = v^T (T^T M_mj T) v / 2
         np.testing.assert_allclose(m_core, t.T @ m_mj @ t, rtol=0, atol=1e-12 * np.abs(m_mj).max())
 
 

@@ -484,6 +484,9 @@ struct Line {
     sensor: usize,
     steps: usize,
     offset: usize,
+    // slot of the oldest value, i.e. the one pushed `steps` pushes ago (a wrapping counter: an
+    // integer modulo per read would cost more than the reflex arithmetic itself)
+    cursor: usize,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -526,7 +529,6 @@ pub struct ControllerData {
     buf: Vec<f64>,
     /// pushes so far
     pub n_pushed: u64,
-    head: usize,
     // terms[side][stance as usize][muscle] -> range into `terms`
     ranges: [[[(u32, u32); 7]; 2]; 2],
     terms: Vec<Term>,
@@ -548,7 +550,7 @@ impl ControllerData {
             if let Some(i) = lines.iter().position(|l| l.sensor == sensor && l.steps == st) {
                 return i;
             }
-            lines.push(Line { sensor, steps: st, offset: 0 });
+            lines.push(Line { sensor, steps: st, offset: 0, cursor: 0 });
             lines.len() - 1
         };
         let sp = &c.spec;
@@ -603,7 +605,6 @@ impl ControllerData {
             lines,
             buf: vec![0.0; offset],
             n_pushed: 0,
-            head: 0,
             ranges,
             terms,
             stance_line,
@@ -619,7 +620,9 @@ impl ControllerData {
     pub fn reset(&mut self, sensors: &[f64; sensor::N]) {
         self.buf.iter_mut().for_each(|x| *x = 0.0);
         self.n_pushed = 0;
-        self.head = 0;
+        for l in self.lines.iter_mut() {
+            l.cursor = 0;
+        }
         for side in 0..2 {
             let l = &self.lines[self.stance_line[side]];
             let v = sensors[side * sensor::PER_LEG + sensor::CONTACT];
@@ -636,11 +639,7 @@ impl ControllerData {
         if (self.n_pushed as usize) <= l.steps && line != self.stance_line[0] && line != self.stance_line[1] {
             return None;
         }
-        // slot written `steps` pushes ago
-        let len = l.steps + 1;
-        let cur = (self.n_pushed as usize + len - 1) % len;
-        let idx = (cur + len - l.steps % len) % len;
-        Some(self.buf[l.offset + idx])
+        Some(self.buf[l.offset + l.cursor])
     }
 
     /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago.
@@ -650,15 +649,14 @@ impl ControllerData {
 
     /// Push this step's sensors, update the gait state, and write the stimulations [side][muscle].
     pub fn step(&mut self, sensors: &[f64; sensor::N], stim: &mut [[f64; 7]; 2]) {
-        let _ = self.head;
-        for l in &self.lines {
-            let len = l.steps + 1;
-            let slot = (self.n_pushed as usize) % len;
-            self.buf[l.offset + slot] = sensors[l.sensor];
+        for l in self.lines.iter_mut() {
+            self.buf[l.offset + l.cursor] = sensors[l.sensor];
+            l.cursor = if l.cursor == l.steps { 0 } else { l.cursor + 1 };
         }
         self.n_pushed += 1;
 
         // phase logic (C.4)
+        let theta_to = self.read(self.takeoff_line);
         for side in 0..2 {
             let on = self.read(self.stance_line[side]).unwrap_or(0.0) > 0.5;
             let g = &mut self.gait[side];
@@ -666,17 +664,7 @@ impl ControllerData {
                 g.stance_steps = 0;
             }
             if !on && g.stance {
-                if let Some(th) = {
-                    let l = self.takeoff_line;
-                    let lines = &self.lines;
-                    let n = self.n_pushed as usize;
-                    let ln = &lines[l];
-                    if n <= ln.steps { None } else {
-                        let len = ln.steps + 1;
-                        let cur = (n + len - 1) % len;
-                        Some(self.buf[ln.offset + (cur + len - ln.steps % len) % len])
-                    }
-                } {
+                if let Some(th) = theta_to {
                     g.theta_takeoff = th;
                     g.has_takeoff = true;
                 }

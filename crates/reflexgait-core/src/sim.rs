@@ -294,7 +294,9 @@ pub fn step(m: &Model, d: &mut Data) {
             let _ = fy;
             let cy = c.stiffness_y * delta / c.max_relax_speed_y;
             let (fx0, cx) = if cp.sliding {
-                (-ps.vel[0].signum() * c.mu_slide * fy, 0.0)
+                // sliding friction from the normal force applied over the last step: the
+                // explicit estimate at v_n overstates impacts many times over
+                (-ps.vel[0].signum() * c.mu_slide * cp.force[1].max(0.0), 0.0)
             } else {
                 let dx = ps.pos[0] - cp.x0;
                 (-c.stiffness_x * dx, c.stiffness_x * dx.abs() / c.max_relax_speed_x)
@@ -535,8 +537,9 @@ pub fn step(m: &Model, d: &mut Data) {
         }
     }
 
-    d.time += dt;
     d.n_steps += 1;
+    // time from the step count, so long runs do not accumulate rounding
+    d.time = d.n_steps as f64 * dt;
 
     // --- termination
     if d.q.iter().chain(d.v.iter()).any(|x| !x.is_finite()) {
