@@ -120,6 +120,10 @@ pub struct MuscleJoint {
     pub rho: f64,
     /// s in B.4: -1 when the force increases the joint angle, +1 otherwise
     pub s: f64,
+    /// sin(phi_max), cos(phi_max): precomputed so a step needs one sin_cos per joint angle
+    pub sc_max: (f64, f64),
+    /// sin(phi_ref - phi_max) for variable arms, phi_ref for constant arms
+    pub len_ref: f64,
 }
 
 /// One muscle-tendon unit (B.1, B.4).
@@ -394,7 +398,11 @@ fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> 
                 phi_ref: j.f64("phi_ref_deg", Range::closed(0.0, 360.0))?.to_radians(),
                 rho: j.f64("rho", Range::positive(2.0))?,
                 s: if j.bool_or("increases_angle", false)? { -1.0 } else { 1.0 },
+                sc_max: phi_max.sin_cos(),
+                len_ref: 0.0,
             });
+            let last = joints.last_mut().unwrap();
+            last.len_ref = if variable { (last.phi_ref - phi_max).sin() } else { last.phi_ref };
             if !j.has("increases_angle") {
                 return Err(j.err("increases_angle", "missing required key (true or false)"));
             }

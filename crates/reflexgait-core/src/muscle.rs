@@ -77,6 +77,26 @@ pub fn mtu_length(m: &MuscleParams, phi: &[f64; 3]) -> f64 {
     l
 }
 
+/// MTU length and lever arms from the sines and cosines of the interior angles [ankle, knee, hip]:
+/// the same law as [`mtu_length`] and [`lever_arm`], with sin(phi - phi_max) expanded so one
+/// `sin_cos` per joint serves every muscle crossing it.
+#[inline]
+pub fn mtu_length_arms(m: &MuscleParams, phi: &[f64; 3], sc: &[(f64, f64); 3], arms: &mut [f64; 2]) -> f64 {
+    let mut l = m.l_opt + m.l_slack;
+    for (i, j) in m.joints.iter().enumerate() {
+        let (d, r) = if j.variable {
+            let (sp, cp) = sc[j.joint];
+            let (sa, ca) = j.sc_max;
+            (sp * ca - cp * sa - j.len_ref, j.r0 * (cp * ca + sp * sa))
+        } else {
+            (phi[j.joint] - j.len_ref, j.r0)
+        };
+        l += j.s * j.rho * j.r0 * d;
+        arms[i] = r;
+    }
+    l
+}
+
 /// Lever arm r(phi) at one crossing [m] (B.4).
 #[inline]
 pub fn lever_arm(j: &crate::model::MuscleJoint, phi: f64) -> f64 {

@@ -333,16 +333,18 @@ pub fn step(m: &Model, d: &mut Data) {
     let sh = &m.muscle_shared;
     for side in 0..2 {
         let phi = k.phi[side];
+        let sc = [phi[0].sin_cos(), phi[1].sin_cos(), phi[2].sin_cos()];
         let mut tau = [0.0; 3];
+        let mut arms = [0.0; 2];
         for mi in 0..7 {
             let mp = &m.muscles[mi];
-            let l_mtu = muscle::mtu_length(mp, &phi);
+            let l_mtu = muscle::mtu_length_arms(mp, &phi, &sc, &mut arms);
             let ev = muscle::contraction(d.act[side][mi], d.l_ce[side][mi], l_mtu, mp, sh);
             d.l_mtu[side][mi] = l_mtu;
             d.force[side][mi] = ev.force;
             d.v_ce[side][mi] = ev.v_ce;
-            for jp in &mp.joints {
-                tau[jp.joint] -= jp.s * muscle::lever_arm(jp, phi[jp.joint]) * ev.force;
+            for (jp, r) in mp.joints.iter().zip(arms) {
+                tau[jp.joint] -= jp.s * r * ev.force;
             }
         }
         d.tau_muscle[side] = tau;

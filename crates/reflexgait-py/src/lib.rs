@@ -170,12 +170,27 @@ fn rayon_threads() -> usize {
     std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
 }
 
+/// The shipped model, loaded once: the mechanics checks call in per state.
+fn builtin_model(model: Option<&str>) -> PyResult<std::borrow::Cow<'static, Model>> {
+    static M: std::sync::OnceLock<Model> = std::sync::OnceLock::new();
+    match model {
+        Some(_) => core::load(model, "gh2010", None, &[]).map(std::borrow::Cow::Owned).map_err(cfg_err),
+        None => {
+            if M.get().is_none() {
+                let m = core::load(None, "gh2010", None, &[]).map_err(cfg_err)?;
+                let _ = M.set(m);
+            }
+            Ok(std::borrow::Cow::Borrowed(M.get().unwrap()))
+        }
+    }
+}
+
 /// Joint-space forward dynamics without contact, limits or muscles (a check of the mechanics):
 /// qacc for q[9], v[9] and joint torques [side][ankle, knee, hip].
 #[pyfunction]
 #[pyo3(signature = (q, v, tau, model=None))]
 fn forward_dynamics(q: [f64; 9], v: [f64; 9], tau: [[f64; 3]; 2], model: Option<&str>) -> PyResult<Vec<f64>> {
-    let m = core::load(model, "gh2010", None, &[]).map_err(cfg_err)?;
+    let m = builtin_model(model)?;
     mechanics::forward_dynamics(&m, &q, &v, &tau).map(|a| a.to_vec()).ok_or_else(|| PyValueError::new_err("mass matrix not positive definite"))
 }
 
@@ -183,7 +198,7 @@ fn forward_dynamics(q: [f64; 9], v: [f64; 9], tau: [[f64; 3]; 2], model: Option<
 #[pyfunction]
 #[pyo3(signature = (q, v, model=None))]
 fn energy(q: [f64; 9], v: [f64; 9], model: Option<&str>) -> PyResult<(f64, f64)> {
-    let m = core::load(model, "gh2010", None, &[]).map_err(cfg_err)?;
+    let m = builtin_model(model)?;
     Ok(mechanics::energy(&m, &q, &v))
 }
 
