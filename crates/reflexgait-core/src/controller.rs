@@ -532,6 +532,8 @@ pub struct ControllerData {
     // terms[side][stance as usize][muscle] -> range into `terms`
     ranges: [[[(u32, u32); 7]; 2]; 2],
     terms: Vec<Term>,
+    // this step's delayed value of every line, NaN while a line has not yet seen its delay
+    cur: Vec<f64>,
     stance_line: [usize; 2],
     takeoff_line: usize,
     s_min: f64,
@@ -596,6 +598,7 @@ impl ControllerData {
                 ranges[side][rule.stance as usize][rule.muscle] = (start, terms.len() as u32);
             }
         }
+        let n_lines = lines.len();
         let mut offset = 0;
         for l in lines.iter_mut() {
             l.offset = offset;
@@ -607,6 +610,7 @@ impl ControllerData {
             n_pushed: 0,
             ranges,
             terms,
+            cur: vec![f64::NAN; n_lines],
             stance_line,
             takeoff_line,
             s_min: sp.s_min,
@@ -654,6 +658,9 @@ impl ControllerData {
             l.cursor = if l.cursor == l.steps { 0 } else { l.cursor + 1 };
         }
         self.n_pushed += 1;
+        for i in 0..self.lines.len() {
+            self.cur[i] = self.read(i).unwrap_or(f64::NAN);
+        }
 
         // phase logic (C.4)
         let theta_to = self.read(self.takeoff_line);
@@ -702,32 +709,36 @@ impl ControllerData {
 
     #[inline]
     fn eval(&self, k: &RTerm, g: &LegGait) -> f64 {
+        let get = |i: usize| -> Option<f64> {
+            let x = self.cur[i];
+            if x.is_nan() { None } else { Some(x) }
+        };
         match *k {
             RTerm::Constant { v } => v,
             RTerm::Force { line, gain, gate } => {
-                let f = match self.read(line) { Some(f) => f, None => return 0.0 };
+                let f = match get(line) { Some(f) => f, None => return 0.0 };
                 if let Some((phi, phid, off)) = gate {
-                    match (self.read(phi), self.read(phid)) {
+                    match (get(phi), get(phid)) {
                         (Some(p), Some(pd)) if p > off && pd > 0.0 => {}
                         _ => return 0.0,
                     }
                 }
                 gain * f
             }
-            RTerm::Length { line, gain, offset, positive } => match self.read(line) {
+            RTerm::Length { line, gain, offset, positive } => match get(line) {
                 Some(l) => {
                     let d = l - offset;
                     gain * if positive { d.max(0.0) } else { d }
                 }
                 None => 0.0,
             },
-            RTerm::Knee { phi, phid, gain, offset } => match (self.read(phi), self.read(phid)) {
+            RTerm::Knee { phi, phid, gain, offset } => match (get(phi), get(phid)) {
                 (Some(p), Some(pd)) if p > offset && pd > 0.0 => gain * (p - offset),
                 _ => 0.0,
             },
-            RTerm::ContraLoad { line, gain } => self.read(line).map_or(0.0, |l| gain * l),
+            RTerm::ContraLoad { line, gain } => get(line).map_or(0.0, |l| gain * l),
             RTerm::TrunkPd { th, thd, load, kp, kd, theta_ref, positive, load_gain } => {
-                match (self.read(th), self.read(thd), self.read(load)) {
+                match (get(th), get(thd), get(load)) {
                     (Some(t), Some(td), Some(l)) => {
                         let u = kp * (t - theta_ref) + kd * td;
                         let part = if positive { u.max(0.0) } else { (-u).max(0.0) };

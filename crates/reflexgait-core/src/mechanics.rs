@@ -87,21 +87,24 @@ impl Chain {
     /// Add J^T diag(cx, cy) J to a matrix (a Cartesian damper at this point).
     #[inline]
     pub fn add_damping(&self, cx: f64, cy: f64, m: &mut [[f64; NQ]; NQ]) {
-        let mut jx = [0.0; NQ];
-        let mut jy = [0.0; NQ];
+        // the Jacobian has at most 2 + 3 nonzero columns: x, y and the chain's angles
+        let mut idx = [0usize; 5];
+        let mut jx = [0.0; 5];
+        let mut jy = [0.0; 5];
+        idx[0] = 0;
         jx[0] = 1.0;
+        idx[1] = 1;
         jy[1] = 1.0;
         for k in 0..self.n {
             let p = perp(self.w[k]);
-            jx[self.dof[k]] += p[0];
-            jy[self.dof[k]] += p[1];
+            idx[2 + k] = self.dof[k];
+            jx[2 + k] = p[0];
+            jy[2 + k] = p[1];
         }
-        for i in 0..NQ {
-            if jx[i] == 0.0 && jy[i] == 0.0 {
-                continue;
-            }
-            for j in 0..NQ {
-                m[i][j] += cx * jx[i] * jx[j] + cy * jy[i] * jy[j];
+        let n = 2 + self.n;
+        for a in 0..n {
+            for b in 0..n {
+                m[idx[a]][idx[b]] += cx * jx[a] * jx[b] + cy * jy[a] * jy[b];
             }
         }
     }
@@ -124,6 +127,8 @@ pub struct Kinematics {
     pub phi: [[f64; 3]; 2],
     /// interior angle rates [side][ankle, knee, hip] [rad/s]
     pub phi_dot: [[f64; 3]; 2],
+    /// (sin, cos) of the interior angles, from the segment angles by angle addition
+    pub phi_sc: [[(f64, f64); 3]; 2],
 }
 
 /// Signs mapping a joint torque (positive increases the interior angle) to generalized forces:
@@ -178,6 +183,11 @@ pub fn kinematics(m: &Model, q: &[f64; NQ], v: &[f64; NQ], k: &mut Kinematics) {
         k.ankle[side] = ankle;
         k.phi[side] = [FRAC_PI_2 - q[t + 2] + q[t + 1], PI - q[t] + q[t + 1], PI - q[t] + q[HAT_DOF]];
         k.phi_dot[side] = [v[t + 1] - v[t + 2], v[t + 1] - v[t], v[HAT_DOF] - v[t]];
+        // phi_a = pi/2 + (psi_s - psi_f), phi_k = pi + (psi_s - psi_t), phi_h = pi + (psi_h - psi_t)
+        let (s_sf, c_sf) = (ss * cf - cs * sf, cs * cf + ss * sf);
+        let (s_st, c_st) = (ss * ct - cs * st, cs * ct + ss * st);
+        let (s_ht, c_ht) = (sh * ct - ch * st, ch * ct + sh * st);
+        k.phi_sc[side] = [(c_sf, -s_sf), (-s_st, -c_st), (-s_ht, -c_ht)];
     }
 }
 
@@ -238,6 +248,8 @@ pub fn apply_joint_torques(tau: &[[f64; 3]; 2], qf: &mut [f64; NQ]) {
 /// Solve A x = b in place for symmetric positive definite A (Cholesky). Returns false when A is
 /// not positive definite (a diverged state).
 pub fn solve_spd(a: &mut [[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
+    // reciprocals of the diagonal: one division per row instead of one per element
+    let mut inv = [0.0; NQ];
     for j in 0..NQ {
         let mut d = a[j][j];
         for k in 0..j {
@@ -246,14 +258,14 @@ pub fn solve_spd(a: &mut [[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
         if !(d > 0.0) {
             return false;
         }
-        let d = d.sqrt();
-        a[j][j] = d;
+        let r = 1.0 / d.sqrt();
+        inv[j] = r;
         for i in (j + 1)..NQ {
             let mut s = a[i][j];
             for k in 0..j {
                 s -= a[i][k] * a[j][k];
             }
-            a[i][j] = s / d;
+            a[i][j] = s * r;
         }
     }
     for i in 0..NQ {
@@ -261,14 +273,14 @@ pub fn solve_spd(a: &mut [[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
         for k in 0..i {
             s -= a[i][k] * b[k];
         }
-        b[i] = s / a[i][i];
+        b[i] = s * inv[i];
     }
     for i in (0..NQ).rev() {
         let mut s = b[i];
         for k in (i + 1)..NQ {
             s -= a[k][i] * b[k];
         }
-        b[i] = s / a[i][i];
+        b[i] = s * inv[i];
     }
     true
 }

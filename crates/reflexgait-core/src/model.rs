@@ -141,6 +141,10 @@ pub struct MuscleParams {
     pub l_slack: f64,
     /// joints crossed
     pub joints: Vec<MuscleJoint>,
+    /// 1 / l_opt, 1 / l_slack [1/m]: divisions dominate the muscle cost otherwise
+    pub inv_l_opt: f64,
+    /// 1 / l_slack [1/m]
+    pub inv_l_slack: f64,
 }
 
 /// Constants shared by all muscles (B.2).
@@ -168,6 +172,8 @@ pub struct MuscleShared {
     pub f_l_min: f64,
     /// upper clamp of f_V
     pub f_v_max: f64,
+    /// 1/w, 1/eps_ref, 1/eps_pe, 1/eps_be (precomputed reciprocals)
+    pub inv: [f64; 4],
 }
 
 /// Initial state (A.5).
@@ -374,7 +380,10 @@ fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> 
         act_init: s.f64("act_init", Range::closed(0.0, 1.0))?,
         f_l_min: s.f64("f_l_min", Range::positive(1.0))?,
         f_v_max: s.f64("f_v_max", Range::closed(1.0, 10.0))?,
+        inv: [0.0; 4],
     };
+    let mut shared = shared;
+    shared.inv = [1.0 / shared.w, 1.0 / shared.eps_ref, 1.0 / shared.eps_pe, 1.0 / shared.eps_be];
     s.finish()?;
     if shared.f_v_max > shared.n {
         return Err(s.err("f_v_max", format!("must be in [1, n = {}] so the eccentric law stays defined", shared.n)));
@@ -412,13 +421,17 @@ fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> 
             return Err(m.err("joints", "must list at least one joint"));
         }
         let _ = m.str_opt("source")?;
+        let l_opt = m.f64("l_opt", Range::positive(2.0))?;
+        let l_slack = m.f64("l_slack", Range::positive(2.0))?;
         muscles.push(MuscleParams {
             name: name.to_string(),
             f_max: m.f64("f_max", Range::positive(1e5))?,
             v_max: m.f64("v_max", Range::positive(100.0))?,
-            l_opt: m.f64("l_opt", Range::positive(2.0))?,
-            l_slack: m.f64("l_slack", Range::positive(2.0))?,
+            l_opt,
+            l_slack,
             joints,
+            inv_l_opt: 1.0 / l_opt,
+            inv_l_slack: 1.0 / l_slack,
         });
         m.finish()?;
     }

@@ -6,16 +6,16 @@ use crate::model::{MuscleParams, MuscleShared};
 /// Force-length factor f_L = exp(c |(l_ce - l_opt)/(w l_opt)|^3), floored at `f_l_min` (B.3).
 #[inline]
 pub fn force_length(l_ce_norm: f64, sh: &MuscleShared) -> f64 {
-    let x = ((l_ce_norm - 1.0) / sh.w).abs();
+    let x = ((l_ce_norm - 1.0) * sh.inv[0]).abs();
     (sh.c * x * x * x).exp().max(sh.f_l_min)
 }
 
 /// Series elastic force F_SE = F_max (eps/eps_ref)^2 for eps > 0 [N].
 #[inline]
 pub fn series_force(l_se: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
-    let eps = (l_se - m.l_slack) / m.l_slack;
+    let eps = (l_se - m.l_slack) * m.inv_l_slack;
     if eps > 0.0 {
-        let e = eps / sh.eps_ref;
+        let e = eps * sh.inv[1];
         m.f_max * e * e
     } else {
         0.0
@@ -26,7 +26,7 @@ pub fn series_force(l_se: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
 #[inline]
 pub fn parallel_force(l_ce: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
     if l_ce > m.l_opt {
-        let e = (l_ce - m.l_opt) / (sh.eps_pe * m.l_opt);
+        let e = (l_ce - m.l_opt) * m.inv_l_opt * sh.inv[2];
         m.f_max * e * e
     } else {
         0.0
@@ -38,7 +38,7 @@ pub fn parallel_force(l_ce: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
 pub fn buffer_force(l_ce: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
     let l_min = (1.0 - sh.w) * m.l_opt;
     if l_ce < l_min {
-        let e = (l_min - l_ce) / (sh.eps_be * m.l_opt);
+        let e = (l_min - l_ce) * m.inv_l_opt * sh.inv[3];
         m.f_max * e * e
     } else {
         0.0
@@ -118,10 +118,18 @@ pub fn contraction(act: f64, l_ce: f64, l_mtu: f64, m: &MuscleParams, sh: &Muscl
     let f_se = series_force(l_mtu - l_ce, m, sh);
     let f_be = buffer_force(l_ce, m, sh);
     let f_pe = parallel_force(l_ce, m, sh);
-    let f_l = force_length(l_ce / m.l_opt, sh);
-    // the PE is scaled by f_V together with the CE, as in the Simulink block (F5)
-    let f_v = (f_se + f_be) / (act * m.f_max * f_l + f_pe);
-    let v = inverse_force_velocity(f_v, sh);
+    let f_l = force_length(l_ce * m.inv_l_opt, sh);
+    // the PE is scaled by f_V together with the CE, as in the Simulink block (F5):
+    // f_V = num / den, and the inverse law is written in num and den so one division serves both
+    let num = f_se + f_be;
+    let den = act * m.f_max * f_l + f_pe;
+    let v = if num < den {
+        (num - den) / (sh.k * num + den)
+    } else if num < sh.f_v_max * den {
+        (num - den) / (7.56 * sh.k * (sh.n * den - num) + (sh.n - 1.0) * den)
+    } else {
+        inverse_force_velocity(sh.f_v_max, sh)
+    };
     MuscleEval { force: f_se, v_ce: v * m.v_max * m.l_opt }
 }
 

@@ -333,7 +333,7 @@ pub fn step(m: &Model, d: &mut Data) {
     let sh = &m.muscle_shared;
     for side in 0..2 {
         let phi = k.phi[side];
-        let sc = [phi[0].sin_cos(), phi[1].sin_cos(), phi[2].sin_cos()];
+        let sc = k.phi_sc[side];
         let mut tau = [0.0; 3];
         let mut arms = [0.0; 2];
         for mi in 0..7 {
@@ -394,7 +394,6 @@ pub fn step(m: &Model, d: &mut Data) {
     // --- rigid-body step: (M + dt D) v+ = M v + dt Q
     mechanics::mass_matrix(m, k, &mut d.mm);
     mechanics::bias_and_gravity(m, k, &d.v, &mut qf);
-    let mut a0 = d.mm;
     let mut rhs0 = [0.0; NQ];
     for i in 0..NQ {
         let mut s = dt * qf[i];
@@ -403,7 +402,6 @@ pub fn step(m: &Model, d: &mut Data) {
         }
         rhs0[i] = s;
     }
-    let _ = &mut a0;
     // A unilateral element (contact point, joint limit) whose implicit force would pull instead of
     // push at v+ is switched off and the step solved again: the laws clamp those forces at zero.
     let mut v_new = [0.0; NQ];
