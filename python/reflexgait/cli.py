@@ -198,6 +198,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the results as one JSON line")
     p.set_defaults(func=_cmd_bench)
 
+    # optimize
+    p = sub.add_parser(
+        "optimize",
+        help="tune the controller's free parameters with CMA-ES",
+        description=(
+            "Run CMA-ES over the free parameters declared in the controller file, as described\n"
+            "by an experiment TOML (docs/optimize.md). Every generation is checkpointed; --resume\n"
+            "continues a killed run and reaches the same result."
+        ),
+        epilog="Example:\n  reflexgait optimize experiments/opt_gh2010_1p3.toml --out runs/opt13",
+        formatter_class=fmt,
+    )
+    p.add_argument("config", metavar="CONFIG.toml", help="experiment file")
+    p.add_argument("--out", metavar="DIR", help="output directory (default: runs/optimize-<time>)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    p.add_argument("--backend", choices=["local", "ray"], default=None, help="evaluation backend (default: the config's)")
+    p.add_argument("--address", metavar="ADDR", default=None, help="Ray cluster address (default: start a local Ray)")
+    p.add_argument("--max-generations", type=_int_at_least(1), default=None, metavar="N", help="override the config's limit")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--json", action="store_true", help="print one JSON event per line to stdout")
+    p.set_defaults(func=_cmd_optimize)
+
     return parser
 
 
@@ -222,6 +244,29 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(json.dumps(json_safe(result.summary), allow_nan=False))
     elif not args.quiet:
         print(_format_summary(result.summary, out))
+    return 0
+
+
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    from reflexgait import optimize as opt
+
+    cfg = opt.load_config(args.config)
+    if args.resume and not args.out:
+        raise ValueError("--resume needs --out DIR (the folder holding the checkpoint)")
+    out = Path(args.out) if args.out else _default_out_dir("optimize")
+    limit = args.max_generations or cfg.max_generations
+    result = opt.optimize(
+        cfg,
+        out,
+        resume=args.resume,
+        backend=args.backend,
+        address=args.address,
+        max_generations=args.max_generations,
+        callback=lambda e: opt.print_event(e, limit, args.json, args.quiet),
+    )
+    if not args.quiet and not args.json:
+        s = result.best_summary
+        print(f"best cost {result.best_cost:.6g}; walks {bool(s.get('walked'))} at {s.get('mean_speed', 0):.3f} m/s; outputs {out}")
     return 0
 
 

@@ -1,15 +1,42 @@
 //! Parallel evaluation of many rollouts with rayon. Each task owns its `Data`; results come back
-//! in input order, so they are bitwise independent of the thread count.
+//! in input order and no task reads another's state, so they are bitwise independent of the
+//! thread count.
 
+use crate::error::Result;
 use crate::model::Model;
 use crate::sim::{rollout, RolloutOpts, Summary};
 use rayon::prelude::*;
 
+fn in_pool<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> T {
+    match threads {
+        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build().expect("thread pool").install(f),
+        None => f(),
+    }
+}
+
+/// A rollout that cannot take the caller down: a panic inside is reported as a diverged run.
+fn guarded(m: &Model, opts: &RolloutOpts) -> Summary {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| rollout(m, opts).summary)) {
+        Ok(s) => s,
+        Err(_) => Summary { fall_reason: Some("diverged".into()), ..Summary::default() },
+    }
+}
+
 /// Run every model for the same options, on a pool of `threads` threads (None = all cores).
 pub fn rollout_batch(models: &[Model], opts: &RolloutOpts, threads: Option<usize>) -> Vec<Summary> {
-    let run = || models.par_iter().map(|m| rollout(m, opts).summary).collect::<Vec<_>>();
-    match threads {
-        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build().expect("thread pool").install(run),
-        None => run(),
+    in_pool(threads, || models.par_iter().map(|m| guarded(m, opts)).collect())
+}
+
+/// Evaluate candidates given as values for `names` (controller parameters or `init.*` values),
+/// one row per candidate, on top of `base`.
+pub fn evaluate(base: &Model, names: &[String], rows: &[Vec<f64>], opts: &RolloutOpts, threads: Option<usize>) -> Result<Vec<Summary>> {
+    let mut models = Vec::with_capacity(rows.len());
+    for (i, row) in rows.iter().enumerate() {
+        let mut m = base.clone();
+        for (n, v) in names.iter().zip(row) {
+            m.set_value(&format!("<candidate {}>", i), n, *v)?;
+        }
+        models.push(m);
     }
+    Ok(rollout_batch(&models, opts, threads))
 }

@@ -15,6 +15,7 @@ pub static FILES: &[(&str, &str)] = files!(
     "models/gh2010/muscles.toml",
     "models/gh2010/initial_state.toml",
     "models/gh2010/simulation.toml",
+    "models/gh2010/energy.toml",
     "controllers/gh2010.toml",
     "controllers/appendix_d.toml",
     "controllers/params/defaults.toml",

@@ -9,6 +9,7 @@ pub mod batch;
 pub mod builtin;
 pub mod cfg;
 pub mod controller;
+pub mod energy;
 pub mod error;
 pub mod mechanics;
 pub mod model;
@@ -31,14 +32,15 @@ pub fn load(model_dir: Option<&str>, controller: &str, params: Option<&str>, ove
     if let Some(p) = set {
         c.apply_params(&p)?;
     }
-    for (k, v) in overrides {
-        c.set("<overrides>", k, *v)?;
-    }
     let src = match model_dir {
         None => ModelSource::Builtin,
         Some(d) => ModelSource::Dir(d.into()),
     };
-    Model::load(&src, c)
+    let mut m = Model::load(&src, c)?;
+    for (k, v) in overrides {
+        m.set_value("<overrides>", k, *v)?;
+    }
+    Ok(m)
 }
 
 /// The parameter set used when none is given, if the controller is a shipped one.

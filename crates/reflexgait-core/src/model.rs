@@ -229,6 +229,8 @@ pub struct Model {
     pub sim: SimParams,
     /// reflex controller, parameters applied
     pub controller: Controller,
+    /// metabolic energy model
+    pub energy: crate::energy::EnergyParams,
 }
 
 /// The muscle order every per-leg array uses.
@@ -256,9 +258,43 @@ impl Model {
         let (muscle_shared, muscles) = load_muscles(src)?;
         let init = load_init(src)?;
         let sim = load_sim(src)?;
-        let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller };
+        let energy = crate::energy::EnergyParams::load(src)?;
+        let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, energy };
         m.controller.check_dt(m.sim.dt)?;
         Ok(m)
+    }
+
+    /// Set a controller parameter, or an initial-state value named `init.forward_speed` or
+    /// `init.<left|right>.<ankle|knee|hip>_deg` (absolute values; degrees as the key says).
+    pub fn set_value(&mut self, file: &str, name: &str, value: f64) -> Result<()> {
+        if let Some(rest) = name.strip_prefix("init.") {
+            let bad = |msg: String| ConfigError::new(file, name, msg);
+            if !value.is_finite() {
+                return Err(bad(format!("must be finite, got {}", value)));
+            }
+            if rest == "forward_speed" {
+                if value.abs() > 5.0 {
+                    return Err(bad(format!("must be in [-5, 5] m/s, got {}", value)));
+                }
+                self.init.forward_speed = value;
+                return Ok(());
+            }
+            let parts: Vec<&str> = rest.split('.').collect();
+            let side = match parts.first() { Some(&"left") => Some(0), Some(&"right") => Some(1), _ => None };
+            let joint = parts.get(1).and_then(|j| ["ankle_deg", "knee_deg", "hip_deg"].iter().position(|k| k == j));
+            return match (parts.len(), side, joint) {
+                (2, Some(s), Some(j)) => {
+                    let (lo, hi) = [(30.0, 180.0), (30.0, 190.0), (60.0, 260.0)][j];
+                    if value < lo || value > hi {
+                        return Err(bad(format!("must be in [{}, {}] deg, got {}", lo, hi, value)));
+                    }
+                    self.init.angles[s][j] = value.to_radians();
+                    Ok(())
+                }
+                _ => Err(bad("unknown initial-state value (init.forward_speed or init.<left|right>.<ankle|knee|hip>_deg)".into())),
+            };
+        }
+        self.controller.set(file, name, value)
     }
 
     /// A copy with another time step (the delays must still be whole numbers of steps).

@@ -554,6 +554,72 @@ pub fn step(m: &Model, d: &mut Data) {
     }
 }
 
+/// Running integrals for objectives, accumulated once per accepted step.
+#[derive(Clone, Debug, Default)]
+pub struct Metrics {
+    /// muscle metabolic energy [J] (when enabled)
+    pub energy: f64,
+    /// integral of the summed |joint-limit torque| [N m s]
+    pub limit_torque: f64,
+    /// integral over both feet of the vertical GRF above 1.5 body weights [BW s]
+    pub grf_excess: f64,
+    /// smallest and largest trunk pitch [rad]
+    pub trunk_min: f64,
+    /// largest trunk pitch [rad]
+    pub trunk_max: f64,
+    /// sum of trunk pitch over steps [rad]
+    pub trunk_sum: f64,
+    /// steps accumulated
+    pub n: u64,
+}
+
+/// Metabolic power of all muscles at the current state [W] (Umberger 2010, energy.rs).
+pub fn metabolic_power(m: &Model, d: &Data) -> f64 {
+    let sh = &m.muscle_shared;
+    let mut p = 0.0;
+    for side in 0..2 {
+        for mi in 0..7 {
+            let mp = &m.muscles[mi];
+            let l_norm = d.l_ce[side][mi] * mp.inv_l_opt;
+            let f_l = muscle::force_length(l_norm, sh);
+            let f_pe = muscle::parallel_force(d.l_ce[side][mi], mp, sh);
+            let active = d.act[side][mi] * mp.f_max * f_l;
+            // contractile share of the fibre force: the CE and PE are scaled by f_V together (F5)
+            let f_ce = (d.force[side][mi] + muscle::buffer_force(d.l_ce[side][mi], mp, sh)) * active / (active + f_pe);
+            let mass = m.energy.muscle_mass(mp);
+            p += crate::energy::muscle_power(&m.energy, mp, mass, m.energy.slow_twitch[mi], d.stim[side][mi], d.act[side][mi], l_norm, d.v_ce[side][mi], f_ce, f_l);
+        }
+    }
+    p
+}
+
+impl Metrics {
+    /// Accumulate one step of `dt`.
+    pub fn update(&mut self, m: &Model, d: &Data, energy: bool) {
+        let dt = m.sim.dt;
+        if energy {
+            self.energy += dt * metabolic_power(m, d);
+        }
+        let bw = m.body_weight();
+        for side in 0..2 {
+            for j in 0..3 {
+                self.limit_torque += dt * d.tau_limit[side][j].abs();
+            }
+            let fy = d.contact[side][0].force[1] + d.contact[side][1].force[1];
+            self.grf_excess += dt * ((fy - 1.5 * bw) / bw).max(0.0);
+        }
+        let th = theta_trunk(&d.q);
+        if self.n == 0 {
+            self.trunk_min = th;
+            self.trunk_max = th;
+        }
+        self.trunk_min = self.trunk_min.min(th);
+        self.trunk_max = self.trunk_max.max(th);
+        self.trunk_sum += th;
+        self.n += 1;
+    }
+}
+
 /// Gait summary of a run (the keys of `summary.json`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Summary {
@@ -579,11 +645,22 @@ pub struct Summary {
     pub stride_time: f64,
     /// integration steps taken
     pub n_steps: u64,
+    /// muscle metabolic energy [J]; NaN when not computed
+    pub metabolic_energy: f64,
+    /// (muscle energy + basal) / (body weight * distance); NaN when not computed
+    pub cost_of_transport: f64,
+    /// integral of |joint-limit torque| [N m s]
+    pub limit_torque: f64,
+    /// integral of vertical GRF above 1.5 BW, both feet [BW s]
+    pub grf_excess: f64,
+    /// max - min trunk pitch [rad]
+    pub trunk_excursion: f64,
+    /// mean trunk pitch [rad]
+    pub trunk_mean: f64,
 }
 
 /// Summarize a finished run.
-pub fn summarize(m: &Model, d: &Data, duration: f64) -> Summary {
-    let _ = m;
+pub fn summarize(m: &Model, d: &Data, duration: f64, mt: &Metrics, energy: bool) -> Summary {
     let ev = &d.events;
     let tds: Vec<&Event> = ev.iter().filter(|e| e.touchdown).collect();
     let steps = tds.len();
@@ -616,6 +693,16 @@ pub fn summarize(m: &Model, d: &Data, duration: f64) -> Summary {
         stance_fraction: if n > 0 { sf_sum / n as f64 } else { 0.0 },
         stride_time: if n > 0 { st_sum / n as f64 } else { 0.0 },
         n_steps: d.n_steps,
+        metabolic_energy: if energy { mt.energy } else { f64::NAN },
+        cost_of_transport: if energy && distance > 0.0 {
+            (mt.energy + m.energy.basal_rate * m.total_mass() * sim_time) / (m.body_weight() * distance)
+        } else {
+            f64::NAN
+        },
+        limit_torque: mt.limit_torque,
+        grf_excess: mt.grf_excess,
+        trunk_excursion: mt.trunk_max - mt.trunk_min,
+        trunk_mean: if mt.n > 0 { mt.trunk_sum / mt.n as f64 } else { 0.0 },
     }
 }
 
@@ -663,6 +750,7 @@ impl Trajectory {
                 names.push(format!("tau_{}_{}", j, side));
             }
         }
+        names.push("metabolic_power".into());
         let columns = names.iter().map(|_| Vec::with_capacity(n)).collect();
         Trajectory { names, columns }
     }
@@ -720,6 +808,7 @@ impl Trajectory {
                 put(d.tau_muscle[side][j] + d.tau_limit[side][j], cols);
             }
         }
+        put(metabolic_power(m, d), cols);
     }
 }
 
@@ -732,11 +821,20 @@ pub struct RolloutOpts {
     pub record: bool,
     /// sample interval of the trajectory [s]; rounded to whole steps
     pub record_dt: f64,
+    /// integrate metabolic energy (costs about a third of a step)
+    pub energy: bool,
 }
 
 impl Default for RolloutOpts {
     fn default() -> Self {
-        RolloutOpts { duration: 10.0, record: false, record_dt: 0.001 }
+        RolloutOpts { duration: 10.0, record: false, record_dt: 0.001, energy: false }
+    }
+}
+
+impl RolloutOpts {
+    /// `duration` seconds, nothing recorded, no energy.
+    pub fn new(duration: f64) -> Self {
+        RolloutOpts { duration, ..Default::default() }
     }
 }
 
@@ -761,14 +859,18 @@ pub fn rollout(m: &Model, opts: &RolloutOpts) -> Outcome {
     if let Some(t) = traj.as_mut() {
         t.record(m, &d);
     }
+    let mut mt = Metrics::default();
     while d.n_steps < n_total && d.status == Status::Running {
         step(m, &mut d);
+        if d.status != Status::Diverged {
+            mt.update(m, &d, opts.energy);
+        }
         if d.n_steps % every == 0 && d.status != Status::Diverged {
             if let Some(t) = traj.as_mut() {
                 t.record(m, &d);
             }
         }
     }
-    let summary = summarize(m, &d, opts.duration);
+    let summary = summarize(m, &d, opts.duration, &mt, opts.energy);
     Outcome { summary, trajectory: traj, data: d }
 }

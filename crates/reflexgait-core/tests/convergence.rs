@@ -12,7 +12,7 @@ fn rel(a: f64, b: f64) -> f64 {
 fn default_step_is_converged_against_a_quarter_step() {
     let m = load(None, "gh2010", None, &[]).unwrap();
     let fine = m.with_dt(m.sim.dt / 4.0).unwrap();
-    let opts = RolloutOpts { duration: 20.0, record: false, record_dt: 0.001 };
+    let opts = RolloutOpts { duration: 20.0, record: false, record_dt: 0.001, energy: false };
     let a = rollout(&m, &opts).summary;
     let b = rollout(&fine, &opts).summary;
     assert!(a.walked && b.walked, "both must walk: {:?} {:?}", a, b);

@@ -46,6 +46,13 @@ fn summary_dict<'py>(py: Python<'py>, s: &core::Summary) -> PyResult<Bound<'py, 
     d.set_item("stance_fraction", s.stance_fraction)?;
     d.set_item("stride_time", s.stride_time)?;
     d.set_item("n_steps", s.n_steps)?;
+    let nan_none = |x: f64| if x.is_finite() { Some(x) } else { None };
+    d.set_item("metabolic_energy", nan_none(s.metabolic_energy))?;
+    d.set_item("cost_of_transport", nan_none(s.cost_of_transport))?;
+    d.set_item("limit_torque", s.limit_torque)?;
+    d.set_item("grf_excess", s.grf_excess)?;
+    d.set_item("trunk_excursion", s.trunk_excursion)?;
+    d.set_item("trunk_mean", s.trunk_mean)?;
     Ok(d)
 }
 
@@ -100,7 +107,7 @@ fn simulate<'py>(
         return Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)));
     }
     let m = load_model(model, controller, params, overrides, dt, terrain)?;
-    let opts = RolloutOpts { duration, record, record_dt: 0.001 };
+    let opts = RolloutOpts { duration, record, record_dt: 0.001, energy: true };
     let out = py.detach(|| core::rollout(&m, &opts));
     let summary = summary_dict(py, &out.summary)?;
     let traj = match out.trajectory {
@@ -116,11 +123,71 @@ fn simulate<'py>(
     Ok((summary, traj, resolved_config(&m, model, controller, params, duration)))
 }
 
+/// Evaluate a batch of candidates in parallel with the GIL released; returns one summary dict
+/// per row of `values` (columns follow `names`), in input order.
+#[pyfunction]
+#[pyo3(signature = (model, controller, params, names, values, duration, energy=false, threads=None, dt=None, terrain=None))]
+#[allow(clippy::too_many_arguments)]
+fn evaluate_batch<'py>(
+    py: Python<'py>,
+    model: Option<&str>,
+    controller: &str,
+    params: Option<&str>,
+    names: Vec<String>,
+    values: Vec<Vec<f64>>,
+    duration: f64,
+    energy: bool,
+    threads: Option<usize>,
+    dt: Option<f64>,
+    terrain: Option<&str>,
+) -> PyResult<Bound<'py, PyList>> {
+    if !(duration.is_finite() && duration > 0.0 && duration <= 1e5) {
+        return Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)));
+    }
+    for (i, r) in values.iter().enumerate() {
+        if r.len() != names.len() {
+            return Err(ConfigError::new_err(format!("<arguments>: values[{}]: has {} entries, names has {}", i, r.len(), names.len())));
+        }
+    }
+    let m = load_model(model, controller, params, None, dt, terrain)?;
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy };
+    let out = py.detach(|| core::batch::evaluate(&m, &names, &values, &opts, threads)).map_err(cfg_err)?;
+    let list = PyList::empty(py);
+    for s in &out {
+        list.append(summary_dict(py, s)?)?;
+    }
+    Ok(list)
+}
+
+/// Parameter declarations of a controller: list of dicts name, value, free, min, max, source.
+#[pyfunction]
+#[pyo3(signature = (controller, params=None))]
+fn controller_params<'py>(py: Python<'py>, controller: &str, params: Option<&str>) -> PyResult<Bound<'py, PyList>> {
+    let mut c = core::Controller::load(controller).map_err(cfg_err)?;
+    let set = params.map(String::from).or_else(|| core::default_params(&c.spec.name));
+    if let Some(p) = set {
+        c.apply_params(&p).map_err(cfg_err)?;
+    }
+    let list = PyList::empty(py);
+    for (p, v) in c.spec.params.iter().zip(&c.values) {
+        let d = PyDict::new(py);
+        d.set_item("name", &p.name)?;
+        d.set_item("value", *v)?;
+        d.set_item("default", p.value)?;
+        d.set_item("free", p.free)?;
+        d.set_item("min", p.min)?;
+        d.set_item("max", p.max)?;
+        d.set_item("source", &p.source)?;
+        list.append(d)?;
+    }
+    Ok(list)
+}
+
 /// Time single walks of the default model; returns rtf_median, rtf_all, steps_per_s.
 #[pyfunction]
 fn bench_single<'py>(py: Python<'py>, duration: f64, repeats: usize) -> PyResult<Bound<'py, PyDict>> {
     let m = core::load(None, "gh2010", None, &[]).map_err(cfg_err)?;
-    let opts = RolloutOpts { duration, record: false, record_dt: 0.001 };
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy: false };
     let (rtf, steps): (Vec<f64>, Vec<f64>) = py.detach(|| {
         (0..repeats.max(1))
             .map(|_| {
@@ -152,7 +219,7 @@ fn median(v: &[f64]) -> f64 {
 fn bench_batch<'py>(py: Python<'py>, n: usize, duration: f64, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
     let m = core::load(None, "gh2010", None, &[]).map_err(cfg_err)?;
     let models = vec![m; n.max(1)];
-    let opts = RolloutOpts { duration, record: false, record_dt: 0.001 };
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy: false };
     let (wall, sims) = py.detach(|| {
         let t0 = std::time::Instant::now();
         let s = core::batch::rollout_batch(&models, &opts, threads);
@@ -216,6 +283,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(bench_single, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(controller_params, m)?)?;
     m.add_function(wrap_pyfunction!(bench_batch, m)?)?;
     m.add_function(wrap_pyfunction!(forward_dynamics, m)?)?;
     m.add_function(wrap_pyfunction!(energy, m)?)?;

@@ -1,0 +1,317 @@
+//! Rejected inputs: every ConfigError names the file, the key path and, for range errors, the
+//! allowed range in brackets.
+
+use reflexgait_core::controller::Controller;
+use reflexgait_core::model::{Model, ModelSource};
+use reflexgait_core::ConfigError;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+const MODEL_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/gh2010");
+const CTRL_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../controllers");
+
+/// A scratch directory under the system temp dir, removed on drop.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new(tag: &str) -> Scratch {
+        static N: AtomicUsize = AtomicUsize::new(0);
+        let n = N.fetch_add(1, Ordering::SeqCst);
+        let dir = std::env::temp_dir().join(format!("reflexgait-config-test-{}-{}-{}", std::process::id(), tag, n));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        Scratch(dir)
+    }
+    /// A copy of models/gh2010.
+    fn model(tag: &str) -> Scratch {
+        let s = Scratch::new(tag);
+        for e in std::fs::read_dir(MODEL_DIR).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().map_or(false, |x| x == "toml") {
+                std::fs::copy(&p, s.0.join(p.file_name().unwrap())).unwrap();
+            }
+        }
+        s
+    }
+    fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+    /// Replace exactly one occurrence of `from` in file `name`.
+    fn edit(&self, name: &str, from: &str, to: &str) {
+        let p = self.path(name);
+        let t = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(t.matches(from).count(), 1, "{:?} must occur once in {}", from, name);
+        std::fs::write(&p, t.replacen(from, to, 1)).unwrap();
+    }
+    fn write(&self, name: &str, text: &str) -> String {
+        let p = self.path(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    }
+    fn dir(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn load_dir(dir: &Path) -> Result<Model, ConfigError> {
+    reflexgait_core::load(Some(dir.to_str().unwrap()), "gh2010", Some("paper"), &[])
+}
+
+/// Assert the error names `file` (a suffix of its file field), `key` and every `needles` item,
+/// in both the fields and the Display string.
+fn check(e: &ConfigError, file: &str, key: &str, needles: &[&str]) {
+    let s = e.to_string();
+    assert!(e.file.ends_with(file), "file {:?} should end with {:?} ({})", e.file, file, s);
+    assert_eq!(e.key, key, "key in {}", s);
+    assert!(s.contains(file), "{:?} lacks the file {:?}", s, file);
+    assert!(s.contains(key), "{:?} lacks the key {:?}", s, key);
+    for n in needles {
+        assert!(s.contains(n), "{:?} lacks {:?}", s, n);
+    }
+}
+
+fn model_err(tag: &str, file: &str, from: &str, to: &str) -> ConfigError {
+    let s = Scratch::model(tag);
+    s.edit(file, from, to);
+    load_dir(s.dir()).expect_err("must be rejected")
+}
+
+#[test]
+fn unmodified_copy_loads() {
+    let s = Scratch::model("ok");
+    let m = load_dir(s.dir()).expect("copy of the shipped model loads");
+    let b = reflexgait_core::load(None, "gh2010", Some("paper"), &[]).unwrap();
+    assert_eq!(m.total_mass(), b.total_mass());
+    assert_eq!(m.contact.stiffness_y, b.contact.stiffness_y);
+}
+
+// ------------------------------------------------------------------ model files
+
+#[test]
+fn unknown_key() {
+    let e = model_err("unknown", "segments.toml", "mass = 8.5 ", "mass = 8.5\nmas = 8.5 ");
+    check(&e, "segments.toml", "thigh.mas", &["unknown key"]);
+    let e = model_err("unknown-top", "contact.toml", "mu_slide = 0.8", "mu_slide = 0.8\nmu_slid = 0.8");
+    check(&e, "contact.toml", "mu_slid", &["unknown key"]);
+}
+
+#[test]
+fn missing_key() {
+    let e = model_err("missing", "segments.toml", "mass = 8.5 ", "# mass = 8.5 ");
+    check(&e, "segments.toml", "thigh.mass", &["missing required key"]);
+    let e = model_err("missing-lever", "muscles.toml", "rho = 0.5, increases_angle = true },\n]\n\n[ta]", "rho = 0.5 },\n]\n\n[ta]");
+    check(&e, "muscles.toml", "sol.joints[0].increases_angle", &["missing"]);
+}
+
+#[test]
+fn wrong_type() {
+    let e = model_err("type", "segments.toml", "mass = 8.5 ", "mass = \"heavy\" ");
+    check(&e, "segments.toml", "thigh.mass", &["must be a number", "(0, 1000]", "a string"]);
+    let e = model_err("type-table", "initial_state.toml", "stance_side = \"l\"", "stance_side = 0");
+    check(&e, "initial_state.toml", "stance_side", &["must be a string"]);
+}
+
+#[test]
+fn negative_mass() {
+    let e = model_err("negative", "segments.toml", "mass = 8.5 ", "mass = -8.5 ");
+    check(&e, "segments.toml", "thigh.mass", &["(0, 1000]", "-8.5"]);
+}
+
+#[test]
+fn out_of_range_values() {
+    let e = model_err("range-mu", "contact.toml", "mu_slide = 0.8", "mu_slide = 11.0");
+    check(&e, "contact.toml", "mu_slide", &["[0, 10]", "11"]);
+    let e = model_err("range-angle", "initial_state.toml", "knee_deg = 175.0         # [GC06] A.5\nhip_deg = 140.0", "knee_deg = 200.0\nhip_deg = 140.0");
+    check(&e, "initial_state.toml", "right.knee_deg", &["[30, 190]", "200"]);
+    let e = model_err("range-dt", "simulation.toml", "dt = 0.0005", "dt = 0.02");
+    check(&e, "simulation.toml", "dt", &["(0, 0.01]", "0.02"]);
+    let e = model_err("range-fv", "muscles.toml", "f_v_max = 1.5 ", "f_v_max = 1.6 ");
+    check(&e, "muscles.toml", "shared.f_v_max", &["[1, n = 1.5]"]);
+    let e = model_err("limits-order", "joints.toml", "upper_deg = 130.0", "upper_deg = 60.0");
+    check(&e, "joints.toml", "ankle.upper_deg", &["greater than lower_deg"]);
+}
+
+#[test]
+fn non_finite_values() {
+    let e = model_err("nan", "segments.toml", "mass = 8.5 ", "mass = nan ");
+    check(&e, "segments.toml", "thigh.mass", &["finite", "(0, 1000]", "NaN"]);
+    let e = model_err("inf", "contact.toml", "stiffness_y = 78480.0", "stiffness_y = inf");
+    check(&e, "contact.toml", "stiffness_y", &["finite", "(0, 100000000]", "inf"]);
+    let e = model_err("ninf", "muscles.toml", "f_max = 4000.0", "f_max = -inf");
+    check(&e, "muscles.toml", "sol.f_max", &["finite", "(0, 100000]"]);
+}
+
+#[test]
+fn format_version() {
+    for f in ["segments.toml", "joints.toml", "contact.toml", "muscles.toml", "initial_state.toml", "simulation.toml"] {
+        let e = model_err("format", f, "format = 1", "format = 2");
+        check(&e, f, "format", &["must be 1", "2"]);
+    }
+}
+
+#[test]
+fn bad_choice_and_syntax() {
+    let e = model_err("choice", "muscles.toml", "{ joint = \"ankle\", lever = \"variable\", r0 = 0.05, phi_max_deg = 110.0, phi_ref_deg = 80.0, rho = 0.5", "{ joint = \"toe\", lever = \"variable\", r0 = 0.05, phi_max_deg = 110.0, phi_ref_deg = 80.0, rho = 0.5");
+    check(&e, "muscles.toml", "sol.joints[0].joint", &["ankle, knee, hip", "\"toe\""]);
+    let s = Scratch::model("syntax");
+    s.edit("contact.toml", "mu_slide = 0.8", "mu_slide = = 0.8");
+    let e = load_dir(s.dir()).unwrap_err();
+    assert!(e.file.ends_with("contact.toml") && e.msg.contains("invalid TOML"), "{}", e);
+}
+
+#[test]
+fn missing_file() {
+    let s = Scratch::model("nofile");
+    std::fs::remove_file(s.path("joints.toml")).unwrap();
+    let e = load_dir(s.dir()).unwrap_err();
+    assert!(e.file.ends_with("joints.toml") && e.msg.contains("cannot read"), "{}", e);
+}
+
+// ------------------------------------------------------------------ controller files
+
+fn ctrl_text() -> String {
+    std::fs::read_to_string(format!("{}/gh2010.toml", CTRL_DIR)).unwrap()
+}
+
+fn ctrl_err(tag: &str, edit: impl Fn(String) -> String) -> (String, ConfigError) {
+    let s = Scratch::new(tag);
+    let text = edit(ctrl_text());
+    let path = s.write("ctrl.toml", &text);
+    let e = Controller::load(&path).expect_err("must be rejected");
+    (path, e)
+}
+
+fn replace_once(t: String, from: &str, to: &str) -> String {
+    assert_eq!(t.matches(from).count(), 1, "{:?} must occur once", from);
+    t.replacen(from, to, 1)
+}
+
+#[test]
+fn controller_copy_loads() {
+    let s = Scratch::new("ctrl-ok");
+    let path = s.write("ctrl.toml", &ctrl_text());
+    let c = Controller::load(&path).unwrap();
+    assert_eq!(c.spec.rules.len(), 14);
+}
+
+#[test]
+fn controller_unknown_parameter_reference() {
+    let (path, e) = ctrl_err("ctrl-param", |t| replace_once(t, "gain = \"G_SOL\"", "gain = \"G_SOLX\""));
+    check(&e, &path, "rule[0].terms[1].gain", &["unknown parameter", "G_SOLX"]);
+}
+
+#[test]
+fn controller_missing_rule() {
+    let block = "[[rule]]\nmuscle = \"gas\"\nphase = \"swing\"\nterms = [{ kind = \"constant\", value = \"S0\" }]\n";
+    let (path, e) = ctrl_err("ctrl-missing", |t| replace_once(t, block, ""));
+    check(&e, &path, "rule", &["no rule for gas in swing"]);
+}
+
+#[test]
+fn controller_duplicate_rule() {
+    let block = "[[rule]]\nmuscle = \"gas\"\nphase = \"swing\"\nterms = [{ kind = \"constant\", value = \"S0\" }]\n";
+    let (path, e) = ctrl_err("ctrl-dup", |t| format!("{}\n{}", t, block));
+    check(&e, &path, "rule[14].muscle", &["a second rule for gas in swing"]);
+}
+
+#[test]
+fn controller_unknown_term_kind() {
+    let (path, e) = ctrl_err("ctrl-kind", |t| replace_once(t, "{ kind = \"force\", source = \"sol\", gain = \"G_SOL\"", "{ kind = \"forse\", source = \"sol\", gain = \"G_SOL\""));
+    check(&e, &path, "rule[0].terms[1].kind", &["must be one of", "constant", "takeoff_lean", "\"forse\""]);
+}
+
+#[test]
+fn controller_other_rejections() {
+    // unknown key in a term
+    let (path, e) = ctrl_err("ctrl-term-key", |t| replace_once(t, "gain = \"G_SOL\", delay = \"t_l\"", "gain = \"G_SOL\", delay = \"t_l\", gian = 1.0"));
+    check(&e, &path, "rule[0].terms[1].gian", &["unknown key"]);
+    // unknown delay name
+    let (path, e) = ctrl_err("ctrl-delay-name", |t| replace_once(t, "gain = \"G_SOL\", delay = \"t_l\"", "gain = \"G_SOL\", delay = \"t_x\""));
+    check(&e, &path, "rule[0].terms[1].delay", &["unknown delay", "t_x"]);
+    // a default outside its own bounds
+    let (path, e) = ctrl_err("ctrl-bounds", |t| replace_once(t, "G_SOL    = { value = 1.2,", "G_SOL    = { value = 6.2,"));
+    check(&e, &path, "params.G_SOL.value", &["[0, 5]", "6.2"]);
+    // a DS gate on a swing rule
+    let (path, e) = ctrl_err("ctrl-when", |t| replace_once(t, "terms = [{ kind = \"constant\", value = \"S0\" }]\n\n[[rule]]\nmuscle = \"ta\"", "terms = [{ kind = \"constant\", value = \"S0\", when = \"trailing\" }]\n\n[[rule]]\nmuscle = \"ta\""));
+    check(&e, &path, "rule[7].terms[0].when", &["only stance rules"]);
+    // format
+    let (path, e) = ctrl_err("ctrl-format", |t| replace_once(t, "format = 1", "format = 2"));
+    check(&e, &path, "format", &["must be 1"]);
+}
+
+#[test]
+fn controller_unknown_name() {
+    let e = Controller::load("no_such_controller").unwrap_err();
+    assert!(e.to_string().contains("no_such_controller") && e.to_string().contains("gh2010"), "{}", e);
+}
+
+// ------------------------------------------------------------------ parameter files and overrides
+
+#[test]
+fn params_unknown_parameter() {
+    let s = Scratch::new("params-unknown");
+    let path = s.write("p.toml", "format = 1\ncontroller = \"gh2010\"\n\n[values]\nG_SOL = 1.3\nG_FOO = 1.0\n");
+    let mut c = Controller::load("gh2010").unwrap();
+    let e = c.apply_params(&path).unwrap_err();
+    check(&e, &path, "values.G_FOO", &["unknown parameter"]);
+}
+
+#[test]
+fn params_value_out_of_bounds() {
+    let s = Scratch::new("params-range");
+    let path = s.write("p.toml", "format = 1\ncontroller = \"gh2010\"\n\n[values]\nG_SOL = 7.0\n");
+    let e = reflexgait_core::load(None, "gh2010", Some(&path), &[]).unwrap_err();
+    check(&e, &path, "values.G_SOL", &["[0, 5]", "7"]);
+    // and a valid file is applied
+    let path = s.write("q.toml", "format = 1\ncontroller = \"gh2010\"\n\n[values]\nG_SOL = 2.5\n");
+    let m = reflexgait_core::load(None, "gh2010", Some(&path), &[]).unwrap();
+    let i = m.controller.spec.param_index("G_SOL").unwrap();
+    assert_eq!(m.controller.values[i], 2.5);
+}
+
+#[test]
+fn params_for_another_controller() {
+    let s = Scratch::new("params-ctrl");
+    let path = s.write("p.toml", "format = 1\ncontroller = \"appendix_d\"\n\n[values]\nG_SOL = 1.3\n");
+    let e = reflexgait_core::load(None, "gh2010", Some(&path), &[]).unwrap_err();
+    check(&e, &path, "controller", &["appendix_d"]);
+}
+
+#[test]
+fn override_out_of_bounds_and_unknown() {
+    let e = reflexgait_core::load(None, "gh2010", Some("paper"), &[("G_SOL".into(), 9.0)]).unwrap_err();
+    check(&e, "<overrides>", "G_SOL", &["[0, 5]", "9"]);
+    let e = reflexgait_core::load(None, "gh2010", Some("paper"), &[("G_SOL".into(), f64::NAN)]).unwrap_err();
+    check(&e, "<overrides>", "G_SOL", &["[0, 5]"]);
+    let e = reflexgait_core::load(None, "gh2010", Some("paper"), &[("G_NOPE".into(), 1.0)]).unwrap_err();
+    check(&e, "<overrides>", "G_NOPE", &["unknown parameter"]);
+}
+
+// ------------------------------------------------------------------ delays and the time step
+
+#[test]
+fn delay_not_a_whole_number_of_steps() {
+    let s = Scratch::new("delay");
+    let path = s.write("ctrl.toml", &replace_once(ctrl_text(), "t_l = 0.020 ", "t_l = 0.0203 "));
+    let c = Controller::load(&path).expect("the file itself is valid");
+    let e = Model::load(&ModelSource::Builtin, c).unwrap_err();
+    check(&e, &path, "rule[0].terms[1].delay", &["0.0203", "whole number of time steps", "0.0005"]);
+    // the same through another time step
+    let m = reflexgait_core::load(None, "gh2010", Some("paper"), &[]).unwrap();
+    let e = m.with_dt(0.0003).unwrap_err();
+    check(&e, "controllers/gh2010.toml", "gait.stance_delay", &["whole number of time steps", "0.0003"]);
+    let e = m.with_dt(0.02).unwrap_err();
+    check(&e, "<dt>", "dt", &["(0, 0.01]"]);
+    assert!(m.with_dt(0.00025).is_ok());
+    // a model time step that does not divide the delays
+    let sm = Scratch::model("delay-dt");
+    sm.edit("simulation.toml", "dt = 0.0005", "dt = 0.0007");
+    let e = load_dir(sm.dir()).unwrap_err();
+    check(&e, "controllers/gh2010.toml", "gait.stance_delay", &["whole number of time steps", "0.0007"]);
+}

@@ -1,0 +1,326 @@
+//! Ground contact (reference gh2010.md A.4) through `sim::step`.
+//!
+//! To see the contact law alone, the bodies here are made passive and rigid by editing the loaded
+//! `Model` (its fields are public): every muscle gets F_max = 1e-6 N (forces of micronewtons), and
+//! every joint limit is set to a two-sided limit at the wanted angle (lower = upper) with a stiff
+//! spring, so each joint is held by the A.3 spring-damper law at that angle. Editing the model
+//! files could not express lower = upper (the loader rightly demands lower < upper), and a narrow
+//! band would leave the joints free inside it.
+
+use reflexgait_core::mechanics::{self, Kinematics};
+use reflexgait_core::model::Model;
+use reflexgait_core::{step, Data};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+fn paper() -> Model {
+    reflexgait_core::load(None, "gh2010", Some("paper"), &[]).unwrap()
+}
+
+/// Muscles negligible, start at rest, no fall detection.
+fn passive(m: &mut Model) {
+    for mp in m.muscles.iter_mut() {
+        mp.f_max = 1e-6;
+    }
+    m.init.forward_speed = 0.0;
+    m.sim.hip_height_min = 0.0;
+    m.sim.trunk_pitch_max = PI;
+}
+
+/// Both legs held at `angles` [ankle, knee, hip] and started there.
+fn rigid(m: &mut Model, angles: [f64; 3]) {
+    m.init.angles = [angles; 2];
+    m.limits.bounds = angles.map(|a| (Some(a), Some(a)));
+    m.limits.stiffness = 1e4; // Nm/rad: deflections of a few mrad; stable at dt = 0.5 ms
+}
+
+fn kin(m: &Model, d: &Data) -> Kinematics {
+    let mut k = Kinematics::default();
+    mechanics::kinematics(m, &d.q, &d.v, &mut k);
+    k
+}
+
+/// Whole-body COM x minus the x of the middle of the (flat) left foot at the start.
+fn com_ahead_of_foot_middle(m: &Model) -> f64 {
+    let d = Data::new(m);
+    let ms = mechanics::masses(m);
+    let x: f64 = (0..7).map(|b| ms[b] * d.kin.com[b].pos(d.kin.hip)[0]).sum::<f64>() / m.total_mass();
+    let ankle = d.kin.ankle[0].pos(d.kin.hip)[0];
+    x - (ankle + m.foot.ankle_from_ball - 0.5 * m.foot.length)
+}
+
+const POINTS: [(usize, usize); 4] = [(0, 0), (0, 1), (1, 0), (1, 1)];
+
+#[test]
+fn dropped_body_settles_at_static_penetration() {
+    // The paper body, standing straight on flat feet with both legs side by side, leaned forward
+    // about the ankles until its COM is above the middle of the feet. The heel and ball springs
+    // are alike, so the four points then share the weight equally and the penetration is the same
+    // everywhere: BW / (4 k_y). (Upright, the COM would sit 4 cm in front of the heels but 16 cm
+    // behind the balls: the drop's equal initial penetrations would give the body a backward spin
+    // and, with the stiff joints, it tips over its heels -- a true result, but not this test.)
+    let mut m = paper();
+    passive(&mut m);
+    let mut beta = 0.0; // forward lean [rad]; Newton on the COM offset
+    for _ in 0..4 {
+        rigid(&mut m, [FRAC_PI_2 - beta, PI, PI]);
+        let e0 = com_ahead_of_foot_middle(&m);
+        rigid(&mut m, [FRAC_PI_2 - beta - 1e-4, PI, PI]);
+        let e1 = com_ahead_of_foot_middle(&m);
+        beta -= e0 / ((e1 - e0) / 1e-4);
+    }
+    rigid(&mut m, [FRAC_PI_2 - beta, PI, PI]);
+    assert!(com_ahead_of_foot_middle(&m).abs() < 1e-9);
+    assert!(beta > 0.04 && beta < 0.07, "lean {}", beta);
+    // dropped from 5 mm above the ground (-1 x the two-point static sinking)
+    m.init.stance_penetration_fraction = -1.0;
+    let mut d = Data::new(&m);
+    let k0 = kin(&m, &d);
+    for (s, p) in POINTS {
+        let y = k0.contact[s][p].pos(k0.hip)[1];
+        assert!((y - 0.005).abs() < 1e-4, "point {} {} starts at {}", s, p, y);
+    }
+    let bw = m.body_weight();
+    let target = bw / (4.0 * m.contact.stiffness_y);
+    let n = (2.0 / m.sim.dt).round() as usize;
+    let (mut pen_sum, mut fy_sum, mut count) = (0.0, 0.0, 0);
+    for i in 0..n {
+        step(&m, &mut d);
+        assert_eq!(d.status, reflexgait_core::sim::Status::Running);
+        if i >= n / 2 {
+            // average over the second second (the rigid body still rocks gently)
+            let k = kin(&m, &d);
+            pen_sum += POINTS.iter().map(|&(s, p)| -k.contact[s][p].pos(k.hip)[1]).sum::<f64>() / 4.0;
+            fy_sum += POINTS.iter().map(|&(s, p)| d.contact[s][p].force[1]).sum::<f64>();
+            count += 1;
+        }
+    }
+    let pen = pen_sum / count as f64;
+    let fy = fy_sum / count as f64;
+    assert!((pen - target).abs() < 0.1 * target, "mean penetration {} vs BW/(4 k_y) = {}", pen, target);
+    assert!((fy - bw).abs() < 0.01 * bw, "vertical GRF {} vs BW {}", fy, bw);
+    // at the end: every point in contact and near the same depth, the body nearly at rest
+    let k = kin(&m, &d);
+    let fy_now: f64 = POINTS.iter().map(|&(s, p)| d.contact[s][p].force[1]).sum();
+    assert!((fy_now - bw).abs() < 0.01 * bw, "vertical GRF now {}", fy_now);
+    for (s, p) in POINTS {
+        let pen = -k.contact[s][p].pos(k.hip)[1];
+        assert!((pen - target).abs() < 0.25 * target, "point {} {} at {}", s, p, pen);
+        assert!(d.contact[s][p].force[1] > 0.0);
+    }
+    assert!(d.v.iter().all(|v| v.abs() < 0.02), "still moving: {:?}", d.v);
+    assert!((d.q[2] + beta).abs() < 0.01, "trunk turned from {} to {}", -beta, d.q[2]);
+}
+
+/// A squat block: the paper's masses on legs of 2 cm with the HAT COM at the hip, both feet side by
+/// side with the ankle over the middle of the foot. A horizontal push at the HAT COM then hardly
+/// loads heels and balls unequally, and the block slides before it can tip (with the paper's
+/// proportions the body tips over long before its feet slide, so it cannot test friction).
+fn block() -> Model {
+    let mut m = paper();
+    passive(&mut m);
+    m.thigh.length = 0.02;
+    m.thigh.com = 0.01;
+    m.shank.length = 0.02;
+    m.shank.com = 0.01;
+    m.hat.com = 0.0;
+    m.foot.ankle_from_ball = 0.5 * m.foot.length;
+    m.foot.com_from_ball = 0.5 * m.foot.length;
+    rigid(&mut m, [FRAC_PI_2, PI, PI]);
+    m.init.stance_penetration_fraction = 0.5; // the four-point static sinking
+    m
+}
+
+#[test]
+fn stick_slip_cycle() {
+    let m = block();
+    let c = m.contact.clone();
+    let bw = m.body_weight();
+    let dt = m.sim.dt;
+    let mut d = Data::new(&m);
+    let secs = |t: f64| (t / dt).round() as usize;
+    let fsum = |d: &Data, i: usize| POINTS.iter().map(|&(s, p)| d.contact[s][p].force[i]).sum::<f64>();
+
+    // settle: every point sticks
+    for _ in 0..secs(0.5) {
+        step(&m, &mut d);
+    }
+    for (s, p) in POINTS {
+        assert!(!d.contact[s][p].sliding, "point {} {} should stick after settling", s, p);
+    }
+    assert!((fsum(&d, 1) - bw).abs() < 0.01 * bw);
+    let x0: Vec<f64> = POINTS.iter().map(|&(s, p)| d.contact[s][p].x0).collect();
+
+    // 1. a push below mu_stick F_y (ramped in 0.2 s, then held): the points stay stuck at their
+    // anchors and give way elastically by F / (4 k_x)
+    let f1 = 0.5 * c.mu_stick * bw;
+    for i in 0..secs(2.0) {
+        d.f_ext_hat = [f1 * ((i + 1) as f64 / secs(0.2) as f64).min(1.0), 0.0];
+        step(&m, &mut d);
+        for (j, &(s, p)) in POINTS.iter().enumerate() {
+            let cp = &d.contact[s][p];
+            assert!(!cp.sliding, "step {}: point {} {} slid under {} N", i, s, p, d.f_ext_hat[0]);
+            assert_eq!(cp.x0, x0[j], "anchor moved");
+            assert!(cp.force[0].abs() <= c.mu_stick * cp.force[1]);
+        }
+    }
+    let k = kin(&m, &d);
+    let disp: f64 = POINTS.iter().enumerate().map(|(j, &(s, p))| k.contact[s][p].pos(k.hip)[0] - x0[j]).sum::<f64>() / 4.0;
+    let want = f1 / (4.0 * c.stiffness_x);
+    assert!((disp - want).abs() < 0.05 * want, "stick displacement {} vs F/(4 k_x) = {}", disp, want);
+    assert!((fsum(&d, 0) + f1).abs() < 0.02 * f1, "friction {} vs push {}", fsum(&d, 0), f1);
+
+    // 2. a push above mu_stick F_y: every point breaks loose and slides with F_x = -mu_slide F_y
+    let f2 = 1.2 * c.mu_stick * bw;
+    d.f_ext_hat = [f2, 0.0];
+    let mut broke = None;
+    for i in 0..secs(0.2) {
+        step(&m, &mut d);
+        if broke.is_none() && POINTS.iter().all(|&(s, p)| d.contact[s][p].sliding) {
+            broke = Some(i);
+        }
+    }
+    let broke = broke.expect("the points must switch to sliding");
+    assert!(broke < secs(0.05), "took {} steps to break loose", broke);
+    for _ in 0..secs(0.1) {
+        let x_before: Vec<[f64; 2]> = POINTS.iter().map(|&(s, p)| d.kin.contact[s][p].pos(d.kin.hip)).collect();
+        let _ = x_before;
+        step(&m, &mut d);
+        for &(s, p) in POINTS.iter() {
+            let cp = &d.contact[s][p];
+            assert!(cp.sliding);
+            let v = d.kin.contact[s][p].vel(&d.v);
+            assert!(v[0] > 0.0);
+            // the latch anchor follows the point while sliding
+            let x_new = d.kin.contact[s][p].pos(d.kin.hip)[0] + dt * v[0];
+            assert!((cp.x0 - x_new).abs() < 1e-12);
+            assert!((cp.force[0] + c.mu_slide * cp.force[1]).abs() < 0.02 * c.mu_slide * cp.force[1], "point {} {}: F_x {} F_y {}", s, p, cp.force[0], cp.force[1]);
+        }
+    }
+    let ratio = -fsum(&d, 0) / fsum(&d, 1);
+    assert!((ratio - c.mu_slide).abs() < 0.01 * c.mu_slide, "sliding friction / normal force = {}", ratio);
+    let speed = d.v[0];
+    assert!(speed > 0.1, "the block should be sliding forward, v = {}", speed);
+
+    // 3. push removed: friction brakes the block; each point sticks again once its speed is below
+    // v_stick (or its velocity changed sign within a step)
+    d.f_ext_hat = [0.0, 0.0];
+    let mut stuck_at = [None; 4];
+    for i in 0..secs(0.5) {
+        let v_before: Vec<f64> = POINTS.iter().map(|&(s, p)| d.contact[s][p].sliding as u8 as f64 * 0.0 + 0.0).collect();
+        let _ = v_before;
+        let was: Vec<bool> = POINTS.iter().map(|&(s, p)| d.contact[s][p].sliding).collect();
+        let v_start: Vec<f64> = {
+            let k = kin(&m, &d);
+            POINTS.iter().map(|&(s, p)| k.contact[s][p].vel(&d.v)[0]).collect()
+        };
+        step(&m, &mut d);
+        for (j, &(s, p)) in POINTS.iter().enumerate() {
+            let cp = &d.contact[s][p];
+            let v = d.kin.contact[s][p].vel(&d.v)[0];
+            if was[j] && cp.sliding {
+                assert!(v.abs() >= c.v_stick && v * v_start[j] >= 0.0, "step {}: point {} {} still sliding at {} m/s", i, s, p, v);
+            }
+            if was[j] && !cp.sliding {
+                assert!(v.abs() < c.v_stick || v * v_start[j] < 0.0, "step {}: point {} {} stuck at {} m/s", i, s, p, v);
+                stuck_at[j].get_or_insert(i);
+            }
+        }
+    }
+    let t_stop = speed / (c.mu_slide * m.gravity); // Coulomb deceleration mu g
+    for (j, t) in stuck_at.iter().enumerate() {
+        let t = t.expect("every point sticks again") as f64 * dt;
+        assert!((t - t_stop).abs() < 0.2 * t_stop + 0.005, "point {} stuck after {} s, Coulomb stop {} s", j, t, t_stop);
+    }
+    for (s, p) in POINTS {
+        assert!(!d.contact[s][p].sliding);
+    }
+    assert!(d.v[0].abs() < 0.01, "block still moving at {}", d.v[0]);
+}
+
+#[test]
+fn contact_law_during_walking() {
+    // over a walking start, every applied point force follows A.4 from the state at the start of
+    // the step and the implicit velocity at its end: F_y = k_y d (1 + d'/v_y,max) with d' = -y';
+    // in stiction F_x = -k_x (x - x0) (1 + sgn(x - x0) x'/v_x,max); out of contact nothing, and
+    // the latch is reset to sliding
+    let m = paper();
+    let c = m.contact.clone();
+    let mut d = Data::new(&m);
+    let (mut n_contact, mut n_stick) = (0, 0);
+    for _ in 0..(1.0 / m.sim.dt) as usize {
+        let before = d.contact;
+        step(&m, &mut d);
+        for (s, p) in POINTS {
+            let ch = &d.kin.contact[s][p];
+            let pos = ch.pos(d.kin.hip);
+            let vn = ch.vel(&d.v);
+            let cp = &d.contact[s][p];
+            let delta = m.terrain.height(pos[0]) - pos[1];
+            if cp.force == [0.0, 0.0] {
+                assert!(cp.sliding, "a point out of contact must be reset to sliding");
+                continue;
+            }
+            n_contact += 1;
+            assert!(delta > 0.0);
+            let fy = c.stiffness_y * delta * (1.0 - vn[1] / c.max_relax_speed_y);
+            assert!((cp.force[1] - fy).abs() <= 1e-9 * fy.abs().max(1.0), "F_y {} vs {}", cp.force[1], fy);
+            assert!(cp.force[1] >= 0.0);
+            if !before[s][p].sliding {
+                n_stick += 1;
+                let dx = pos[0] - before[s][p].x0;
+                let fx = -c.stiffness_x * dx * (1.0 + dx.signum() * vn[0] / c.max_relax_speed_x);
+                assert!((cp.force[0] - fx).abs() <= 1e-9 * fx.abs().max(1.0), "F_x {} vs {}", cp.force[0], fx);
+                // the latch opens exactly when the stiction force exceeds mu_stick F_y
+                assert_eq!(cp.sliding, cp.force[0].abs() > c.mu_stick * cp.force[1]);
+                if !cp.sliding {
+                    assert_eq!(cp.x0, before[s][p].x0);
+                }
+            }
+        }
+    }
+    assert!(n_contact > 1000 && n_stick > 500, "{} contact and {} stiction point-steps", n_contact, n_stick);
+}
+
+#[test]
+#[ignore = "bug: sim.rs step(): sliding friction is -sgn(x') mu_slide * fy with fy the explicit estimate k d (1 + (h' x' - y')/v_y,max) at v_n, not the applied (implicit) F_y; |F_x| reaches ~12 mu_slide F_y at touchdowns"]
+fn sliding_friction_is_mu_slide_times_applied_normal_force() {
+    // A.4: in sliding, F_x = -sgn(x') mu_sl F_y. Over a walking start, compare the applied forces
+    // of every point that slid during a step.
+    let m = paper();
+    let c = m.contact.clone();
+    let mut d = Data::new(&m);
+    let mut worst: (f64, f64) = (0.0, 0.0);
+    for _ in 0..(2.0 / m.sim.dt) as usize {
+        let before = d.contact;
+        step(&m, &mut d);
+        for (s, p) in POINTS {
+            let cp = &d.contact[s][p];
+            if before[s][p].sliding && cp.force[1] > 0.0 {
+                let r = cp.force[0].abs() / cp.force[1];
+                if r > worst.0 {
+                    worst = (r, d.time);
+                }
+            }
+        }
+    }
+    assert!(worst.0 <= c.mu_slide * (1.0 + 1e-9), "|F_x| / F_y = {} > mu_slide = {} at t = {} s", worst.0, c.mu_slide, worst.1);
+}
+
+#[test]
+#[ignore = "bug: sim.rs step(): f64::signum(0.0) is 1.0, so a sliding point at exactly zero tangential speed gets F_x = -mu_slide F_y (sgn(0) = 0 in A.4)"]
+fn no_friction_on_a_sliding_point_at_rest() {
+    // the block starts at rest (v = 0 exactly) with its points latched as sliding (Data::new):
+    // the first step must not push it backwards
+    let m = block();
+    let mut d = Data::new(&m);
+    assert!(POINTS.iter().all(|&(s, p)| d.contact[s][p].sliding));
+    for (s, p) in POINTS { let ch = &d.kin.contact[s][p]; eprintln!("DBG vel {:?} pos {:?}", ch.vel(&d.v), ch.pos(d.kin.hip)); }
+    step(&m, &mut d);
+    for (s, p) in POINTS { eprintln!("DBG f {:?} {}", d.contact[s][p].force, d.contact[s][p].sliding); }
+    for (s, p) in POINTS {
+        let f = d.contact[s][p].force;
+        assert!(f[1] > 0.0);
+        assert!(f[0].abs() < 1e-6 * f[1], "point {} {}: F_x = {} at rest (F_y = {})", s, p, f[0], f[1]);
+    }
+    assert!(d.v[0].abs() < 1e-6, "the block was pushed to {} m/s", d.v[0]);
+}

@@ -1,0 +1,712 @@
+"""CMA-ES optimization of a controller's free parameters.
+
+A run is described by an experiment TOML file (see ``experiments/`` and docs/optimize.md). Every
+generation is evaluated in one call into the Rust core (rayon, GIL released) or spread over a Ray
+cluster; both give the same numbers, because each rollout is deterministic and results come back
+in input order. After every generation the whole optimizer state, including the random generator
+pycma draws from, is checkpointed atomically, so ``resume=True`` continues a killed run and reaches
+the same result as an uninterrupted one.
+
+Example:
+    >>> from reflexgait.optimize import optimize, load_config
+    >>> cfg = load_config("experiments/opt_gh2010_1p3.toml")     # doctest: +SKIP
+    >>> result = optimize(cfg, out_dir="runs/opt-1.3")            # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import pickle
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reflexgait import _core
+from reflexgait.io import atomic_write_bytes, atomic_write_text
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+ConfigError = _core.ConfigError
+
+#: Fitness of a candidate whose simulation diverged: worse than any fall.
+DIVERGED_COST = 3000.0
+#: Candidates that fall score in [FALL_BASE, FALL_BASE + 1000): always worse than any walker.
+FALL_BASE = 1000.0
+#: Walkers' weighted terms are capped below this, so the stages never overlap.
+WALK_CAP = 999.0
+
+TERM_KINDS = ("speed", "energy", "limit_torque", "grf_excess", "trunk_excursion", "python")
+
+#: A user objective term: called with a candidate's summary dict, returns a float (lower is better).
+UserTerm = Callable[[dict[str, Any]], float]
+
+
+def _err(file: str, key: str, msg: str) -> ConfigError:
+    return ConfigError(f"{file}: {key}: {msg}" if key else f"{file}: {msg}")
+
+
+# --------------------------------------------------------------------------- configuration
+
+
+@dataclass
+class Term:
+    """One weighted objective term."""
+
+    kind: str
+    weight: float
+    target: float | None = None
+    band: float = 0.0
+    function: UserTerm | None = None
+    name: str = ""
+
+
+@dataclass
+class Extra:
+    """An optimizable value outside the controller, e.g. ``init.forward_speed``."""
+
+    name: str
+    min: float
+    max: float
+    value: float | None = None
+
+
+@dataclass
+class Config:
+    """A resolved experiment."""
+
+    file: str
+    controller: str
+    params: str | None
+    model: str | None
+    duration: float
+    dt: float | None
+    stage: str
+    terms: list[Term]
+    popsize: int
+    sigma0: float
+    max_generations: int
+    seed: int
+    free: list[str] | None
+    extras: list[Extra]
+    stop_walk_duration: float | None
+    stop_speed_tol: float | None
+    backend: str = "local"
+    address: str | None = None
+    threads: int | None = None
+    text: str = ""
+    raw: dict[str, Any] = field(default_factory=dict)
+
+
+def _num(file: str, t: dict[str, Any], key: str, path: str, lo: float, hi: float, default: float | None = None) -> float:
+    if key not in t:
+        if default is None:
+            raise _err(file, f"{path}{key}", "missing required key")
+        return default
+    v = t[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
+        raise _err(file, f"{path}{key}", f"must be a number in [{lo}, {hi}], got {v!r}")
+    return float(v)
+
+
+def _check_keys(file: str, t: dict[str, Any], allowed: Sequence[str], path: str) -> None:
+    for k in t:
+        if k not in allowed:
+            raise _err(file, f"{path}{k}", f"unknown key (allowed: {', '.join(allowed)})")
+
+
+def load_config(path: str | os.PathLike[str], user_terms: dict[str, UserTerm] | None = None) -> Config:
+    """Read and check an experiment file.
+
+    Args:
+        path: The TOML file.
+        user_terms: Python objective terms by name, for ``kind = "python"`` terms that name them
+            with ``function = "name"`` (alternatively ``function = "module:attr"`` is imported).
+
+    Raises:
+        ConfigError: naming the file, the key and the allowed range.
+    """
+    file = str(path)
+    try:
+        text = Path(path).read_text()
+    except OSError as e:
+        raise _err(file, "", f"cannot read: {e.strerror or e}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise _err(file, "", f"invalid TOML: {e}") from None
+    return config_from_dict(raw, file=file, text=text, user_terms=user_terms)
+
+
+def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = "", user_terms: dict[str, UserTerm] | None = None) -> Config:
+    """Check an experiment given as a dict (the parsed TOML)."""
+    _check_keys(file, raw, ["format", "controller", "model", "simulation", "objective", "optimizer", "backend"], "")
+    if raw.get("format") != 1:
+        raise _err(file, "format", f"must be 1, got {raw.get('format')!r}")
+    c = raw.get("controller", {})
+    _check_keys(file, c, ["name", "params"], "controller.")
+    controller = c.get("name", "gh2010")
+    if not isinstance(controller, str):
+        raise _err(file, "controller.name", "must be a string")
+    params = c.get("params")
+    m = raw.get("model", {})
+    _check_keys(file, m, ["dir"], "model.")
+    model = m.get("dir") or None
+    s = raw.get("simulation", {})
+    _check_keys(file, s, ["duration", "dt"], "simulation.")
+    duration = _num(file, s, "duration", "simulation.", 0.1, 3600.0, 20.0)
+    dt = _num(file, s, "dt", "simulation.", 1e-6, 0.01) if "dt" in s else None
+
+    o = raw.get("objective", {})
+    _check_keys(file, o, ["stage", "term"], "objective.")
+    stage = o.get("stage", "time")
+    if stage not in ("time", "distance"):
+        raise _err(file, "objective.stage", f"must be one of time, distance, got {stage!r}")
+    terms = []
+    for i, t in enumerate(o.get("term", [])):
+        p = f"objective.term[{i}]."
+        _check_keys(file, t, ["kind", "weight", "target", "band", "function", "name"], p)
+        kind = t.get("kind")
+        if kind not in TERM_KINDS:
+            raise _err(file, p + "kind", f"must be one of {', '.join(TERM_KINDS)}, got {kind!r}")
+        term = Term(kind=kind, weight=_num(file, t, "weight", p, 0.0, 1e6, 1.0), name=t.get("name", kind))
+        if kind == "speed":
+            term.target = _num(file, t, "target", p, 0.0, 5.0)
+            term.band = _num(file, t, "band", p, 0.0, 5.0, 0.0)
+        if kind == "python":
+            fn = t.get("function")
+            if not isinstance(fn, str):
+                raise _err(file, p + "function", "must name a Python function (a registered name or module:attr)")
+            term.function = _resolve_function(file, p + "function", fn, user_terms or {})
+        terms.append(term)
+
+    z = raw.get("optimizer", {})
+    _check_keys(file, z, ["popsize", "sigma0", "max_generations", "seed", "free", "extra", "stop_walk_duration", "stop_speed_tol"], "optimizer.")
+    free = z.get("free")
+    if free is not None and (not isinstance(free, list) or not all(isinstance(x, str) for x in free)):
+        raise _err(file, "optimizer.free", "must be a list of parameter names")
+    extras = []
+    for i, e in enumerate(z.get("extra", [])):
+        p = f"optimizer.extra[{i}]."
+        _check_keys(file, e, ["name", "min", "max", "value"], p)
+        name = e.get("name")
+        if not isinstance(name, str) or not name.startswith("init."):
+            raise _err(file, p + "name", "must be an initial-state value such as init.forward_speed")
+        lo = _num(file, e, "min", p, -1e3, 1e3)
+        hi = _num(file, e, "max", p, -1e3, 1e3)
+        if not hi > lo:
+            raise _err(file, p + "max", f"must be greater than min ({lo})")
+        val = _num(file, e, "value", p, lo, hi) if "value" in e else None
+        extras.append(Extra(name, lo, hi, val))
+    b = raw.get("backend", {})
+    _check_keys(file, b, ["kind", "address", "threads"], "backend.")
+    backend = b.get("kind", "local")
+    if backend not in ("local", "ray"):
+        raise _err(file, "backend.kind", f"must be one of local, ray, got {backend!r}")
+    threads = int(_num(file, b, "threads", "backend.", 0, 1024, 0)) or None
+    cfg = Config(
+        file=file,
+        controller=controller,
+        params=params,
+        model=model,
+        duration=duration,
+        dt=dt,
+        stage=stage,
+        terms=terms,
+        popsize=int(_num(file, z, "popsize", "optimizer.", 4, 10000, 16)),
+        sigma0=_num(file, z, "sigma0", "optimizer.", 1e-6, 10.0, 0.1),
+        max_generations=int(_num(file, z, "max_generations", "optimizer.", 1, 1e6, 100)),
+        seed=int(_num(file, z, "seed", "optimizer.", 1, 2**31 - 1, 1)),
+        free=free,
+        extras=extras,
+        stop_walk_duration=_num(file, z, "stop_walk_duration", "optimizer.", 0.1, 3600.0) if "stop_walk_duration" in z else None,
+        stop_speed_tol=_num(file, z, "stop_speed_tol", "optimizer.", 0.0, 5.0) if "stop_speed_tol" in z else None,
+        backend=backend,
+        address=b.get("address") or None,
+        threads=threads,
+        text=text,
+        raw=raw,
+    )
+    if cfg.stop_walk_duration is not None and cfg.stop_walk_duration > cfg.duration:
+        raise _err(file, "optimizer.stop_walk_duration", f"must be at most simulation.duration ({cfg.duration})")
+    return cfg
+
+
+def _resolve_function(file: str, key: str, spec: str, registry: dict[str, UserTerm]) -> UserTerm:
+    if spec in registry:
+        return registry[spec]
+    if ":" in spec:
+        import importlib
+
+        mod, _, attr = spec.partition(":")
+        try:
+            return getattr(importlib.import_module(mod), attr)  # type: ignore[no-any-return]
+        except (ImportError, AttributeError) as e:
+            raise _err(file, key, f"cannot import {spec!r}: {e}") from None
+    raise _err(file, key, f"unknown function {spec!r}; register it via user_terms or use module:attr")
+
+
+# --------------------------------------------------------------------------- objective
+
+
+def cost(summary: dict[str, Any], cfg: Config) -> float:
+    """Staged cost of one candidate: diverged > fell (earlier is worse) > walked (weighted terms)."""
+    if summary.get("fall_reason") == "diverged":
+        return DIVERGED_COST
+    if not summary["walked"]:
+        if cfg.stage == "distance":
+            frac = summary["distance"] / max(cfg.duration * 1.0, 1e-9)
+        else:
+            frac = summary["sim_time"] / cfg.duration
+        return FALL_BASE + 1000.0 * (1.0 - min(max(frac, 0.0), 0.999999))
+    total = 0.0
+    for t in cfg.terms:
+        total += t.weight * term_value(t, summary)
+    if not math.isfinite(total):
+        return FALL_BASE - 0.5
+    return min(max(total, 0.0), WALK_CAP)
+
+
+def term_value(t: Term, s: dict[str, Any]) -> float:
+    """Unweighted value of one term for a walker."""
+    if t.kind == "speed":
+        assert t.target is not None
+        return max(0.0, abs(s["mean_speed"] - t.target) - t.band)
+    if t.kind == "energy":
+        c = s.get("cost_of_transport")
+        return float("inf") if c is None else float(c)
+    if t.kind == "limit_torque":
+        return s["limit_torque"] / max(s["sim_time"], 1e-9)
+    if t.kind == "grf_excess":
+        return s["grf_excess"] / max(s["sim_time"], 1e-9)
+    if t.kind == "trunk_excursion":
+        return s["trunk_excursion"]
+    assert t.function is not None
+    return float(t.function(s))
+
+
+# --------------------------------------------------------------------------- parameter space
+
+
+@dataclass
+class Space:
+    """Maps CMA-ES coordinates u to parameter values x = x0 + scale * u, within [min, max]."""
+
+    names: list[str]
+    x0: np.ndarray
+    scale: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def to_x(self, u: np.ndarray) -> np.ndarray:
+        return np.clip(self.x0 + self.scale * np.asarray(u, dtype=float), self.lo, self.hi)
+
+    def bounds_u(self) -> list[list[float]]:
+        return [list((self.lo - self.x0) / self.scale), list((self.hi - self.x0) / self.scale)]
+
+
+def make_space(cfg: Config) -> Space:
+    """The free parameters and extras of an experiment, with their start values and bounds."""
+    decl = _core.controller_params(cfg.controller, cfg.params)
+    by_name = {d["name"]: d for d in decl}
+    names: list[str] = []
+    x0, lo, hi = [], [], []
+    wanted = cfg.free if cfg.free is not None else [d["name"] for d in decl if d["free"]]
+    for n in wanted:
+        d = by_name.get(n)
+        if d is None:
+            raise _err(cfg.file, "optimizer.free", f"unknown parameter {n!r} of controller {cfg.controller}")
+        if not d["free"]:
+            raise _err(cfg.file, "optimizer.free", f"parameter {n!r} is not declared free (no bounds) in the controller")
+        names.append(n)
+        x0.append(d["value"])
+        lo.append(d["min"])
+        hi.append(d["max"])
+    init_defaults = _init_defaults(cfg)
+    for e in cfg.extras:
+        names.append(e.name)
+        v = e.value if e.value is not None else init_defaults.get(e.name)
+        if v is None:
+            raise _err(cfg.file, "optimizer.extra", f"give a value for {e.name!r}")
+        x0.append(min(max(v, e.min), e.max))
+        lo.append(e.min)
+        hi.append(e.max)
+    x0a, loa, hia = (np.array(a, dtype=float) for a in (x0, lo, hi))
+    # relative steps: sigma0 = 0.1 perturbs each value by about 10 %; zero-valued ones use 10 % of their range
+    scale = np.where(np.abs(x0a) > 1e-9, np.abs(x0a), 0.1 * (hia - loa))
+    return Space(names, x0a, scale, loa, hia)
+
+
+def _init_defaults(cfg: Config) -> dict[str, float]:
+    # the shipped initial state (A.5); only consulted for extras without a value
+    return {
+        "init.forward_speed": 1.3,
+        "init.left.ankle_deg": 85.0,
+        "init.left.knee_deg": 175.0,
+        "init.left.hip_deg": 175.0,
+        "init.right.ankle_deg": 90.0,
+        "init.right.knee_deg": 175.0,
+        "init.right.hip_deg": 140.0,
+    }
+
+
+# --------------------------------------------------------------------------- evaluation backends
+
+
+class LocalBackend:
+    """One call into the Rust core per generation, on all cores (or ``threads``)."""
+
+    def __init__(self, cfg: Config) -> None:
+        self.cfg = cfg
+
+    def evaluate(self, names: list[str], rows: list[list[float]], energy: bool) -> list[dict[str, Any]]:
+        c = self.cfg
+        return list(_core.evaluate_batch(c.model, c.controller, c.params, names, rows, c.duration, energy, c.threads, c.dt))
+
+    def close(self) -> None:
+        pass
+
+
+class RayBackend:
+    """Candidates spread over a Ray cluster in chunks; results reassembled in input order."""
+
+    def __init__(self, cfg: Config, address: str | None = None, num_cpus: int | None = None) -> None:
+        import ray
+
+        self.ray = ray
+        self.cfg = cfg
+        self._owns = False
+        if not ray.is_initialized():
+            if address:
+                ray.init(address=address, log_to_driver=False)
+            else:
+                ray.init(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
+            self._owns = True
+
+        @ray.remote(num_cpus=1)
+        def _chunk(model, controller, params, names, rows, duration, energy, dt):  # type: ignore[no-untyped-def]
+            from reflexgait import _core as core
+
+            return list(core.evaluate_batch(model, controller, params, names, rows, duration, energy, 1, dt))
+
+        self._chunk = _chunk
+
+    def evaluate(self, names: list[str], rows: list[list[float]], energy: bool) -> list[dict[str, Any]]:
+        c = self.cfg
+        n_workers = max(1, int(self.ray.cluster_resources().get("CPU", 1)))
+        size = max(1, math.ceil(len(rows) / n_workers))
+        futures = [
+            self._chunk.remote(c.model, c.controller, c.params, names, rows[i : i + size], c.duration, energy, c.dt)
+            for i in range(0, len(rows), size)
+        ]
+        out: list[dict[str, Any]] = []
+        for part in self.ray.get(futures):
+            out.extend(part)
+        return out
+
+    def close(self) -> None:
+        if self._owns:
+            self.ray.shutdown()
+
+
+# --------------------------------------------------------------------------- the loop
+
+
+@dataclass
+class Result:
+    """Outcome of an optimization."""
+
+    best_x: dict[str, float]
+    best_cost: float
+    best_summary: dict[str, Any]
+    generations: int
+    evaluations: int
+    diverged: int
+    wall_time: float
+    stopped: str
+    out_dir: Path | None
+
+
+CHECKPOINT = "checkpoint.pkl"
+HISTORY = "history.csv"
+BEST_PARAMS = "best_params.toml"
+
+
+def optimize(
+    cfg: Config,
+    out_dir: str | os.PathLike[str] | None = None,
+    *,
+    resume: bool = False,
+    callback: Callable[[dict[str, Any]], None] | None = None,
+    backend: str | None = None,
+    address: str | None = None,
+    max_generations: int | None = None,
+) -> Result:
+    """Run CMA-ES on an experiment.
+
+    Args:
+        cfg: The experiment (see :func:`load_config`).
+        out_dir: Folder for checkpoints and results; None keeps everything in memory.
+        resume: Continue from ``out_dir/checkpoint.pkl`` if it exists.
+        callback: Called with one event dict per generation (and at start and end).
+        backend: ``"local"`` or ``"ray"``; overrides the config.
+        address: Ray cluster address (``ray`` backend); None starts a local Ray.
+        max_generations: Overrides the config's limit (for tests and benchmarks).
+
+    Returns:
+        A :class:`Result`. The output folder holds config.resolved.toml, history.csv,
+        best_params.toml, best/ (summary and trajectory of the best candidate), convergence.png.
+    """
+    import cma
+
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    space = make_space(cfg)
+    energy = any(t.kind == "energy" for t in cfg.terms)
+    kind = backend or cfg.backend
+    be: LocalBackend | RayBackend = RayBackend(cfg, address or cfg.address) if kind == "ray" else LocalBackend(cfg)
+    limit = max_generations if max_generations is not None else cfg.max_generations
+    emit = callback or (lambda e: None)
+
+    state: dict[str, Any] | None = None
+    ck = out / CHECKPOINT if out is not None else None
+    if resume and ck is not None and ck.exists():
+        with open(ck, "rb") as f:
+            state = pickle.load(f)
+        if state.get("names") != space.names or state.get("config_text") != cfg.text:
+            raise _err(cfg.file, "", f"{ck} belongs to a different experiment; remove it or use another --out")
+    if state is None:
+        opts = cma.CMAOptions()
+        opts.set({"seed": cfg.seed, "popsize": cfg.popsize, "bounds": space.bounds_u(), "verbose": -9, "verb_log": 0, "verb_disp": 0, "tolfun": 1e-11, "tolx": 1e-12})
+        es = cma.CMAEvolutionStrategy(np.zeros(len(space.names)), cfg.sigma0, opts)
+        state = {
+            "es": es,
+            "rng": np.random.get_state(),
+            "generation": 0,
+            "evaluations": 0,
+            "diverged": 0,
+            "elapsed": 0.0,
+            "best_cost": math.inf,
+            "best_u": None,
+            "best_summary": None,
+            "history": [],
+            "names": space.names,
+            "config_text": cfg.text,
+            "stopped": "",
+        }
+        if out is not None:
+            atomic_write_text(out / "config.resolved.toml", resolved_config_text(cfg, space))
+    es = state["es"]
+    # pycma samples from numpy's global generator: restore it so a resumed run draws what an
+    # uninterrupted one would have drawn
+    np.random.set_state(state["rng"])
+    emit({"event": "start", "generation": state["generation"], "parameters": len(space.names), "popsize": cfg.popsize, "backend": kind, "resumed": state["generation"] > 0})
+
+    try:
+        while state["generation"] < limit and not state["stopped"]:
+            t0 = time.perf_counter()
+            us = es.ask()
+            rows = [list(map(float, space.to_x(u))) for u in us]
+            summaries = be.evaluate(space.names, rows, energy)
+            costs = [cost(s, cfg) for s in summaries]
+            n_div = sum(1 for s in summaries if s.get("fall_reason") == "diverged")
+            es.tell(us, costs)
+            state["generation"] += 1
+            state["evaluations"] += len(rows)
+            state["diverged"] += n_div
+            i = int(np.argmin(costs))
+            if costs[i] < state["best_cost"]:
+                state["best_cost"] = costs[i]
+                state["best_u"] = np.array(us[i], dtype=float)
+                state["best_summary"] = summaries[i]
+            state["elapsed"] += time.perf_counter() - t0
+            row = {
+                "generation": state["generation"],
+                "best": state["best_cost"],
+                "mean": float(np.mean(costs)),
+                "sigma": float(es.sigma),
+                "evaluations": state["evaluations"],
+                "seconds": state["elapsed"],
+                "diverged": n_div,
+                "gen_best": costs[i],
+            }
+            state["history"].append(row)
+            bs = state["best_summary"]
+            if cfg.stop_walk_duration is not None and bs is not None and bs["walked"] and bs["sim_time"] >= cfg.stop_walk_duration - 1e-9:
+                speed_terms = [t for t in cfg.terms if t.kind == "speed"]
+                tol = cfg.stop_speed_tol if cfg.stop_speed_tol is not None else math.inf
+                if all(abs(bs["mean_speed"] - t.target) <= tol for t in speed_terms if t.target is not None):
+                    state["stopped"] = "target reached"
+            if not state["stopped"] and es.stop():
+                state["stopped"] = "cma: " + ", ".join(es.stop().keys())
+            state["rng"] = np.random.get_state()
+            if out is not None:
+                _write_history(out / HISTORY, state["history"])
+                atomic_write_bytes(out / CHECKPOINT, pickle.dumps(state))
+            emit({"event": "generation", **row, "best_speed": bs["mean_speed"] if bs else None, "best_walked": bool(bs and bs["walked"])})
+    finally:
+        be.close()
+
+    best_x = dict(zip(space.names, map(float, space.to_x(state["best_u"])))) if state["best_u"] is not None else {}
+    result = Result(
+        best_x=best_x,
+        best_cost=state["best_cost"],
+        best_summary=state["best_summary"] or {},
+        generations=state["generation"],
+        evaluations=state["evaluations"],
+        diverged=state["diverged"],
+        wall_time=state["elapsed"],
+        stopped=state["stopped"] or "max_generations",
+        out_dir=out,
+    )
+    if out is not None and best_x:
+        write_outputs(cfg, result)
+    emit({"event": "end", "generations": result.generations, "evaluations": result.evaluations, "best": result.best_cost, "seconds": result.wall_time, "stopped": result.stopped, "diverged": result.diverged})
+    return result
+
+
+def _write_history(path: Path, rows: list[dict[str, Any]]) -> None:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    cols = ["generation", "best", "mean", "sigma", "evaluations", "seconds", "diverged"]
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([r["generation"]] + [f"{r[c]:.10g}" for c in cols[1:4]] + [r["evaluations"], f"{r['seconds']:.3f}", r["diverged"]])
+    atomic_write_text(path, buf.getvalue())
+
+
+def params_toml(cfg: Config, result: Result, description: str | None = None) -> str:
+    """A parameter file that ``reflexgait simulate --params`` accepts, with its provenance."""
+    values = {d["name"]: d["value"] for d in _core.controller_params(cfg.controller, cfg.params)}
+    init = {}
+    for k, v in result.best_x.items():
+        if k.startswith("init."):
+            init[k] = v
+        else:
+            values[k] = v
+    s = result.best_summary
+    lines = [
+        "# Optimized with reflexgait optimize (CMA-ES); provenance below.",
+        "format = 1",
+        f'controller = "{cfg.controller}"',
+        f'description = "{description or _describe(s)}"',
+        "",
+        "[provenance]",
+        f'config = "{Path(cfg.file).name}"',
+        f"seed = {cfg.seed}",
+        f"generations = {result.generations}",
+        f"evaluations = {result.evaluations}",
+        f"wall_time_s = {result.wall_time:.1f}",
+        f'start_params = "{cfg.params or "default"}"',
+        f"best_cost = {result.best_cost:.6g}",
+        f"eval_duration_s = {cfg.duration}",
+        f"eval_mean_speed = {s.get('mean_speed', float('nan')):.4f}",
+    ]
+    if init:
+        lines.append("# initial-state values found with the gains (apply with init overrides)")
+        for k, v in init.items():
+            lines.append(f'"{k}" = {v!r}')
+    lines += ["", "[values]"]
+    lines += [f"{k} = {v!r}" for k, v in values.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _describe(s: dict[str, Any]) -> str:
+    if not s:
+        return "optimized"
+    return f"optimized; {'walks' if s.get('walked') else 'falls'} at {s.get('mean_speed', 0):.2f} m/s in evaluation"
+
+
+def resolved_config_text(cfg: Config, space: Space) -> str:
+    """The experiment with every default filled in, as TOML."""
+    out = ["# Fully resolved experiment.", "format = 1", "", "[controller]", f'name = "{cfg.controller}"']
+    if cfg.params:
+        out.append(f'params = "{cfg.params}"')
+    out += ["", "[model]", f'dir = "{cfg.model or ""}"', "", "[simulation]", f"duration = {cfg.duration}"]
+    if cfg.dt:
+        out.append(f"dt = {cfg.dt}")
+    out += ["", "[objective]", f'stage = "{cfg.stage}"']
+    for t in cfg.terms:
+        out += ["", "[[objective.term]]", f'kind = "{t.kind}"', f"weight = {t.weight}"]
+        if t.target is not None:
+            out += [f"target = {t.target}", f"band = {t.band}"]
+    out += ["", "[optimizer]", f"popsize = {cfg.popsize}", f"sigma0 = {cfg.sigma0}", f"max_generations = {cfg.max_generations}", f"seed = {cfg.seed}"]
+    out.append("free = [" + ", ".join(f'"{n}"' for n in space.names if not n.startswith("init.")) + "]")
+    if cfg.stop_walk_duration is not None:
+        out.append(f"stop_walk_duration = {cfg.stop_walk_duration}")
+    if cfg.stop_speed_tol is not None:
+        out.append(f"stop_speed_tol = {cfg.stop_speed_tol}")
+    for e in cfg.extras:
+        out += ["", "[[optimizer.extra]]", f'name = "{e.name}"', f"min = {e.min}", f"max = {e.max}"]
+    out += ["", "[backend]", f'kind = "{cfg.backend}"']
+    return "\n".join(out) + "\n"
+
+
+def write_outputs(cfg: Config, result: Result) -> None:
+    """best_params.toml, the best candidate's run folder and the convergence plot."""
+    import reflexgait
+
+    assert result.out_dir is not None
+    out = result.out_dir
+    atomic_write_text(out / BEST_PARAMS, params_toml(cfg, result))
+    overrides = dict(result.best_x)
+    sim = reflexgait.simulate(controller=cfg.controller, params=cfg.params, duration=cfg.duration, model=cfg.model, overrides=overrides, dt=cfg.dt)
+    sim.save(out / "best")
+    plot_convergence(out / HISTORY, out / "convergence.png")
+
+
+def plot_convergence(history_csv: Path, png: Path) -> None:
+    """Best and mean cost per generation, log scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(history_csv) as f:
+        rows = list(csv.DictReader(f))
+    g = [int(r["generation"]) for r in rows]
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
+    ax.semilogy(g, [max(float(r["best"]), 1e-6) for r in rows], label="best")
+    ax.semilogy(g, [max(float(r["mean"]), 1e-6) for r in rows], label="mean", alpha=0.6)
+    ax.axhline(FALL_BASE, color="grey", lw=0.8, ls="--", label="falls above")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("cost")
+    ax.legend()
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    atomic_write_bytes(png, buf.getvalue())
+
+
+def progress_line(e: dict[str, Any], limit: int) -> str:
+    """One human line per generation event."""
+    spd = e.get("best_speed")
+    return (
+        f"gen {e['generation']:4d}/{limit}  best {e['best']:10.4f}  mean {e['mean']:10.3f}  "
+        f"sigma {e['sigma']:.3g}  evals {e['evaluations']}  {e['seconds']:.1f} s"
+        + (f"  best walks at {spd:.3f} m/s" if e.get("best_walked") and spd is not None else "")
+        + (f"  ({e['diverged']} diverged)" if e.get("diverged") else "")
+    )
+
+
+def print_event(e: dict[str, Any], limit: int, as_json: bool, quiet: bool) -> None:
+    """The CLI's rendering of events: NDJSON to stdout, or one line per generation to stderr."""
+    if as_json:
+        print(json.dumps(e), flush=True)
+    elif not quiet and e["event"] == "generation":
+        print(progress_line(e, limit), file=sys.stderr, flush=True)
+    elif not quiet and e["event"] == "end":
+        print(f"done: {e['stopped']} after {e['generations']} generations, {e['evaluations']} evaluations, {e['seconds']:.1f} s", file=sys.stderr, flush=True)

@@ -1,0 +1,186 @@
+"""CMA-ES optimization: determinism, thread independence, staging, divergence, resume after SIGKILL, Ray."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from reflexgait import _core
+from reflexgait import optimize as opt
+
+TINY = """
+format = 1
+[controller]
+name = "gh2010"
+params = "paper-gsol2"
+[simulation]
+duration = {duration}
+[[objective.term]]
+kind = "speed"
+target = 1.2
+weight = 100.0
+[[objective.term]]
+kind = "grf_excess"
+weight = 1.0
+[optimizer]
+popsize = {popsize}
+sigma0 = 0.1
+max_generations = {gens}
+seed = 7
+free = ["G_SOL", "G_VAS", "k_bw", "G_HFL"]
+"""
+
+
+def _cfg(tmp_path: Path, duration: float = 3.0, popsize: int = 8, gens: int = 3) -> opt.Config:
+    p = tmp_path / "exp.toml"
+    p.write_text(TINY.format(duration=duration, popsize=popsize, gens=gens))
+    return opt.load_config(p)
+
+
+def _history(d: Path) -> list[dict[str, str]]:
+    with open(d / "history.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def test_evaluation_is_bitwise_independent_of_thread_count() -> None:
+    names = ["G_SOL", "G_VAS"]
+    rows = [[2.0 + 0.1 * i, 1.15 + 0.2 * i] for i in range(6)]
+    one = _core.evaluate_batch(None, "gh2010", None, names, rows, 5.0, True, 1)
+    two = _core.evaluate_batch(None, "gh2010", None, names, rows, 5.0, True, 2)
+    assert one == two
+    for a, b in zip(one, two):
+        assert math.copysign(1, a["distance"]) == math.copysign(1, b["distance"])
+        assert a["distance"].hex() == b["distance"].hex()
+        assert a["metabolic_energy"].hex() == b["metabolic_energy"].hex()
+
+
+def test_same_seed_same_run(tmp_path: Path) -> None:
+    cfg = _cfg(tmp_path)
+    a = opt.optimize(cfg, tmp_path / "a")
+    b = opt.optimize(cfg, tmp_path / "b")
+    assert a.best_x == b.best_x and a.best_cost == b.best_cost
+    ha, hb = _history(tmp_path / "a"), _history(tmp_path / "b")
+    assert [r["best"] for r in ha] == [r["best"] for r in hb]
+    assert [r["mean"] for r in ha] == [r["mean"] for r in hb]
+    out = tmp_path / "a"
+    for f in ["config.resolved.toml", "history.csv", "best_params.toml", "convergence.png", "best/summary.json", "best/trajectory.npz"]:
+        assert (out / f).exists(), f
+    assert len(ha) == 3 and set(ha[0]) >= {"generation", "best", "mean", "sigma", "evaluations", "seconds"}
+
+
+def test_best_params_file_is_accepted_by_simulate(tmp_path: Path) -> None:
+    cfg = _cfg(tmp_path, gens=2)
+    r = opt.optimize(cfg, tmp_path / "o")
+    s, _, _ = _core.simulate(None, "gh2010", str(tmp_path / "o" / "best_params.toml"), None, 3.0, False)
+    assert s["distance"] == pytest.approx(r.best_summary["distance"], rel=0, abs=0)
+    text = (tmp_path / "o" / "best_params.toml").read_text()
+    assert "[provenance]" in text and "seed = 7" in text
+
+
+def test_staging_ranks_walkers_above_fallers_and_fallers_by_time() -> None:
+    cfg = opt.config_from_dict({"format": 1, "objective": {"term": [{"kind": "speed", "target": 1.3, "weight": 1e6}]}})
+    walker_bad_speed = {"walked": True, "fall_reason": None, "sim_time": 20.0, "distance": 1.0, "mean_speed": 0.05, "limit_torque": 0, "grf_excess": 0, "trunk_excursion": 0}
+    fell_late = {"walked": False, "fall_reason": "hip_below_threshold", "sim_time": 19.0, "distance": 19.0, "mean_speed": 1.3}
+    fell_early = {**fell_late, "sim_time": 2.0}
+    diverged = {**fell_late, "fall_reason": "diverged"}
+    c = [opt.cost(x, cfg) for x in (walker_bad_speed, fell_late, fell_early, diverged)]
+    assert c[0] < c[1] < c[2] < c[3]
+
+
+class _Injecting(opt.LocalBackend):
+    """Real evaluations, except that the first candidate of every generation diverges."""
+
+    def evaluate(self, names, rows, energy):  # type: ignore[no-untyped-def]
+        out = super().evaluate(names, rows, energy)
+        out[0] = {**out[0], "walked": False, "fall_reason": "diverged"}
+        return out
+
+
+def test_diverged_candidates_are_counted_and_the_run_goes_on(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(opt, "LocalBackend", _Injecting)
+    events: list[dict] = []
+    r = opt.optimize(_cfg(tmp_path), tmp_path / "d", callback=events.append)
+    assert r.generations == 3 and r.diverged == 3
+    assert [e["diverged"] for e in events if e["event"] == "generation"] == [1, 1, 1]
+    assert [int(row["diverged"]) for row in _history(tmp_path / "d")] == [1, 1, 1]
+
+
+def _run_cli(*args: str, **kw) -> subprocess.Popen:  # type: ignore[no-untyped-def]
+    return subprocess.Popen([sys.executable, "-m", "reflexgait", "optimize", *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **kw)
+
+
+def test_resume_after_sigkill_reaches_the_uninterrupted_result(tmp_path: Path) -> None:
+    exp = tmp_path / "exp.toml"
+    exp.write_text(TINY.format(duration=8.0, popsize=8, gens=14))
+    ref = tmp_path / "ref"
+    assert _run_cli(str(exp), "--out", str(ref), "--quiet").wait(timeout=300) == 0
+
+    out = tmp_path / "killed"
+    p = _run_cli(str(exp), "--out", str(out), "--quiet")
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if (out / "history.csv").exists() and len(_history(out)) >= 4:
+            break
+        time.sleep(0.02)
+    p.send_signal(signal.SIGKILL)
+    p.wait(timeout=30)
+    n_done = len(_history(out))
+    assert 4 <= n_done < 14, "the run must be killed in the middle"
+    assert _run_cli(str(exp), "--out", str(out), "--resume", "--quiet").wait(timeout=300) == 0
+    a, b = _history(ref), _history(out)
+    assert [(r["generation"], r["best"], r["mean"], r["sigma"]) for r in a] == [(r["generation"], r["best"], r["mean"], r["sigma"]) for r in b]
+    assert (ref / "best_params.toml").read_text().split("[values]")[1] == (out / "best_params.toml").read_text().split("[values]")[1]
+
+
+def test_ray_backend_gives_the_local_result(tmp_path: Path) -> None:
+    ray = pytest.importorskip("ray") if os.environ.get("REFLEXGAIT_ALLOW_NO_RAY") else __import__("ray")
+    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+    cfg = _cfg(tmp_path, gens=2)
+    local = opt.optimize(cfg, tmp_path / "local")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1")
+    try:
+        distributed = opt.optimize(cfg, tmp_path / "ray", backend="ray")
+    finally:
+        ray.shutdown()
+    assert distributed.best_x == local.best_x
+    assert [r["best"] for r in _history(tmp_path / "ray")] == [r["best"] for r in _history(tmp_path / "local")]
+
+
+def test_bad_experiment_files_name_file_key_and_range(tmp_path: Path) -> None:
+    p = tmp_path / "bad.toml"
+    p.write_text('format = 1\n[optimizer]\nsigma0 = -1\n')
+    with pytest.raises(_core.ConfigError, match=r"bad.toml: optimizer.sigma0: must be a number in \[1e-06, 10.0\]"):
+        opt.load_config(p)
+    p.write_text('format = 1\n[optimizer]\nfree = ["no_such_gain"]\n')
+    with pytest.raises(_core.ConfigError, match="no_such_gain"):
+        opt.make_space(opt.load_config(p))
+    p.write_text('format = 1\n[objective]\nbogus = 1\n')
+    with pytest.raises(_core.ConfigError, match="objective.bogus: unknown key"):
+        opt.load_config(p)
+    r = subprocess.run([sys.executable, "-m", "reflexgait", "optimize", str(p)], capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_user_python_terms(tmp_path: Path) -> None:
+    seen: list[float] = []
+
+    def prefer_short_steps(summary: dict) -> float:
+        seen.append(summary["step_length"])
+        return summary["step_length"]
+
+    text = TINY.format(duration=3.0, popsize=8, gens=1)
+    head, _, tail = text.partition("[optimizer]")
+    p = tmp_path / "u.toml"
+    p.write_text(head + '[[objective.term]]\nkind = "python"\nfunction = "short"\nweight = 1.0\n[optimizer]' + tail)
+    cfg = opt.load_config(p, user_terms={"short": prefer_short_steps})
+    assert [t.kind for t in cfg.terms] == ["speed", "grf_excess", "python"]
+    opt.optimize(cfg, None)
+    assert seen, "the user term must be called for walking candidates"
