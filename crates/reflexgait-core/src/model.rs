@@ -198,6 +198,8 @@ pub struct SimParams {
     pub hip_height_min: f64,
     /// fall threshold on |trunk pitch| [rad]
     pub trunk_pitch_max: f64,
+    /// explicit sub-steps of the fiber-length ODE per step
+    pub fiber_substeps: u32,
 }
 
 /// Everything that does not change during a simulation.
@@ -498,10 +500,15 @@ fn load_sim(src: &ModelSource) -> Result<SimParams> {
     let (file, t) = open(src, "simulation.toml")?;
     let r = Reader::new(&file, &t);
     r.format_version()?;
+    let substeps = r.f64("fiber_substeps", Range::closed(1.0, 16.0))?;
+    if substeps.fract() != 0.0 {
+        return Err(r.err("fiber_substeps", format!("must be a whole number in [1, 16], got {}", substeps)));
+    }
     let p = SimParams {
         dt: r.f64("dt", Range::positive(0.01))?,
         hip_height_min: r.f64("hip_height_min", Range::closed(0.0, 2.0))?,
         trunk_pitch_max: r.f64("trunk_pitch_max_deg", Range::positive(180.0))?.to_radians(),
+        fiber_substeps: substeps as u32,
     };
     r.finish()?;
     Ok(p)

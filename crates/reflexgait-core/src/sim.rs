@@ -7,7 +7,7 @@
 //!   3. muscle forces and fiber velocities from the muscle states (B.3);
 //!   4. sensors into the delay lines, gait state, reflex stimulations (C);
 //!   5. (M + dt D) v_{n+1} = M v_n + dt Q,  q_{n+1} = q_n + dt v_{n+1} (semi-implicit Euler);
-//!   6. activation (exact for a held stimulation) and fiber length (explicit Euler) advance;
+//!   6. activation (exact for a held stimulation) and fiber length (explicit sub-steps) advance;
 //!   7. stick-slip latches switch.
 //! Every memory (delays, activations, fiber lengths, gait state, latches) advances exactly once
 //! per accepted step, never per force evaluation (reference E.3).
@@ -529,10 +529,18 @@ pub fn step(m: &Model, d: &mut Data) {
     }
 
     // --- muscle states
+    let h_ce = dt / m.sim.fiber_substeps as f64;
     for side in 0..2 {
         for mi in 0..7 {
             d.act[side][mi] = muscle::activation_step(d.act[side][mi], d.stim[side][mi], d.decay);
-            let l = d.l_ce[side][mi] + dt * d.v_ce[side][mi];
+            // the fiber ODE is the least damped first-order state: it takes `fiber_substeps`
+            // explicit sub-steps, re-evaluating the fiber velocity at the step's MTU length
+            let mp = &m.muscles[mi];
+            let mut l = d.l_ce[side][mi] + h_ce * d.v_ce[side][mi];
+            for _ in 1..m.sim.fiber_substeps {
+                l = l.max(1e-3 * mp.l_opt);
+                l += h_ce * muscle::contraction(d.act[side][mi], l, d.l_mtu[side][mi], mp, &m.muscle_shared).v_ce;
+            }
             d.l_ce[side][mi] = l.max(1e-3 * m.muscles[mi].l_opt);
         }
     }

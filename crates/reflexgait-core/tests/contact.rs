@@ -182,8 +182,6 @@ fn stick_slip_cycle() {
     let broke = broke.expect("the points must switch to sliding");
     assert!(broke < secs(0.05), "took {} steps to break loose", broke);
     for _ in 0..secs(0.1) {
-        let x_before: Vec<[f64; 2]> = POINTS.iter().map(|&(s, p)| d.kin.contact[s][p].pos(d.kin.hip)).collect();
-        let _ = x_before;
         step(&m, &mut d);
         for &(s, p) in POINTS.iter() {
             let cp = &d.contact[s][p];
@@ -206,8 +204,6 @@ fn stick_slip_cycle() {
     d.f_ext_hat = [0.0, 0.0];
     let mut stuck_at = [None; 4];
     for i in 0..secs(0.5) {
-        let v_before: Vec<f64> = POINTS.iter().map(|&(s, p)| d.contact[s][p].sliding as u8 as f64 * 0.0 + 0.0).collect();
-        let _ = v_before;
         let was: Vec<bool> = POINTS.iter().map(|&(s, p)| d.contact[s][p].sliding).collect();
         let v_start: Vec<f64> = {
             let k = kin(&m, &d);
@@ -239,18 +235,24 @@ fn stick_slip_cycle() {
 
 #[test]
 fn contact_law_during_walking() {
-    // over a walking start, every applied point force follows A.4 from the state at the start of
-    // the step and the implicit velocity at its end: F_y = k_y d (1 + d'/v_y,max) with d' = -y';
-    // in stiction F_x = -k_x (x - x0) (1 + sgn(x - x0) x'/v_x,max); out of contact nothing, and
-    // the latch is reset to sliding
-    let m = paper();
+    // over three seconds of the default walk, every applied point force follows A.4 from the state
+    // at the start of the step and the implicit velocity at its end: F_y = k_y d (1 + d'/v_y,max)
+    // with d' = -y'; in stiction F_x = -k_x (x - x0) (1 + sgn(x - x0) x'/v_x,max) and the latch
+    // opens when |F_x| > mu_stick F_y; sliding friction opposes the sliding; out of contact there
+    // is no force and the latch is reset to sliding
+    let m = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
     let c = m.contact.clone();
     let mut d = Data::new(&m);
-    let (mut n_contact, mut n_stick) = (0, 0);
-    for _ in 0..(1.0 / m.sim.dt) as usize {
+    let (mut n_contact, mut n_stick, mut n_slide, mut n_open) = (0, 0, 0, 0);
+    for _ in 0..(3.0 / m.sim.dt) as usize {
         let before = d.contact;
+        let v_start: Vec<[f64; 2]> = {
+            let k = kin(&m, &d);
+            POINTS.iter().map(|&(s, p)| k.contact[s][p].vel(&d.v)).collect()
+        };
         step(&m, &mut d);
-        for (s, p) in POINTS {
+        assert_eq!(d.status, reflexgait_core::sim::Status::Running);
+        for (j, &(s, p)) in POINTS.iter().enumerate() {
             let ch = &d.kin.contact[s][p];
             let pos = ch.pos(d.kin.hip);
             let vn = ch.vel(&d.v);
@@ -270,56 +272,77 @@ fn contact_law_during_walking() {
                 let dx = pos[0] - before[s][p].x0;
                 let fx = -c.stiffness_x * dx * (1.0 + dx.signum() * vn[0] / c.max_relax_speed_x);
                 assert!((cp.force[0] - fx).abs() <= 1e-9 * fx.abs().max(1.0), "F_x {} vs {}", cp.force[0], fx);
-                // the latch opens exactly when the stiction force exceeds mu_stick F_y
                 assert_eq!(cp.sliding, cp.force[0].abs() > c.mu_stick * cp.force[1]);
-                if !cp.sliding {
+                if cp.sliding {
+                    n_open += 1;
+                } else {
                     assert_eq!(cp.x0, before[s][p].x0);
                 }
+            } else {
+                n_slide += 1;
+                // Coulomb friction against the sliding direction, of size mu_slide times the normal
+                // force (now or over the last step: either discretization passes this bound)
+                assert!(cp.force[0] * v_start[j][0] <= 0.0, "friction {} along the sliding {}", cp.force[0], v_start[j][0]);
+                let bound = c.mu_slide * cp.force[1].max(before[s][p].force[1]);
+                assert!(cp.force[0].abs() <= bound * (1.0 + 1e-9), "|F_x| {} > {}", cp.force[0].abs(), bound);
             }
         }
     }
-    assert!(n_contact > 1000 && n_stick > 500, "{} contact and {} stiction point-steps", n_contact, n_stick);
+    assert!(n_contact > 5000 && n_stick > 5000 && n_slide > 10 && n_open > 0, "{} contact, {} stick, {} slide, {} stick->slide point-steps", n_contact, n_stick, n_slide, n_open);
 }
 
 #[test]
-#[ignore = "bug: sim.rs step(): sliding friction is -sgn(x') mu_slide * fy with fy the explicit estimate k d (1 + (h' x' - y')/v_y,max) at v_n, not the applied (implicit) F_y; |F_x| reaches ~12 mu_slide F_y at touchdowns"]
+#[ignore = "bug: sim.rs step() takes sliding friction from the previous step's applied F_y: |F_x| / F_y spans 0 .. 1.5 (mu_slide = 0.8) in a 3 s default walk"]
 fn sliding_friction_is_mu_slide_times_applied_normal_force() {
-    // A.4: in sliding, F_x = -sgn(x') mu_sl F_y. Over a walking start, compare the applied forces
-    // of every point that slid during a step.
-    let m = paper();
+    // A.4: in sliding, F_x = -sgn(x') mu_sl F_y with the F_y applied in the same step. Over a
+    // default walk, compare the applied forces of every point that slid during a step.
+    let m = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
     let c = m.contact.clone();
     let mut d = Data::new(&m);
-    let mut worst: (f64, f64) = (0.0, 0.0);
-    for _ in 0..(2.0 / m.sim.dt) as usize {
+    let (mut n, mut over) = (0, 0);
+    let (mut lo, mut hi) = ((f64::INFINITY, 0.0), (0.0f64, 0.0));
+    for _ in 0..(3.0 / m.sim.dt) as usize {
         let before = d.contact;
         step(&m, &mut d);
         for (s, p) in POINTS {
             let cp = &d.contact[s][p];
             if before[s][p].sliding && cp.force[1] > 0.0 {
+                n += 1;
                 let r = cp.force[0].abs() / cp.force[1];
-                if r > worst.0 {
-                    worst = (r, d.time);
+                if (r - c.mu_slide).abs() > 0.01 * c.mu_slide {
+                    over += 1;
+                }
+                if r < lo.0 {
+                    lo = (r, d.time);
+                }
+                if r > hi.0 {
+                    hi = (r, d.time);
                 }
             }
         }
     }
-    assert!(worst.0 <= c.mu_slide * (1.0 + 1e-9), "|F_x| / F_y = {} > mu_slide = {} at t = {} s", worst.0, c.mu_slide, worst.1);
+    assert_eq!(over, 0, "{} of {} sliding point-steps have |F_x| / F_y off mu_slide = {} by more than 1 %; range {:?} .. {:?} (ratio, t)", over, n, c.mu_slide, lo, hi);
 }
 
 #[test]
-#[ignore = "bug: sim.rs step(): f64::signum(0.0) is 1.0, so a sliding point at exactly zero tangential speed gets F_x = -mu_slide F_y (sgn(0) = 0 in A.4)"]
+#[ignore = "bug (minor): sim.rs step(): f64::signum(0.0) is 1.0, so a sliding point with exactly zero tangential speed gets F_x = -mu_slide F_y (sgn(0) = 0 in A.4)"]
 fn no_friction_on_a_sliding_point_at_rest() {
-    // the block starts at rest (v = 0 exactly) with its points latched as sliding (Data::new):
-    // the first step must not push it backwards
+    // the block at rest on its four points, latched as sliding with the static normal forces of
+    // the last step (as a point is right after a contact change): the next step must not push it
     let m = block();
     let mut d = Data::new(&m);
-    assert!(POINTS.iter().all(|&(s, p)| d.contact[s][p].sliding));
-    for (s, p) in POINTS { let ch = &d.kin.contact[s][p]; eprintln!("DBG vel {:?} pos {:?}", ch.vel(&d.v), ch.pos(d.kin.hip)); }
+    for _ in 0..1000 {
+        step(&m, &mut d);
+    }
+    d.v = [0.0; mechanics::NQ];
+    for (s, p) in POINTS {
+        d.contact[s][p].sliding = true;
+        d.contact[s][p].force[0] = 0.0;
+        assert!(d.contact[s][p].force[1] > 0.0);
+    }
     step(&m, &mut d);
-    for (s, p) in POINTS { eprintln!("DBG f {:?} {}", d.contact[s][p].force, d.contact[s][p].sliding); }
     for (s, p) in POINTS {
         let f = d.contact[s][p].force;
-        assert!(f[1] > 0.0);
         assert!(f[0].abs() < 1e-6 * f[1], "point {} {}: F_x = {} at rest (F_y = {})", s, p, f[0], f[1]);
     }
     assert!(d.v[0].abs() < 1e-6, "the block was pushed to {} m/s", d.v[0]);

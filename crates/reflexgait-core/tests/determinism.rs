@@ -1,0 +1,156 @@
+//! Rollouts are bitwise reproducible: the same model gives the same bits, whatever the thread count.
+
+use reflexgait_core::batch;
+use reflexgait_core::sim::Summary;
+use reflexgait_core::{load, rollout, step, Data, Model, RolloutOpts};
+
+fn opts(duration: f64, energy: bool) -> RolloutOpts {
+    RolloutOpts { duration, energy, ..Default::default() }
+}
+
+/// Field-by-field equality, f64 fields by their bits (so NaN fields compare equal to themselves),
+/// plus the Debug forms (which print every f64 so that it round-trips), catching fields added later.
+fn assert_same(a: &Summary, b: &Summary, what: &str) {
+    let f = |s: &Summary| {
+        [
+            s.sim_time, s.distance, s.mean_speed, s.step_length, s.cadence, s.stance_fraction, s.stride_time,
+            s.metabolic_energy, s.cost_of_transport, s.limit_torque, s.grf_excess, s.trunk_excursion, s.trunk_mean,
+        ]
+        .map(f64::to_bits)
+    };
+    assert_eq!(f(a), f(b), "{}: f64 fields differ\n{:?}\n{:?}", what, a, b);
+    assert_eq!((a.walked, &a.fall_reason, a.steps, a.n_steps), (b.walked, &b.fall_reason, b.steps, b.n_steps), "{}", what);
+    assert_eq!(format!("{:?}", a), format!("{:?}", b), "{}", what);
+    let nan_free = f(a).iter().all(|x| !f64::from_bits(*x).is_nan());
+    if nan_free {
+        assert!(a == b, "{}", what);
+    }
+}
+
+fn bits<const N: usize>(x: &[f64; N]) -> [u64; N] {
+    x.map(f64::to_bits)
+}
+
+fn assert_same_data(a: &Data, b: &Data) {
+    assert_eq!(bits(&a.q), bits(&b.q), "q");
+    assert_eq!(bits(&a.v), bits(&b.v), "v");
+    for side in 0..2 {
+        assert_eq!(bits(&a.act[side]), bits(&b.act[side]), "activation");
+        assert_eq!(bits(&a.l_ce[side]), bits(&b.l_ce[side]), "fiber length");
+        assert_eq!(bits(&a.stim[side]), bits(&b.stim[side]), "stimulation");
+        for p in 0..2 {
+            assert_eq!(a.contact[side][p].sliding, b.contact[side][p].sliding);
+            assert_eq!(a.contact[side][p].x0.to_bits(), b.contact[side][p].x0.to_bits());
+        }
+        assert_eq!(a.ctrl.gait[side], b.ctrl.gait[side]);
+    }
+    assert_eq!(a.n_steps, b.n_steps);
+    assert_eq!(a.time.to_bits(), b.time.to_bits());
+    assert_eq!(a.events.len(), b.events.len());
+    for (x, y) in a.events.iter().zip(&b.events) {
+        assert_eq!((x.side, x.touchdown, x.t.to_bits(), x.x_ankle.to_bits()), (y.side, y.touchdown, y.t.to_bits(), y.x_ankle.to_bits()));
+    }
+}
+
+fn default_model() -> Model {
+    load(None, "gh2010", None, &[]).unwrap()
+}
+
+#[test]
+fn same_model_same_bits() {
+    let m = default_model();
+    for energy in [false, true] {
+        let o = opts(5.0, energy);
+        let a = rollout(&m, &o);
+        let b = rollout(&m, &o);
+        assert_same(&a.summary, &b.summary, "two rollouts");
+        assert_same_data(&a.data, &b.data);
+        assert!(a.summary.walked && a.summary.steps > 4, "{:?}", a.summary);
+        // a clone of the model is the same model
+        let c = rollout(&m.clone(), &o);
+        assert_same(&a.summary, &c.summary, "cloned model");
+        assert_same_data(&a.data, &c.data);
+    }
+}
+
+#[test]
+fn energy_bookkeeping_does_not_change_the_motion() {
+    let m = default_model();
+    let a = rollout(&m, &opts(3.0, false));
+    let b = rollout(&m, &opts(3.0, true));
+    assert_same_data(&a.data, &b.data);
+    assert!(a.summary.metabolic_energy.is_nan() && b.summary.metabolic_energy > 0.0);
+    assert_eq!(a.summary.distance.to_bits(), b.summary.distance.to_bits());
+}
+
+#[test]
+fn recording_does_not_change_the_motion() {
+    let m = default_model();
+    let a = rollout(&m, &opts(2.0, false));
+    let b = rollout(&m, &RolloutOpts { record: true, ..opts(2.0, false) });
+    assert_same(&a.summary, &b.summary, "recorded");
+    assert_same_data(&a.data, &b.data);
+    let t = b.trajectory.unwrap();
+    let iq = t.names.iter().position(|n| n == "q_x_hip").unwrap();
+    assert_eq!(t.columns[iq].last().unwrap().to_bits(), b.data.q[0].to_bits());
+}
+
+#[test]
+fn a_cloned_state_continues_identically() {
+    // a copy of Data taken mid-run (a checkpoint) steps exactly like the original
+    let m = default_model();
+    let mut d = Data::new(&m);
+    d.reserve_events(2.0);
+    for _ in 0..2000 {
+        step(&m, &mut d);
+    }
+    let mut e = d.clone();
+    e.reserve_events(2.0);
+    for _ in 0..2000 {
+        step(&m, &mut d);
+        step(&m, &mut e);
+    }
+    assert_same_data(&d, &e);
+    // and a step-by-step run is the rollout
+    let r = rollout(&m, &opts(2.0, false));
+    assert_same_data(&d, &r.data);
+}
+
+fn gsol_models() -> Vec<Model> {
+    [2.0, 2.1, 2.2, 2.3].iter().map(|g| load(None, "gh2010", Some("paper"), &[("G_SOL".to_string(), *g)]).unwrap()).collect()
+}
+
+#[test]
+fn batch_is_independent_of_thread_count() {
+    let models = gsol_models();
+    let o = opts(4.0, true);
+    let one = batch::rollout_batch(&models, &o, Some(1));
+    let two = batch::rollout_batch(&models, &o, Some(2));
+    assert_eq!(one.len(), 4);
+    for i in 0..4 {
+        assert_same(&one[i], &two[i], &format!("model {} threads 1 vs 2", i));
+        // and each equals the plain rollout of that model
+        let s = rollout(&models[i], &o).summary;
+        assert_same(&one[i], &s, &format!("model {} batch vs rollout", i));
+    }
+    // the models really differ
+    for i in 1..4 {
+        assert_ne!(one[0].distance.to_bits(), one[i].distance.to_bits(), "G_SOL override had no effect");
+    }
+}
+
+#[test]
+fn evaluate_matches_rollout_batch() {
+    let base = load(None, "gh2010", Some("paper"), &[]).unwrap();
+    let names = vec!["G_SOL".to_string()];
+    let rows: Vec<Vec<f64>> = [2.0, 2.1, 2.2, 2.3].iter().map(|g| vec![*g]).collect();
+    let o = opts(2.0, false);
+    let ev = batch::evaluate(&base, &names, &rows, &o, Some(2)).unwrap();
+    let rb = batch::rollout_batch(&gsol_models(), &o, Some(1));
+    for i in 0..4 {
+        assert_same(&ev[i], &rb[i], &format!("candidate {}", i));
+    }
+    // a candidate out of bounds is rejected, naming the candidate and the parameter
+    let e = batch::evaluate(&base, &names, &[vec![9.0]], &o, Some(1)).unwrap_err();
+    assert!(e.to_string().contains("G_SOL") && e.to_string().contains("[0, 5]"), "{}", e);
+}

@@ -1,0 +1,381 @@
+"""Animation of a run: the stick figure with its muscles colored by activation, the ground
+reaction force vectors, the ground profile and a time stamp, as MP4 and GIF.
+
+Frames are sampled from the 1 kHz trajectory at ``fps`` frames per second of video;
+``speed`` is simulated seconds per second of video (1 = real time). One matplotlib figure
+(Agg) is reused for all frames: only the artists' data change between frames.
+
+``reflexgait animate RUN`` writes ``RUN/animation.mp4`` and ``RUN/animation.gif``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import secrets
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reflexgait.analysis import GRAVITY, MUSCLES, AnalysisError, Run, as_run, body_mass_of, ground_height
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["Geometry", "AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
+           "MP4_FILE", "GIF_FILE"]
+
+StrPath = str | os.PathLike[str]
+
+MP4_FILE = "animation.mp4"
+GIF_FILE = "animation.gif"
+#: Length of a GRF arrow of one body weight [m].
+GRF_SCALE = 0.4
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Segment lengths of the stick figure [m] (models/gh2010/segments.toml)."""
+
+    hat: float = 0.8
+    thigh: float = 0.5
+    shank: float = 0.5
+    ankle_to_ball: float = 0.16
+    ankle_to_heel: float = 0.04
+
+    @classmethod
+    def of_run(cls, run: Run) -> Geometry:
+        """The geometry of the run's model directory when it names one, else gh2010's."""
+        cfg = run.config.get("run", {})
+        model = cfg.get("model") if isinstance(cfg, dict) else None
+        if isinstance(model, str) and not model.startswith("builtin:"):
+            seg = Path(model) / "segments.toml"
+            if seg.is_file():
+                try:
+                    s = tomllib.loads(seg.read_text(encoding="utf-8"))
+                    foot = s["foot"]
+                    return cls(
+                        hat=float(s["hat"]["length"]),
+                        thigh=float(s["thigh"]["length"]),
+                        shank=float(s["shank"]["length"]),
+                        ankle_to_ball=float(foot["ankle_from_ball"]),
+                        ankle_to_heel=float(foot["length"]) - float(foot["ankle_from_ball"]),
+                    )
+                except (tomllib.TOMLDecodeError, KeyError, TypeError, ValueError, OSError):
+                    pass
+        return cls()
+
+
+def frame_times(t_first: float, t_last: float, fps: float, speed: float, start: float, duration: float | None) -> np.ndarray:
+    """Simulation times of the frames: ``start + k * speed / fps`` for ``k = 0 .. n-1``,
+    ``n = round(duration * fps / speed)`` (at least 1), with ``duration`` cut at the end
+    of the run (None: to the end).
+
+    Raises:
+        AnalysisError: If a value is out of range or ``start`` lies outside the run.
+    """
+    for name, v in (("fps", fps), ("speed", speed)):
+        if not (math.isfinite(v) and v > 0.0):
+            raise AnalysisError(f"{name} must be a finite number > 0, got {v!r}")
+    if not (math.isfinite(start) and t_first <= start < t_last):
+        raise AnalysisError(f"start must lie in [{t_first:g}, {t_last:g}) s (the run), got {start!r}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0.0):
+        raise AnalysisError(f"duration must be a finite number > 0 [s], got {duration!r}")
+    span = t_last - start if duration is None else min(duration, t_last - start)
+    n = max(1, int(round(span * fps / speed + 1e-9)))
+    return start + np.arange(n) * (speed / fps)
+
+
+def _dirs(psi: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """Down-pointing limb axis (sin, -cos) and its anterior normal (cos, sin)."""
+    s, c = np.sin(psi), np.cos(psi)
+    return np.array([s, -c]), np.array([c, s])
+
+
+def body_points(q: dict[str, float], geo: Geometry = Geometry()) -> dict[str, np.ndarray]:
+    """Joint and end points of the figure for one pose ``q`` (the ``q_*`` channels at one
+    instant): ``hip``, ``head`` (top of the HAT) and per leg ``knee_l``, ``ankle_l``,
+    ``ball_l``, ``heel_l`` (and ``_r``)."""
+    hip = np.array([q["q_x_hip"], q["q_y_hip"]])
+    ph = q["q_psi_hat"]
+    pts = {"hip": hip, "head": hip + geo.hat * np.array([-math.sin(ph), math.cos(ph)])}
+    for s in ("l", "r"):
+        ut, _ = _dirs(q[f"q_psi_thigh_{s}"])
+        us, _ = _dirs(q[f"q_psi_shank_{s}"])
+        pf = q[f"q_psi_foot_{s}"]
+        f = np.array([math.cos(pf), math.sin(pf)])
+        knee = hip + geo.thigh * ut
+        ankle = knee + geo.shank * us
+        pts[f"knee_{s}"] = knee
+        pts[f"ankle_{s}"] = ankle
+        pts[f"ball_{s}"] = ankle + geo.ankle_to_ball * f
+        pts[f"heel_{s}"] = ankle - geo.ankle_to_heel * f
+    return pts
+
+
+def muscle_paths(q: dict[str, float], side: str, geo: Geometry = Geometry()) -> dict[str, np.ndarray]:
+    """Schematic muscle paths of leg ``side``: muscle -> ``(k, 2)`` polyline. Each runs
+    from a point on one segment, past the joint(s) it crosses at roughly its moment arm
+    (front or back as it flexes or extends), to a point on the next segment."""
+    p = body_points(q, geo)
+    hip, knee, ankle, heel = p["hip"], p[f"knee_{side}"], p[f"ankle_{side}"], p[f"heel_{side}"]
+    ph = q["q_psi_hat"]
+    up = np.array([-math.sin(ph), math.cos(ph)])     # along the trunk
+    nh = np.array([math.cos(ph), math.sin(ph)])      # trunk anterior
+    ut, nt = _dirs(q[f"q_psi_thigh_{side}"])
+    us, ns = _dirs(q[f"q_psi_shank_{side}"])
+    pf = q[f"q_psi_foot_{side}"]
+    f = np.array([math.cos(pf), math.sin(pf)])
+    uf = np.array([-math.sin(pf), math.cos(pf)])
+    return {
+        "sol": np.array([ankle - 0.25 * us - 0.03 * ns, ankle - 0.05 * ns + 0.03 * us, heel + 0.02 * uf]),
+        "ta": np.array([ankle - 0.30 * us + 0.03 * ns, ankle + 0.04 * ns - 0.02 * us, ankle + 0.08 * f + 0.02 * uf]),
+        "gas": np.array([knee - 0.06 * ut - 0.03 * nt, knee - 0.05 * ns + 0.06 * us, ankle - 0.06 * ns - 0.05 * us,
+                         heel + 0.02 * uf]),
+        "vas": np.array([hip + 0.20 * ut + 0.05 * nt, knee - 0.04 * ut + 0.06 * nt, knee + 0.08 * us + 0.04 * ns]),
+        "ham": np.array([hip - 0.06 * nh - 0.02 * up, hip + 0.10 * ut - 0.08 * nt, knee - 0.03 * ut - 0.05 * nt,
+                         knee + 0.07 * us - 0.04 * ns]),
+        "glu": np.array([hip + 0.14 * up - 0.07 * nh, hip - 0.10 * (nh + nt) / 2, hip + 0.18 * ut - 0.04 * nt]),
+        "hfl": np.array([hip + 0.14 * up + 0.07 * nh, hip + 0.10 * (nh + nt) / 2, hip + 0.18 * ut + 0.04 * nt]),
+    }
+
+
+@dataclass
+class AnimationResult:
+    """Files written by :func:`render_animation` and the number of frames in each."""
+
+    frames: int
+    fps: float
+    mp4: Path | None
+    gif: Path | None
+    times: np.ndarray
+
+
+class _Scene:
+    """The figure and its artists; :meth:`draw` updates them for one sample and renders."""
+
+    def __init__(self, run: Run, width: int, height: int, x_span: tuple[float, float]) -> None:
+        from matplotlib import colormaps
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.collections import LineCollection
+        from matplotlib.colors import Normalize
+        from matplotlib.figure import Figure
+
+        self.run = run
+        self.geo = Geometry.of_run(run)
+        self.bw = body_mass_of(run) * GRAVITY
+        self.cmap = colormaps["plasma"]
+        self.terrain = run.terrain_points
+        dpi = 100
+        self.fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+        self.canvas = FigureCanvasAgg(self.fig)
+        ax = self.fig.add_axes((0.0, 0.0, 1.0, 1.0))
+        ax.set_axis_off()
+        ax.set_aspect("equal", adjustable="box")
+        self.ax = ax
+        self.view_h = 2.0
+        self.view_w = self.view_h * width / height
+
+        # ground over the whole clip, drawn once; the camera moves over it
+        x0, x1 = x_span[0] - self.view_w, x_span[1] + self.view_w
+        inner = self.terrain[(self.terrain[:, 0] > x0) & (self.terrain[:, 0] < x1), 0]
+        gx = np.unique(np.concatenate([np.linspace(x0, x1, 400), inner]))
+        gy = ground_height(self.terrain, gx)
+        ax.fill_between(gx, gy, gy - 5.0, color="#d9cfc1", linewidth=0, zorder=0)
+        ax.plot(gx, gy, color="#6b5b45", linewidth=1.5, zorder=1)
+        ticks = np.arange(math.floor(x0), math.ceil(x1) + 0.5, 0.5)
+        th = ground_height(self.terrain, ticks)
+        ax.add_collection(LineCollection([np.array([[x, y], [x, y - 0.05]]) for x, y in zip(ticks, th)],
+                                         colors="#6b5b45", linewidths=0.8, zorder=1))
+
+        self.legs = {}
+        self.muscles = {}
+        self.grf = {}
+        for side, color, z, alpha in (("r", "0.55", 2, 0.55), ("l", "0.1", 4, 1.0)):
+            (line,) = ax.plot([], [], color=color, linewidth=4, solid_capstyle="round", zorder=z)
+            self.legs[side] = line
+            mc = LineCollection([], linewidths=2.5, zorder=z + 0.5, alpha=alpha, capstyle="round")
+            ax.add_collection(mc)
+            self.muscles[side] = mc
+            (g,) = ax.plot([], [], color="#2ca02c", linewidth=2.0, zorder=6)
+            (gh,) = ax.plot([], [], marker="o", color="#2ca02c", markersize=3, zorder=6)
+            self.grf[side] = (g, gh)
+        (self.trunk,) = ax.plot([], [], color="0.1", linewidth=6, solid_capstyle="round", zorder=3)
+        (self.head,) = ax.plot([], [], marker="o", color="0.1", markersize=12, zorder=3)
+        self.stamp = ax.text(0.015, 0.97, "", transform=ax.transAxes, ha="left", va="top", fontsize=11,
+                             family="monospace", zorder=10)
+        ax.text(0.985, 0.97, "muscle activation", transform=ax.transAxes, ha="right", va="top", fontsize=8, zorder=10)
+        cax = self.fig.add_axes((0.80, 0.86, 0.185, 0.025))
+        from matplotlib.cm import ScalarMappable
+
+        cb = self.fig.colorbar(ScalarMappable(norm=Normalize(0, 1), cmap=self.cmap), cax=cax, orientation="horizontal")
+        cb.ax.tick_params(labelsize=7)
+        ax.text(0.985, 0.04, f"green: ground reaction force ({GRF_SCALE:g} m = 1 body weight)", transform=ax.transAxes,
+                ha="right", va="bottom", fontsize=7, color="#2ca02c", zorder=10)
+
+        self.q_names = ["q_x_hip", "q_y_hip", "q_psi_hat"] + [
+            f"q_psi_{seg}_{s}" for s in ("l", "r") for seg in ("thigh", "shank", "foot")
+        ]
+        for n in self.q_names:
+            run.channel(n)  # fail early on a trajectory without the pose channels
+
+    def draw(self, i: int) -> np.ndarray:
+        tr = self.run.trajectory
+        q = {n: float(tr[n][i]) for n in self.q_names}
+        p = body_points(q, self.geo)
+        for side in ("l", "r"):
+            self.legs[side].set_data(
+                *np.array([p["hip"], p[f"knee_{side}"], p[f"ankle_{side}"], p[f"heel_{side}"], p[f"ball_{side}"],
+                           p[f"ankle_{side}"]]).T
+            )
+            paths = muscle_paths(q, side, self.geo)
+            acts = [float(tr[f"act_{m}_{side}"][i]) if f"act_{m}_{side}" in tr else 0.0 for m in MUSCLES]
+            self.muscles[side].set_segments([paths[m] for m in MUSCLES])
+            self.muscles[side].set_color(self.cmap(np.clip(acts, 0.0, 1.0)))
+            fx = float(tr.get(f"grf_x_{side}", np.zeros(1))[i]) if f"grf_x_{side}" in tr else 0.0
+            fy = float(tr[f"grf_y_{side}"][i]) if f"grf_y_{side}" in tr else 0.0
+            line, head = self.grf[side]
+            if fy > 0.01 * self.bw:
+                heel, ball = p[f"heel_{side}"], p[f"ball_{side}"]
+                hh = heel[1] - float(ground_height(self.terrain, heel[0]))
+                hb = ball[1] - float(ground_height(self.terrain, ball[0]))
+                if abs(hh - hb) < 0.01:
+                    x = 0.5 * (heel[0] + ball[0])
+                else:
+                    x = heel[0] if hh < hb else ball[0]
+                y = float(ground_height(self.terrain, x))
+                tip = (x + GRF_SCALE * fx / self.bw, y + GRF_SCALE * fy / self.bw)
+                line.set_data([x, tip[0]], [y, tip[1]])
+                head.set_data([tip[0]], [tip[1]])
+            else:
+                line.set_data([], [])
+                head.set_data([], [])
+        self.trunk.set_data(*np.array([p["hip"], p["head"]]).T)
+        self.head.set_data([p["head"][0]], [p["head"][1]])
+        xc = q["q_x_hip"]
+        yg = float(ground_height(self.terrain, xc))
+        self.ax.set_xlim(xc - 0.5 * self.view_w, xc + 0.5 * self.view_w)
+        self.ax.set_ylim(yg - 0.2, yg - 0.2 + self.view_h)
+        t = float(tr["time"][i])
+        self.stamp.set_text(f"t = {t:6.2f} s   x = {xc:6.2f} m")
+        self.canvas.draw()
+        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+
+
+def _tmp_path(path: Path) -> Path:
+    return path.with_name(f".{path.stem}.{os.getpid()}.{secrets.token_hex(4)}.tmp{path.suffix}")
+
+
+def _downsample(frame: np.ndarray, factor: int) -> np.ndarray:
+    if factor <= 1:
+        return frame
+    h, w = (frame.shape[0] // factor) * factor, (frame.shape[1] // factor) * factor
+    f = frame[:h, :w].reshape(h // factor, factor, w // factor, factor, 3).astype(np.uint16)
+    return (f.sum(axis=(1, 3)) // (factor * factor)).astype(np.uint8)
+
+
+def iter_frames(run: Run, times: np.ndarray, width: int = 800, height: int = 450) -> Iterator[np.ndarray]:
+    """Render the frames at simulation ``times`` as ``(height, width, 3)`` uint8 arrays."""
+    t = run.time
+    idx = np.clip(np.searchsorted(t, times - 0.5 * float(np.median(np.diff(t)))), 0, len(t) - 1)
+    x = run.channel("q_x_hip")
+    scene = _Scene(run, width, height, (float(x[idx].min()), float(x[idx].max())))
+    for i in idx.tolist():
+        yield scene.draw(int(i))
+
+
+def render_animation(
+    source: Run | StrPath | Any,
+    mp4: StrPath | None = None,
+    gif: StrPath | None = None,
+    *,
+    fps: float = 25.0,
+    speed: float = 1.0,
+    start: float = 0.0,
+    duration: float | None = 10.0,
+    width: int = 800,
+    height: int = 450,
+    gif_scale: int = 2,
+    progress: Any = None,
+) -> AnimationResult:
+    """Render the run as MP4 and/or GIF.
+
+    Args:
+        source: A run folder, :class:`~reflexgait.analysis.Run` or SimResult.
+        mp4: MP4 output file (H.264), or None for none.
+        gif: GIF output file, or None for none.
+        fps: Video frames per second.
+        speed: Simulated seconds per video second (1 = real time, 0.5 = slow motion).
+        start: Simulation time of the first frame [s].
+        duration: Simulated time to show [s], cut at the end of the run; None for all.
+        width, height: MP4 frame size in pixels (even numbers).
+        gif_scale: The GIF is ``gif_scale`` times smaller than the MP4 in each direction.
+        progress: Optional object with ``update(fraction)`` and ``done()``.
+
+    Returns:
+        The :class:`AnimationResult`.
+
+    Raises:
+        AnalysisError: If an option is out of range or the trajectory lacks pose channels.
+    """
+    import imageio.v2 as iio
+
+    run = as_run(source)
+    if mp4 is None and gif is None:
+        raise AnalysisError("nothing to write: give an MP4 or a GIF file")
+    if width < 16 or height < 16 or width % 2 or height % 2:
+        raise AnalysisError(f"frame size must be even and at least 16 x 16 pixels, got {width} x {height}")
+    if int(gif_scale) < 1:
+        raise AnalysisError(f"gif_scale must be an integer >= 1, got {gif_scale!r}")
+    t = run.time
+    times = frame_times(float(t[0]), float(t[-1]), fps, speed, start, duration)
+
+    outs: list[tuple[Path, Path]] = []
+    writers: list[tuple[Any, int]] = []
+    try:
+        if mp4 is not None:
+            dst = Path(mp4)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            tmp = _tmp_path(dst)
+            outs.append((tmp, dst))
+            writers.append((iio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264", quality=7,
+                                           pixelformat="yuv420p", macro_block_size=2, ffmpeg_log_level="error"), 1))
+        if gif is not None:
+            dst = Path(gif)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            tmp = _tmp_path(dst)
+            outs.append((tmp, dst))
+            writers.append((iio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0), int(gif_scale)))
+        for k, frame in enumerate(iter_frames(run, times, width, height)):
+            for w, scale in writers:
+                w.append_data(_downsample(frame, scale))
+            if progress is not None:
+                progress.update((k + 1) / len(times))
+        for w, _ in writers:
+            w.close()
+        writers = []
+        for tmp, dst in outs:
+            os.replace(tmp, dst)
+    finally:
+        for w, _ in writers:
+            try:
+                w.close()
+            except Exception:
+                pass
+        for tmp, _ in outs:
+            tmp.unlink(missing_ok=True)
+    if progress is not None:
+        progress.done()
+    return AnimationResult(
+        frames=len(times),
+        fps=fps,
+        mp4=Path(mp4) if mp4 is not None else None,
+        gif=Path(gif) if gif is not None else None,
+        times=times,
+    )

@@ -1,0 +1,411 @@
+"""A self-contained HTML report of one run: gait metrics, the comparison with human
+reference data, and the plots (PNG embedded as base64 data URIs).
+
+``reflexgait report RUN`` writes ``RUN/report.html`` and the plots as ``RUN/plots/*.png``.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import math
+import os
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import reflexgait
+from reflexgait import humandata as hd
+from reflexgait.analysis import AnalysisOptions, GaitAnalysis, analyze, load_run
+from reflexgait.io import atomic_write_bytes, atomic_write_text
+
+__all__ = ["Progress", "ReportInputs", "build_report", "render_html", "REPORT_FILE", "PLOTS_DIR"]
+
+StrPath = str | os.PathLike[str]
+
+REPORT_FILE = "report.html"
+PLOTS_DIR = "plots"
+
+
+class Progress:
+    """A percentage line on stderr: ``label:  42%``.
+
+    On a terminal the line is rewritten in place; otherwise a line is printed at every
+    10 %. Disabled, it prints nothing.
+    """
+
+    def __init__(self, label: str, enabled: bool = True, stream: IO[str] | None = None) -> None:
+        self.label = label
+        self.enabled = enabled
+        self.stream = stream if stream is not None else sys.stderr
+        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last = -1
+        self._closed = False
+
+    def update(self, fraction: float) -> None:
+        """Show ``fraction`` (0..1) done."""
+        if not self.enabled or self._closed:
+            return
+        pct = int(max(0.0, min(1.0, fraction)) * 100.0)
+        if self._tty:
+            if pct != self._last:
+                self.stream.write(f"\r{self.label}: {pct:3d}%")
+                self.stream.flush()
+                self._last = pct
+        elif pct // 10 != self._last // 10 or self._last < 0:
+            self.stream.write(f"{self.label}: {pct:3d}%\n")
+            self.stream.flush()
+            self._last = pct
+
+    def done(self) -> None:
+        """Show 100 % and end the line."""
+        if not self.enabled or self._closed:
+            return
+        if self._last < 100:
+            self.update(1.0)
+        if self._tty:
+            self.stream.write("\n")
+            self.stream.flush()
+        self._closed = True
+
+
+@dataclass
+class ReportInputs:
+    """The human reference data used by a report (each may be None)."""
+
+    reference: hd.NormativeData | None = None
+    onoff: hd.OnOffTable | None = None
+    parameters: dict[str, tuple[float, float | None]] | None = None
+    parameters_path: Path | None = None
+
+
+def default_inputs(
+    reference: StrPath | None = None,
+    onoff: StrPath | None = None,
+    parameters: StrPath | None = None,
+    use_reference: bool = True,
+) -> ReportInputs:
+    """Load the given reference files, or the defaults from the human data directory
+    (:func:`reflexgait.humandata.default_humandata_dir`) where not given; defaults that do
+    not exist are skipped, given files that do not exist raise FileNotFoundError."""
+    if not use_reference:
+        return ReportInputs()
+    ref_path = Path(reference) if reference is not None else hd.default_reference_file()
+    onoff_path = Path(onoff) if onoff is not None else hd.default_onoff_file()
+    par_path = Path(parameters) if parameters is not None else hd.default_parameters_file()
+    return ReportInputs(
+        reference=hd.load_normative(ref_path) if ref_path is not None else None,
+        onoff=hd.load_onoff(onoff_path) if onoff_path is not None else None,
+        parameters=hd.load_gait_parameters(par_path) if par_path is not None else None,
+        parameters_path=par_path,
+    )
+
+
+# --- formatting
+
+
+def _fmt(value: Any, spec: str = ".3f", unit: str = "") -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float)):
+        x = float(value)
+        if not math.isfinite(x):
+            return "–"
+        text = format(x, spec)
+        return f"{text} {unit}".strip() if unit else text
+    return str(value)
+
+
+def _esc(text: Any) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]], cls: str = "") -> str:
+    head = "".join(f"<th>{_esc(h)}</th>" for h in header)
+    body = "\n".join("<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>" for row in rows)
+    attr = f' class="{cls}"' if cls else ""
+    return f"<table{attr}>\n<thead><tr>{head}</tr></thead>\n<tbody>\n{body}\n</tbody>\n</table>"
+
+
+# metric key, label, unit, format, scale for display
+METRIC_ROWS: list[tuple[str, str, str, str, float]] = [
+    ("speed", "speed", "m/s", ".3f", 1.0),
+    ("stride_time", "stride time", "s", ".3f", 1.0),
+    ("cadence", "cadence", "steps/min", ".1f", 1.0),
+    ("stride_length", "stride length", "m", ".3f", 1.0),
+    ("step_length", "step length", "m", ".3f", 1.0),
+    ("stance_fraction", "stance", "% cycle", ".1f", 100.0),
+    ("double_support_fraction", "double support (both)", "% cycle", ".1f", 100.0),
+    ("first_double_support_fraction", "first double support", "% cycle", ".1f", 100.0),
+    ("contra_foot_off_pct", "contralateral foot off", "% cycle", ".1f", 1.0),
+    ("contra_foot_strike_pct", "contralateral foot strike", "% cycle", ".1f", 1.0),
+    ("foot_off_pct", "foot off", "% cycle", ".1f", 1.0),
+    ("grf_first_peak_bw", "vertical GRF, first peak", "BW", ".3f", 1.0),
+    ("grf_second_peak_bw", "vertical GRF, second peak", "BW", ".3f", 1.0),
+    ("grf_midstance_min_bw", "vertical GRF, mid-stance minimum", "BW", ".3f", 1.0),
+    ("impact_peak_bw", "heel-strike impact peak (raw, first 50 ms)", "BW", ".2f", 1.0),
+    ("grf_braking_peak_bw", "fore-aft GRF, braking peak", "BW", ".3f", 1.0),
+    ("grf_propulsion_peak_bw", "fore-aft GRF, propulsion peak", "BW", ".3f", 1.0),
+]
+
+
+def _metrics_table(an: GaitAnalysis, params: Mapping[str, tuple[float, float | None]] | None) -> str:
+    m = an.metrics
+    ps = m.get("per_side", {})
+    header = ["metric", "model (mean ± SD)", "left", "right", "human reference (mean ± SD)"]
+    rows = []
+    for key, label, unit, spec, scale in METRIC_ROWS:
+        if key not in m:
+            continue
+        v = m.get(key)
+        sd = m.get(f"{key}_sd")
+        val = _fmt(None if v is None else v * scale, spec)
+        if sd is not None and isinstance(sd, float) and math.isfinite(sd):
+            val += f" ± {_fmt(sd * scale, spec)}"
+        side = [_fmt(None if ps.get(s, {}).get(key) is None else ps[s][key] * scale, spec) for s in ("l", "r")]
+        human = "–"
+        if params and key in params:
+            hm, hs = params[key]
+            human = _fmt(hm * scale, spec) + (f" ± {_fmt(hs * scale, spec)}" if hs is not None else "")
+        rows.append([_esc(f"{label} [{unit}]"), val, side[0], side[1], human])
+    cot = m.get("cost_of_transport")
+    note = m.get("cost_of_transport_note")
+    rows.append([
+        "cost of transport [–] (J/(kg m))",
+        _esc(f"{_fmt(cot)} ({_fmt(m.get('cost_of_transport_j_per_kg_m'), '.2f')})" if cot is not None else f"None: {note}"),
+        "", "", "–",
+    ])
+    return _table(header, rows, "metrics")
+
+
+def _symmetry_table(an: GaitAnalysis) -> str:
+    sym = an.metrics.get("symmetry", {})
+    rows = []
+    for key, label in (("stride_time", "stride time"), ("step_length", "step length"), ("stance_fraction", "stance"),
+                       ("grf_first_peak_bw", "GRF first peak"), ("grf_second_peak_bw", "GRF second peak")):
+        if f"{key}_si_pct" in sym:
+            rows.append([_esc(label), _fmt(sym[f"{key}_si_pct"], ".2f", "%"), ""])
+    for key, label, unit in (("hip_flexion", "hip flexion", "deg"), ("knee_flexion", "knee flexion", "deg"),
+                             ("ankle_dorsiflexion", "ankle dorsiflexion", "deg"), ("grf_vertical", "vertical GRF", "BW")):
+        if f"{key}_r" in sym:
+            rows.append([_esc(f"{label} curve, left vs right"), f"R = {_fmt(sym[f'{key}_r'], '.4f')}",
+                         f"RMSE = {_fmt(sym[f'{key}_rmse'], '.3f', unit)}"])
+    if not rows:
+        return "<p>Symmetry needs steady cycles of both legs.</p>"
+    return _table(["measure", "symmetry index / R", "RMSE"], rows, "symmetry")
+
+
+def _comparison_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    header = ["variable", "R", "target R", "met", "RMSE", "mean offset", "inside mean ± SD",
+              "range model / reference", "reference column"]
+    out = []
+    for r in rows:
+        unit = r["unit"]
+        met = r["meets_target"]
+        met_html = "–" if met is None else ('<span class="ok">yes</span>' if met else '<span class="bad">no</span>')
+        out.append([
+            _esc(r["label"]),
+            _fmt(r["r"], ".3f"),
+            _fmt(r["target_r"], ".2f") if r["target_r"] is not None else "–",
+            met_html,
+            _fmt(r["rmse"], ".3f", unit),
+            _fmt(r["offset"], "+.3f", unit),
+            _fmt(None if r["within_sd"] is None else 100.0 * r["within_sd"], ".0f", "%"),
+            f"{_fmt(r['model_range'], '.2f')} / {_fmt(r['reference_range'], '.2f')} {_esc(unit)}",
+            f"<code>{_esc(r['reference_column'])}</code>",
+        ])
+    return _table(header, out, "comparison")
+
+
+def _delta(values: Sequence[float | None] | None) -> str:
+    if not values:
+        return "–"
+    return ", ".join(_fmt(v, "+.0f") for v in values)
+
+
+def _emg_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    header = ["muscle", "R vs EMG envelope", "model on", "EMG envelope on", "agreement", "on/off table (warped)",
+              "agreement", "onset Δ", "offset Δ"]
+    out = []
+    for r in rows:
+        out.append([
+            _esc(r["muscle"].upper()) + (f" <small>({_esc(r['emg_column'])})</small>" if r["emg_column"] else ""),
+            _fmt(r["r"], ".2f"),
+            _esc(hd.format_bursts(r["model_bursts"])),
+            _esc(hd.format_bursts(r["emg_bursts"])) if r["emg_bursts"] is not None else "–",
+            _fmt(None if r["emg_agreement"] is None else 100.0 * r["emg_agreement"], ".0f", "%"),
+            (_esc(hd.format_bursts(r["onoff_bursts"])) + f" <small>({_esc(r['onoff_code'])})</small>")
+            if r["onoff_bursts"] is not None else "–",
+            _fmt(None if r["onoff_agreement"] is None else 100.0 * r["onoff_agreement"], ".0f", "%"),
+            _delta(r["onoff_onset"]),
+            _delta(r["onoff_offset"]),
+        ])
+    return _table(header, out, "emg")
+
+
+CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2em auto; max-width: 1200px;
+       color: #222; line-height: 1.4; padding: 0 1em; }
+h1 { font-size: 1.6em; margin-bottom: 0.2em; } h2 { font-size: 1.25em; margin-top: 1.8em; border-bottom: 1px solid #ddd; }
+table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; vertical-align: top; }
+th { background: #f2f2f2; } td:not(:first-child) { font-variant-numeric: tabular-nums; }
+.ok { color: #17702a; font-weight: 600; } .bad { color: #b00020; font-weight: 600; }
+img { max-width: 100%; height: auto; display: block; margin: 0.6em 0 1.2em; }
+.note { color: #555; font-size: 0.9em; } code { font-size: 0.9em; }
+"""
+
+
+def render_html(
+    an: GaitAnalysis,
+    inputs: ReportInputs,
+    comparison: Sequence[Mapping[str, Any]],
+    emg: Sequence[Mapping[str, Any]],
+    images: Mapping[str, bytes],
+    title: str | None = None,
+) -> str:
+    """The report page as HTML text; ``images`` maps figure name -> PNG bytes."""
+    run = an.run
+    cfg_run = run.config.get("run", {}) if isinstance(run.config.get("run"), Mapping) else {}
+    summary = run.summary
+    name = title or (run.path.name if run.path is not None else "run")
+    o = an.options
+    info_rows = [
+        ["run folder", _esc(run.path if run.path is not None else "(in memory)")],
+        ["controller / parameters", _esc(f"{cfg_run.get('controller', '–')} / {cfg_run.get('params', '–')}")],
+        ["model", _esc(cfg_run.get("model", "–"))],
+        ["simulated", _esc(f"{_fmt(run.duration, '.2f')} s, walked: {_fmt(summary.get('walked'))}"
+                           + (f", fall: {summary.get('fall_reason')}" if summary.get("fall_reason") else ""))],
+        ["analysed", _esc(f"{an.n_cycles('l')} left + {an.n_cycles('r')} right cycles from "
+                          f"{_fmt(an.metrics['window_start'], '.2f')} s to {_fmt(an.metrics['window_end'], '.2f')} s "
+                          f"(transient {o.transient:g} s skipped)")],
+        ["events", _esc(f"contact where vertical GRF > {100 * o.threshold:g} % BW ({an.body_weight:.1f} N), "
+                        f"debounced over {1000 * o.debounce:g} ms; GRF "
+                        + ("raw (1 kHz)" if o.grf_lowpass_hz is None else f"low-passed at {o.grf_lowpass_hz:g} Hz"))],
+    ]
+    if inputs.reference is not None:
+        info_rows.append(["reference band", _esc(inputs.reference.path)])
+    if inputs.onoff is not None:
+        info_rows.append(["EMG on/off table", _esc(inputs.onoff.path)])
+    if inputs.parameters_path is not None and inputs.parameters:
+        info_rows.append(["reference gait parameters", _esc(f"{inputs.parameters_path} ({hd.PARAMETERS_SOURCE})")])
+
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>reflexgait report: {_esc(name)}</title>",
+        f"<style>{CSS}</style></head><body>",
+        f"<h1>reflexgait report: {_esc(name)}</h1>",
+        f'<p class="note">reflexgait {_esc(reflexgait.__version__)}, '
+        f"generated {_esc(_dt.datetime.now().strftime('%Y-%m-%d %H:%M'))}</p>",
+        _table(["", ""], info_rows, "info"),
+        "<h2>Gait metrics</h2>",
+        _metrics_table(an, inputs.parameters),
+        '<p class="note">Stride and step length are the forward travel of the hip over a stride and over the '
+        "step ending at that leg's heel strike. Peaks are taken from the mean GRF curve; the first peak is searched "
+        "after the 50 ms impact window. Speed reference: body heights/s times the group's mean height of "
+        f"{hd.BOVI_MEAN_HEIGHT} m.</p>",
+        "<h3>Left/right symmetry</h3>",
+        _symmetry_table(an),
+    ]
+    if comparison:
+        parts += [
+            "<h2>Joint angles and GRF against the human reference</h2>",
+            _comparison_table(comparison),
+            '<p class="note">Model: mean over the steady cycles of both legs. R and RMSE against the reference '
+            "mean, offset = mean(model − reference), and the fraction of the 101 points inside the reference "
+            "mean ± SD. Angles: hip and knee flexion and ankle dorsiflexion positive (hip flexion = 180° − φ<sub>hip</sub>, "
+            "knee flexion = 180° − φ<sub>knee</sub>, dorsiflexion = 90° − φ<sub>ankle</sub>). The Bovi hip angle "
+            "reads about 20° more flexed than other data sets (33° at foot strike against Winter's 13°, from its pelvis "
+            "frame), and its published ankle angle carries a protocol offset of about −20° (the <code>_offset20</code> "
+            "column adds 20° back): RMSE, offset and the band fraction depend on these offsets, R does not.</p>",
+        ]
+    elif inputs.reference is None:
+        parts.append("<h2>Human reference</h2><p>No reference data found: the comparison tables are omitted.</p>")
+    if emg:
+        parts += [
+            "<h2>Muscle activity against EMG</h2>",
+            _emg_table(emg),
+            '<p class="note">Model activation (mean over cycles). "On" is where a curve exceeds '
+            f"{100 * hd.ONOFF_THRESHOLD:.0f} % of its range (bursts closer than {hd.ONOFF_MIN_GAP:g} % joined, shorter "
+            f"than {hd.ONOFF_MIN_LENGTH:g} % dropped). The on/off table is warped so that its stance "
+            "ends at the model's foot-off. Δ = model − reference [% cycle] for each reference burst, matched with "
+            "the model burst it overlaps most; agreement = fraction of the cycle where both are on or both off. "
+            "HFL has no EMG envelope (iliopsoas is not recorded).</p>",
+        ]
+    parts.append("<h2>Plots</h2>")
+    captions = {
+        "joint_angles": "Joint angles over the gait cycle (heel strike to heel strike); dotted lines: model "
+        "(blue) and reference (grey) foot-off.",
+        "grf": "Ground reaction force of the reference foot in body weights.",
+        "muscles": "Muscle activation, with the EMG envelope scaled to the model's peak and the on/off table.",
+        "trunk": "Trunk pitch over the gait cycle.",
+        "speed": "Forward speed over the whole run.",
+    }
+    for key, png in images.items():
+        data = base64.b64encode(png).decode("ascii")
+        parts.append(f"<h3>{_esc(captions.get(key, key))}</h3>")
+        parts.append(f'<img alt="{_esc(key)}" src="data:image/png;base64,{data}">')
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def build_report(
+    run_dir: StrPath,
+    out: StrPath | None = None,
+    options: AnalysisOptions | None = None,
+    inputs: ReportInputs | None = None,
+    progress: Progress | None = None,
+    save_pngs: bool = True,
+) -> Path:
+    """Analyse the run in ``run_dir`` and write its HTML report.
+
+    Args:
+        run_dir: A run folder (see :func:`reflexgait.analysis.load_run`).
+        out: Output file (default ``run_dir/report.html``).
+        options: Analysis options.
+        inputs: Reference data (default: :func:`default_inputs`).
+        progress: Optional progress display.
+        save_pngs: Also write the plots to ``<out's folder>/plots/*.png``.
+
+    Returns:
+        The path of the report.
+    """
+    from reflexgait import plots  # matplotlib is imported only when a report is made
+
+    prog = progress or Progress("report", enabled=False)
+    run = load_run(run_dir)
+    prog.update(0.1)
+    an = analyze(run, options)
+    prog.update(0.2)
+    inputs = inputs if inputs is not None else default_inputs()
+    comparison = hd.compare_kinematics(an, inputs.reference) if inputs.reference is not None else []
+    emg = hd.compare_emg(an, inputs.reference, inputs.onoff) if (inputs.reference or inputs.onoff) else []
+    prog.update(0.3)
+    by_var = {r["variable"]: r for r in comparison}
+    by_muscle = {r["muscle"]: r for r in emg}
+    makers = {
+        "joint_angles": lambda: plots.fig_joint_angles(an, inputs.reference, by_var),
+        "grf": lambda: plots.fig_grf(an, inputs.reference, by_var),
+        "muscles": lambda: plots.fig_muscles(an, inputs.reference, inputs.onoff, emg_rows=by_muscle),
+        "trunk": lambda: plots.fig_trunk(an),
+        "speed": lambda: plots.fig_speed(an),
+    }
+    images: dict[str, bytes] = {}
+    for i, (key, make) in enumerate(makers.items()):
+        images[key] = plots.png_bytes(make())
+        prog.update(0.3 + 0.6 * (i + 1) / len(makers))
+    out_path = Path(out) if out is not None else Path(run_dir) / REPORT_FILE
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    if save_pngs:
+        (out_path.parent / PLOTS_DIR).mkdir(exist_ok=True)
+        for key, png in images.items():
+            atomic_write_bytes(out_path.parent / PLOTS_DIR / f"{key}.png", png)
+    atomic_write_text(out_path, render_html(an, inputs, comparison, emg, images))
+    prog.done()
+    return out_path
