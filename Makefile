@@ -26,8 +26,10 @@ $(STAMP):
 build: $(STAMP) ## compile the Rust core and install the package into .venv
 	VIRTUAL_ENV=$(CURDIR)/$(VENV) $(BIN)/maturin develop --release
 
-demo: build ## simulate 60 s of walking with the default parameters into runs/demo
+demo: build ## simulate 60 s of walking into runs/demo, with its report and animation
 	$(BIN)/reflexgait simulate --duration 60 --out runs/demo
+	$(BIN)/reflexgait report runs/demo
+	$(BIN)/reflexgait animate runs/demo
 	@echo "outputs written to $(CURDIR)/runs/demo"
 
 test: build ## run the Rust and Python test suites

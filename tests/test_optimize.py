@@ -100,7 +100,7 @@ class _Injecting(opt.LocalBackend):
 
     def evaluate(self, names, rows, energy):  # type: ignore[no-untyped-def]
         out = super().evaluate(names, rows, energy)
-        out[0] = {**out[0], "walked": False, "fall_reason": "diverged"}
+        out[0] = [{**out[0][0], "walked": False, "fall_reason": "diverged"}]
         return out
 
 

@@ -140,6 +140,7 @@ def simulate(
     dt: float | None = None,
     record: bool = True,
     terrain: str | None = None,
+    scenario: StrPath | None = None,
 ) -> SimResult:
     """Simulate the reflex walker from its initial state for ``duration`` seconds.
 
@@ -160,7 +161,9 @@ def simulate(
         dt: Integration time step [s]; None for the model's default.
         record: Record the trajectory. With False only the summary is computed, which is
             faster, and :attr:`SimResult.trajectory` is None.
-        terrain: Terrain specification passed to the core; None for flat ground.
+        terrain: A CSV ground profile (x,y in m) replacing the model's; None keeps it.
+        scenario: A scenario TOML file (terrain features, pushes, sensor noise, extra
+            delay; see docs/scenarios.md); None for none.
 
     Returns:
         The :class:`SimResult`.
@@ -203,6 +206,9 @@ def simulate(
     if overrides is not None:
         merged.update(_float_values("overrides", overrides))
 
+    scenario_arg = None if scenario is None else _existing_file("scenario file", scenario)
+    if terrain is not None:
+        terrain = _existing_file("terrain file", terrain)
     summary, trajectory, config = _core.simulate(
         model_arg,
         controller_arg,
@@ -212,7 +218,10 @@ def simulate(
         bool(record),
         dt,
         terrain,
+        scenario_arg,
     )
+    if scenario_arg is not None:
+        config += "\n[scenario]\nfile = " + json.dumps(scenario_arg) + "\n"
     return SimResult(summary, trajectory if record else None, config)
 
 

@@ -34,3 +34,32 @@ def bench_single(duration: float, repeats: int) -> dict[str, Any]:
 
 def bench_batch(n: int, duration: float, threads: int | None) -> dict[str, Any]:
     """Time a parallel batch of walks; keys walks_per_s, sim_s_per_wall_s, threads."""
+
+def builtin_file(path: str) -> str:
+    """Text of a file shipped inside the library."""
+
+def evaluate_batch(
+    model: str | None,
+    controller: str,
+    params: str | None,
+    names: list[str],
+    values: list[list[float]],
+    duration: float,
+    energy: bool = False,
+    threads: int | None = None,
+    dt: float | None = None,
+    terrain: str | None = None,
+) -> list[dict[str, Any]]:
+    """Evaluate candidates in parallel (GIL released); one summary per row, in input order."""
+
+def controller_params(controller: str, params: str | None = None) -> list[dict[str, Any]]:
+    """Declared parameters of a controller with their current values and bounds."""
+
+def forward_dynamics(q: list[float], v: list[float], tau: list[list[float]], model: str | None = None) -> list[float]:
+    """Joint-space accelerations without contact, limits or muscles (a check of the mechanics)."""
+
+def energy(q: list[float], v: list[float], model: str | None = None) -> tuple[float, float]:
+    """Kinetic and potential energy [J]."""
+
+def coordinate_names() -> list[str]:
+    """Names of the generalized coordinates."""

@@ -58,6 +58,7 @@ __all__ = [
     "GaitAnalysis",
     "Run",
     "analyze",
+    "basal_rate_of",
     "body_mass_of",
     "clinical_angles",
     "cost_of_transport",
@@ -77,6 +78,7 @@ __all__ = [
     "save_analysis",
     "symmetry_index",
     "GRAVITY",
+    "BASAL_RATE",
     "BODY_MASS",
     "MUSCLES",
     "SIDES",
@@ -89,6 +91,9 @@ StrPath = str | os.PathLike[str]
 GRAVITY = 9.81
 #: Total body mass of the gh2010 model [kg]: HAT 53.5 + 2 x (thigh 8.5 + shank 3.5 + foot 1.25).
 BODY_MASS = 80.0
+#: Whole-body basal metabolic rate of the gh2010 model [W/kg] (models/gh2010/energy.toml),
+#: added to the muscles' metabolic power in the cost of transport.
+BASAL_RATE = 1.2
 #: The seven muscles of each leg, in the trajectory's order.
 MUSCLES: tuple[str, ...] = ("sol", "ta", "gas", "vas", "ham", "glu", "hfl")
 #: Leg suffixes of the trajectory channels.
@@ -602,7 +607,9 @@ def symmetry_index(left: float, right: float) -> float:
     return 100.0 * abs(left - right) / den
 
 
-def _overlap(intervals_a: Iterable[tuple[float, float]], intervals_b: Iterable[tuple[float, float]], lo: float, hi: float) -> float:
+def _overlap(
+    intervals_a: Iterable[tuple[float, float]], intervals_b: Iterable[tuple[float, float]], lo: float, hi: float
+) -> float:
     """Total time inside [lo, hi] covered by both interval lists."""
     a = [(max(s, lo), min(e, hi)) for s, e in intervals_a if e > lo and s < hi]
     b = [(max(s, lo), min(e, hi)) for s, e in intervals_b if e > lo and s < hi]
@@ -621,6 +628,21 @@ _trapezoid = getattr(np, "trapezoid", None) or getattr(np, "trapz")
 EnergyModel = Callable[[Mapping[str, np.ndarray]], np.ndarray]
 
 
+def basal_rate_of(run: Run) -> float:
+    """Whole-body basal metabolic rate [W/kg] of the run's model: ``basal_rate`` in the
+    model directory's ``energy.toml`` when ``[run] model`` names one, else gh2010's
+    :data:`BASAL_RATE` (models/gh2010/energy.toml)."""
+    model = run.config.get("run", {}).get("model") if isinstance(run.config.get("run"), Mapping) else None
+    if isinstance(model, str) and not model.startswith("builtin:"):
+        path = Path(model) / "energy.toml"
+        if path.is_file():
+            try:
+                return float(tomllib.loads(path.read_text(encoding="utf-8"))["basal_rate"])
+            except (tomllib.TOMLDecodeError, KeyError, TypeError, ValueError, OSError):
+                pass
+    return BASAL_RATE
+
+
 def cost_of_transport(
     run: Run,
     window: tuple[float, float],
@@ -628,15 +650,24 @@ def cost_of_transport(
     mass: float,
     energy_model: EnergyModel | None = None,
     channel: str = "metabolic_power",
+    basal_rate: float | None = None,
 ) -> dict[str, Any]:
-    """Metabolic cost of transport over ``window``.
+    """Metabolic cost of transport over ``window`` (the steady cycles).
 
-    The metabolic power [W] comes from ``energy_model(trajectory)`` if given, else from
-    the trajectory channel ``channel``. Without either, the cost is None and ``note``
-    says why. Returns ``{"cot": dimensionless P / (m g v), "cot_j_per_kg_m": P / (m v),
-    "mean_power_w", "source", "note"}``.
+    The muscles' metabolic power [W] comes from ``energy_model(trajectory)`` if given,
+    else from the trajectory channel ``channel`` (written by the core's energy model).
+    Without either, every value is None and ``note`` says why. As in the core's summary,
+    the cost includes the basal rate ``basal_rate`` [W/kg] (default: the model's)::
+
+        cot = (mean muscle power + basal_rate * mass) / (mass * g * speed)
+
+    Returns:
+        ``cot`` (dimensionless), ``cot_j_per_kg_m`` (= cot * g), ``cot_muscles`` (muscle
+        power only, dimensionless), ``mean_power_w`` (muscles), ``basal_power_w``,
+        ``source`` and ``note``.
     """
     t = run.time
+    none = {"cot": None, "cot_j_per_kg_m": None, "cot_muscles": None, "mean_power_w": None, "basal_power_w": None}
     if energy_model is not None:
         power = np.asarray(energy_model(run.trajectory), dtype=np.float64).reshape(-1)
         source = getattr(energy_model, "__name__", "energy model")
@@ -645,22 +676,21 @@ def cost_of_transport(
     elif run.has(channel):
         power, source = run.trajectory[channel], f"channel {channel}"
     else:
-        return {
-            "cot": None,
-            "cot_j_per_kg_m": None,
-            "mean_power_w": None,
-            "source": None,
-            "note": f"no {channel!r} channel in the trajectory (no energy model in this run)",
-        }
+        return {**none, "source": None,
+                "note": f"no {channel!r} channel in the trajectory (run simulated without the energy model)"}
     sel = (t >= window[0]) & (t <= window[1])
     if sel.sum() < 2 or not (speed > 0.0):
-        return {"cot": None, "cot_j_per_kg_m": None, "mean_power_w": None, "source": source,
-                "note": "no forward progression in the analysis window"}
+        return {**none, "source": source, "note": "no forward progression in the analysis window"}
+    rate = basal_rate_of(run) if basal_rate is None else float(basal_rate)
     mean_power = float(_trapezoid(power[sel], t[sel]) / (t[sel][-1] - t[sel][0]))
+    basal = rate * mass
+    cot = (mean_power + basal) / (mass * GRAVITY * speed)
     return {
-        "cot": mean_power / (mass * GRAVITY * speed),
-        "cot_j_per_kg_m": mean_power / (mass * speed),
+        "cot": cot,
+        "cot_j_per_kg_m": cot * GRAVITY,
+        "cot_muscles": mean_power / (mass * GRAVITY * speed),
         "mean_power_w": mean_power,
+        "basal_power_w": basal,
         "source": source,
         "note": None,
     }
@@ -1010,7 +1040,9 @@ def _metrics(an: GaitAnalysis, mass: float, energy_model: EnergyModel | None) ->
     cot = cost_of_transport(run, (w0, w1), speed, mass, energy_model)
     m["cost_of_transport"] = cot["cot"]
     m["cost_of_transport_j_per_kg_m"] = cot["cot_j_per_kg_m"]
+    m["cost_of_transport_muscles"] = cot["cot_muscles"]
     m["metabolic_power_w"] = cot["mean_power_w"]
+    m["basal_power_w"] = cot["basal_power_w"]
     m["cost_of_transport_note"] = cot["note"]
     m["body_mass_kg"] = mass
 

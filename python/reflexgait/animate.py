@@ -37,6 +37,8 @@ MP4_FILE = "animation.mp4"
 GIF_FILE = "animation.gif"
 #: Length of a GRF arrow of one body weight [m].
 GRF_SCALE = 0.4
+#: Colormap of the muscle activation.
+CMAP = "plasma"
 
 
 @dataclass(frozen=True)
@@ -119,11 +121,13 @@ def body_points(q: dict[str, float], geo: Geometry = Geometry()) -> dict[str, np
     return pts
 
 
-def muscle_paths(q: dict[str, float], side: str, geo: Geometry = Geometry()) -> dict[str, np.ndarray]:
+def muscle_paths(
+    q: dict[str, float], side: str, geo: Geometry = Geometry(), points: dict[str, np.ndarray] | None = None
+) -> dict[str, np.ndarray]:
     """Schematic muscle paths of leg ``side``: muscle -> ``(k, 2)`` polyline. Each runs
     from a point on one segment, past the joint(s) it crosses at roughly its moment arm
     (front or back as it flexes or extends), to a point on the next segment."""
-    p = body_points(q, geo)
+    p = body_points(q, geo) if points is None else points
     hip, knee, ankle, heel = p["hip"], p[f"knee_{side}"], p[f"ankle_{side}"], p[f"heel_{side}"]
     ph = q["q_psi_hat"]
     up = np.array([-math.sin(ph), math.cos(ph)])     # along the trunk
@@ -170,7 +174,7 @@ class _Scene:
         self.run = run
         self.geo = Geometry.of_run(run)
         self.bw = body_mass_of(run) * GRAVITY
-        self.cmap = colormaps["plasma"]
+        self.cmap = colormaps[CMAP]
         self.terrain = run.terrain_points
         dpi = 100
         self.fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
@@ -179,7 +183,7 @@ class _Scene:
         ax.set_axis_off()
         ax.set_aspect("equal", adjustable="box")
         self.ax = ax
-        self.view_h = 2.0
+        self.view_h = 2.2
         self.view_w = self.view_h * width / height
 
         # ground over the whole clip, drawn once; the camera moves over it
@@ -210,14 +214,7 @@ class _Scene:
         (self.head,) = ax.plot([], [], marker="o", color="0.1", markersize=12, zorder=3)
         self.stamp = ax.text(0.015, 0.97, "", transform=ax.transAxes, ha="left", va="top", fontsize=11,
                              family="monospace", zorder=10)
-        ax.text(0.985, 0.97, "muscle activation", transform=ax.transAxes, ha="right", va="top", fontsize=8, zorder=10)
-        cax = self.fig.add_axes((0.80, 0.86, 0.185, 0.025))
-        from matplotlib.cm import ScalarMappable
-
-        cb = self.fig.colorbar(ScalarMappable(norm=Normalize(0, 1), cmap=self.cmap), cax=cax, orientation="horizontal")
-        cb.ax.tick_params(labelsize=7)
-        ax.text(0.985, 0.04, f"green: ground reaction force ({GRF_SCALE:g} m = 1 body weight)", transform=ax.transAxes,
-                ha="right", va="bottom", fontsize=7, color="#2ca02c", zorder=10)
+        self.overlay = self._render_overlay(width, height, dpi, Normalize)
 
         self.q_names = ["q_x_hip", "q_y_hip", "q_psi_hat"] + [
             f"q_psi_{seg}_{s}" for s in ("l", "r") for seg in ("thigh", "shank", "foot")
@@ -234,11 +231,11 @@ class _Scene:
                 *np.array([p["hip"], p[f"knee_{side}"], p[f"ankle_{side}"], p[f"heel_{side}"], p[f"ball_{side}"],
                            p[f"ankle_{side}"]]).T
             )
-            paths = muscle_paths(q, side, self.geo)
+            paths = muscle_paths(q, side, self.geo, p)
             acts = [float(tr[f"act_{m}_{side}"][i]) if f"act_{m}_{side}" in tr else 0.0 for m in MUSCLES]
             self.muscles[side].set_segments([paths[m] for m in MUSCLES])
             self.muscles[side].set_color(self.cmap(np.clip(acts, 0.0, 1.0)))
-            fx = float(tr.get(f"grf_x_{side}", np.zeros(1))[i]) if f"grf_x_{side}" in tr else 0.0
+            fx = float(tr[f"grf_x_{side}"][i]) if f"grf_x_{side}" in tr else 0.0
             fy = float(tr[f"grf_y_{side}"][i]) if f"grf_y_{side}" in tr else 0.0
             line, head = self.grf[side]
             if fy > 0.01 * self.bw:
@@ -261,23 +258,91 @@ class _Scene:
         xc = q["q_x_hip"]
         yg = float(ground_height(self.terrain, xc))
         self.ax.set_xlim(xc - 0.5 * self.view_w, xc + 0.5 * self.view_w)
-        self.ax.set_ylim(yg - 0.2, yg - 0.2 + self.view_h)
+        self.ax.set_ylim(yg - 0.25, yg - 0.25 + self.view_h)
         t = float(tr["time"][i])
         self.stamp.set_text(f"t = {t:6.2f} s   x = {xc:6.2f} m")
         self.canvas.draw()
-        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+        frame = np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+        (r0, r1, c0, c1), rgb, alpha = self.overlay
+        if r1 > r0:
+            part = frame[r0:r1, c0:c1].astype(np.float32)
+            frame[r0:r1, c0:c1] = (part + alpha * (rgb - part)).astype(np.uint8)
+        return frame
+
+    def _render_overlay(
+        self, width: int, height: int, dpi: int, normalize: Any
+    ) -> tuple[tuple[int, int, int, int], np.ndarray, np.ndarray]:
+        """The static legend (activation colorbar, GRF scale), rendered once on a
+        transparent figure: its bounding box, RGB and alpha, composited onto each frame."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+        fig.patch.set_alpha(0.0)
+        canvas = FigureCanvasAgg(fig)
+        fig.text(0.985, 0.97, "muscle activation", ha="right", va="top", fontsize=8)
+        cax = fig.add_axes((0.80, 0.86, 0.185, 0.025))
+        cb = fig.colorbar(ScalarMappable(norm=normalize(0, 1), cmap=self.cmap), cax=cax, orientation="horizontal")
+        cb.ax.tick_params(labelsize=7)
+        fig.text(0.985, 0.04, f"green: ground reaction force ({GRF_SCALE:g} m = 1 body weight)", ha="right",
+                 va="bottom", fontsize=7, color="#2ca02c")
+        canvas.draw()
+        rgba = np.asarray(canvas.buffer_rgba()).astype(np.float32) / 255.0
+        alpha = rgba[..., 3]
+        rows, cols = np.flatnonzero(alpha.any(axis=1)), np.flatnonzero(alpha.any(axis=0))
+        if not len(rows):
+            return (0, 0, 0, 0), np.zeros((0, 0, 3), np.float32), np.zeros((0, 0, 1), np.float32)
+        r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+        a = alpha[r0:r1, c0:c1, None]
+        # matplotlib's Agg buffer holds straight (not premultiplied) RGBA
+        rgb = rgba[r0:r1, c0:c1, :3] * 255.0
+        return (r0, r1, c0, c1), rgb, a
 
 
 def _tmp_path(path: Path) -> Path:
     return path.with_name(f".{path.stem}.{os.getpid()}.{secrets.token_hex(4)}.tmp{path.suffix}")
 
 
+class _GifWriter:
+    """GIF output through Pillow with one fixed palette (from the first frame and the
+    activation colormap), mapped without dithering: fast and free of palette flicker."""
+
+    def __init__(self, path: Path, fps: float, cmap_name: str = CMAP) -> None:
+        self.path = path
+        self.duration_ms = 1000.0 / fps
+        self.cmap_name = cmap_name
+        self.frames: list[Any] = []
+        self.palette: Any = None
+
+    def append_data(self, frame: np.ndarray) -> None:
+        from PIL import Image
+
+        if self.palette is None:
+            from matplotlib import colormaps
+
+            ramp = (colormaps[self.cmap_name](np.linspace(0.0, 1.0, 64))[:, :3] * 255).astype(np.uint8)
+            strip = np.full((8, frame.shape[1], 3), 255, dtype=np.uint8)
+            strip[:, : min(64, frame.shape[1])] = ramp[None, : frame.shape[1]]
+            sample = Image.fromarray(np.concatenate([frame, strip], axis=0))
+            self.palette = sample.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        self.frames.append(Image.fromarray(frame).quantize(palette=self.palette, dither=Image.Dither.NONE))
+
+    def close(self) -> None:
+        if not self.frames:
+            return
+        first, rest = self.frames[0], self.frames[1:]
+        first.save(self.path, format="GIF", save_all=True, append_images=rest, duration=self.duration_ms, loop=0)
+        self.frames = []
+
+
 def _downsample(frame: np.ndarray, factor: int) -> np.ndarray:
+    """Shrink ``frame`` by an integer ``factor`` (box filter)."""
     if factor <= 1:
         return frame
-    h, w = (frame.shape[0] // factor) * factor, (frame.shape[1] // factor) * factor
-    f = frame[:h, :w].reshape(h // factor, factor, w // factor, factor, 3).astype(np.uint16)
-    return (f.sum(axis=(1, 3)) // (factor * factor)).astype(np.uint8)
+    from PIL import Image
+
+    return np.asarray(Image.fromarray(frame).reduce(factor))
 
 
 def iter_frames(run: Run, times: np.ndarray, width: int = 800, height: int = 450) -> Iterator[np.ndarray]:
@@ -351,7 +416,7 @@ def render_animation(
             dst.parent.mkdir(parents=True, exist_ok=True)
             tmp = _tmp_path(dst)
             outs.append((tmp, dst))
-            writers.append((iio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0), int(gif_scale)))
+            writers.append((_GifWriter(tmp, fps), int(gif_scale)))
         for k, frame in enumerate(iter_frames(run, times, width, height)):
             for w, scale in writers:
                 w.append_data(_downsample(frame, scale))

@@ -411,7 +411,9 @@ def timing_errors(model: Sequence[Burst], reference: Sequence[Burst], n_points: 
 # --- comparisons
 
 
-def compare_kinematics(an: GaitAnalysis, ref: NormativeData, variables: Mapping[str, Sequence[str]] | None = None) -> list[dict[str, Any]]:
+def compare_kinematics(
+    an: GaitAnalysis, ref: NormativeData, variables: Mapping[str, Sequence[str]] | None = None
+) -> list[dict[str, Any]]:
     """Compare the model's mean curves (both legs pooled) with the reference band.
 
     For each variable: Pearson ``r``, ``rmse`` and mean ``offset`` (model minus

@@ -102,6 +102,7 @@ class Config:
     extras: list[Extra]
     stop_walk_duration: float | None
     stop_speed_tol: float | None
+    scenarios: list[tuple[str, str]] = field(default_factory=list)
     backend: str = "local"
     address: str | None = None
     threads: int | None = None
@@ -169,7 +170,17 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     dt = _num(file, s, "dt", "simulation.", 1e-6, 0.01) if "dt" in s else None
 
     o = raw.get("objective", {})
-    _check_keys(file, o, ["stage", "term"], "objective.")
+    _check_keys(file, o, ["stage", "term", "scenarios"], "objective.")
+    scenarios: list[tuple[str, str]] = []
+    sc_list = o.get("scenarios", [])
+    if not isinstance(sc_list, list) or not all(isinstance(x, str) for x in sc_list):
+        raise _err(file, "objective.scenarios", "must be a list of scenario file paths")
+    for i, sp in enumerate(sc_list):
+        path = Path(sp) if Path(sp).is_absolute() else Path(file).parent / sp
+        try:
+            scenarios.append((str(path), path.read_text()))
+        except OSError as e:
+            raise _err(file, f"objective.scenarios[{i}]", f"cannot read {path}: {e.strerror or e}") from None
     stage = o.get("stage", "time")
     if stage not in ("time", "distance"):
         raise _err(file, "objective.stage", f"must be one of time, distance, got {stage!r}")
@@ -232,6 +243,7 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
         extras=extras,
         stop_walk_duration=_num(file, z, "stop_walk_duration", "optimizer.", 0.1, 3600.0) if "stop_walk_duration" in z else None,
         stop_speed_tol=_num(file, z, "stop_speed_tol", "optimizer.", 0.0, 5.0) if "stop_speed_tol" in z else None,
+        scenarios=scenarios,
         backend=backend,
         address=b.get("address") or None,
         threads=threads,
@@ -370,12 +382,29 @@ class LocalBackend:
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
 
-    def evaluate(self, names: list[str], rows: list[list[float]], energy: bool) -> list[dict[str, Any]]:
+    def evaluate(self, names: list[str], rows: list[list[float]], energy: bool) -> list[list[dict[str, Any]]]:
+        """One list per candidate: the nominal walk, then one summary per scenario."""
         c = self.cfg
-        return list(_core.evaluate_batch(c.model, c.controller, c.params, names, rows, c.duration, energy, c.threads, c.dt))
+        return _evaluate(c, names, rows, energy, c.threads)
 
     def close(self) -> None:
         pass
+
+
+def _evaluate(c: Config, names: list[str], rows: list[list[float]], energy: bool, threads: int | None) -> list[list[dict[str, Any]]]:
+    if not c.scenarios:
+        return [[s] for s in _core.evaluate_batch(c.model, c.controller, c.params, names, rows, c.duration, energy, threads, c.dt)]
+    scen = [("nominal", "format = 1\n"), *c.scenarios]
+    return [list(r) for r in _core.evaluate_scenarios(c.model, c.controller, c.params, names, rows, scen, c.duration, energy, threads, c.dt)]
+
+
+def _portable(c: Config) -> Config:
+    """The config without Python callables (user terms stay on the driver)."""
+    import copy
+
+    d = copy.copy(c)
+    d.terms = [Term(t.kind, t.weight, t.target, t.band, None, t.name) for t in c.terms]
+    return d
 
 
 class RayBackend:
@@ -395,22 +424,20 @@ class RayBackend:
             self._owns = True
 
         @ray.remote(num_cpus=1)
-        def _chunk(model, controller, params, names, rows, duration, energy, dt):  # type: ignore[no-untyped-def]
-            from reflexgait import _core as core
+        def _chunk(cfg, names, rows, energy):  # type: ignore[no-untyped-def]
+            from reflexgait.optimize import _evaluate
 
-            return list(core.evaluate_batch(model, controller, params, names, rows, duration, energy, 1, dt))
+            return _evaluate(cfg, names, rows, energy, 1)
 
         self._chunk = _chunk
 
-    def evaluate(self, names: list[str], rows: list[list[float]], energy: bool) -> list[dict[str, Any]]:
+    def evaluate(self, names: list[str], rows: list[list[float]], energy: bool) -> list[list[dict[str, Any]]]:
         c = self.cfg
         n_workers = max(1, int(self.ray.cluster_resources().get("CPU", 1)))
         size = max(1, math.ceil(len(rows) / n_workers))
-        futures = [
-            self._chunk.remote(c.model, c.controller, c.params, names, rows[i : i + size], c.duration, energy, c.dt)
-            for i in range(0, len(rows), size)
-        ]
-        out: list[dict[str, Any]] = []
+        cfg_ref = self.ray.put(_portable(c))
+        futures = [self._chunk.remote(cfg_ref, names, rows[i : i + size], energy) for i in range(0, len(rows), size)]
+        out: list[list[dict[str, Any]]] = []
         for part in self.ray.get(futures):
             out.extend(part)
         return out
@@ -519,9 +546,11 @@ def optimize(
             t0 = time.perf_counter()
             us = es.ask()
             rows = [list(map(float, space.to_x(u))) for u in us]
-            summaries = be.evaluate(space.names, rows, energy)
-            costs = [cost(s, cfg) for s in summaries]
-            n_div = sum(1 for s in summaries if s.get("fall_reason") == "diverged")
+            groups = be.evaluate(space.names, rows, energy)
+            # nominal walk first, then each scenario: the candidate's cost is the mean staged cost
+            costs = [float(np.mean([cost(s, cfg) for s in g])) for g in groups]
+            summaries = [g[0] for g in groups]
+            n_div = sum(1 for g in groups if any(s.get("fall_reason") == "diverged" for s in g))
             es.tell(us, costs)
             state["generation"] += 1
             state["evaluations"] += len(rows)
@@ -638,6 +667,8 @@ def resolved_config_text(cfg: Config, space: Space) -> str:
     if cfg.dt:
         out.append(f"dt = {cfg.dt}")
     out += ["", "[objective]", f'stage = "{cfg.stage}"']
+    if cfg.scenarios:
+        out.append("scenarios = [" + ", ".join(json.dumps(p) for p, _ in cfg.scenarios) + "]")
     for t in cfg.terms:
         out += ["", "[[objective.term]]", f'kind = "{t.kind}"', f"weight = {t.weight}"]
         if t.target is not None:

@@ -174,12 +174,12 @@ def _metrics_table(an: GaitAnalysis, params: Mapping[str, tuple[float, float | N
             human = _fmt(hm * scale, spec) + (f" ± {_fmt(hs * scale, spec)}" if hs is not None else "")
         rows.append([_esc(f"{label} [{unit}]"), val, side[0], side[1], human])
     cot = m.get("cost_of_transport")
-    note = m.get("cost_of_transport_note")
-    rows.append([
-        "cost of transport [–] (J/(kg m))",
-        _esc(f"{_fmt(cot)} ({_fmt(m.get('cost_of_transport_j_per_kg_m'), '.2f')})" if cot is not None else f"None: {note}"),
-        "", "", "–",
-    ])
+    if cot is not None:
+        text = (f"{_fmt(cot)} ({_fmt(m.get('cost_of_transport_j_per_kg_m'), '.2f')} J/(kg m)); "
+                f"muscles alone {_fmt(m.get('cost_of_transport_muscles'))}")
+    else:
+        text = f"None: {m.get('cost_of_transport_note')}"
+    rows.append(["cost of transport, incl. basal rate [–]", _esc(text), "", "", "–"])
     return _table(header, rows, "metrics")
 
 

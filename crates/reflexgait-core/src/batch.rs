@@ -40,3 +40,36 @@ pub fn evaluate(base: &Model, names: &[String], rows: &[Vec<f64>], opts: &Rollou
     }
     Ok(rollout_batch(&models, opts, threads))
 }
+
+/// Evaluate every candidate on every scenario: result[candidate][scenario]. The candidate x
+/// scenario pairs run as one parallel batch.
+pub fn evaluate_scenarios(
+    base: &Model,
+    names: &[String],
+    rows: &[Vec<f64>],
+    scenarios: &[crate::scenario::Scenario],
+    opts: &RolloutOpts,
+    threads: Option<usize>,
+) -> Result<Vec<Vec<Summary>>> {
+    let mut tasks = Vec::with_capacity(rows.len() * scenarios.len());
+    for (i, row) in rows.iter().enumerate() {
+        let mut m = base.clone();
+        for (n, v) in names.iter().zip(row) {
+            m.set_value(&format!("<candidate {}>", i), n, *v)?;
+        }
+        for sc in scenarios {
+            tasks.push((sc.apply(&m)?, sc));
+        }
+    }
+    let flat: Vec<Summary> = in_pool(threads, || {
+        tasks
+            .par_iter()
+            .map(|(m, sc)| match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| crate::sim::rollout_with(m, opts, sc).summary)) {
+                Ok(s) => s,
+                Err(_) => Summary { fall_reason: Some("diverged".into()), ..Summary::default() },
+            })
+            .collect()
+    });
+    let k = scenarios.len().max(1);
+    Ok(flat.chunks(k).map(|c| c.to_vec()).collect())
+}

@@ -22,7 +22,12 @@ pub static FILES: &[(&str, &str)] = files!(
     "controllers/params/gh2010/paper.toml",
     "controllers/params/gh2010/simulink2006.toml",
     "controllers/params/gh2010/paper-gsol2.toml",
+    "controllers/params/gh2010/opt-0.9.toml",
+    "controllers/params/gh2010/opt-1.3.toml",
+    "controllers/params/gh2010/opt-1.7.toml",
+    "controllers/params/appendix_d/opt-1.3.toml",
     "controllers/params/appendix_d/paper.toml",
+    "experiments/bench_time_to_walk.toml",
 );
 
 /// Contents of a shipped file.

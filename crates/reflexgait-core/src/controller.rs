@@ -158,6 +158,8 @@ pub struct Controller {
     pub spec: Arc<ControllerSpec>,
     /// one value per declared parameter
     pub values: Vec<f64>,
+    /// added to every neural delay, the stance flag's included [s] (scenarios)
+    pub extra_delay: f64,
 }
 
 impl ControllerSpec {
@@ -355,7 +357,7 @@ impl Controller {
     /// Defaults from the spec.
     pub fn from_spec(spec: Arc<ControllerSpec>) -> Controller {
         let values = spec.params.iter().map(|p| p.value).collect();
-        Controller { spec, values }
+        Controller { spec, values, extra_delay: 0.0 }
     }
 
     /// Set one parameter, checking its bounds.
@@ -434,9 +436,9 @@ impl Controller {
             }
         }
         for (k, d) in all {
-            let n = d / dt;
+            let n = (d + self.extra_delay) / dt;
             if (n - n.round()).abs() > 1e-6 {
-                return Err(ConfigError::new(&self.spec.file, k, format!("delay {} s is not a whole number of time steps of {} s", d, dt)));
+                return Err(ConfigError::new(&self.spec.file, k, format!("delay {} s is not a whole number of time steps of {} s", d + self.extra_delay, dt)));
             }
         }
         Ok(())
@@ -545,7 +547,8 @@ pub struct ControllerData {
 impl ControllerData {
     /// Compile `c` for time step `dt`.
     pub fn new(c: &Controller, dt: f64) -> ControllerData {
-        let steps = |d: f64| (d / dt).round() as usize;
+        let extra = c.extra_delay;
+        let steps = |d: f64| ((d + extra) / dt).round() as usize;
         let mut lines: Vec<Line> = Vec::new();
         let mut line_of = |sensor: usize, delay: f64| -> usize {
             let st = steps(delay);

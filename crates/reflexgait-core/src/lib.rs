@@ -14,6 +14,7 @@ pub mod error;
 pub mod mechanics;
 pub mod model;
 pub mod muscle;
+pub mod scenario;
 pub mod sim;
 pub mod terrain;
 

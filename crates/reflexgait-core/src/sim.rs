@@ -139,6 +139,8 @@ pub struct Data {
     pub sensors: [f64; sensor::N],
     /// external force on the HAT COM [N] (zero unless a caller sets it)
     pub f_ext_hat: [f64; 2],
+    /// Gaussian sensor noise: standard deviation and generator (None: no noise)
+    pub noise: Option<(f64, rand_chacha::ChaCha8Rng)>,
     // scratch
     mm: [[f64; NQ]; NQ],
     qf: [f64; NQ],
@@ -171,11 +173,12 @@ impl Data {
             tau_muscle: [[0.0; 3]; 2],
             ctrl: ControllerData::new(&m.controller, m.sim.dt),
             status: Status::Running,
-            events: Vec::new(),
+            events: Vec::with_capacity(256),
             ev: [EventLeg::default(); 2],
             x_com0: 0.0,
             sensors: [0.0; sensor::N],
             f_ext_hat: [0.0; 2],
+            noise: None,
             mm: [[0.0; NQ]; NQ],
             qf: [0.0; NQ],
             decay: (-m.sim.dt / m.muscle_shared.tau_act).exp(),
@@ -296,7 +299,9 @@ pub fn step(m: &Model, d: &mut Data) {
             let (fx0, cx) = if cp.sliding {
                 // sliding friction from the normal force applied over the last step: the
                 // explicit estimate at v_n overstates impacts many times over
-                (-ps.vel[0].signum() * c.mu_slide * cp.force[1].max(0.0), 0.0)
+                // sgn(0) = 0: a point at rest feels no sliding friction
+                let sgn = if ps.vel[0] > 0.0 { 1.0 } else if ps.vel[0] < 0.0 { -1.0 } else { 0.0 };
+                (-sgn * c.mu_slide * cp.force[1].max(0.0), 0.0)
             } else {
                 let dx = ps.pos[0] - cp.x0;
                 (-c.stiffness_x * dx, c.stiffness_x * dx.abs() / c.max_relax_speed_x)
@@ -365,6 +370,13 @@ pub fn step(m: &Model, d: &mut Data) {
     }
     d.sensors[sensor::THETA] = theta_trunk(&d.q);
     d.sensors[sensor::THETA_DOT] = -d.v[mechanics::HAT_DOF];
+    if let Some((std, rng)) = d.noise.as_mut() {
+        use rand_distr::Distribution;
+        let n = rand_distr::Normal::new(0.0, *std).expect("finite std");
+        for x in d.sensors.iter_mut() {
+            *x += n.sample(rng);
+        }
+    }
     d.ctrl.step(&d.sensors, &mut d.stim);
 
     // --- gait events (debounced actual contact)
@@ -379,9 +391,8 @@ pub fn step(m: &Model, d: &mut Data) {
             if d.time - t0 >= EVENT_DEBOUNCE - 1e-12 {
                 e.state = raw;
                 e.pending = None;
-                if d.events.len() < d.events.capacity() {
-                    d.events.push(Event { t: t0, side, touchdown: raw, x_ankle: xa, x_ankle_other: xo });
-                }
+                // room is reserved up front (`reserve_events`); growing past it is rare and allowed
+                d.events.push(Event { t: t0, side, touchdown: raw, x_ankle: xa, x_ankle_other: xo });
             }
         }
     }
@@ -859,7 +870,17 @@ pub struct Outcome {
 
 /// Simulate from the initial state for `opts.duration` or until a fall.
 pub fn rollout(m: &Model, opts: &RolloutOpts) -> Outcome {
+    rollout_with(m, opts, &crate::scenario::Scenario::default())
+}
+
+/// Simulate with a scenario's pushes and sensor noise (its terrain and delays are in `m` already,
+/// see [`crate::scenario::Scenario::apply`]).
+pub fn rollout_with(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario) -> Outcome {
+    use rand::SeedableRng;
     let mut d = Data::new(m);
+    if sc.sensor_noise > 0.0 {
+        d.noise = Some((sc.sensor_noise, rand_chacha::ChaCha8Rng::seed_from_u64(sc.noise_seed)));
+    }
     d.reserve_events(opts.duration);
     let n_total = (opts.duration / m.sim.dt).round() as u64;
     let every = ((opts.record_dt / m.sim.dt).round() as u64).max(1);
@@ -868,7 +889,11 @@ pub fn rollout(m: &Model, opts: &RolloutOpts) -> Outcome {
         t.record(m, &d);
     }
     let mut mt = Metrics::default();
+    let pushes = !sc.pushes.is_empty();
     while d.n_steps < n_total && d.status == Status::Running {
+        if pushes {
+            d.f_ext_hat = sc.push_at(d.time);
+        }
         step(m, &mut d);
         if d.status != Status::Diverged {
             mt.update(m, &d, opts.energy);

@@ -28,8 +28,8 @@ impl Terrain {
             }
         }
         for (i, p) in pts.iter().enumerate() {
-            if !(p.0.is_finite() && p.1.is_finite() && p.1.abs() <= 100.0) {
-                return Err(ConfigError::new(file, format!("{}[{}]", key, i), "must be finite, with |y| <= 100 m"));
+            if !(p.0.is_finite() && p.1.is_finite() && p.1.abs() <= 1e4) {
+                return Err(ConfigError::new(file, format!("{}[{}]", key, i), "must be finite, with |y| <= 10 km"));
             }
         }
         Ok(Terrain { xs: pts.iter().map(|p| p.0).collect(), ys: pts.iter().map(|p| p.1).collect() })

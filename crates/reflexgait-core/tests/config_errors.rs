@@ -315,3 +315,18 @@ fn delay_not_a_whole_number_of_steps() {
     let e = load_dir(sm.dir()).unwrap_err();
     check(&e, "controllers/gh2010.toml", "gait.stance_delay", &["whole number of time steps", "0.0007"]);
 }
+
+#[test]
+fn initial_state_overrides() {
+    let ov = |k: &str, v: f64| reflexgait_core::load(None, "gh2010", Some("paper"), &[(k.to_string(), v)]);
+    let m = ov("init.left.knee_deg", 170.0).unwrap();
+    assert!((m.init.angles[0][1] - 170f64.to_radians()).abs() < 1e-15);
+    let m = ov("init.forward_speed", 1.1).unwrap();
+    assert_eq!(m.init.forward_speed, 1.1);
+    let e = ov("init.left.knee_deg", 200.0).unwrap_err();
+    check(&e, "<overrides>", "init.left.knee_deg", &["[30, 190]", "200"]);
+    let e = ov("init.forward_speed", f64::INFINITY).unwrap_err();
+    check(&e, "<overrides>", "init.forward_speed", &["finite"]);
+    let e = ov("init.middle.knee_deg", 170.0).unwrap_err();
+    check(&e, "<overrides>", "init.middle.knee_deg", &["unknown initial-state value"]);
+}

@@ -23,10 +23,11 @@ fn nan_state_is_reported_as_diverged() {
 fn batch_survives_a_diverging_candidate() {
     let m = load(None, "gh2010", None, &[]).unwrap();
     let mut bad = m.clone();
-    bad.sim.dt = 0.01; // far too coarse for the contact dampers: the state blows up or falls
+    bad.init.forward_speed = f64::NAN; // a state that is non-finite from the first step
     let out = reflexgait_core::batch::rollout_batch(&[m.clone(), bad, m], &reflexgait_core::RolloutOpts::new(2.0), Some(2));
     assert_eq!(out.len(), 3);
     assert!(out[0].walked && out[2].walked);
-    assert_eq!(out[0], out[2]);
+    assert_eq!(format!("{:?}", out[0]), format!("{:?}", out[2]));
     assert!(!out[1].walked);
+    assert_eq!(out[1].fall_reason.as_deref(), Some("diverged"));
 }

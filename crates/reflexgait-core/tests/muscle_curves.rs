@@ -377,3 +377,46 @@ fn simulation_muscle_torque_is_minus_s_r_f() {
         }
     }
 }
+
+#[test]
+fn fast_geometry_matches_the_reference_law() {
+    // mtu_length_arms (sin/cos expanded, used by the simulation) against mtu_length and lever_arm
+    let m = model();
+    for pose in [[90.0, 170.0, 170.0], [70.0, 100.0, 120.0], [130.0, 185.0, 230.0], [85.0, 175.0, 140.0]] {
+        let phi: [f64; 3] = pose.map(|d: f64| d.to_radians());
+        let sc = phi.map(|p| p.sin_cos());
+        for mp in &m.muscles {
+            let mut arms = [f64::NAN; 2];
+            let l = mtu_length_arms(mp, &phi, &sc, &mut arms);
+            assert!(close(l, mtu_length(mp, &phi), 1e-14), "{} at {:?}: {} vs {}", mp.name, pose, l, mtu_length(mp, &phi));
+            for (i, j) in mp.joints.iter().enumerate() {
+                assert!(close(arms[i], lever_arm(j, phi[j.joint]), 1e-14), "{} joint {} at {:?}", mp.name, j.joint, pose);
+            }
+        }
+    }
+}
+
+#[test]
+fn contraction_velocity_is_the_inverse_law_of_the_force_ratio() {
+    // contraction() folds f_V = (F_SE + F_BE) / (A F_max f_L + F_PE) into one division; it must
+    // equal inverse_force_velocity of that ratio (including the clamp at f_v_max), times v_max l_opt
+    let m = model();
+    let sh = &m.muscle_shared;
+    for mp in &m.muscles {
+        for a in [0.01, 0.05, 0.3, 1.0] {
+            for i in 0..=60 {
+                let l_ce = mp.l_opt * (0.2 + 1.4 * i as f64 / 60.0);
+                for j in 0..=40 {
+                    let l_mtu = l_ce + mp.l_slack * (0.98 + 0.1 * j as f64 / 40.0);
+                    let ev = contraction(a, l_ce, l_mtu, mp, sh);
+                    let num = series_force(l_mtu - l_ce, mp, sh) + buffer_force(l_ce, mp, sh);
+                    let den = a * mp.f_max * force_length(l_ce / mp.l_opt, sh) + parallel_force(l_ce, mp, sh);
+                    let want = inverse_force_velocity(num / den, sh) * mp.v_max * mp.l_opt;
+                    assert!(close(ev.v_ce, want, 1e-12 * mp.v_max * mp.l_opt), "{} A {} l_ce {} l_mtu {}: {} vs {}", mp.name, a, l_ce, l_mtu, ev.v_ce, want);
+                    assert_eq!(ev.force, series_force(l_mtu - l_ce, mp, sh));
+                    assert!(ev.v_ce.abs() <= mp.v_max * mp.l_opt * (1.0 + 1e-12));
+                }
+            }
+        }
+    }
+}

@@ -76,6 +76,12 @@ fn builtin_controllers() -> Vec<String> {
     core::builtin::controllers()
 }
 
+/// Text of a file shipped inside the library (e.g. `experiments/bench_time_to_walk.toml`).
+#[pyfunction]
+fn builtin_file(path: &str) -> PyResult<String> {
+    core::builtin::get(path).map(String::from).ok_or_else(|| ConfigError::new_err(format!("<builtin>: {}: no such shipped file", path)))
+}
+
 /// Parameter sets shipped for a controller.
 #[pyfunction]
 fn builtin_params(controller: &str) -> Vec<String> {
@@ -90,7 +96,7 @@ fn default_params(controller: &str) -> PyResult<String> {
 
 /// Run one walk; returns (summary, trajectory or None, resolved config TOML).
 #[pyfunction]
-#[pyo3(signature = (model, controller, params, overrides, duration, record, dt=None, terrain=None))]
+#[pyo3(signature = (model, controller, params, overrides, duration, record, dt=None, terrain=None, scenario=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -102,13 +108,19 @@ fn simulate<'py>(
     record: bool,
     dt: Option<f64>,
     terrain: Option<&str>,
+    scenario: Option<&str>,
 ) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
     if !(duration.is_finite() && duration > 0.0 && duration <= 1e5) {
         return Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)));
     }
-    let m = load_model(model, controller, params, overrides, dt, terrain)?;
+    let base = load_model(model, controller, params, overrides, dt, terrain)?;
+    let sc = match scenario {
+        Some(p) => core::scenario::Scenario::load(p).map_err(cfg_err)?,
+        None => core::scenario::Scenario::default(),
+    };
+    let m = sc.apply(&base).map_err(cfg_err)?;
     let opts = RolloutOpts { duration, record, record_dt: 0.001, energy: true };
-    let out = py.detach(|| core::rollout(&m, &opts));
+    let out = py.detach(|| core::sim::rollout_with(&m, &opts, &sc));
     let summary = summary_dict(py, &out.summary)?;
     let traj = match out.trajectory {
         None => None,
@@ -155,6 +167,41 @@ fn evaluate_batch<'py>(
     let list = PyList::empty(py);
     for s in &out {
         list.append(summary_dict(py, s)?)?;
+    }
+    Ok(list)
+}
+
+/// Evaluate candidates on scenarios (TOML texts); result[candidate][scenario] summary dicts.
+#[pyfunction]
+#[pyo3(signature = (model, controller, params, names, values, scenarios, duration, energy=false, threads=None, dt=None))]
+#[allow(clippy::too_many_arguments)]
+fn evaluate_scenarios<'py>(
+    py: Python<'py>,
+    model: Option<&str>,
+    controller: &str,
+    params: Option<&str>,
+    names: Vec<String>,
+    values: Vec<Vec<f64>>,
+    scenarios: Vec<(String, String)>,
+    duration: f64,
+    energy: bool,
+    threads: Option<usize>,
+    dt: Option<f64>,
+) -> PyResult<Bound<'py, PyList>> {
+    if !(duration.is_finite() && duration > 0.0 && duration <= 1e5) {
+        return Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)));
+    }
+    let m = load_model(model, controller, params, None, dt, None)?;
+    let scs = scenarios.iter().map(|(f, t)| core::scenario::Scenario::from_text(f, t)).collect::<Result<Vec<_>, _>>().map_err(cfg_err)?;
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy };
+    let out = py.detach(|| core::batch::evaluate_scenarios(&m, &names, &values, &scs, &opts, threads)).map_err(cfg_err)?;
+    let list = PyList::empty(py);
+    for row in &out {
+        let inner = PyList::empty(py);
+        for s in row {
+            inner.append(summary_dict(py, s)?)?;
+        }
+        list.append(inner)?;
     }
     Ok(list)
 }
@@ -280,10 +327,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add_function(wrap_pyfunction!(builtin_controllers, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_params, m)?)?;
+    m.add_function(wrap_pyfunction!(builtin_file, m)?)?;
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(bench_single, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(controller_params, m)?)?;
     m.add_function(wrap_pyfunction!(bench_batch, m)?)?;
     m.add_function(wrap_pyfunction!(forward_dynamics, m)?)?;

@@ -1,0 +1,222 @@
+//! Scenarios: terrain features (steps, slopes, rough ground), pushes on the trunk, sensor noise and
+//! extra neural delay, read from TOML and combined freely (docs/scenarios.md).
+
+use crate::cfg::{parse, Range, Reader};
+use crate::error::{ConfigError, Result};
+use crate::model::Model;
+use crate::sim::{rollout_with, Outcome, RolloutOpts};
+use crate::terrain::Terrain;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Horizontal run of the ramp that stands for a vertical step face [m]: the profile must stay a
+/// function of x, and 1 mm is far below the foot length.
+pub const STEP_RAMP: f64 = 0.001;
+
+/// A force on the HAT centre of mass over a time window.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Push {
+    /// start [s]
+    pub time: f64,
+    /// duration [s]
+    pub duration: f64,
+    /// force [N], world frame (x forward, y up)
+    pub force: [f64; 2],
+}
+
+/// Terrain features added to the model's ground profile.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TerrainFeatures {
+    /// (x [m], height change [m]) of single steps
+    pub steps: Vec<(f64, f64)>,
+    /// (x [m], grade = rise/run) of slopes starting at x
+    pub slopes: Vec<(f64, f64)>,
+    /// rough ground: x_start, x_end, amplitude [m], segment length [m], seed
+    pub rough: Vec<(f64, f64, f64, f64, u64)>,
+}
+
+/// A scenario.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Scenario {
+    /// name, for tables
+    pub name: String,
+    /// terrain features
+    pub terrain: TerrainFeatures,
+    /// pushes on the HAT
+    pub pushes: Vec<Push>,
+    /// standard deviation of Gaussian noise added to every sensory channel, in its own unit
+    /// (F/F_max, l/l_opt, rad, rad/s, body weights) [-]
+    pub sensor_noise: f64,
+    /// seed of the sensor noise
+    pub noise_seed: u64,
+    /// extra delay added to every neural delay, stance flag included [s]
+    pub extra_delay: f64,
+}
+
+impl Scenario {
+    /// Parse and check a scenario file.
+    pub fn from_text(file: &str, text: &str) -> Result<Scenario> {
+        let t = parse(file, text)?;
+        let r = Reader::new(file, &t);
+        r.format_version()?;
+        let mut s = Scenario { name: r.str_opt("name")?.unwrap_or("scenario").to_string(), ..Default::default() };
+        if let Some(tr) = r.table_opt("terrain")? {
+            let items = |key: &str| -> Result<Vec<Reader>> {
+                match tr.get(key) {
+                    None => Ok(vec![]),
+                    Some(toml::Value::Array(a)) => a.iter().enumerate().map(|(i, v)| tr.sub(format!("{}[{}]", tr.key_path(key), i), v)).collect(),
+                    Some(_) => Err(tr.err(key, "must be an array of tables ([[terrain.step]] ...)")),
+                }
+            };
+            for it in items("step")? {
+                s.terrain.steps.push((it.f64("x", Range::closed(0.0, 1e5))?, it.f64("height", Range::closed(-1.0, 1.0))?));
+                it.finish()?;
+            }
+            for it in items("slope")? {
+                s.terrain.slopes.push((it.f64("x", Range::closed(0.0, 1e5))?, it.f64("grade", Range::closed(-1.0, 1.0))?));
+                it.finish()?;
+            }
+            for it in items("rough")? {
+                let x0 = it.f64("x_start", Range::closed(0.0, 1e5))?;
+                let x1 = it.f64("x_end", Range::closed(0.0, 1e5))?;
+                if x1 <= x0 {
+                    return Err(it.err("x_end", format!("must be greater than x_start ({})", x0)));
+                }
+                let a = it.f64("amplitude", Range::closed(0.0, 0.5))?;
+                let l = it.f64("segment", Range::closed(0.01, 100.0))?;
+                if (x1 - x0) / l > 1e6 {
+                    return Err(it.err("segment", "gives more than a million segments"));
+                }
+                let seed = it.f64("seed", Range::closed(0.0, 9.0e15))?;
+                s.terrain.rough.push((x0, x1, a, l, seed as u64));
+                it.finish()?;
+            }
+            tr.finish()?;
+        }
+        if let Some(v) = r.get("push") {
+            let a = v.as_array().ok_or_else(|| r.err("push", "must be an array of tables ([[push]])"))?;
+            for (i, pv) in a.iter().enumerate() {
+                let p = r.sub(format!("push[{}]", i), pv)?;
+                let mag = p.f64("force", Range::closed(0.0, 1e4))?;
+                let dir = p.f64_or("direction_deg", 0.0, Range::closed(-360.0, 360.0))?.to_radians();
+                s.pushes.push(Push {
+                    time: p.f64("time", Range::closed(0.0, 1e5))?,
+                    duration: p.f64("duration", Range::positive(100.0))?,
+                    force: [mag * dir.cos(), mag * dir.sin()],
+                });
+                p.finish()?;
+            }
+        }
+        if let Some(n) = r.table_opt("sensor_noise")? {
+            s.sensor_noise = n.f64("std", Range::closed(0.0, 10.0))?;
+            s.noise_seed = n.f64_or("seed", 0.0, Range::closed(0.0, 9.0e15))? as u64;
+            n.finish()?;
+        }
+        if let Some(n) = r.table_opt("neural_delay")? {
+            s.extra_delay = n.f64("extra", Range::closed(0.0, 0.2))?;
+            n.finish()?;
+        }
+        r.finish()?;
+        Ok(s)
+    }
+
+    /// Read a scenario file.
+    pub fn load(path: &str) -> Result<Scenario> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::new(path, "", format!("cannot read: {}", e)))?;
+        Scenario::from_text(path, &text)
+    }
+
+    /// The model with this scenario's terrain and delays.
+    pub fn apply(&self, base: &Model) -> Result<Model> {
+        let mut m = base.clone();
+        m.terrain = combine(&base.terrain, &self.terrain)?;
+        if self.extra_delay > 0.0 {
+            m.controller.extra_delay = self.extra_delay;
+            m.controller.check_dt(m.sim.dt).map_err(|mut e| {
+                e.file = format!("{} (scenario {})", e.file, self.name);
+                e.key = format!("neural_delay.extra: {}", e.key);
+                e
+            })?;
+        }
+        Ok(m)
+    }
+
+    /// Simulate the scenario.
+    pub fn rollout(&self, base: &Model, opts: &RolloutOpts) -> Result<Outcome> {
+        let m = self.apply(base)?;
+        Ok(rollout_with(&m, opts, self))
+    }
+
+    /// External force on the HAT at time `t` [N].
+    #[inline]
+    pub fn push_at(&self, t: f64) -> [f64; 2] {
+        let mut f = [0.0, 0.0];
+        for p in &self.pushes {
+            if t >= p.time && t < p.time + p.duration {
+                f[0] += p.force[0];
+                f[1] += p.force[1];
+            }
+        }
+        f
+    }
+}
+
+/// Ground profile = base + every feature, exact as a piecewise-linear function: the breakpoints of
+/// every component are collected and the sum evaluated at each.
+pub fn combine(base: &Terrain, f: &TerrainFeatures) -> Result<Terrain> {
+    if f.steps.is_empty() && f.slopes.is_empty() && f.rough.is_empty() {
+        return Ok(base.clone());
+    }
+    let mut xs: Vec<f64> = base.points().iter().map(|p| p.0).collect();
+    for &(x, _) in &f.steps {
+        xs.push(x - STEP_RAMP);
+        xs.push(x);
+    }
+    let mut rough_pts: Vec<Vec<(f64, f64)>> = Vec::new();
+    for &(x0, x1, a, l, seed) in &f.rough {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut pts = vec![(x0, 0.0)];
+        let mut x = x0 + l;
+        while x < x1 - 1e-9 {
+            pts.push((x, rng.gen_range(-a..=a)));
+            x += l;
+        }
+        pts.push((x1, 0.0));
+        xs.extend(pts.iter().map(|p| p.0));
+        rough_pts.push(pts);
+    }
+    for &(x, _) in &f.slopes {
+        xs.push(x);
+    }
+    let far = xs.iter().cloned().fold(0.0, f64::max) + 500.0;
+    xs.push(far);
+    xs.push(xs.iter().cloned().fold(f64::INFINITY, f64::min) - 1.0);
+    xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    xs.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    let rough_terrains: Vec<Terrain> = rough_pts.iter().map(|p| Terrain::from_points("<scenario>", "terrain.rough", p)).collect::<Result<_>>()?;
+    let pts: Vec<(f64, f64)> = xs
+        .iter()
+        .map(|&x| {
+            let mut h = base.height(x);
+            for &(xs_, dh) in &f.steps {
+                if x >= xs_ {
+                    h += dh;
+                } else if x > xs_ - STEP_RAMP {
+                    h += dh * (x - (xs_ - STEP_RAMP)) / STEP_RAMP;
+                }
+            }
+            for &(x0, g) in &f.slopes {
+                if x > x0 {
+                    h += g * (x - x0);
+                }
+            }
+            for (rt, &(x0, x1, ..)) in rough_terrains.iter().zip(&f.rough) {
+                if x > x0 && x < x1 {
+                    h += rt.height(x);
+                }
+            }
+            (x, h)
+        })
+        .collect();
+    Terrain::from_points("<scenario>", "terrain", &pts)
+}

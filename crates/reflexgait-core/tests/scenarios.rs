@@ -1,0 +1,80 @@
+//! Scenarios: terrain features combine exactly, pushes act in their window, noise and extra delay
+//! are deterministic and change the run.
+
+use reflexgait_core::scenario::{combine, Scenario, TerrainFeatures, STEP_RAMP};
+use reflexgait_core::terrain::Terrain;
+use reflexgait_core::{load, RolloutOpts};
+
+#[test]
+fn step_slope_and_rough_ground_add_up() {
+    let f = TerrainFeatures { steps: vec![(2.0, 0.05)], slopes: vec![(4.0, 0.1)], rough: vec![(6.0, 8.0, 0.02, 0.5, 3)] };
+    let t = combine(&Terrain::flat(), &f).unwrap();
+    assert_eq!(t.height(1.0), 0.0);
+    assert!((t.height(2.0 - STEP_RAMP / 2.0) - 0.025).abs() < 1e-12);
+    assert!((t.height(3.0) - 0.05).abs() < 1e-12);
+    assert!((t.height(5.0) - (0.05 + 0.1)).abs() < 1e-12);
+    // rough: within +-amplitude of the slope line, and not flat
+    let mut dev = Vec::new();
+    for i in 0..41 {
+        let x = 6.0 + 0.05 * i as f64;
+        let d = t.height(x) - (0.05 + 0.1 * (x - 4.0));
+        assert!(d.abs() <= 0.02 + 1e-12, "{} at {}", d, x);
+        dev.push(d);
+    }
+    assert!(dev.iter().any(|d| d.abs() > 0.002));
+    // beyond the rough patch the slope goes on
+    assert!((t.height(20.0) - (0.05 + 1.6)).abs() < 1e-9);
+    // same seed, same profile; another seed, another
+    let t2 = combine(&Terrain::flat(), &f).unwrap();
+    assert_eq!(t.points(), t2.points());
+    let mut f3 = f.clone();
+    f3.rough[0].4 = 4;
+    assert_ne!(combine(&Terrain::flat(), &f3).unwrap().points(), t.points());
+}
+
+#[test]
+fn scenario_files_are_checked() {
+    let ok = Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 5.0\nheight = 0.05\n[[push]]\ntime = 3.0\nduration = 0.1\nforce = 100.0\ndirection_deg = 180.0\n[sensor_noise]\nstd = 0.01\nseed = 2\n[neural_delay]\nextra = 0.005\n").unwrap();
+    assert_eq!(ok.terrain.steps, vec![(5.0, 0.05)]);
+    assert!((ok.pushes[0].force[0] + 100.0).abs() < 1e-9);
+    assert_eq!(ok.push_at(3.05), ok.pushes[0].force);
+    assert_eq!(ok.push_at(3.1), [0.0, 0.0]);
+    for (text, key) in [
+        ("format = 1\n[[terrain.step]]\nx = 5.0\nheight = 3.0\n", "terrain.step[0].height"),
+        ("format = 1\n[[push]]\ntime = 1.0\nduration = 0.0\nforce = 1.0\n", "push[0].duration"),
+        ("format = 1\n[wind]\nspeed = 1\n", "wind"),
+        ("format = 1\n[[terrain.rough]]\nx_start = 5\nx_end = 4\namplitude = 0.01\nsegment = 0.5\nseed = 1\n", "terrain.rough[0].x_end"),
+    ] {
+        let e = Scenario::from_text("s.toml", text).unwrap_err().to_string();
+        assert!(e.contains("s.toml") && e.contains(key), "{}", e);
+    }
+}
+
+#[test]
+fn pushes_noise_and_delay_change_the_walk_deterministically() {
+    let m = load(None, "gh2010", None, &[]).unwrap();
+    let opts = RolloutOpts::new(8.0);
+    let run = |text: &str| Scenario::from_text("s.toml", text).unwrap().rollout(&m, &opts).unwrap().summary;
+    let nominal = run("format = 1\n");
+    assert!(nominal.walked);
+    let fwd = run("format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\n");
+    assert_ne!(fwd.distance, nominal.distance);
+    let huge = run("format = 1\n[[push]]\ntime = 4.0\nduration = 0.3\nforce = 3000.0\ndirection_deg = 180.0\n");
+    assert!(!huge.walked, "a 3 kN backward shove must topple the walker: {:?}", huge);
+    let noisy = "format = 1\n[sensor_noise]\nstd = 0.005\nseed = 9\n";
+    assert_eq!(format!("{:?}", run(noisy)), format!("{:?}", run(noisy)));
+    assert_ne!(run(noisy).distance, nominal.distance);
+    let slow = run("format = 1\n[neural_delay]\nextra = 0.005\n");
+    assert_ne!(slow.distance, nominal.distance);
+    let e = Scenario::from_text("s.toml", "format = 1\n[neural_delay]\nextra = 0.0003\n").unwrap().apply(&m).unwrap_err().to_string();
+    assert!(e.contains("whole number of time steps"), "{}", e);
+}
+
+#[test]
+fn a_step_down_is_felt_at_its_place() {
+    let m = load(None, "gh2010", None, &[]).unwrap();
+    let sc = Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 3.0\nheight = -0.03\n").unwrap();
+    let mm = sc.apply(&m).unwrap();
+    assert_eq!(mm.terrain.height(2.0), 0.0);
+    assert!((mm.terrain.height(3.5) + 0.03).abs() < 1e-12);
+}

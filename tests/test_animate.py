@@ -1,0 +1,97 @@
+"""Animation (reflexgait.animate): frame timing, frame counts of MP4 and GIF, drawing, CLI."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reflexgait
+from reflexgait import cli
+from reflexgait.analysis import AnalysisError, load_run
+from reflexgait.animate import frame_times, iter_frames, render_animation
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("anim") / "walk2"
+    reflexgait.simulate(duration=2.0).save(out)
+    return out
+
+
+def test_frame_times() -> None:
+    np.testing.assert_allclose(frame_times(0.0, 30.0, 25.0, 1.0, 0.0, 10.0), np.arange(250) * 0.04)
+    # slow motion: a quarter of the simulated time per video second
+    t = frame_times(0.0, 30.0, 25.0, 0.25, 2.0, 1.0)
+    assert len(t) == 100 and t[0] == 2.0 and t[1] == pytest.approx(2.01)
+    # the duration is cut at the end of the run; None shows everything from start
+    assert len(frame_times(0.0, 3.0, 10.0, 1.0, 2.5, 10.0)) == 5
+    assert len(frame_times(0.0, 3.0, 10.0, 1.0, 0.0, None)) == 30
+    for bad in ({"fps": 0.0}, {"speed": -1.0}, {"start": 3.0}, {"duration": 0.0}):
+        kw = {"fps": 25.0, "speed": 1.0, "start": 0.0, "duration": 1.0, **bad}
+        with pytest.raises(AnalysisError):
+            frame_times(0.0, 3.0, kw["fps"], kw["speed"], kw["start"], kw["duration"])
+
+
+def mp4_frames(path: Path) -> int:
+    import imageio.v2 as iio
+
+    reader = iio.get_reader(path, format="FFMPEG")
+    try:
+        return int(reader.count_frames())
+    finally:
+        reader.close()
+
+
+def test_mp4_and_gif_have_the_expected_frames(run_dir: Path, tmp_path: Path) -> None:
+    from PIL import Image
+
+    res = render_animation(run_dir, tmp_path / "a.mp4", tmp_path / "a.gif", fps=10.0, start=0.5, duration=0.4,
+                           width=320, height=180)
+    assert res.frames == 4
+    np.testing.assert_allclose(res.times, [0.5, 0.6, 0.7, 0.8])
+    assert mp4_frames(tmp_path / "a.mp4") == 4
+    with Image.open(tmp_path / "a.gif") as gif:
+        assert gif.n_frames == 4
+        assert gif.info["duration"] == 100  # ms per frame at 10 fps
+        assert gif.size == (160, 90)        # half the MP4 size
+    assert not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
+
+
+def _near(frame: np.ndarray, rgb: np.ndarray, tol: int = 12) -> int:
+    return int(np.sum(np.all(np.abs(frame.astype(int) - rgb[None, None, :]) <= tol, axis=-1)))
+
+
+def test_muscles_are_colored_by_activation(run_dir: Path) -> None:
+    from matplotlib import colormaps
+
+    run = load_run(run_dir)
+    hot = (np.array(colormaps["plasma"](1.0)[:3]) * 255).round().astype(int)
+    counts = []
+    for level in (0.0, 1.0):
+        for key in list(run.trajectory):
+            if key.startswith("act_"):
+                run.trajectory[key] = np.full_like(run.time, level)
+        (frame,) = list(iter_frames(run, np.array([1.0]), 400, 226))
+        # ignore the colorbar (top right): count fully activated muscle pixels in the scene
+        scene = frame[60:, :300]
+        counts.append(_near(scene, hot))
+    assert counts[0] == 0 and counts[1] > 50
+
+
+def test_cli_animate(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = cli.main(["animate", str(run_dir), "--fps", "5", "--duration", "0.6", "--no-gif",
+                     "--mp4", str(tmp_path / "c.mp4"), "--quiet"])
+    cap = capsys.readouterr()
+    assert (code, cap.out, cap.err) == (0, "", "")
+    assert mp4_frames(tmp_path / "c.mp4") == 3
+
+    for argv, needle in (
+        (["--start", "99"], "start"),
+        (["--fps", "0"], "--fps"),
+        (["--no-gif", "--no-mp4"], "nothing to write"),
+    ):
+        code = cli.main(["animate", str(run_dir), *argv])
+        err = capsys.readouterr().err
+        assert code == 2 and len(err.strip().splitlines()) == 1 and needle in err, err

@@ -1,0 +1,78 @@
+"""OpenSim Storage export (reflexgait.export)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reflexgait
+from reflexgait import cli
+from reflexgait.export import OSIM_MUSCLES, export_run, read_sto, write_sto
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("export") / "walk1"
+    reflexgait.simulate(duration=1.0).save(out)
+    return out
+
+
+def test_sto_header_and_columns(run_dir: Path, tmp_path: Path) -> None:
+    paths = export_run(run_dir, tmp_path)
+    assert [p.name for p in paths] == ["coordinates.sto", "muscle_states.sto", "controls.sto"]
+    traj = np.load(run_dir / "trajectory.npz")
+    n = len(traj["time"])
+    expected_cols = {"coordinates.sto": 1 + 3 + 6, "muscle_states.sto": 1 + 2 * 14, "controls.sto": 1 + 14}
+    for p in paths:
+        lines = p.read_text().splitlines()
+        # the header as OpenSim writes it
+        assert lines[0] == p.stem
+        assert lines[1] == "version=1"
+        assert lines[2] == f"nRows={n}"
+        assert lines[3] == f"nColumns={expected_cols[p.name]}"
+        assert lines[4] == ("inDegrees=yes" if p.name == "coordinates.sto" else "inDegrees=no")
+        assert lines[5] == "endheader"
+        labels = lines[6].split("\t")
+        assert labels[0] == "time" and len(labels) == expected_cols[p.name]
+        assert all(len(row.split("\t")) == len(labels) for row in lines[7:])
+        header, labels2, data = read_sto(p)
+        assert labels2 == labels and data.shape == (n, len(labels))
+        np.testing.assert_allclose(data[:, 0], traj["time"], atol=1e-9)
+
+
+def test_sto_values_follow_opensim_conventions(run_dir: Path, tmp_path: Path) -> None:
+    export_run(run_dir, tmp_path)
+    traj = np.load(run_dir / "trajectory.npz")
+    _, labels, data = read_sto(tmp_path / "coordinates.sto")
+    col = {name: data[:, j] for j, name in enumerate(labels)}
+    np.testing.assert_allclose(col["hip_flexion_l"], 180.0 - np.degrees(traj["phi_hip_l"]), atol=1e-5)
+    np.testing.assert_allclose(col["knee_angle_r"], -(180.0 - np.degrees(traj["phi_knee_r"])), atol=1e-5)  # flexion negative
+    np.testing.assert_allclose(col["ankle_angle_r"], 90.0 - np.degrees(traj["phi_ankle_r"]), atol=1e-5)
+    np.testing.assert_allclose(col["pelvis_tilt"], np.degrees(traj["q_psi_hat"]), atol=1e-5)
+    np.testing.assert_allclose(col["pelvis_tx"], traj["q_x_hip"], rtol=1e-7, atol=1e-7)
+    _, labels, data = read_sto(tmp_path / "muscle_states.sto")
+    j = labels.index(f"/forceset/{OSIM_MUSCLES['sol']}_l/activation")
+    np.testing.assert_allclose(data[:, j], traj["act_sol_l"], rtol=1e-7, atol=1e-9)
+    _, labels, data = read_sto(tmp_path / "controls.sto")
+    np.testing.assert_allclose(data[:, labels.index("/forceset/iliopsoas_r")], traj["stim_hfl_r"], rtol=1e-7, atol=1e-9)
+
+
+def test_decimation_and_cli(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = cli.main(["export", str(run_dir), "--out", str(tmp_path), "--rate", "100"])
+    out = capsys.readouterr().out
+    assert code == 0 and out.splitlines()[0] == str(tmp_path / "coordinates.sto")
+    header, _, data = read_sto(tmp_path / "coordinates.sto")
+    assert header["nRows"] == str(len(data)) == "101"  # 1 s at 100 Hz, both ends
+    np.testing.assert_allclose(np.diff(data[:, 0]), 0.01, atol=1e-9)
+    code = cli.main(["export", str(run_dir), "--rate", "0"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--rate" in err and len(err.strip().splitlines()) == 1
+
+
+def test_write_sto_rejects_bad_tables(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="time"):
+        write_sto(tmp_path / "x.sto", "x", {"a": np.zeros(2)}, True)
+    with pytest.raises(ValueError, match="label"):
+        write_sto(tmp_path / "x.sto", "x", {"time": np.zeros(2), "a\tb": np.zeros(2)}, True)
