@@ -147,6 +147,7 @@ def test_cli_bad_input(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixt
     assert_one_line_error(*run_main(capsys, "analyze", str(run_dir), "--transient", "-1")[::2], "--transient")
     assert_one_line_error(*run_main(capsys, "analyze", str(run_dir), "--threshold", "2")[::2], "--threshold")
     assert_one_line_error(*run_main(capsys, "analyze", str(run_dir), "--transient", "100")[::2], "no complete gait cycle")
+    assert_one_line_error(*run_main(capsys, "report", str(run_dir), "--transient", "100")[::2], "no complete gait cycle")
     assert_one_line_error(*run_main(capsys, "report", str(run_dir), "--reference", str(tmp_path / "ref.csv"))[::2],
                           "ref.csv")
     bad = tmp_path / "bad.csv"

@@ -379,10 +379,10 @@ def build_report(
     from reflexgait import plots  # matplotlib is imported only when a report is made
 
     prog = progress or Progress("report", enabled=False)
+    # everything that can reject the input comes before the first progress line, so that an
+    # error is the only thing printed
     run = load_run(run_dir)
-    prog.update(0.1)
     an = analyze(run, options)
-    prog.update(0.2)
     inputs = inputs if inputs is not None else default_inputs()
     comparison = hd.compare_kinematics(an, inputs.reference) if inputs.reference is not None else []
     emg = hd.compare_emg(an, inputs.reference, inputs.onoff) if (inputs.reference or inputs.onoff) else []
