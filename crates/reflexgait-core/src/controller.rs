@@ -656,13 +656,15 @@ impl ControllerData {
 
     /// Push this step's sensors, update the gait state, and write the stimulations [side][muscle].
     pub fn step(&mut self, sensors: &[f64; sensor::N], stim: &mut [[f64; 7]; 2]) {
-        for l in self.lines.iter_mut() {
-            self.buf[l.offset + l.cursor] = sensors[l.sensor];
-            l.cursor = if l.cursor == l.steps { 0 } else { l.cursor + 1 };
-        }
         self.n_pushed += 1;
-        for i in 0..self.lines.len() {
-            self.cur[i] = self.read(i).unwrap_or(f64::NAN);
+        let n = self.n_pushed as usize;
+        let (s0, s1) = (self.stance_line[0], self.stance_line[1]);
+        for (i, (l, cur)) in self.lines.iter_mut().zip(self.cur.iter_mut()).enumerate() {
+            let slot = &mut self.buf[l.offset..=l.offset + l.steps];
+            slot[l.cursor] = sensors[l.sensor];
+            l.cursor = if l.cursor == l.steps { 0 } else { l.cursor + 1 };
+            // after the push the cursor points at the value pushed `steps` pushes ago
+            *cur = if n > l.steps || i == s0 || i == s1 { slot[l.cursor] } else { f64::NAN };
         }
 
         // phase logic (C.4)

@@ -248,31 +248,26 @@ pub fn apply_joint_torques(tau: &[[f64; 3]; 2], qf: &mut [f64; NQ]) {
 /// Solve A x = b in place for symmetric positive definite A (Cholesky). Returns false when A is
 /// not positive definite (a diverged state).
 pub fn solve_spd(a: &mut [[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
-    // reciprocals of the diagonal: one division per row instead of one per element
+    // reciprocals of the diagonal: one division per row instead of one per element; the sums run
+    // in the same order as the textbook loops, through slices so the bounds are checked once
     let mut inv = [0.0; NQ];
     for j in 0..NQ {
-        let mut d = a[j][j];
-        for k in 0..j {
-            d -= a[j][k] * a[j][k];
-        }
+        let (_, tail) = a.split_at_mut(j);
+        let row_j = &mut tail[0];
+        let d = row_j[..j].iter().fold(row_j[j], |s, x| s - x * x);
         if !(d > 0.0) {
             return false;
         }
         let r = 1.0 / d.sqrt();
         inv[j] = r;
-        for i in (j + 1)..NQ {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= a[i][k] * a[j][k];
-            }
-            a[i][j] = s * r;
+        let rj: [f64; NQ] = *row_j;
+        for row_i in tail[1..].iter_mut() {
+            let s = row_i[..j].iter().zip(&rj[..j]).fold(row_i[j], |s, (x, y)| s - x * y);
+            row_i[j] = s * r;
         }
     }
     for i in 0..NQ {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= a[i][k] * b[k];
-        }
+        let s = a[i][..i].iter().zip(&b[..i]).fold(b[i], |s, (x, y)| s - x * y);
         b[i] = s * inv[i];
     }
     for i in (0..NQ).rev() {
