@@ -33,6 +33,14 @@ fn load_model(model: Option<&str>, controller: &str, params: Option<&str>, overr
     Ok(m)
 }
 
+fn check_duration(duration: f64) -> PyResult<()> {
+    if duration.is_finite() && duration > 0.0 && duration <= 1e5 {
+        Ok(())
+    } else {
+        Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)))
+    }
+}
+
 fn summary_dict<'py>(py: Python<'py>, s: &core::Summary) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("walked", s.walked)?;
@@ -110,9 +118,7 @@ fn simulate<'py>(
     terrain: Option<&str>,
     scenario: Option<&str>,
 ) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
-    if !(duration.is_finite() && duration > 0.0 && duration <= 1e5) {
-        return Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)));
-    }
+    check_duration(duration)?;
     let base = load_model(model, controller, params, overrides, dt, terrain)?;
     let sc = match scenario {
         Some(p) => core::scenario::Scenario::load(p).map_err(cfg_err)?,
@@ -153,9 +159,7 @@ fn evaluate_batch<'py>(
     dt: Option<f64>,
     terrain: Option<&str>,
 ) -> PyResult<Bound<'py, PyList>> {
-    if !(duration.is_finite() && duration > 0.0 && duration <= 1e5) {
-        return Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)));
-    }
+    check_duration(duration)?;
     for (i, r) in values.iter().enumerate() {
         if r.len() != names.len() {
             return Err(ConfigError::new_err(format!("<arguments>: values[{}]: has {} entries, names has {}", i, r.len(), names.len())));
@@ -188,9 +192,7 @@ fn evaluate_scenarios<'py>(
     threads: Option<usize>,
     dt: Option<f64>,
 ) -> PyResult<Bound<'py, PyList>> {
-    if !(duration.is_finite() && duration > 0.0 && duration <= 1e5) {
-        return Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)));
-    }
+    check_duration(duration)?;
     let m = load_model(model, controller, params, None, dt, None)?;
     let scs = scenarios.iter().map(|(f, t)| core::scenario::Scenario::from_text(f, t)).collect::<Result<Vec<_>, _>>().map_err(cfg_err)?;
     let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy };
