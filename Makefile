@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.deps
-DEPS   := maturin numpy matplotlib cma imageio imageio-ffmpeg pytest mujoco
+DEPS   := maturin numpy matplotlib cma imageio imageio-ffmpeg pytest mujoco ray
 
 .DEFAULT_GOAL := help
 .PHONY: help .venv build demo test bench clean distclean
