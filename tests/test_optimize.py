@@ -184,3 +184,17 @@ def test_user_python_terms(tmp_path: Path) -> None:
     assert [t.kind for t in cfg.terms] == ["speed", "grf_excess", "python"]
     opt.optimize(cfg, None)
     assert seen, "the user term must be called for walking candidates"
+
+
+def test_also_dt_scores_every_candidate_at_each_step(tmp_path: Path) -> None:
+    text = TINY.format(duration=3.0, popsize=8, gens=1).replace("duration = 3.0", "duration = 3.0\nalso_dt = [0.00025]")
+    p = tmp_path / "a.toml"
+    p.write_text(text)
+    cfg = opt.load_config(p)
+    assert cfg.also_dt == [0.00025]
+    groups = opt.LocalBackend(cfg).evaluate(["G_SOL"], [[2.0], [2.2]], False)
+    assert [len(g) for g in groups] == [2, 2]
+    assert groups[0][0]["n_steps"] == 6000 and groups[0][1]["n_steps"] == 12000
+    p.write_text(text.replace("0.00025", "0.0003"))
+    with pytest.raises(_core.ConfigError, match="whole number of time steps"):
+        opt.LocalBackend(opt.load_config(p)).evaluate(["G_SOL"], [[2.0]], False)

@@ -103,6 +103,7 @@ class Config:
     stop_walk_duration: float | None
     stop_speed_tol: float | None
     scenarios: list[tuple[str, str]] = field(default_factory=list)
+    also_dt: list[float] = field(default_factory=list)
     backend: str = "local"
     address: str | None = None
     threads: int | None = None
@@ -165,9 +166,13 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     _check_keys(file, m, ["dir"], "model.")
     model = m.get("dir") or None
     s = raw.get("simulation", {})
-    _check_keys(file, s, ["duration", "dt"], "simulation.")
+    _check_keys(file, s, ["duration", "dt", "also_dt"], "simulation.")
     duration = _num(file, s, "duration", "simulation.", 0.1, 3600.0, 20.0)
     dt = _num(file, s, "dt", "simulation.", 1e-6, 0.01) if "dt" in s else None
+    also = s.get("also_dt", [])
+    if not isinstance(also, list):
+        raise _err(file, "simulation.also_dt", "must be a list of time steps [s]")
+    also_dt = [_num(file, {"x": v}, "x", f"simulation.also_dt[{i}]", 1e-6, 0.01) for i, v in enumerate(also)]
 
     o = raw.get("objective", {})
     _check_keys(file, o, ["stage", "term", "scenarios"], "objective.")
@@ -244,6 +249,7 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
         stop_walk_duration=_num(file, z, "stop_walk_duration", "optimizer.", 0.1, 3600.0) if "stop_walk_duration" in z else None,
         stop_speed_tol=_num(file, z, "stop_speed_tol", "optimizer.", 0.0, 5.0) if "stop_speed_tol" in z else None,
         scenarios=scenarios,
+        also_dt=also_dt,
         backend=backend,
         address=b.get("address") or None,
         threads=threads,
@@ -393,9 +399,16 @@ class LocalBackend:
 
 def _evaluate(c: Config, names: list[str], rows: list[list[float]], energy: bool, threads: int | None) -> list[list[dict[str, Any]]]:
     if not c.scenarios:
-        return [[s] for s in _core.evaluate_batch(c.model, c.controller, c.params, names, rows, c.duration, energy, threads, c.dt)]
-    scen = [("nominal", "format = 1\n"), *c.scenarios]
-    return [list(r) for r in _core.evaluate_scenarios(c.model, c.controller, c.params, names, rows, scen, c.duration, energy, threads, c.dt)]
+        groups = [[s] for s in _core.evaluate_batch(c.model, c.controller, c.params, names, rows, c.duration, energy, threads, c.dt)]
+    else:
+        scen = [("nominal", "format = 1\n"), *c.scenarios]
+        groups = [list(r) for r in _core.evaluate_scenarios(c.model, c.controller, c.params, names, rows, scen, c.duration, energy, threads, c.dt)]
+    # the nominal walk again at other time steps: a gait that only exists at one step size is an
+    # artefact of the discretization, and scoring it at several keeps the optimizer off it
+    for dt in c.also_dt:
+        for g, s in zip(groups, _core.evaluate_batch(c.model, c.controller, c.params, names, rows, c.duration, energy, threads, dt)):
+            g.append(s)
+    return groups
 
 
 def _portable(c: Config) -> Config:

@@ -27,6 +27,7 @@ pub static FILES: &[(&str, &str)] = files!(
     "controllers/params/gh2010/opt-1.7.toml",
     "controllers/params/gh2010/robust.toml",
     "controllers/params/appendix_d/opt-1.3.toml",
+    "controllers/params/appendix_d/opt-1.3-stage1.toml",
     "controllers/params/appendix_d/paper.toml",
     "experiments/bench_time_to_walk.toml",
 );
