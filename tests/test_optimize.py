@@ -198,3 +198,15 @@ def test_also_dt_scores_every_candidate_at_each_step(tmp_path: Path) -> None:
     p.write_text(text.replace("0.00025", "0.0003"))
     with pytest.raises(_core.ConfigError, match="whole number of time steps"):
         opt.LocalBackend(opt.load_config(p)).evaluate(["G_SOL"], [[2.0]], False)
+
+
+def test_initial_state_values_are_optimized_and_travel_with_the_params_file(tmp_path: Path) -> None:
+    text = TINY.format(duration=3.0, popsize=8, gens=2) + '\n[[optimizer.extra]]\nname = "init.forward_speed"\nmin = 1.0\nmax = 1.6\n'
+    p = tmp_path / "x.toml"
+    p.write_text(text)
+    r = opt.optimize(opt.load_config(p), tmp_path / "o")
+    assert "init.forward_speed" in r.best_x and 1.0 <= r.best_x["init.forward_speed"] <= 1.6
+    params = tmp_path / "o" / "best_params.toml"
+    assert '"init.forward_speed" =' in params.read_text().split("[values]")[1]
+    s, _, _ = _core.simulate(None, "gh2010", str(params), None, 3.0, False)
+    assert s["distance"] == r.best_summary["distance"]

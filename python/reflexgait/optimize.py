@@ -656,12 +656,10 @@ def params_toml(cfg: Config, result: Result, description: str | None = None) -> 
         f"eval_duration_s = {cfg.duration}",
         f"eval_mean_speed = {s.get('mean_speed', float('nan')):.4f}",
     ]
-    if init:
-        lines.append("# initial-state values found with the gains (apply with init overrides)")
-        for k, v in init.items():
-            lines.append(f'"{k}" = {v!r}')
     lines += ["", "[values]"]
     lines += [f"{k} = {v!r}" for k, v in values.items()]
+    # initial-state values found together with the gains
+    lines += [f'"{k}" = {v!r}' for k, v in init.items()]
     return "\n".join(lines) + "\n"
 
 

@@ -374,8 +374,9 @@ impl Controller {
         Ok(())
     }
 
-    /// Apply a parameter file (`[values]` table) or a shipped set name.
-    pub fn apply_params(&mut self, name_or_path: &str) -> Result<()> {
+    /// Apply a parameter file (`[values]` table) or a shipped set name. Returns the file's
+    /// initial-state values (`init.*` keys), which belong to the model, not the controller.
+    pub fn apply_params(&mut self, name_or_path: &str) -> Result<Vec<(String, f64)>> {
         let builtin = format!("controllers/params/{}/{}.toml", self.spec.name, name_or_path);
         let (file, text) = if let Some(text) = crate::builtin::get(&builtin) {
             (builtin, text.to_string())
@@ -392,8 +393,8 @@ impl Controller {
         self.apply_params_text(&file, &text)
     }
 
-    /// Apply parameter-file text.
-    pub fn apply_params_text(&mut self, file: &str, text: &str) -> Result<()> {
+    /// Apply parameter-file text; returns its `init.*` values.
+    pub fn apply_params_text(&mut self, file: &str, text: &str) -> Result<Vec<(String, f64)>> {
         let t = parse(file, text)?;
         let r = Reader::new(file, &t);
         r.format_version()?;
@@ -402,20 +403,25 @@ impl Controller {
                 return Err(r.err("controller", format!("this set is for controller \"{}\", not \"{}\"", c, self.spec.name)));
             }
         }
+        // description and provenance are for people
         let _ = r.str_opt("description")?;
         let _ = r.get("provenance");
         let v = r.table("values")?;
+        let mut init = Vec::new();
         for k in v.keys() {
             let x = v.f64(k, Range::closed(-1e6, 1e6))?;
-            self.set(file, &format!("values.{}", k), x).map_err(|mut e| {
+            if k.starts_with("init.") {
+                init.push((k.clone(), x));
+                continue;
+            }
+            self.set(file, k, x).map_err(|mut e| {
                 e.key = format!("values.{}", k);
                 e
-            })
-            .or_else(|e| if self.spec.param_index(k).is_some() { self.set(file, k, x).map_err(|mut e2| { e2.key = format!("values.{}", k); e2 }) } else { Err(e) })?;
+            })?;
         }
         v.finish()?;
         r.finish()?;
-        Ok(())
+        Ok(init)
     }
 
     /// Value of a number in a rule.

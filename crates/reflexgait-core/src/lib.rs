@@ -30,14 +30,18 @@ pub fn load(model_dir: Option<&str>, controller: &str, params: Option<&str>, ove
         Some(p) => Some(p.to_string()),
         None => default_params(&c.spec.name),
     };
-    if let Some(p) = set {
-        c.apply_params(&p)?;
-    }
+    let init = match set {
+        Some(p) => c.apply_params(&p)?,
+        None => Vec::new(),
+    };
     let src = match model_dir {
         None => ModelSource::Builtin,
         Some(d) => ModelSource::Dir(d.into()),
     };
     let mut m = Model::load(&src, c)?;
+    for (k, v) in &init {
+        m.set_value("<params>", k, *v)?;
+    }
     for (k, v) in overrides {
         m.set_value("<overrides>", k, *v)?;
     }

@@ -143,7 +143,6 @@ pub struct Data {
     pub noise: Option<(f64, rand_chacha::ChaCha8Rng)>,
     // scratch
     mm: [[f64; NQ]; NQ],
-    qf: [f64; NQ],
     decay: f64,
 }
 
@@ -180,7 +179,6 @@ impl Data {
             f_ext_hat: [0.0; 2],
             noise: None,
             mm: [[0.0; NQ]; NQ],
-            qf: [0.0; NQ],
             decay: (-m.sim.dt / m.muscle_shared.tau_act).exp(),
         };
         d.set_initial_pose(m);
@@ -294,7 +292,6 @@ pub fn step(m: &Model, d: &mut Data) {
             if fy <= 0.0 {
                 continue;
             }
-            let _ = fy;
             let cy = c.stiffness_y * delta / c.max_relax_speed_y;
             let (fx0, cx) = if cp.sliding {
                 // sliding friction from the normal force applied over the last step: the
@@ -492,7 +489,6 @@ pub fn step(m: &Model, d: &mut Data) {
             return;
         }
     }
-    d.qf = qf;
     d.v = v_new;
     for i in 0..NQ {
         d.q[i] += dt * d.v[i];
