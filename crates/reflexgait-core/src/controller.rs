@@ -491,10 +491,10 @@ pub mod sensor {
 struct Line {
     sensor: usize,
     steps: usize,
-    offset: usize,
-    // slot of the oldest value, i.e. the one pushed `steps` pushes ago (a wrapping counter: an
-    // integer modulo per read would cost more than the reflex arithmetic itself)
-    cursor: usize,
+    // index into the distinct delays
+    delay: usize,
+    // reads before the line has seen its delay (the stance flags, prefilled at reset)
+    always: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -534,7 +534,14 @@ pub struct LegGait {
 #[derive(Clone, Debug)]
 pub struct ControllerData {
     lines: Vec<Line>,
-    buf: Vec<f64>,
+    // the last `depth` sensor vectors, one row each: a push copies one row, and a delayed read is
+    // one load from the row `steps` behind the newest, so no line keeps a buffer of its own
+    ring: Vec<f64>,
+    depth: usize,
+    head: usize,
+    delays: Vec<usize>,
+    // this step's ring offset of the row `delays[k]` pushes old
+    delay_row: Vec<usize>,
     /// pushes so far
     pub n_pushed: u64,
     // terms[side][stance as usize][muscle] -> range into `terms`
@@ -561,7 +568,7 @@ impl ControllerData {
             if let Some(i) = lines.iter().position(|l| l.sensor == sensor && l.steps == st) {
                 return i;
             }
-            lines.push(Line { sensor, steps: st, offset: 0, cursor: 0 });
+            lines.push(Line { sensor, steps: st, delay: 0, always: false });
             lines.len() - 1
         };
         let sp = &c.spec;
@@ -608,14 +615,22 @@ impl ControllerData {
             }
         }
         let n_lines = lines.len();
-        let mut offset = 0;
-        for l in lines.iter_mut() {
-            l.offset = offset;
-            offset += l.steps + 1;
+        let depth = lines.iter().map(|l| l.steps).max().unwrap_or(0) + 1;
+        let mut delays: Vec<usize> = lines.iter().map(|l| l.steps).collect();
+        delays.sort_unstable();
+        delays.dedup();
+        for (i, l) in lines.iter_mut().enumerate() {
+            l.delay = delays.iter().position(|&d| d == l.steps).unwrap();
+            l.always = i == stance_line[0] || i == stance_line[1];
         }
+        let n_delays = delays.len();
         ControllerData {
             lines,
-            buf: vec![0.0; offset],
+            ring: vec![0.0; depth * sensor::N],
+            depth,
+            head: 0,
+            delays,
+            delay_row: vec![0; n_delays],
             n_pushed: 0,
             ranges,
             terms,
@@ -631,17 +646,14 @@ impl ControllerData {
     /// Start: fill the stance-flag lines with the initial contact state (the flag has a defined
     /// history); every other line stays empty until it has seen its delay (the term is then 0).
     pub fn reset(&mut self, sensors: &[f64; sensor::N]) {
-        self.buf.iter_mut().for_each(|x| *x = 0.0);
-        self.n_pushed = 0;
-        for l in self.lines.iter_mut() {
-            l.cursor = 0;
+        // every row holds the start state; only the stance lines may read it before their delay
+        for row in self.ring.chunks_exact_mut(sensor::N) {
+            row.copy_from_slice(sensors);
         }
+        self.n_pushed = 0;
+        self.head = self.depth - 1;
         for side in 0..2 {
-            let l = &self.lines[self.stance_line[side]];
             let v = sensors[side * sensor::PER_LEG + sensor::CONTACT];
-            for k in 0..=l.steps {
-                self.buf[l.offset + k] = v;
-            }
             self.gait[side] = LegGait { stance: v > 0.5, ..LegGait::default() };
         }
     }
@@ -652,7 +664,8 @@ impl ControllerData {
         if (self.n_pushed as usize) <= l.steps && line != self.stance_line[0] && line != self.stance_line[1] {
             return None;
         }
-        Some(self.buf[l.offset + l.cursor])
+        let row = if self.head >= l.steps { self.head - l.steps } else { self.head + self.depth - l.steps };
+        Some(self.ring[row * sensor::N + l.sensor])
     }
 
     /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago.
@@ -662,15 +675,15 @@ impl ControllerData {
 
     /// Push this step's sensors, update the gait state, and write the stimulations [side][muscle].
     pub fn step(&mut self, sensors: &[f64; sensor::N], stim: &mut [[f64; 7]; 2]) {
+        self.head = if self.head + 1 == self.depth { 0 } else { self.head + 1 };
+        self.ring[self.head * sensor::N..(self.head + 1) * sensor::N].copy_from_slice(sensors);
         self.n_pushed += 1;
         let n = self.n_pushed as usize;
-        let (s0, s1) = (self.stance_line[0], self.stance_line[1]);
-        for (i, (l, cur)) in self.lines.iter_mut().zip(self.cur.iter_mut()).enumerate() {
-            let slot = &mut self.buf[l.offset..=l.offset + l.steps];
-            slot[l.cursor] = sensors[l.sensor];
-            l.cursor = if l.cursor == l.steps { 0 } else { l.cursor + 1 };
-            // after the push the cursor points at the value pushed `steps` pushes ago
-            *cur = if n > l.steps || i == s0 || i == s1 { slot[l.cursor] } else { f64::NAN };
+        for (row, &d) in self.delay_row.iter_mut().zip(&self.delays) {
+            *row = (if self.head >= d { self.head - d } else { self.head + self.depth - d }) * sensor::N;
+        }
+        for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
+            *cur = if n > l.steps || l.always { self.ring[self.delay_row[l.delay] + l.sensor] } else { f64::NAN };
         }
 
         // phase logic (C.4)
