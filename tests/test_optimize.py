@@ -210,3 +210,12 @@ def test_initial_state_values_are_optimized_and_travel_with_the_params_file(tmp_
     assert '"init.forward_speed" =' in params.read_text().split("[values]")[1]
     s, _, _ = _core.simulate(None, "gh2010", str(params), None, 3.0, False)
     assert s["distance"] == r.best_summary["distance"]
+
+
+def test_cadence_term_counts_steps_per_minute_beyond_its_band() -> None:
+    cfg = opt.config_from_dict({"format": 1, "objective": {"term": [{"kind": "cadence", "target": 108.0, "band": 2.0, "weight": 0.5}]}})
+    walker = {"walked": True, "fall_reason": None, "sim_time": 20.0, "distance": 26.0, "mean_speed": 1.3, "cadence": 98.0}
+    assert opt.cost(walker, cfg) == pytest.approx(0.5 * (10.0 - 2.0))
+    assert opt.cost({**walker, "cadence": 109.0}, cfg) == 0.0
+    with pytest.raises(_core.ConfigError, match=r"objective.term\[0\].target"):
+        opt.config_from_dict({"format": 1, "objective": {"term": [{"kind": "cadence", "target": 1.0}]}})

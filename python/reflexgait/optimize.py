@@ -47,7 +47,7 @@ FALL_BASE = 1000.0
 #: Walkers' weighted terms are capped below this, so the stages never overlap.
 WALK_CAP = 999.0
 
-TERM_KINDS = ("speed", "energy", "limit_torque", "grf_excess", "trunk_excursion", "python")
+TERM_KINDS = ("speed", "cadence", "energy", "limit_torque", "grf_excess", "trunk_excursion", "python")
 
 #: A user objective term: called with a candidate's summary dict, returns a float (lower is better).
 UserTerm = Callable[[dict[str, Any]], float]
@@ -200,6 +200,9 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
         if kind == "speed":
             term.target = _num(file, t, "target", p, 0.0, 5.0)
             term.band = _num(file, t, "band", p, 0.0, 5.0, 0.0)
+        if kind == "cadence":
+            term.target = _num(file, t, "target", p, 10.0, 300.0)
+            term.band = _num(file, t, "band", p, 0.0, 300.0, 0.0)
         if kind == "python":
             fn = t.get("function")
             if not isinstance(fn, str):
@@ -301,6 +304,9 @@ def term_value(t: Term, s: dict[str, Any]) -> float:
     if t.kind == "speed":
         assert t.target is not None
         return max(0.0, abs(s["mean_speed"] - t.target) - t.band)
+    if t.kind == "cadence":
+        assert t.target is not None
+        return max(0.0, abs(s["cadence"] - t.target) - t.band)
     if t.kind == "energy":
         c = s.get("cost_of_transport")
         return float("inf") if c is None else float(c)
