@@ -141,6 +141,18 @@ fn simulate<'py>(
     Ok((summary, traj, resolved_config(&m, model, controller, params, duration)))
 }
 
+/// The base model of a batch, after checking the batch's shape and duration.
+#[allow(clippy::too_many_arguments)]
+fn batch_model(model: Option<&str>, controller: &str, params: Option<&str>, names: &[String], values: &[Vec<f64>], duration: f64, dt: Option<f64>, terrain: Option<&str>) -> PyResult<Model> {
+    check_duration(duration)?;
+    for (i, r) in values.iter().enumerate() {
+        if r.len() != names.len() {
+            return Err(ConfigError::new_err(format!("<arguments>: values[{}]: has {} entries, names has {}", i, r.len(), names.len())));
+        }
+    }
+    load_model(model, controller, params, None, dt, terrain)
+}
+
 /// Evaluate a batch of candidates in parallel with the GIL released; returns one summary dict
 /// per row of `values` (columns follow `names`), in input order.
 #[pyfunction]
@@ -159,13 +171,7 @@ fn evaluate_batch<'py>(
     dt: Option<f64>,
     terrain: Option<&str>,
 ) -> PyResult<Bound<'py, PyList>> {
-    check_duration(duration)?;
-    for (i, r) in values.iter().enumerate() {
-        if r.len() != names.len() {
-            return Err(ConfigError::new_err(format!("<arguments>: values[{}]: has {} entries, names has {}", i, r.len(), names.len())));
-        }
-    }
-    let m = load_model(model, controller, params, None, dt, terrain)?;
+    let m = batch_model(model, controller, params, &names, &values, duration, dt, terrain)?;
     let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy };
     let out = py.detach(|| core::batch::evaluate(&m, &names, &values, &opts, threads)).map_err(cfg_err)?;
     let list = PyList::empty(py);
@@ -192,8 +198,7 @@ fn evaluate_scenarios<'py>(
     threads: Option<usize>,
     dt: Option<f64>,
 ) -> PyResult<Bound<'py, PyList>> {
-    check_duration(duration)?;
-    let m = load_model(model, controller, params, None, dt, None)?;
+    let m = batch_model(model, controller, params, &names, &values, duration, dt, None)?;
     let scs = scenarios.iter().map(|(f, t)| core::scenario::Scenario::from_text(f, t)).collect::<Result<Vec<_>, _>>().map_err(cfg_err)?;
     let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy };
     let out = py.detach(|| core::batch::evaluate_scenarios(&m, &names, &values, &scs, &opts, threads)).map_err(cfg_err)?;
