@@ -262,7 +262,15 @@ impl Model {
         let sim = load_sim(src)?;
         let energy = crate::energy::EnergyParams::load(src)?;
         let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, energy };
-        m.controller.check_dt(m.sim.dt)?;
+        let dt = m.sim.dt;
+        m.controller.check_dt(dt).map_err(|mut e| {
+            let file = match src {
+                ModelSource::Builtin => "models/gh2010/simulation.toml".to_string(),
+                ModelSource::Dir(d) => d.join("simulation.toml").display().to_string(),
+            };
+            e.msg = format!("{} (the step is dt in {})", e.msg, file);
+            e
+        })?;
         Ok(m)
     }
 
@@ -306,7 +314,9 @@ impl Model {
             return Err(ConfigError::new("<dt>", "dt", format!("must be in (0, 0.01] s, got {}", dt)));
         }
         m.sim.dt = dt;
-        m.controller.check_dt(dt)?;
+        m.controller.check_dt(dt).map_err(|e| {
+            ConfigError::new("<dt>", "dt", format!("{} s must divide every delay: {} ({}: {})", dt, e.msg, e.file, e.key))
+        })?;
         Ok(m)
     }
 }

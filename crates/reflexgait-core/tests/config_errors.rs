@@ -305,7 +305,7 @@ fn delay_not_a_whole_number_of_steps() {
     // the same through another time step
     let m = reflexgait_core::load(None, "gh2010", Some("paper"), &[]).unwrap();
     let e = m.with_dt(0.0003).unwrap_err();
-    check(&e, "controllers/gh2010.toml", "gait.stance_delay", &["whole number of time steps", "0.0003"]);
+    check(&e, "<dt>", "dt", &["whole number of time steps", "0.0003", "controllers/gh2010.toml", "gait.stance_delay"]);
     let e = m.with_dt(0.02).unwrap_err();
     check(&e, "<dt>", "dt", &["(0, 0.01]"]);
     assert!(m.with_dt(0.00025).is_ok());
@@ -313,7 +313,7 @@ fn delay_not_a_whole_number_of_steps() {
     let sm = Scratch::model("delay-dt");
     sm.edit("simulation.toml", "dt = 0.0005", "dt = 0.0007");
     let e = load_dir(sm.dir()).unwrap_err();
-    check(&e, "controllers/gh2010.toml", "gait.stance_delay", &["whole number of time steps", "0.0007"]);
+    check(&e, "controllers/gh2010.toml", "gait.stance_delay", &["whole number of time steps", "0.0007", "simulation.toml"]);
 }
 
 #[test]
