@@ -988,17 +988,28 @@ def grf_peaks(
     return out
 
 
+#: Per-cycle measures summarized as mean and SD.
+CYCLE_MEASURES = (
+    "stride_time", "stride_length", "step_length", "stance_fraction", "double_support_fraction",
+    "first_double_support_fraction", "foot_off_pct", "contra_foot_off_pct", "contra_foot_strike_pct",
+    "impact_peak_bw",
+)
+
+
+def _add_cycle_means(m: dict[str, Any], per_cycle: dict[str, Any]) -> None:
+    """Mean and SD of every per-cycle measure, and the cadence from the mean stride time."""
+    for key in CYCLE_MEASURES:
+        m[key] = _nanmean(per_cycle[key])
+        m[key + "_sd"] = _nansd(per_cycle[key])
+    m["cadence"] = 120.0 / m["stride_time"]
+
+
 def _side_metrics(an: GaitAnalysis, side: str) -> dict[str, Any]:
     pc = an.per_cycle[side]
     m: dict[str, Any] = {"cycles": len(an.cycles[side])}
     if not len(an.cycles[side]):
         return m
-    for key in ("stride_time", "stride_length", "step_length", "stance_fraction", "double_support_fraction",
-                "first_double_support_fraction", "foot_off_pct", "contra_foot_off_pct", "contra_foot_strike_pct",
-                "impact_peak_bw"):
-        m[key] = _nanmean(pc[key])
-        m[key + "_sd"] = _nansd(pc[key])
-    m["cadence"] = 120.0 / m["stride_time"]
+    _add_cycle_means(m, pc)
     if an.has("grf_vertical", side):
         fa = an.mean("grf_foreaft", side) if an.has("grf_foreaft", side) else None
         skip = 100.0 * IMPACT_WINDOW / m["stride_time"]
@@ -1025,12 +1036,7 @@ def _metrics(an: GaitAnalysis, mass: float, energy_model: EnergyModel | None) ->
         "cycles": an.n_cycles("both"),
         "speed": speed,
     }
-    for key in ("stride_time", "stride_length", "step_length", "stance_fraction", "double_support_fraction",
-                "first_double_support_fraction", "foot_off_pct", "contra_foot_off_pct", "contra_foot_strike_pct",
-                "impact_peak_bw"):
-        m[key] = _nanmean(pooled[key])
-        m[key + "_sd"] = _nansd(pooled[key])
-    m["cadence"] = 120.0 / m["stride_time"]
+    _add_cycle_means(m, pooled)
     if an.has("grf_vertical"):
         fa = an.mean("grf_foreaft") if an.has("grf_foreaft") else None
         skip = 100.0 * IMPACT_WINDOW / m["stride_time"]
