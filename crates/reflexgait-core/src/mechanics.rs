@@ -280,6 +280,125 @@ pub fn solve_spd(a: &mut [[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
     true
 }
 
+type M3 = [[f64; 3]; 3];
+
+/// Lower Cholesky factor of a 3x3 block (lower triangle read) and the reciprocals of its
+/// diagonal; None when the block is not positive definite.
+#[inline(always)]
+fn chol3(a: &M3) -> Option<(M3, [f64; 3])> {
+    let d0 = a[0][0];
+    if !(d0 > 0.0) {
+        return None;
+    }
+    let r0 = 1.0 / d0.sqrt();
+    let l10 = a[1][0] * r0;
+    let l20 = a[2][0] * r0;
+    let d1 = a[1][1] - l10 * l10;
+    if !(d1 > 0.0) {
+        return None;
+    }
+    let r1 = 1.0 / d1.sqrt();
+    let l21 = (a[2][1] - l20 * l10) * r1;
+    let d2 = a[2][2] - l20 * l20 - l21 * l21;
+    if !(d2 > 0.0) {
+        return None;
+    }
+    let r2 = 1.0 / d2.sqrt();
+    Some(([[0.0; 3], [l10, 0.0, 0.0], [l20, l21, 0.0]], [r0, r1, r2]))
+}
+
+/// Solve L y = b for a factor of [`chol3`].
+#[inline(always)]
+fn fwd3(l: &M3, r: &[f64; 3], b: [f64; 3]) -> [f64; 3] {
+    let y0 = b[0] * r[0];
+    let y1 = (b[1] - l[1][0] * y0) * r[1];
+    let y2 = (b[2] - l[2][0] * y0 - l[2][1] * y1) * r[2];
+    [y0, y1, y2]
+}
+
+/// Solve L^T x = y for a factor of [`chol3`].
+#[inline(always)]
+fn bwd3(l: &M3, r: &[f64; 3], y: [f64; 3]) -> [f64; 3] {
+    let x2 = y[2] * r[2];
+    let x1 = (y[1] - l[2][1] * x2) * r[1];
+    let x0 = (y[0] - l[1][0] * x1 - l[2][0] * x2) * r[0];
+    [x0, x1, x2]
+}
+
+#[inline(always)]
+fn block(a: &[[f64; NQ]; NQ], r0: usize, c0: usize) -> M3 {
+    let mut m = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            m[i][j] = a[r0 + i][c0 + j];
+        }
+    }
+    m
+}
+
+/// Solve A x = b for the symmetric positive definite matrix of one step, using its arrow
+/// structure: the two legs' 3x3 blocks do not couple (no body, contact point or joint limit spans
+/// both legs), so with the legs eliminated first and the hip position and trunk angle last the
+/// factor has no fill-in. About half the work of the dense factorization. Falls back to
+/// [`solve_spd`] if the leg-leg block is not zero. Returns false when A is not positive definite.
+pub fn solve_arrow(a: &[[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
+    let (l0, r0, h0) = (LEG_DOF[0], LEG_DOF[1], 0);
+    if (0..3).any(|i| (0..3).any(|j| a[r0 + i][l0 + j] != 0.0)) {
+        let mut m = *a;
+        return solve_spd(&mut m, b);
+    }
+    let (fl, rl) = match chol3(&block(a, l0, l0)) {
+        Some(f) => f,
+        None => return false,
+    };
+    let (fr, rr) = match chol3(&block(a, r0, r0)) {
+        Some(f) => f,
+        None => return false,
+    };
+    // W = A_HL L^-T, row by row (each row of A_HL solved against the leg's factor)
+    let ahl = block(a, h0, l0);
+    let ahr = block(a, h0, r0);
+    let wl = [fwd3(&fl, &rl, ahl[0]), fwd3(&fl, &rl, ahl[1]), fwd3(&fl, &rl, ahl[2])];
+    let wr = [fwd3(&fr, &rr, ahr[0]), fwd3(&fr, &rr, ahr[1]), fwd3(&fr, &rr, ahr[2])];
+    let mut s = block(a, h0, h0);
+    for i in 0..3 {
+        for j in 0..=i {
+            let mut v = s[i][j];
+            for k in 0..3 {
+                v -= wl[i][k] * wl[j][k] + wr[i][k] * wr[j][k];
+            }
+            s[i][j] = v;
+        }
+    }
+    let (fh, rh) = match chol3(&s) {
+        Some(f) => f,
+        None => return false,
+    };
+    let yl = fwd3(&fl, &rl, [b[l0], b[l0 + 1], b[l0 + 2]]);
+    let yr = fwd3(&fr, &rr, [b[r0], b[r0 + 1], b[r0 + 2]]);
+    let mut bh = [b[h0], b[h0 + 1], b[h0 + 2]];
+    for i in 0..3 {
+        for k in 0..3 {
+            bh[i] -= wl[i][k] * yl[k] + wr[i][k] * yr[k];
+        }
+    }
+    let xh = bwd3(&fh, &rh, fwd3(&fh, &rh, bh));
+    let mut zl = yl;
+    let mut zr = yr;
+    for k in 0..3 {
+        for i in 0..3 {
+            zl[k] -= wl[i][k] * xh[i];
+            zr[k] -= wr[i][k] * xh[i];
+        }
+    }
+    let xl = bwd3(&fl, &rl, zl);
+    let xr = bwd3(&fr, &rr, zr);
+    b[h0..h0 + 3].copy_from_slice(&xh);
+    b[l0..l0 + 3].copy_from_slice(&xl);
+    b[r0..r0 + 3].copy_from_slice(&xr);
+    true
+}
+
 /// Unconstrained forward dynamics with joint torques only (no contact, limits or muscles):
 /// qacc = M^-1 (Q_gravity + Q_bias + Q_tau). Used to check the rigid-body dynamics.
 pub fn forward_dynamics(m: &Model, q: &[f64; NQ], v: &[f64; NQ], tau: &[[f64; 3]; 2]) -> Option<[f64; NQ]> {

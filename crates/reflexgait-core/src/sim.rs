@@ -445,7 +445,7 @@ pub fn step(m: &Model, d: &mut Data) {
                 }
             }
         }
-        if !mechanics::solve_spd(&mut a, &mut rhs) || rhs.iter().any(|x| !x.is_finite()) {
+        if !mechanics::solve_arrow(&a, &mut rhs) || rhs.iter().any(|x| !x.is_finite()) {
             break;
         }
         v_new = rhs;
