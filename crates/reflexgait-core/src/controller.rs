@@ -536,11 +536,11 @@ pub struct ControllerData {
     lines: Vec<Line>,
     // the last `depth` sensor vectors, one row each: a push copies one row, and a delayed read is
     // one load from the row `steps` behind the newest, so no line keeps a buffer of its own
-    ring: Vec<f64>,
+    ring: Vec<[f64; sensor::N]>,
     depth: usize,
     head: usize,
     delays: Vec<usize>,
-    // this step's ring offset of the row `delays[k]` pushes old
+    // this step's ring row of the sensors `delays[k]` pushes old
     delay_row: Vec<usize>,
     /// pushes so far
     pub n_pushed: u64,
@@ -626,7 +626,7 @@ impl ControllerData {
         let n_delays = delays.len();
         ControllerData {
             lines,
-            ring: vec![0.0; depth * sensor::N],
+            ring: vec![[0.0; sensor::N]; depth],
             depth,
             head: 0,
             delays,
@@ -647,8 +647,8 @@ impl ControllerData {
     /// history); every other line stays empty until it has seen its delay (the term is then 0).
     pub fn reset(&mut self, sensors: &[f64; sensor::N]) {
         // every row holds the start state; only the stance lines may read it before their delay
-        for row in self.ring.chunks_exact_mut(sensor::N) {
-            row.copy_from_slice(sensors);
+        for row in self.ring.iter_mut() {
+            *row = *sensors;
         }
         self.n_pushed = 0;
         self.head = self.depth - 1;
@@ -665,7 +665,7 @@ impl ControllerData {
             return None;
         }
         let row = if self.head >= l.steps { self.head - l.steps } else { self.head + self.depth - l.steps };
-        Some(self.ring[row * sensor::N + l.sensor])
+        Some(self.ring[row][l.sensor])
     }
 
     /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago.
@@ -676,14 +676,21 @@ impl ControllerData {
     /// Push this step's sensors, update the gait state, and write the stimulations [side][muscle].
     pub fn step(&mut self, sensors: &[f64; sensor::N], stim: &mut [[f64; 7]; 2]) {
         self.head = if self.head + 1 == self.depth { 0 } else { self.head + 1 };
-        self.ring[self.head * sensor::N..(self.head + 1) * sensor::N].copy_from_slice(sensors);
+        self.ring[self.head] = *sensors;
         self.n_pushed += 1;
         let n = self.n_pushed as usize;
         for (row, &d) in self.delay_row.iter_mut().zip(&self.delays) {
-            *row = (if self.head >= d { self.head - d } else { self.head + self.depth - d }) * sensor::N;
+            *row = if self.head >= d { self.head - d } else { self.head + self.depth - d };
         }
-        for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
-            *cur = if n > l.steps || l.always { self.ring[self.delay_row[l.delay] + l.sensor] } else { f64::NAN };
+        if n >= self.depth {
+            // every line has seen its delay: no line is empty any more
+            for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
+                *cur = self.ring[self.delay_row[l.delay]][l.sensor];
+            }
+        } else {
+            for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
+                *cur = if n > l.steps || l.always { self.ring[self.delay_row[l.delay]][l.sensor] } else { f64::NAN };
+            }
         }
 
         // phase logic (C.4)
