@@ -193,8 +193,55 @@ pub fn kinematics(m: &Model, q: &[f64; NQ], v: &[f64; NQ], k: &mut Kinematics) {
     }
 }
 
-/// Mass matrix M(q) (from the chains of `k`).
+/// Mass matrix M(q) (from the chains of `k`), written out for this tree: the same sums as
+/// [`mass_matrix_generic`], term by term and in the same order (so bitwise equal, tested), at a
+/// quarter of its instructions.
 pub fn mass_matrix(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ]) {
+    *mm = [[0.0; NQ]; NQ];
+    let ms = masses(m);
+    let is = inertias(m);
+    let mt: f64 = ms.iter().sum();
+    mm[0][0] = mt;
+    mm[1][1] = mt;
+    let h = k.com[0].w[0];
+    mm[0][HAT_DOF] = ms[0] * -h[1];
+    mm[1][HAT_DOF] = ms[0] * h[0];
+    mm[HAT_DOF][HAT_DOF] = ms[0] * dot(h, h) + is[0];
+    for side in 0..2 {
+        let t = LEG_DOF[side];
+        let b = 1 + 3 * side;
+        let (m_t, m_s, m_f) = (ms[b], ms[b + 1], ms[b + 2]);
+        let a_t = k.com[b].w[0];
+        let [th, a_s, _] = k.com[b + 1].w;
+        let [_, sh, a_f] = k.com[b + 2].w;
+        mm[0][t] = m_t * -a_t[1] + m_s * -th[1] + m_f * -th[1];
+        mm[1][t] = m_t * a_t[0] + m_s * th[0] + m_f * th[0];
+        mm[0][t + 1] = m_s * -a_s[1] + m_f * -sh[1];
+        mm[1][t + 1] = m_s * a_s[0] + m_f * sh[0];
+        mm[0][t + 2] = m_f * -a_f[1];
+        mm[1][t + 2] = m_f * a_f[0];
+        mm[t][t] = m_t * dot(a_t, a_t) + is[b] + m_s * dot(th, th) + m_f * dot(th, th);
+        let ts = m_s * dot(th, a_s) + m_f * dot(th, sh);
+        mm[t][t + 1] = ts;
+        mm[t + 1][t] = ts;
+        mm[t + 1][t + 1] = m_s * dot(a_s, a_s) + is[b + 1] + m_f * dot(sh, sh);
+        let tf = m_f * dot(th, a_f);
+        mm[t][t + 2] = tf;
+        mm[t + 2][t] = tf;
+        let sf = m_f * dot(sh, a_f);
+        mm[t + 1][t + 2] = sf;
+        mm[t + 2][t + 1] = sf;
+        mm[t + 2][t + 2] = m_f * dot(a_f, a_f) + is[b + 2];
+    }
+    for i in 2..NQ {
+        mm[i][0] = mm[0][i];
+        mm[i][1] = mm[1][i];
+    }
+}
+
+/// Mass matrix M(q) as the Gram sum over every body's chain: the definition, kept as the
+/// reference for [`mass_matrix`].
+pub fn mass_matrix_generic(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ]) {
     *mm = [[0.0; NQ]; NQ];
     let ms = masses(m);
     let is = inertias(m);

@@ -99,3 +99,21 @@ fn an_indefinite_matrix_is_reported() {
     let mut b = [1.0; NQ];
     assert!(!mechanics::solve_arrow(&a, &mut b));
 }
+
+#[test]
+fn written_out_mass_matrix_is_bitwise_the_gram_sum() {
+    let m = load(None, "gh2010", None, &[]).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(14);
+    for _ in 0..1000 {
+        let mut q = [0.0; NQ];
+        for x in q.iter_mut() {
+            *x = rng.gen_range(-3.0..3.0);
+        }
+        let mut k = Kinematics::default();
+        mechanics::kinematics(&m, &q, &[0.0; NQ], &mut k);
+        let (mut a, mut b) = ([[0.0; NQ]; NQ], [[0.0; NQ]; NQ]);
+        mechanics::mass_matrix(&m, &k, &mut a);
+        mechanics::mass_matrix_generic(&m, &k, &mut b);
+        assert_eq!(a, b, "q = {:?}", q);
+    }
+}
