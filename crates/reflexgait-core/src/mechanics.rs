@@ -268,8 +268,42 @@ pub fn mass_matrix_generic(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ]) 
     }
 }
 
-/// Gravity and velocity-product generalized forces: Q = sum_b J_b^T m_b (g + sum_k w_k psidot_k^2).
+/// Gravity and velocity-product generalized forces: Q = sum_b J_b^T m_b (g + sum_k w_k psidot_k^2),
+/// written out for this tree: the sums of [`bias_and_gravity_generic`] in the same order (bitwise
+/// equal, tested).
 pub fn bias_and_gravity(m: &Model, k: &Kinematics, v: &[f64; NQ], qf: &mut [f64; NQ]) {
+    let ms = masses(m);
+    let g = -m.gravity;
+    // J^T F of one link: the hip translation, then each segment angle of the chain in order
+    #[inline(always)]
+    fn push(qf: &mut [f64; NQ], dofs: &[usize], ws: &[[f64; 2]], f: [f64; 2]) {
+        qf[0] += f[0];
+        qf[1] += f[1];
+        for (&d, w) in dofs.iter().zip(ws) {
+            qf[d] += -w[1] * f[0] + w[0] * f[1];
+        }
+    }
+    let h = k.com[0].w[0];
+    let vh2 = v[HAT_DOF] * v[HAT_DOF];
+    push(qf, &[HAT_DOF], &[h], [ms[0] * (0.0 + h[0] * vh2), ms[0] * (g + h[1] * vh2)]);
+    for side in 0..2 {
+        let t = LEG_DOF[side];
+        let b = 1 + 3 * side;
+        let a_t = k.com[b].w[0];
+        let [th, a_s, _] = k.com[b + 1].w;
+        let [_, sh, a_f] = k.com[b + 2].w;
+        let (vt2, vs2, vf2) = (v[t] * v[t], v[t + 1] * v[t + 1], v[t + 2] * v[t + 2]);
+        push(qf, &[t], &[a_t], [ms[b] * (0.0 + a_t[0] * vt2), ms[b] * (g + a_t[1] * vt2)]);
+        let (x1, y1) = (0.0 + th[0] * vt2, g + th[1] * vt2);
+        push(qf, &[t, t + 1], &[th, a_s], [ms[b + 1] * (x1 + a_s[0] * vs2), ms[b + 1] * (y1 + a_s[1] * vs2)]);
+        let (x2, y2) = (x1 + sh[0] * vs2, y1 + sh[1] * vs2);
+        push(qf, &[t, t + 1, t + 2], &[th, sh, a_f], [ms[b + 2] * (x2 + a_f[0] * vf2), ms[b + 2] * (y2 + a_f[1] * vf2)]);
+    }
+}
+
+/// The bias and gravity forces as the sum over every body's chain: the definition, kept as the
+/// reference for [`bias_and_gravity`].
+pub fn bias_and_gravity_generic(m: &Model, k: &Kinematics, v: &[f64; NQ], qf: &mut [f64; NQ]) {
     let ms = masses(m);
     for b in 0..7 {
         let c = &k.com[b];

@@ -1,4 +1,5 @@
-//! The structured (arrow) solve of a step's matrix M + dt D agrees with the dense Cholesky solve,
+//! The written-out mass matrix and bias forces equal their generic sums bitwise, and the
+//! structured (arrow) solve of a step's matrix M + dt D agrees with the dense Cholesky solve,
 //! on matrices built the way a step builds them: the mass matrix of random states plus contact
 //! dampers at random points and joint-limit dampers at random joints.
 
@@ -115,5 +116,25 @@ fn written_out_mass_matrix_is_bitwise_the_gram_sum() {
         mechanics::mass_matrix(&m, &k, &mut a);
         mechanics::mass_matrix_generic(&m, &k, &mut b);
         assert_eq!(a, b, "q = {:?}", q);
+    }
+}
+
+#[test]
+fn written_out_bias_forces_are_bitwise_the_chain_sum() {
+    let m = load(None, "gh2010", None, &[]).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(15);
+    for _ in 0..1000 {
+        let (mut q, mut v, mut q0) = ([0.0; NQ], [0.0; NQ], [0.0; NQ]);
+        for i in 0..NQ {
+            q[i] = rng.gen_range(-3.0..3.0);
+            v[i] = rng.gen_range(-20.0..20.0);
+            q0[i] = rng.gen_range(-50.0..50.0);
+        }
+        let mut k = Kinematics::default();
+        mechanics::kinematics(&m, &q, &v, &mut k);
+        let (mut a, mut b) = (q0, q0);
+        mechanics::bias_and_gravity(&m, &k, &v, &mut a);
+        mechanics::bias_and_gravity_generic(&m, &k, &v, &mut b);
+        assert_eq!(a, b, "q = {:?}, v = {:?}", q, v);
     }
 }
