@@ -1,4 +1,5 @@
-"""The robustness suite: bisection finds the survival boundary, runs are deterministic, files written."""
+"""The robustness suite: the scan finds the survival boundary below the first fall and reports
+islands above it, runs are deterministic, files are written."""
 
 from __future__ import annotations
 
@@ -11,35 +12,44 @@ import pytest
 
 from reflexgait import robustness as rb
 
-SMALL = dict(duration=6.0, at_x=3.0, at_t=3.0, bisection_steps=4, rough_levels=(0.01, 0.05), seeds=2)
+SMALL = dict(duration=6.0, at_x=3.0, at_t=3.0, grid_points=10, refine_steps=3, rough_levels=(0.01, 0.05), seeds=2)
 
 
-def test_bisection_finds_the_boundary(monkeypatch: pytest.MonkeyPatch) -> None:
-    # a stand-in walker that survives steps up to 6.3 cm and pushes up to 321 N, nothing else
-    limits = {"step": 0.063, "push": 321.0}
+def test_scan_finds_the_boundary_below_the_first_fall(monkeypatch: pytest.MonkeyPatch) -> None:
+    # a stand-in walker: steps up to 6.3 cm, pushes up to 321 N; steps down up to 5.2 cm and again
+    # from 10 to 12 cm (an island a bisection could land on); nothing else
+    def ok(text: str) -> bool:
+        if m := re.search(r"height = (-?[0-9.e-]+)", text):
+            h = float(m.group(1))
+            return h <= 0.063 if h >= 0 else (-h <= 0.052 or 0.10 <= -h <= 0.121)
+        if m := re.search(r"force = ([0-9.e-]+)", text):
+            return float(m.group(1)) <= 321.0
+        return "nominal" in text or text == "format = 1\n"
 
     def fake(controller, params, scenarios, suite, model, threads):  # type: ignore[no-untyped-def]
-        out = []
-        for _, text in scenarios:
-            ok = True
-            if m := re.search(r"height = (-?[0-9.e-]+)", text):
-                ok = float(m.group(1)) <= limits["step"]
-            elif m := re.search(r"force = ([0-9.e-]+)", text):
-                ok = float(m.group(1)) <= limits["push"]
-            elif "grade" in text or "rough" in text:
-                ok = False
-            out.append({"walked": ok})
-        return out
+        return [{"walked": ok(text)} for _, text in scenarios]
 
     monkeypatch.setattr(rb, "_walks", fake)
-    s = rb.Suite(bisection_steps=10)
+    s = rb.Suite(grid_points=40, refine_steps=6)
     r = rb.run_suite(suite=s)
     fam = {f["family"]: f for f in r["families"]}
-    assert fam["step up"]["max_survived"] <= 0.063 < fam["step up"]["max_survived"] + fam["step up"]["resolution"]
-    assert fam["step down"]["max_survived"] == 0.2  # every step down passes in the stand-in: "or more"
-    assert fam["forward push"]["max_survived"] <= 321.0 < fam["forward push"]["max_survived"] + fam["forward push"]["resolution"]
-    assert fam["uphill"]["max_survived"] == 0.0
+    up, down, push = fam["step up"], fam["step down"], fam["forward push"]
+    assert up["max_survived"] <= 0.063 < up["max_survived"] + up["resolution"]
+    assert up["first_fall"] - up["max_survived"] <= up["resolution"] + 1e-12
+    assert up["largest_survived"] == pytest.approx(0.063, abs=up["grid_step"])
+    assert down["max_survived"] <= 0.052 < down["max_survived"] + down["resolution"]
+    assert down["largest_survived"] == pytest.approx(0.12, abs=1e-9)  # the island is reported, not taken for the tolerance
+    assert push["max_survived"] <= 321.0 < push["max_survived"] + push["resolution"]
+    assert fam["uphill"]["max_survived"] == 0.0 and fam["uphill"]["largest_survived"] == 0.0
     assert all(x["success_rate"] == 0.0 for x in r["rough"])
+    md = rb.to_markdown(r)
+    assert "12.0 cm (after a fall)" in md
+
+
+def test_a_walker_that_survives_everything_is_reported_as_or_more(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True} for _ in scenarios])
+    r = rb.run_suite(suite=rb.Suite(grid_points=8, refine_steps=2))
+    assert all(f["max_survived"] == f["searched_up_to"] and f["first_fall"] is None for f in r["families"])
     assert "(or more)" in rb.to_markdown(r)
 
 

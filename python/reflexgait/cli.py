@@ -232,8 +232,9 @@ def build_parser() -> argparse.ArgumentParser:
         "robustness",
         help="run the standard robustness suite on a parameter set",
         description=(
-            "Find, by bisection, the largest step up/down, slope up/down and forward/backward push\n"
-            "survived, and the success rate on rough ground over seeded profiles. Writes\n"
+            "Scan step up/down, slope up/down and forward/backward push magnitudes for the largest\n"
+            "one up to which every magnitude is survived (refined by bisection), and the largest\n"
+            "survived at all; and the success rate on rough ground over seeded profiles. Writes\n"
             "robustness.csv, robustness.md and robustness.png (docs/scenarios.md)."
         ),
         epilog="Example:\n  reflexgait robustness --params opt-1.3 --out runs/robust13",

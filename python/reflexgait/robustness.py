@@ -1,11 +1,13 @@
 """The standard robustness suite: largest disturbance survived per family, and rough-ground success.
 
 Families (docs/scenarios.md): a single step up or down at ``at_x``, a slope up or down starting at
-``at_x``, a forward or backward push on the trunk at ``at_t``. For each, the largest magnitude that
-the walker survives (walks the whole ``duration``) is found by bisection, assuming survival falls
-off monotonically with magnitude. Rough ground is scored as the success rate over ``seeds``
-generated profiles at each amplitude. Every round of the search is one parallel batch in the Rust
-core, and every scenario is seeded, so the suite is deterministic.
+``at_x``, a forward or backward push on the trunk at ``at_t``. For each: the largest magnitude up
+to which the walker survives (walks the whole ``duration``) every magnitude tried, from a scan of
+``grid_points`` magnitudes refined by bisection inside the cell of the first fall, and the largest
+magnitude survived anywhere on the grid (survival is not monotone: a larger step can land better).
+Rough ground is scored as the success rate over ``seeds`` generated profiles at each amplitude. The
+scan and every refinement round are one parallel batch each in the Rust core, and every scenario
+is seeded, so the suite is deterministic.
 """
 
 from __future__ import annotations
@@ -67,7 +69,8 @@ class Suite:
     at_x: float = 5.0
     at_t: float = 5.0
     push_duration: float = 0.2
-    bisection_steps: int = 8
+    grid_points: int = 40
+    refine_steps: int = 4
     rough_levels: Sequence[float] = (0.01, 0.02, 0.03, 0.04)
     rough_segment: float = 0.5
     seeds: int = 10
@@ -101,40 +104,62 @@ def run_suite(
     """Run the standard suite.
 
     Returns:
-        ``{"families": [{"family", "unit", "max_survived", "searched_up_to", "nominal_walks"}],
+        ``{"families": [{"family", "unit", "max_survived" (every magnitude up to it survived),
+        "first_fall", "largest_survived" (anywhere on the grid), "searched_up_to", "grid_step",
+        "resolution"}],
         "rough": [{"amplitude", "success_rate", "successes", "seeds"}], "settings": {...}}``.
     """
     s = suite or Suite()
     say = progress or (lambda msg: None)
     nominal = _walks(controller, params, [("nominal", "format = 1\n")], s, model, threads)[0]
 
-    # bisection on all families at once: one batch per round
-    lo = {f.name: 0.0 for f in s.families}
-    hi = {f.name: f.max_magnitude for f in s.families}
-    top = _walks(controller, params, [(f.name, f.make(f.max_magnitude, s)) for f in s.families], s, model, threads)
-    done = {f.name: bool(r["walked"]) for f, r in zip(s.families, top)}
-    for f, ok in done.items():
-        if ok:
-            lo[f] = hi[f]
-    if not nominal["walked"]:
-        done = {f.name: True for f in s.families}
-        lo = {f.name: math.nan for f in s.families}
-    for k in range(s.bisection_steps):
-        active = [f for f in s.families if not done[f.name]]
+    # Survival is not monotone in the magnitude: a walker can fall at 10 cm and survive 12 cm (its
+    # step timing lands differently on the edge). So every family is first scanned on a grid, all
+    # families in one batch; the tolerance is the largest magnitude below which every grid point
+    # survives, refined by bisection inside the grid cell of the first fall.
+    n = s.grid_points
+    if nominal["walked"]:
+        grid = _walks(controller, params, [(f.name, f.make(f.max_magnitude * (i + 1) / n, s)) for f in s.families for i in range(n)], s, model, threads)
+    else:
+        grid = [{"walked": False}] * (n * len(s.families))
+    say("grid scan done")
+    lo: dict[str, float] = {}
+    hi: dict[str, float | None] = {}
+    largest: dict[str, float] = {}
+    for j, f in enumerate(s.families):
+        ok = [bool(r["walked"]) for r in grid[j * n : (j + 1) * n]]
+        step = f.max_magnitude / n
+        first = next((i for i, w in enumerate(ok) if not w), None)
+        lo[f.name] = step * first if first is not None else f.max_magnitude
+        hi[f.name] = step * (first + 1) if first is not None else None
+        largest[f.name] = max((step * (i + 1) for i, w in enumerate(ok) if w), default=0.0)
+    for k in range(s.refine_steps):
+        active = [f for f in s.families if hi[f.name] is not None and nominal["walked"]]
         if not active:
             break
-        mids = {f.name: 0.5 * (lo[f.name] + hi[f.name]) for f in active}
+        mids = {f.name: 0.5 * (lo[f.name] + hi[f.name]) for f in active}  # type: ignore[operator]
         res = _walks(controller, params, [(f.name, f.make(mids[f.name], s)) for f in active], s, model, threads)
         for f, r in zip(active, res):
             if r["walked"]:
                 lo[f.name] = mids[f.name]
             else:
                 hi[f.name] = mids[f.name]
-        say(f"bisection round {k + 1}/{s.bisection_steps}")
-    families = [
-        {"family": f.name, "unit": f.unit, "max_survived": lo[f.name], "searched_up_to": f.max_magnitude, "resolution": f.max_magnitude / 2**s.bisection_steps}
-        for f in s.families
-    ]
+        say(f"refinement round {k + 1}/{s.refine_steps}")
+    families = []
+    for f in s.families:
+        v = lo[f.name] if nominal["walked"] else math.nan
+        families.append(
+            {
+                "family": f.name,
+                "unit": f.unit,
+                "max_survived": v,
+                "first_fall": hi[f.name] if nominal["walked"] else math.nan,
+                "largest_survived": max(largest[f.name], v) if nominal["walked"] else math.nan,
+                "searched_up_to": f.max_magnitude,
+                "grid_step": f.max_magnitude / n,
+                "resolution": f.max_magnitude / n / 2**s.refine_steps,
+            }
+        )
 
     # rough ground: every level x seed in one batch
     x1 = s.at_x + 2.0 * s.duration  # beyond where the walker can get
@@ -157,7 +182,8 @@ def run_suite(
             "at_x": s.at_x,
             "at_t": s.at_t,
             "push_duration": s.push_duration,
-            "bisection_steps": s.bisection_steps,
+            "grid_points": s.grid_points,
+            "refine_steps": s.refine_steps,
             "rough_segment": s.rough_segment,
             "seeds": s.seeds,
         },
@@ -169,42 +195,46 @@ def to_markdown(result: dict[str, Any]) -> str:
     lines = [
         f"Controller `{result['controller']}`, parameters `{result['params'] or 'default'}`; nominal walk: {'yes' if result['nominal_walks'] else 'NO'}.",
         "",
-        "| family | largest survived | searched up to | resolution |",
-        "|---|---|---|---|",
+        "| family | survives every magnitude up to | largest survived | searched up to | resolution |",
+        "|---|---|---|---|---|",
     ]
     for f in result["families"]:
         v = f["max_survived"]
-        shown = "-" if isinstance(v, float) and math.isnan(v) else _fmt(v, f["unit"])
+        nan = isinstance(v, float) and math.isnan(v)
+        shown = "-" if nan else _fmt(v, f["unit"])
         more = " (or more)" if v == f["searched_up_to"] else ""
-        lines.append(f"| {f['family']} | {shown}{more} | {_fmt(f['searched_up_to'], f['unit'])} | {_fmt(f['resolution'], f['unit'])} |")
+        big = "-" if nan else _fmt(f["largest_survived"], f["unit"])
+        island = " (after a fall)" if not nan and f["largest_survived"] > v else ""
+        lines.append(f"| {f['family']} | {shown}{more} | {big}{island} | {_fmt(f['searched_up_to'], f['unit'])} | {_fmt(f['resolution'], f['unit'], 2)} |")
     lines += ["", "| rough ground amplitude | success rate |", "|---|---|"]
     for r in result["rough"]:
         lines.append(f"| +-{r['amplitude'] * 100:.0f} cm | {r['successes']}/{r['seeds']} ({100 * r['success_rate']:.0f} %) |")
     return "\n".join(lines) + "\n"
 
 
-def _fmt(v: float, unit: str) -> str:
+def _fmt(v: float, unit: str, digits: int = 1) -> str:
     if unit == "m":
-        return f"{v * 100:.1f} cm"
+        return f"{v * 100:.{digits}f} cm"
     if unit == "grade":
-        return f"{v * 100:.1f} %"
-    return f"{v:.0f} N"
+        return f"{v * 100:.{digits}f} %"
+    return f"{v:.{max(0, digits - 1)}f} N"
 
 
 def to_csv(result: dict[str, Any]) -> str:
     """One row per family and per rough level."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["kind", "name", "value", "unit", "searched_up_to", "successes", "seeds"])
+    w.writerow(["kind", "name", "value", "unit", "searched_up_to", "successes", "seeds", "largest_survived"])
     for f in result["families"]:
-        w.writerow(["family", f["family"], f"{f['max_survived']:.6g}", f["unit"], f["searched_up_to"], "", ""])
+        w.writerow(["family", f["family"], f"{f['max_survived']:.6g}", f["unit"], f["searched_up_to"], "", "", f"{f['largest_survived']:.6g}"])
     for r in result["rough"]:
-        w.writerow(["rough", f"amplitude {r['amplitude']}", f"{r['success_rate']:.6g}", "success_rate", "", r["successes"], r["seeds"]])
+        w.writerow(["rough", f"amplitude {r['amplitude']}", f"{r['success_rate']:.6g}", "success_rate", "", r["successes"], r["seeds"], ""])
     return buf.getvalue()
 
 
 def plot(result: dict[str, Any], png: Path) -> None:
-    """Bars of the largest survived magnitude (as a fraction of the searched range) and the rough-ground curve."""
+    """Bars of the tolerated magnitude (as a fraction of the searched range) with the largest survived
+    marked, and the rough-ground curve."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -213,11 +243,14 @@ def plot(result: dict[str, Any], png: Path) -> None:
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=100)
     fam = result["families"]
     vals = [0.0 if math.isnan(f["max_survived"]) else f["max_survived"] / f["searched_up_to"] for f in fam]
-    a.barh([f["family"] for f in fam], vals, color="tab:blue")
+    a.barh([f["family"] for f in fam], vals, color="tab:blue", label="survives every magnitude up to")
+    big = [0.0 if math.isnan(f["largest_survived"]) else f["largest_survived"] / f["searched_up_to"] for f in fam]
+    a.plot(big, range(len(fam)), "k|", markersize=14, label="largest survived")
+    a.legend(loc="lower right", fontsize=7)
     for i, f in enumerate(fam):
         a.text(vals[i] + 0.01, i, _fmt(f["max_survived"], f["unit"]) if not math.isnan(f["max_survived"]) else "-", va="center", fontsize=8)
     a.set_xlim(0, 1.25)
-    a.set_xlabel("largest survived / searched range")
+    a.set_xlabel("magnitude / searched range")
     a.invert_yaxis()
     r = result["rough"]
     b.plot([x["amplitude"] * 100 for x in r], [100 * x["success_rate"] for x in r], "o-")
