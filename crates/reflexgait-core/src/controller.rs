@@ -733,7 +733,8 @@ impl ControllerData {
                         u += t.scale * self.eval(&t.kind, &g);
                     }
                 }
-                stim[side][m] = u.clamp(self.s_min, self.s_max);
+                // f64::clamp without its per-call bounds assertion (s_min <= s_max is checked at load)
+                stim[side][m] = if u < self.s_min { self.s_min } else if u > self.s_max { self.s_max } else { u };
             }
         }
     }
