@@ -733,8 +733,7 @@ impl ControllerData {
                         u += t.scale * self.eval(&t.kind, &g);
                     }
                 }
-                // f64::clamp without its per-call bounds assertion (s_min <= s_max is checked at load)
-                stim[side][m] = if u < self.s_min { self.s_min } else if u > self.s_max { self.s_max } else { u };
+                stim[side][m] = u.clamp(self.s_min, self.s_max);
             }
         }
     }

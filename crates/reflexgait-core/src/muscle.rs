@@ -7,10 +7,7 @@ use crate::model::{MuscleParams, MuscleShared};
 #[inline]
 pub fn force_length(l_ce_norm: f64, sh: &MuscleShared) -> f64 {
     let x = ((l_ce_norm - 1.0) * sh.inv[0]).abs();
-    // a plain comparison instead of f64::max (same result: the floor is never NaN, and a NaN
-    // exponential fails the test and yields the floor as f64::max would)
-    let f = (sh.c * x * x * x).exp();
-    if f > sh.f_l_min { f } else { sh.f_l_min }
+    (sh.c * x * x * x).exp().max(sh.f_l_min)
 }
 
 /// Series elastic force F_SE = F_max (eps/eps_ref)^2 for eps > 0 [N].

@@ -543,14 +543,12 @@ pub fn step(m: &Model, d: &mut Data) {
             // the fiber ODE is the least damped first-order state: it takes `fiber_substeps`
             // explicit sub-steps, re-evaluating the fiber velocity at the step's MTU length
             let mp = &m.muscles[mi];
-            // the floor as a plain comparison: the same result as f64::max for a finite floor
-            let floor = 1e-3 * mp.l_opt;
             let mut l = d.l_ce[side][mi] + h_ce * d.v_ce[side][mi];
             for _ in 1..m.sim.fiber_substeps {
-                l = if l > floor { l } else { floor };
+                l = l.max(1e-3 * mp.l_opt);
                 l += h_ce * muscle::contraction(d.act[side][mi], l, d.l_mtu[side][mi], mp, &m.muscle_shared).v_ce;
             }
-            d.l_ce[side][mi] = if l > floor { l } else { floor };
+            d.l_ce[side][mi] = l.max(1e-3 * m.muscles[mi].l_opt);
         }
     }
 
