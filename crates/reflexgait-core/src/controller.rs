@@ -682,15 +682,8 @@ impl ControllerData {
         for (row, &d) in self.delay_row.iter_mut().zip(&self.delays) {
             *row = if self.head >= d { self.head - d } else { self.head + self.depth - d };
         }
-        if n >= self.depth {
-            // every line has seen its delay: no line is empty any more
-            for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
-                *cur = self.ring[self.delay_row[l.delay]][l.sensor];
-            }
-        } else {
-            for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
-                *cur = if n > l.steps || l.always { self.ring[self.delay_row[l.delay]][l.sensor] } else { f64::NAN };
-            }
+        for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
+            *cur = if n > l.steps || l.always { self.ring[self.delay_row[l.delay]][l.sensor] } else { f64::NAN };
         }
 
         // phase logic (C.4)
