@@ -512,7 +512,6 @@ enum RTerm {
 struct Term {
     kind: RTerm,
     scale: f64,
-    when: When,
 }
 
 /// Gait state of one leg (C.4).
@@ -544,8 +543,9 @@ pub struct ControllerData {
     delay_row: Vec<usize>,
     /// pushes so far
     pub n_pushed: u64,
-    // terms[side][stance as usize][muscle] -> range into `terms`
-    ranges: [[[(u32, u32); 7]; 2]; 2],
+    // [side][stance as usize][trailing as usize][muscle] -> range into `terms`: each range holds
+    // only the terms active in that state, in the rule's order, so a step tests no gate
+    ranges: [[[[(u32, u32); 7]; 2]; 2]; 2],
     terms: Vec<Term>,
     // this step's delayed value of every line, NaN while a line has not yet seen its delay
     cur: Vec<f64>,
@@ -575,12 +575,12 @@ impl ControllerData {
         let stance_line = [line_of(sensor::CONTACT, sp.gait.stance_delay), line_of(sensor::PER_LEG + sensor::CONTACT, sp.gait.stance_delay)];
         let takeoff_line = line_of(sensor::THETA, sp.gait.takeoff_delay);
         let mut terms = Vec::new();
-        let mut ranges = [[[(0u32, 0u32); 7]; 2]; 2];
+        let mut ranges = [[[[(0u32, 0u32); 7]; 2]; 2]; 2];
         for side in 0..2 {
             let own = side * sensor::PER_LEG;
             let other = (1 - side) * sensor::PER_LEG;
             for rule in &sp.rules {
-                let start = terms.len() as u32;
+                let mut compiled = Vec::new();
                 for t in &rule.terms {
                     let kind = match t.kind {
                         TermKind::Constant => RTerm::Constant { v: c.num(t.gain) },
@@ -609,9 +609,22 @@ impl ControllerData {
                         },
                         TermKind::TakeoffLean => RTerm::TakeoffLean { gain: c.num(t.gain), theta_ref: c.num(t.offset) },
                     };
-                    terms.push(Term { kind, scale: t.scale, when: t.when });
+                    compiled.push((Term { kind, scale: t.scale }, t.when));
                 }
-                ranges[side][rule.stance as usize][rule.muscle] = (start, terms.len() as u32);
+                for trailing in [false, true] {
+                    let start = terms.len() as u32;
+                    for (term, when) in &compiled {
+                        let active = match when {
+                            When::Always => true,
+                            When::Trailing => trailing,
+                            When::NotTrailing => !trailing,
+                        };
+                        if active {
+                            terms.push(*term);
+                        }
+                    }
+                    ranges[side][rule.stance as usize][trailing as usize][rule.muscle] = (start, terms.len() as u32);
+                }
             }
         }
         let n_lines = lines.len();
@@ -675,9 +688,21 @@ impl ControllerData {
 
     /// Push this step's sensors, update the gait state, and write the stimulations [side][muscle].
     pub fn step(&mut self, sensors: &[f64; sensor::N], stim: &mut [[f64; 7]; 2]) {
+        *self.push_row() = *sensors;
+        self.evaluate(stim);
+    }
+
+    /// Start a step: the ring row that this step's sensors are written into (in place, so the
+    /// step copies no sensor vector). [`ControllerData::evaluate`] must follow.
+    #[inline]
+    pub fn push_row(&mut self) -> &mut [f64; sensor::N] {
         self.head = if self.head + 1 == self.depth { 0 } else { self.head + 1 };
-        self.ring[self.head] = *sensors;
         self.n_pushed += 1;
+        &mut self.ring[self.head]
+    }
+
+    /// Finish a step begun by [`ControllerData::push_row`]: gait state and stimulations.
+    pub fn evaluate(&mut self, stim: &mut [[f64; 7]; 2]) {
         let n = self.n_pushed as usize;
         for (row, &d) in self.delay_row.iter_mut().zip(&self.delays) {
             *row = if self.head >= d { self.head - d } else { self.head + self.depth - d };
@@ -714,17 +739,10 @@ impl ControllerData {
         for side in 0..2 {
             let g = self.gait[side];
             for m in 0..7 {
-                let (s, e) = self.ranges[side][g.stance as usize][m];
+                let (s, e) = self.ranges[side][g.stance as usize][g.trailing as usize][m];
                 let mut u = 0.0;
                 for t in &self.terms[s as usize..e as usize] {
-                    let active = match t.when {
-                        When::Always => true,
-                        When::Trailing => g.trailing,
-                        When::NotTrailing => !g.trailing,
-                    };
-                    if active {
-                        u += t.scale * self.eval(&t.kind, &g);
-                    }
+                    u += t.scale * self.eval(&t.kind, &g);
                 }
                 stim[side][m] = u.clamp(self.s_min, self.s_max);
             }

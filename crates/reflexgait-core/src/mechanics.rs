@@ -87,25 +87,29 @@ impl Chain {
     /// Add J^T diag(cx, cy) J to a matrix (a Cartesian damper at this point).
     #[inline]
     pub fn add_damping(&self, cx: f64, cy: f64, m: &mut [[f64; NQ]; NQ]) {
-        // the Jacobian has at most 2 + 3 nonzero columns: x, y and the chain's angles
-        let mut idx = [0usize; 5];
-        let mut jx = [0.0; 5];
-        let mut jy = [0.0; 5];
-        idx[0] = 0;
-        jx[0] = 1.0;
-        idx[1] = 1;
-        jy[1] = 1.0;
+        // J = [e_x, e_y, perp(w_k) at the chain's angles]: the x and y columns are unit vectors,
+        // so only the angle columns need products, and each symmetric pair is computed once
+        m[0][0] += cx;
+        m[1][1] += cy;
+        let mut p = [[0.0; 2]; 3];
         for k in 0..self.n {
-            let p = perp(self.w[k]);
-            idx[2 + k] = self.dof[k];
-            jx[2 + k] = p[0];
-            jy[2 + k] = p[1];
+            p[k] = perp(self.w[k]);
+            let d = self.dof[k];
+            let (ax, ay) = (cx * p[k][0], cy * p[k][1]);
+            m[0][d] += ax;
+            m[d][0] += ax;
+            m[1][d] += ay;
+            m[d][1] += ay;
         }
-        let n = 2 + self.n;
-        for a in 0..n {
-            for b in 0..n {
-                m[idx[a]][idx[b]] += cx * jx[a] * jx[b] + cy * jy[a] * jy[b];
+        for k in 0..self.n {
+            let dk = self.dof[k];
+            let (ax, ay) = (cx * p[k][0], cy * p[k][1]);
+            for l in 0..k {
+                let v = ax * p[l][0] + ay * p[l][1];
+                m[dk][self.dof[l]] += v;
+                m[self.dof[l]][dk] += v;
             }
+            m[dk][dk] += ax * p[k][0] + ay * p[k][1];
         }
     }
 }

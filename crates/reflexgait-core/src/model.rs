@@ -124,6 +124,8 @@ pub struct MuscleJoint {
     pub sc_max: (f64, f64),
     /// sin(phi_ref - phi_max) for variable arms, phi_ref for constant arms
     pub len_ref: f64,
+    /// s rho r0, the factor of the length change [m]
+    pub len_gain: f64,
 }
 
 /// One muscle-tendon unit (B.1, B.4).
@@ -457,9 +459,11 @@ fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> 
                 s: if j.bool_or("increases_angle", false)? { -1.0 } else { 1.0 },
                 sc_max: phi_max.sin_cos(),
                 len_ref: 0.0,
+                len_gain: 0.0,
             });
             let last = joints.last_mut().unwrap();
             last.len_ref = if variable { (last.phi_ref - phi_max).sin() } else { last.phi_ref };
+            last.len_gain = last.s * last.rho * last.r0;
             if !j.has("increases_angle") {
                 return Err(j.err("increases_angle", "missing required key (true or false)"));
             }

@@ -91,7 +91,7 @@ pub fn mtu_length_arms(m: &MuscleParams, phi: &[f64; 3], sc: &[(f64, f64); 3], a
         } else {
             (phi[j.joint] - j.len_ref, j.r0)
         };
-        l += j.s * j.rho * j.r0 * d;
+        l += j.len_gain * d;
         arms[i] = r;
     }
     l

@@ -135,8 +135,6 @@ pub struct Data {
     ev: [EventLeg; 2],
     /// HAT COM x at the start [m]
     pub x_com0: f64,
-    /// sensor vector of the last step
-    pub sensors: [f64; sensor::N],
     /// external force on the HAT COM [N] (zero unless a caller sets it)
     pub f_ext_hat: [f64; 2],
     /// Gaussian sensor noise: standard deviation and generator (None: no noise)
@@ -175,7 +173,6 @@ impl Data {
             events: Vec::with_capacity(256),
             ev: [EventLeg::default(); 2],
             x_com0: 0.0,
-            sensors: [0.0; sensor::N],
             f_ext_hat: [0.0; 2],
             noise: None,
             mm: [[0.0; NQ]; NQ],
@@ -354,27 +351,28 @@ pub fn step(m: &Model, d: &mut Data) {
     mechanics::apply_joint_torques(&d.tau_muscle, &mut qf);
 
     // --- sensors, gait state, reflexes (C)
+    let sn = d.ctrl.push_row();
     for side in 0..2 {
         let o = side * sensor::PER_LEG;
         for mi in 0..7 {
-            d.sensors[o + sensor::force(mi)] = d.force[side][mi] / m.muscles[mi].f_max;
-            d.sensors[o + sensor::length(mi)] = d.l_ce[side][mi] / m.muscles[mi].l_opt;
+            sn[o + sensor::force(mi)] = d.force[side][mi] / m.muscles[mi].f_max;
+            sn[o + sensor::length(mi)] = d.l_ce[side][mi] / m.muscles[mi].l_opt;
         }
-        d.sensors[o + sensor::KNEE_ANGLE] = k.phi[side][1];
-        d.sensors[o + sensor::KNEE_VEL] = k.phi_dot[side][1];
-        d.sensors[o + sensor::LOAD] = leg_fy[side] / bw;
-        d.sensors[o + sensor::CONTACT] = if leg_fy[side] > m.controller.spec.gait.contact_threshold { 1.0 } else { 0.0 };
+        sn[o + sensor::KNEE_ANGLE] = k.phi[side][1];
+        sn[o + sensor::KNEE_VEL] = k.phi_dot[side][1];
+        sn[o + sensor::LOAD] = leg_fy[side] / bw;
+        sn[o + sensor::CONTACT] = if leg_fy[side] > m.controller.spec.gait.contact_threshold { 1.0 } else { 0.0 };
     }
-    d.sensors[sensor::THETA] = theta_trunk(&d.q);
-    d.sensors[sensor::THETA_DOT] = -d.v[mechanics::HAT_DOF];
+    sn[sensor::THETA] = theta_trunk(&d.q);
+    sn[sensor::THETA_DOT] = -d.v[mechanics::HAT_DOF];
     if let Some((std, rng)) = d.noise.as_mut() {
         use rand_distr::Distribution;
         let n = rand_distr::Normal::new(0.0, *std).expect("finite std");
-        for x in d.sensors.iter_mut() {
+        for x in sn.iter_mut() {
             *x += n.sample(rng);
         }
     }
-    d.ctrl.step(&d.sensors, &mut d.stim);
+    d.ctrl.evaluate(&mut d.stim);
 
     // --- gait events (debounced actual contact)
     let x_ankle = [k.ankle[0].pos(k.hip)[0], k.ankle[1].pos(k.hip)[0]];
@@ -399,23 +397,26 @@ pub fn step(m: &Model, d: &mut Data) {
         k.com[0].apply(d.f_ext_hat, &mut qf);
     }
 
-    // --- rigid-body step: (M + dt D) v+ = M v + dt Q
+    // --- rigid-body step: (M + dt D) v+ = M v + dt Q, solved for the increment,
+    // (M + dt D) (v+ - v) = dt (Q - D v), which needs no product M v
     mechanics::mass_matrix(m, k, &mut d.mm);
     mechanics::bias_and_gravity(m, k, &d.v, &mut qf);
     let mut rhs0 = [0.0; NQ];
     for i in 0..NQ {
-        let mut s = dt * qf[i];
-        for j in 0..NQ {
-            s += d.mm[i][j] * d.v[j];
-        }
-        rhs0[i] = s;
+        rhs0[i] = dt * qf[i];
     }
     // A unilateral element (contact point, joint limit) whose implicit force would pull instead of
     // push at v+ is switched off and the step solved again: the laws clamp those forces at zero.
     let mut v_new = [0.0; NQ];
     let mut solved = false;
-    for _ in 0..4 {
-        let mut a = d.mm;
+    let mut have = false;
+    for pass in 0..4 {
+        // the dampers are added to M in place; the rare repeat rebuilds M rather than every
+        // step keeping a copy
+        if pass > 0 {
+            mechanics::mass_matrix(m, k, &mut d.mm);
+        }
+        let a = &mut d.mm;
         let mut rhs = rhs0;
         for side in 0..2 {
             for p in 0..2 {
@@ -424,12 +425,10 @@ pub fn step(m: &Model, d: &mut Data) {
                     continue;
                 }
                 let ch = &k.contact[side][p];
-                let mut f = [0.0; NQ];
-                ch.apply(ps.f0, &mut f);
-                for i in 0..NQ {
-                    rhs[i] += dt * f[i];
-                }
-                ch.add_damping(dt * ps.damp[0], dt * ps.damp[1], &mut a);
+                // the point's force at v: the explicit part and the damper at the step's start
+                let f_v = [ps.f0[0] - ps.damp[0] * ps.vel[0], ps.f0[1] - ps.damp[1] * ps.vel[1]];
+                ch.apply([dt * f_v[0], dt * f_v[1]], &mut rhs);
+                ch.add_damping(dt * ps.damp[0], dt * ps.damp[1], a);
             }
             for j in 0..3 {
                 let l = &lims[side][j];
@@ -437,19 +436,23 @@ pub fn step(m: &Model, d: &mut Data) {
                     continue;
                 }
                 let map = joint_map(LEG_DOF[side], j);
+                let tau_v = l.tau0 - l.damp * (map[0].1 * d.v[map[0].0] + map[1].1 * d.v[map[1].0]);
                 for (da, sa) in map {
-                    rhs[da] += dt * sa * l.tau0;
+                    rhs[da] += dt * sa * tau_v;
                     for (db, sb) in map {
                         a[da][db] += dt * l.damp * sa * sb;
                     }
                 }
             }
         }
-        if !mechanics::solve_arrow(&a, &mut rhs) || rhs.iter().any(|x| !x.is_finite()) {
+        if !mechanics::solve_arrow(a, &mut rhs) || rhs.iter().any(|x| !x.is_finite()) {
             break;
         }
-        v_new = rhs;
+        for i in 0..NQ {
+            v_new[i] = d.v[i] + rhs[i];
+        }
         solved = true;
+        have = true;
         let mut changed = false;
         for side in 0..2 {
             for p in 0..2 {
@@ -482,12 +485,11 @@ pub fn step(m: &Model, d: &mut Data) {
         }
         solved = false;
     }
-    if !solved {
-        // fall back to the last consistent solution only if one exists
-        if v_new.iter().all(|x| *x == 0.0) {
-            d.status = Status::Diverged;
-            return;
-        }
+    if !solved && !have {
+        // an active set that still changed falls back to its last solution; no solution at all
+        // is a diverged state
+        d.status = Status::Diverged;
+        return;
     }
     d.v = v_new;
     for i in 0..NQ {

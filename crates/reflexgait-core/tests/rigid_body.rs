@@ -1,7 +1,8 @@
 //! The written-out mass matrix and bias forces equal their generic sums bitwise, and the
 //! structured (arrow) solve of a step's matrix M + dt D agrees with the dense Cholesky solve,
 //! on matrices built the way a step builds them: the mass matrix of random states plus contact
-//! dampers at random points and joint-limit dampers at random joints.
+//! dampers at random points and joint-limit dampers at random joints. A contact damper adds
+//! J^T diag(cx, cy) J, checked against that product built from the point's velocity map.
 
 use rand::{Rng, SeedableRng};
 use reflexgait_core::load;
@@ -136,5 +137,40 @@ fn written_out_bias_forces_are_bitwise_the_chain_sum() {
         mechanics::bias_and_gravity(&m, &k, &v, &mut a);
         mechanics::bias_and_gravity_generic(&m, &k, &v, &mut b);
         assert_eq!(a, b, "q = {:?}, v = {:?}", q, v);
+    }
+}
+
+#[test]
+fn contact_damper_is_jt_c_j() {
+    let m = load(None, "gh2010", None, &[]).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..200 {
+        let mut q = [0.0; NQ];
+        for x in q.iter_mut() {
+            *x = rng.gen_range(-1.5..1.5);
+        }
+        let mut k = Kinematics::default();
+        mechanics::kinematics(&m, &q, &[0.0; NQ], &mut k);
+        let (cx, cy) = (rng.gen_range(0.0..3e3), rng.gen_range(0.0..3e4));
+        for side in 0..2 {
+            for p in 0..2 {
+                let ch = &k.contact[side][p];
+                // column i of J is the point's velocity for the unit generalized velocity e_i
+                let mut jac = [[0.0; 2]; NQ];
+                for (i, col) in jac.iter_mut().enumerate() {
+                    let mut e = [0.0; NQ];
+                    e[i] = 1.0;
+                    *col = ch.vel(&e);
+                }
+                let mut got = [[0.0; NQ]; NQ];
+                ch.add_damping(cx, cy, &mut got);
+                for a in 0..NQ {
+                    for b in 0..NQ {
+                        let want = cx * jac[a][0] * jac[b][0] + cy * jac[a][1] * jac[b][1];
+                        assert!((got[a][b] - want).abs() <= 1e-12 * (cx + cy), "[{}][{}]: {} vs {}", a, b, got[a][b], want);
+                    }
+                }
+            }
+        }
     }
 }
