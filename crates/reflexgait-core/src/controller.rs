@@ -508,6 +508,15 @@ enum RTerm {
     TakeoffLean { gain: f64, theta_ref: f64 },
 }
 
+// one rule's compiled terms in one gait state, and the sum's start: the rule's leading
+// constant terms, folded at compile time
+#[derive(Clone, Copy, Debug, Default)]
+struct TermRange {
+    start: u32,
+    end: u32,
+    u0: f64,
+}
+
 #[derive(Clone, Copy, Debug)]
 struct Term {
     kind: RTerm,
@@ -545,7 +554,7 @@ pub struct ControllerData {
     pub n_pushed: u64,
     // [side][stance as usize][trailing as usize][muscle] -> range into `terms`: each range holds
     // only the terms active in that state, in the rule's order, so a step tests no gate
-    ranges: [[[[(u32, u32); 7]; 2]; 2]; 2],
+    ranges: [[[[TermRange; 7]; 2]; 2]; 2],
     terms: Vec<Term>,
     // this step's delayed value of every line, NaN while a line has not yet seen its delay
     cur: Vec<f64>,
@@ -575,7 +584,7 @@ impl ControllerData {
         let stance_line = [line_of(sensor::CONTACT, sp.gait.stance_delay), line_of(sensor::PER_LEG + sensor::CONTACT, sp.gait.stance_delay)];
         let takeoff_line = line_of(sensor::THETA, sp.gait.takeoff_delay);
         let mut terms = Vec::new();
-        let mut ranges = [[[[(0u32, 0u32); 7]; 2]; 2]; 2];
+        let mut ranges = [[[[TermRange::default(); 7]; 2]; 2]; 2];
         for side in 0..2 {
             let own = side * sensor::PER_LEG;
             let other = (1 - side) * sensor::PER_LEG;
@@ -613,17 +622,23 @@ impl ControllerData {
                 }
                 for trailing in [false, true] {
                     let start = terms.len() as u32;
+                    let mut u0 = 0.0;
                     for (term, when) in &compiled {
                         let active = match when {
                             When::Always => true,
                             When::Trailing => trailing,
                             When::NotTrailing => !trailing,
                         };
-                        if active {
-                            terms.push(*term);
+                        if !active {
+                            continue;
+                        }
+                        // a leading constant starts the sum (the same value the loop would add first)
+                        match term.kind {
+                            RTerm::Constant { v } if terms.len() as u32 == start => u0 += term.scale * v,
+                            _ => terms.push(*term),
                         }
                     }
-                    ranges[side][rule.stance as usize][trailing as usize][rule.muscle] = (start, terms.len() as u32);
+                    ranges[side][rule.stance as usize][trailing as usize][rule.muscle] = TermRange { start, end: terms.len() as u32, u0 };
                 }
             }
         }
@@ -707,8 +722,16 @@ impl ControllerData {
         for (row, &d) in self.delay_row.iter_mut().zip(&self.delays) {
             *row = if self.head >= d { self.head - d } else { self.head + self.depth - d };
         }
-        for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
-            *cur = if n > l.steps || l.always { self.ring[self.delay_row[l.delay]][l.sensor] } else { f64::NAN };
+        // once the ring is full (after the longest delay) every line has a value
+        let warm = n >= self.depth;
+        if warm {
+            for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
+                *cur = self.ring[self.delay_row[l.delay]][l.sensor];
+            }
+        } else {
+            for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
+                *cur = if n > l.steps || l.always { self.ring[self.delay_row[l.delay]][l.sensor] } else { f64::NAN };
+            }
         }
 
         // phase logic (C.4)
@@ -735,14 +758,23 @@ impl ControllerData {
         self.gait[0].trailing = both && a > b;
         self.gait[1].trailing = both && b > a;
 
-        // reflex laws (C.3)
+        if warm {
+            self.reflexes::<true>(stim);
+        } else {
+            self.reflexes::<false>(stim);
+        }
+    }
+
+    // reflex laws (C.3); WARM: every line has a value, so no read needs the empty-line test
+    #[inline]
+    fn reflexes<const WARM: bool>(&self, stim: &mut [[f64; 7]; 2]) {
         for side in 0..2 {
             let g = self.gait[side];
             for m in 0..7 {
-                let (s, e) = self.ranges[side][g.stance as usize][g.trailing as usize][m];
-                let mut u = 0.0;
-                for t in &self.terms[s as usize..e as usize] {
-                    u += t.scale * self.eval(&t.kind, &g);
+                let r = &self.ranges[side][g.stance as usize][g.trailing as usize][m];
+                let mut u = r.u0;
+                for t in &self.terms[r.start as usize..r.end as usize] {
+                    u += t.scale * self.eval::<WARM>(&t.kind, &g);
                 }
                 stim[side][m] = u.clamp(self.s_min, self.s_max);
             }
@@ -750,10 +782,10 @@ impl ControllerData {
     }
 
     #[inline]
-    fn eval(&self, k: &RTerm, g: &LegGait) -> f64 {
+    fn eval<const WARM: bool>(&self, k: &RTerm, g: &LegGait) -> f64 {
         let get = |i: usize| -> Option<f64> {
             let x = self.cur[i];
-            if x.is_nan() { None } else { Some(x) }
+            if !WARM && x.is_nan() { None } else { Some(x) }
         };
         match *k {
             RTerm::Constant { v } => v,
