@@ -369,46 +369,48 @@ pub fn solve_spd(a: &mut [[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
 
 type M3 = [[f64; 3]; 3];
 
-/// Lower Cholesky factor of a 3x3 block (lower triangle read) and the reciprocals of its
-/// diagonal; None when the block is not positive definite.
+/// LDL^T factor of a symmetric 3x3 block (lower triangle read): the unit lower factor's entries
+/// below the diagonal and the reciprocals of D; None when the block is not positive definite
+/// (a pivot not > 0). No square roots: the factorization is on the step's critical path, and a
+/// division is shorter than a square root and a division.
 #[inline(always)]
-fn chol3(a: &M3) -> Option<(M3, [f64; 3])> {
+fn ldl3(a: &M3) -> Option<(M3, [f64; 3])> {
     let d0 = a[0][0];
     if !(d0 > 0.0) {
         return None;
     }
-    let r0 = 1.0 / d0.sqrt();
-    let l10 = a[1][0] * r0;
-    let l20 = a[2][0] * r0;
-    let d1 = a[1][1] - l10 * l10;
+    let i0 = 1.0 / d0;
+    let l10 = a[1][0] * i0;
+    let l20 = a[2][0] * i0;
+    let d1 = a[1][1] - l10 * a[1][0];
     if !(d1 > 0.0) {
         return None;
     }
-    let r1 = 1.0 / d1.sqrt();
-    let l21 = (a[2][1] - l20 * l10) * r1;
-    let d2 = a[2][2] - l20 * l20 - l21 * l21;
+    let i1 = 1.0 / d1;
+    let e21 = a[2][1] - l20 * a[1][0];
+    let l21 = e21 * i1;
+    let d2 = a[2][2] - l20 * a[2][0] - l21 * e21;
     if !(d2 > 0.0) {
         return None;
     }
-    let r2 = 1.0 / d2.sqrt();
-    Some(([[0.0; 3], [l10, 0.0, 0.0], [l20, l21, 0.0]], [r0, r1, r2]))
+    Some(([[0.0; 3], [l10, 0.0, 0.0], [l20, l21, 0.0]], [i0, i1, 1.0 / d2]))
 }
 
-/// Solve L y = b for a factor of [`chol3`].
+/// Solve L y = b for the unit lower factor of [`ldl3`].
 #[inline(always)]
-fn fwd3(l: &M3, r: &[f64; 3], b: [f64; 3]) -> [f64; 3] {
-    let y0 = b[0] * r[0];
-    let y1 = (b[1] - l[1][0] * y0) * r[1];
-    let y2 = (b[2] - l[2][0] * y0 - l[2][1] * y1) * r[2];
+fn fwd3(l: &M3, b: [f64; 3]) -> [f64; 3] {
+    let y0 = b[0];
+    let y1 = b[1] - l[1][0] * y0;
+    let y2 = b[2] - l[2][0] * y0 - l[2][1] * y1;
     [y0, y1, y2]
 }
 
-/// Solve L^T x = y for a factor of [`chol3`].
+/// Solve L^T x = y for the unit lower factor of [`ldl3`].
 #[inline(always)]
-fn bwd3(l: &M3, r: &[f64; 3], y: [f64; 3]) -> [f64; 3] {
-    let x2 = y[2] * r[2];
-    let x1 = (y[1] - l[2][1] * x2) * r[1];
-    let x0 = (y[0] - l[1][0] * x1 - l[2][0] * x2) * r[0];
+fn bwd3(l: &M3, y: [f64; 3]) -> [f64; 3] {
+    let x2 = y[2];
+    let x1 = y[1] - l[2][1] * x2;
+    let x0 = y[0] - l[1][0] * x1 - l[2][0] * x2;
     [x0, x1, x2]
 }
 
@@ -434,52 +436,70 @@ pub fn solve_arrow(a: &[[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
         let mut m = *a;
         return solve_spd(&mut m, b);
     }
-    let (fl, rl) = match chol3(&block(a, l0, l0)) {
+    let (fl, il) = match ldl3(&block(a, l0, l0)) {
         Some(f) => f,
         None => return false,
     };
-    let (fr, rr) = match chol3(&block(a, r0, r0)) {
+    let (fr, ir) = match ldl3(&block(a, r0, r0)) {
         Some(f) => f,
         None => return false,
     };
-    // W = A_HL L^-T, row by row (each row of A_HL solved against the leg's factor)
+    // U = A_HL L^-T row by row (each row of A_HL solved against the leg's unit factor) and
+    // V = U D^-1; the Schur complement is S = A_HH - V U^T
     let ahl = block(a, h0, l0);
     let ahr = block(a, h0, r0);
-    let wl = [fwd3(&fl, &rl, ahl[0]), fwd3(&fl, &rl, ahl[1]), fwd3(&fl, &rl, ahl[2])];
-    let wr = [fwd3(&fr, &rr, ahr[0]), fwd3(&fr, &rr, ahr[1]), fwd3(&fr, &rr, ahr[2])];
+    let ul = [fwd3(&fl, ahl[0]), fwd3(&fl, ahl[1]), fwd3(&fl, ahl[2])];
+    let ur = [fwd3(&fr, ahr[0]), fwd3(&fr, ahr[1]), fwd3(&fr, ahr[2])];
+    let scale = |u: &M3, inv: &[f64; 3]| -> M3 {
+        let mut v = *u;
+        for row in v.iter_mut() {
+            for k in 0..3 {
+                row[k] *= inv[k];
+            }
+        }
+        v
+    };
+    let (vl, vr) = (scale(&ul, &il), scale(&ur, &ir));
     let mut s = block(a, h0, h0);
     for i in 0..3 {
         for j in 0..=i {
             let mut v = s[i][j];
             for k in 0..3 {
-                v -= wl[i][k] * wl[j][k] + wr[i][k] * wr[j][k];
+                v -= vl[i][k] * ul[j][k] + vr[i][k] * ur[j][k];
             }
             s[i][j] = v;
         }
     }
-    let (fh, rh) = match chol3(&s) {
+    let (fh, ih) = match ldl3(&s) {
         Some(f) => f,
         None => return false,
     };
-    let yl = fwd3(&fl, &rl, [b[l0], b[l0 + 1], b[l0 + 2]]);
-    let yr = fwd3(&fr, &rr, [b[r0], b[r0 + 1], b[r0 + 2]]);
+    let yl = fwd3(&fl, [b[l0], b[l0 + 1], b[l0 + 2]]);
+    let yr = fwd3(&fr, [b[r0], b[r0 + 1], b[r0 + 2]]);
     let mut bh = [b[h0], b[h0 + 1], b[h0 + 2]];
     for i in 0..3 {
         for k in 0..3 {
-            bh[i] -= wl[i][k] * yl[k] + wr[i][k] * yr[k];
+            bh[i] -= vl[i][k] * yl[k] + vr[i][k] * yr[k];
         }
     }
-    let xh = bwd3(&fh, &rh, fwd3(&fh, &rh, bh));
-    let mut zl = yl;
-    let mut zr = yr;
+    let mut yh = fwd3(&fh, bh);
     for k in 0..3 {
+        yh[k] *= ih[k];
+    }
+    let xh = bwd3(&fh, yh);
+    // legs: x = L^-T (D^-1 y - V^T x_H)
+    let mut zl = [0.0; 3];
+    let mut zr = [0.0; 3];
+    for k in 0..3 {
+        zl[k] = il[k] * yl[k];
+        zr[k] = ir[k] * yr[k];
         for i in 0..3 {
-            zl[k] -= wl[i][k] * xh[i];
-            zr[k] -= wr[i][k] * xh[i];
+            zl[k] -= vl[i][k] * xh[i];
+            zr[k] -= vr[i][k] * xh[i];
         }
     }
-    let xl = bwd3(&fl, &rl, zl);
-    let xr = bwd3(&fr, &rr, zr);
+    let xl = bwd3(&fl, zl);
+    let xr = bwd3(&fr, zr);
     b[h0..h0 + 3].copy_from_slice(&xh);
     b[l0..l0 + 3].copy_from_slice(&xl);
     b[r0..r0 + 3].copy_from_slice(&xr);

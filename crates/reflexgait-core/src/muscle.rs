@@ -13,10 +13,16 @@ pub fn force_length(l_ce_norm: f64, sh: &MuscleShared) -> f64 {
 /// Series elastic force F_SE = F_max (eps/eps_ref)^2 for eps > 0 [N].
 #[inline]
 pub fn series_force(l_se: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
+    m.f_max * series_force_norm(l_se, m, sh)
+}
+
+/// Series elastic force in units of F_max, (eps/eps_ref)^2 for eps > 0.
+#[inline]
+pub fn series_force_norm(l_se: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
     let eps = (l_se - m.l_slack) * m.inv_l_slack;
     if eps > 0.0 {
         let e = eps * sh.inv[1];
-        m.f_max * e * e
+        e * e
     } else {
         0.0
     }
@@ -110,12 +116,15 @@ pub struct MuscleEval {
     pub force: f64,
     /// fiber velocity dl_ce/dt [m/s]
     pub v_ce: f64,
+    /// F_m / F_max, the force sensor's signal
+    pub f_norm: f64,
 }
 
 /// Muscle force and fiber velocity from activation, fiber length and MTU length (B.3, F5).
 #[inline]
 pub fn contraction(act: f64, l_ce: f64, l_mtu: f64, m: &MuscleParams, sh: &MuscleShared) -> MuscleEval {
-    let f_se = series_force(l_mtu - l_ce, m, sh);
+    let f_norm = series_force_norm(l_mtu - l_ce, m, sh);
+    let f_se = m.f_max * f_norm;
     let f_be = buffer_force(l_ce, m, sh);
     let f_pe = parallel_force(l_ce, m, sh);
     let f_l = force_length(l_ce * m.inv_l_opt, sh);
@@ -130,7 +139,7 @@ pub fn contraction(act: f64, l_ce: f64, l_mtu: f64, m: &MuscleParams, sh: &Muscl
     } else {
         inverse_force_velocity(sh.f_v_max, sh)
     };
-    MuscleEval { force: f_se, v_ce: v * m.v_max * m.l_opt }
+    MuscleEval { force: f_se, v_ce: v * m.v_max * m.l_opt, f_norm }
 }
 
 /// Fiber length in static equilibrium (f_V = 1) at activation `act` (F15), by bisection: the

@@ -116,6 +116,8 @@ pub struct Data {
     pub stim: [[f64; 7]; 2],
     /// muscle force [side][muscle] [N]
     pub force: [[f64; 7]; 2],
+    /// muscle force / F_max [side][muscle]
+    pub f_norm: [[f64; 7]; 2],
     /// fiber velocity [side][muscle] [m/s]
     pub v_ce: [[f64; 7]; 2],
     /// MTU length [side][muscle] [m]
@@ -163,6 +165,7 @@ impl Data {
             act: [[m.muscle_shared.act_init; 7]; 2],
             stim: [[m.controller.spec.s_min; 7]; 2],
             force: [[0.0; 7]; 2],
+            f_norm: [[0.0; 7]; 2],
             v_ce: [[0.0; 7]; 2],
             l_mtu: [[0.0; 7]; 2],
             contact: [[ContactPoint { sliding: true, x0: 0.0, force: [0.0; 2] }; 2]; 2],
@@ -245,6 +248,7 @@ impl Data {
             for mi in 0..7 {
                 let ev = muscle::contraction(self.act[side][mi], self.l_ce[side][mi], self.l_mtu[side][mi], &m.muscles[mi], &m.muscle_shared);
                 self.force[side][mi] = ev.force;
+                self.f_norm[side][mi] = ev.f_norm;
             }
         }
     }
@@ -263,12 +267,14 @@ impl Data {
 /// Advance one accepted step of `m.sim.dt`. Sets `d.status` on a fall or divergence.
 pub fn step(m: &Model, d: &mut Data) {
     let dt = m.sim.dt;
-    let bw = m.body_weight();
+    let inv_bw = 1.0 / m.body_weight();
     mechanics::kinematics(m, &d.q, &d.v, &mut d.kin);
     let k = &d.kin;
 
     // --- ground contact (A.4): springs explicit, dampers implicit
     let c = &m.contact;
+    // one division per law and step rather than one per point
+    let (inv_vy, inv_vx) = (1.0 / c.max_relax_speed_y, 1.0 / c.max_relax_speed_x);
     let mut qf = [0.0; NQ];
     let mut leg_fy = [0.0; 2];
     // per point: position, velocity, explicit force, damping (cx, cy); cy = 0 means inactive
@@ -285,11 +291,11 @@ pub fn step(m: &Model, d: &mut Data) {
             if delta <= 0.0 {
                 continue;
             }
-            let fy = c.stiffness_y * delta * (1.0 + (slope * ps.vel[0] - ps.vel[1]) / c.max_relax_speed_y);
+            let fy = c.stiffness_y * delta * (1.0 + (slope * ps.vel[0] - ps.vel[1]) * inv_vy);
             if fy <= 0.0 {
                 continue;
             }
-            let cy = c.stiffness_y * delta / c.max_relax_speed_y;
+            let cy = c.stiffness_y * delta * inv_vy;
             let (fx0, cx) = if cp.sliding {
                 // sliding friction from the normal force applied over the last step: the
                 // explicit estimate at v_n overstates impacts many times over
@@ -298,7 +304,7 @@ pub fn step(m: &Model, d: &mut Data) {
                 (-sgn * c.mu_slide * cp.force[1].max(0.0), 0.0)
             } else {
                 let dx = ps.pos[0] - cp.x0;
-                (-c.stiffness_x * dx, c.stiffness_x * dx.abs() / c.max_relax_speed_x)
+                (-c.stiffness_x * dx, c.stiffness_x * dx.abs() * inv_vx)
             };
             // explicit part k δ + c_y h' ẋ; the -c_y ẏ part is implicit
             ps.f0 = [fx0, c.stiffness_y * delta + cy * slope * ps.vel[0]];
@@ -311,6 +317,7 @@ pub fn step(m: &Model, d: &mut Data) {
 
     // --- soft joint limits (A.3): τ = -k Δφ - (k |Δφ| / ω_max) φ̇ while the bracket is positive
     let lim = &m.limits;
+    let inv_w = 1.0 / lim.max_relax_speed;
     let mut lims = [[LimitStep::default(); 3]; 2];
     for side in 0..2 {
         for j in 0..3 {
@@ -321,10 +328,10 @@ pub fn step(m: &Model, d: &mut Data) {
                 (Some(l), _) if phi < l => phi - l,
                 _ => continue,
             };
-            if 1.0 + dphi.signum() * rate / lim.max_relax_speed <= 0.0 {
+            if 1.0 + dphi.signum() * rate * inv_w <= 0.0 {
                 continue;
             }
-            lims[side][j] = LimitStep { active: true, tau0: -lim.stiffness * dphi, damp: lim.stiffness * dphi.abs() / lim.max_relax_speed };
+            lims[side][j] = LimitStep { active: true, tau0: -lim.stiffness * dphi, damp: lim.stiffness * dphi.abs() * inv_w };
         }
     }
 
@@ -341,6 +348,7 @@ pub fn step(m: &Model, d: &mut Data) {
             let ev = muscle::contraction(d.act[side][mi], d.l_ce[side][mi], l_mtu, mp, sh);
             d.l_mtu[side][mi] = l_mtu;
             d.force[side][mi] = ev.force;
+            d.f_norm[side][mi] = ev.f_norm;
             d.v_ce[side][mi] = ev.v_ce;
             for (jp, r) in mp.joints.iter().zip(arms) {
                 tau[jp.joint] -= jp.s * r * ev.force;
@@ -355,12 +363,12 @@ pub fn step(m: &Model, d: &mut Data) {
     for side in 0..2 {
         let o = side * sensor::PER_LEG;
         for mi in 0..7 {
-            sn[o + sensor::force(mi)] = d.force[side][mi] / m.muscles[mi].f_max;
-            sn[o + sensor::length(mi)] = d.l_ce[side][mi] / m.muscles[mi].l_opt;
+            sn[o + sensor::force(mi)] = d.f_norm[side][mi];
+            sn[o + sensor::length(mi)] = d.l_ce[side][mi] * m.muscles[mi].inv_l_opt;
         }
         sn[o + sensor::KNEE_ANGLE] = k.phi[side][1];
         sn[o + sensor::KNEE_VEL] = k.phi_dot[side][1];
-        sn[o + sensor::LOAD] = leg_fy[side] / bw;
+        sn[o + sensor::LOAD] = leg_fy[side] * inv_bw;
         sn[o + sensor::CONTACT] = if leg_fy[side] > m.controller.spec.gait.contact_threshold { 1.0 } else { 0.0 };
     }
     sn[sensor::THETA] = theta_trunk(&d.q);
