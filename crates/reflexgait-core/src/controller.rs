@@ -556,8 +556,6 @@ pub struct ControllerData {
     // only the terms active in that state, in the rule's order, so a step tests no gate
     ranges: [[[[TermRange; 7]; 2]; 2]; 2],
     terms: Vec<Term>,
-    // this step's delayed value of every line, NaN while a line has not yet seen its delay
-    cur: Vec<f64>,
     stance_line: [usize; 2],
     takeoff_line: usize,
     s_min: f64,
@@ -642,7 +640,6 @@ impl ControllerData {
                 }
             }
         }
-        let n_lines = lines.len();
         let depth = lines.iter().map(|l| l.steps).max().unwrap_or(0) + 1;
         let mut delays: Vec<usize> = lines.iter().map(|l| l.steps).collect();
         delays.sort_unstable();
@@ -662,7 +659,6 @@ impl ControllerData {
             n_pushed: 0,
             ranges,
             terms,
-            cur: vec![f64::NAN; n_lines],
             stance_line,
             takeoff_line,
             s_min: sp.s_min,
@@ -724,15 +720,6 @@ impl ControllerData {
         }
         // once the ring is full (after the longest delay) every line has a value
         let warm = n >= self.depth;
-        if warm {
-            for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
-                *cur = self.ring[self.delay_row[l.delay]][l.sensor];
-            }
-        } else {
-            for (l, cur) in self.lines.iter().zip(self.cur.iter_mut()) {
-                *cur = if n > l.steps || l.always { self.ring[self.delay_row[l.delay]][l.sensor] } else { f64::NAN };
-            }
-        }
 
         // phase logic (C.4)
         let theta_to = self.read(self.takeoff_line);
@@ -783,9 +770,14 @@ impl ControllerData {
 
     #[inline]
     fn eval<const WARM: bool>(&self, k: &RTerm, g: &LegGait) -> f64 {
+        // a term reads its lines straight from the ring: only the lines this state's terms use
         let get = |i: usize| -> Option<f64> {
-            let x = self.cur[i];
-            if !WARM && x.is_nan() { None } else { Some(x) }
+            let l = &self.lines[i];
+            if !WARM && self.n_pushed as usize <= l.steps && !l.always {
+                None
+            } else {
+                Some(self.ring[self.delay_row[l.delay]][l.sensor])
+            }
         };
         match *k {
             RTerm::Constant { v } => v,
