@@ -14,7 +14,7 @@ import argparse
 
 from reflexgait import _core
 
-STEPS = (0.001, 0.0005, 0.00025, 0.000125)
+STEPS = (0.001, 0.000625, 0.0005, 0.00025, 0.000125)
 REFERENCE = 0.00003125
 KEYS = ("mean_speed", "step_length", "stride_time")
 

@@ -4,7 +4,7 @@ from reflexgait import _core
 
 print("| dt | mean speed [m/s] | step length [m] | stride time [s] |")
 print("|---|---|---|---|")
-for dt in (0.001, 0.0005, 0.00025, 0.000125):
+for dt in (0.001, 0.000625, 0.0005, 0.00025, 0.00015625, 0.000125):
     s, _, _ = _core.simulate(None, "gh2010", None, None, 20.0, False, dt, None)
     if s["walked"]:
         print(f"| {dt * 1000:g} ms | {s['mean_speed']:.4f} | {s['step_length']:.4f} | {s['stride_time']:.4f} |")

@@ -286,7 +286,7 @@ def render_html(
                           f"(transient {o.transient:g} s skipped)")],
         ["events", _esc(f"contact where vertical GRF > {100 * o.threshold:g} % BW ({an.body_weight:.1f} N), "
                         f"debounced over {1000 * o.debounce:g} ms; GRF "
-                        + ("raw (1 kHz)" if o.grf_lowpass_hz is None else f"low-passed at {o.grf_lowpass_hz:g} Hz"))],
+                        + ("raw (as recorded)" if o.grf_lowpass_hz is None else f"low-passed at {o.grf_lowpass_hz:g} Hz"))],
     ]
     if inputs.reference is not None:
         info_rows.append(["reference band", _esc(inputs.reference.path)])

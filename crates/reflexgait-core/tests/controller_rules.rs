@@ -15,7 +15,8 @@ const HFL: usize = 6;
 const L: usize = 0;
 const R: usize = 1;
 
-// delays in steps of dt = 0.5 ms (C.1)
+// delays in steps of the tests' dt = 0.5 ms (C.1); the tests fix the step so that they count in
+// whole steps whatever the model's default
 const T_L: usize = 40;
 const T_M: usize = 20;
 const T_S: usize = 10;
@@ -25,7 +26,7 @@ const STANCE_DELAY: usize = 20;
 const FILL: usize = 60;
 
 fn model(ctrl: &str) -> Model {
-    reflexgait_core::load(None, ctrl, Some("paper"), &[]).expect("model loads")
+    reflexgait_core::load(None, ctrl, Some("paper"), &[]).expect("model loads").with_dt(0.0005).expect("0.5 ms divides the delays")
 }
 
 fn ctrl(m: &Model) -> ControllerData {

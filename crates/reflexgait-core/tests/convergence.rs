@@ -1,6 +1,6 @@
 //! The default fixed step is converged: gait measures at dt and dt/4 differ by less than 1 %.
 //! The model's ground and joint-limit dampers are integrated implicitly (sim.rs), which is what
-//! lets the step be 0.5 ms; at 1 ms the gait measures still move by several per cent.
+//! lets the step be 0.625 ms; at 5/6 ms and 1 ms the gait measures move by 2 % and 4 %.
 
 use reflexgait_core::{load, rollout, RolloutOpts};
 

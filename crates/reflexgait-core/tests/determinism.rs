@@ -112,7 +112,7 @@ fn a_cloned_state_continues_identically() {
     }
     assert_same_data(&d, &e);
     // and a step-by-step run is the rollout
-    let r = rollout(&m, &opts(2.0, false));
+    let r = rollout(&m, &opts(4000.0 * m.sim.dt, false));
     assert_same_data(&d, &r.data);
 }
 

@@ -43,7 +43,8 @@ fn stepping_allocates_nothing() {
     d.reserve_events(2.0);
     let before = ALLOCS.load(Ordering::SeqCst);
     WATCHED.with(|w| w.set(true));
-    for _ in 0..4000 {
+    let n = (2.0 / m.sim.dt).round() as usize;
+    for _ in 0..n {
         reflexgait_core::step(&m, &mut d);
     }
     let after = ALLOCS.load(Ordering::SeqCst);
@@ -52,5 +53,5 @@ fn stepping_allocates_nothing() {
     WATCHED.with(|w| w.set(false));
     assert_eq!(ALLOCS.load(Ordering::SeqCst), after + 1, "the probe allocation was not counted");
     assert_eq!(d.status, reflexgait_core::sim::Status::Running);
-    assert_eq!(after - before, 0, "allocations during 4000 steps");
+    assert_eq!(after - before, 0, "allocations during {} steps", n);
 }

@@ -31,5 +31,7 @@ fn trajectory_memory_stays_bounded() {
     let t = o.trajectory.unwrap();
     let bytes: usize = t.columns.iter().map(|c| c.capacity() * 8).sum();
     assert!(bytes < 100_000_000, "{} bytes", bytes);
-    assert_eq!(t.columns[0].len(), 60_001);
+    // a sample every whole number of steps nearest to record_dt: 2 steps of 0.625 ms
+    let every = (0.001 / m.sim.dt).round();
+    assert_eq!(t.columns[0].len(), (60.0 / (every * m.sim.dt)).round() as usize + 1);
 }
