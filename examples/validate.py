@@ -181,7 +181,8 @@ def tables(run: Run, duration: float | None, transient: float, lowpass: float, c
         h = params.get(key)
         human = "–" if h is None else fmt(h[0] * scale, spec) + ("" if h[1] is None else f" ± {fmt(h[1] * scale, spec)}")
         out.append(f"| {label} | {fmt(None if m.get(key) is None else m[key] * scale, spec)} | {human} |")
-    out.append(f"| heel-strike impact peak, raw 800 Hz [BW] | {fmt(m.get('impact_peak_bw'), '.2f')} | – |")
+    fs = 1.0 / float(np.median(np.diff(run.time)))
+    out.append(f"| heel-strike impact peak, raw {fs:.0f} Hz [BW] | {fmt(m.get('impact_peak_bw'), '.2f')} | – |")
     out.append(f"| foot off [% cycle] | {fmt(m.get('foot_off_pct'), '.1f')} | "
                + (fmt(params['foot_off_pct'][0], '.1f') if 'foot_off_pct' in params else "–") + " |")
     cot = m.get("cost_of_transport")

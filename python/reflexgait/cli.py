@@ -581,7 +581,7 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         metavar="HZ",
         type=_positive_number(" [Hz]"),
         default=None,
-        help="output sampling rate (default: every sample, 1000)",
+        help="output sampling rate (default: every recorded sample, 800 at the default step)",
     )
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=_cmd_export)

@@ -30,7 +30,7 @@ fn passive(m: &mut Model) {
 fn rigid(m: &mut Model, angles: [f64; 3]) {
     m.init.angles = [angles; 2];
     m.limits.bounds = angles.map(|a| (Some(a), Some(a)));
-    m.limits.stiffness = 1e4; // Nm/rad: deflections of a few mrad; stable at dt = 0.5 ms
+    m.limits.stiffness = 1e4; // Nm/rad: deflections of a few mrad; stable at the default step
 }
 
 fn kin(m: &Model, d: &Data) -> Kinematics {
