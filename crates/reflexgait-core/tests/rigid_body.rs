@@ -5,7 +5,7 @@
 //! J^T diag(cx, cy) J, checked against that product built from the point's velocity map.
 
 use rand::{Rng, SeedableRng};
-use reflexgait_core::load;
+use reflexgait_core::{load, Model};
 use reflexgait_core::mechanics::{self, joint_map, Kinematics, LEG_DOF, NQ};
 
 fn rel_err(a: &[f64; NQ], b: &[f64; NQ]) -> f64 {
@@ -13,15 +13,20 @@ fn rel_err(a: &[f64; NQ], b: &[f64; NQ]) -> f64 {
     a.iter().zip(b).fold(0.0f64, |s, (x, y)| s.max((x - y).abs())) / scale
 }
 
-fn random_step_matrix(rng: &mut rand_chacha::ChaCha8Rng) -> [[f64; NQ]; NQ] {
-    let m = load(None, "gh2010", None, &[]).unwrap();
+/// A random configuration (every coordinate uniform in [-half, half]) at rest, and its kinematics.
+fn random_kinematics(m: &Model, rng: &mut rand_chacha::ChaCha8Rng, half: f64) -> ([f64; NQ], Kinematics) {
     let mut q = [0.0; NQ];
     for x in q.iter_mut() {
-        *x = rng.gen_range(-1.5..1.5);
+        *x = rng.gen_range(-half..half);
     }
-    let v = [0.0; NQ];
     let mut k = Kinematics::default();
-    mechanics::kinematics(&m, &q, &v, &mut k);
+    mechanics::kinematics(m, &q, &[0.0; NQ], &mut k);
+    (q, k)
+}
+
+fn random_step_matrix(rng: &mut rand_chacha::ChaCha8Rng) -> [[f64; NQ]; NQ] {
+    let m = load(None, "gh2010", None, &[]).unwrap();
+    let (_, k) = random_kinematics(&m, rng, 1.5);
     let mut a = [[0.0; NQ]; NQ];
     mechanics::mass_matrix(&m, &k, &mut a);
     let dt = 5e-4;
@@ -107,12 +112,7 @@ fn written_out_mass_matrix_is_bitwise_the_gram_sum() {
     let m = load(None, "gh2010", None, &[]).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(14);
     for _ in 0..1000 {
-        let mut q = [0.0; NQ];
-        for x in q.iter_mut() {
-            *x = rng.gen_range(-3.0..3.0);
-        }
-        let mut k = Kinematics::default();
-        mechanics::kinematics(&m, &q, &[0.0; NQ], &mut k);
+        let (q, k) = random_kinematics(&m, &mut rng, 3.0);
         let (mut a, mut b) = ([[0.0; NQ]; NQ], [[0.0; NQ]; NQ]);
         mechanics::mass_matrix(&m, &k, &mut a);
         mechanics::mass_matrix_generic(&m, &k, &mut b);
@@ -145,12 +145,7 @@ fn contact_damper_is_jt_c_j() {
     let m = load(None, "gh2010", None, &[]).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     for _ in 0..200 {
-        let mut q = [0.0; NQ];
-        for x in q.iter_mut() {
-            *x = rng.gen_range(-1.5..1.5);
-        }
-        let mut k = Kinematics::default();
-        mechanics::kinematics(&m, &q, &[0.0; NQ], &mut k);
+        let (_, k) = random_kinematics(&m, &mut rng, 1.5);
         let (cx, cy) = (rng.gen_range(0.0..3e3), rng.gen_range(0.0..3e4));
         for side in 0..2 {
             for p in 0..2 {
