@@ -20,6 +20,7 @@ pub static FILES: &[(&str, &str)] = files!(
     "controllers/appendix_d.toml",
     "controllers/params/defaults.toml",
     "controllers/params/gh2010/paper.toml",
+    "controllers/params/gh2010/paper-literal.toml",
     "controllers/params/gh2010/simulink2006.toml",
     "controllers/params/gh2010/paper-gsol2.toml",
     "controllers/params/gh2010/opt-0.9.toml",

@@ -122,8 +122,10 @@ pub struct RuleSpec {
 /// Phase-logic settings (C.4).
 #[derive(Clone, Debug)]
 pub struct GaitSpec {
-    /// stance when the foot's vertical force exceeds this [N]
-    pub contact_threshold: f64,
+    /// a leg in swing enters stance when its vertical ground force exceeds this [BW]
+    pub stance_on: f64,
+    /// a leg in stance leaves it when its vertical ground force falls to this or below [BW]
+    pub stance_off: f64,
     /// delay of the stance flag [s]
     pub stance_delay: f64,
     /// delay of the trunk angle sampled at take-off [s]
@@ -195,8 +197,10 @@ impl ControllerSpec {
         };
 
         let g = r.table("gait")?;
+        let stance_off = g.f64("stance_off_load", Range::closed(0.0, 2.0))?;
         let gait = GaitSpec {
-            contact_threshold: g.f64("contact_threshold", Range::closed(0.0, 1e4))?,
+            stance_on: g.f64("stance_on_load", Range::closed(stance_off, 2.0))?,
+            stance_off,
             stance_delay: delay_of(&g, "stance_delay")?,
             takeoff_delay: delay_of(&g, "takeoff_delay")?,
         };

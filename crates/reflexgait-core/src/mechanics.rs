@@ -75,6 +75,16 @@ impl Chain {
         }
         u
     }
+    /// Row `axis` (0: x, 1: y) of the point's Jacobian, d(velocity[axis])/dv.
+    #[inline]
+    pub fn jac_row(&self, axis: usize) -> [f64; NQ] {
+        let mut r = [0.0; NQ];
+        r[axis] = 1.0;
+        for k in 0..self.n {
+            r[self.dof[k]] += perp(self.w[k])[axis];
+        }
+        r
+    }
     /// Add J^T f to the generalized force.
     #[inline]
     pub fn apply(&self, f: [f64; 2], qf: &mut [f64; NQ]) {

@@ -60,10 +60,18 @@ struct PointStep {
     vel: [f64; 2],
     f0: [f64; 2],
     damp: [f64; 2],
+    // sliding: F_x = -slide * mu_sl * F_y, with F_y the implicit normal force of this step
+    slide: f64,
+    // penetrating (the law applies) and in this pass's active set
+    pen: bool,
+    on: bool,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
 struct LimitStep {
+    // beyond the limit (the law applies)
+    beyond: bool,
+    // in this pass's active set
     active: bool,
     tau0: f64,
     damp: f64,
@@ -90,6 +98,9 @@ struct EventLeg {
     state: bool,
     pending: Option<(f64, f64, f64)>,
 }
+
+/// Most solves of one step's active set; a set still changing then keeps its last solution.
+const MAX_ACTIVE_SET_PASSES: usize = 8;
 
 /// Minimum time a contact change must persist to count as a gait event [s]: filters flicker of a
 /// grazing foot without shifting the event time (the event is dated at the start of the change).
@@ -130,6 +141,8 @@ pub struct Data {
     pub tau_muscle: [[f64; 3]; 2],
     /// controller memory
     pub ctrl: ControllerData,
+    /// foot contact as the stance sensor reports it, with hysteresis [side]
+    pub foot_on: [bool; 2],
     /// run status
     pub status: Status,
     /// gait events so far
@@ -172,6 +185,7 @@ impl Data {
             tau_limit: [[0.0; 3]; 2],
             tau_muscle: [[0.0; 3]; 2],
             ctrl: ControllerData::new(&m.controller, m.sim.dt),
+            foot_on: [false; 2],
             status: Status::Running,
             events: Vec::with_capacity(256),
             ev: [EventLeg::default(); 2],
@@ -236,12 +250,21 @@ impl Data {
         // controller start: contact flags as the feet are now
         let mut s = [0.0; sensor::N];
         for side in 0..2 {
-            let on = (0..2).any(|p| {
+            // the stance foot starts loaded by its springs, so the first step already senses
+            // its load (a zero start force dropped the stance flag for one step at t = 10 ms)
+            let mut load = 0.0;
+            for p in 0..2 {
                 let pos = self.kin.contact[side][p].pos(self.kin.hip);
-                m.terrain.height(pos[0]) - pos[1] > 0.0
-            });
+                let delta = m.terrain.height(pos[0]) - pos[1];
+                if delta > 0.0 {
+                    self.contact[side][p].force = [0.0, m.contact.stiffness_y * delta];
+                    load += m.contact.stiffness_y * delta / m.body_weight();
+                }
+            }
+            let on = load > m.controller.spec.gait.stance_on;
+            self.foot_on[side] = on;
             s[side * sensor::PER_LEG + sensor::CONTACT] = if on { 1.0 } else { 0.0 };
-            self.ev[side].state = on;
+            self.ev[side].state = load > 0.0;
         }
         self.ctrl.reset(&s);
         for side in 0..2 {
@@ -291,17 +314,18 @@ pub fn step(m: &Model, d: &mut Data) {
             if delta <= 0.0 {
                 continue;
             }
-            let fy = c.stiffness_y * delta * (1.0 + (slope * ps.vel[0] - ps.vel[1]) * inv_vy);
-            if fy <= 0.0 {
-                continue;
-            }
+            // every penetrating point enters the implicit solve; whether it pushes is decided
+            // there, at v_{n+1} (the active-set pass below). Deciding from the explicit force at
+            // v_n dropped a point that the implicit damper would have held, so the ball of a
+            // loaded foot alternated between full and zero force on successive steps.
             let cy = c.stiffness_y * delta * inv_vy;
             let (fx0, cx) = if cp.sliding {
-                // sliding friction from the normal force applied over the last step: the
-                // explicit estimate at v_n overstates impacts many times over
+                // sliding friction is mu_sl times the normal force of the same step, solved with
+                // it (below). Taken from the last step's normal force instead, it alternated with
+                // it: a loaded sliding ball got full and zero force on successive steps.
                 // sgn(0) = 0: a point at rest feels no sliding friction
-                let sgn = if ps.vel[0] > 0.0 { 1.0 } else if ps.vel[0] < 0.0 { -1.0 } else { 0.0 };
-                (-sgn * c.mu_slide * cp.force[1].max(0.0), 0.0)
+                ps.slide = if ps.vel[0] > 0.0 { 1.0 } else if ps.vel[0] < 0.0 { -1.0 } else { 0.0 };
+                (0.0, 0.0)
             } else {
                 let dx = ps.pos[0] - cp.x0;
                 (-c.stiffness_x * dx, c.stiffness_x * dx.abs() * inv_vx)
@@ -309,6 +333,8 @@ pub fn step(m: &Model, d: &mut Data) {
             // explicit part k δ + c_y h' ẋ; the -c_y ẏ part is implicit
             ps.f0 = [fx0, c.stiffness_y * delta + cy * slope * ps.vel[0]];
             ps.damp = [cx, cy];
+            ps.pen = true;
+            ps.on = true;
         }
         // leg load and contact as sensed: the forces applied over the last step (the explicit
         // estimate at v_n would overstate impacts many times over)
@@ -322,16 +348,13 @@ pub fn step(m: &Model, d: &mut Data) {
     for side in 0..2 {
         for j in 0..3 {
             let phi = k.phi[side][j];
-            let rate = k.phi_dot[side][j];
             let dphi = match lim.bounds[j] {
                 (_, Some(h)) if phi > h => phi - h,
                 (Some(l), _) if phi < l => phi - l,
                 _ => continue,
             };
-            if 1.0 + dphi.signum() * rate * inv_w <= 0.0 {
-                continue;
-            }
-            lims[side][j] = LimitStep { active: true, tau0: -lim.stiffness * dphi, damp: lim.stiffness * dphi.abs() * inv_w };
+            // whether the limit pushes is decided at v_{n+1} by the active-set pass, as for contact
+            lims[side][j] = LimitStep { beyond: true, active: true, tau0: -lim.stiffness * dphi, damp: lim.stiffness * dphi.abs() * inv_w };
         }
     }
 
@@ -369,7 +392,13 @@ pub fn step(m: &Model, d: &mut Data) {
         sn[o + sensor::KNEE_ANGLE] = k.phi[side][1];
         sn[o + sensor::KNEE_VEL] = k.phi_dot[side][1];
         sn[o + sensor::LOAD] = leg_fy[side] * inv_bw;
-        sn[o + sensor::CONTACT] = if leg_fy[side] > m.controller.spec.gait.contact_threshold { 1.0 } else { 0.0 };
+        // foot contact with hysteresis: touchdown needs more load than lift-off leaves, so a
+        // grazing foot does not toggle the gait state (its flag would reset the stance timer and
+        // swap the trailing leg)
+        let load = leg_fy[side] * inv_bw;
+        let g = &m.controller.spec.gait;
+        d.foot_on[side] = if d.foot_on[side] { load > g.stance_off } else { load > g.stance_on };
+        sn[o + sensor::CONTACT] = if d.foot_on[side] { 1.0 } else { 0.0 };
     }
     sn[sensor::THETA] = theta_trunk(&d.q);
     sn[sensor::THETA_DOT] = -d.v[mechanics::HAT_DOF];
@@ -413,12 +442,16 @@ pub fn step(m: &Model, d: &mut Data) {
     for i in 0..NQ {
         rhs0[i] = dt * qf[i];
     }
-    // A unilateral element (contact point, joint limit) whose implicit force would pull instead of
-    // push at v+ is switched off and the step solved again: the laws clamp those forces at zero.
+    // Active set of the unilateral elements (contact points, joint limits): each law clamps its
+    // force at zero, so an element belongs to the set when its implicit force at v_{n+1} pushes.
+    // Each pass drops the one element that pulls hardest relative to its spring (F / (k delta)
+    // = 1 - rate / v_max, unitless) and adds back every excluded element that would push at the
+    // new solution. Dropping all pulling elements at once dropped a loaded ball together with a
+    // rising heel, and the ball then sank unresisted for a step.
     let mut v_new = [0.0; NQ];
     let mut solved = false;
     let mut have = false;
-    for pass in 0..4 {
+    for pass in 0..MAX_ACTIVE_SET_PASSES {
         // the dampers are added to M in place; the rare repeat rebuilds M rather than every
         // step keeping a copy
         if pass > 0 {
@@ -426,17 +459,32 @@ pub fn step(m: &Model, d: &mut Data) {
         }
         let a = &mut d.mm;
         let mut rhs = rhs0;
+        // sliding points couple F_x to F_y: A + U V^T with one column pair per sliding point
+        let mut n_slide = 0;
+        let mut su = [[0.0; NQ]; 4];
+        let mut sv = [[0.0; NQ]; 4];
         for side in 0..2 {
             for p in 0..2 {
                 let ps = &pts[side][p];
-                if ps.damp[1] == 0.0 {
+                if !ps.on {
                     continue;
                 }
                 let ch = &k.contact[side][p];
                 // the point's force at v: the explicit part and the damper at the step's start
-                let f_v = [ps.f0[0] - ps.damp[0] * ps.vel[0], ps.f0[1] - ps.damp[1] * ps.vel[1]];
-                ch.apply([dt * f_v[0], dt * f_v[1]], &mut rhs);
+                let fy_v = ps.f0[1] - ps.damp[1] * ps.vel[1];
+                let fx_v = if ps.slide != 0.0 { -ps.slide * c.mu_slide * fy_v } else { ps.f0[0] - ps.damp[0] * ps.vel[0] };
+                ch.apply([dt * fx_v, dt * fy_v], &mut rhs);
                 ch.add_damping(dt * ps.damp[0], dt * ps.damp[1], a);
+                if ps.slide != 0.0 {
+                    // d(J_x^T F_x)/dv = -slide mu c_y J_x^T J_y
+                    let jx = ch.jac_row(0);
+                    let g = -dt * ps.slide * c.mu_slide * ps.damp[1];
+                    for i in 0..NQ {
+                        su[n_slide][i] = g * jx[i];
+                    }
+                    sv[n_slide] = ch.jac_row(1);
+                    n_slide += 1;
+                }
             }
             for j in 0..3 {
                 let l = &lims[side][j];
@@ -453,7 +501,7 @@ pub fn step(m: &Model, d: &mut Data) {
                 }
             }
         }
-        if !mechanics::solve_arrow(a, &mut rhs) || rhs.iter().any(|x| !x.is_finite()) {
+        if !mechanics::solve_arrow(a, &mut rhs) || (n_slide > 0 && !woodbury(a, &mut su, &sv, n_slide, &mut rhs)) || rhs.iter().any(|x| !x.is_finite()) {
             break;
         }
         for i in 0..NQ {
@@ -462,31 +510,53 @@ pub fn step(m: &Model, d: &mut Data) {
         solved = true;
         have = true;
         let mut changed = false;
+        // (side, index, is_point) of the hardest-pulling active element and its relative force
+        let mut worst: Option<(usize, usize, bool)> = None;
+        let mut worst_rel = 0.0;
         for side in 0..2 {
             for p in 0..2 {
                 let ps = &mut pts[side][p];
-                if ps.damp[1] == 0.0 {
+                if !ps.pen {
                     continue;
                 }
                 let vn = k.contact[side][p].vel(&v_new);
-                if ps.f0[1] - ps.damp[1] * vn[1] < 0.0 {
-                    ps.damp = [0.0, 0.0];
-                    ps.f0 = [0.0, 0.0];
+                // F_y / (k delta) = 1 - (ydot - slope xdot) / v_max
+                let rel = (ps.f0[1] - ps.damp[1] * vn[1]) / (ps.damp[1] * c.max_relax_speed_y);
+                if ps.on && rel < worst_rel {
+                    worst_rel = rel;
+                    worst = Some((side, p, true));
+                } else if !ps.on && rel > 0.0 {
+                    ps.on = true;
                     changed = true;
                 }
             }
             for j in 0..3 {
                 let l = &mut lims[side][j];
-                if l.active {
-                    let map = joint_map(LEG_DOF[side], j);
-                    let rate = map[0].1 * v_new[map[0].0] + map[1].1 * v_new[map[1].0];
-                    let tau = l.tau0 - l.damp * rate;
-                    if tau * l.tau0 < 0.0 {
-                        l.active = false;
-                        changed = true;
-                    }
+                if !l.beyond {
+                    continue;
+                }
+                let map = joint_map(LEG_DOF[side], j);
+                let rate = map[0].1 * v_new[map[0].0] + map[1].1 * v_new[map[1].0];
+                let rel = (l.tau0 - l.damp * rate) / l.tau0;
+                if l.active && rel < worst_rel {
+                    worst_rel = rel;
+                    worst = Some((side, j, false));
+                } else if !l.active && rel > 0.0 {
+                    l.active = true;
+                    changed = true;
                 }
             }
+        }
+        match worst {
+            Some((side, p, true)) => {
+                pts[side][p].on = false;
+                changed = true;
+            }
+            Some((side, j, false)) => {
+                lims[side][j].active = false;
+                changed = true;
+            }
+            None => {}
         }
         if !changed {
             break;
@@ -522,14 +592,15 @@ pub fn step(m: &Model, d: &mut Data) {
             let cp = &mut d.contact[side][p];
             let vn = k.contact[side][p].vel(&d.v);
             let x_new = ps.pos[0] + dt * vn[0];
-            if ps.damp[1] == 0.0 {
+            if !ps.on {
                 // out of contact: the latch resets to sliding (A.4)
                 cp.force = [0.0, 0.0];
                 cp.sliding = true;
                 cp.x0 = x_new;
                 continue;
             }
-            let f = [ps.f0[0] - ps.damp[0] * vn[0], ps.f0[1] - ps.damp[1] * vn[1]];
+            let fy = ps.f0[1] - ps.damp[1] * vn[1];
+            let f = [if ps.slide != 0.0 { -ps.slide * c.mu_slide * fy } else { ps.f0[0] - ps.damp[0] * vn[0] }, fy];
             cp.force = f;
             if cp.sliding {
                 // the latch closes when the speed falls below v_lim, or when the sliding
@@ -577,6 +648,54 @@ pub fn step(m: &Model, d: &mut Data) {
     } else if theta_trunk(&d.q).abs() > m.sim.trunk_pitch_max {
         d.status = Status::TrunkPitch;
     }
+}
+
+/// Apply the low-rank correction of (A + U V^T) x = b to y = A^-1 b (Woodbury identity):
+/// x = y - Z (I + V^T Z)^-1 V^T y with Z = A^-1 U. `u` holds U's columns and is overwritten by Z.
+/// At most four columns, so the small system is solved by hand (Gaussian elimination with partial
+/// pivoting); a linear-algebra crate would cost more in conversions than the solve itself.
+/// Returns false when the small system is singular.
+fn woodbury(a: &[[f64; NQ]; NQ], u: &mut [[f64; NQ]; 4], v: &[[f64; NQ]; 4], n: usize, y: &mut [f64; NQ]) -> bool {
+    for z in u.iter_mut().take(n) {
+        if !mechanics::solve_arrow(a, z) {
+            return false;
+        }
+    }
+    let dot = |p: &[f64; NQ], q: &[f64; NQ]| -> f64 { p.iter().zip(q).map(|(x, y)| x * y).sum() };
+    let mut s = [[0.0; 5]; 4];
+    for i in 0..n {
+        for j in 0..n {
+            s[i][j] = dot(&v[i], &u[j]) + if i == j { 1.0 } else { 0.0 };
+        }
+        s[i][4] = dot(&v[i], y);
+    }
+    for col in 0..n {
+        let piv = (col..n).max_by(|&p, &q| s[p][col].abs().total_cmp(&s[q][col].abs())).unwrap();
+        if s[piv][col].abs() < 1e-12 {
+            return false;
+        }
+        s.swap(col, piv);
+        for r in col + 1..n {
+            let f = s[r][col] / s[col][col];
+            for cc in col..5 {
+                s[r][cc] -= f * s[col][cc];
+            }
+        }
+    }
+    let mut w = [0.0; 4];
+    for r in (0..n).rev() {
+        let mut x = s[r][4];
+        for cc in r + 1..n {
+            x -= s[r][cc] * w[cc];
+        }
+        w[r] = x / s[r][r];
+    }
+    for j in 0..n {
+        for i in 0..NQ {
+            y[i] -= u[j][i] * w[j];
+        }
+    }
+    true
 }
 
 /// Running integrals for objectives, accumulated once per accepted step.

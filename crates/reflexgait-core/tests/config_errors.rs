@@ -129,7 +129,7 @@ fn out_of_range_values() {
     check(&e, "contact.toml", "mu_slide", &["[0, 10]", "11"]);
     let e = model_err("range-angle", "initial_state.toml", "knee_deg = 175.0         # [GC06] A.5\nhip_deg = 140.0", "knee_deg = 200.0\nhip_deg = 140.0");
     check(&e, "initial_state.toml", "right.knee_deg", &["[30, 190]", "200"]);
-    let e = model_err("range-dt", "simulation.toml", "dt = 0.000625", "dt = 0.02");
+    let e = model_err("range-dt", "simulation.toml", "dt = 0.000125", "dt = 0.02");
     check(&e, "simulation.toml", "dt", &["(0, 0.01]", "0.02"]);
     let e = model_err("range-fv", "muscles.toml", "f_v_max = 1.5 ", "f_v_max = 1.6 ");
     check(&e, "muscles.toml", "shared.f_v_max", &["[1, n = 1.5]"]);
@@ -301,7 +301,7 @@ fn delay_not_a_whole_number_of_steps() {
     let path = s.write("ctrl.toml", &replace_once(ctrl_text(), "t_l = 0.020 ", "t_l = 0.0203 "));
     let c = Controller::load(&path).expect("the file itself is valid");
     let e = Model::load(&ModelSource::Builtin, c).unwrap_err();
-    check(&e, &path, "rule[0].terms[1].delay", &["0.0203", "whole number of time steps", "0.000625"]);
+    check(&e, &path, "rule[0].terms[1].delay", &["0.0203", "whole number of time steps", "0.000125"]);
     // the same through another time step
     let m = reflexgait_core::load(None, "gh2010", Some("paper"), &[]).unwrap();
     let e = m.with_dt(0.0003).unwrap_err();
@@ -311,7 +311,7 @@ fn delay_not_a_whole_number_of_steps() {
     assert!(m.with_dt(0.00025).is_ok());
     // a model time step that does not divide the delays
     let sm = Scratch::model("delay-dt");
-    sm.edit("simulation.toml", "dt = 0.000625", "dt = 0.0007");
+    sm.edit("simulation.toml", "dt = 0.000125", "dt = 0.0007");
     let e = load_dir(sm.dir()).unwrap_err();
     check(&e, "controllers/gh2010.toml", "gait.stance_delay", &["whole number of time steps", "0.0007", "simulation.toml"]);
 }

@@ -292,23 +292,30 @@ fn contact_law_during_walking() {
 }
 
 #[test]
-fn sliding_friction_is_mu_slide_times_the_last_applied_normal_force() {
-    // A.4 gives F_x = -sgn(x') mu_sl F_y. The scheme (docs/integration.md) takes F_y as applied over
-    // the previous step, since the explicit estimate at v_n overstates impacts many times over; the
-    // lag is one step and vanishes with dt (the convergence test covers its effect on the gait).
+fn sliding_friction_is_mu_slide_times_the_same_steps_normal_force() {
+    // A.4 gives F_x = -sgn(x') mu_sl F_y. The scheme solves F_x with the implicit F_y of the same
+    // step (docs/integration.md): the friction applied is exactly mu_sl times the normal force
+    // applied, against the sliding direction at the step's start.
     let m = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
     let c = m.contact.clone();
     let mut d = Data::new(&m);
     let mut n = 0;
     for _ in 0..(3.0 / m.sim.dt) as usize {
         let before = d.contact;
+        let mut k = mechanics::Kinematics::default();
+        mechanics::kinematics(&m, &d.q, &d.v, &mut k);
+        let v0 = d.v;
         step(&m, &mut d);
         for (s, p) in POINTS {
             let cp = &d.contact[s][p];
             if before[s][p].sliding && cp.force[1] > 0.0 {
+                let vx = k.contact[s][p].vel(&v0)[0];
+                if vx == 0.0 {
+                    continue;
+                }
                 n += 1;
-                let expected = c.mu_slide * before[s][p].force[1].max(0.0);
-                assert!((cp.force[0].abs() - expected).abs() <= 1e-9 * (1.0 + expected), "t {}: |F_x| {} vs mu F_y(prev) {}", d.time, cp.force[0].abs(), expected);
+                let expected = -vx.signum() * c.mu_slide * cp.force[1];
+                assert!((cp.force[0] - expected).abs() <= 1e-9 * (1.0 + expected.abs()), "t {}: F_x {} vs -sgn(x') mu F_y {}", d.time, cp.force[0], expected);
             }
         }
     }

@@ -26,7 +26,9 @@ const STANCE_DELAY: usize = 20;
 const FILL: usize = 60;
 
 fn model(ctrl: &str) -> Model {
-    reflexgait_core::load(None, ctrl, Some("paper"), &[]).expect("model loads").with_dt(0.0005).expect("0.5 ms divides the delays")
+    // the equations are checked with Table I's values as printed (k_bw = 1.2)
+    let set = if ctrl == "gh2010" { "paper-literal" } else { "paper" };
+    reflexgait_core::load(None, ctrl, Some(set), &[]).expect("model loads").with_dt(0.0005).expect("0.5 ms divides the delays")
 }
 
 fn ctrl(m: &Model) -> ControllerData {

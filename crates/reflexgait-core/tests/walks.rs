@@ -15,12 +15,24 @@ fn default_parameters_walk_sixty_seconds() {
 }
 
 #[test]
-fn paper_gains_fall_early_as_documented() {
-    // docs/paper-gains.md: with Table I gains the stance ankle collapses in the first stride
+fn paper_gains_walk_sixty_seconds_near_1_3_m_per_s() {
+    // docs/paper-gains.md: Table I with k_bw in the HAT-weight units of Geyer's load sensor walks;
+    // 1.345 m/s and 108.7 steps/min at a 1/64 ms step
     let m = load(None, "gh2010", Some("paper"), &[]).unwrap();
-    let s = rollout(&m, &RolloutOpts { duration: 5.0, record: false, record_dt: 0.001, energy: false }).summary;
+    let s = rollout(&m, &RolloutOpts { duration: 60.0, record: false, record_dt: 0.001, energy: false }).summary;
+    assert!(s.walked, "{:?}", s);
+    assert!((s.mean_speed - 1.3).abs() < 0.1, "{:?}", s);
+    assert!(s.cadence > 101.0 && s.cadence < 119.0, "{:?}", s);
+    assert!(s.stance_fraction > 0.55 && s.stance_fraction < 0.66, "{:?}", s);
+}
+
+#[test]
+fn paper_literal_gains_fall_after_a_few_seconds() {
+    // k_bw = 1.2 per body weight: the trunk drifts forward and the steps shorten until it falls
+    let m = load(None, "gh2010", Some("paper-literal"), &[]).unwrap();
+    let s = rollout(&m, &RolloutOpts { duration: 20.0, record: false, record_dt: 0.001, energy: false }).summary;
     assert!(!s.walked, "{:?}", s);
-    assert!(s.sim_time < 2.0, "{:?}", s);
+    assert!(s.sim_time > 1.5 && s.sim_time < 10.0, "{:?}", s);
 }
 
 #[test]
@@ -31,7 +43,7 @@ fn trajectory_memory_stays_bounded() {
     let t = o.trajectory.unwrap();
     let bytes: usize = t.columns.iter().map(|c| c.capacity() * 8).sum();
     assert!(bytes < 100_000_000, "{} bytes", bytes);
-    // a sample every whole number of steps nearest to record_dt: 2 steps of 0.625 ms
+    // a sample every whole number of steps nearest to record_dt (8 steps of 0.125 ms)
     let every = (0.001 / m.sim.dt).round();
     assert_eq!(t.columns[0].len(), (60.0 / (every * m.sim.dt)).round() as usize + 1);
 }

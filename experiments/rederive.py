@@ -1,0 +1,222 @@
+"""Re-derive a shipped parameter set from the paper's gains: CMA-ES on human-likeness and robustness.
+
+Each candidate walks `--duration` seconds at the model's default step (recorded, analysed like
+`reflexgait analyze`) and on a few disturbed grounds (survival only). Walkers are scored on:
+
+- human-likeness against the normative data (Bovi et al. 2011, natural speed): 1 - R of hip, knee
+  and ankle angles and of the vertical GRF; cadence outside 101-119 steps/min; stance outside
+  59-66 % of the cycle; a first vertical GRF peak outside 1.0-1.35 BW; a heel-strike transient
+  above 1.6 BW low-passed at 50 Hz or above 3 BW raw; knee hyperextension past 180 deg;
+- the target speed (with a band);
+- robustness: each disturbed walk that falls adds a fixed penalty.
+
+These are bounds and shapes of human walking, not one subject's curve: the R terms reward the
+shape only, and every scalar term is zero inside its physiological band.
+A candidate that falls ranks below every walker, earlier falls lower.
+
+Usage (from the repository root, in the project's environment):
+    python experiments/rederive.py --start paper --speed 1.3 --out runs/rederive13 [--robust]
+The best set is written to OUT/best_params.toml; history and checkpoints to OUT/.
+Needs the human data folder ($REFLEXGAIT_HUMANDATA or ../shared/humandata).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pickle
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import cma
+import numpy as np
+
+import reflexgait
+from reflexgait import _core
+from reflexgait import humandata as hd
+from reflexgait.analysis import IMPACT_WINDOW, AnalysisOptions, analyze, lowpass
+from reflexgait.io import atomic_write_text
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = {
+    "normal": [],
+    "robust": [
+        "scenarios/robust/rough_2cm_s201.toml",
+        "scenarios/robust/rough_2cm_s202.toml",
+        "scenarios/robust/step_up_5cm.toml",
+        "scenarios/robust/step_down_5cm.toml",
+        "scenarios/robust/uphill_5pct.toml",
+        "scenarios/robust/downhill_5pct.toml",
+    ],
+}
+FALL = 1e4
+
+
+def band(x: float, lo: float, hi: float) -> float:
+    if not math.isfinite(x):
+        return 10.0
+    return max(0.0, lo - x, x - hi)
+
+
+class Scorer:
+    def __init__(self, controller: str, start: str, names: list[str], speed: float, duration: float,
+                 scenarios: list[str], cadence: tuple[float, float] = (103.0, 117.0),
+                 stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0) -> None:
+        self.cadence, self.stance, self.fall_weight = cadence, stance, fall_weight
+        self.controller, self.start, self.names = controller, start, names
+        self.speed, self.duration, self.transient = speed, duration, transient
+        self.scen = [(p, (ROOT / p).read_text()) for p in scenarios]
+        ref_path = hd.default_reference_file()
+        if ref_path is None:
+            raise SystemExit("no human data folder (set REFLEXGAIT_HUMANDATA)")
+        self.ref = hd.load_normative(ref_path)
+
+    def walk(self, x: np.ndarray) -> dict:
+        ov = dict(zip(self.names, map(float, x)))
+        r = reflexgait.simulate(self.controller, params=self.start, duration=self.duration, overrides=ov)
+        out = {"walked": bool(r.summary["walked"]), "sim_time": r.summary["sim_time"], "speed": r.summary["mean_speed"]}
+        if not out["walked"]:
+            return out
+        try:
+            an = analyze(r, AnalysisOptions(transient=self.transient))
+        except ValueError:
+            out["walked"] = False
+            return out
+        rr = {row["variable"]: row["r"] for row in hd.compare_kinematics(an, self.ref)}
+        m = an.metrics
+        knee_max = max(float(np.max(r.trajectory[f"phi_knee_{s}"])) for s in "lr")
+        # heel-strike transient as a force plate low-passed at 50 Hz reads it
+        t = r.trajectory["time"]
+        fs = 1.0 / float(np.median(np.diff(t)))
+        bw = 80.0 * 9.81
+        peaks = []
+        for s in "lr":
+            g = lowpass(r.trajectory[f"grf_y_{s}"], fs, 50.0)
+            for a, _ in an.cycles[s]:
+                sel = (t >= a) & (t <= a + IMPACT_WINDOW)
+                if sel.any():
+                    peaks.append(float(g[sel].max()) / bw)
+        out.update(
+            r_hip=rr.get("hip_flexion"), r_knee=rr.get("knee_flexion"), r_ankle=rr.get("ankle_dorsiflexion"),
+            r_grf=rr.get("grf_vertical"), cadence=m.get("cadence"), stance=m.get("stance_fraction"),
+            peak1=m.get("grf_first_peak_bw"), impact_raw=m.get("impact_peak_bw"), impact50=float(np.mean(peaks)) if peaks else None,
+            knee_max_deg=math.degrees(knee_max),
+        )
+        return out
+
+    def cost(self, w: dict, fell: int) -> float:
+        if not w["walked"]:
+            return FALL + 1000.0 * (1.0 - min(w["sim_time"] / self.duration, 1.0))
+        f = lambda k: float(w[k]) if w.get(k) is not None and math.isfinite(float(w[k])) else float("nan")
+        c = 0.0
+        for k, wt in (("r_hip", 10.0), ("r_knee", 10.0), ("r_ankle", 10.0), ("r_grf", 10.0)):
+            v = f(k)
+            c += wt * (1.0 - v if math.isfinite(v) else 2.0)
+        c += 0.2 * band(f("cadence"), *self.cadence)
+        c += 50.0 * band(f("stance"), *self.stance)
+        c += 10.0 * band(f("peak1"), 1.05, 1.3)
+        c += 10.0 * band(f("impact50"), 0.0, 1.5)
+        c += 3.0 * band(f("impact_raw"), 0.0, 2.8)
+        c += 0.5 * band(f("knee_max_deg"), 0.0, 179.0)
+        c += 50.0 * band(f("speed"), self.speed - 0.05, self.speed + 0.05)
+        c += self.fall_weight * fell
+        return c
+
+    def evaluate(self, X: list[np.ndarray], pool: ThreadPoolExecutor) -> tuple[list[float], list[dict]]:
+        walks = list(pool.map(self.walk, X))
+        fells = [0] * len(X)
+        if self.scen:
+            rows = [list(map(float, x)) for x in X]
+            res = _core.evaluate_scenarios(None, self.controller, self.start, self.names, rows, self.scen,
+                                           self.duration, False, None, None)
+            fells = [sum(0 if s["walked"] else 1 for s in group) for group in res]
+        costs = [self.cost(w, f) for w, f in zip(walks, fells)]
+        for w, f in zip(walks, fells):
+            w["disturbed_falls"] = f
+        return costs, walks
+
+
+def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, desc: str, prov: dict) -> str:
+    base = {p["name"]: p["value"] for p in _core.controller_params(controller, start)}
+    vals = dict(base)
+    vals.update(dict(zip(names, map(float, x))))
+    lines = ["# Re-derived from the paper's gains by experiments/rederive.py (human-likeness and robustness).",
+             "format = 1", f'controller = "{controller}"', f'description = "{desc}"', "", "[provenance]"]
+    for k, v in prov.items():
+        lines.append(f"{k} = {json.dumps(v)}")
+    lines += ["", "[values]"]
+    for k in sorted(vals):
+        if any(p["name"] == k and p["free"] for p in _core.controller_params(controller, start)):
+            lines.append(f"{k} = {vals[k]!r}")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--controller", default="gh2010")
+    ap.add_argument("--start", default="paper")
+    ap.add_argument("--speed", type=float, default=1.3)
+    ap.add_argument("--duration", type=float, default=16.0)
+    ap.add_argument("--robust", action="store_true", help="score the disturbed walks too")
+    ap.add_argument("--popsize", type=int, default=12)
+    ap.add_argument("--sigma", type=float, default=0.08, help="initial step, relative to each value")
+    ap.add_argument("--generations", type=int, default=40)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--description", default="")
+    ap.add_argument("--cadence", default="103,117", help="cadence band [steps/min] (inside Bovi's natural mean +- 1 SD)")
+    ap.add_argument("--stance", default="0.60,0.65", help="stance band [fraction of the cycle]")
+    ap.add_argument("--fall-weight", type=float, default=5.0, help="cost of each disturbed walk that falls")
+    ap.add_argument("--out", type=Path, required=True)
+    a = ap.parse_args()
+    a.out.mkdir(parents=True, exist_ok=True)
+    decl = [p for p in _core.controller_params(a.controller, a.start) if p["free"]]
+    names = [p["name"] for p in decl]
+    x0 = np.array([p["value"] for p in decl])
+    lo = np.array([p["min"] for p in decl])
+    hi = np.array([p["max"] for p in decl])
+    scale = np.maximum(np.abs(x0), 0.05)
+    pair = lambda t: tuple(float(v) for v in t.split(","))  # noqa: E731
+    sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS["robust" if a.robust else "normal"],
+                pair(a.cadence), pair(a.stance), a.fall_weight)
+    ck = a.out / "checkpoint.pkl"
+    if ck.exists():
+        es, best, hist = pickle.loads(ck.read_bytes())
+    else:
+        es = cma.CMAEvolutionStrategy(np.zeros(len(names)), a.sigma,
+                                      {"popsize": a.popsize, "seed": a.seed, "verbose": -9,
+                                       "bounds": [list((lo - x0) / scale), list((hi - x0) / scale)]})
+        best, hist = None, []
+        c0, w0 = sc.evaluate([x0], ThreadPoolExecutor(1))
+        best = (c0[0], x0, w0[0])
+        print(f"start: cost {c0[0]:.3f} {w0[0]}", flush=True)
+    t0 = time.time()
+    with ThreadPoolExecutor(2) as pool:
+        while es.countiter < a.generations:
+            U = es.ask()
+            X = [x0 + scale * np.asarray(u) for u in U]
+            costs, walks = sc.evaluate(X, pool)
+            es.tell(U, costs)
+            i = int(np.argmin(costs))
+            if best is None or costs[i] < best[0]:
+                best = (costs[i], X[i], walks[i])
+            hist.append({"gen": es.countiter, "best": best[0], "gen_best": costs[i], "walkers": sum(w["walked"] for w in walks)})
+            ck_tmp = ck.with_suffix(".tmp")
+            ck_tmp.write_bytes(pickle.dumps((es, best, hist)))
+            ck_tmp.replace(ck)
+            b = best[2]
+            print(f"gen {es.countiter:3d} best {best[0]:.3f} gen {costs[i]:.3f} walkers {hist[-1]['walkers']}/{len(X)} "
+                  f"| v {b.get('speed', 0):.3f} cad {b.get('cadence', 0) or 0:.1f} R {b.get('r_hip')}/{b.get('r_knee')}/{b.get('r_ankle')}/{b.get('r_grf')} "
+                  f"imp50 {b.get('impact50')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
+    prov = {"script": "experiments/rederive.py", "start_params": a.start, "speed_target": a.speed, "robust": a.robust,
+            "seed": a.seed, "popsize": a.popsize, "generations": es.countiter, "eval_duration_s": a.duration,
+            "best_cost": round(float(best[0]), 6)}
+    atomic_write_text(a.out / "best_params.toml", params_toml(a.controller, a.start, names, best[1], a.description, prov))
+    atomic_write_text(a.out / "best.json", json.dumps({k: v for k, v in best[2].items()}, indent=1, default=float))
+    print(json.dumps(best[2], default=float), flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
