@@ -1,10 +1,11 @@
-"""Why the paper's gains fall, and the one-parameter change that makes them walk.
+"""The paper's gains under the readings of k_bw and the stance flag: which walk, how fast.
 
-Runs the gh2010 controller from the A.5 initial state with the paper's gains (Table I), then
-with single changes: each reading of an ambiguity in the reference (section F) that can be set from
-the controller file, and a scan of G_SOL. Prints a markdown table (used in docs/paper-gains.md).
+Runs the gh2010 controller from the A.5 initial state with Table I (`paper`, k_bw read per HAT
+weight, and `paper-literal`, k_bw = 1.2 per body weight), a scan of k_bw, the Simulink 2006 gains,
+and the stance flag without its touchdown threshold (F8). Prints the markdown table of
+docs/paper-gains.md.
 
-Usage: python examples/scan_paper_gains.py [--duration 60]
+Usage: python examples/scan_paper_gains.py [--duration 60] [--dt S]
 """
 
 from __future__ import annotations
@@ -13,44 +14,37 @@ import argparse
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 from reflexgait import _core
 
+REPO = Path(__file__).resolve().parents[1]
 
-def run(label: str, params: str | None, overrides: dict[str, float], duration: float) -> dict:
-    s, _, _ = _core.simulate(None, "gh2010", params, overrides, duration, False, None, None)
-    print(f"| {label} | {'yes' if s['walked'] else 'no'} | {s['sim_time']:.2f} | {s['fall_reason'] or '-'} | {s['mean_speed']:.2f} |", flush=True)
-    return s
+
+def row(label: str, controller: str, params: str, overrides: dict[str, float], duration: float, dt: float | None) -> None:
+    s, _, _ = _core.simulate(None, controller, params, overrides, duration, False, None, dt)
+    cad = f"{s['cadence']:.0f}" if s["walked"] else "-"
+    print(f"| {label} | {'yes' if s['walked'] else 'no'} | {s['sim_time']:.2f} | {s['fall_reason'] or '-'} | "
+          f"{s['mean_speed']:.2f} | {cad} |", flush=True)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60.0)
-    d = ap.parse_args().duration
-    print("| variant | walks | time walked [s] | fall | mean speed [m/s] |")
-    print("|---|---|---|---|---|")
-    run("paper (Table I)", "paper", {}, d)
-    run("Simulink 2006 gains (F1)", "simulink2006", {}, d)
-    for kbw in (1.3, 1.5):
-        run(f"k_bw = {kbw} (F4)", "paper", {"k_bw": kbw}, d)
-    run("no take-off lean term (F10 taken to the limit)", "paper", {"k_lean": 0.0}, d)
-    for g in (1.5, 1.8, 2.0, 2.5, 3.0):
-        run(f"G_SOL = {g}", "paper", {"G_SOL": g}, d)
-    # F8: stance from a 0.1 BW load threshold instead of any contact force
-    repo = Path(__file__).resolve().parents[1]
-    text = (repo / "controllers" / "gh2010.toml").read_text().replace("contact_threshold = 0.0", "contact_threshold = 78.48")
+    ap.add_argument("--dt", type=float, default=None, help="time step [s] (default: the model's)")
+    a = ap.parse_args()
+    d, dt = a.duration, a.dt
+    print("| variant | walks | time walked [s] | fall | mean speed [m/s] | cadence [steps/min] |")
+    print("|---|---|---|---|---|---|")
+    row("`paper`: Table I, k_bw = 1.2 per HAT weight (1.794 per BW)", "gh2010", "paper", {}, d, dt)
+    row("`paper-literal`: Table I, k_bw = 1.2 per BW", "gh2010", "paper-literal", {}, d, dt)
+    for kbw in (1.3, 1.4, 1.5, 2.5, 5.0):
+        row(f"Table I, k_bw = {kbw} per BW", "gh2010", "paper", {"k_bw": kbw}, d, dt)
+    row("Simulink 2006 gains (F1)", "gh2010", "simulink2006", {}, d, dt)
+    # F8: the stance flag on any contact force, no touchdown threshold
+    text = (REPO / "controllers" / "gh2010.toml").read_text().replace("stance_on_load = 0.1", "stance_on_load = 0.0")
     with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as f:
         f.write(text)
-    s, _, _ = _core.simulate(None, f.name, str(repo / "controllers/params/gh2010/paper.toml"), None, d, False, None, None)
-    print(f"| stance at load > 0.1 BW (F8) | {'yes' if s['walked'] else 'no'} | {s['sim_time']:.2f} | {s['fall_reason'] or '-'} | {s['mean_speed']:.2f} |")
+    row("`paper`, stance flag on any contact force (F8)", f.name, str(REPO / "controllers/params/gh2010/paper.toml"), {}, d, dt)
     Path(f.name).unlink()
-    # what goes wrong: the stance ankle in the first 0.3 s
-    for label, ov in (("paper", {}), ("G_SOL = 2.0", {"G_SOL": 2.0})):
-        _, tr, _ = _core.simulate(None, "gh2010", "paper", ov, 0.3, True, None, None)
-        a = np.degrees(tr["phi_ankle_l"]).min()
-        f = tr["force_sol_l"].max()
-        print(f"{label}: stance (left) ankle reaches {a:.0f} deg (soft limit 70 deg); peak SOL force {f:.0f} N in 0.3 s")
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ TINY = """
 format = 1
 [controller]
 name = "gh2010"
-params = "paper-gsol2"
+params = "paper"
 [simulation]
 duration = {duration}
 [[objective.term]]
@@ -194,8 +194,8 @@ def test_also_dt_scores_every_candidate_at_each_step(tmp_path: Path) -> None:
     assert cfg.also_dt == [0.00025]
     groups = opt.LocalBackend(cfg).evaluate(["G_SOL"], [[2.0], [2.2]], False)
     assert [len(g) for g in groups] == [2, 2]
-    # 3 s at the model's step (0.625 ms) and at 0.25 ms
-    assert groups[0][0]["n_steps"] == 4800 and groups[0][1]["n_steps"] == 12000
+    # 3 s at the model's step (0.125 ms) and at 0.25 ms
+    assert groups[0][0]["n_steps"] == 24000 and groups[0][1]["n_steps"] == 12000
     p.write_text(text.replace("0.00025", "0.0003"))
     with pytest.raises(_core.ConfigError, match="whole number of time steps"):
         opt.LocalBackend(opt.load_config(p)).evaluate(["G_SOL"], [[2.0]], False)

@@ -711,7 +711,7 @@ class AnalysisOptions:
         max_cycle_deviation: Drop cycles whose duration differs from the median by more
             than this fraction (None keeps all).
         grf_lowpass_hz: Low-pass cutoff [Hz] applied to the GRF before normalization
-            (:func:`lowpass`); None uses the raw force as recorded (800 Hz by default).
+            (:func:`lowpass`); None uses the raw force as recorded (1 kHz by default).
         body_weight: Body weight [N]; None for the model's mass times gravity.
     """
 

@@ -1,7 +1,7 @@
 """Animation of a run: the stick figure with its muscles colored by activation, the ground
 reaction force vectors, the ground profile and a time stamp, as MP4 and GIF.
 
-Frames are sampled from the recorded trajectory (800 Hz) at ``fps`` frames per second of video;
+Frames are sampled from the recorded trajectory (1 kHz) at ``fps`` frames per second of video;
 ``speed`` is simulated seconds per second of video (1 = real time). One matplotlib figure
 (Agg) is reused for all frames: only the artists' data change between frames.
 

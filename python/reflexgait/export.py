@@ -169,7 +169,7 @@ def export_run(source: Run | StrPath | Any, out_dir: StrPath | None = None, rate
         source: A run folder, :class:`~reflexgait.analysis.Run` or SimResult.
         out_dir: Output folder (default: the run folder).
         rate: Output sampling rate [Hz]; the trajectory is decimated to the nearest
-            integer step. None keeps every sample (800 Hz by default).
+            integer step. None keeps every sample (1 kHz by default).
 
     Returns:
         The written files.
