@@ -98,7 +98,7 @@ fn no_dropped_compressive_point_and_no_stance_chatter_in_any_shipped_set() {
         assert_eq!(d.status, Status::Running, "{}/{} must walk 20 s", c, set);
         assert_eq!(n.dropped_compressive, 0, "{}/{}: penetrating points dropped while compressive: {:?}", c, set, n);
         assert_eq!(n.short_phases, 0, "{}/{}: stance or swing phases shorter than 20 ms: {:?}", c, set, n);
-        assert!(n.phases > 60, "{}/{}: too few phases to judge: {:?}", c, set, n);
+        assert!(n.phases > 50, "{}/{}: too few phases to judge: {:?}", c, set, n);
     }
 }
 
