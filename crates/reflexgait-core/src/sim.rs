@@ -522,13 +522,7 @@ pub fn step(m: &Model, d: &mut Data) {
                 let vn = k.contact[side][p].vel(&v_new);
                 // F_y / (k delta) = 1 - (ydot - slope xdot) / v_max
                 let rel = (ps.f0[1] - ps.damp[1] * vn[1]) / (ps.damp[1] * c.max_relax_speed_y);
-                if ps.on && rel < worst_rel {
-                    worst_rel = rel;
-                    worst = Some((side, p, true));
-                } else if !ps.on && rel > 0.0 {
-                    ps.on = true;
-                    changed = true;
-                }
+                changed |= review(&mut ps.on, rel, (side, p, true), &mut worst, &mut worst_rel);
             }
             for j in 0..3 {
                 let l = &mut lims[side][j];
@@ -538,13 +532,7 @@ pub fn step(m: &Model, d: &mut Data) {
                 let map = joint_map(LEG_DOF[side], j);
                 let rate = map[0].1 * v_new[map[0].0] + map[1].1 * v_new[map[1].0];
                 let rel = (l.tau0 - l.damp * rate) / l.tau0;
-                if l.active && rel < worst_rel {
-                    worst_rel = rel;
-                    worst = Some((side, j, false));
-                } else if !l.active && rel > 0.0 {
-                    l.active = true;
-                    changed = true;
-                }
+                changed |= review(&mut l.active, rel, (side, j, false), &mut worst, &mut worst_rel);
             }
         }
         match worst {
@@ -650,12 +638,33 @@ pub fn step(m: &Model, d: &mut Data) {
     }
 }
 
+/// One unilateral element's part in an active-set pass, from its force relative to its spring
+/// `rel`: an active element that pulls harder than any seen so far becomes the one to drop; an
+/// inactive one that would push joins the set (returns true).
+#[inline]
+fn review(on: &mut bool, rel: f64, id: (usize, usize, bool), worst: &mut Option<(usize, usize, bool)>, worst_rel: &mut f64) -> bool {
+    if *on {
+        if rel < *worst_rel {
+            *worst_rel = rel;
+            *worst = Some(id);
+        }
+        false
+    } else if rel > 0.0 {
+        *on = true;
+        true
+    } else {
+        false
+    }
+}
+
 /// Apply the low-rank correction of (A + U V^T) x = b to y = A^-1 b (Woodbury identity):
 /// x = y - Z (I + V^T Z)^-1 V^T y with Z = A^-1 U. `u` holds U's columns and is overwritten by Z.
 /// At most four columns, so the small system is solved by hand (Gaussian elimination with partial
 /// pivoting); a linear-algebra crate would cost more in conversions than the solve itself.
 /// Returns false when the small system is singular.
 fn woodbury(a: &[[f64; NQ]; NQ], u: &mut [[f64; NQ]; 4], v: &[[f64; NQ]; 4], n: usize, y: &mut [f64; NQ]) -> bool {
+    // each column refactors A: only steps with a loaded sliding point come here, a few per
+    // touchdown, so keeping the factor for reuse is not worth a second solve interface
     for z in u.iter_mut().take(n) {
         if !mechanics::solve_arrow(a, z) {
             return false;
