@@ -6,7 +6,10 @@ Each candidate walks `--duration` seconds at the model's default step (recorded,
 - human-likeness against the normative data (Bovi et al. 2011, natural speed): 1 - R of hip, knee
   and ankle angles and of the vertical GRF; cadence outside 101-119 steps/min; stance outside
   59-66 % of the cycle; a first vertical GRF peak outside 1.0-1.35 BW; a heel-strike transient
-  above 1.6 BW low-passed at 50 Hz or above 3 BW raw; knee hyperextension past 180 deg;
+  above 1.6 BW low-passed at 50 Hz or above 3 BW raw; knee hyperextension past 180 deg; the
+  onsets and offsets of SOL, GAS, TA, VAS and GLU more than 8 % of the cycle from the EMG on/off
+  table (warped to the model's foot-off); each R below its target (hip and knee 0.97, ankle 0.92,
+  vertical GRF 0.95) costs extra, so that no one curve is traded away for the others;
 - the target speed (with a band);
 - robustness: each disturbed walk that falls adds a fixed penalty.
 
@@ -28,6 +31,7 @@ import math
 import pickle
 import sys
 import time
+import tomllib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -43,6 +47,21 @@ from reflexgait.io import atomic_write_text
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = {
     "normal": [],
+    "robust-set": [
+        "scenarios/robust/rough_2cm_s201.toml",
+        "scenarios/robust/rough_2cm_s202.toml",
+        "scenarios/robust/rough_2cm_s203.toml",
+        "scenarios/robust/rough_2cm_s204.toml",
+        "scenarios/robust/rough_2cm_s205.toml",
+        "scenarios/robust/step_up_5cm.toml",
+        "scenarios/robust/step_down_5cm.toml",
+        "scenarios/robust/step_up_8cm.toml",
+        "scenarios/robust/step_down_8cm.toml",
+        "scenarios/robust/uphill_5pct.toml",
+        "scenarios/robust/downhill_5pct.toml",
+        "scenarios/robust/uphill_8pct.toml",
+        "scenarios/robust/downhill_8pct.toml",
+    ],
     "robust": [
         "scenarios/robust/rough_2cm_s201.toml",
         "scenarios/robust/rough_2cm_s202.toml",
@@ -53,6 +72,8 @@ SCENARIOS = {
     ],
 }
 FALL = 1e4
+R_TARGETS = {"r_hip": 0.97, "r_knee": 0.97, "r_ankle": 0.92, "r_grf": 0.95}
+EMG_MUSCLES = ("SOL", "GAS", "TA", "VAS", "GLU")
 
 
 def band(x: float, lo: float, hi: float) -> float:
@@ -64,7 +85,8 @@ def band(x: float, lo: float, hi: float) -> float:
 class Scorer:
     def __init__(self, controller: str, start: str, names: list[str], speed: float, duration: float,
                  scenarios: list[str], cadence: tuple[float, float] = (103.0, 117.0),
-                 stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0) -> None:
+                 stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0,
+                 reference: str | None = None, emg_weight: float = 0.3) -> None:
         self.cadence, self.stance, self.fall_weight = cadence, stance, fall_weight
         self.controller, self.start, self.names = controller, start, names
         self.speed, self.duration, self.transient = speed, duration, transient
@@ -72,7 +94,12 @@ class Scorer:
         ref_path = hd.default_reference_file()
         if ref_path is None:
             raise SystemExit("no human data folder (set REFLEXGAIT_HUMANDATA)")
+        if reference is not None:
+            ref_path = ref_path.parent / reference
         self.ref = hd.load_normative(ref_path)
+        onoff = hd.default_onoff_file()
+        self.onoff = hd.load_onoff(onoff) if onoff is not None else None
+        self.emg_weight = emg_weight
 
     def walk(self, x: np.ndarray) -> dict:
         ov = dict(zip(self.names, map(float, x)))
@@ -99,6 +126,13 @@ class Scorer:
                 sel = (t >= a) & (t <= a + IMPACT_WINDOW)
                 if sel.any():
                     peaks.append(float(g[sel].max()) / bw)
+        emg = {}
+        if self.onoff is not None:
+            for row in hd.compare_emg(an, None, self.onoff):
+                if row["muscle"].upper() in EMG_MUSCLES and row["onoff_onset"] is not None:
+                    errs = [abs(v) if v is not None else 50.0 for v in row["onoff_onset"] + row["onoff_offset"]]
+                    emg[row["muscle"].upper()] = max(errs) if errs else 50.0
+        out["emg_err"] = emg
         out.update(
             r_hip=rr.get("hip_flexion"), r_knee=rr.get("knee_flexion"), r_ankle=rr.get("ankle_dorsiflexion"),
             r_grf=rr.get("grf_vertical"), cadence=m.get("cadence"), stance=m.get("stance_fraction"),
@@ -115,11 +149,14 @@ class Scorer:
         for k, wt in (("r_hip", 10.0), ("r_knee", 10.0), ("r_ankle", 10.0), ("r_grf", 10.0)):
             v = f(k)
             c += wt * (1.0 - v if math.isfinite(v) else 2.0)
+            c += 60.0 * max(0.0, R_TARGETS[k] - v) if math.isfinite(v) else 60.0
+        for m in EMG_MUSCLES:
+            c += self.emg_weight * max(0.0, w.get("emg_err", {}).get(m, 50.0) - 8.0)
         c += 0.2 * band(f("cadence"), *self.cadence)
         c += 50.0 * band(f("stance"), *self.stance)
         c += 10.0 * band(f("peak1"), 1.05, 1.3)
-        c += 10.0 * band(f("impact50"), 0.0, 1.5)
-        c += 3.0 * band(f("impact_raw"), 0.0, 2.8)
+        c += 20.0 * band(f("impact50"), 0.0, 1.55)
+        c += 5.0 * band(f("impact_raw"), 0.0, 2.9)
         c += 0.5 * band(f("knee_max_deg"), 0.0, 179.0)
         c += 50.0 * band(f("speed"), self.speed - 0.05, self.speed + 0.05)
         c += self.fall_weight * fell
@@ -139,12 +176,19 @@ class Scorer:
         return costs, walks
 
 
+def step_of(controller: str, params: str) -> float:
+    _, _, text = _core.simulate(None, controller, params, None, 1e-3, False, None)
+    return float(tomllib.loads(text)["run"]["dt"])
+
+
 def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, desc: str, prov: dict) -> str:
     base = {p["name"]: p["value"] for p in _core.controller_params(controller, start)}
     vals = dict(base)
     vals.update(dict(zip(names, map(float, x))))
     lines = ["# Re-derived from the paper's gains by experiments/rederive.py (human-likeness and robustness).",
-             "format = 1", f'controller = "{controller}"', f'description = "{desc}"', "", "[provenance]"]
+             "format = 1", f'controller = "{controller}"', f'description = "{desc}"',
+             "# the step the set was found at; --params brings it along (--dt overrides it)",
+             f"dt = {step_of(controller, start)!r}", "", "[provenance]"]
     for k, v in prov.items():
         lines.append(f"{k} = {json.dumps(v)}")
     lines += ["", "[values]"]
@@ -160,7 +204,10 @@ def main() -> None:
     ap.add_argument("--start", default="paper")
     ap.add_argument("--speed", type=float, default=1.3)
     ap.add_argument("--duration", type=float, default=16.0)
-    ap.add_argument("--robust", action="store_true", help="score the disturbed walks too")
+    ap.add_argument("--robust", action="store_true", help="score the six disturbed walks too")
+    ap.add_argument("--scenarios", choices=sorted(SCENARIOS), help="disturbed walks to score (overrides --robust)")
+    ap.add_argument("--reference", help="normative data file in the human data folder (default: Bovi natural speed)")
+    ap.add_argument("--emg-weight", type=float, default=0.3, help="cost per % cycle of EMG timing error beyond 8 %")
     ap.add_argument("--popsize", type=int, default=12)
     ap.add_argument("--sigma", type=float, default=0.08, help="initial step, relative to each value")
     ap.add_argument("--generations", type=int, default=40)
@@ -179,8 +226,9 @@ def main() -> None:
     hi = np.array([p["max"] for p in decl])
     scale = np.maximum(np.abs(x0), 0.05)
     pair = lambda t: tuple(float(v) for v in t.split(","))  # noqa: E731
-    sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS["robust" if a.robust else "normal"],
-                pair(a.cadence), pair(a.stance), a.fall_weight)
+    scen = a.scenarios or ("robust" if a.robust else "normal")
+    sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS[scen],
+                pair(a.cadence), pair(a.stance), a.fall_weight, reference=a.reference, emg_weight=a.emg_weight)
     ck = a.out / "checkpoint.pkl"
     if ck.exists():
         es, best, hist = pickle.loads(ck.read_bytes())
@@ -209,8 +257,8 @@ def main() -> None:
             b = best[2]
             print(f"gen {es.countiter:3d} best {best[0]:.3f} gen {costs[i]:.3f} walkers {hist[-1]['walkers']}/{len(X)} "
                   f"| v {b.get('speed', 0):.3f} cad {b.get('cadence', 0) or 0:.1f} R {b.get('r_hip')}/{b.get('r_knee')}/{b.get('r_ankle')}/{b.get('r_grf')} "
-                  f"imp50 {b.get('impact50')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
-    prov = {"script": "experiments/rederive.py", "start_params": a.start, "speed_target": a.speed, "robust": a.robust,
+                  f"imp50 {b.get('impact50')} emg {b.get('emg_err')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
+    prov = {"script": "experiments/rederive.py", "start_params": a.start, "speed_target": a.speed, "scenarios": scen, "reference": a.reference or "bovi2011_adult_natural.csv",
             "seed": a.seed, "popsize": a.popsize, "generations": es.countiter, "eval_duration_s": a.duration,
             "best_cost": round(float(best[0]), 6)}
     atomic_write_text(a.out / "best_params.toml", params_toml(a.controller, a.start, names, best[1], a.description, prov))

@@ -169,13 +169,24 @@ def simulate(
         The :class:`SimResult`.
 
     Raises:
-        ConfigError: If a name, file or value is rejected (a :class:`ValueError`); the
-            message names the file, key path and allowed range.
-        ValueError: If ``duration`` or ``dt`` is not a finite positive number.
+        ConfigError: If a name, file or value is rejected, including an argument of the
+            wrong type (it is both a :class:`ValueError` and a :class:`TypeError`); the
+            message names the file or argument, the key path and the allowed range.
         FileNotFoundError: If a given model directory, controller file or params file does not exist.
     """
     duration = _positive_finite("duration", duration)
     dt = None if dt is None else _positive_finite("dt", dt)
+    if not isinstance(record, (bool, np.bool_)):
+        raise ConfigError(f"<arguments>: record: must be True or False, got {_short(record)}")
+    if params is not None and not isinstance(params, (str, os.PathLike, Mapping)):
+        raise ConfigError(f"<arguments>: params: must be a set name, a file path or a mapping of values, got {_short(params)}")
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise ConfigError(f"<arguments>: overrides: must be a mapping of parameter name to value, got {_short(overrides)}")
+    if not isinstance(controller, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: controller: must be a controller name or file path, got {_short(controller)}")
+    for what, value in (("model", model), ("terrain", terrain), ("scenario", scenario)):
+        if value is not None and not isinstance(value, (str, os.PathLike)):
+            raise ConfigError(f"<arguments>: {what}: must be a path, got {_short(value)}")
 
     # model directory
     model_arg: str | None = None
@@ -184,7 +195,7 @@ def simulate(
         if not model_path.exists():
             raise FileNotFoundError(f"model directory not found: {model_path}")
         if not model_path.is_dir():
-            raise NotADirectoryError(f"model must be a directory: {model_path}")
+            raise ConfigError(f"<arguments>: model: must be a directory, got the file {_short(model_path)}")
         model_arg = str(model_path)
 
     # controller: shipped name or file
@@ -194,7 +205,7 @@ def simulate(
         controller_arg = str(controller)
         known = _core.builtin_controllers()
         if controller_arg not in known:
-            raise ConfigError(f"unknown controller {controller_arg!r}; shipped controllers: {', '.join(known)}")
+            raise ConfigError(f"<arguments>: controller: unknown controller {_short(controller_arg)}; shipped controllers: {', '.join(known)}, or a controller TOML path")
 
     # params: default set, shipped set, file or mapping of values
     merged: dict[str, float] = {}
@@ -239,7 +250,7 @@ def list_params(controller: str = "gh2010") -> list[str]:
     Raises:
         ConfigError: If the controller is unknown.
     """
-    return list(_core.builtin_params(controller))
+    return list(_core.builtin_params(_known_controller(controller)))
 
 
 def default_params(controller: str = "gh2010") -> str:
@@ -251,7 +262,15 @@ def default_params(controller: str = "gh2010") -> str:
     Raises:
         ConfigError: If the controller is unknown.
     """
-    return str(_core.default_params(controller))
+    return str(_core.default_params(_known_controller(controller)))
+
+
+def _known_controller(controller: object) -> str:
+    name = _text_arg("controller", controller)
+    known = _core.builtin_controllers()
+    if name not in known:
+        raise ConfigError(f"<arguments>: controller: unknown controller {_short(name)}; shipped controllers: {', '.join(known)}")
+    return name
 
 
 # --- helpers
@@ -271,30 +290,46 @@ def _existing_file(what: str, value: object) -> str:
     if not path.exists():
         raise FileNotFoundError(f"{what} not found: {path}")
     if path.is_dir():
-        raise IsADirectoryError(f"{what} is a directory: {path}")
+        raise ConfigError(f"<arguments>: {what}: must be a file, got the directory {_short(path)}")
     return str(path)
 
 
+def _short(value: object, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters: messages must stay one readable line."""
+    r = repr(value)
+    return r if len(r) <= limit else r[:limit] + f"... ({len(r) - limit} more characters)"
+
+
 def _positive_finite(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"<arguments>: {name}: must be a finite number > 0 [s], got {_short(value)}")
     try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number > 0 [s], got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(x) or x <= 0.0:
-        raise ValueError(f"{name} must be a finite number > 0 [s], got {value!r}")
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x) or x <= 0.0:
+        raise ConfigError(f"<arguments>: {name}: must be a finite number > 0 [s], got {_short(value)}")
     return x
+
+
+def _text_arg(name: str, value: object) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(f"<arguments>: {name}: must be a string, got {_short(value)}")
+    return value
 
 
 def _float_values(what: str, values: Mapping[str, Any]) -> dict[str, float]:
     out: dict[str, float] = {}
     for key, value in values.items():
         if not isinstance(key, str):
-            raise ValueError(f"{what}: parameter names must be strings, got {key!r}")
+            raise ConfigError(f"<{what}>: parameter names must be strings, got {_short(key)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ConfigError(f"<{what}>: {_short(key, 60)}: must be a finite number, got {_short(value)}")
         try:
             x = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{what}.{key}: must be a number, got {value!r}") from None
-        if isinstance(value, bool) or not math.isfinite(x):
-            raise ValueError(f"{what}.{key}: must be a finite number, got {value!r}")
+        except OverflowError:
+            x = math.inf
+        if not math.isfinite(x):
+            raise ConfigError(f"<{what}>: {_short(key, 60)}: must be a finite number, got {_short(value)}")
         out[key] = x
     return out

@@ -118,8 +118,37 @@ def _num(file: str, t: dict[str, Any], key: str, path: str, lo: float, hi: float
         return default
     v = t[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
-        raise _err(file, f"{path}{key}", f"must be a number in [{lo}, {hi}], got {v!r}")
+        raise _err(file, f"{path}{key}", f"must be a number in [{lo}, {hi}], got {_short(v)}")
     return float(v)
+
+
+def _short(value: object, limit: int = 80) -> str:
+    r = repr(value)
+    return r if len(r) <= limit else r[:limit] + f"... ({len(r) - limit} more characters)"
+
+
+def _table(file: str, t: dict[str, Any], key: str, path: str) -> dict[str, Any]:
+    v = t.get(key, {})
+    if not isinstance(v, dict):
+        raise _err(file, f"{path}{key}", f"must be a table ([{path}{key}]), got {_short(v)}")
+    return v
+
+
+def _table_list(file: str, t: dict[str, Any], key: str, path: str) -> list[dict[str, Any]]:
+    v = t.get(key, [])
+    if not isinstance(v, list):
+        raise _err(file, f"{path}{key}", f"must be an array of tables ([[{path}{key}]]), got {_short(v)}")
+    for i, x in enumerate(v):
+        if not isinstance(x, dict):
+            raise _err(file, f"{path}{key}[{i}]", f"must be a table ([[{path}{key}]]), got {_short(x)}")
+    return v
+
+
+def _opt_str(file: str, t: dict[str, Any], key: str, path: str) -> str | None:
+    v = t.get(key)
+    if v is not None and not isinstance(v, str):
+        raise _err(file, f"{path}{key}", f"must be a string, got {_short(v)}")
+    return v
 
 
 def _check_keys(file: str, t: dict[str, Any], allowed: Sequence[str], path: str) -> None:
@@ -156,16 +185,20 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     _check_keys(file, raw, ["format", "controller", "model", "simulation", "objective", "optimizer", "backend"], "")
     if raw.get("format") != 1:
         raise _err(file, "format", f"must be 1, got {raw.get('format')!r}")
-    c = raw.get("controller", {})
+    c = _table(file, raw, "controller", "")
     _check_keys(file, c, ["name", "params"], "controller.")
     controller = c.get("name", "gh2010")
     if not isinstance(controller, str):
-        raise _err(file, "controller.name", "must be a string")
+        raise _err(file, "controller.name", f"must be a controller name or file path (a string), got {_short(controller)}")
     params = c.get("params")
-    m = raw.get("model", {})
+    if params is not None and not isinstance(params, str):
+        raise _err(file, "controller.params", f"must be a parameter set name or file path (a string), got {_short(params)}")
+    m = _table(file, raw, "model", "")
     _check_keys(file, m, ["dir"], "model.")
     model = m.get("dir") or None
-    s = raw.get("simulation", {})
+    if model is not None and not isinstance(model, str):
+        raise _err(file, "model.dir", f"must be a model directory path (a string), got {_short(model)}")
+    s = _table(file, raw, "simulation", "")
     _check_keys(file, s, ["duration", "dt", "also_dt"], "simulation.")
     duration = _num(file, s, "duration", "simulation.", 0.1, 3600.0, 20.0)
     dt = _num(file, s, "dt", "simulation.", 1e-6, 0.01) if "dt" in s else None
@@ -174,7 +207,7 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
         raise _err(file, "simulation.also_dt", "must be a list of time steps [s]")
     also_dt = [_num(file, {"x": v}, "x", f"simulation.also_dt[{i}]", 1e-6, 0.01) for i, v in enumerate(also)]
 
-    o = raw.get("objective", {})
+    o = _table(file, raw, "objective", "")
     _check_keys(file, o, ["stage", "term", "scenarios"], "objective.")
     scenarios: list[tuple[str, str]] = []
     sc_list = o.get("scenarios", [])
@@ -190,7 +223,7 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     if stage not in ("time", "distance"):
         raise _err(file, "objective.stage", f"must be one of time, distance, got {stage!r}")
     terms = []
-    for i, t in enumerate(o.get("term", [])):
+    for i, t in enumerate(_table_list(file, o, "term", "objective.")):
         p = f"objective.term[{i}]."
         _check_keys(file, t, ["kind", "weight", "target", "band", "function", "name"], p)
         kind = t.get("kind")
@@ -210,13 +243,13 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
             term.function = _resolve_function(file, p + "function", fn, user_terms or {})
         terms.append(term)
 
-    z = raw.get("optimizer", {})
+    z = _table(file, raw, "optimizer", "")
     _check_keys(file, z, ["popsize", "sigma0", "max_generations", "seed", "free", "extra", "stop_walk_duration", "stop_speed_tol"], "optimizer.")
     free = z.get("free")
     if free is not None and (not isinstance(free, list) or not all(isinstance(x, str) for x in free)):
         raise _err(file, "optimizer.free", "must be a list of parameter names")
     extras = []
-    for i, e in enumerate(z.get("extra", [])):
+    for i, e in enumerate(_table_list(file, z, "extra", "optimizer.")):
         p = f"optimizer.extra[{i}]."
         _check_keys(file, e, ["name", "min", "max", "value"], p)
         name = e.get("name")
@@ -228,7 +261,7 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
             raise _err(file, p + "max", f"must be greater than min ({lo})")
         val = _num(file, e, "value", p, lo, hi) if "value" in e else None
         extras.append(Extra(name, lo, hi, val))
-    b = raw.get("backend", {})
+    b = _table(file, raw, "backend", "")
     _check_keys(file, b, ["kind", "address", "threads"], "backend.")
     backend = b.get("kind", "local")
     if backend not in ("local", "ray"):
@@ -254,7 +287,7 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
         scenarios=scenarios,
         also_dt=also_dt,
         backend=backend,
-        address=b.get("address") or None,
+        address=_opt_str(file, b, "address", "backend.") or None,
         threads=threads,
         text=text,
         raw=raw,
@@ -529,10 +562,15 @@ def optimize(
     state: dict[str, Any] | None = None
     ck = out / CHECKPOINT if out is not None else None
     if resume and ck is not None and ck.exists():
-        with open(ck, "rb") as f:
-            state = pickle.load(f)
+        state = _read_checkpoint(ck)
         if state.get("names") != space.names or state.get("config_text") != cfg.text:
             raise _err(cfg.file, "", f"{ck} belongs to a different experiment; remove it or use another --out")
+    elif resume:
+        emit({"event": "note", "message": f"nothing to resume: no {CHECKPOINT} in {out}; starting a new run"})
+    if out is not None:
+        for tmp in out.glob(".*.tmp"):
+            # left by a write that a kill interrupted (atomic writes go through a hidden sibling)
+            tmp.unlink(missing_ok=True)
     if state is None:
         opts = cma.CMAOptions()
         opts.set({"seed": cfg.seed, "popsize": cfg.popsize, "bounds": space.bounds_u(), "verbose": -9, "verb_log": 0, "verb_disp": 0, "tolfun": 1e-11, "tolx": 1e-12})
@@ -625,6 +663,27 @@ def optimize(
     return result
 
 
+CHECKPOINT_KEYS = ("es", "rng", "generation", "evaluations", "names", "config_text")
+
+
+def _read_checkpoint(ck: Path) -> dict[str, Any]:
+    """The state saved by a previous run, or a ConfigError naming the file.
+
+    Checkpoints are pickles because pycma's strategy object is one; only checkpoints this
+    program wrote into its own output folder are read.
+    """
+    try:
+        with open(ck, "rb") as f:
+            state = pickle.load(f)
+    except OSError as e:
+        raise _err(str(ck), "", f"cannot read: {e.strerror or e}") from None
+    except Exception as e:  # a truncated or foreign file can fail inside pickle in many ways
+        raise _err(str(ck), "", f"not a readable checkpoint ({type(e).__name__}: {_short(str(e), 120)}); remove it to start over") from None
+    if not isinstance(state, dict) or any(k not in state for k in CHECKPOINT_KEYS):
+        raise _err(str(ck), "", f"not a reflexgait checkpoint (expected the keys {', '.join(CHECKPOINT_KEYS)}); remove it to start over")
+    return state
+
+
 def _write_history(path: Path, rows: list[dict[str, Any]]) -> None:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -650,8 +709,11 @@ def params_toml(cfg: Config, result: Result, description: str | None = None) -> 
         "format = 1",
         f'controller = "{cfg.controller}"',
         f'description = "{description or _describe(s)}"',
+        "# the step the set was found at; --params brings it along (--dt overrides it)",
+        f"dt = {run_dt(cfg)!r}",
         "",
         "[provenance]",
+        f"model = {json.dumps(cfg.model or 'built-in gh2010')}",
         f'config = "{Path(cfg.file).name}"',
         f"seed = {cfg.seed}",
         f"generations = {result.generations}",
@@ -667,6 +729,14 @@ def params_toml(cfg: Config, result: Result, description: str | None = None) -> 
     # initial-state values found together with the gains
     lines += [f'"{k}" = {v!r}' for k, v in init.items()]
     return "\n".join(lines) + "\n"
+
+
+def run_dt(cfg: Config) -> float:
+    """The time step the experiment's walks take: its own, else its parameter set's or model's."""
+    if cfg.dt is not None:
+        return cfg.dt
+    _, _, text = _core.simulate(cfg.model, cfg.controller, cfg.params, None, 1e-3, False, None)
+    return float(tomllib.loads(text)["run"]["dt"])
 
 
 def _describe(s: dict[str, Any]) -> str:
@@ -756,5 +826,7 @@ def print_event(e: dict[str, Any], limit: int, as_json: bool, quiet: bool) -> No
         print(json.dumps(e), flush=True)
     elif not quiet and e["event"] == "generation":
         print(progress_line(e, limit), file=sys.stderr, flush=True)
+    elif not quiet and e["event"] == "note":
+        print(e["message"], file=sys.stderr, flush=True)
     elif not quiet and e["event"] == "end":
         print(f"done: {e['stopped']} after {e['generations']} generations, {e['evaluations']} evaluations, {e['seconds']:.1f} s", file=sys.stderr, flush=True)

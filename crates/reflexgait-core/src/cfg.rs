@@ -52,9 +52,13 @@ impl Range {
     }
 }
 
-fn fmt_num(x: f64) -> String {
+/// A number as a message shows it: plain in the usual range, with an exponent beyond it (Rust's
+/// `{}` writes 1e-300 as 300 digits).
+pub fn fmt_num(x: f64) -> String {
     if x.is_infinite() {
         if x > 0.0 { "inf".into() } else { "-inf".into() }
+    } else if x != 0.0 && !(1e-4..1e9).contains(&x.abs()) {
+        format!("{:e}", x)
     } else {
         format!("{}", x)
     }
@@ -150,7 +154,7 @@ impl<'a> Reader<'a> {
             return Err(self.err(key, format!("must be a finite number in {}, got {}", range.describe(), x)));
         }
         if !range.contains(x) {
-            return Err(self.err(key, format!("must be in {}, got {}", range.describe(), x)));
+            return Err(self.err(key, format!("must be in {}, got {}", range.describe(), fmt_num(x))));
         }
         Ok(x)
     }

@@ -162,6 +162,9 @@ pub struct Controller {
     pub values: Vec<f64>,
     /// added to every neural delay, the stance flag's included [s] (scenarios)
     pub extra_delay: f64,
+    /// the time step the applied parameter set was found at (its `dt` key) [s]: a set tuned at
+    /// one step can fall at another, so loading it brings its step along
+    pub params_dt: Option<f64>,
 }
 
 impl ControllerSpec {
@@ -361,7 +364,7 @@ impl Controller {
     /// Defaults from the spec.
     pub fn from_spec(spec: Arc<ControllerSpec>) -> Controller {
         let values = spec.params.iter().map(|p| p.value).collect();
-        Controller { spec, values, extra_delay: 0.0 }
+        Controller { spec, values, extra_delay: 0.0, params_dt: None }
     }
 
     /// Set one parameter, checking its bounds.
@@ -406,6 +409,9 @@ impl Controller {
             if c != self.spec.name {
                 return Err(r.err("controller", format!("this set is for controller \"{}\", not \"{}\"", c, self.spec.name)));
             }
+        }
+        if r.get("dt").is_some() {
+            self.params_dt = Some(r.f64("dt", Range::closed(crate::model::DT_MIN, crate::model::DT_MAX))?);
         }
         // description and provenance are for people
         let _ = r.str_opt("description")?;
@@ -694,6 +700,12 @@ impl ControllerData {
         }
         let row = if self.head >= l.steps { self.head - l.steps } else { self.head + self.depth - l.steps };
         Some(self.ring[row][l.sensor])
+    }
+
+    /// The sensor row pushed last.
+    #[inline]
+    pub fn newest(&self) -> &[f64; sensor::N] {
+        &self.ring[self.head]
     }
 
     /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago.

@@ -13,10 +13,25 @@ pub struct ConfigError {
     pub msg: String,
 }
 
+/// Longest message kept, in characters: a rejected value can be a long array, and echoing it
+/// whole once made a two-million-character error line.
+pub const MAX_MESSAGE_CHARS: usize = 300;
+
+/// `s` cut to `max` characters, saying how much was cut.
+pub fn cap(s: String, max: usize) -> String {
+    match s.char_indices().nth(max) {
+        None => s,
+        Some((at, _)) => {
+            let n = s.chars().count() - max;
+            format!("{}... ({} more characters)", &s[..at], n)
+        }
+    }
+}
+
 impl ConfigError {
-    /// Build an error for `file`, `key`.
+    /// Build an error for `file`, `key`; each part is capped at [`MAX_MESSAGE_CHARS`].
     pub fn new(file: impl Into<String>, key: impl Into<String>, msg: impl Into<String>) -> Self {
-        ConfigError { file: file.into(), key: key.into(), msg: msg.into() }
+        ConfigError { file: cap(file.into(), MAX_MESSAGE_CHARS), key: cap(key.into(), MAX_MESSAGE_CHARS), msg: cap(msg.into(), MAX_MESSAGE_CHARS) }
     }
 }
 
@@ -31,6 +46,20 @@ impl fmt::Display for ConfigError {
 }
 
 impl std::error::Error for ConfigError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_messages_are_capped() {
+        let e = ConfigError::new("f.toml", "k", "x".repeat(100_000));
+        assert!(e.to_string().len() < 400, "{}", e.to_string().len());
+        assert!(e.msg.ends_with("(99700 more characters)"));
+        assert_eq!(cap("\u{e9}t\u{e9}".into(), 2), "\u{e9}t... (1 more characters)");
+        assert_eq!(cap("short".into(), 300), "short");
+    }
+}
 
 /// Result alias for loading.
 pub type Result<T> = std::result::Result<T, ConfigError>;

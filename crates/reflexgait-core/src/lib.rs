@@ -39,6 +39,9 @@ pub fn load(model_dir: Option<&str>, controller: &str, params: Option<&str>, ove
         Some(d) => ModelSource::Dir(d.into()),
     };
     let mut m = Model::load(&src, c)?;
+    if let Some(dt) = m.controller.params_dt {
+        m = m.with_dt(dt).map_err(|e| ConfigError::new(params.unwrap_or("<params>"), "dt", e.msg))?;
+    }
     for (k, v) in &init {
         m.set_value("<params>", k, *v)?;
     }

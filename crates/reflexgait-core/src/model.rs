@@ -191,6 +191,13 @@ pub struct InitialState {
     pub stance_penetration_fraction: f64,
 }
 
+/// Smallest accepted time step [s]. The delay lines hold (longest delay / dt) sensor rows, so a
+/// step far below this would allocate without bound; 1 us is 16 times finer than the 1/64 ms
+/// reference of the convergence study (docs/integration.md).
+pub const DT_MIN: f64 = 1e-6;
+/// Largest accepted time step [s].
+pub const DT_MAX: f64 = 0.01;
+
 /// Integration and fall detection.
 #[derive(Clone, Debug)]
 pub struct SimParams {
@@ -312,8 +319,8 @@ impl Model {
     /// A copy with another time step (the delays must still be whole numbers of steps).
     pub fn with_dt(&self, dt: f64) -> Result<Model> {
         let mut m = self.clone();
-        if !(dt.is_finite() && dt > 0.0 && dt <= 0.01) {
-            return Err(ConfigError::new("<dt>", "dt", format!("must be in (0, 0.01] s, got {}", dt)));
+        if !(dt.is_finite() && (DT_MIN..=DT_MAX).contains(&dt)) {
+            return Err(ConfigError::new("<dt>", "dt", format!("must be in [{}, {}] s, got {}", crate::cfg::fmt_num(DT_MIN), DT_MAX, crate::cfg::fmt_num(dt))));
         }
         m.sim.dt = dt;
         m.controller.check_dt(dt).map_err(|e| {
@@ -519,7 +526,7 @@ fn load_sim(src: &ModelSource) -> Result<SimParams> {
         return Err(r.err("fiber_substeps", format!("must be a whole number in [1, 16], got {}", substeps)));
     }
     let p = SimParams {
-        dt: r.f64("dt", Range::positive(0.01))?,
+        dt: r.f64("dt", Range::closed(DT_MIN, DT_MAX))?,
         hip_height_min: r.f64("hip_height_min", Range::closed(0.0, 2.0))?,
         trunk_pitch_max: r.f64("trunk_pitch_max_deg", Range::positive(180.0))?.to_radians(),
         fiber_substeps: substeps as u32,

@@ -626,7 +626,14 @@ pub fn step(m: &Model, d: &mut Data) {
     d.time = d.n_steps as f64 * dt;
 
     // --- termination
-    if d.q.iter().chain(d.v.iter()).any(|x| !x.is_finite()) {
+    // NaN can hide from the body state: min/max clamps turn a NaN stimulation into a bound, so the
+    // muscle states and this step's sensor row (the controller's inputs) are checked as well
+    let finite = |x: &f64| x.is_finite();
+    if !(d.q.iter().all(finite)
+        && d.v.iter().all(finite)
+        && d.act.iter().chain(d.l_ce.iter()).chain(d.stim.iter()).all(|leg| leg.iter().all(finite))
+        && d.ctrl.newest().iter().all(finite))
+    {
         d.status = Status::Diverged;
         return;
     }

@@ -1,14 +1,49 @@
 //! Python binding of reflexgait-core: thin conversions only; behaviour lives in the core.
 
 use numpy::PyArray1;
-use pyo3::create_exception;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyList, PyTuple, PyType};
 use reflexgait_core as core;
 use reflexgait_core::{mechanics, Model, RolloutOpts};
 
-create_exception!(_core, ConfigError, PyValueError, "Rejected input; the message names the file, key path and allowed range.");
+static CONFIG_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+
+/// The `ConfigError` type. It derives from both ValueError and TypeError, because a value of the
+/// wrong type is bad input as much as a value out of range, and code that catches either builtin
+/// keeps working. `create_exception!` takes a single base, so CPython's own constructor, which
+/// takes a tuple of bases, makes the type.
+fn config_error_type(py: Python<'_>) -> &Bound<'_, PyType> {
+    CONFIG_ERROR
+        .get_or_init(py, || {
+            let bases = PyTuple::new(py, [py.get_type::<PyValueError>(), py.get_type::<PyTypeError>()]).expect("a tuple of two types");
+            // SAFETY: both strings are NUL-terminated literals and `bases` is a live tuple of
+            // exception types; the call returns a new reference or NULL with an exception set.
+            let ptr = unsafe {
+                pyo3::ffi::PyErr_NewExceptionWithDoc(
+                    c"reflexgait._core.ConfigError".as_ptr(),
+                    c"Rejected input; the message names the file, key path and allowed range.".as_ptr(),
+                    bases.as_ptr(),
+                    std::ptr::null_mut(),
+                )
+            };
+            assert!(!ptr.is_null(), "creating ConfigError failed");
+            // SAFETY: a non-NULL result is a new reference to a type object
+            unsafe { Bound::from_owned_ptr(py, ptr).cast_into_unchecked::<PyType>().unbind() }
+        })
+        .bind(py)
+}
+
+/// A `ConfigError` carrying `msg`, capped like the core's messages.
+struct ConfigError;
+
+impl ConfigError {
+    fn new_err(msg: impl Into<String>) -> PyErr {
+        let msg = core::error::cap(msg.into(), 2 * core::error::MAX_MESSAGE_CHARS);
+        Python::attach(|py| PyErr::from_type(config_error_type(py).clone(), msg))
+    }
+}
 
 fn cfg_err(e: core::ConfigError) -> PyErr {
     ConfigError::new_err(e.to_string())
@@ -102,6 +137,23 @@ fn default_params(controller: &str) -> PyResult<String> {
     core::default_params(controller).ok_or_else(|| ConfigError::new_err(format!("<controller>: controller: no default parameter set for \"{}\"", controller)))
 }
 
+/// Memory a recorded trajectory may take. The trajectory is held whole (numpy arrays are handed
+/// to the caller), so a long recording is refused before it allocates rather than aborting the
+/// process when the allocation fails.
+const RECORD_BUDGET_BYTES: f64 = 2.0 * 1024.0 * 1024.0 * 1024.0;
+
+fn check_record_budget(duration: f64, record_dt: f64) -> PyResult<()> {
+    let channels = core::sim::Trajectory::new(0).names.len() as f64;
+    let bytes = (duration / record_dt + 2.0) * channels * 8.0;
+    if bytes > RECORD_BUDGET_BYTES {
+        let max_s = (RECORD_BUDGET_BYTES / (channels * 8.0) - 2.0) * record_dt;
+        return Err(ConfigError::new_err(format!(
+            "<arguments>: duration: a recorded walk of {} s needs about {:.1} GiB ({} channels every {} s), over the {:.0} GiB budget; record at most {:.0} s, or run without recording",
+            duration, bytes / 1024f64.powi(3), channels, record_dt, RECORD_BUDGET_BYTES / 1024f64.powi(3), max_s.floor())));
+    }
+    Ok(())
+}
+
 /// Run one walk; returns (summary, trajectory or None, resolved config TOML).
 #[pyfunction]
 #[pyo3(signature = (model, controller, params, overrides, duration, record, dt=None, terrain=None, scenario=None))]
@@ -126,6 +178,9 @@ fn simulate<'py>(
     };
     let m = sc.apply(&base).map_err(cfg_err)?;
     let opts = RolloutOpts { duration, record, record_dt: 0.001, energy: true };
+    if record {
+        check_record_budget(duration, opts.record_dt)?;
+    }
     let out = py.detach(|| core::sim::rollout_with(&m, &opts, &sc));
     let summary = summary_dict(py, &out.summary)?;
     let traj = match out.trajectory {
@@ -331,7 +386,7 @@ fn coordinate_names(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add("ConfigError", m.py().get_type::<ConfigError>())?;
+    m.add("ConfigError", config_error_type(m.py()))?;
     m.add_function(wrap_pyfunction!(builtin_controllers, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_params, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_file, m)?)?;
