@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.deps
-DEPS   := maturin numpy matplotlib cma imageio imageio-ffmpeg pytest mujoco ray
+DEPS   := maturin numpy matplotlib cma imageio imageio-ffmpeg pytest hypothesis mujoco ray
 
 .DEFAULT_GOAL := help
 .PHONY: help .venv build demo test bench clean distclean
@@ -29,7 +29,7 @@ build: $(STAMP) ## compile the Rust core and install the package into .venv
 demo: build ## simulate 60 s of walking into runs/demo, with its report and animation
 	$(BIN)/reflexgait simulate --duration 60 --out runs/demo
 	$(BIN)/reflexgait report runs/demo
-	$(BIN)/reflexgait animate runs/demo
+	$(BIN)/reflexgait animate runs/demo --start 40   # 10 s of steady walking, after the start-up
 	@echo "outputs written to $(CURDIR)/runs/demo"
 
 test: build ## run the Rust and Python test suites

@@ -9,7 +9,9 @@ Each candidate walks `--duration` seconds at the model's default step (recorded,
   above 1.6 BW low-passed at 50 Hz or above 3 BW raw; knee hyperextension past 180 deg; the
   onsets and offsets of SOL, GAS, TA, VAS and GLU more than 8 % of the cycle from the EMG on/off
   table (warped to the model's foot-off); each R below its target (hip and knee 0.97, ankle 0.92,
-  vertical GRF 0.95) costs extra, so that no one curve is traded away for the others;
+  vertical GRF 0.95) costs extra, so that no one curve is traded away for the others; each
+  stance or swing phase shorter than 20 ms (a bouncing heel: it lowers the measured transient)
+  and each landing not on the heel or lift-off not from the ball costs extra;
 - the target speed (with a band);
 - robustness: each disturbed walk that falls adds a fixed penalty.
 
@@ -86,7 +88,8 @@ class Scorer:
     def __init__(self, controller: str, start: str, names: list[str], speed: float, duration: float,
                  scenarios: list[str], cadence: tuple[float, float] = (103.0, 117.0),
                  stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0,
-                 reference: str | None = None, emg_weight: float = 0.3) -> None:
+                 reference: str | None = None, emg_weight: float = 0.3, speed_weight: float = 50.0) -> None:
+        self.speed_weight = speed_weight
         self.cadence, self.stance, self.fall_weight = cadence, stance, fall_weight
         self.controller, self.start, self.names = controller, start, names
         self.speed, self.duration, self.transient = speed, duration, transient
@@ -133,6 +136,9 @@ class Scorer:
                     errs = [abs(v) if v is not None else 50.0 for v in row["onoff_onset"] + row["onoff_offset"]]
                     emg[row["muscle"].upper()] = max(errs) if errs else 50.0
         out["emg_err"] = emg
+        out["short_phases"] = int(r.summary["short_phases"])
+        out["heel_strike"] = r.summary["heel_strike_fraction"]
+        out["ball_off"] = r.summary["ball_off_fraction"]
         out.update(
             r_hip=rr.get("hip_flexion"), r_knee=rr.get("knee_flexion"), r_ankle=rr.get("ankle_dorsiflexion"),
             r_grf=rr.get("grf_vertical"), cadence=m.get("cadence"), stance=m.get("stance_fraction"),
@@ -158,7 +164,11 @@ class Scorer:
         c += 20.0 * band(f("impact50"), 0.0, 1.55)
         c += 5.0 * band(f("impact_raw"), 0.0, 2.9)
         c += 0.5 * band(f("knee_max_deg"), 0.0, 179.0)
-        c += 50.0 * band(f("speed"), self.speed - 0.05, self.speed + 0.05)
+        # an optimizer finds contact artifacts: a heel that bounces (stance-flag chatter) lowers
+        # the measured transient, a flat-footed landing too
+        c += 3.0 * w.get("short_phases", 10)
+        c += 20.0 * (1.0 - (w.get("heel_strike") or 0.0)) + 20.0 * (1.0 - (w.get("ball_off") or 0.0))
+        c += self.speed_weight * band(f("speed"), self.speed - 0.05, self.speed + 0.05)
         c += self.fall_weight * fell
         return c
 
@@ -216,6 +226,8 @@ def main() -> None:
     ap.add_argument("--cadence", default="103,117", help="cadence band [steps/min] (inside Bovi's natural mean +- 1 SD)")
     ap.add_argument("--stance", default="0.60,0.65", help="stance band [fraction of the cycle]")
     ap.add_argument("--fall-weight", type=float, default=5.0, help="cost of each disturbed walk that falls")
+    ap.add_argument("--speed-weight", type=float, default=50.0, help="cost per m/s outside the target speed +- 0.05")
+    ap.add_argument("--speed-ramp", type=int, default=0, help="generations over which the target speed moves from the start's to --speed")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
@@ -228,7 +240,7 @@ def main() -> None:
     pair = lambda t: tuple(float(v) for v in t.split(","))  # noqa: E731
     scen = a.scenarios or ("robust" if a.robust else "normal")
     sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS[scen],
-                pair(a.cadence), pair(a.stance), a.fall_weight, reference=a.reference, emg_weight=a.emg_weight)
+                pair(a.cadence), pair(a.stance), a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight)
     ck = a.out / "checkpoint.pkl"
     if ck.exists():
         es, best, hist = pickle.loads(ck.read_bytes())
@@ -240,9 +252,20 @@ def main() -> None:
         c0, w0 = sc.evaluate([x0], ThreadPoolExecutor(1))
         best = (c0[0], x0, w0[0])
         print(f"start: cost {c0[0]:.3f} {w0[0]}", flush=True)
+    v_start = hist[0]["start_speed"] if hist and "start_speed" in hist[0] else None
+    if v_start is None:
+        v_start = float(sc.walk(x0).get("speed") or a.speed)
+        hist.insert(0, {"gen": 0, "start_speed": v_start})
     t0 = time.time()
     with ThreadPoolExecutor(2) as pool:
         while es.countiter < a.generations:
+            if a.speed_ramp > 0:
+                # the target moves from the start's speed to --speed; the best set is only
+                # kept once the target has arrived, since earlier costs are against other targets
+                frac = min(1.0, es.countiter / a.speed_ramp)
+                sc.speed = v_start + frac * (a.speed - v_start)
+                if es.countiter <= a.speed_ramp:
+                    best = None
             U = es.ask()
             X = [x0 + scale * np.asarray(u) for u in U]
             costs, walks = sc.evaluate(X, pool)
@@ -250,17 +273,17 @@ def main() -> None:
             i = int(np.argmin(costs))
             if best is None or costs[i] < best[0]:
                 best = (costs[i], X[i], walks[i])
-            hist.append({"gen": es.countiter, "best": best[0], "gen_best": costs[i], "walkers": sum(w["walked"] for w in walks)})
+            hist.append({"gen": es.countiter, "target_speed": sc.speed, "best": best[0], "gen_best": costs[i], "walkers": sum(w["walked"] for w in walks)})
             ck_tmp = ck.with_suffix(".tmp")
             ck_tmp.write_bytes(pickle.dumps((es, best, hist)))
             ck_tmp.replace(ck)
             b = best[2]
-            print(f"gen {es.countiter:3d} best {best[0]:.3f} gen {costs[i]:.3f} walkers {hist[-1]['walkers']}/{len(X)} "
+            print(f"gen {es.countiter:3d} tgt {sc.speed:.2f} best {best[0]:.3f} gen {costs[i]:.3f} walkers {hist[-1]['walkers']}/{len(X)} "
                   f"| v {b.get('speed', 0):.3f} cad {b.get('cadence', 0) or 0:.1f} R {b.get('r_hip')}/{b.get('r_knee')}/{b.get('r_ankle')}/{b.get('r_grf')} "
                   f"imp50 {b.get('impact50')} emg {b.get('emg_err')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
     prov = {"script": "experiments/rederive.py", "start_params": a.start, "speed_target": a.speed, "scenarios": scen, "reference": a.reference or "bovi2011_adult_natural.csv",
             "seed": a.seed, "popsize": a.popsize, "generations": es.countiter, "eval_duration_s": a.duration,
-            "best_cost": round(float(best[0]), 6)}
+            "best_cost": round(float(best[0]), 6), "speed_ramp_generations": a.speed_ramp}
     atomic_write_text(a.out / "best_params.toml", params_toml(a.controller, a.start, names, best[1], a.description, prov))
     atomic_write_text(a.out / "best.json", json.dumps({k: v for k, v in best[2].items()}, indent=1, default=float))
     print(json.dumps(best[2], default=float), flush=True)

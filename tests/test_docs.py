@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 from reflexgait.cli import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,3 +38,13 @@ def test_every_shipped_set_is_in_the_readme() -> None:
     for c in _core.builtin_controllers():
         for p in _core.builtin_params(c):
             assert f"`{p}`" in readme, f"README's table lacks {c}/{p}"
+
+
+def test_the_readme_python_snippet_runs_as_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    text = (ROOT / "README.md").read_text()
+    code = text.split("## Python API", 1)[1].split("```python", 1)[1].split("```", 1)[0]
+    code = code.replace("duration=10.0", "duration=1.0").replace("duration=5.0", "duration=0.5")  # keep the suite fast
+    monkeypatch.chdir(ROOT)
+    code = code.replace('"runs/api-example"', repr(str(tmp_path / "api-example")))
+    exec(compile(code, "README.md", "exec"), {})
+    assert (tmp_path / "api-example" / "summary.json").is_file()

@@ -284,7 +284,7 @@ def render_html(
         ["analysed", _esc(f"{an.n_cycles('l')} left + {an.n_cycles('r')} right cycles from "
                           f"{_fmt(an.metrics['window_start'], '.2f')} s to {_fmt(an.metrics['window_end'], '.2f')} s "
                           f"(transient {o.transient:g} s skipped)")],
-        ["events", _esc(f"contact where vertical GRF > {100 * o.threshold:g} % BW ({an.body_weight:.1f} N), "
+        ["events", _esc(f"contact where vertical GRF > {100 * o.threshold:g} % BW ({o.threshold * an.body_weight:.1f} N of {an.body_weight:.1f} N), "
                         f"debounced over {1000 * o.debounce:g} ms; GRF "
                         + ("raw (as recorded)" if o.grf_lowpass_hz is None else f"low-passed at {o.grf_lowpass_hz:g} Hz"))],
     ]

@@ -731,7 +731,27 @@ pub struct Metrics {
     pub trunk_sum: f64,
     /// steps accumulated
     pub n: u64,
+    /// the controller's stance flag per leg at the last step, and when its phase began [s]
+    pub stance: [bool; 2],
+    /// start of the current stance or swing phase per leg [s]
+    pub phase_start: [f64; 2],
+    /// stance or swing phases of the controller's flag shorter than [`SHORT_PHASE`]
+    pub short_phases: usize,
+    /// heel and ball carrying load at the last step, per leg
+    pub loaded: [[bool; 2]; 2],
+    /// landings after the first step, and those on the heel alone
+    pub touchdowns: usize,
+    /// landings on the heel alone
+    pub heel_first: usize,
+    /// lift-offs, and those from the ball alone
+    pub liftoffs: usize,
+    /// lift-offs from the ball alone
+    pub ball_last: usize,
 }
+
+/// A stance or swing phase shorter than this is chatter, not gait: the shortest human swing at
+/// a run is about 0.3 s, and the paper's delays are 5-20 ms [s].
+pub const SHORT_PHASE: f64 = 0.02;
 
 /// Metabolic power of all muscles at the current state [W] (Umberger 2010, energy.rs).
 pub fn metabolic_power(m: &Model, d: &Data) -> f64 {
@@ -776,6 +796,34 @@ impl Metrics {
         self.trunk_min = self.trunk_min.min(th);
         self.trunk_max = self.trunk_max.max(th);
         self.trunk_sum += th;
+        // gait-state quality: what a user should see when a set chatters or lands flat-footed
+        for side in 0..2 {
+            let st = d.ctrl.gait[side].stance;
+            let now = [d.contact[side][0].force[1] > 0.0, d.contact[side][1].force[1] > 0.0];
+            if self.n == 0 {
+                // the run starts inside a phase: neither a change nor a landing
+                self.stance[side] = st;
+                self.loaded[side] = now;
+                continue;
+            }
+            if st != self.stance[side] {
+                if self.phase_start[side] > 0.0 && d.time - self.phase_start[side] < SHORT_PHASE {
+                    self.short_phases += 1;
+                }
+                self.phase_start[side] = d.time;
+                self.stance[side] = st;
+            }
+            let was = self.loaded[side];
+            if !was[0] && !was[1] && (now[0] || now[1]) {
+                self.touchdowns += 1;
+                self.heel_first += (now[0] && !now[1]) as usize;
+            }
+            if (was[0] || was[1]) && !now[0] && !now[1] {
+                self.liftoffs += 1;
+                self.ball_last += (was[1] && !was[0]) as usize;
+            }
+            self.loaded[side] = now;
+        }
         self.n += 1;
     }
 }
@@ -817,6 +865,12 @@ pub struct Summary {
     pub trunk_excursion: f64,
     /// mean trunk pitch [rad]
     pub trunk_mean: f64,
+    /// stance or swing phases of the controller's flag shorter than 20 ms (chatter)
+    pub short_phases: usize,
+    /// fraction of landings on the heel alone (1 for heel-to-toe walking; NaN without landings)
+    pub heel_strike_fraction: f64,
+    /// fraction of lift-offs from the ball alone (NaN without lift-offs)
+    pub ball_off_fraction: f64,
 }
 
 /// Summarize a finished run.
@@ -863,6 +917,9 @@ pub fn summarize(m: &Model, d: &Data, duration: f64, mt: &Metrics, energy: bool)
         grf_excess: mt.grf_excess,
         trunk_excursion: mt.trunk_max - mt.trunk_min,
         trunk_mean: if mt.n > 0 { mt.trunk_sum / mt.n as f64 } else { 0.0 },
+        short_phases: mt.short_phases,
+        heel_strike_fraction: if mt.touchdowns > 0 { mt.heel_first as f64 / mt.touchdowns as f64 } else { f64::NAN },
+        ball_off_fraction: if mt.liftoffs > 0 { mt.ball_last as f64 / mt.liftoffs as f64 } else { f64::NAN },
     }
 }
 

@@ -130,7 +130,7 @@ fn out_of_range_values() {
     let e = model_err("range-angle", "initial_state.toml", "knee_deg = 175.0         # [GC06] A.5\nhip_deg = 140.0", "knee_deg = 200.0\nhip_deg = 140.0");
     check(&e, "initial_state.toml", "right.knee_deg", &["[30, 190]", "200"]);
     let e = model_err("range-dt", "simulation.toml", "dt = 0.000125", "dt = 0.02");
-    check(&e, "simulation.toml", "dt", &["(0, 0.01]", "0.02"]);
+    check(&e, "simulation.toml", "dt", &["[1e-6, 0.01]", "0.02"]);
     let e = model_err("range-fv", "muscles.toml", "f_v_max = 1.5 ", "f_v_max = 1.6 ");
     check(&e, "muscles.toml", "shared.f_v_max", &["[1, n = 1.5]"]);
     let e = model_err("limits-order", "joints.toml", "upper_deg = 130.0", "upper_deg = 60.0");
@@ -307,7 +307,13 @@ fn delay_not_a_whole_number_of_steps() {
     let e = m.with_dt(0.0003).unwrap_err();
     check(&e, "<dt>", "dt", &["whole number of time steps", "0.0003", "controllers/gh2010.toml", "gait.stance_delay"]);
     let e = m.with_dt(0.02).unwrap_err();
-    check(&e, "<dt>", "dt", &["(0, 0.01]"]);
+    check(&e, "<dt>", "dt", &["[1e-6, 0.01]"]);
+    // a tiny step is refused before the delay lines are sized (1e-300 once indexed past a
+    // buffer, 1e-10 asked for 60 GB)
+    for tiny in [1e-300, 5e-324, 1e-10, 9.9e-7] {
+        let e = m.with_dt(tiny).unwrap_err();
+        check(&e, "<dt>", "dt", &["[1e-6, 0.01]", "e-"]);
+    }
     assert!(m.with_dt(0.00025).is_ok());
     // a model time step that does not divide the delays
     let sm = Scratch::model("delay-dt");
@@ -329,4 +335,17 @@ fn initial_state_overrides() {
     check(&e, "<overrides>", "init.forward_speed", &["finite"]);
     let e = ov("init.middle.knee_deg", 170.0).unwrap_err();
     check(&e, "<overrides>", "init.middle.knee_deg", &["unknown initial-state value"]);
+}
+
+#[test]
+fn a_parameter_file_brings_the_step_it_was_found_at() {
+    let s = Scratch::new("params-dt");
+    let text = reflexgait_core::builtin::get("controllers/params/gh2010/paper.toml").unwrap();
+    let with_dt = text.replacen("format = 1", "format = 1\ndt = 0.00025", 1);
+    let path = s.write("p.toml", &with_dt);
+    let m = reflexgait_core::load(None, "gh2010", Some(&path), &[]).unwrap();
+    assert_eq!(m.sim.dt, 0.00025);
+    let bad = s.write("bad.toml", &text.replacen("format = 1", "format = 1\ndt = 1e-9", 1));
+    let e = reflexgait_core::load(None, "gh2010", Some(&bad), &[]).unwrap_err();
+    check(&e, "bad.toml", "dt", &["[1e-6, 0.01]", "1e-9"]);
 }

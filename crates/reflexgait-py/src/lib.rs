@@ -96,6 +96,9 @@ fn summary_dict<'py>(py: Python<'py>, s: &core::Summary) -> PyResult<Bound<'py, 
     d.set_item("grf_excess", s.grf_excess)?;
     d.set_item("trunk_excursion", s.trunk_excursion)?;
     d.set_item("trunk_mean", s.trunk_mean)?;
+    d.set_item("short_phases", s.short_phases)?;
+    d.set_item("heel_strike_fraction", nan_none(s.heel_strike_fraction))?;
+    d.set_item("ball_off_fraction", nan_none(s.ball_off_fraction))?;
     Ok(d)
 }
 

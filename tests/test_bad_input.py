@@ -1,0 +1,292 @@
+"""Bad input: one error type, one short line, no panic, no unbounded allocation.
+
+The first half is a corpus of reproducers found by a fuzzing campaign; the second half fuzzes
+the API and every kind of input file with hypothesis.
+"""
+
+from __future__ import annotations
+
+import math
+import pickle
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import reflexgait
+from reflexgait import ConfigError, simulate
+from reflexgait import optimize as opt
+
+ROOT = Path(__file__).resolve().parents[1]
+MAX_LINE = 700  # every message is capped (core: 300 characters per part)
+
+
+def _rejects(match: str | None = None, **kw: object) -> ConfigError:
+    with pytest.raises(ConfigError, match=match) as e:
+        simulate(**kw)  # type: ignore[arg-type]
+    assert len(str(e.value)) < MAX_LINE and "\n" not in str(e.value)
+    return e.value
+
+
+# --- reproducers
+
+
+@pytest.mark.parametrize("dt", [1e-300, 5e-324, 1e-10, 2e-7])
+def test_tiny_steps_are_refused_before_allocating(dt: float) -> None:
+    e = _rejects("dt: must be in \\[1e-6, 0.01\\] s", duration=0.1, dt=dt, record=False)
+    assert "e-" in str(e)  # the value is shown with an exponent, not as hundreds of digits
+
+
+def test_a_recording_over_the_memory_budget_is_refused_with_its_estimate() -> None:
+    e = _rejects("GiB", duration=1e5)
+    assert "record at most" in str(e)
+    r = simulate(duration=0.01, record=False)  # the same duration unrecorded is only bounded by time
+    assert r.summary["sim_time"] > 0
+
+
+def test_nan_in_the_muscles_ends_the_run_as_diverged(tmp_path: Path) -> None:
+    # gravity 1e-320 is denormal: the body state stays finite while the muscle chain makes NaN
+    model = tmp_path / "m"
+    shutil.copytree(ROOT / "models" / "gh2010", model)
+    seg = model / "segments.toml"
+    seg.write_text(seg.read_text().replace("gravity = 9.81", "gravity = 1e-320"))
+    r = simulate(model=model, duration=1.0)
+    assert r.summary["walked"] is False and r.summary["fall_reason"] == "diverged"
+    traj = r.trajectory
+    assert traj is not None
+    assert all(math.isfinite(x) for name, col in traj.items() if name.startswith(("stim_", "act_")) for x in col)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"duration": "x"},
+        {"duration": True},
+        {"duration": 10**400},
+        {"dt": "0.001"},
+        {"record": "yes"},
+        {"params": 5},
+        {"params": {"G_SOL": "a"}},
+        {"params": {1: 1.0}},
+        {"overrides": [1, 2]},
+        {"overrides": {"G_SOL": [0.0] * 100_000}},
+        {"controller": 5},
+        {"model": 5},
+        {"terrain": 1.5},
+    ],
+)
+def test_wrong_types_raise_config_error_which_is_also_a_type_error(kw: dict[str, object]) -> None:
+    e = _rejects(**{"duration": 0.01, **kw})
+    assert isinstance(e, TypeError) and isinstance(e, ValueError)
+
+
+def test_directories_and_unknown_names(tmp_path: Path) -> None:
+    _rejects("must be a file", params=tmp_path, duration=0.01)
+    (tmp_path / "f.toml").write_text("")
+    _rejects("must be a directory", model=tmp_path / "f.toml", duration=0.01)
+    with pytest.raises(FileNotFoundError):
+        simulate(params=tmp_path / "missing.toml", duration=0.01)
+    for f in (reflexgait.list_params, reflexgait.default_params):
+        with pytest.raises(ConfigError, match="unknown controller 'nosuch'"):
+            f("nosuch")
+
+
+@pytest.mark.parametrize(
+    "body, key",
+    [
+        ('[controller]\nparams = 1\n', "controller.params"),
+        ('controller = 5\n', "controller"),
+        ('[model]\ndir = 5\n', "model.dir"),
+        ('[optimizer]\nextra = [1]\n', "optimizer.extra\\[0\\]"),
+        ('[objective]\nterm = [1]\n', "objective.term\\[0\\]"),
+        ('[objective]\nterm = "speed"\n', "objective.term: must be an array of tables"),
+        ('[backend]\naddress = 7\n', "backend.address"),
+    ],
+)
+def test_the_experiment_loader_names_file_and_key(tmp_path: Path, body: str, key: str) -> None:
+    p = tmp_path / "exp.toml"
+    p.write_text("format = 1\n" + body)
+    with pytest.raises(ConfigError, match=f"exp.toml: {key}"):
+        opt.load_config(p)
+
+
+EXPERIMENT = """
+format = 1
+[controller]
+params = "paper"
+[simulation]
+duration = 0.5
+[[objective.term]]
+kind = "speed"
+target = 1.2
+[optimizer]
+popsize = 4
+max_generations = 1
+free = ["G_SOL"]
+"""
+
+
+@pytest.mark.parametrize("content", [b"", b"garbage", pickle.dumps({"es": 1})[:-3], pickle.dumps([1, 2])])
+def test_a_bad_checkpoint_is_a_config_error_naming_it(tmp_path: Path, content: bytes) -> None:
+    p = tmp_path / "exp.toml"
+    p.write_text(EXPERIMENT)
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / opt.CHECKPOINT).write_bytes(content)
+    with pytest.raises(ConfigError, match="checkpoint.pkl: not a"):
+        opt.optimize(opt.load_config(p), out, resume=True)
+
+
+def test_resume_with_nothing_to_resume_says_so_and_cleans_temporaries(tmp_path: Path) -> None:
+    p = tmp_path / "exp.toml"
+    p.write_text(EXPERIMENT)
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / ".checkpoint.pkl.123.abcd.tmp").write_bytes(b"half")
+    events: list[dict[str, object]] = []
+    opt.optimize(opt.load_config(p), out, resume=True, callback=events.append)
+    assert any(e["event"] == "note" and "nothing to resume" in str(e["message"]) for e in events)
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_best_params_records_the_step_and_simulate_uses_it(tmp_path: Path) -> None:
+    p = tmp_path / "exp.toml"
+    p.write_text(EXPERIMENT.replace("duration = 0.5", "duration = 0.5\ndt = 0.00025"))
+    out = tmp_path / "o"
+    res = opt.optimize(opt.load_config(p), out)
+    best = out / "best_params.toml"
+    assert "dt = 0.00025" in best.read_text()
+    r = simulate(params=best, duration=0.5, record=False)
+    assert "dt = 0.00025" in r.config
+    assert r.summary["distance"] == res.best_summary["distance"]
+    r2 = simulate(params=best, duration=0.5, record=False, dt=0.000125)
+    assert "dt = 0.000125" in r2.config
+
+
+def test_the_cli_gives_one_line_and_exit_2_for_a_tiny_step() -> None:
+    r = subprocess.run([sys.executable, "-m", "reflexgait", "simulate", "--dt", "1e-300", "--duration", "0.1"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr and r.stderr.strip().count("\n") == 0 and "dt" in r.stderr
+
+
+# --- fuzzing
+
+VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(10**30), max_value=10**30),
+    st.booleans(),
+    st.text(max_size=20),
+    st.lists(st.integers(), max_size=3),
+    st.none(),
+)
+
+
+def _toml_value(v: object) -> str:
+    if v is None:
+        return "{}"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v == math.inf else ("-inf" if v == -math.inf else repr(v)))
+    if isinstance(v, str):
+        return '"' + v.encode("unicode_escape").decode("ascii").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)
+
+
+def _mutate(text: str, line_no: int, value: object, mode: int) -> str:
+    """One mutation of a TOML file: a value replaced, a line dropped, or a line cut short."""
+    lines = text.splitlines()
+    i = line_no % max(len(lines), 1)
+    if mode == 0 and "=" in lines[i]:
+        key = lines[i].split("=", 1)[0]
+        lines[i] = f"{key}= {_toml_value(value)}"
+    elif mode == 1:
+        del lines[i]
+    else:
+        lines[i] = lines[i][: len(lines[i]) // 2]
+    return "\n".join(lines) + "\n"
+
+
+FILES = {
+    "params": ROOT / "controllers" / "params" / "gh2010" / "paper.toml",
+    "controller": ROOT / "controllers" / "gh2010.toml",
+    "scenario": ROOT / "scenarios" / "combined.toml",
+    "segments": ROOT / "models" / "gh2010" / "segments.toml",
+    "muscles": ROOT / "models" / "gh2010" / "muscles.toml",
+    "contact": ROOT / "models" / "gh2010" / "contact.toml",
+    "simulation": ROOT / "models" / "gh2010" / "simulation.toml",
+    "initial_state": ROOT / "models" / "gh2010" / "initial_state.toml",
+    "experiment": ROOT / "experiments" / "opt_gh2010_1p3.toml",
+}
+FUZZ = settings(max_examples=70, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+
+
+def _run_file(kind: str, text: str, tmp: Path) -> None:
+    """Load (and for a model or parameter file, briefly run) one mutated file."""
+    if kind == "experiment":
+        p = tmp / "exp.toml"
+        p.write_text(text)
+        try:
+            opt.make_space(opt.load_config(p))
+        except (ConfigError, FileNotFoundError) as e:
+            assert len(str(e)) < MAX_LINE
+        return
+    kw: dict[str, object] = {"duration": 0.02, "record": False}
+    if kind in ("params", "controller", "scenario"):
+        p = tmp / f"{kind}.toml"
+        p.write_text(text)
+        kw[kind] = p
+        if kind == "controller":
+            kw["params"] = {}
+    else:
+        model = tmp / "model"
+        if not model.exists():
+            shutil.copytree(ROOT / "models" / "gh2010", model)
+        (model / f"{kind}.toml").write_text(text)
+        kw["model"] = model
+    try:
+        r = simulate(**kw)  # type: ignore[arg-type]
+        assert isinstance(r.summary["walked"], bool)
+    except (ConfigError, FileNotFoundError) as e:
+        assert len(str(e)) < MAX_LINE and "\n" not in str(e), str(e)[:200]
+    finally:
+        if kind not in ("params", "controller", "scenario"):
+            shutil.copy(FILES[kind], tmp / "model" / f"{kind}.toml")
+
+
+@pytest.mark.parametrize("kind", sorted(FILES))
+def test_fuzz_mutated_files_never_panic(kind: str, tmp_path_factory: pytest.TempPathFactory) -> None:
+    tmp = tmp_path_factory.mktemp(kind)
+    base = FILES[kind].read_text()
+
+    @FUZZ
+    @given(line_no=st.integers(min_value=0, max_value=10_000), value=VALUES, mode=st.integers(0, 2))
+    def case(line_no: int, value: object, mode: int) -> None:
+        # a PanicException derives from BaseException: it fails this test instead of being caught
+        _run_file(kind, _mutate(base, line_no, value, mode), tmp)
+
+    case()
+
+
+API_VALUES = st.one_of(VALUES, st.dictionaries(st.text(max_size=8), VALUES, max_size=3), st.just(Path("/")))
+
+
+@FUZZ
+@given(duration=API_VALUES, dt=API_VALUES, record=API_VALUES, params=API_VALUES, overrides=API_VALUES, controller=st.one_of(API_VALUES, st.sampled_from(["gh2010", "appendix_d"])))
+def test_fuzz_api_arguments_never_panic(duration: object, dt: object, record: object, params: object, overrides: object, controller: object) -> None:
+    kw = {"duration": duration, "dt": dt, "record": record, "params": params, "overrides": overrides, "controller": controller}
+    # keep accepted walks short: a valid duration is capped so the fuzzing stays fast
+    if isinstance(duration, (int, float)) and not isinstance(duration, bool) and duration == duration and 0 < duration:
+        kw["duration"] = min(duration, 0.02)
+    try:
+        r = simulate(**kw)  # type: ignore[arg-type]
+        assert isinstance(r.summary["walked"], bool)
+    except (ConfigError, FileNotFoundError) as e:
+        assert len(str(e)) < MAX_LINE and "\n" not in str(e), str(e)[:200]
