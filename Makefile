@@ -27,7 +27,7 @@ build: $(STAMP) ## compile the Rust core and install the package into .venv
 	VIRTUAL_ENV=$(CURDIR)/$(VENV) $(BIN)/maturin develop --release
 
 demo: build ## simulate 60 s of walking into runs/demo, with its report and animation
-	$(BIN)/reflexgait simulate --duration 60 --out runs/demo
+	$(BIN)/reflexgait simulate --duration 60 --out runs/demo --force
 	$(BIN)/reflexgait report runs/demo
 	$(BIN)/reflexgait animate runs/demo --start 40   # 10 s of steady walking, after the start-up
 	@echo "outputs written to $(CURDIR)/runs/demo"

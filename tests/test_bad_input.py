@@ -290,3 +290,18 @@ def test_fuzz_api_arguments_never_panic(duration: object, dt: object, record: ob
         assert isinstance(r.summary["walked"], bool)
     except (ConfigError, FileNotFoundError) as e:
         assert len(str(e)) < MAX_LINE and "\n" not in str(e), str(e)[:200]
+
+
+def test_a_run_folder_is_replaced_whole_and_only_with_force(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "reflexgait", "simulate", "--duration", "0.2", "--quiet", "--out", str(out)]
+    assert subprocess.run(cmd, capture_output=True, text=True, timeout=60).returncode == 0
+    (out / "report.html").write_text("made from the first run")
+    first = (out / "summary.json").read_text()
+    r = subprocess.run(cmd + ["--duration", "0.3"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--force" in r.stderr and r.stderr.count("\n") == 1
+    assert (out / "summary.json").read_text() == first and (out / "report.html").exists()
+    r = subprocess.run(cmd + ["--duration", "0.3", "--force"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert (out / "summary.json").read_text() != first and not (out / "report.html").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no temporary sibling left

@@ -85,5 +85,5 @@ def test_simulate_scenario_cli_and_bad_scenario(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "reflexgait", "simulate", "--scenario", str(sc), "--duration", "5", "--out", str(tmp_path / "o"), "--json"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     sc.write_text("format = 1\n[[terrain.step]]\nx = 3.0\nheight = 7.0\n")
-    r = subprocess.run([sys.executable, "-m", "reflexgait", "simulate", "--scenario", str(sc), "--duration", "5", "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "reflexgait", "simulate", "--scenario", str(sc), "--duration", "5", "--out", str(tmp_path / "o"), "--force"], capture_output=True, text=True)
     assert r.returncode == 2 and "terrain.step[0].height" in r.stderr and "[-1, 1]" in r.stderr and "Traceback" not in r.stderr

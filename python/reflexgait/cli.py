@@ -12,6 +12,7 @@ import json
 import math
 import os
 import platform
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -20,7 +21,7 @@ from typing import Any, NoReturn
 
 import reflexgait
 from reflexgait import _core
-from reflexgait.io import json_safe
+from reflexgait.io import atomic_dir, json_safe
 
 PROG = "reflexgait"
 
@@ -134,6 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--scenario", metavar="FILE", default=None, help="scenario TOML: terrain, pushes, sensor noise, extra delay")
     p.add_argument("--out", metavar="DIR", help="output directory (default: runs/simulate-YYYYmmdd-HHMMSS)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder whole (its report, animation and exports go too)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON line instead of a table")
     p.set_defaults(func=_cmd_simulate)
@@ -263,6 +265,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"--out is not a directory: {out}")
 
+    if out.is_dir() and any(out.iterdir()) and not args.force:
+        # refused before the walk, not after it
+        raise FileExistsError(f"--out {out} already holds files; give --force to replace the folder whole, or choose another")
     result = reflexgait.simulate(
         controller=args.controller,
         params=args.params,
@@ -271,7 +276,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         dt=args.dt,
         scenario=args.scenario,
     )
-    result.save(out)
+    with atomic_dir(out, force=args.force) as tmp:
+        result.save(tmp)
 
     if args.json:
         print(json.dumps(json_safe(result.summary), allow_nan=False))
@@ -808,11 +814,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version and usage errors
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
 
+    previous = signal.getsignal(signal.SIGTERM)
+    try:
+        # SIGTERM stops a run the way Ctrl-C does (the core checks for both within ~20 ms)
+        signal.signal(signal.SIGTERM, _raise_terminated)
+    except ValueError:  # not the main thread (main() called from a thread): keep the default
+        previous = None
     try:
         return int(args.func(args))
+    except Terminated:
+        print(f"{PROG}: terminated", file=sys.stderr)
+        return 143
     except reflexgait.ConfigError as exc:
         return _fail(str(exc))
-    except (FileNotFoundError, NotADirectoryError, IsADirectoryError) as exc:
+    except (FileNotFoundError, NotADirectoryError, IsADirectoryError, FileExistsError) as exc:
         return _fail(_os_message(exc))
     except ValueError as exc:
         return _fail(str(exc))
@@ -826,6 +841,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     except OSError as exc:
         return _fail(_os_message(exc), status=1)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class Terminated(BaseException):
+    """Raised by the SIGTERM handler; a BaseException so that no `except Exception` eats it."""
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated()
 
 
 if __name__ == "__main__":

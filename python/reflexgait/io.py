@@ -12,13 +12,14 @@ import contextlib
 import math
 import os
 import secrets
+import shutil
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["atomic_open", "atomic_write_text", "atomic_write_bytes", "atomic_savez", "json_safe"]
+__all__ = ["atomic_open", "atomic_write_text", "atomic_write_bytes", "atomic_savez", "atomic_dir", "json_safe"]
 
 StrPath = str | os.PathLike[str]
 
@@ -107,6 +108,44 @@ def atomic_savez(path: StrPath, arrays: Mapping[str, np.ndarray], *, compressed:
     save = np.savez_compressed if compressed else np.savez
     with atomic_open(path, "wb") as f:
         save(f, **dict(arrays))
+
+
+@contextlib.contextmanager
+def atomic_dir(path: StrPath, *, force: bool = False) -> Iterator[Path]:
+    """A temporary sibling folder that becomes ``path`` when the block exits without error.
+
+    A run folder holds several files that belong together (summary, trajectory, later the
+    report and animation made from them), so a run replaces the folder whole: an older run's
+    files never stay beside a newer run's. An existing non-empty ``path`` is refused unless
+    ``force``; on error or interrupt the temporary folder is removed and ``path`` is untouched.
+
+    Raises:
+        FileExistsError: If ``path`` holds files and ``force`` is false.
+        NotADirectoryError: If ``path`` exists and is not a folder.
+    """
+    dest = Path(path)
+    if dest.exists() and not dest.is_dir():
+        raise NotADirectoryError(f"not a directory: {dest}")
+    if dest.is_dir() and any(dest.iterdir()) and not force:
+        raise FileExistsError(f"{dest} already holds files; give --force to replace the folder whole, or choose another")
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tag = f"{os.getpid()}.{secrets.token_hex(4)}"
+    tmp = dest.with_name(f".{dest.name}.{tag}.tmp")
+    tmp.mkdir()
+    try:
+        yield tmp
+        _fsync_dir(tmp)
+        if dest.exists():
+            old = dest.with_name(f".{dest.name}.{tag}.old")
+            os.replace(dest, old)
+            os.replace(tmp, dest)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, dest)
+        _fsync_dir(dest.parent)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 def json_safe(value: Any) -> Any:

@@ -4,7 +4,7 @@ use reflexgait_core::{batch, load, rollout, RolloutOpts};
 
 fn walk(c: &mut Criterion) {
     let m = load(None, "gh2010", None, &[]).unwrap();
-    let opts = RolloutOpts { duration: 10.0, record: false, record_dt: 0.001, energy: false };
+    let opts = RolloutOpts { duration: 10.0, record: false, record_dt: 0.001, energy: false, cancel: None };
     let mut g = c.benchmark_group("walk");
     g.sample_size(10);
     g.bench_function("walk_10s_single_thread", |b| b.iter(|| rollout(&m, &opts).summary));

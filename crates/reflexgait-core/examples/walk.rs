@@ -10,7 +10,7 @@ fn main() {
         m = m.with_dt(dt).unwrap();
     }
     let t0 = std::time::Instant::now();
-    let out = reflexgait_core::rollout(&m, &reflexgait_core::RolloutOpts { duration, record: false, record_dt: 0.001, energy: false });
+    let out = reflexgait_core::rollout(&m, &reflexgait_core::RolloutOpts { duration, record: false, record_dt: 0.001, energy: false, cancel: None });
     let wall = t0.elapsed().as_secs_f64();
     println!("{:?}", out.summary);
     println!("real-time factor {:.0}", out.summary.sim_time / wall);

@@ -29,6 +29,8 @@ pub enum Status {
     TrunkPitch,
     /// the state became non-finite or the mass matrix lost definiteness
     Diverged,
+    /// stopped from outside through [`RolloutOpts::cancel`]
+    Interrupted,
 }
 
 impl Status {
@@ -39,6 +41,7 @@ impl Status {
             Status::HipTooLow => Some("hip_below_threshold"),
             Status::TrunkPitch => Some("trunk_pitch_limit"),
             Status::Diverged => Some("diverged"),
+            Status::Interrupted => Some("interrupted"),
         }
     }
 }
@@ -1040,11 +1043,13 @@ pub struct RolloutOpts {
     pub record_dt: f64,
     /// integrate metabolic energy (costs about a third of a step)
     pub energy: bool,
+    /// set from outside (an interrupt) to stop the rollout within about a thousand steps
+    pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl Default for RolloutOpts {
     fn default() -> Self {
-        RolloutOpts { duration: 10.0, record: false, record_dt: 0.001, energy: false }
+        RolloutOpts { duration: 10.0, record: false, record_dt: 0.001, energy: false, cancel: None }
     }
 }
 
@@ -1095,6 +1100,9 @@ pub fn rollout_with(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenari
         step(m, &mut d);
         if d.status != Status::Diverged {
             mt.update(m, &d, opts.energy);
+        }
+        if d.n_steps % 1024 == 0 && opts.cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
+            d.status = Status::Interrupted;
         }
         if d.n_steps % every == 0 && d.status != Status::Diverged {
             if let Some(t) = traj.as_mut() {

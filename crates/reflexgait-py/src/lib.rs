@@ -6,6 +6,8 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyList, PyTuple, PyType};
 use reflexgait_core as core;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use reflexgait_core::{mechanics, Model, RolloutOpts};
 
 static CONFIG_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
@@ -43,6 +45,40 @@ impl ConfigError {
         let msg = core::error::cap(msg.into(), 2 * core::error::MAX_MESSAGE_CHARS);
         Python::attach(|py| PyErr::from_type(config_error_type(py).clone(), msg))
     }
+}
+
+/// Run `f` with the GIL released while answering Ctrl-C within about 20 ms. The work runs on a
+/// scoped thread; this one waits for it and runs Python's signal handlers in between. When a
+/// handler raises (KeyboardInterrupt, or the CLI's SIGTERM handler), `cancel` stops the rollouts
+/// and the exception is returned once the work has wound down, before any array is made.
+fn interruptible<T: Send>(py: Python<'_>, cancel: &Arc<AtomicBool>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
+    let mut raised: Option<PyErr> = None;
+    let out = py.detach(|| {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::scope(|s| {
+            s.spawn(move || {
+                let _ = tx.send(std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)));
+            });
+            loop {
+                match rx.recv_timeout(std::time::Duration::from_millis(20)) {
+                    Ok(r) => return r,
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                        if raised.is_none() {
+                            if let Err(e) = Python::attach(|py| py.check_signals()) {
+                                cancel.store(true, Ordering::Relaxed);
+                                raised = Some(e);
+                            }
+                        }
+                    }
+                    Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => unreachable!("the worker sends before it ends"),
+                }
+            }
+        })
+    });
+    if let Some(e) = raised {
+        return Err(e);
+    }
+    out.map_err(|p| std::panic::resume_unwind(p))
 }
 
 fn cfg_err(e: core::ConfigError) -> PyErr {
@@ -180,11 +216,12 @@ fn simulate<'py>(
         None => core::scenario::Scenario::default(),
     };
     let m = sc.apply(&base).map_err(cfg_err)?;
-    let opts = RolloutOpts { duration, record, record_dt: 0.001, energy: true };
+    let cancel = Arc::new(AtomicBool::new(false));
+    let opts = RolloutOpts { duration, record, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
     if record {
         check_record_budget(duration, opts.record_dt)?;
     }
-    let out = py.detach(|| core::sim::rollout_with(&m, &opts, &sc));
+    let out = interruptible(py, &cancel, || core::sim::rollout_with(&m, &opts, &sc))?;
     let summary = summary_dict(py, &out.summary)?;
     let traj = match out.trajectory {
         None => None,
@@ -230,8 +267,9 @@ fn evaluate_batch<'py>(
     terrain: Option<&str>,
 ) -> PyResult<Bound<'py, PyList>> {
     let m = batch_model(model, controller, params, &names, &values, duration, dt, terrain)?;
-    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy };
-    let out = py.detach(|| core::batch::evaluate(&m, &names, &values, &opts, threads)).map_err(cfg_err)?;
+    let cancel = Arc::new(AtomicBool::new(false));
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy, cancel: Some(cancel.clone()) };
+    let out = interruptible(py, &cancel, || core::batch::evaluate(&m, &names, &values, &opts, threads))?.map_err(cfg_err)?;
     let list = PyList::empty(py);
     for s in &out {
         list.append(summary_dict(py, s)?)?;
@@ -258,8 +296,9 @@ fn evaluate_scenarios<'py>(
 ) -> PyResult<Bound<'py, PyList>> {
     let m = batch_model(model, controller, params, &names, &values, duration, dt, None)?;
     let scs = scenarios.iter().map(|(f, t)| core::scenario::Scenario::from_text(f, t)).collect::<Result<Vec<_>, _>>().map_err(cfg_err)?;
-    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy };
-    let out = py.detach(|| core::batch::evaluate_scenarios(&m, &names, &values, &scs, &opts, threads)).map_err(cfg_err)?;
+    let cancel = Arc::new(AtomicBool::new(false));
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy, cancel: Some(cancel.clone()) };
+    let out = interruptible(py, &cancel, || core::batch::evaluate_scenarios(&m, &names, &values, &scs, &opts, threads))?.map_err(cfg_err)?;
     let list = PyList::empty(py);
     for row in &out {
         let inner = PyList::empty(py);
@@ -299,7 +338,7 @@ fn controller_params<'py>(py: Python<'py>, controller: &str, params: Option<&str
 #[pyfunction]
 fn bench_single<'py>(py: Python<'py>, duration: f64, repeats: usize) -> PyResult<Bound<'py, PyDict>> {
     let m = core::load(None, "gh2010", None, &[]).map_err(cfg_err)?;
-    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy: false };
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy: false, cancel: None };
     let (rtf, steps): (Vec<f64>, Vec<f64>) = py.detach(|| {
         (0..repeats.max(1))
             .map(|_| {
@@ -331,7 +370,7 @@ fn median(v: &[f64]) -> f64 {
 fn bench_batch<'py>(py: Python<'py>, n: usize, duration: f64, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
     let m = core::load(None, "gh2010", None, &[]).map_err(cfg_err)?;
     let models = vec![m; n.max(1)];
-    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy: false };
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy: false, cancel: None };
     let (wall, sims) = py.detach(|| {
         let t0 = std::time::Instant::now();
         let s = core::batch::rollout_batch(&models, &opts, threads);
