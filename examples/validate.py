@@ -112,26 +112,33 @@ def diagnostics(an: GaitAnalysis, ref: hd.NormativeData) -> list[str]:
 
 def others(names: list[str], duration: float, transient: float, ref: hd.NormativeData) -> list[str]:
     """One line per other parameter set: R of the four targeted variables, speed, cadence."""
-    rows = ["| parameter set | walks | speed [m/s] | cadence [steps/min] | R hip | R knee | R ankle | R vertical GRF |",
-            "|---|---|---|---|---|---|---|---|"]
-    for name in names:
+    rows = ["| parameter set | walks | speed [m/s] | cadence [steps/min] | stance [%] | R hip | R knee | R ankle | R vertical GRF "
+            "| first GRF peak [BW] | transient at 50 Hz [BW] | phases < 20 ms |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for entry in names:
+        controller, name = entry.split(":", 1) if ":" in entry else ("gh2010", entry)
         try:
-            result = reflexgait.simulate(params=name, duration=duration)
+            result = reflexgait.simulate(controller=controller, params=name, duration=duration)
         except (reflexgait.ConfigError, FileNotFoundError) as exc:
             print(f"skipping {name}: {exc}", file=sys.stderr)
             continue
         walked = bool(result.summary.get("walked"))
+        label = f"`{name}`" if controller == "gh2010" else f"`{controller}` `{name}`"
+        if not walked:
+            rows.append(f"| {label} | no, falls at {result.summary['sim_time']:.1f} s | – | – | – | – | – | – | – | – | – | – |")
+            continue
         try:
             an = analyze(result, AnalysisOptions(transient=transient))
         except ValueError:
-            rows.append(f"| `{name}` | {'yes' if walked else 'no'} | – | – | – | – | – | – |")
+            rows.append(f"| {label} | yes | – | – | – | – | – | – | – | – | – | – |")
             continue
         r = {row["variable"]: row["r"] for row in hd.compare_kinematics(an, ref)}
         m = an.metrics
         rows.append(
-            f"| `{name}` | {'yes' if walked else 'no'} | {fmt(m['speed'], '.2f')} | {fmt(m['cadence'], '.1f')} | "
+            f"| {label} | yes | {fmt(m['speed'], '.2f')} | {fmt(m['cadence'], '.1f')} | {fmt(100 * m['stance_fraction'], '.1f')} | "
             f"{fmt(r.get('hip_flexion'))} | {fmt(r.get('knee_flexion'))} | {fmt(r.get('ankle_dorsiflexion'))} | "
-            f"{fmt(r.get('grf_vertical'))} |"
+            f"{fmt(r.get('grf_vertical'))} | {fmt(m.get('grf_first_peak_bw'), '.2f')} | {fmt(m.get('impact_peak_50hz_bw'), '.2f')} | "
+            f"{result.summary.get('short_phases')} |"
         )
     return rows
 
@@ -183,6 +190,7 @@ def tables(run: Run, duration: float | None, transient: float, lowpass: float, c
         out.append(f"| {label} | {fmt(None if m.get(key) is None else m[key] * scale, spec)} | {human} |")
     fs = 1.0 / float(np.median(np.diff(run.time)))
     out.append(f"| heel-strike impact peak, raw {fs:.0f} Hz [BW] | {fmt(m.get('impact_peak_bw'), '.2f')} | – |")
+    out.append(f"| heel-strike impact peak, low-passed at 50 Hz [BW] | {fmt(m.get('impact_peak_50hz_bw'), '.2f')} | – |")
     out.append(f"| foot off [% cycle] | {fmt(m.get('foot_off_pct'), '.1f')} | "
                + (fmt(params['foot_off_pct'][0], '.1f') if 'foot_off_pct' in params else "–") + " |")
     cot = m.get("cost_of_transport")
@@ -229,8 +237,8 @@ def main() -> None:
     ap.add_argument("--transient", type=float, default=5.0, help="skipped initial time [s] (default: 5)")
     ap.add_argument("--lowpass", type=float, default=20.0, help="GRF low-pass cutoff of the diagnostic column [Hz]")
     ap.add_argument("--params", help="parameter set of the walk (default: the controller's default)")
-    ap.add_argument("--compare", default="paper,paper-literal,opt-0.9,opt-1.3,opt-1.7,robust,simulink2006",
-                    help="other parameter sets for the summary table, comma separated ('' for none)")
+    ap.add_argument("--compare", default="paper,paper-literal,opt-0.9,opt-1.3,opt-1.7,robust,simulink2006,appendix_d:opt-1.3,appendix_d:paper",
+                    help="other parameter sets for the summary table, comma separated, CONTROLLER:SET for another controller ('' for none)")
     ap.add_argument("--write", action="store_true", help="update the generated block of docs/validation.md")
     a = ap.parse_args()
     compare = [n for n in a.compare.split(",") if n]

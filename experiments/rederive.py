@@ -43,7 +43,7 @@ import numpy as np
 import reflexgait
 from reflexgait import _core
 from reflexgait import humandata as hd
-from reflexgait.analysis import IMPACT_WINDOW, AnalysisOptions, analyze, lowpass
+from reflexgait.analysis import AnalysisOptions, analyze
 from reflexgait.io import atomic_write_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -118,17 +118,6 @@ class Scorer:
         rr = {row["variable"]: row["r"] for row in hd.compare_kinematics(an, self.ref)}
         m = an.metrics
         knee_max = max(float(np.max(r.trajectory[f"phi_knee_{s}"])) for s in "lr")
-        # heel-strike transient as a force plate low-passed at 50 Hz reads it
-        t = r.trajectory["time"]
-        fs = 1.0 / float(np.median(np.diff(t)))
-        bw = 80.0 * 9.81
-        peaks = []
-        for s in "lr":
-            g = lowpass(r.trajectory[f"grf_y_{s}"], fs, 50.0)
-            for a, _ in an.cycles[s]:
-                sel = (t >= a) & (t <= a + IMPACT_WINDOW)
-                if sel.any():
-                    peaks.append(float(g[sel].max()) / bw)
         emg = {}
         if self.onoff is not None:
             for row in hd.compare_emg(an, None, self.onoff):
@@ -142,7 +131,7 @@ class Scorer:
         out.update(
             r_hip=rr.get("hip_flexion"), r_knee=rr.get("knee_flexion"), r_ankle=rr.get("ankle_dorsiflexion"),
             r_grf=rr.get("grf_vertical"), cadence=m.get("cadence"), stance=m.get("stance_fraction"),
-            peak1=m.get("grf_first_peak_bw"), impact_raw=m.get("impact_peak_bw"), impact50=float(np.mean(peaks)) if peaks else None,
+            peak1=m.get("grf_first_peak_bw"), impact_raw=m.get("impact_peak_bw"), impact50=m.get("impact_peak_50hz_bw"),
             knee_max_deg=math.degrees(knee_max),
         )
         return out

@@ -305,3 +305,12 @@ def test_a_run_folder_is_replaced_whole_and_only_with_force(tmp_path: Path) -> N
     assert r.returncode == 0, r.stderr
     assert (out / "summary.json").read_text() != first and not (out / "report.html").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no temporary sibling left
+
+
+def test_an_unreachable_ray_head_fails_within_its_timeout() -> None:
+    import time
+
+    t0 = time.monotonic()
+    with pytest.raises(ConfigError, match="no Ray head answers at 127.0.0.1:9 within 5 s"):
+        opt._probe_ray_head("127.0.0.1:9")  # the discard port: closed here, so refused at once
+    assert time.monotonic() - t0 < 6

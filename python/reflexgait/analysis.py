@@ -104,6 +104,8 @@ N_POINTS = 101
 #: The heel-strike impact window [s]: ``impact_peak_bw`` is the largest raw vertical GRF in
 #: it, and the first GRF peak is searched after it.
 IMPACT_WINDOW = 0.05
+#: Low-pass cutoff of ``impact_peak_50hz_bw``, the transient as a force plate reads it [Hz].
+IMPACT_LOWPASS_HZ = 50.0
 
 #: Side-neutral channels derived for each leg (see :func:`derived_channels`): name -> unit.
 DERIVED_UNITS: dict[str, str] = {
@@ -915,9 +917,13 @@ def _per_cycle_measures(
     rows: dict[str, list[float]] = {k: [] for k in (
         "start", "stride_time", "stride_length", "step_length", "stance_fraction", "foot_off_pct",
         "contra_foot_off_pct", "contra_foot_strike_pct", "double_support_fraction",
-        "first_double_support_fraction", "impact_peak_bw",
+        "first_double_support_fraction", "impact_peak_bw", "impact_peak_50hz_bw",
     )}
     g = run.trajectory.get(f"grf_y_{side}")
+    # the transient as a force plate reads it: plates and their usual processing pass about
+    # 50 Hz, and the raw 1 kHz peak of a stiff contact model has no measured counterpart
+    fs = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    g50 = lowpass(g, fs, IMPACT_LOWPASS_HZ) if g is not None and fs > 2 * IMPACT_LOWPASS_HZ else None
     for a, b in cycles[side]:
         T = b - a
         pct = lambda te: 100.0 * (te - a) / T  # noqa: E731
@@ -940,8 +946,10 @@ def _per_cycle_measures(
         if g is not None:
             sel = (t >= a) & (t <= a + IMPACT_WINDOW)
             rows["impact_peak_bw"].append(float(g[sel].max()) / bw if sel.any() else math.nan)
+            rows["impact_peak_50hz_bw"].append(float(g50[sel].max()) / bw if sel.any() and g50 is not None else math.nan)
         else:
             rows["impact_peak_bw"].append(math.nan)
+            rows["impact_peak_50hz_bw"].append(math.nan)
     return {k: np.asarray(v, dtype=np.float64) for k, v in rows.items()}
 
 
@@ -992,7 +1000,7 @@ def grf_peaks(
 CYCLE_MEASURES = (
     "stride_time", "stride_length", "step_length", "stance_fraction", "double_support_fraction",
     "first_double_support_fraction", "foot_off_pct", "contra_foot_off_pct", "contra_foot_strike_pct",
-    "impact_peak_bw",
+    "impact_peak_bw", "impact_peak_50hz_bw",
 )
 
 

@@ -459,12 +459,34 @@ def _portable(c: Config) -> Config:
     return d
 
 
+#: How long the Ray head may take to accept a connection [s]. ray.init itself retries an
+#: unreachable head for minutes, and ignores SIGINT while it does.
+RAY_CONNECT_TIMEOUT_S = 5.0
+
+
+def _probe_ray_head(address: str) -> None:
+    """Fail within :data:`RAY_CONNECT_TIMEOUT_S` when a HOST:PORT head does not answer."""
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or "//" in host:
+        return  # "auto", "ray://..." and the like: left to Ray
+    try:
+        socket.create_connection((host, int(port)), timeout=RAY_CONNECT_TIMEOUT_S).close()
+    except OSError as e:
+        raise _err("<arguments>", "address", f"no Ray head answers at {address} within {RAY_CONNECT_TIMEOUT_S:g} s ({e.strerror or e})") from None
+
+
 class RayBackend:
     """Candidates spread over a Ray cluster in chunks; results reassembled in input order."""
 
     def __init__(self, cfg: Config, address: str | None = None, num_cpus: int | None = None) -> None:
-        import ray
-
+        try:
+            import ray
+        except ImportError:
+            raise _err("<arguments>", "backend", "the Ray backend needs Ray: pip install reflexgait[ray] (or pip install ray)") from None
+        if address:
+            _probe_ray_head(address)
         self.ray = ray
         self.cfg = cfg
         self._owns = False

@@ -149,6 +149,7 @@ METRIC_ROWS: list[tuple[str, str, str, str, float]] = [
     ("grf_second_peak_bw", "vertical GRF, second peak", "BW", ".3f", 1.0),
     ("grf_midstance_min_bw", "vertical GRF, mid-stance minimum", "BW", ".3f", 1.0),
     ("impact_peak_bw", "heel-strike impact peak (raw, first 50 ms)", "BW", ".2f", 1.0),
+    ("impact_peak_50hz_bw", "heel-strike impact peak (low-passed at 50 Hz, as a force plate reads it)", "BW", ".2f", 1.0),
     ("grf_braking_peak_bw", "fore-aft GRF, braking peak", "BW", ".3f", 1.0),
     ("grf_propulsion_peak_bw", "fore-aft GRF, propulsion peak", "BW", ".3f", 1.0),
 ]
