@@ -99,6 +99,10 @@ fn no_dropped_compressive_point_and_no_stance_chatter_in_any_shipped_set() {
         assert_eq!(n.dropped_compressive, 0, "{}/{}: penetrating points dropped while compressive: {:?}", c, set, n);
         assert_eq!(n.short_phases, 0, "{}/{}: stance or swing phases shorter than 20 ms: {:?}", c, set, n);
         assert!(n.phases > 50, "{}/{}: too few phases to judge: {:?}", c, set, n);
+        // the summary's own count agrees with this one
+        let sm = reflexgait_core::rollout(&m, &reflexgait_core::RolloutOpts::new(20.0)).summary;
+        assert_eq!(sm.short_phases, n.short_phases, "{}/{}", c, set);
+        assert_eq!(sm.heel_strike_fraction, 1.0, "{}/{}: {:?}", c, set, n);
     }
 }
 

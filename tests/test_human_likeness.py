@@ -1,0 +1,57 @@
+"""The default sets walk like people: shape against Bovi et al. 2011 and physiological bands.
+
+The bounds are the fidelity targets (docs/validation.md) where the set meets them; where it does
+not yet, the bound is the measured value less a small margin, so the test guards what was
+reached and the docs say what is missing. A 30 s walk after a 5 s transient; the 60 s figures in
+docs/validation.md differ from these by a few thousandths.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+import reflexgait
+from reflexgait import humandata as hd
+from reflexgait.analysis import AnalysisOptions, analyze
+
+REF = hd.default_reference_file()
+pytestmark = pytest.mark.skipif(REF is None, reason="no human data folder")
+
+# set -> (minimum R for hip, knee, ankle, vertical GRF)
+R_MIN = {
+    ("gh2010", None): {"hip_flexion": 0.93, "knee_flexion": 0.97, "ankle_dorsiflexion": 0.95, "grf_vertical": 0.94},
+}
+
+
+@pytest.fixture(scope="module", params=sorted(R_MIN, key=str))
+def walk(request: pytest.FixtureRequest) -> tuple[tuple[str, str | None], reflexgait.SimResult, object]:
+    controller, params = request.param
+    r = reflexgait.simulate(controller=controller, params=params, duration=30.0)
+    assert r.summary["walked"], r.summary
+    return request.param, r, analyze(r, AnalysisOptions(transient=5.0))
+
+
+def test_joint_angles_and_vertical_grf_have_the_human_shape(walk) -> None:  # type: ignore[no-untyped-def]
+    key, _, an = walk
+    rows = {row["variable"]: row["r"] for row in hd.compare_kinematics(an, hd.load_normative(REF))}
+    for var, lo in R_MIN[key].items():
+        assert rows[var] >= lo, f"{key}: R {var} = {rows[var]:.3f} < {lo}"
+
+
+def test_gait_measures_lie_in_the_physiological_bands(walk) -> None:  # type: ignore[no-untyped-def]
+    key, r, an = walk
+    m = an.metrics
+    assert 101.0 <= m["cadence"] <= 119.0, (key, m["cadence"])  # Bovi natural speed, mean +- 1 SD
+    assert 0.59 <= m["stance_fraction"] <= 0.66, (key, m["stance_fraction"])
+    assert 1.0 <= m["grf_first_peak_bw"] <= 1.35, (key, m["grf_first_peak_bw"])
+    assert m["impact_peak_50hz_bw"] <= 1.6, (key, m["impact_peak_50hz_bw"])  # as a force plate reads it
+    assert m["impact_peak_bw"] <= 3.0, (key, m["impact_peak_bw"])
+    knee_max = max(float(r.trajectory[f"phi_knee_{s}"].max()) for s in "lr")
+    # no hyperextension beyond the first degree of the soft limit at 180 deg, which the knee
+    # touches at the end of swing (opt-1.3: 181.2 deg; the defect-era sets reached 185)
+    assert math.degrees(knee_max) <= 182.0, (key, math.degrees(knee_max))
+    # every landing on the heel; the stance flag may flicker at a rare heel bounce (opt-1.3: one
+    # in 30 s, at 29.07 s: 242 N, then 5 ms in the air), never as chatter
+    assert r.summary["short_phases"] <= 2 and r.summary["heel_strike_fraction"] == 1.0, r.summary
