@@ -419,7 +419,13 @@ impl Controller {
         let v = r.table("values")?;
         let mut init = Vec::new();
         for k in v.keys() {
-            let x = v.f64(k, Range::closed(-1e6, 1e6))?;
+            // a declared parameter is checked against its own bounds (a NaN once was told
+            // [-1e6, 1e6] for G_SOL, whose range is [0, 5]); other keys are named by `set`
+            let range = match self.spec.param_index(k).map(|i| &self.spec.params[i]) {
+                Some(p) if p.free => Range::closed(p.min, p.max),
+                _ => Range::closed(-1e6, 1e6),
+            };
+            let x = v.f64(k, range)?;
             if k.starts_with("init.") {
                 init.push((k.clone(), x));
                 continue;

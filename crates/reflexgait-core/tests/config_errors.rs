@@ -348,4 +348,16 @@ fn a_parameter_file_brings_the_step_it_was_found_at() {
     let bad = s.write("bad.toml", &text.replacen("format = 1", "format = 1\ndt = 1e-9", 1));
     let e = reflexgait_core::load(None, "gh2010", Some(&bad), &[]).unwrap_err();
     check(&e, "bad.toml", "dt", &["[1e-6, 0.01]", "1e-9"]);
+    // a NaN gain is told its own range
+    let nan = s.write("nan.toml", &regex_free_replace(text, "G_SOL", "nan"));
+    let e = reflexgait_core::load(None, "gh2010", Some(&nan), &[]).unwrap_err();
+    check(&e, "nan.toml", "values.G_SOL", &["[0, 5]", "NaN"]);
+}
+
+/// `text` with the value of the first `key = ...` line replaced.
+fn regex_free_replace(text: &str, key: &str, value: &str) -> String {
+    text.lines()
+        .map(|l| if l.split('=').next().map(str::trim) == Some(key) { format!("{} = {}", key, value) } else { l.to_string() })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
