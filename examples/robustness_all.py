@@ -24,10 +24,11 @@ different point of its stride. An earlier version of the suite used bisection al
 land on such an island: its step-down result for `robust` moved from 16.3 to 9.8 cm when the
 floating-point rounding of the solver changed. Only the first column is a tolerance.
 
-The `robust` set was optimized over ten disturbed walks (experiments/opt_gh2010_robust.toml:
-rough ground +-3 cm with four seeds other than the suite's, steps +-8 cm, slopes +-8 %, pushes of
-220 N forward and 180 N backward), starting from `opt-1.3`. The aim for it: single steps of +-5 cm,
-slopes of +-5 % and rough ground of +-2 cm in at least 90 % of seeds.
+The `robust` set was re-derived by `experiments/rederive.py --scenarios robust-set` (see its
+`[provenance]`): human-likeness as for `opt-1.3`, plus survival on 13 disturbed walks (rough ground
++-2 cm with seeds 201-209, none of the suite's 1-10; steps of +-5 and +-8 cm; slopes of +-5 and
++-8 %), each fall costing as much as an R 0.5 short of its target. The aim for it: single steps of
++-5 cm, slopes of +-5 % and rough ground of +-2 cm in at least 90 % of seeds.
 """
 
 

@@ -49,12 +49,9 @@ from reflexgait.io import atomic_write_text
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = {
     "normal": [],
+    # the robust set's own walks: rough-ground seeds 201-209, none of the suite's 1-10
     "robust-set": [
-        "scenarios/robust/rough_2cm_s201.toml",
-        "scenarios/robust/rough_2cm_s202.toml",
-        "scenarios/robust/rough_2cm_s203.toml",
-        "scenarios/robust/rough_2cm_s204.toml",
-        "scenarios/robust/rough_2cm_s205.toml",
+        *[f"scenarios/robust/rough_2cm_s{seed}.toml" for seed in range(201, 210)],
         "scenarios/robust/step_up_5cm.toml",
         "scenarios/robust/step_down_5cm.toml",
         "scenarios/robust/step_up_8cm.toml",

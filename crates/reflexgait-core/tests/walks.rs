@@ -8,10 +8,22 @@ fn default_parameters_walk_sixty_seconds() {
     let s = rollout(&m, &RolloutOpts { duration: 60.0, record: false, record_dt: 0.001, energy: false, cancel: None }).summary;
     assert!(s.walked, "{:?}", s);
     assert!(s.mean_speed > 0.9 && s.mean_speed < 1.5, "{:?}", s);
-    // a human-like step: 0.5-0.9 m, 40-60 % ... of the cycle in stance plus double support
+    // a human-like step: 0.5-0.9 m, and 50-70 % of the cycle in stance
     assert!(s.step_length > 0.5 && s.step_length < 0.9, "{:?}", s);
     assert!(s.stance_fraction > 0.5 && s.stance_fraction < 0.7, "{:?}", s);
     assert!(s.steps as f64 > 60.0, "{:?}", s);
+}
+
+#[test]
+fn appendix_d_default_walks_sixty_seconds() {
+    // opt-1.0, re-derived from the paper's values under the Appendix D rules (docs/validation.md);
+    // Appendix D's `paper` falls at 1.5 s
+    let m = load(None, "appendix_d", None, &[]).unwrap();
+    let s = rollout(&m, &RolloutOpts::new(60.0)).summary;
+    assert!(s.walked, "{:?}", s);
+    assert!(s.mean_speed > 0.9 && s.mean_speed < 1.4, "{:?}", s);
+    let p = load(None, "appendix_d", Some("paper"), &[]).unwrap();
+    assert!(!rollout(&p, &RolloutOpts::new(5.0)).summary.walked);
 }
 
 #[test]
