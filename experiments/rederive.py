@@ -269,7 +269,8 @@ def main() -> None:
                   f"imp50 {b.get('impact50')} emg {b.get('emg_err')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
     prov = {"script": "experiments/rederive.py", "start_params": a.start, "speed_target": a.speed, "scenarios": scen, "reference": a.reference or "bovi2011_adult_natural.csv",
             "seed": a.seed, "popsize": a.popsize, "generations": es.countiter, "eval_duration_s": a.duration,
-            "best_cost": round(float(best[0]), 6), "speed_ramp_generations": a.speed_ramp}
+            "best_cost": round(float(best[0]), 6), "speed_ramp_generations": a.speed_ramp,
+            "command": "python " + " ".join(sys.argv)}
     atomic_write_text(a.out / "best_params.toml", params_toml(a.controller, a.start, names, best[1], a.description, prov))
     atomic_write_text(a.out / "best.json", json.dumps({k: v for k, v in best[2].items()}, indent=1, default=float))
     print(json.dumps(best[2], default=float), flush=True)
