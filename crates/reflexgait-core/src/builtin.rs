@@ -27,6 +27,7 @@ pub static FILES: &[(&str, &str)] = files!(
     "controllers/params/gh2010/opt-1.7.toml",
     "controllers/params/gh2010/robust.toml",
     "controllers/params/appendix_d/paper.toml",
+    "controllers/params/appendix_d/opt-1.0.toml",
     "experiments/bench_time_to_walk.toml",
 );
 
@@ -55,4 +56,26 @@ pub fn params(controller: &str) -> Vec<String> {
         .collect();
     v.sort();
     v
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_shipped_file_is_embedded() {
+        // a set or controller file added to the tree but not to the list above would be missing
+        // from every installed package
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut dirs = vec![root.join("controllers")];
+        while let Some(d) = dirs.pop() {
+            for e in std::fs::read_dir(&d).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    dirs.push(p);
+                } else if p.extension().is_some_and(|x| x == "toml") {
+                    let rel = p.strip_prefix(&root).unwrap().to_str().unwrap().replace('\\', "/");
+                    assert!(super::get(&rel).is_some(), "{} is not embedded (crates/reflexgait-core/src/builtin.rs)", rel);
+                }
+            }
+        }
+    }
 }
