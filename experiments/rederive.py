@@ -11,7 +11,8 @@ Each candidate walks `--duration` seconds at the model's default step (recorded,
   table (warped to the model's foot-off); each R below its target (hip and knee 0.97, ankle 0.92,
   vertical GRF 0.95) costs extra, so that no one curve is traded away for the others; each
   stance or swing phase shorter than 20 ms (a bouncing heel: it lowers the measured transient)
-  and each landing not on the heel or lift-off not from the ball costs extra;
+  and each landing not on the heel or lift-off not from the ball costs extra; with --step-check,
+  so does any difference between the walk at the model's step and at an eighth of it;
 - the target speed (with a band);
 - robustness: each disturbed walk that falls adds a fixed penalty.
 
@@ -85,8 +86,11 @@ class Scorer:
     def __init__(self, controller: str, start: str, names: list[str], speed: float, duration: float,
                  scenarios: list[str], cadence: tuple[float, float] = (103.0, 117.0),
                  stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0,
-                 reference: str | None = None, emg_weight: float = 0.3, speed_weight: float = 50.0) -> None:
+                 reference: str | None = None, emg_weight: float = 0.3, speed_weight: float = 50.0,
+                 step_check: bool = False) -> None:
         self.speed_weight = speed_weight
+        self.step_check = step_check
+        self.dt = step_of(controller, start)
         self.cadence, self.stance, self.fall_weight = cadence, stance, fall_weight
         self.controller, self.start, self.names = controller, start, names
         self.speed, self.duration, self.transient = speed, duration, transient
@@ -107,6 +111,15 @@ class Scorer:
         out = {"walked": bool(r.summary["walked"]), "sim_time": r.summary["sim_time"], "speed": r.summary["mean_speed"]}
         if not out["walked"]:
             return out
+        if self.step_check:
+            # an optimizer also finds gaits that exist only at its step (or flip between two
+            # gaits with the rounding): the same walk at an eighth of the step must agree
+            q = reflexgait.simulate(self.controller, params=self.start, duration=self.duration, overrides=ov,
+                                    record=False, dt=self.dt / 8)
+            if not q.summary["walked"]:
+                out["step_dev"] = 100.0
+            else:
+                out["step_dev"] = max(100.0 * abs(q.summary[k] / r.summary[k] - 1.0) for k in ("mean_speed", "cadence", "step_length"))
         try:
             an = analyze(r, AnalysisOptions(transient=self.transient))
         except ValueError:
@@ -155,6 +168,7 @@ class Scorer:
         c += 3.0 * w.get("short_phases", 10)
         c += 20.0 * (1.0 - (w.get("heel_strike") or 0.0)) + 20.0 * (1.0 - (w.get("ball_off") or 0.0))
         c += self.speed_weight * band(f("speed"), self.speed - 0.05, self.speed + 0.05)
+        c += 10.0 * band(w.get("step_dev", 0.0), 0.0, 0.3)  # per % of step dependence beyond 0.3 %
         c += self.fall_weight * fell
         return c
 
@@ -213,6 +227,7 @@ def main() -> None:
     ap.add_argument("--stance", default="0.60,0.65", help="stance band [fraction of the cycle]")
     ap.add_argument("--fall-weight", type=float, default=5.0, help="cost of each disturbed walk that falls")
     ap.add_argument("--speed-weight", type=float, default=50.0, help="cost per m/s outside the target speed +- 0.05")
+    ap.add_argument("--step-check", action="store_true", help="walk each candidate at an eighth of the step too (the 1/64 ms reference of tests/convergence.rs), and cost any difference beyond 0.3 %%")
     ap.add_argument("--speed-ramp", type=int, default=0, help="generations over which the target speed moves from the start's to --speed")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
@@ -226,7 +241,7 @@ def main() -> None:
     pair = lambda t: tuple(float(v) for v in t.split(","))  # noqa: E731
     scen = a.scenarios or ("robust" if a.robust else "normal")
     sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS[scen],
-                pair(a.cadence), pair(a.stance), a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight)
+                pair(a.cadence), pair(a.stance), a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight, step_check=a.step_check)
     ck = a.out / "checkpoint.pkl"
     if ck.exists():
         es, best, hist = pickle.loads(ck.read_bytes())
@@ -266,7 +281,7 @@ def main() -> None:
             b = best[2]
             print(f"gen {es.countiter:3d} tgt {sc.speed:.2f} best {best[0]:.3f} gen {costs[i]:.3f} walkers {hist[-1]['walkers']}/{len(X)} "
                   f"| v {b.get('speed', 0):.3f} cad {b.get('cadence', 0) or 0:.1f} R {b.get('r_hip')}/{b.get('r_knee')}/{b.get('r_ankle')}/{b.get('r_grf')} "
-                  f"imp50 {b.get('impact50')} emg {b.get('emg_err')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
+                  f"imp50 {b.get('impact50')} stepdev {b.get('step_dev')} emg {b.get('emg_err')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
     prov = {"script": "experiments/rederive.py", "start_params": a.start, "speed_target": a.speed, "scenarios": scen, "reference": a.reference or "bovi2011_adult_natural.csv",
             "seed": a.seed, "popsize": a.popsize, "generations": es.countiter, "eval_duration_s": a.duration,
             "best_cost": round(float(best[0]), 6), "speed_ramp_generations": a.speed_ramp,
