@@ -8,10 +8,10 @@ use reflexgait_core::mechanics::{self, Kinematics};
 use reflexgait_core::sim::Status;
 use reflexgait_core::{load, step, Data, Model};
 
-// Not here: `simulink2006` and the defect-era `opt-0.9`, whose heels bounce off the ground at a few
-// heel strikes (6-8 ms with no load, which the flag reports), and appendix_d `opt-1.0`, which lands
-// flat-footed at 3 % of its steps and flickers 3 times in 60 s (docs/validation.md).
-const SETS: [(&str, &str); 4] = [("gh2010", "paper"), ("gh2010", "opt-1.3"), ("gh2010", "opt-1.7"), ("gh2010", "robust")];
+// Not here: `simulink2006`, whose heels bounce off the ground at a few heel strikes (6-8 ms with no
+// load, which the flag reports), and appendix_d `opt-1.0`, which lands flat-footed at 3 % of its
+// steps and flickers 3 times in 60 s (docs/validation.md).
+const SETS: [(&str, &str); 5] = [("gh2010", "paper"), ("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.7"), ("gh2010", "robust")];
 
 #[derive(Default, Debug)]
 struct Counts {
