@@ -34,7 +34,6 @@ import math
 import pickle
 import sys
 import time
-import tomllib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -46,6 +45,7 @@ from reflexgait import _core
 from reflexgait import humandata as hd
 from reflexgait.analysis import AnalysisOptions, analyze
 from reflexgait.io import atomic_write_text
+from reflexgait.optimize import step_of
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = {
@@ -90,7 +90,7 @@ class Scorer:
                  step_check: bool = False) -> None:
         self.speed_weight = speed_weight
         self.step_check = step_check
-        self.dt = step_of(controller, start)
+        self.dt = step_of(None, controller, start)
         self.cadence, self.stance, self.fall_weight = cadence, stance, fall_weight
         self.controller, self.start, self.names = controller, start, names
         self.speed, self.duration, self.transient = speed, duration, transient
@@ -186,11 +186,6 @@ class Scorer:
         return costs, walks
 
 
-def step_of(controller: str, params: str) -> float:
-    _, _, text = _core.simulate(None, controller, params, None, 1e-3, False, None)
-    return float(tomllib.loads(text)["run"]["dt"])
-
-
 def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, desc: str, prov: dict) -> str:
     base = {p["name"]: p["value"] for p in _core.controller_params(controller, start)}
     vals = dict(base)
@@ -198,7 +193,7 @@ def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, de
     lines = ["# Re-derived from the paper's gains by experiments/rederive.py (human-likeness and robustness).",
              "format = 1", f'controller = "{controller}"', f'description = "{desc}"',
              "# the step the set was found at; --params brings it along (--dt overrides it)",
-             f"dt = {step_of(controller, start)!r}", "", "[provenance]"]
+             f"dt = {step_of(None, controller, start)!r}", "", "[provenance]"]
     for k, v in prov.items():
         lines.append(f"{k} = {json.dumps(v)}")
     lines += ["", "[values]"]
@@ -217,7 +212,7 @@ def main() -> None:
     ap.add_argument("--robust", action="store_true", help="score the six disturbed walks too")
     ap.add_argument("--scenarios", choices=sorted(SCENARIOS), help="disturbed walks to score (overrides --robust)")
     ap.add_argument("--reference", help="normative data file in the human data folder (default: Bovi natural speed)")
-    ap.add_argument("--emg-weight", type=float, default=0.3, help="cost per % cycle of EMG timing error beyond 8 %")
+    ap.add_argument("--emg-weight", type=float, default=0.3, help="cost per %% cycle of EMG timing error beyond 8 %%")
     ap.add_argument("--popsize", type=int, default=12)
     ap.add_argument("--sigma", type=float, default=0.08, help="initial step, relative to each value")
     ap.add_argument("--generations", type=int, default=40)

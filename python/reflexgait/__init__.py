@@ -27,6 +27,7 @@ import numpy as np
 from reflexgait import _core
 from reflexgait._core import ConfigError
 from reflexgait.io import atomic_open, atomic_savez, atomic_write_text, json_safe
+from reflexgait.io import short_repr as _short
 
 __all__ = [
     "ConfigError",
@@ -292,12 +293,6 @@ def _existing_file(what: str, value: object) -> str:
     if path.is_dir():
         raise ConfigError(f"<arguments>: {what}: must be a file, got the directory {_short(path)}")
     return str(path)
-
-
-def _short(value: object, limit: int = 80) -> str:
-    """``repr(value)`` cut to ``limit`` characters: messages must stay one readable line."""
-    r = repr(value)
-    return r if len(r) <= limit else r[:limit] + f"... ({len(r) - limit} more characters)"
 
 
 def _positive_finite(name: str, value: object) -> float:

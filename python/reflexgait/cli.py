@@ -21,7 +21,7 @@ from typing import Any, NoReturn
 
 import reflexgait
 from reflexgait import _core
-from reflexgait.io import atomic_dir, json_safe
+from reflexgait.io import atomic_dir, check_replaceable, json_safe
 
 PROG = "reflexgait"
 
@@ -262,12 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else _default_out_dir("simulate")
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"--out is not a directory: {out}")
-
-    if out.is_dir() and any(out.iterdir()) and not args.force:
-        # refused before the walk, not after it
-        raise FileExistsError(f"--out {out} already holds files; give --force to replace the folder whole, or choose another")
+    check_replaceable(out, force=args.force)  # before the walk, not after it
     result = reflexgait.simulate(
         controller=args.controller,
         params=args.params,

@@ -19,7 +19,7 @@ from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["atomic_open", "atomic_write_text", "atomic_write_bytes", "atomic_savez", "atomic_dir", "json_safe"]
+__all__ = ["atomic_open", "atomic_write_text", "atomic_write_bytes", "atomic_savez", "atomic_dir", "check_replaceable", "json_safe", "short_repr"]
 
 StrPath = str | os.PathLike[str]
 
@@ -110,6 +110,20 @@ def atomic_savez(path: StrPath, arrays: Mapping[str, np.ndarray], *, compressed:
         save(f, **dict(arrays))
 
 
+def check_replaceable(path: StrPath, *, force: bool = False) -> None:
+    """Refuse a run folder :func:`atomic_dir` would not replace (callers check before long work).
+
+    Raises:
+        FileExistsError: If ``path`` holds files and ``force`` is false.
+        NotADirectoryError: If ``path`` exists and is not a folder.
+    """
+    dest = Path(path)
+    if dest.exists() and not dest.is_dir():
+        raise NotADirectoryError(f"--out {dest} is not a directory")
+    if dest.is_dir() and any(dest.iterdir()) and not force:
+        raise FileExistsError(f"--out {dest} already holds files; give --force to replace the folder whole, or choose another")
+
+
 @contextlib.contextmanager
 def atomic_dir(path: StrPath, *, force: bool = False) -> Iterator[Path]:
     """A temporary sibling folder that becomes ``path`` when the block exits without error.
@@ -124,10 +138,7 @@ def atomic_dir(path: StrPath, *, force: bool = False) -> Iterator[Path]:
         NotADirectoryError: If ``path`` exists and is not a folder.
     """
     dest = Path(path)
-    if dest.exists() and not dest.is_dir():
-        raise NotADirectoryError(f"not a directory: {dest}")
-    if dest.is_dir() and any(dest.iterdir()) and not force:
-        raise FileExistsError(f"{dest} already holds files; give --force to replace the folder whole, or choose another")
+    check_replaceable(dest, force=force)
     dest.parent.mkdir(parents=True, exist_ok=True)
     tag = f"{os.getpid()}.{secrets.token_hex(4)}"
     tmp = dest.with_name(f".{dest.name}.{tag}.tmp")
@@ -146,6 +157,12 @@ def atomic_dir(path: StrPath, *, force: bool = False) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def short_repr(value: object, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters: error messages must stay one readable line."""
+    r = repr(value)
+    return r if len(r) <= limit else r[:limit] + f"... ({len(r) - limit} more characters)"
 
 
 def json_safe(value: Any) -> Any:

@@ -32,6 +32,7 @@ import numpy as np
 
 from reflexgait import _core
 from reflexgait.io import atomic_write_bytes, atomic_write_text
+from reflexgait.io import short_repr as _short
 
 try:
     import tomllib
@@ -120,11 +121,6 @@ def _num(file: str, t: dict[str, Any], key: str, path: str, lo: float, hi: float
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
         raise _err(file, f"{path}{key}", f"must be a number in [{lo}, {hi}], got {_short(v)}")
     return float(v)
-
-
-def _short(value: object, limit: int = 80) -> str:
-    r = repr(value)
-    return r if len(r) <= limit else r[:limit] + f"... ({len(r) - limit} more characters)"
 
 
 def _table(file: str, t: dict[str, Any], key: str, path: str) -> dict[str, Any]:
@@ -753,12 +749,15 @@ def params_toml(cfg: Config, result: Result, description: str | None = None) -> 
     return "\n".join(lines) + "\n"
 
 
+def step_of(model: str | None, controller: str, params: str | None) -> float:
+    """The time step a walk with these inputs takes: the parameter set's, else the model's."""
+    _, _, text = _core.simulate(model, controller, params, None, 1e-3, False, None)
+    return float(tomllib.loads(text)["run"]["dt"])
+
+
 def run_dt(cfg: Config) -> float:
     """The time step the experiment's walks take: its own, else its parameter set's or model's."""
-    if cfg.dt is not None:
-        return cfg.dt
-    _, _, text = _core.simulate(cfg.model, cfg.controller, cfg.params, None, 1e-3, False, None)
-    return float(tomllib.loads(text)["run"]["dt"])
+    return cfg.dt if cfg.dt is not None else step_of(cfg.model, cfg.controller, cfg.params)
 
 
 def _describe(s: dict[str, Any]) -> str:

@@ -734,7 +734,7 @@ pub struct Metrics {
     pub trunk_sum: f64,
     /// steps accumulated
     pub n: u64,
-    /// the controller's stance flag per leg at the last step, and when its phase began [s]
+    /// the controller's stance flag per leg at the last step
     pub stance: [bool; 2],
     /// start of the current stance or swing phase per leg [s]
     pub phase_start: [f64; 2],
