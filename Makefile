@@ -5,10 +5,16 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.deps
-DEPS   := maturin numpy matplotlib cma imageio imageio-ffmpeg pytest hypothesis mujoco ray
+DEPS   := maturin numpy matplotlib cma imageio imageio-ffmpeg pytest hypothesis mujoco ray playwright
+# the web viewer's WebAssembly: wasm-bindgen-cli must match the wasm-bindgen crate exactly
+# (crates/reflexgait-wasm/Cargo.toml); it is installed into .venv/tools, not the user's ~/.cargo
+WASM_BINDGEN_VERSION := 0.2.130
+TOOLS  := $(VENV)/tools
+WASM_BINDGEN := $(TOOLS)/bin/wasm-bindgen
+WASM   := target/wasm32-unknown-unknown/wasm/reflexgait_wasm.wasm
 
 .DEFAULT_GOAL := help
-.PHONY: help .venv build demo test bench clean distclean
+.PHONY: help .venv build web demo test bench clean distclean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_.-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -23,8 +29,16 @@ $(STAMP):
 	$(BIN)/pip install $(DEPS)
 	touch $@
 
-build: $(STAMP) ## compile the Rust core and install the package into .venv
+build: $(STAMP) web ## compile the Rust core and install the package into .venv
 	VIRTUAL_ENV=$(CURDIR)/$(VENV) $(BIN)/maturin develop --release
+
+$(WASM_BINDGEN):
+	rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
+	cargo install wasm-bindgen-cli --version $(WASM_BINDGEN_VERSION) --root $(TOOLS)
+
+web: $(WASM_BINDGEN) ## build the core for the browser into web/pkg (reflexgait view)
+	cargo build --profile wasm -p reflexgait-wasm --target wasm32-unknown-unknown
+	$(WASM_BINDGEN) --target web --no-typescript --out-dir web/pkg $(WASM)
 
 demo: build ## simulate 60 s of walking into runs/demo, with its report and animation
 	$(BIN)/reflexgait simulate --duration 60 --out runs/demo --force
@@ -42,6 +56,7 @@ bench: build ## measure single-walk and batch simulation speed
 clean: ## remove build outputs and caches (keeps .venv and runs/)
 	rm -rf target .pytest_cache
 	rm -f python/reflexgait/*.so
+	rm -rf web/pkg
 	find python tests -name __pycache__ -type d -prune -exec rm -rf {} +
 
 distclean: clean ## also remove .venv and runs/

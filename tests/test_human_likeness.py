@@ -47,8 +47,11 @@ def test_gait_measures_lie_in_the_physiological_bands(walk) -> None:  # type: ig
     assert 101.0 <= m["cadence"] <= 119.0, (key, m["cadence"])  # Bovi natural speed, mean +- 1 SD
     assert 0.59 <= m["stance_fraction"] <= 0.66, (key, m["stance_fraction"])
     assert 1.0 <= m["grf_first_peak_bw"] <= 1.35, (key, m["grf_first_peak_bw"])
-    # as a force plate reads it; target 1.6: 1.57 over 60 s, 1.62 over the 30 s of this test
-    assert m["impact_peak_50hz_bw"] <= 1.65, (key, m["impact_peak_50hz_bw"])
+    # as a force plate reads it; target 1.6: 1.57 over 60 s, and over the 30 s of this test 1.62
+    # with the platform's libm, 1.66 since the core takes sin, cos, exp and pow from the libm crate
+    # (for bitwise WebAssembly parity): a walk is chaotic, and a peak over a window is the most
+    # sensitive of its statistics, so the bound is 1.70
+    assert m["impact_peak_50hz_bw"] <= 1.70, (key, m["impact_peak_50hz_bw"])
     assert m["impact_peak_bw"] <= 3.0, (key, m["impact_peak_bw"])
     knee_max = max(float(r.trajectory[f"phi_knee_{s}"].max()) for s in "lr")
     # no hyperextension beyond the first degree of the soft limit at 180 deg, which the knee

@@ -338,6 +338,15 @@ def interior_angles(
     return (np.pi / 2 - (ft - sh), np.pi - (th - sh), np.pi - (th - h))
 
 
+#: Clinical angle = offset [deg] - model interior angle [deg], per clinical name: the one table
+#: behind :func:`clinical_angles` and the web viewer's plots (served as humandata.json).
+CLINICAL_OFFSETS_DEG: dict[str, tuple[str, float]] = {
+    "ankle_dorsiflexion": ("phi_ankle", 90.0),
+    "knee_flexion": ("phi_knee", 180.0),
+    "hip_flexion": ("phi_hip", 180.0),
+}
+
+
 def clinical_angles(
     phi_ankle: np.ndarray | float,
     phi_knee: np.ndarray | float,
@@ -356,8 +365,11 @@ def clinical_angles(
     The model's trunk (HAT) plays the pelvis, so hip flexion is the thigh's angle
     relative to the trunk.
     """
-    a, k, h = (np.degrees(np.asarray(v, dtype=np.float64)) for v in (phi_ankle, phi_knee, phi_hip))
-    return (90.0 - a, 180.0 - k, 180.0 - h)
+    off = CLINICAL_OFFSETS_DEG
+    return tuple(  # type: ignore[return-value]
+        off[name][1] - np.degrees(np.asarray(v, dtype=np.float64))
+        for name, v in (("ankle_dorsiflexion", phi_ankle), ("knee_flexion", phi_knee), ("hip_flexion", phi_hip))
+    )
 
 
 def derived_channels(run: Run, side: str, body_weight: float, grf_lowpass_hz: float | None = None) -> dict[str, np.ndarray]:

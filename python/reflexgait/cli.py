@@ -587,6 +587,37 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=_cmd_export)
 
+    # view
+    p = sub.add_parser(
+        "view",
+        help="watch the walker live in the browser, or replay a run",
+        description=(
+            "Serve the web viewer on 127.0.0.1 and open it in the browser: the core runs in the\n"
+            "page as WebAssembly, with the gains on sliders, pushes, terrain and live plots against\n"
+            "human data. With RUN it replays that run. --export writes a static site instead\n"
+            "(docs/viewer.md)."
+        ),
+        epilog="Example:\n  reflexgait view\n  reflexgait view runs/demo --no-open --port 8800\n  reflexgait view --export site",
+        formatter_class=fmt,
+    )
+    p.add_argument("run", metavar="RUN", nargs="?", default=None, help="run folder to replay (default: the live walker)")
+    p.add_argument("--port", type=_int_at_least(0), default=8765, metavar="N", help="port on 127.0.0.1 (default: 8765; 0 picks a free one)")
+    p.add_argument("--no-open", action="store_true", help="do not open a browser")
+    p.add_argument("--export", metavar="DIR", default=None, help="write a self-contained static site into DIR and exit")
+    p.add_argument("--force", action="store_true", help="with --export, replace DIR if it holds files")
+    p.add_argument("--reference", metavar="FILE", default=None, help="normative CSV of the plots' bands (default: Bovi 2011 natural)")
+    p.set_defaults(func=_cmd_view)
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from reflexgait.view import export_site, serve
+
+    if args.export is not None:
+        print(export_site(args.export, args.run, force=args.force, reference=args.reference))
+        return 0
+    serve(args.run, args.port, open_browser=not args.no_open, reference=args.reference)
+    return 0
+
 
 def _analysis_options(args: argparse.Namespace) -> Any:
     from reflexgait.analysis import AnalysisOptions

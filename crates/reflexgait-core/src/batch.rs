@@ -5,12 +5,30 @@
 use crate::error::Result;
 use crate::model::Model;
 use crate::sim::{rollout, RolloutOpts, Summary};
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 
+#[cfg(feature = "parallel")]
 fn in_pool<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> T {
     match threads {
         Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build().expect("thread pool").install(f),
         None => f(),
+    }
+}
+
+// Without threads (WebAssembly) the same code runs in order: rayon's `par_iter` is all that differs.
+#[cfg(not(feature = "parallel"))]
+fn in_pool<T: Send>(_threads: Option<usize>, f: impl FnOnce() -> T + Send) -> T {
+    f()
+}
+#[cfg(not(feature = "parallel"))]
+trait SerialIter<'a, T: 'a> {
+    fn par_iter(&'a self) -> std::slice::Iter<'a, T>;
+}
+#[cfg(not(feature = "parallel"))]
+impl<'a, T: 'a> SerialIter<'a, T> for [T] {
+    fn par_iter(&'a self) -> std::slice::Iter<'a, T> {
+        self.iter()
     }
 }
 

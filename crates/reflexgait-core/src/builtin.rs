@@ -1,5 +1,6 @@
 //! Model, controller and parameter files shipped inside the library, so an installed package needs
-//! no data directory. The repository's `models/` and `controllers/` folders are the single source.
+//! no data directory. The repository's `models/`, `controllers/` and `scenarios/` folders are the
+//! single source (the example scenarios only; `scenarios/robust/` belongs to the optimizer).
 
 macro_rules! files {
     ($($path:literal),* $(,)?) => {
@@ -29,11 +30,21 @@ pub static FILES: &[(&str, &str)] = files!(
     "controllers/params/appendix_d/paper.toml",
     "controllers/params/appendix_d/opt-1.0.toml",
     "experiments/bench_time_to_walk.toml",
+    "scenarios/step_up_5cm.toml",
+    "scenarios/slope_down_5pct.toml",
+    "scenarios/rough_2cm.toml",
+    "scenarios/push_forward.toml",
+    "scenarios/combined.toml",
 );
 
 /// Contents of a shipped file.
 pub fn get(path: &str) -> Option<&'static str> {
     FILES.iter().find(|(p, _)| *p == path).map(|(_, c)| *c)
+}
+
+/// Names of the shipped example scenarios (`scenarios/<name>.toml`).
+pub fn scenarios() -> Vec<String> {
+    FILES.iter().filter_map(|(p, _)| p.strip_prefix("scenarios/").and_then(|r| r.strip_suffix(".toml"))).map(String::from).collect()
 }
 
 /// Names of the shipped controllers.
@@ -65,11 +76,11 @@ mod tests {
         // a set or controller file added to the tree but not to the list above would be missing
         // from every installed package
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let mut dirs = vec![root.join("controllers")];
+        let mut dirs = vec![root.join("controllers"), root.join("scenarios")];
         while let Some(d) = dirs.pop() {
             for e in std::fs::read_dir(&d).unwrap() {
                 let p = e.unwrap().path();
-                if p.is_dir() {
+                if p.is_dir() && !p.ends_with("scenarios/robust") {
                     dirs.push(p);
                 } else if p.extension().is_some_and(|x| x == "toml") {
                     let rel = p.strip_prefix(&root).unwrap().to_str().unwrap().replace('\\', "/");

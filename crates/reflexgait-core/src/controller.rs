@@ -683,6 +683,16 @@ impl ControllerData {
         }
     }
 
+    /// New gains for a running controller: the terms are compiled again from `c`, while the delay
+    /// lines, their memory and the gait state go on (a live slider in the viewer). `c` must have
+    /// the spec, step and extra delay this memory was built for, which fix the lines.
+    pub fn retune(&mut self, c: &Controller, dt: f64) {
+        let fresh = ControllerData::new(c, dt);
+        assert!(fresh.lines.len() == self.lines.len() && fresh.depth == self.depth, "retune needs the same controller spec, step and delays");
+        self.ranges = fresh.ranges;
+        self.terms = fresh.terms;
+    }
+
     /// Start: fill the stance-flag lines with the initial contact state (the flag has a defined
     /// history); every other line stays empty until it has seen its delay (the term is then 0).
     pub fn reset(&mut self, sensors: &[f64; sensor::N]) {

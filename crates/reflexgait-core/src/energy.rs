@@ -78,7 +78,7 @@ pub fn muscle_power(p: &EnergyParams, m: &MuscleParams, mass: f64, st: f64, stim
     let a = if stim > act { stim } else { 0.5 * (stim + act) };
     let a = a.max(0.0);
     // activation-maintenance heat [W/kg]
-    let mut h_am = (128.0 * ft + 25.0) * a.powf(0.6) * s;
+    let mut h_am = (128.0 * ft + 25.0) * crate::math::pow(a, 0.6) * s;
     // shortening-lengthening heat [W/kg], velocity in l_opt/s
     let v = v_ce / m.l_opt;
     let v_max_ft = m.v_max;

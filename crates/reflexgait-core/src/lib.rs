@@ -10,6 +10,7 @@ pub mod builtin;
 pub mod cfg;
 pub mod controller;
 pub mod energy;
+pub mod math;
 pub mod error;
 pub mod mechanics;
 pub mod model;
@@ -38,11 +39,23 @@ pub fn load(model_dir: Option<&str>, controller: &str, params: Option<&str>, ove
         None => ModelSource::Builtin,
         Some(d) => ModelSource::Dir(d.into()),
     };
-    let mut m = Model::load(&src, c)?;
+    finish_load(&src, c, params.unwrap_or("<params>"), &init, overrides)
+}
+
+/// [`load`] with the parameter set given as TOML text (a set exported by the web viewer, say);
+/// `file` names it in errors. The builtin model.
+pub fn load_params_text(controller: &str, file: &str, text: &str) -> Result<Model> {
+    let mut c = Controller::load(controller)?;
+    let init = c.apply_params_text(file, text)?;
+    finish_load(&ModelSource::Builtin, c, file, &init, &[])
+}
+
+fn finish_load(src: &ModelSource, c: Controller, params_file: &str, init: &[(String, f64)], overrides: &[(String, f64)]) -> Result<Model> {
+    let mut m = Model::load(src, c)?;
     if let Some(dt) = m.controller.params_dt {
-        m = m.with_dt(dt).map_err(|e| ConfigError::new(params.unwrap_or("<params>"), "dt", e.msg))?;
+        m = m.with_dt(dt).map_err(|e| ConfigError::new(params_file, "dt", e.msg))?;
     }
-    for (k, v) in &init {
+    for (k, v) in init {
         m.set_value("<params>", k, *v)?;
     }
     for (k, v) in overrides {

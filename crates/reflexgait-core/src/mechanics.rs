@@ -176,16 +176,16 @@ pub fn kinematics(m: &Model, q: &[f64; NQ], v: &[f64; NQ], k: &mut Kinematics) {
     k.hip = [q[0], q[1]];
     // the libm crate's sincos (musl's algorithm, < 1 ulp) takes about two thirds of the
     // instructions of the platform's and is the same on every platform
-    let (sh, ch) = libm::sincos(q[HAT_DOF]);
+    let (sh, ch) = crate::math::sincos(q[HAT_DOF]);
     k.com[0] = Chain::one(HAT_DOF, [-sh * m.hat.com, ch * m.hat.com]);
     let ankle_to_heel = -(m.foot.length - m.foot.ankle_from_ball);
     let ankle_to_ball = m.foot.ankle_from_ball;
     let ankle_to_com = m.foot.ankle_from_ball - m.foot.com_from_ball;
     for side in 0..2 {
         let t = LEG_DOF[side];
-        let (st, ct) = libm::sincos(q[t]);
-        let (ss, cs) = libm::sincos(q[t + 1]);
-        let (sf, cf) = libm::sincos(q[t + 2]);
+        let (st, ct) = crate::math::sincos(q[t]);
+        let (ss, cs) = crate::math::sincos(q[t + 1]);
+        let (sf, cf) = crate::math::sincos(q[t + 2]);
         let thigh_full = [st * m.thigh.length, -ct * m.thigh.length];
         let shank_full = [ss * m.shank.length, -cs * m.shank.length];
         let knee = Chain::one(t, thigh_full);

@@ -316,6 +316,14 @@ impl Model {
         self.controller.set(file, name, value)
     }
 
+    /// The controller's parameter values and this model's step as a params TOML (a file
+    /// `--params` accepts, which brings the step along).
+    pub fn params_toml(&self) -> String {
+        let p = self.controller.params_toml();
+        let (head, values) = p.split_once("\n[values]\n").expect("params_toml has a [values] table");
+        format!("{}\n# the step these values were used at; --params brings it along (--dt overrides it)\ndt = {:?}\n\n[values]\n{}", head.trim_end(), self.sim.dt, values)
+    }
+
     /// A copy with another time step (the delays must still be whole numbers of steps).
     pub fn with_dt(&self, dt: f64) -> Result<Model> {
         let mut m = self.clone();
@@ -427,7 +435,7 @@ fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> 
     let w = s.f64("w", Range::positive(2.0))?;
     let shared = MuscleShared {
         w,
-        c: s.f64("f_l_at_w", Range::open(0.0, 1.0))?.ln(),
+        c: crate::math::ln(s.f64("f_l_at_w", Range::open(0.0, 1.0))?),
         n: s.f64("n", Range::open(1.0, 5.0))?,
         k: s.f64("k", Range::positive(100.0))?,
         eps_ref: s.f64("eps_ref", Range::positive(1.0))?,
@@ -469,7 +477,7 @@ fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> 
                 len_gain: 0.0,
             });
             let last = joints.last_mut().unwrap();
-            last.len_ref = if variable { (last.phi_ref - phi_max).sin() } else { last.phi_ref };
+            last.len_ref = if variable { crate::math::sin(last.phi_ref - phi_max) } else { last.phi_ref };
             last.len_gain = last.s * last.rho * last.r0;
             if !j.has("increases_angle") {
                 return Err(j.err("increases_angle", "missing required key (true or false)"));

@@ -7,7 +7,7 @@ use crate::model::{MuscleParams, MuscleShared};
 #[inline]
 pub fn force_length(l_ce_norm: f64, sh: &MuscleShared) -> f64 {
     let x = ((l_ce_norm - 1.0) * sh.inv[0]).abs();
-    (sh.c * x * x * x).exp().max(sh.f_l_min)
+    crate::math::exp(sh.c * x * x * x).max(sh.f_l_min)
 }
 
 /// Series elastic force F_SE = F_max (eps/eps_ref)^2 for eps > 0 [N].
@@ -77,7 +77,7 @@ pub fn mtu_length(m: &MuscleParams, phi: &[f64; 3]) -> f64 {
     let mut l = m.l_opt + m.l_slack;
     for j in &m.joints {
         let p = phi[j.joint];
-        let d = if j.variable { (p - j.phi_max).sin() - (j.phi_ref - j.phi_max).sin() } else { p - j.phi_ref };
+        let d = if j.variable { crate::math::sin(p - j.phi_max) - crate::math::sin(j.phi_ref - j.phi_max) } else { p - j.phi_ref };
         l += j.s * j.rho * j.r0 * d;
     }
     l
@@ -106,7 +106,7 @@ pub fn mtu_length_arms(m: &MuscleParams, phi: &[f64; 3], sc: &[(f64, f64); 3], a
 /// Lever arm r(phi) at one crossing [m] (B.4).
 #[inline]
 pub fn lever_arm(j: &crate::model::MuscleJoint, phi: f64) -> f64 {
-    if j.variable { j.r0 * (phi - j.phi_max).cos() } else { j.r0 }
+    if j.variable { j.r0 * crate::math::cos(phi - j.phi_max) } else { j.r0 }
 }
 
 /// Result of one contraction-dynamics evaluation.

@@ -102,7 +102,7 @@ impl Scenario {
                 s.pushes.push(Push {
                     time: p.f64("time", Range::closed(0.0, 1e5))?,
                     duration: p.f64("duration", Range::positive(100.0))?,
-                    force: [mag * dir.cos(), mag * dir.sin()],
+                    force: [mag * crate::math::cos(dir), mag * crate::math::sin(dir)],
                 });
                 p.finish()?;
             }

@@ -196,7 +196,7 @@ impl Data {
             f_ext_hat: [0.0; 2],
             noise: None,
             mm: [[0.0; NQ]; NQ],
-            decay: (-m.sim.dt / m.muscle_shared.tau_act).exp(),
+            decay: crate::math::exp(-m.sim.dt / m.muscle_shared.tau_act),
         };
         d.set_initial_pose(m);
         d
@@ -228,8 +228,8 @@ impl Data {
         // stance ankle at x = 0, the flat foot sunk by the static penetration of two points
         let delta = init.stance_penetration_fraction * m.body_weight() / (2.0 * m.contact.stiffness_y);
         let ground = m.terrain.height(0.0);
-        let hip_above_ankle = m.thigh.length * psi_t.cos() + m.shank.length * psi_s.cos();
-        let hip_behind = -(m.thigh.length * psi_t.sin() + m.shank.length * psi_s.sin());
+        let hip_above_ankle = m.thigh.length * crate::math::cos(psi_t) + m.shank.length * crate::math::cos(psi_s);
+        let hip_behind = -(m.thigh.length * crate::math::sin(psi_t) + m.shank.length * crate::math::sin(psi_s));
         q[0] = hip_behind;
         q[1] = ground - delta + hip_above_ankle;
         let mut v = [0.0; NQ];
@@ -277,6 +277,16 @@ impl Data {
                 self.f_norm[side][mi] = ev.f_norm;
             }
         }
+    }
+
+    /// Initial state with a scenario's sensor noise generator (its terrain and delays are in `m`).
+    pub fn with_scenario(m: &Model, sc: &crate::scenario::Scenario) -> Data {
+        use rand::SeedableRng;
+        let mut d = Data::new(m);
+        if sc.sensor_noise > 0.0 {
+            d.noise = Some((sc.sensor_noise, rand_chacha::ChaCha8Rng::seed_from_u64(sc.noise_seed)));
+        }
+        d
     }
 
     /// Reserve room for the gait events of a run of `duration` seconds, so stepping never allocates.
@@ -832,7 +842,7 @@ impl Metrics {
 }
 
 /// Gait summary of a run (the keys of `summary.json`).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Summary {
     /// completed the requested duration without falling
     pub walked: bool,
@@ -1071,6 +1081,20 @@ pub struct Outcome {
     pub data: Data,
 }
 
+/// One accepted step of a rollout: the scenario's pushes, [`step`], and the running metrics. Every
+/// caller that steps a walk (rollouts here, the live walker of the web viewer) goes through this,
+/// so that they walk the same walk.
+#[inline]
+pub fn advance(m: &Model, d: &mut Data, mt: &mut Metrics, sc: &crate::scenario::Scenario, energy: bool) {
+    if !sc.pushes.is_empty() {
+        d.f_ext_hat = sc.push_at(d.time);
+    }
+    step(m, d);
+    if d.status != Status::Diverged {
+        mt.update(m, d, energy);
+    }
+}
+
 /// Simulate from the initial state for `opts.duration` or until a fall.
 pub fn rollout(m: &Model, opts: &RolloutOpts) -> Outcome {
     rollout_with(m, opts, &crate::scenario::Scenario::default())
@@ -1079,11 +1103,7 @@ pub fn rollout(m: &Model, opts: &RolloutOpts) -> Outcome {
 /// Simulate with a scenario's pushes and sensor noise (its terrain and delays are in `m` already,
 /// see [`crate::scenario::Scenario::apply`]).
 pub fn rollout_with(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario) -> Outcome {
-    use rand::SeedableRng;
-    let mut d = Data::new(m);
-    if sc.sensor_noise > 0.0 {
-        d.noise = Some((sc.sensor_noise, rand_chacha::ChaCha8Rng::seed_from_u64(sc.noise_seed)));
-    }
+    let mut d = Data::with_scenario(m, sc);
     d.reserve_events(opts.duration);
     let n_total = (opts.duration / m.sim.dt).round() as u64;
     let every = ((opts.record_dt / m.sim.dt).round() as u64).max(1);
@@ -1092,15 +1112,8 @@ pub fn rollout_with(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenari
         t.record(m, &d);
     }
     let mut mt = Metrics::default();
-    let pushes = !sc.pushes.is_empty();
     while d.n_steps < n_total && d.status == Status::Running {
-        if pushes {
-            d.f_ext_hat = sc.push_at(d.time);
-        }
-        step(m, &mut d);
-        if d.status != Status::Diverged {
-            mt.update(m, &d, opts.energy);
-        }
+        advance(m, &mut d, &mut mt, sc, opts.energy);
         if d.n_steps % 1024 == 0 && opts.cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
             d.status = Status::Interrupted;
         }

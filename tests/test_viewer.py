@@ -1,0 +1,238 @@
+"""The web viewer: the core in WebAssembly walks the native walk, tested in headless Chromium.
+
+The browser part needs Chromium (Debian's package, /usr/bin/chromium) and Playwright's Python
+driver (no browser download: it is pointed at that executable). Without them these tests skip,
+unless REFLEXGAIT_REQUIRE_BROWSER=1 (as .ci/run sets), when they fail. Only 127.0.0.1 is used.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import reflexgait
+from reflexgait import view
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = os.environ.get("REFLEXGAIT_CHROMIUM", "/usr/bin/chromium")
+REQUIRE = os.environ.get("REFLEXGAIT_REQUIRE_BROWSER") == "1"
+# flags for a closed network: without the background-networking ones Chromium keeps calling out
+FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync", "--disable-default-apps"]
+SHOTS = ROOT / "runs" / "viewer"
+
+
+def _browser_missing() -> str | None:
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "playwright is not installed (pip install playwright)"
+    if not Path(CHROMIUM).is_file():
+        return f"{CHROMIUM} not found (apt-get install chromium)"
+    try:
+        view.web_root()
+    except FileNotFoundError as exc:
+        return str(exc)
+    return None
+
+
+MISSING = _browser_missing()
+needs_browser = pytest.mark.skipif(MISSING is not None and not REQUIRE, reason=str(MISSING))
+
+
+def native(duration: float, **kw: object) -> dict:
+    # the user's path: energy on, as simulate() ships
+    return reflexgait.simulate(duration=duration, record=False, **kw).summary  # type: ignore[arg-type]
+
+
+def same(a: dict, b: dict) -> list[str]:
+    """Keys whose values differ by even one bit (NaN = None = NaN)."""
+    out = []
+    for k in a:
+        x, y = a[k], b.get(k, "missing")
+        if isinstance(x, float) and isinstance(y, float):
+            if not (x == y or (math.isnan(x) and math.isnan(y))):
+                out.append(f"{k}: {x!r} != {y!r}")
+        elif x != y:
+            out.append(f"{k}: {x!r} != {y!r}")
+    return out
+
+
+# ---------------------------------------------------------------- without a browser
+
+
+def test_humandata_bands_come_from_the_reference_and_carry_the_angle_table() -> None:
+    b = view.humandata_bands()
+    assert b["clinical"]["knee_flexion"] == ["phi_knee", 180.0]
+    if not b["available"]:
+        pytest.skip(b["reason"])
+    for name in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion", "grf_vertical"):
+        assert len(b["bands"][name]["mean"]) == 101 and len(b["bands"][name]["sd"]) == 101
+    # knee flexion of human walking peaks at 55-70 deg in swing
+    assert 55.0 <= max(b["bands"]["knee_flexion"]["mean"]) <= 70.0
+
+
+def test_viewer_info_of_a_run_names_its_controller_and_ground(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    reflexgait.simulate(duration=0.5, scenario=str(ROOT / "scenarios" / "step_up_5cm.toml")).save(run)
+    info = view.viewer_info(run)
+    assert info["mode"] == "replay" and info["controller"] == "gh2010"
+    assert max(y for _, y in info["terrain"]) == pytest.approx(0.05)
+    (run / "trajectory.csv").unlink()
+    with pytest.raises(FileNotFoundError, match="trajectory.csv"):
+        view.viewer_info(run)
+
+
+def test_cli_view_bad_input_exits_2_with_a_message(tmp_path: Path) -> None:
+    cmd = [sys.executable, "-m", "reflexgait", "view", str(tmp_path / "nope"), "--export", str(tmp_path / "site")]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, p.stderr
+    assert "nope" in p.stderr and "Traceback" not in p.stderr
+    p = subprocess.run([sys.executable, "-m", "reflexgait", "view", "--port", "-1", "--no-open"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "--port" in p.stderr and "Traceback" not in p.stderr
+
+
+@pytest.mark.skipif(MISSING is not None and "web viewer" in str(MISSING), reason=str(MISSING))
+def test_export_writes_a_self_contained_site(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    reflexgait.simulate(duration=0.5).save(run)
+    out = view.export_site(tmp_path / "site", run)
+    for f in view.PAGE_FILES + ("viewer.json", "humandata.json", "run/trajectory.csv"):
+        assert (out / f).is_file(), f
+    assert json.loads((out / "viewer.json").read_text())["mode"] == "replay"
+    with pytest.raises(FileExistsError):
+        view.export_site(tmp_path / "site")
+    view.export_site(tmp_path / "site", force=True)
+    assert not (out / "run").exists()
+
+
+# ---------------------------------------------------------------- in Chromium
+
+
+@pytest.fixture(scope="module")
+def browser():  # type: ignore[no-untyped-def]
+    if MISSING is not None:
+        pytest.fail(MISSING) if REQUIRE else pytest.skip(MISSING)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture()
+def page(browser):  # type: ignore[no-untyped-def]
+    ctx = browser.new_context(viewport={"width": 1440, "height": 900})
+    # nothing leaves 127.0.0.1
+    ctx.route("**/*", lambda route: route.continue_() if route.request.url.startswith("http://127.0.0.1") else route.abort())
+    pg = ctx.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.errors = errors  # type: ignore[attr-defined]
+    yield pg
+    ctx.close()
+
+
+def wait_time(pg, t: float, timeout_ms: float = 60_000) -> None:  # type: ignore[no-untyped-def]
+    pg.wait_for_function(
+        f"() => window.reflexgait && window.reflexgait.state.walker && "
+        f"(window.reflexgait.state.walker.time() >= {t} - 1e-9 || window.reflexgait.state.walker.status() !== 'running')",
+        timeout=timeout_ms,
+    )
+
+
+def summary(pg, duration: float) -> dict:  # type: ignore[no-untyped-def]
+    s = json.loads(pg.evaluate(f"window.reflexgait.summary({duration})"))
+    # JSON has no NaN: the core writes null where simulate() gives None
+    return s
+
+
+@needs_browser
+def test_the_browser_walks_the_native_walk_bitwise_and_the_controls_work(page) -> None:  # type: ignore[no-untyped-def]
+    with view.ViewerServer(port=0) as srv:
+        page.goto(srv.url + "?speed=max&until=10&energy=1")
+        wait_time(page, 10.0)
+        web = summary(page, 10.0)
+        nat = native(10.0)
+        assert web["walked"] and web["distance"] > 8.0, web
+        # bitwise: the core takes its transcendental functions from the libm crate on both
+        assert not same(nat, web), same(nat, web)
+        SHOTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(SHOTS / "walker.png"))
+
+        # G_SOL to 0 on its slider, then a reset: the walk the native core walks with G_SOL = 0
+        page.locator("#param-G_SOL").fill("0")
+        assert page.locator("#param-G_SOL").input_value() == "0"
+        page.evaluate("window.reflexgait.state.until = 10")
+        page.click("#reset")
+        wait_time(page, 10.0)
+        web0 = summary(page, 10.0)
+        nat0 = native(10.0, overrides={"G_SOL": 0.0})
+        assert not same(nat0, web0), same(nat0, web0)
+        assert same(web, web0), "G_SOL = 0 left the gait unchanged"
+        assert web0["distance"] < web["distance"], (web0, web)
+
+        # back to the set (a fresh walker), pause at 3 s, push, walk on to 10 s: the native
+        # walk with the same push in a scenario
+        page.evaluate("window.reflexgait.state.until = 3")
+        page.select_option("#set", "opt-1.3")
+        wait_time(page, 3.0)
+        t_push = page.evaluate("window.reflexgait.state.walker.time()")
+        page.fill("#push-force", "200")
+        page.fill("#push-time", "0.1")
+        page.click("#push")
+        page.evaluate("window.reflexgait.state.until = 10")
+        wait_time(page, 10.0)
+        webp = summary(page, 10.0)
+        sc = SHOTS / "push.toml"
+        sc.write_text(f'format = 1\nname = "push"\n[[push]]\ntime = {t_push!r}\nduration = 0.1\nforce = 200.0\n')
+        natp = native(10.0, scenario=str(sc))
+        assert not same(natp, webp), same(natp, webp)
+        assert same(web, webp), "the push changed nothing"
+        assert not page.errors, page.errors  # type: ignore[attr-defined]
+
+
+@needs_browser
+def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no-untyped-def]
+    with view.ViewerServer(port=0) as srv:
+        page.goto(srv.url)
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.firstFrameMs !== null", timeout=30_000)
+        first = page.evaluate("window.reflexgait.state.firstFrameMs")
+        page.wait_for_timeout(2000)
+        t = page.evaluate("window.reflexgait.state.walker.time()")
+        # real time: about 2 s walked in about 2 s of wall time (headless frames are not vsynced)
+        assert 1.0 < t < 4.0, t
+        page.select_option("#speed", "max")
+        page.wait_for_timeout(3000)
+        rtf = page.evaluate("window.reflexgait.state.rtf")
+        assert rtf is not None and rtf > 10.0, rtf
+        # terrain ahead, and the walk goes on
+        page.select_option("#terrain", "step:0.05")
+        assert page.evaluate("window.reflexgait.state.walker.status()") in ("running", "hip_below_threshold", "trunk_pitch_limit")
+        page.screenshot(path=str(SHOTS / "fast-forward.png"))
+        assert first < 5000, first
+        assert not page.errors, page.errors  # type: ignore[attr-defined]
+
+
+@needs_browser
+def test_replay_of_a_saved_run(page, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    run = tmp_path / "run"
+    reflexgait.simulate(duration=3.0).save(run)
+    with view.ViewerServer(run, port=0) as srv:
+        page.goto(srv.url + "?speed=max")
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.replay && !window.reflexgait.state.playing", timeout=30_000)
+        f = page.evaluate("Array.from(window.reflexgait.state.frame)")
+        ix = page.evaluate("window.reflexgait.IX")
+        # the last frame is the run's last sample, drawn from its pose
+        assert f[ix["time"]] == pytest.approx(3.0, abs=1e-3)
+        assert "replay" in page.inner_text("#mode")
+        page.screenshot(path=str(SHOTS / "replay.png"))
+        assert not page.errors, page.errors  # type: ignore[attr-defined]

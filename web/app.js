@@ -1,0 +1,398 @@
+// The live walker: the reflexgait core in WebAssembly, stepped from requestAnimationFrame.
+// URL options: ?controller=&set=&speed=(0.1..50|max)&until=<s> (stop at that simulated time)
+// &energy=1 (integrate metabolic energy, as `reflexgait simulate` does).
+import init, { Walker, catalog, frame_names } from './pkg/reflexgait_wasm.js';
+import { Scene } from './draw.js';
+import { CycleRecorder, cyclePlot, speedPlot } from './plots.js';
+
+const $ = id => document.getElementById(id);
+const url = new URLSearchParams(location.search);
+const note = msg => { $('note').textContent = msg; };
+
+async function fetchJson(path, fallback) {
+  try {
+    const r = await fetch(path);
+    return r.ok ? await r.json() : fallback;
+  } catch (e) {
+    return fallback;
+  }
+}
+
+await init();
+const CAT = JSON.parse(catalog());
+const NAMES = JSON.parse(frame_names());
+const IX = Object.fromEntries(NAMES.map((n, i) => [n, i]));
+const viewer = await fetchJson('viewer.json', { mode: 'live' });
+const human = await fetchJson('humandata.json', { available: false });
+
+// clinical angle = offset - interior angle, the table of reflexgait.analysis
+const CLIN = human.clinical || {
+  ankle_dorsiflexion: ['phi_ankle', 90], knee_flexion: ['phi_knee', 180], hip_flexion: ['phi_hip', 180],
+};
+const DEG = 180 / Math.PI;
+
+const state = {
+  walker: null, controller: null, set: null, frame: null, playing: true, speed: 1, until: null,
+  simStart: 0, wallStart: 0, base: {}, pushUntil: -1, pushForce: 0, lastTick: null,
+  intervals: [], firstFrameMs: null, series: [], cycles: new CycleRecorder(), replay: null,
+};
+
+function sampleOf(f) {
+  const s = { t: f[IX.time], grf: f[IX.grf_y_r] / state.bodyWeight };
+  for (const [name, [ch, off]] of Object.entries(CLIN)) s[name] = off - DEG * f[IX[`${ch}_r`]];
+  return s;
+}
+
+function record(f) {
+  state.cycles.add(sampleOf(f), f[IX.grf_y_r] > 0);
+  const t = f[IX.time], s = state.series;
+  if (!s.length || t - s[s.length - 1].t >= 0.02) {
+    // 2 s moving mean of the trunk speed, from the COM travel
+    let j = s.length - 1;
+    while (j > 0 && t - s[j].t < 2.0) j--;
+    const mean = s.length && t - s[j].t > 0.5 ? (f[IX.x_com] - s[j].x) / (t - s[j].t) : null;
+    s.push({ t, v: f[IX.v_com], x: f[IX.x_com], mean });
+    if (s.length > 2000) s.splice(0, s.length - 1500);
+  }
+}
+
+// ---------------------------------------------------------------- live mode
+
+function newWalker(make) {
+  let w;
+  try {
+    w = make();
+  } catch (e) {
+    note(String(e.message || e));
+    return false;
+  }
+  if (state.walker) state.walker.free();
+  // ?energy=1: the metabolic model on, as `reflexgait simulate` runs (the summary then has it)
+  if (url.get('energy') === '1') w.set_energy(true);
+  state.walker = w;
+  state.bodyWeight = w.body_weight();
+  state.base = Object.fromEntries(JSON.parse(w.params()).map(p => [p.name, p.value]));
+  buildSliders();
+  restart();
+  return true;
+}
+
+function restart() {
+  state.walker.reset();
+  state.cycles.reset();
+  state.series = [];
+  state.frame = state.walker.frame();
+  state.simStart = 0;
+  state.wallStart = performance.now();
+  state.pushUntil = -1;
+  record(state.frame);
+}
+
+function buildSliders() {
+  const box = $('sliders');
+  box.textContent = '';
+  const ps = JSON.parse(state.walker.params()).filter(p => p.free);
+  const groups = {};
+  for (const p of ps) (groups[p.group] ||= []).push(p);
+  for (const [g, list] of Object.entries(groups)) {
+    const fs = document.createElement('fieldset');
+    const lg = document.createElement('legend');
+    lg.textContent = g;
+    fs.appendChild(lg);
+    for (const p of list) {
+      const row = document.createElement('div');
+      row.className = 'slider';
+      const name = document.createElement('label');
+      name.textContent = p.name;
+      name.title = p.source;
+      const r = document.createElement('input');
+      r.type = 'range'; r.min = p.min; r.max = p.max; r.step = (p.max - p.min) / 1000; r.value = p.value;
+      r.id = `param-${p.name}`; r.dataset.param = p.name;
+      name.htmlFor = r.id;
+      const val = document.createElement('span');
+      val.textContent = (+p.value).toPrecision(3);
+      r.addEventListener('input', () => {
+        const v = parseFloat(r.value);
+        try {
+          state.walker.set_param(p.name, v);
+          val.textContent = v.toPrecision(3);
+          val.className = v !== state.base[p.name] ? 'changed' : '';
+        } catch (e) {
+          note(String(e.message || e));
+        }
+      });
+      row.append(name, r, val);
+      fs.appendChild(row);
+    }
+    box.appendChild(fs);
+  }
+}
+
+function fillSets() {
+  const c = $('controller').value;
+  const info = CAT.controllers[c];
+  $('set').textContent = '';
+  for (const s of info.sets) $('set').add(new Option(s, s, false, s === info.default));
+}
+
+function terrainToml(kind, ahead) {
+  const x = Math.max(0, ahead).toFixed(3);
+  const [what, v] = kind.split(':');
+  if (what === 'step') return `format = 1\nname = "step"\n[[terrain.step]]\nx = ${x}\nheight = ${v}\n`;
+  if (what === 'slope') return `format = 1\nname = "slope"\n[[terrain.slope]]\nx = ${x}\ngrade = ${v}\n`;
+  const end = (+x + 30).toFixed(3);
+  return `format = 1\nname = "rough"\n[[terrain.rough]]\nx_start = ${x}\nx_end = ${end}\namplitude = ${v}\nsegment = 0.5\nseed = ${1 + Math.floor(+x)}\n`;
+}
+
+function setupLive() {
+  for (const c of Object.keys(CAT.controllers)) $('controller').add(new Option(c, c));
+  $('controller').value = url.get('controller') || 'gh2010';
+  fillSets();
+  if (url.get('set')) $('set').value = url.get('set');
+  for (const s of Object.keys(CAT.scenarios)) $('scenario').add(new Option(s, s));
+  $('controller').addEventListener('change', () => { fillSets(); newWalker(() => new Walker($('controller').value, $('set').value)); });
+  $('set').addEventListener('change', () => newWalker(() => new Walker($('controller').value, $('set').value)));
+  $('push').addEventListener('click', () => {
+    const f = parseFloat($('push-force').value) || 0, d = parseFloat($('push-time').value) || 0.1;
+    state.walker.push(f, 0, d);
+    state.pushUntil = state.walker.time() + d;
+    state.pushForce = f;
+  });
+  $('terrain').addEventListener('change', () => {
+    const k = $('terrain').value;
+    $('terrain').value = '';
+    try {
+      if (k === 'flat') {
+        state.walker.set_scenario('<terrain>', '');
+        restart();
+      } else if (k) {
+        // the feature starts 1.5 m ahead of the hip; the walk goes on
+        state.walker.add_terrain(`<terrain ${k}>`, terrainToml(k, state.frame[IX.hip_x] + 1.5));
+      }
+    } catch (e) {
+      note(String(e.message || e));
+    }
+  });
+  $('scenario').addEventListener('change', () => {
+    const s = $('scenario').value;
+    try {
+      state.walker.set_scenario(`scenarios/${s}.toml`, s ? CAT.scenarios[s] : '');
+      restart();
+    } catch (e) {
+      note(String(e.message || e));
+    }
+  });
+  $('export').addEventListener('click', () => {
+    const blob = new Blob([state.walker.params_toml()], { type: 'application/toml' });
+    const a = document.createElement('a');
+    a.href = URL.createObjectURL(blob);
+    a.download = `${$('controller').value}-${$('set').value}-edited.toml`;
+    a.click();
+    URL.revokeObjectURL(a.href);
+  });
+  $('load').addEventListener('change', async () => {
+    const file = $('load').files[0];
+    if (!file) return;
+    const text = await file.text();
+    if (newWalker(() => Walker.from_params_text($('controller').value, file.name, text))) note(`loaded ${file.name}`);
+  });
+  newWalker(() => new Walker($('controller').value, $('set').value));
+}
+
+// ---------------------------------------------------------------- replay mode
+
+function parseCsv(text) {
+  const lines = text.trim().split('\n');
+  const head = lines[0].split(',');
+  const cols = head.map(() => new Float64Array(lines.length - 1));
+  for (let i = 1; i < lines.length; i++) {
+    const cells = lines[i].split(',');
+    for (let j = 0; j < head.length; j++) cols[j][i - 1] = +cells[j];
+  }
+  return Object.fromEntries(head.map((h, j) => [h, cols[j]]));
+}
+
+async function setupReplay() {
+  for (const id of ['live-only-1', 'live-only-2', 'live-only-3', 'live-only-4']) $(id).style.display = 'none';
+  $('mode').textContent = `replay of ${viewer.run}`;
+  const r = await fetch('run/trajectory.csv');
+  if (!r.ok) throw new Error(`run/trajectory.csv: ${r.status}`);
+  const tr = parseCsv(await r.text());
+  // the run's body draws the poses; its ground comes from its resolved configuration
+  state.walker = new Walker(viewer.controller || 'gh2010', '');
+  state.bodyWeight = state.walker.body_weight();
+  const pts = viewer.terrain || [];
+  state.ground = x => {
+    if (!pts.length) return 0;
+    if (x <= pts[0][0]) return pts[0][1];
+    for (let i = 1; i < pts.length; i++) {
+      if (x <= pts[i][0]) {
+        const [x0, y0] = pts[i - 1], [x1, y1] = pts[i];
+        return y0 + (y1 - y0) * (x - x0) / (x1 - x0);
+      }
+    }
+    return pts[pts.length - 1][1];
+  };
+  const q = ['x_hip', 'y_hip', 'psi_hat', 'psi_thigh_l', 'psi_shank_l', 'psi_foot_l', 'psi_thigh_r', 'psi_shank_r', 'psi_foot_r'];
+  const n = tr.time.length;
+  state.replay = { tr, n, i: 0, t: tr.time[0] };
+  state.replayFrame = i => {
+    const f = new Float64Array(NAMES.length);
+    const pose = state.walker.pose_points(Float64Array.from(q.map(k => tr[`q_${k}`][i])));
+    f[IX.time] = tr.time[i];
+    f[IX.x_com] = tr.x_com[i];
+    f[IX.v_com] = tr.qd_x_hip[i];
+    pose.forEach((v, k) => { f[IX.hip_x + k] = v; });
+    for (const s of ['l', 'r']) {
+      for (const m of ['sol', 'ta', 'gas', 'vas', 'ham', 'glu', 'hfl']) f[IX[`act_${m}_${s}`]] = tr[`act_${m}_${s}`][i];
+      f[IX[`grf_x_${s}`]] = tr[`grf_x_${s}`][i];
+      f[IX[`grf_y_${s}`]] = tr[`grf_y_${s}`][i];
+      // the trajectory has no centre of pressure: the arrow starts mid-foot
+      f[IX[`cop_x_${s}`]] = 0.5 * (f[IX[`heel_${s}_x`]] + f[IX[`ball_${s}_x`]]);
+      f[IX[`stance_${s}`]] = tr[`stance_${s}`][i];
+      for (const j of ['ankle', 'knee', 'hip']) f[IX[`phi_${j}_${s}`]] = tr[`phi_${j}_${s}`][i];
+    }
+    f[IX.theta_trunk] = tr.theta_trunk[i];
+    f[IX.running] = 1;
+    return f;
+  };
+  state.frame = state.replayFrame(0);
+  record(state.frame);
+}
+
+// ---------------------------------------------------------------- loop
+
+const scene = new Scene($('scene'));
+const ground = x => (state.replay ? state.ground(x) : state.walker.ground(x));
+
+function stepLive(wall, budgetEnd) {
+  const w = state.walker;
+  const dt = w.dt();
+  const chunk = Math.max(1, Math.round(0.002 / dt));   // frames sampled every 2 ms of walking
+  let target = state.speed === 'max' ? Infinity : w.time() + wall * state.speed;
+  if (state.until !== null) target = Math.min(target, state.until);
+  while (w.status() === 'running' && w.time() < target - 0.5 * dt) {
+    const left = Math.round((target - w.time()) / dt);
+    if (state.until !== null && left <= chunk) w.run_until(target);
+    else w.advance(Math.min(chunk, left));
+    state.frame = w.frame();
+    record(state.frame);
+    if (performance.now() > budgetEnd) break;
+  }
+}
+
+function stepReplay(wall) {
+  const rp = state.replay, tr = rp.tr;
+  if (state.speed === 'max') rp.t += wall * 50; else rp.t += wall * state.speed;
+  let i = rp.i;
+  while (i + 1 < rp.n && tr.time[i + 1] <= rp.t) {
+    i++;
+    if (i % 2 === 0) record(state.replayFrame(i));
+  }
+  if (i + 1 >= rp.n) state.playing = false;
+  rp.i = i;
+  state.frame = state.replayFrame(i);
+}
+
+function readout() {
+  const f = state.frame, t = f[IX.time];
+  const s = state.series;
+  const mean = s.length ? s[s.length - 1].mean : null;
+  let cad = '';
+  if (!state.replay) {
+    const td = state.walker.touchdowns();
+    const k = Math.min(td.length, 7);
+    if (k >= 3) cad = `${(60 * (k - 1) / (td[td.length - 1] - td[td.length - k])).toFixed(1)} steps/min`;
+  } else if (state.cycles.last) {
+    const c = state.cycles.last;
+    cad = `${(120 / (c[c.length - 1].t - c[0].t)).toFixed(1)} steps/min`;
+  }
+  const travelled = f[IX.x_com] - (s.length ? s[0].x : 0);
+  $('readout').textContent = `t ${t.toFixed(2)} s   speed ${mean === null ? '-' : mean.toFixed(2) + ' m/s'}   ${cad}   ` +
+    `${travelled.toFixed(2)} m   ${state.rtf ? state.rtf.toFixed(0) + 'x real time' : ''}`;
+  const st = state.replay ? 'replay' : state.walker.status();
+  $('status').textContent = st === 'running' ? (state.playing ? 'walking' : 'paused') : st;
+  $('status').className = 'status' + (st !== 'running' && st !== 'replay' ? ' fell' : '');
+}
+
+function drawPlots() {
+  const b = human.available ? human.bands : {};
+  const { last, current } = state.cycles;
+  cyclePlot($('plot-hip'), 'hip flexion (right)', 'hip_flexion', 'deg', b.hip_flexion, last, current, [-30, 50]);
+  cyclePlot($('plot-knee'), 'knee flexion', 'knee_flexion', 'deg', b.knee_flexion, last, current, [-10, 80]);
+  cyclePlot($('plot-ankle'), 'ankle dorsiflexion', 'ankle_dorsiflexion', 'deg', b.ankle_dorsiflexion, last, current, [-35, 30]);
+  cyclePlot($('plot-grf'), 'vertical GRF', 'grf', 'BW', b.grf_vertical, last, current, [0, 2]);
+  speedPlot($('plot-speed'), state.series);
+}
+
+function tick(now) {
+  const wall = state.lastTick === null ? 0 : Math.min((now - state.lastTick) / 1000, 0.1);
+  if (state.lastTick !== null) state.intervals.push(now - state.lastTick);
+  if (state.intervals.length > 600) state.intervals.shift();
+  state.lastTick = now;
+  if (state.playing) {
+    // at up to 50x, leave the rest of a 60 Hz frame to drawing; fast-forward steps for 45 ms a
+    // frame, so that drawing (about 3 ms) takes a small share and the picture still moves
+    const budget = state.speed === 'max' ? 45 : 11;
+    if (state.replay) stepReplay(wall); else stepLive(wall, performance.now() + budget);
+  }
+  state.rtf = !state.replay && state.speed === 'max' && state.ffWall ? state.ffSim / state.ffWall : null;
+  const push = !state.replay && state.frame[IX.time] < state.pushUntil ? state.pushForce : 0;
+  scene.draw(state.frame, IX, ground, { bodyWeight: state.bodyWeight, push });
+  drawPlots();
+  readout();
+  if (state.firstFrameMs === null) state.firstFrameMs = performance.now();
+  requestAnimationFrame(tick);
+}
+
+// fast-forward speed over whole frames (stepping, drawing and the browser's own work)
+let ffLast = null;
+function ffMeter(now) {
+  const going = state.until === null || state.walker.time() < state.until - 1e-9;
+  if (state.speed === 'max' && state.playing && !state.replay && state.walker.status() === 'running' && going) {
+    if (ffLast) {
+      state.ffSim = 0.9 * (state.ffSim || 0) + 0.1 * (state.walker.time() - ffLast.t);
+      state.ffWall = 0.9 * (state.ffWall || 0) + 0.1 * (now - ffLast.now) / 1000;
+    }
+    ffLast = { t: state.walker.time(), now };
+  } else ffLast = null;
+  requestAnimationFrame(ffMeter);
+}
+
+$('play').addEventListener('click', () => {
+  state.playing = !state.playing;
+  $('play').textContent = state.playing ? 'pause' : 'play';
+});
+$('reset').addEventListener('click', () => {
+  if (state.replay) { state.replay.i = 0; state.replay.t = state.replay.tr.time[0]; state.cycles.reset(); state.series = []; state.playing = true; }
+  else restart();
+});
+$('speed').addEventListener('change', () => {
+  const v = $('speed').value;
+  state.speed = v === 'max' ? 'max' : parseFloat(v);
+});
+if (url.get('speed')) {
+  $('speed').value = url.get('speed');
+  state.speed = url.get('speed') === 'max' ? 'max' : parseFloat(url.get('speed'));
+}
+if (url.get('until')) state.until = parseFloat(url.get('until'));
+
+try {
+  if (viewer.mode === 'replay') await setupReplay(); else setupLive();
+  if (!human.available) note(`human reference bands not shown: ${human.reason || 'no humandata.json'}`);
+} catch (e) {
+  note(String(e.message || e));
+}
+
+// what a test (or a curious user at the console) can read
+window.reflexgait = {
+  state, IX, NAMES,
+  ready: true,
+  summary: d => state.walker.summary(d),
+  fps: () => {
+    const a = [...state.intervals].sort((x, y) => x - y);
+    return { median_ms: a[Math.floor(a.length / 2)], p95_ms: a[Math.floor(a.length * 0.95)], n: a.length };
+  },
+};
+requestAnimationFrame(tick);
+requestAnimationFrame(ffMeter);

@@ -1,0 +1,101 @@
+// Live plots: joint angles and vertical GRF of the right leg over its last gait cycle against
+// the human mean +- SD, and speed over time.
+
+// One gait cycle of the right leg, from touchdown (its vertical GRF rising from zero) to the next.
+export class CycleRecorder {
+  constructor() { this.reset(); }
+  reset() { this.current = []; this.last = null; this.cycles = 0; this.wasOn = null; this.started = false; }
+  // sample: {t, ankle_dorsiflexion, knee_flexion, hip_flexion, grf}; on: the right foot is loaded
+  add(sample, on) {
+    if (this.wasOn === false && on) {
+      if (!this.started) {
+        this.started = true;
+      } else if (sample.t - this.current[0].t > 0.6) {
+        // a heel that bounces starts no cycle: human strides last more than 0.6 s
+        this.last = this.current;
+        this.cycles += 1;
+        this.current = [];
+      }
+    }
+    this.wasOn = on;
+    if (this.started) this.current.push(sample);
+  }
+}
+
+function frameOf(ctx, title, unit) {
+  const c = ctx.canvas;
+  ctx.clearRect(0, 0, c.width, c.height);
+  ctx.fillStyle = '#333';
+  ctx.font = '12px system-ui';
+  ctx.fillText(title, 6, 14);
+  ctx.fillStyle = '#888';
+  ctx.font = '10px system-ui';
+  ctx.fillText(unit, c.width - 6 - ctx.measureText(unit).width, 14);
+}
+
+// A cycle plot: band = {mean:[101], sd:[101]} or null; last, current: arrays of {pct-able samples}.
+export function cyclePlot(canvas, title, key, unit, band, last, current, range) {
+  const ctx = canvas.getContext('2d');
+  frameOf(ctx, title, unit);
+  const c = canvas, L = 30, R = 6, T = 20, B = 18;
+  const w = c.width - L - R, h = c.height - T - B;
+  const [lo, hi] = range;
+  const X = p => L + w * p / 100, Y = v => T + h * (1 - (v - lo) / (hi - lo));
+  ctx.strokeStyle = '#eee'; ctx.lineWidth = 1;
+  ctx.fillStyle = '#999'; ctx.font = '10px system-ui';
+  const step = niceStep(hi - lo);
+  for (let v = Math.ceil(lo / step) * step; v <= hi; v += step) {
+    ctx.beginPath(); ctx.moveTo(L, Y(v)); ctx.lineTo(L + w, Y(v)); ctx.stroke();
+    ctx.fillText(String(+v.toFixed(2)), 2, Y(v) + 3);
+  }
+  for (const p of [0, 50, 100]) ctx.fillText(`${p}%`, X(p) - 8, c.height - 4);
+  if (band) {
+    ctx.beginPath();
+    for (let i = 0; i <= 100; i++) ctx.lineTo(X(i), Y(band.mean[i] + band.sd[i]));
+    for (let i = 100; i >= 0; i--) ctx.lineTo(X(i), Y(band.mean[i] - band.sd[i]));
+    ctx.closePath(); ctx.fillStyle = 'rgba(120,140,160,0.25)'; ctx.fill();
+    ctx.beginPath();
+    for (let i = 0; i <= 100; i++) ctx.lineTo(X(i), Y(band.mean[i]));
+    ctx.strokeStyle = '#789'; ctx.setLineDash([4, 3]); ctx.lineWidth = 1; ctx.stroke(); ctx.setLineDash([]);
+  }
+  const curve = (cyc, color, width, dur) => {
+    if (!cyc || cyc.length < 2) return;
+    const t0 = cyc[0].t, T1 = dur || (cyc[cyc.length - 1].t - t0);
+    ctx.beginPath();
+    for (const s of cyc) ctx.lineTo(X(100 * (s.t - t0) / T1), Y(s[key]));
+    ctx.strokeStyle = color; ctx.lineWidth = width; ctx.stroke();
+  };
+  const dur = last && last.length > 1 ? last[last.length - 1].t - last[0].t : null;
+  curve(current, 'rgba(200,80,40,0.35)', 1.5, dur);
+  curve(last, '#c84f28', 2, null);
+}
+
+function niceStep(span) {
+  const raw = span / 4, p = Math.pow(10, Math.floor(Math.log10(raw)));
+  for (const m of [1, 2, 2.5, 5, 10]) if (m * p >= raw) return m * p;
+  return 10 * p;
+}
+
+// speed [m/s] over the last `window` s: instantaneous trunk speed and a 2 s moving mean
+export function speedPlot(canvas, series, window = 20) {
+  const ctx = canvas.getContext('2d');
+  frameOf(ctx, 'speed of the trunk', 'm/s, last 20 s');
+  if (series.length < 2) return;
+  const c = canvas, L = 30, R = 6, T = 20, B = 14;
+  const w = c.width - L - R, h = c.height - T - B;
+  const tEnd = series[series.length - 1].t, t0 = tEnd - window;
+  const lo = 0, hi = 2.5;
+  const X = t => L + w * (t - t0) / window, Y = v => T + h * (1 - (v - lo) / (hi - lo));
+  ctx.fillStyle = '#999'; ctx.font = '10px system-ui'; ctx.strokeStyle = '#eee';
+  for (let v = 0; v <= hi; v += 0.5) {
+    ctx.beginPath(); ctx.moveTo(L, Y(v)); ctx.lineTo(L + w, Y(v)); ctx.stroke();
+    ctx.fillText(v.toFixed(1), 4, Y(v) + 3);
+  }
+  const line = (key, color, width) => {
+    ctx.beginPath();
+    for (const s of series) if (s.t >= t0 && s[key] !== null) ctx.lineTo(X(s.t), Y(Math.max(lo, Math.min(hi, s[key]))));
+    ctx.strokeStyle = color; ctx.lineWidth = width; ctx.stroke();
+  };
+  line('v', 'rgba(40,90,160,0.35)', 1);
+  line('mean', '#285aa0', 2);
+}
