@@ -33,12 +33,18 @@ build: $(STAMP) web ## compile the Rust core and install the package into .venv
 	VIRTUAL_ENV=$(CURDIR)/$(VENV) $(BIN)/maturin develop --release
 
 $(WASM_BINDGEN):
-	rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
 	cargo install wasm-bindgen-cli --version $(WASM_BINDGEN_VERSION) --root $(TOOLS)
 
-web: $(WASM_BINDGEN) ## build the core for the browser into web/pkg (reflexgait view)
-	cargo build --profile wasm -p reflexgait-wasm --target wasm32-unknown-unknown
-	$(WASM_BINDGEN) --target web --no-typescript --out-dir web/pkg $(WASM)
+# a Rust without rustup (and without the wasm32 target) still builds and tests everything else:
+# the viewer then says it is not built, and its browser tests skip
+web: ## build the core for the browser into web/pkg (reflexgait view)
+	@if rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown; then \
+		$(MAKE) --no-print-directory $(WASM_BINDGEN) && \
+		cargo build --profile wasm -p reflexgait-wasm --target wasm32-unknown-unknown && \
+		$(WASM_BINDGEN) --target web --no-typescript --out-dir web/pkg $(WASM); \
+	else \
+		echo "note: no wasm32-unknown-unknown target (rustup target add wasm32-unknown-unknown); the web viewer is not built"; \
+	fi
 
 demo: build ## simulate 60 s of walking into runs/demo, with its report and animation
 	$(BIN)/reflexgait simulate --duration 60 --out runs/demo --force

@@ -236,3 +236,25 @@ def test_replay_of_a_saved_run(page, tmp_path: Path) -> None:  # type: ignore[no
         assert "replay" in page.inner_text("#mode")
         page.screenshot(path=str(SHOTS / "replay.png"))
         assert not page.errors, page.errors  # type: ignore[attr-defined]
+
+
+@needs_browser
+def test_an_exported_site_runs_from_a_plain_static_server(page, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    import functools
+    import http.server
+    import threading
+
+    site = view.export_site(tmp_path / "site")
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(site))
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    try:
+        page.goto(f"http://127.0.0.1:{httpd.server_address[1]}/?speed=max&until=2")
+        wait_time(page, 2.0)
+        assert page.evaluate("window.reflexgait.state.walker.status()") == "running"
+        # the bands came with the site, when there were data to make them from
+        assert page.evaluate("fetch('humandata.json').then(r => r.json()).then(j => 'clinical' in j)")
+        assert not page.errors, page.errors  # type: ignore[attr-defined]
+    finally:
+        httpd.shutdown()
+        httpd.server_close()

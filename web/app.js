@@ -3,7 +3,7 @@
 // &energy=1 (integrate metabolic energy, as `reflexgait simulate` does).
 import init, { Walker, catalog, frame_names } from './pkg/reflexgait_wasm.js';
 import { Scene } from './draw.js';
-import { CycleRecorder, cyclePlot, speedPlot } from './plots.js';
+import { CycleRecorder, cyclePlot, seriesPlot } from './plots.js';
 
 const $ = id => document.getElementById(id);
 const url = new URLSearchParams(location.search);
@@ -51,7 +51,10 @@ function record(f) {
     let j = s.length - 1;
     while (j > 0 && t - s[j].t < 2.0) j--;
     const mean = s.length && t - s[j].t > 0.5 ? (f[IX.x_com] - s[j].x) / (t - s[j].t) : null;
-    s.push({ t, v: f[IX.v_com], x: f[IX.x_com], mean });
+    // cadence over the last six steps, looked up every 0.25 s
+    const prev = s.length ? s[s.length - 1] : null;
+    const cad = prev && t - prev.cadT < 0.25 ? prev.cad : cadence();
+    s.push({ t, v: f[IX.v_com], x: f[IX.x_com], mean, cad, cadT: prev && t - prev.cadT < 0.25 ? prev.cadT : t });
     if (s.length > 2000) s.splice(0, s.length - 1500);
   }
 }
@@ -153,8 +156,13 @@ function setupLive() {
   $('controller').addEventListener('change', () => { fillSets(); newWalker(() => new Walker($('controller').value, $('set').value)); });
   $('set').addEventListener('change', () => newWalker(() => new Walker($('controller').value, $('set').value)));
   $('push').addEventListener('click', () => {
-    const f = parseFloat($('push-force').value) || 0, d = parseFloat($('push-time').value) || 0.1;
-    state.walker.push(f, 0, d);
+    const f = parseFloat($('push-force').value), d = parseFloat($('push-time').value);
+    try {
+      state.walker.push(f, 0, d);
+    } catch (e) {
+      note(String(e.message || e));
+      return;
+    }
     state.pushUntil = state.walker.time() + d;
     state.pushForce = f;
   });
@@ -294,19 +302,23 @@ function stepReplay(wall) {
   state.frame = state.replayFrame(i);
 }
 
+// steps per minute over the last six steps (a replay: over the last right-leg cycle); null before
+function cadence() {
+  if (!state.replay) {
+    const td = state.walker.touchdowns();
+    const k = Math.min(td.length, 7);
+    return k >= 3 ? 60 * (k - 1) / (td[td.length - 1] - td[td.length - k]) : null;
+  }
+  const c = state.cycles.last;
+  return c ? 120 / (c[c.length - 1].t - c[0].t) : null;
+}
+
 function readout() {
   const f = state.frame, t = f[IX.time];
   const s = state.series;
   const mean = s.length ? s[s.length - 1].mean : null;
-  let cad = '';
-  if (!state.replay) {
-    const td = state.walker.touchdowns();
-    const k = Math.min(td.length, 7);
-    if (k >= 3) cad = `${(60 * (k - 1) / (td[td.length - 1] - td[td.length - k])).toFixed(1)} steps/min`;
-  } else if (state.cycles.last) {
-    const c = state.cycles.last;
-    cad = `${(120 / (c[c.length - 1].t - c[0].t)).toFixed(1)} steps/min`;
-  }
+  const c = s.length ? s[s.length - 1].cad : null;
+  const cad = c === null ? '' : `${c.toFixed(1)} steps/min`;
   const travelled = f[IX.x_com] - (s.length ? s[0].x : 0);
   $('readout').textContent = `t ${t.toFixed(2)} s   speed ${mean === null ? '-' : mean.toFixed(2) + ' m/s'}   ${cad}   ` +
     `${travelled.toFixed(2)} m   ${state.rtf ? state.rtf.toFixed(0) + 'x real time' : ''}`;
@@ -322,7 +334,9 @@ function drawPlots() {
   cyclePlot($('plot-knee'), 'knee flexion', 'knee_flexion', 'deg', b.knee_flexion, last, current, [-10, 80]);
   cyclePlot($('plot-ankle'), 'ankle dorsiflexion', 'ankle_dorsiflexion', 'deg', b.ankle_dorsiflexion, last, current, [-35, 30]);
   cyclePlot($('plot-grf'), 'vertical GRF', 'grf', 'BW', b.grf_vertical, last, current, [0, 2]);
-  speedPlot($('plot-speed'), state.series);
+  seriesPlot($('plot-speed'), 'speed of the trunk', 'm/s, last 20 s', state.series,
+    [['v', 'rgba(40,90,160,0.35)', 1], ['mean', '#285aa0', 2]], [0, 2.5]);
+  seriesPlot($('plot-cadence'), 'cadence', 'steps/min, last 20 s', state.series, [['cad', '#285aa0', 2]], [60, 140]);
 }
 
 function tick(now) {
@@ -355,7 +369,10 @@ function ffMeter(now) {
       state.ffWall = 0.9 * (state.ffWall || 0) + 0.1 * (now - ffLast.now) / 1000;
     }
     ffLast = { t: state.walker.time(), now };
-  } else ffLast = null;
+  } else {
+    ffLast = null;
+    state.ffSim = state.ffWall = 0;
+  }
   requestAnimationFrame(ffMeter);
 }
 

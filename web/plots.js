@@ -1,5 +1,5 @@
 // Live plots: joint angles and vertical GRF of the right leg over its last gait cycle against
-// the human mean +- SD, and speed over time.
+// the human mean +- SD, and speed and cadence over time.
 
 // One gait cycle of the right leg, from touchdown (its vertical GRF rising from zero) to the next.
 export class CycleRecorder {
@@ -76,26 +76,31 @@ function niceStep(span) {
   return 10 * p;
 }
 
-// speed [m/s] over the last `window` s: instantaneous trunk speed and a 2 s moving mean
-export function speedPlot(canvas, series, window = 20) {
+// a series over the last `window` s: lines = [[key, color, width]], range [lo, hi]
+export function seriesPlot(canvas, title, unit, series, lines, range, window = 20) {
   const ctx = canvas.getContext('2d');
-  frameOf(ctx, 'speed of the trunk', 'm/s, last 20 s');
+  frameOf(ctx, title, unit);
   if (series.length < 2) return;
   const c = canvas, L = 30, R = 6, T = 20, B = 14;
   const w = c.width - L - R, h = c.height - T - B;
   const tEnd = series[series.length - 1].t, t0 = tEnd - window;
-  const lo = 0, hi = 2.5;
+  const [lo, hi] = range;
   const X = t => L + w * (t - t0) / window, Y = v => T + h * (1 - (v - lo) / (hi - lo));
   ctx.fillStyle = '#999'; ctx.font = '10px system-ui'; ctx.strokeStyle = '#eee';
-  for (let v = 0; v <= hi; v += 0.5) {
+  const step = niceStep(hi - lo);
+  for (let v = Math.ceil(lo / step) * step; v <= hi; v += step) {
     ctx.beginPath(); ctx.moveTo(L, Y(v)); ctx.lineTo(L + w, Y(v)); ctx.stroke();
-    ctx.fillText(v.toFixed(1), 4, Y(v) + 3);
+    ctx.fillText(String(+v.toFixed(2)), 2, Y(v) + 3);
   }
-  const line = (key, color, width) => {
+  for (const [key, color, width] of lines) {
     ctx.beginPath();
-    for (const s of series) if (s.t >= t0 && s[key] !== null) ctx.lineTo(X(s.t), Y(Math.max(lo, Math.min(hi, s[key]))));
+    let on = false;
+    for (const s of series) {
+      if (s.t < t0 || s[key] === null || s[key] === undefined) { on = false; continue; }
+      const y = Y(Math.max(lo, Math.min(hi, s[key])));
+      if (on) ctx.lineTo(X(s.t), y); else ctx.moveTo(X(s.t), y);
+      on = true;
+    }
     ctx.strokeStyle = color; ctx.lineWidth = width; ctx.stroke();
-  };
-  line('v', 'rgba(40,90,160,0.35)', 1);
-  line('mean', '#285aa0', 2);
+  }
 }

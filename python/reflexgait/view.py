@@ -38,13 +38,9 @@ __all__ = ["web_root", "viewer_info", "humandata_bands", "serve", "export_site",
 PAGE_FILES = ("index.html", "style.css", "app.js", "draw.js", "plots.js", "pkg/reflexgait_wasm.js", "pkg/reflexgait_wasm_bg.wasm")
 #: Files of a run that a replay reads.
 RUN_FILES = (TRAJECTORY_CSV, SUMMARY_FILE, CONFIG_FILE)
-#: Reference columns of the plots: band name -> (mean column, SD column).
-BANDS = {
-    "hip_flexion": ("hip_flexion_deg", "hip_flexion_deg_sd"),
-    "knee_flexion": ("knee_flexion_deg", "knee_flexion_deg_sd"),
-    "ankle_dorsiflexion": ("ankle_dorsiflexion_deg", "ankle_dorsiflexion_deg_sd"),
-    "grf_vertical": ("grf_vertical_bw", "grf_vertical_bw_sd"),
-}
+#: The plots' bands: the angles and the vertical GRF, with the reference columns the analysis
+#: compares them with (reflexgait.humandata: the Bovi ankle with its protocol offset added back).
+BANDS = ("hip_flexion", "knee_flexion", "ankle_dorsiflexion", "grf_vertical")
 
 
 def web_root() -> Path:
@@ -94,7 +90,7 @@ def viewer_info(run_dir: StrPath | None) -> dict[str, Any]:
 def humandata_bands(reference: StrPath | None = None) -> dict[str, Any]:
     """``humandata.json``: the bands of the plots from ``reference`` (default: Bovi et al.
     2011, natural speed, in the human data folder), or why there are none."""
-    from reflexgait.humandata import default_reference_file, load_normative
+    from reflexgait.humandata import ANGLE_VARIABLES, GRF_VARIABLES, default_reference_file, load_normative
 
     out: dict[str, Any] = {"clinical": {k: list(v) for k, v in CLINICAL_OFFSETS_DEG.items()}}
     path = Path(reference) if reference is not None else default_reference_file()
@@ -102,9 +98,11 @@ def humandata_bands(reference: StrPath | None = None) -> dict[str, Any]:
         return {**out, "available": False, "reason": "no human data folder ($REFLEXGAIT_HUMANDATA or ../shared/humandata)"}
     data = load_normative(path)
     bands = {}
-    for name, (mean, sd) in BANDS.items():
-        if mean in data.columns and sd in data.columns:
-            bands[name] = {"mean": [round(float(x), 5) for x in data.columns[mean]], "sd": [round(float(x), 5) for x in data.columns[sd]]}
+    for name in BANDS:
+        col = data.pick({**ANGLE_VARIABLES, **GRF_VARIABLES}[name])
+        sd = data.sd(col) if col is not None else None
+        if col is not None and sd is not None:
+            bands[name] = {"column": col, "mean": [round(float(x), 5) for x in data.mean(col)], "sd": [round(float(x), 5) for x in sd]}
     return {**out, "available": bool(bands), "source": path.name, "bands": bands}
 
 

@@ -154,3 +154,36 @@ fn evaluate_matches_rollout_batch() {
     let e = batch::evaluate(&base, &names, &[vec![9.0]], &o, Some(1)).unwrap_err();
     assert!(e.to_string().contains("G_SOL") && e.to_string().contains("[0, 5]"), "{}", e);
 }
+
+/// A controller retuned in place (the viewer's live sliders) walks as one built with those gains:
+/// retuning at the start changes nothing but the gains, and retuning mid-walk keeps the memory
+/// (the walk before the change is the old walk's, the walk after differs).
+#[test]
+fn retune_is_a_rebuild_with_the_new_gains() {
+    use reflexgait_core::scenario::Scenario;
+    use reflexgait_core::sim::{advance, summarize, Metrics};
+    let m1 = load(None, "gh2010", None, &[]).unwrap();
+    let mut m2 = m1.clone();
+    m2.set_value("<test>", "G_SOL", 0.8).unwrap();
+    let sc = Scenario::default();
+    let walk = |m: &Model, d: &mut Data, mt: &mut Metrics, until: f64| {
+        while d.time < until - 0.5 * m.sim.dt && d.status == reflexgait_core::sim::Status::Running {
+            advance(m, d, mt, &sc, false);
+        }
+    };
+    let (mut d, mut mt) = (Data::new(&m1), Metrics::default());
+    d.ctrl.retune(&m2.controller, m2.sim.dt);
+    walk(&m2, &mut d, &mut mt, 3.0);
+    let native = rollout(&m2, &opts(3.0, false));
+    assert_same(&summarize(&m2, &d, 3.0, &mt, false), &native.summary, "retuned at t = 0");
+    assert_eq!(bits(&d.q), bits(&native.data.q));
+
+    let (mut d, mut mt) = (Data::new(&m1), Metrics::default());
+    walk(&m1, &mut d, &mut mt, 1.0);
+    let before = rollout(&m1, &opts(1.0, false));
+    assert_eq!(bits(&d.q), bits(&before.data.q), "the walk up to the change is the old one");
+    d.ctrl.retune(&m2.controller, m2.sim.dt);
+    walk(&m2, &mut d, &mut mt, 3.0);
+    let old = rollout(&m1, &opts(3.0, false));
+    assert_ne!(bits(&d.q), bits(&old.data.q), "the new gain acts");
+}

@@ -191,9 +191,17 @@ impl Walker {
         self.model.params_toml()
     }
 
-    /// A push on the trunk from now, `fx` forward and `fy` up [N], for `duration` [s].
-    pub fn push(&mut self, fx: f64, fy: f64, duration: f64) {
+    /// A push on the trunk from now, `fx` forward and `fy` up [N], for `duration` [s], within
+    /// the bounds a scenario file allows.
+    pub fn push(&mut self, fx: f64, fy: f64, duration: f64) -> Result<(), JsError> {
+        if !(fx.is_finite() && fy.is_finite() && fx.hypot(fy) <= 1e4) {
+            return Err(JsError::new(&format!("<push>: force: must be at most 10000 N, got ({}, {})", fx, fy)));
+        }
+        if !(duration > 0.0 && duration <= 100.0) {
+            return Err(JsError::new(&format!("<push>: duration: must be in (0, 100] s, got {}", duration)));
+        }
         self.live.pushes.push(Push { time: self.data.time, duration, force: [fx, fy] });
+        Ok(())
     }
 
     /// Step up to `n` accepted steps, stopping at a fall; returns the steps taken.
