@@ -33,6 +33,8 @@ __all__ = [
     "ConfigError",
     "SimResult",
     "simulate",
+    "simulate_batch",
+    "BatchResult",
     "list_controllers",
     "list_params",
     "default_params",
@@ -328,3 +330,7 @@ def _float_values(what: str, values: Mapping[str, Any]) -> dict[str, float]:
             raise ConfigError(f"<{what}>: {_short(key, 60)}: must be a finite number, got {_short(value)}")
         out[key] = x
     return out
+
+
+# after the helpers it uses are defined
+from reflexgait.batch import BatchResult, simulate_batch  # noqa: E402

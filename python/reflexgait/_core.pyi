@@ -52,6 +52,19 @@ def evaluate_batch(
 ) -> list[dict[str, Any]]:
     """Evaluate candidates in parallel (GIL released); one summary per row, in input order."""
 
+def simulate_batch(
+    model: str | None,
+    rows: list[tuple[str, str | None, list[tuple[str, float]], str | None, float | None]],
+    duration: float,
+    energy: bool = True,
+    threads: int | None = None,
+    check_only: bool = False,
+) -> list[dict[str, Any]]:
+    """Simulate rows (controller, params, overrides, scenario, dt) in parallel; one summary per row."""
+
+def step_check(controller: str = "gh2010", params: str | None = None, dt: float | None = None) -> dict[str, Any]:
+    """Speed, cadence and step length over 5-25 s at dt against 1/64 ms; keys relative, converged, ..."""
+
 def controller_params(controller: str, params: str | None = None) -> list[dict[str, Any]]:
     """Declared parameters of a controller with their current values and bounds."""
 

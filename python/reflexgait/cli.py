@@ -164,8 +164,10 @@ def build_parser() -> argparse.ArgumentParser:
         "bench",
         help="measure simulation speed",
         description=(
-            "Measure the real-time factor of single walks and the throughput of a\n"
-            "parallel batch of walks, and print them with the machine description."
+            "Measure the real-time factor of walks as simulate() runs them (energy and recording\n"
+            "on), without recording, and bare in the core; check that the step is converged\n"
+            "(5-25 s against 1/64 ms, within 1 %); time a parallel batch of bare walks; print\n"
+            "them with the machine description."
         ),
         epilog="Example:\n  reflexgait bench --duration 10 --batch 64 --json",
         formatter_class=fmt,
@@ -204,8 +206,32 @@ def build_parser() -> argparse.ArgumentParser:
         help="also time an optimization from the paper's gains to a 20 s walk at 1.6 +- 0.05 m/s",
     )
     p.add_argument("--seed", type=_int_at_least(1), default=1, help="seed of the time-to-walk run (default: 1)")
+    p.add_argument("--no-step-check", action="store_true", help="skip the step's convergence check (about 2 s)")
     p.add_argument("--json", action="store_true", help="print the results as one JSON line")
     p.set_defaults(func=_cmd_bench)
+
+    # batch
+    p = sub.add_parser(
+        "batch",
+        help="simulate every row of a CSV of parameter values, into a CSV of results",
+        description=(
+            "Read ROWS.csv: a header row, then one simulation per row. The columns controller,\n"
+            "params (set name or file), scenario (file) and dt set those of the row; every other\n"
+            "column is a parameter value (a controller parameter or an init.* value). An empty\n"
+            "cell leaves the default. The rows run in parallel; the results (the row's own cells,\n"
+            "then every summary field) go to --out, in row order."
+        ),
+        epilog="Example:\n  reflexgait batch sweep.csv --out sweep-results.csv --duration 20",
+        formatter_class=fmt,
+    )
+    p.add_argument("rows", metavar="ROWS.csv", help="rows to simulate")
+    p.add_argument("--out", metavar="FILE", default=None, help="results CSV (default: ROWS-results.csv beside ROWS.csv)")
+    p.add_argument("--controller", default="gh2010", metavar="NAME|FILE", help="controller of rows without one (default: gh2010)")
+    p.add_argument("--params", default=None, metavar="NAME|FILE", help="parameter set of rows without one (default: the controller's)")
+    p.add_argument("--duration", type=_positive_seconds, default=10.0, metavar="S", help="simulated time per row [s] (default: 10)")
+    p.add_argument("--threads", type=_int_at_least(1), default=None, metavar="T", help="worker threads (default: all cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar; print nothing but errors")
+    p.set_defaults(func=_cmd_batch)
 
     # optimize
     p = sub.add_parser(
@@ -281,6 +307,75 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_batch(args: argparse.Namespace) -> int:
+    import csv
+    import re
+
+    from reflexgait.batch import ROW_KEYS, simulate_batch
+    from reflexgait.io import atomic_open
+
+    src = Path(args.rows)
+    try:
+        with open(src, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            header = list(reader.fieldnames or [])
+            raw = list(reader)
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{src}: not a UTF-8 text file ({exc.reason})") from None
+    except csv.Error as exc:
+        raise ValueError(f"{src}: not a valid CSV file: {exc}") from None
+    if not header:
+        raise ValueError(f"{src}: empty; the first line must name the columns")
+    if len(set(header)) != len(header) or any(not h.strip() for h in header):
+        raise ValueError(f"{src}: the header must name every column once, got {header}")
+    rows = []
+    for i, cells in enumerate(raw):
+        where = f"{src}: data row {i + 1} (line {i + 2})"
+        if None in cells:
+            raise ValueError(f"{where}: has more cells than the header has columns")
+        row: dict[str, object] = {}
+        for k, v in cells.items():
+            v = (v or "").strip()
+            if not v:
+                continue
+            if k in ROW_KEYS and k != "dt":
+                row[k] = v
+                continue
+            try:
+                row[k] = float(v)
+            except ValueError:
+                raise ValueError(f"{where}, column {k}: not a number: {v!r}") from None
+        rows.append(row)
+    out = Path(args.out) if args.out else src.with_name(f"{src.stem}-results.csv")
+    try:
+        table = simulate_batch(rows, controller=args.controller, params=args.params, duration=args.duration, threads=args.threads, progress=not args.quiet)
+    except reflexgait.ConfigError as exc:
+        # the core counts rows from 0; a CSV's reader counts data rows from 1, after the header
+        m = re.match(r"(?:<arguments>: )?rows?[\[ ](\d+)\]?:? ?(.*)", str(exc), re.S)
+        if m:
+            i = int(m.group(1))
+            raise reflexgait.ConfigError(f"{src}: data row {i + 1} (line {i + 2}): {m.group(2)}") from None
+        raise
+    fields = list(table)
+    with atomic_open(out, "w") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(header + fields)
+        for i, cells in enumerate(raw):
+            w.writerow([cells.get(h, "") for h in header] + [_csv_cell(table.summaries[i][k]) for k in fields])
+    if not args.quiet:
+        walked = int(table["walked"].sum()) if table.n_rows else 0
+        print(f"{out}: {table.n_rows} rows, {walked} walked {args.duration:g} s")
+    return 0
+
+
+def _csv_cell(v: object) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from reflexgait import optimize as opt
 
@@ -332,82 +427,21 @@ def _cmd_params_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from reflexgait.bench import format_bench, machine_info, run_bench, time_to_walk
+
     machine = machine_info()
-    progress = not args.json
-
-    if progress:
-        print(f"timing {args.repeats} single walks of {args.duration:g} s ...", file=sys.stderr, flush=True)
-    single = dict(_core.bench_single(args.duration, args.repeats))
-
-    batch: dict[str, Any] | None = None
-    if args.batch > 0:
-        if progress:
-            print(f"timing a batch of {args.batch} walks of {args.duration:g} s ...", file=sys.stderr, flush=True)
-        batch = dict(_core.bench_batch(args.batch, args.duration, args.threads))
-
-    ttw: dict[str, Any] | None = None
+    record = run_bench(args.duration, args.repeats, args.batch, args.threads, check_step=not args.no_step_check, progress=not args.json)
+    record["time_to_walk"] = None
     if args.time_to_walk:
-        if progress:
+        if not args.json:
             print("timing an optimization from the paper's gains to a 20 s walk at 1.6 m/s ...", file=sys.stderr, flush=True)
-        ttw = time_to_walk(args.seed)
-
+        record["time_to_walk"] = time_to_walk(args.seed)
+    record["machine"] = machine
     if args.json:
-        record = {
-            "duration": args.duration,
-            "repeats": args.repeats,
-            "batch_size": args.batch,
-            "single": single,
-            "batch": batch,
-            "time_to_walk": ttw,
-            "machine": machine,
-        }
         print(json.dumps(json_safe(record), allow_nan=False))
-        return 0
-
-    print(f"{'version':<10} reflexgait {machine['reflexgait']}, Python {machine['python']}")
-    print(f"{'machine':<10} {machine['platform']}")
-    print(f"{'cpu':<10} {machine['cpu']} ({machine['nproc']} usable of {machine['cpu_count']} logical CPUs)")
-    rtf_all = [float(x) for x in single.get("rtf_all", [])]
-    spread = f"; min {min(rtf_all):.1f}x, max {max(rtf_all):.1f}x" if rtf_all else ""
-    print(
-        f"{'single':<10} {args.repeats} x {args.duration:g} s walk: "
-        f"real-time factor {float(single['rtf_median']):.1f}x (median{spread}), "
-        f"{float(single['steps_per_s']):.3g} steps/s"
-    )
-    if batch is not None:
-        print(
-            f"{'batch':<10} {args.batch} x {args.duration:g} s walks on {int(batch['threads'])} threads: "
-            f"{float(batch['walks_per_s']):.3g} walks/s, {float(batch['sim_s_per_wall_s']):.4g} sim-s/wall-s"
-        )
-    if ttw is not None:
-        print(
-            f"{'to walk':<10} {'reached' if ttw['reached'] else 'NOT reached'} after {ttw['generations']} generations, "
-            f"{ttw['evaluations']} evaluations, {ttw['seconds']:.1f} s ({ttw['evals_per_s']:.1f} evaluations/s); "
-            f"best walks {ttw['best_sim_time']:.1f} s at {ttw['best_speed']:.3f} m/s"
-        )
+    else:
+        print(format_bench(record, machine))
     return 0
-
-
-def time_to_walk(seed: int = 1) -> dict[str, Any]:
-    """Run experiments/bench_time_to_walk.toml (shipped with the package) and report its cost."""
-    from reflexgait import optimize as opt
-
-    text = _core.builtin_file("experiments/bench_time_to_walk.toml")
-    raw = opt.tomllib.loads(text)
-    raw["optimizer"]["seed"] = seed
-    cfg = opt.config_from_dict(raw, file="bench_time_to_walk.toml", text=text)
-    r = opt.optimize(cfg, None)
-    s = r.best_summary
-    return {
-        "reached": r.stopped == "target reached",
-        "generations": r.generations,
-        "evaluations": r.evaluations,
-        "seconds": r.wall_time,
-        "evals_per_s": r.evaluations / r.wall_time if r.wall_time > 0 else float("nan"),
-        "best_speed": s.get("mean_speed", float("nan")),
-        "best_sim_time": s.get("sim_time", 0.0),
-        "seed": seed,
-    }
 
 
 # --- analysis, report, animation and export of a run folder
@@ -742,34 +776,6 @@ def _format_analysis(metrics: dict[str, Any], comparison: list[dict[str, Any]], 
 
 
 # --- helpers
-
-
-def machine_info() -> dict[str, Any]:
-    """Describe the machine for benchmark records: platform, CPU model, CPU counts, versions."""
-    try:
-        nproc = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        nproc = os.cpu_count() or 1
-    return {
-        "reflexgait": reflexgait.__version__,
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "cpu": _cpu_model(),
-        "nproc": nproc,
-        "cpu_count": os.cpu_count() or nproc,
-    }
-
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
-            for line in f:
-                key, _, value = line.partition(":")
-                if key.strip() in ("model name", "Hardware", "Processor") and value.strip():
-                    return value.strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
 
 
 def _default_out_dir(command: str) -> Path:

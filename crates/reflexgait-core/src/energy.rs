@@ -27,6 +27,9 @@ pub struct EnergyParams {
     pub basal_rate: f64,
     /// slow-twitch fraction per muscle, in the model's muscle order
     pub slow_twitch: [f64; 7],
+    /// interval at which the metabolic power is sampled for the energy integral [s], rounded to
+    /// whole steps; 0 samples every step
+    pub sample_interval: f64,
 }
 
 impl EnergyParams {
@@ -52,6 +55,7 @@ impl EnergyParams {
             vmax_ft_over_st: r.f64("vmax_ft_over_st", Range::positive(10.0))?,
             basal_rate: r.f64("basal_rate", Range::non_negative(10.0))?,
             slow_twitch,
+            sample_interval: r.f64_or("sample_interval", 0.0, Range::non_negative(0.1))?,
         };
         if !r.has("negative_work") {
             return Err(r.err("negative_work", "missing required key (true or false)"));

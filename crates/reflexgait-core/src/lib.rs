@@ -17,6 +17,7 @@ pub mod model;
 pub mod muscle;
 pub mod scenario;
 pub mod sim;
+pub mod stepcheck;
 pub mod terrain;
 
 pub use controller::Controller;

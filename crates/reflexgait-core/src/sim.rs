@@ -791,7 +791,12 @@ impl Metrics {
     pub fn update(&mut self, m: &Model, d: &Data, energy: bool) {
         let dt = m.sim.dt;
         if energy {
-            self.energy += dt * metabolic_power(m, d);
+            // the power is smooth on the scale of the activation dynamics (10 ms), so a sample
+            // every `sample_interval` holds its integral (docs/energy.md) at a fraction of the cost
+            let k = ((m.energy.sample_interval / dt).round() as u64).max(1);
+            if self.n % k == 0 {
+                self.energy += k as f64 * dt * metabolic_power(m, d);
+            }
         }
         let bw = m.body_weight();
         for side in 0..2 {

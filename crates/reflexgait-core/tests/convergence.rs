@@ -3,44 +3,18 @@
 //! within 1 % of a 1/64 ms reference (docs/integration.md has the full table).
 //! Optimized sets alone would not show the step's error: an optimizer adapts a set to its step.
 
-use reflexgait_core::sim::Status;
-use reflexgait_core::{load, step, Data, Model};
-
-const T0: f64 = 5.0;
-const T1: f64 = 25.0;
-
-/// (walked, speed, cadence, step length) over [T0, T1].
-fn window(m: &Model) -> (bool, f64, f64, f64) {
-    let mut d = Data::new(m);
-    d.reserve_events(T1);
-    let n0 = (T0 / m.sim.dt).round() as u64;
-    let n1 = (T1 / m.sim.dt).round() as u64;
-    let mut x0 = f64::NAN;
-    while d.n_steps < n1 && d.status == Status::Running {
-        step(m, &mut d);
-        if d.n_steps == n0 {
-            x0 = d.x_com();
-        }
-    }
-    if d.status != Status::Running {
-        return (false, 0.0, 0.0, 0.0);
-    }
-    let td: Vec<_> = d.events.iter().filter(|e| e.touchdown && e.t >= T0).collect();
-    let cadence = (td.len() - 1) as f64 / (td[td.len() - 1].t - td[0].t) * 60.0;
-    let step_length = td.iter().map(|e| e.x_ankle - e.x_ankle_other).sum::<f64>() / td.len() as f64;
-    (true, (d.x_com() - x0) / (T1 - T0), cadence, step_length)
-}
+use reflexgait_core::load;
+use reflexgait_core::stepcheck::{self, TOLERANCE};
 
 fn check(controller: &str, set: &str) {
     let m = load(None, controller, Some(set), &[]).unwrap();
-    let fine = m.with_dt(1.0 / 64_000.0).unwrap();
-    let (wa, va, ca, la) = window(&m);
-    let (wb, vb, cb, lb) = window(&fine);
-    assert!(wa && wb, "{}/{}: both must walk (default step {}, reference {})", controller, set, wa, wb);
-    for (name, x, y) in [("speed", va, vb), ("cadence", ca, cb), ("step length", la, lb)] {
-        let rel = (x - y).abs() / y.abs();
-        assert!(rel < 0.01, "{}/{}: {} differs by {:.2} % from the 1/64 ms reference: {} vs {}", controller, set, name, 100.0 * rel, x, y);
+    let c = stepcheck::check(&m).unwrap();
+    let rel = c.relative().unwrap_or_else(|| panic!("{}/{}: both must walk (default step {:?}, reference {:?})", controller, set, c.at_dt, c.reference));
+    let (a, b) = (c.at_dt.unwrap(), c.reference.unwrap());
+    for (k, name) in ["speed", "cadence", "step length"].iter().enumerate() {
+        assert!(rel[k].abs() < TOLERANCE, "{}/{}: {} differs by {:.2} % from the 1/64 ms reference: {} vs {}", controller, set, name, 100.0 * rel[k], a[k], b[k]);
     }
+    assert!(c.converged());
 }
 
 #[test]

@@ -277,6 +277,43 @@ fn evaluate_batch<'py>(
     Ok(list)
 }
 
+/// One row of `simulate_batch`: controller, params (set name or file), overrides, scenario
+/// file, step.
+type BatchRow = (String, Option<String>, Vec<(String, f64)>, Option<String>, Option<f64>);
+
+/// Simulate many rows in parallel with the GIL released; one summary dict per row, in order.
+/// Every row is loaded and checked before any runs; an error names its row (0-based). With
+/// `check_only` nothing runs (a progress bar checks the whole batch before its first chunk).
+#[pyfunction]
+#[pyo3(signature = (model, rows, duration, energy=true, threads=None, check_only=false))]
+fn simulate_batch<'py>(py: Python<'py>, model: Option<&str>, rows: Vec<BatchRow>, duration: f64, energy: bool, threads: Option<usize>, check_only: bool) -> PyResult<Bound<'py, PyList>> {
+    check_duration(duration)?;
+    let mut tasks = Vec::with_capacity(rows.len());
+    for (i, (controller, params, overrides, scenario, dt)) in rows.iter().enumerate() {
+        let row_err = |e: core::ConfigError| ConfigError::new_err(format!("row {}: {}", i, e));
+        let mut m = core::load(model, controller, params.as_deref(), overrides).map_err(row_err)?;
+        if let Some(dt) = dt {
+            m = m.with_dt(*dt).map_err(row_err)?;
+        }
+        let sc = match scenario {
+            Some(p) => core::scenario::Scenario::load(p).map_err(row_err)?,
+            None => core::scenario::Scenario::default(),
+        };
+        tasks.push((sc.apply(&m).map_err(row_err)?, sc));
+    }
+    if check_only {
+        return Ok(PyList::empty(py));
+    }
+    let cancel = Arc::new(AtomicBool::new(false));
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy, cancel: Some(cancel.clone()) };
+    let out = interruptible(py, &cancel, || core::batch::rollout_tasks(&tasks, &opts, threads))?;
+    let list = PyList::empty(py);
+    for s in &out {
+        list.append(summary_dict(py, s)?)?;
+    }
+    Ok(list)
+}
+
 /// Evaluate candidates on scenarios (TOML texts); result[candidate][scenario] summary dicts.
 #[pyfunction]
 #[pyo3(signature = (model, controller, params, names, values, scenarios, duration, energy=false, threads=None, dt=None))]
@@ -354,6 +391,26 @@ fn bench_single<'py>(py: Python<'py>, duration: f64, repeats: usize) -> PyResult
     d.set_item("rtf_all", rtf)?;
     d.set_item("steps_per_s", median(&steps))?;
     d.set_item("dt", m.sim.dt)?;
+    Ok(d)
+}
+
+/// The step check of `controller`/`params` at `dt` (default: the set's): speed, cadence and step
+/// length over 5-25 s against 1/64 ms (reflexgait_core::stepcheck).
+#[pyfunction]
+#[pyo3(signature = (controller="gh2010", params=None, dt=None))]
+fn step_check<'py>(py: Python<'py>, controller: &str, params: Option<&str>, dt: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
+    use core::stepcheck;
+    let m = load_model(None, controller, params, None, dt, None)?;
+    let c = py.detach(|| stepcheck::check(&m)).map_err(cfg_err)?;
+    let d = PyDict::new(py);
+    d.set_item("dt", c.dt)?;
+    d.set_item("reference_dt", stepcheck::REFERENCE_DT)?;
+    d.set_item("window", stepcheck::WINDOW)?;
+    d.set_item("tolerance", stepcheck::TOLERANCE)?;
+    d.set_item("at_dt", c.at_dt.map(|x| x.to_vec()))?;
+    d.set_item("reference", c.reference.map(|x| x.to_vec()))?;
+    d.set_item("relative", c.relative().map(|x| x.to_vec()))?;
+    d.set_item("converged", c.converged())?;
     Ok(d)
 }
 
@@ -436,6 +493,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(bench_single, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(step_check, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(controller_params, m)?)?;
     m.add_function(wrap_pyfunction!(bench_batch, m)?)?;

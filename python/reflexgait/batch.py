@@ -1,0 +1,161 @@
+"""Many simulations in one call: parameter sweeps, sets against scenarios, whole studies.
+
+:func:`simulate_batch` runs its rows in parallel in the core (rayon, GIL released) and returns a
+:class:`BatchResult`, a table of summaries as a dict of numpy arrays. Each row is a mapping:
+``controller``, ``params`` (a set name or params file), ``scenario`` (a scenario file) and ``dt``
+override the call's defaults, and every other key is a parameter value (a controller parameter
+or an ``init.*`` value) applied on top. A row's result is bitwise the one ``simulate()`` gives
+for it, whatever the batch, its order or the thread count.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterator, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from reflexgait import ConfigError, _core, _existing_file, _float_values, _is_path, _positive_finite
+from reflexgait.io import short_repr
+
+__all__ = ["simulate_batch", "BatchResult", "ROW_KEYS"]
+
+#: Row keys that are not parameter values.
+ROW_KEYS = ("controller", "params", "scenario", "dt")
+
+
+class BatchResult(Mapping[str, np.ndarray]):
+    """Summaries of a batch, one array per summary field (``walked`` bool, ``fall_reason``
+    object, counts int64, the rest float64 with NaN where the summary has None), one entry per
+    row in input order. :attr:`summaries` keeps the dicts as ``simulate()`` gives them."""
+
+    def __init__(self, summaries: list[dict[str, Any]]) -> None:
+        self.summaries = summaries
+        keys = list(summaries[0]) if summaries else []
+        cols: dict[str, np.ndarray] = {}
+        for k in keys:
+            vals = [s[k] for s in summaries]
+            if k == "walked":
+                cols[k] = np.array(vals, dtype=bool)
+            elif k == "fall_reason":
+                cols[k] = np.array(vals, dtype=object)
+            elif all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
+                cols[k] = np.array(vals, dtype=np.int64)
+            else:
+                cols[k] = np.array([math.nan if v is None else float(v) for v in vals], dtype=np.float64)
+        self._cols = cols
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self._cols[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._cols)
+
+    def __len__(self) -> int:
+        return len(self._cols)
+
+    @property
+    def n_rows(self) -> int:
+        """Number of rows (simulations)."""
+        return len(self.summaries)
+
+    def to_pandas(self) -> Any:
+        """The table as a pandas DataFrame (pandas is optional)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("BatchResult.to_pandas needs pandas (pip install pandas); the result is also a dict of numpy arrays") from None
+        return pd.DataFrame(dict(self._cols))
+
+    def __repr__(self) -> str:
+        return f"BatchResult({self.n_rows} rows, {len(self)} fields)"
+
+
+def _row(i: int, row: object, controller: object, params: object, scenario: object, dt: object) -> tuple[str, str | None, list[tuple[str, float]], str | None, float | None]:
+    if not isinstance(row, Mapping):
+        raise ConfigError(f"<arguments>: rows[{i}]: must be a mapping of parameter values (and controller, params, scenario, dt), got {short_repr(row)}")
+    c = row.get("controller", controller)
+    p = row.get("params", params)
+    s = row.get("scenario", scenario)
+    d = row.get("dt", dt)
+    where = f"rows[{i}]"
+    if not isinstance(c, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: {where}: controller: must be a controller name or file path, got {short_repr(c)}")
+    c_arg = _existing_file("controller file", c) if _is_path(c) else str(c)
+    base: dict[str, float] = {}
+    if isinstance(p, Mapping):
+        base = _float_values(f"{where}.params", p)
+        p_arg = None
+    elif p is None:
+        p_arg = None
+    elif isinstance(p, (str, os.PathLike)):
+        p_arg = _existing_file("params file", p) if _is_path(p) else str(p)
+    else:
+        raise ConfigError(f"<arguments>: {where}: params: must be a set name, a file path or a mapping, got {short_repr(p)}")
+    if s is not None and not isinstance(s, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: {where}: scenario: must be a path, got {short_repr(s)}")
+    s_arg = None if s is None else _existing_file("scenario file", s)
+    d_arg = None if d is None else _positive_finite(f"{where}.dt", d)
+    values = {**base, **_float_values(where, {k: v for k, v in row.items() if k not in ROW_KEYS})}
+    return c_arg, p_arg, list(values.items()), s_arg, d_arg
+
+
+def simulate_batch(
+    rows: Sequence[Mapping[str, Any]],
+    *,
+    controller: str = "gh2010",
+    params: str | os.PathLike[str] | Mapping[str, float] | None = None,
+    duration: float = 10.0,
+    scenario: str | os.PathLike[str] | None = None,
+    dt: float | None = None,
+    model: str | os.PathLike[str] | None = None,
+    threads: int | None = None,
+    progress: bool = False,
+) -> BatchResult:
+    """Simulate every row for ``duration`` seconds, in parallel, and tabulate the summaries.
+
+    Example::
+
+        import numpy as np, reflexgait
+        rows = [{"G_SOL": g} for g in np.linspace(0.6, 1.8, 13)]
+        table = reflexgait.simulate_batch(rows, duration=20.0)
+        table["mean_speed"], table["walked"]
+
+    Args:
+        rows: One mapping per simulation (see the module docstring).
+        controller, params, scenario, dt: Defaults for rows that do not give their own.
+        duration: Simulated time of each row [s].
+        model: Model directory for every row (None: the built-in model).
+        threads: Worker threads (None: all cores). Results do not depend on it.
+        progress: Show a progress bar (tqdm) on stderr; the batch then runs in chunks.
+
+    Raises:
+        ConfigError: If a row is malformed or names an unknown parameter, set or value out of
+            range; the message names the row (0-based). No row runs until every row is valid.
+        FileNotFoundError: If a named file does not exist.
+    """
+    if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence):
+        raise ConfigError(f"<arguments>: rows: must be a sequence of mappings, got {short_repr(rows)}")
+    duration = _positive_finite("duration", duration)
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+        raise ConfigError(f"<arguments>: threads: must be an integer >= 1, got {short_repr(threads)}")
+    model_arg = None if model is None else os.fspath(model)
+    spec = [_row(i, r, controller, params, scenario, dt) for i, r in enumerate(rows)]
+    if not spec:
+        return BatchResult([])
+    if not progress:
+        return BatchResult(list(_core.simulate_batch(model_arg, spec, duration, True, threads)))
+    from tqdm import tqdm
+
+    # the whole batch is checked first, so that a bad last row fails before the first chunk runs
+    _core.simulate_batch(model_arg, spec, duration, True, threads, check_only=True)
+    chunk = max(4 * (threads or os.cpu_count() or 1), 8)
+    out: list[dict[str, Any]] = []
+    with tqdm(total=len(spec), unit="walk", desc="batch", dynamic_ncols=True) as bar:
+        for k in range(0, len(spec), chunk):
+            part = spec[k : k + chunk]
+            out.extend(_core.simulate_batch(model_arg, part, duration, True, threads))
+            bar.update(len(part))
+    return BatchResult(out)

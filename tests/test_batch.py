@@ -1,0 +1,127 @@
+"""simulate_batch and `reflexgait batch`: one call for many walks, each the walk simulate() gives."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reflexgait
+from reflexgait import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+STEP = str(ROOT / "scenarios" / "step_up_5cm.toml")
+ROWS = [{"G_SOL": 1.3}, {"params": "paper"}, {"scenario": STEP}, {"G_SOL": 0.3, "k_bw": 1.5}]
+
+
+def alone(row: dict, duration: float) -> dict:
+    kw: dict = {"duration": duration, "record": False}
+    ov = {k: v for k, v in row.items() if k not in ("params", "scenario")}
+    if "params" in row:
+        kw["params"] = row["params"]
+    if "scenario" in row:
+        kw["scenario"] = row["scenario"]
+    return reflexgait.simulate(overrides=ov or None, **kw).summary
+
+
+def test_each_row_is_the_walk_simulate_gives_whatever_the_order_and_threads() -> None:
+    t = reflexgait.simulate_batch(ROWS, duration=4.0, threads=2)
+    assert t.n_rows == len(ROWS)
+    for i, row in enumerate(ROWS):
+        assert t.summaries[i] == alone(row, 4.0), row
+    rev = reflexgait.simulate_batch(ROWS[::-1], duration=4.0, threads=1, progress=True)
+    assert rev.summaries[::-1] == t.summaries
+    # the table: a numpy array per field
+    assert t["walked"].dtype == bool and t["steps"].dtype == np.int64 and t["mean_speed"].dtype == np.float64
+    assert list(t["distance"]) == [s["distance"] for s in t.summaries]
+    assert t["fall_reason"][3] == t.summaries[3]["fall_reason"]
+
+
+def test_a_bad_row_is_named_and_nothing_runs() -> None:
+    with pytest.raises(ConfigError, match=r"row 2: .*G_SOL.*\[0, 5\]"):
+        reflexgait.simulate_batch([{"G_SOL": 1.0}, {}, {"G_SOL": 7.0}], duration=1.0)
+    with pytest.raises(ConfigError, match=r"rows\[1\]>?: .*must be a finite number"):
+        reflexgait.simulate_batch([{}, {"G_SOL": "high"}], duration=1.0)
+    with pytest.raises(ConfigError, match=r"rows\[0\]: must be a mapping"):
+        reflexgait.simulate_batch([3.0], duration=1.0)
+    with pytest.raises(ConfigError, match=r"rows: must be a sequence"):
+        reflexgait.simulate_batch({"G_SOL": 1.0}, duration=1.0)  # type: ignore[arg-type]
+    with pytest.raises(FileNotFoundError, match="nope.toml"):
+        reflexgait.simulate_batch([{"scenario": "nope.toml"}], duration=1.0)
+    assert reflexgait.simulate_batch([], duration=1.0).n_rows == 0
+
+
+def test_to_pandas_gives_a_frame_or_says_what_is_missing() -> None:
+    t = reflexgait.simulate_batch([{}], duration=0.5)
+    try:
+        import pandas  # noqa: F401
+    except ImportError:
+        with pytest.raises(ImportError, match="pandas"):
+            t.to_pandas()
+    else:
+        df = t.to_pandas()
+        assert list(df.columns) == list(t) and len(df) == 1
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "reflexgait", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_cli_batch_writes_a_row_per_input_row(tmp_path: Path) -> None:
+    rows = tmp_path / "sweep.csv"
+    rows.write_text(f"G_SOL,params,scenario\n1.3,,\n,paper,\n,,{STEP}\n")
+    p = cli("batch", str(rows), "--duration", "3", "--quiet")
+    assert p.returncode == 0, p.stderr
+    with open(tmp_path / "sweep-results.csv", newline="") as f:
+        out = list(csv.DictReader(f))
+    assert len(out) == 3 and out[1]["params"] == "paper"
+    for got, row in zip(out, [{"G_SOL": 1.3}, {"params": "paper"}, {"scenario": STEP}]):
+        want = alone(row, 3.0)
+        # cells are written with repr: they read back to the same float
+        assert float(got["distance"]) == want["distance"] and got["walked"] == str(want["walked"])
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("G_SOL\nabc\n", "data row 1 (line 2), column G_SOL: not a number"),
+        ("G_SOL\n1.0\n9\n", "data row 2 (line 3): <overrides>: G_SOL: must be in [0, 5], got 9"),
+        ("G_SOL,G_SOL\n1,1\n", "name every column once"),
+        ("", "empty"),
+        ("G_SOL\n1,2\n", "more cells than the header"),
+        ("G_XX\n1\n", "data row 1 (line 2): <overrides>: G_XX: unknown parameter"),
+    ],
+)
+def test_cli_batch_bad_rows_exit_2_naming_the_row(tmp_path: Path, text: str, message: str) -> None:
+    rows = tmp_path / "rows.csv"
+    rows.write_text(text)
+    p = cli("batch", str(rows), "--quiet")
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    assert message in p.stderr and "Traceback" not in p.stderr, p.stderr
+    assert not (tmp_path / "rows-results.csv").exists()
+
+
+def test_bench_times_the_user_path_beside_the_bare_one() -> None:
+    p = cli("bench", "--duration", "1", "--repeats", "1", "--batch", "0", "--no-step-check", "--json")
+    assert p.returncode == 0, p.stderr
+    r = json.loads(p.stdout)
+    assert r["user"]["energy"] and r["user"]["record"] and not r["no_record"]["record"]
+    for k in ("user", "no_record", "single"):
+        assert r[k]["rtf_median"] > 0
+    # the bare path does less work than the user's
+    assert r["single"]["rtf_median"] > r["user"]["rtf_median"]
+    assert r["step_check"] is None
+
+
+def test_the_step_check_passes_at_the_default_step_and_fails_at_a_coarse_one() -> None:
+    from reflexgait import _core
+
+    ok = _core.step_check()
+    assert ok["converged"] and ok["dt"] == 0.000125 and max(abs(x) for x in ok["relative"]) < 0.01
+    coarse = _core.step_check(params="paper", dt=0.001)
+    assert not coarse["converged"], coarse
