@@ -760,6 +760,9 @@ pub struct Metrics {
     pub liftoffs: usize,
     /// lift-offs from the ball alone
     pub ball_last: usize,
+    /// the last sampled metabolic power [W] and the step count it belongs to (a recording at
+    /// that step reuses it)
+    pub power: (u64, f64),
 }
 
 /// A stance or swing phase shorter than this is chatter, not gait: the shortest human swing at
@@ -794,8 +797,11 @@ impl Metrics {
             // the power is smooth on the scale of the activation dynamics (10 ms), so a sample
             // every `sample_interval` holds its integral (docs/energy.md) at a fraction of the cost
             let k = ((m.energy.sample_interval / dt).round() as u64).max(1);
-            if self.n % k == 0 {
-                self.energy += k as f64 * dt * metabolic_power(m, d);
+            // sampled at whole multiples of k steps, the instants a recording at the same rate takes
+            if d.n_steps % k == 0 {
+                let p = metabolic_power(m, d);
+                self.power = (d.n_steps, p);
+                self.energy += k as f64 * dt * p;
             }
         }
         let bw = m.body_weight();
@@ -993,7 +999,7 @@ impl Trajectory {
     /// Append the current sample. Kinematics and muscle forces are re-evaluated at the recorded
     /// state so every channel of a sample belongs to the same instant; stimulations are the ones
     /// held over the step that ended here, and ground forces the ones applied during it.
-    pub fn record(&mut self, m: &Model, d: &Data) {
+    pub fn record(&mut self, m: &Model, d: &Data, mt: &Metrics) {
         let mut kin = Kinematics::default();
         mechanics::kinematics(m, &d.q, &d.v, &mut kin);
         let mut force = [[0.0; 7]; 2];
@@ -1043,7 +1049,8 @@ impl Trajectory {
                 put(d.tau_muscle[side][j] + d.tau_limit[side][j], cols);
             }
         }
-        put(metabolic_power(m, d), cols);
+        // the energy integral sampled this very state at this step: the same value, computed once
+        put(if mt.power.0 == d.n_steps && d.n_steps > 0 { mt.power.1 } else { metabolic_power(m, d) }, cols);
     }
 }
 
@@ -1113,10 +1120,10 @@ pub fn rollout_with(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenari
     let n_total = (opts.duration / m.sim.dt).round() as u64;
     let every = ((opts.record_dt / m.sim.dt).round() as u64).max(1);
     let mut traj = if opts.record { Some(Trajectory::new((n_total / every) as usize + 2)) } else { None };
-    if let Some(t) = traj.as_mut() {
-        t.record(m, &d);
-    }
     let mut mt = Metrics::default();
+    if let Some(t) = traj.as_mut() {
+        t.record(m, &d, &mt);
+    }
     while d.n_steps < n_total && d.status == Status::Running {
         advance(m, &mut d, &mut mt, sc, opts.energy);
         if d.n_steps % 1024 == 0 && opts.cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
@@ -1124,7 +1131,7 @@ pub fn rollout_with(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenari
         }
         if d.n_steps % every == 0 && d.status != Status::Diverged {
             if let Some(t) = traj.as_mut() {
-                t.record(m, &d);
+                t.record(m, &d, &mt);
             }
         }
     }

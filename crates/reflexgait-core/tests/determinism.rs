@@ -187,3 +187,19 @@ fn retune_is_a_rebuild_with_the_new_gains() {
     let old = rollout(&m1, &opts(3.0, false));
     assert_ne!(bits(&d.q), bits(&old.data.q), "the new gain acts");
 }
+
+/// A recorded `metabolic_power` sample that reuses the energy integral's evaluation is the value a
+/// fresh evaluation gives (a recording without energy evaluates every sample itself).
+#[test]
+fn recorded_metabolic_power_is_the_same_with_and_without_the_energy_integral() {
+    let m = load(None, "gh2010", None, &[]).unwrap();
+    let rec = |energy: bool| {
+        let o = rollout(&m, &RolloutOpts { duration: 2.0, record: true, energy, ..Default::default() });
+        let t = o.trajectory.unwrap();
+        let i = t.names.iter().position(|n| n == "metabolic_power").unwrap();
+        t.columns[i].iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+    };
+    let (a, b) = (rec(true), rec(false));
+    assert_eq!(a.len(), 2001);
+    assert!(a == b, "the reused power differs from a fresh evaluation");
+}
