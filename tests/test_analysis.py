@@ -314,9 +314,12 @@ def test_load_run_and_terrain(tmp_path) -> None:  # type: ignore[no-untyped-def]
     result = reflexgait.simulate(duration=0.3)
     result.save(tmp_path / "run")
     run = ga.load_run(tmp_path / "run")
-    assert run.summary["walked"] in (True, False)
+    # the run reads back as it was simulated: summary, and every channel bitwise (npz)
+    assert run.summary == result.summary and run.summary["walked"] and run.summary["sim_time"] == 0.3
     np.testing.assert_array_equal(run.terrain_points, [[0.0, 0.0]])
     assert set(result.trajectory or {}) == set(run.trajectory)
+    for k, v in (result.trajectory or {}).items():
+        np.testing.assert_array_equal(run.trajectory[k], v, err_msg=k)
     pts = np.array([[0.0, 0.0], [1.0, 0.1], [2.0, 0.1]])
     np.testing.assert_allclose(ga.ground_height(pts, [-1.0, 0.5, 1.5, 3.0]), [0.0, 0.05, 0.1, 0.1])
     (tmp_path / "run" / "trajectory.npz").unlink()

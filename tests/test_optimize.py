@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -124,16 +123,10 @@ def test_resume_after_sigkill_reaches_the_uninterrupted_result(tmp_path: Path) -
     assert _run_cli(str(exp), "--out", str(ref), "--quiet").wait(timeout=300) == 0
 
     out = tmp_path / "killed"
-    p = _run_cli(str(exp), "--out", str(out), "--quiet")
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        if (out / "history.csv").exists() and len(_history(out)) >= 4:
-            break
-        time.sleep(0.02)
-    p.send_signal(signal.SIGKILL)
-    p.wait(timeout=30)
-    n_done = len(_history(out))
-    assert 4 <= n_done < 14, "the run must be killed in the middle"
+    # killed by SIGKILL right after the checkpoint of generation 5 is written (optimize.FAULT_ENV)
+    p = _run_cli(str(exp), "--out", str(out), "--quiet", env={**os.environ, opt.FAULT_ENV: "checkpoint:5"})
+    assert p.wait(timeout=300) == -signal.SIGKILL
+    assert len(_history(out)) == 5, "the run must be killed in the middle"
     assert _run_cli(str(exp), "--out", str(out), "--resume", "--quiet").wait(timeout=300) == 0
     a, b = _history(ref), _history(out)
     assert [(r["generation"], r["best"], r["mean"], r["sigma"]) for r in a] == [(r["generation"], r["best"], r["mean"], r["sigma"]) for r in b]

@@ -21,6 +21,7 @@ import json
 import math
 import os
 import pickle
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -659,6 +660,7 @@ def optimize(
             if out is not None:
                 _write_history(out / HISTORY, state["history"])
                 atomic_write_bytes(out / CHECKPOINT, pickle.dumps(state))
+                _fault_point("checkpoint", state["generation"])
             emit({"event": "generation", **row, "best_speed": bs["mean_speed"] if bs else None, "best_walked": bool(bs and bs["walked"])})
     finally:
         be.close()
@@ -682,6 +684,16 @@ def optimize(
 
 
 CHECKPOINT_KEYS = ("es", "rng", "generation", "evaluations", "names", "config_text")
+
+#: Fault injection for the resume tests: ``REFLEXGAIT_FAULT=checkpoint:N`` kills the process with
+#: SIGKILL right after the checkpoint of generation N is on disk, the worst moment a machine can
+#: pick, but at a known point instead of one a test guesses with a clock.
+FAULT_ENV = "REFLEXGAIT_FAULT"
+
+
+def _fault_point(name: str, n: int) -> None:
+    if os.environ.get(FAULT_ENV) == f"{name}:{n}":
+        os.kill(os.getpid(), signal.SIGKILL)
 
 
 def _read_checkpoint(ck: Path) -> dict[str, Any]:

@@ -3,6 +3,7 @@
 
 use reflexgait_core::scenario::{combine, Scenario, TerrainFeatures, STEP_RAMP};
 use reflexgait_core::terrain::Terrain;
+use reflexgait_core::mechanics::{kinematics, Kinematics};
 use reflexgait_core::{load, RolloutOpts};
 
 #[test]
@@ -59,6 +60,21 @@ fn pushes_noise_and_delay_change_the_walk_deterministically() {
     assert!(nominal.walked);
     let fwd = run("format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\n");
     assert_ne!(fwd.distance, nominal.distance);
+    // the push acts in its direction: at its end the trunk moves faster forward (backward push:
+    // slower) than without it, by a good share of impulse / body mass = 12 N s / 80 kg = 0.15 m/s
+    let trunk_vx_at = |text: &str, t: f64| {
+        let sc = Scenario::from_text("s.toml", text).unwrap();
+        let d = sc.rollout(&m, &RolloutOpts::new(t)).unwrap().data;
+        let mut k = Kinematics::default();
+        kinematics(&m, &d.q, &d.v, &mut k);
+        k.com[0].vel(&d.v)[0]
+    };
+    let v0 = trunk_vx_at("format = 1\n", 4.2);
+    let vf = trunk_vx_at("format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\n", 4.2);
+    let vb = trunk_vx_at("format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\ndirection_deg = 180.0\n", 4.2);
+    assert!(vf - v0 > 0.05 && v0 - vb > 0.05, "trunk speed at 4.2 s: nominal {}, pushed forward {}, backward {}", v0, vf, vb);
+    // and only in its window: before it, the walk is the nominal one, bit for bit
+    assert_eq!(trunk_vx_at("format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\n", 3.9).to_bits(), trunk_vx_at("format = 1\n", 3.9).to_bits());
     let huge = run("format = 1\n[[push]]\ntime = 4.0\nduration = 0.3\nforce = 3000.0\ndirection_deg = 180.0\n");
     assert!(!huge.walked, "a 3 kN backward shove must topple the walker: {:?}", huge);
     let noisy = "format = 1\n[sensor_noise]\nstd = 0.005\nseed = 9\n";

@@ -17,7 +17,7 @@ fn default_parameters_walk_sixty_seconds() {
 #[test]
 fn appendix_d_default_walks_sixty_seconds() {
     // opt-1.0, re-derived from the paper's values under the Appendix D rules (docs/validation.md);
-    // Appendix D's `paper` falls at 1.5 s
+    // Appendix D's `paper` falls at 1.6 s
     let m = load(None, "appendix_d", None, &[]).unwrap();
     let s = rollout(&m, &RolloutOpts::new(60.0)).summary;
     assert!(s.walked, "{:?}", s);
@@ -49,7 +49,8 @@ fn paper_literal_gains_fall_after_a_few_seconds() {
 
 #[test]
 fn trajectory_memory_stays_bounded() {
-    // a recorded 60 s run: channels x samples x 8 bytes must stay well under 200 MB
+    // a recorded 60 s run: channels x samples x 8 bytes must stay under 100 MB (96 channels x
+    // 60001 samples x 8 bytes = 46 MB)
     let m = load(None, "gh2010", None, &[]).unwrap();
     let o = rollout(&m, &RolloutOpts { duration: 60.0, record: true, record_dt: 0.001, energy: false, cancel: None });
     let t = o.trajectory.unwrap();
