@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.deps
-DEPS   := maturin numpy matplotlib cma imageio imageio-ffmpeg tqdm pytest hypothesis mujoco ray playwright
+DEPS   := maturin numpy scipy matplotlib cma imageio imageio-ffmpeg tqdm pytest hypothesis mujoco ray playwright
 # the web viewer's WebAssembly: wasm-bindgen-cli must match the wasm-bindgen crate exactly
 # (crates/reflexgait-wasm/Cargo.toml); it is installed into .venv/tools, not the user's ~/.cargo
 WASM_BINDGEN_VERSION := 0.2.130

@@ -245,6 +245,12 @@ def test_lowpass_passes_slow_and_removes_fast() -> None:
     np.testing.assert_allclose(y[core], (slow + 3.0)[core], atol=0.01)  # zero lag, no gain change
     with pytest.raises(ga.AnalysisError):
         ga.lowpass(slow, fs, 600.0)
+    # the forward-backward pair is -3 dB at its cutoff (Winter's correction), and steeper beyond
+    for fc in (20.0, 50.0):
+        at = ga.lowpass(np.sin(2 * np.pi * fc * t), fs, fc)[core]
+        np.testing.assert_allclose(np.abs(at).max(), 1 / np.sqrt(2), rtol=0.01)
+        beyond = ga.lowpass(np.sin(2 * np.pi * 4 * fc * t), fs, fc)[core]
+        assert np.abs(beyond).max() < 0.01
 
 
 # --- angle convention

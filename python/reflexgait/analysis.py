@@ -413,35 +413,24 @@ def derived_channels(run: Run, side: str, body_weight: float, grf_lowpass_hz: fl
 
 def lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     """Zero-lag low-pass filter: a 2nd-order Butterworth run forward and backward
-    (4th order overall, cutoff ``cutoff`` Hz at sampling rate ``fs`` Hz), the usual
-    filtering of force-plate and marker data. The ends are padded by odd reflection."""
+    (4th order overall, -3 dB at ``cutoff`` Hz at sampling rate ``fs`` Hz), the usual
+    filtering of force-plate and marker data (scipy.signal ``butter`` and ``sosfiltfilt``).
+    The ends are padded by odd reflection over 3 cutoff periods."""
+    from scipy import signal
+
     x = np.asarray(x, dtype=np.float64)
     if not (math.isfinite(cutoff) and 0.0 < cutoff < fs / 2):
         raise AnalysisError(f"low-pass cutoff must lie in (0, {fs / 2:g}) Hz, got {cutoff!r}")
     if len(x) < 3:
         return x.copy()
-    # Butterworth correction so that the forward-backward pair is -3 dB at `cutoff`
-    wc = math.tan(math.pi * cutoff / fs) / math.sqrt(math.sqrt(2.0) - 1.0)
-    k2, s2 = wc * wc, math.sqrt(2.0) * wc
-    norm = 1.0 / (1.0 + s2 + k2)
-    b0, b1, b2 = k2 * norm, 2.0 * k2 * norm, k2 * norm
-    a1, a2 = 2.0 * (k2 - 1.0) * norm, (1.0 - s2 + k2) * norm
+    # Winter's correction: a forward-backward pair attenuates twice, so each pass of order n = 2
+    # gets the cutoff at which the pair, not the single filter, is -3 dB at `cutoff`:
+    # (2^(1/2) - 1)^(1/(2n)). (Until this used the n = 1 factor, and the pair was -1.4 dB there.)
+    c = (math.sqrt(2.0) - 1.0) ** 0.25
+    wn = fs / math.pi * math.atan(math.tan(math.pi * cutoff / fs) / c)
+    sos = signal.butter(2, wn, btype="low", output="sos", fs=fs)
     pad = min(len(x) - 1, max(3, int(3 * fs / cutoff)))
-    y = np.concatenate([2 * x[0] - x[pad:0:-1], x, 2 * x[-1] - x[-2 : -pad - 2 : -1]])
-
-    def run(v: np.ndarray) -> np.ndarray:
-        out = np.empty_like(v)
-        x1 = x2 = v[0]
-        y1 = y2 = v[0]  # start at steady state on the first value
-        for i, xi in enumerate(v.tolist()):
-            yi = b0 * xi + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2
-            out[i] = yi
-            x2, x1, y2, y1 = x1, xi, y1, yi
-        return out
-
-    y = run(y)
-    y = run(y[::-1])[::-1]
-    return y[pad : pad + len(x)]
+    return signal.sosfiltfilt(sos, x, padtype="odd", padlen=pad)
 
 
 def debounce(mask: np.ndarray, min_samples: int) -> np.ndarray:
