@@ -95,8 +95,11 @@ def test_progress_lines() -> None:
     for k in range(101):
         p.update(k / 100)
     p.done()
-    lines = buf.getvalue().splitlines()
-    assert lines[0] == "job:   0%" and lines[-1] == "job: 100%" and len(lines) == 11
+    # tqdm, off a terminal: an update at every 10 % (and the final one), each ending in \r or \n
+    text = buf.getvalue()
+    updates = [u for u in re.split(r"[\r\n]+", text) if u.strip()]
+    assert updates[0].startswith("job:   0%") and updates[-1].startswith("job: 100%"), updates
+    assert 10 <= len(updates) <= 13, updates
     quiet = io.StringIO()
     q = Progress("job", enabled=False, stream=quiet)
     q.update(0.5)
@@ -136,7 +139,7 @@ def test_cli_report_shows_progress_in_a_subprocess(run_dir: Path, tmp_path: Path
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == str(tmp_path / "x.html")
-    assert proc.stderr.splitlines()[-1] == "report: 100%"
+    assert re.split(r"[\r\n]+", proc.stderr.strip())[-1].startswith("report: 100%"), proc.stderr
 
 
 def test_cli_bad_input(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

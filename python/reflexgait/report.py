@@ -31,45 +31,48 @@ PLOTS_DIR = "plots"
 
 
 class Progress:
-    """A percentage line on stderr: ``label:  42%``.
-
-    On a terminal the line is rewritten in place; otherwise a line is printed at every
-    10 %. Disabled, it prints nothing.
-    """
+    """Progress of a long command (report, animate) on stderr, drawn by tqdm: a bar rewritten in
+    place on a terminal; elsewhere (a log file, a pipe) an update at every 10 %. Disabled, it
+    prints nothing."""
 
     def __init__(self, label: str, enabled: bool = True, stream: IO[str] | None = None) -> None:
         self.label = label
         self.enabled = enabled
         self.stream = stream if stream is not None else sys.stderr
-        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._last = -1
-        self._closed = False
+        # made at the first update, so that an error found before any work is the only line
+        self._bar: Any = None
+
+    def _start(self) -> Any:
+        from tqdm import tqdm
+
+        tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        return tqdm(
+            total=100,
+            desc=self.label,
+            file=self.stream,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}" if tty else "{desc}: {percentage:3.0f}% ({elapsed})",
+            mininterval=0.1 if tty else 0.0,
+            miniters=1 if tty else 10,
+            dynamic_ncols=True,
+        )
 
     def update(self, fraction: float) -> None:
         """Show ``fraction`` (0..1) done."""
-        if not self.enabled or self._closed:
+        if not self.enabled:
             return
-        pct = int(max(0.0, min(1.0, fraction)) * 100.0)
-        if self._tty:
-            if pct != self._last:
-                self.stream.write(f"\r{self.label}: {pct:3d}%")
-                self.stream.flush()
-                self._last = pct
-        elif pct // 10 != self._last // 10 or self._last < 0:
-            self.stream.write(f"{self.label}: {pct:3d}%\n")
-            self.stream.flush()
-            self._last = pct
+        if self._bar is None:
+            self._bar = self._start()
+        n = int(max(0.0, min(1.0, fraction)) * 100.0)
+        if n > self._bar.n:
+            self._bar.update(n - self._bar.n)
 
     def done(self) -> None:
         """Show 100 % and end the line."""
-        if not self.enabled or self._closed:
+        if not self.enabled or (self._bar is not None and self._bar.disable):
             return
-        if self._last < 100:
-            self.update(1.0)
-        if self._tty:
-            self.stream.write("\n")
-            self.stream.flush()
-        self._closed = True
+        self.update(1.0)
+        self._bar.close()
+        self._bar.disable = True
 
 
 @dataclass
