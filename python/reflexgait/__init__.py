@@ -35,6 +35,7 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "BatchResult",
+    "rerun",
     "list_controllers",
     "list_params",
     "default_params",
@@ -234,8 +235,33 @@ def simulate(
         terrain,
         scenario_arg,
     )
-    if scenario_arg is not None:
-        config += "\n[scenario]\nfile = " + json.dumps(scenario_arg) + "\n"
+    return SimResult(summary, trajectory if record else None, config)
+
+
+def rerun(run: StrPath, *, record: bool = True) -> SimResult:
+    """Re-make a run from its resolved configuration alone: ``run`` is a run folder (its
+    ``config.resolved.toml``) or such a file. The configuration holds every value the run used
+    (model, controller, parameters, initial state, scenario, step, duration), so the result is
+    bitwise the run's, whatever has changed in the files it was made from.
+
+    Raises:
+        FileNotFoundError: If there is no such folder or file.
+        ConfigError: If the configuration is damaged (the message names the key).
+    """
+    if not isinstance(run, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: run: must be a run folder or a resolved configuration file, got {_short(run)}")
+    if not isinstance(record, (bool, np.bool_)):
+        raise ConfigError(f"<arguments>: record: must be True or False, got {_short(record)}")
+    path = Path(run)
+    if path.is_dir():
+        path = path / CONFIG_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"resolved configuration not found: {path}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a UTF-8 text file ({exc.reason})") from None
+    summary, trajectory, config = _core.rerun(str(path), text, bool(record))
     return SimResult(summary, trajectory if record else None, config)
 
 

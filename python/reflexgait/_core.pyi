@@ -62,6 +62,9 @@ def simulate_batch(
 ) -> list[dict[str, Any]]:
     """Simulate rows (controller, params, overrides, scenario, dt) in parallel; one summary per row."""
 
+def rerun(file: str, text: str, record: bool = True) -> tuple[dict[str, Any], dict[str, Any] | None, str]:
+    """Re-make a run from its resolved configuration text."""
+
 def step_check(controller: str = "gh2010", params: str | None = None, dt: float | None = None) -> dict[str, Any]:
     """Speed, cadence and step length over 5-25 s at dt against 1/64 ms; keys relative, converged, ..."""
 

@@ -210,6 +210,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the results as one JSON line")
     p.set_defaults(func=_cmd_bench)
 
+    # rerun
+    p = sub.add_parser(
+        "rerun",
+        help="re-make a run from its config.resolved.toml alone",
+        description=(
+            "Re-make a run from its resolved configuration, which holds every value it used: the\n"
+            "model's files, the controller and every parameter, the initial state, the scenario,\n"
+            "the step and the duration. The result is bitwise the run's."
+        ),
+        epilog="Example:\n  reflexgait rerun runs/demo --out runs/demo-again",
+        formatter_class=fmt,
+    )
+    p.add_argument("run", metavar="RUN", help="run folder, or a config.resolved.toml")
+    p.add_argument("--out", metavar="DIR", help="output directory (default: runs/rerun-YYYYmmdd-HHMMSS)")
+    p.add_argument("--force", action="store_true", help="replace DIR if it already holds files")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON line")
+    p.set_defaults(func=_cmd_rerun)
+
     # batch
     p = sub.add_parser(
         "batch",
@@ -300,6 +319,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     with atomic_dir(out, force=args.force) as tmp:
         result.save(tmp)
 
+    if args.json:
+        print(json.dumps(json_safe(result.summary), allow_nan=False))
+    elif not args.quiet:
+        print(_format_summary(result.summary, out))
+    return 0
+
+
+def _cmd_rerun(args: argparse.Namespace) -> int:
+    out = Path(args.out) if args.out else _default_out_dir("rerun")
+    check_replaceable(out, force=args.force)
+    result = reflexgait.rerun(args.run)
+    with atomic_dir(out, force=args.force) as tmp:
+        result.save(tmp)
     if args.json:
         print(json.dumps(json_safe(result.summary), allow_nan=False))
     elif not args.quiet:

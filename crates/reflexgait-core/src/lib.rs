@@ -14,6 +14,7 @@ pub mod math;
 pub mod error;
 pub mod mechanics;
 pub mod model;
+pub mod resolved;
 pub mod muscle;
 pub mod scenario;
 pub mod sim;

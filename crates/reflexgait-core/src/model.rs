@@ -16,6 +16,8 @@ pub enum ModelSource {
     Builtin,
     /// A directory holding the model's TOML files.
     Dir(PathBuf),
+    /// The files' texts by name, from a resolved configuration (`resolved.rs`).
+    Texts(String, std::collections::BTreeMap<String, String>),
 }
 
 impl ModelSource {
@@ -34,12 +36,17 @@ impl ModelSource {
                     .map_err(|e| ConfigError::new(&disp, "", format!("cannot read: {}", e)))?;
                 Ok((disp, text))
             }
+            ModelSource::Texts(file, files) => {
+                let disp = format!("{} [model.{}]", file, name.trim_end_matches(".toml"));
+                let text = files.get(name).ok_or_else(|| ConfigError::new(file, &format!("model.{}", name.trim_end_matches(".toml")), "missing model table"))?;
+                Ok((disp, text.clone()))
+            }
         }
     }
     /// Directory for resolving relative paths (terrain files).
     pub fn dir(&self) -> Option<&Path> {
         match self {
-            ModelSource::Builtin => None,
+            ModelSource::Builtin | ModelSource::Texts(..) => None,
             ModelSource::Dir(d) => Some(d.as_path()),
         }
     }
@@ -187,6 +194,9 @@ pub struct InitialState {
     pub stance_side: usize,
     /// interior joint angles [rad], [side][ankle, knee, hip]
     pub angles: [[f64; 3]; 2],
+    /// the same in degrees, as given (a resolved configuration writes these, so that reading it
+    /// back converts the very numbers the run converted)
+    pub angles_deg: [[f64; 3]; 2],
     /// stance-foot sinking as a fraction of the static penetration
     pub stance_penetration_fraction: f64,
 }
@@ -276,6 +286,7 @@ impl Model {
             let file = match src {
                 ModelSource::Builtin => "models/gh2010/simulation.toml".to_string(),
                 ModelSource::Dir(d) => d.join("simulation.toml").display().to_string(),
+                ModelSource::Texts(f, _) => format!("{} [model.simulation]", f),
             };
             e.msg = format!("{} (the step is dt in {})", e.msg, file);
             e
@@ -308,6 +319,7 @@ impl Model {
                         return Err(bad(format!("must be in [{}, {}] deg, got {}", lo, hi, value)));
                     }
                     self.init.angles[s][j] = value.to_radians();
+                    self.init.angles_deg[s][j] = value;
                     Ok(())
                 }
                 _ => Err(bad("unknown initial-state value (init.forward_speed or init.<left|right>.<ankle|knee|hip>_deg)".into())),
@@ -513,16 +525,17 @@ fn load_init(src: &ModelSource) -> Result<InitialState> {
     let forward_speed = r.f64("forward_speed", Range::closed(-5.0, 5.0))?;
     let side = r.choice("stance_side", &["l", "r"], None)?;
     let stance_penetration_fraction = r.f64("stance_penetration_fraction", Range::closed(0.0, 5.0))?;
-    let mut angles = [[0.0; 3]; 2];
+    let mut angles_deg = [[0.0; 3]; 2];
     for (s, key) in ["left", "right"].iter().enumerate() {
         let l = r.table(key)?;
-        angles[s][0] = l.f64("ankle_deg", Range::closed(30.0, 180.0))?.to_radians();
-        angles[s][1] = l.f64("knee_deg", Range::closed(30.0, 190.0))?.to_radians();
-        angles[s][2] = l.f64("hip_deg", Range::closed(60.0, 260.0))?.to_radians();
+        angles_deg[s][0] = l.f64("ankle_deg", Range::closed(30.0, 180.0))?;
+        angles_deg[s][1] = l.f64("knee_deg", Range::closed(30.0, 190.0))?;
+        angles_deg[s][2] = l.f64("hip_deg", Range::closed(60.0, 260.0))?;
         l.finish()?;
     }
     r.finish()?;
-    Ok(InitialState { forward_speed, stance_side: if side == "l" { 0 } else { 1 }, angles, stance_penetration_fraction })
+    let angles = angles_deg.map(|a| a.map(f64::to_radians));
+    Ok(InitialState { forward_speed, stance_side: if side == "l" { 0 } else { 1 }, angles, angles_deg, stance_penetration_fraction })
 }
 
 fn load_sim(src: &ModelSource) -> Result<SimParams> {

@@ -138,18 +138,16 @@ fn summary_dict<'py>(py: Python<'py>, s: &core::Summary) -> PyResult<Bound<'py, 
     Ok(d)
 }
 
-fn resolved_config(m: &Model, model: Option<&str>, controller: &str, params: Option<&str>, duration: f64) -> String {
-    let mut s = String::from("# Fully resolved configuration of this run.\nformat = 1\n\n");
-    s += &format!("[run]\nmodel = {:?}\ncontroller = {:?}\ncontroller_file = {:?}\nparams = {:?}\nduration = {:?}\ndt = {:?}\n\n",
-        model.unwrap_or("builtin:gh2010"), controller, m.controller.spec.file,
-        params.map(String::from).or_else(|| core::default_params(&m.controller.spec.name)).unwrap_or_default(), duration, m.sim.dt);
-    s += "[terrain]\npoints = [";
-    s += &m.terrain.points().iter().map(|(x, y)| format!("[{:?}, {:?}]", x, y)).collect::<Vec<_>>().join(", ");
-    s += "]\n\n";
-    let p = m.controller.params_toml();
-    s += "[params]\n";
-    s += p.split("[values]\n").nth(1).unwrap_or("");
-    s
+fn resolved_config(base: &Model, run: &Model, model: Option<&str>, params: Option<&str>, scenario: Option<(&str, &str)>, duration: f64) -> PyResult<String> {
+    let src = match model {
+        None => core::ModelSource::Builtin,
+        Some(d) => core::ModelSource::Dir(d.into()),
+    };
+    let origin = core::resolved::Origin {
+        model: model.unwrap_or("builtin:gh2010").to_string(),
+        params: params.map(String::from).or_else(|| core::default_params(&base.controller.spec.name)).unwrap_or_default(),
+    };
+    core::resolved::write(&src, base, run, scenario, duration, &origin).map_err(cfg_err)
 }
 
 /// Names of the shipped controllers.
@@ -211,11 +209,16 @@ fn simulate<'py>(
 ) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
     check_duration(duration)?;
     let base = load_model(model, controller, params, overrides, dt, terrain)?;
-    let sc = match scenario {
-        Some(p) => core::scenario::Scenario::load(p).map_err(cfg_err)?,
-        None => core::scenario::Scenario::default(),
+    let sc_text = match scenario {
+        Some(p) => Some(std::fs::read_to_string(p).map_err(|e| ConfigError::new_err(format!("{}: cannot read: {}", p, e)))?),
+        None => None,
+    };
+    let sc = match (scenario, &sc_text) {
+        (Some(p), Some(t)) => core::scenario::Scenario::from_text(p, t).map_err(cfg_err)?,
+        _ => core::scenario::Scenario::default(),
     };
     let m = sc.apply(&base).map_err(cfg_err)?;
+    let config = resolved_config(&base, &m, model, params, scenario.zip(sc_text.as_deref()), duration)?;
     let cancel = Arc::new(AtomicBool::new(false));
     let opts = RolloutOpts { duration, record, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
     if record {
@@ -225,15 +228,38 @@ fn simulate<'py>(
     let summary = summary_dict(py, &out.summary)?;
     let traj = match out.trajectory {
         None => None,
-        Some(t) => {
-            let d = PyDict::new(py);
-            for (name, col) in t.names.into_iter().zip(t.columns) {
-                d.set_item(name, PyArray1::from_vec(py, col))?;
-            }
-            Some(d)
-        }
+        Some(t) => Some(trajectory_dict(py, t)?),
     };
-    Ok((summary, traj, resolved_config(&m, model, controller, params, duration)))
+    Ok((summary, traj, config))
+}
+
+fn trajectory_dict<'py>(py: Python<'py>, t: core::sim::Trajectory) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, col) in t.names.into_iter().zip(t.columns) {
+        d.set_item(name, PyArray1::from_vec(py, col))?;
+    }
+    Ok(d)
+}
+
+/// Re-make a run from its resolved configuration (`text`, read from `file`); returns (summary,
+/// trajectory or None, the configuration).
+#[pyfunction]
+#[pyo3(signature = (file, text, record=true))]
+fn rerun<'py>(py: Python<'py>, file: &str, text: &str, record: bool) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
+    let r = core::resolved::load(file, text).map_err(cfg_err)?;
+    let m = r.scenario.apply(&r.model).map_err(cfg_err)?;
+    let cancel = Arc::new(AtomicBool::new(false));
+    let opts = RolloutOpts { duration: r.duration, record, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
+    if record {
+        check_record_budget(r.duration, opts.record_dt)?;
+    }
+    let out = interruptible(py, &cancel, || core::sim::rollout_with(&m, &opts, &r.scenario))?;
+    let summary = summary_dict(py, &out.summary)?;
+    let traj = match out.trajectory {
+        None => None,
+        Some(t) => Some(trajectory_dict(py, t)?),
+    };
+    Ok((summary, traj, text.to_string()))
 }
 
 /// The base model of a batch, after checking the batch's shape and duration.
@@ -495,6 +521,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate_batch, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
     m.add_function(wrap_pyfunction!(step_check, m)?)?;
+    m.add_function(wrap_pyfunction!(rerun, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(controller_params, m)?)?;
     m.add_function(wrap_pyfunction!(bench_batch, m)?)?;

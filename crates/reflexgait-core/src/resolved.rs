@@ -1,0 +1,162 @@
+//! A run's resolved configuration (`config.resolved.toml`): every value the run used, in one file
+//! that re-makes it bitwise. The model files are embedded as tables (the ground as the points it
+//! was, the step and the initial state as they were set), the controller as its TOML text with
+//! every parameter's value, the scenario as its text, and the duration.
+
+use std::collections::BTreeMap;
+
+use toml::{Table, Value};
+
+use crate::cfg::{parse, Range, Reader};
+use crate::controller::{Controller, ControllerSpec};
+use crate::error::{ConfigError, Result};
+use crate::model::{Model, ModelSource};
+use crate::scenario::Scenario;
+
+/// The model's files, each embedded as `[model.<stem>]`.
+pub const MODEL_FILES: [&str; 7] = ["segments.toml", "joints.toml", "contact.toml", "muscles.toml", "initial_state.toml", "simulation.toml", "energy.toml"];
+
+/// What a resolved configuration says beyond the model: where it came from, for people.
+#[derive(Clone, Debug, Default)]
+pub struct Origin {
+    /// the model directory, or "builtin:gh2010"
+    pub model: String,
+    /// the parameter set or file named, if any
+    pub params: String,
+}
+
+/// A run re-made from its resolved configuration.
+#[derive(Clone, Debug)]
+pub struct Resolved {
+    /// the model with the controller and every value set, before the scenario
+    pub model: Model,
+    /// the scenario (default: none)
+    pub scenario: Scenario,
+    /// simulated duration [s]
+    pub duration: f64,
+}
+
+fn points(pts: &[(f64, f64)]) -> Value {
+    Value::Array(pts.iter().map(|(x, y)| Value::Array(vec![Value::Float(*x), Value::Float(*y)])).collect())
+}
+
+/// The resolved configuration of a run of `base` (the model before the scenario, read from
+/// `src`) with `scenario` (file name and text) for `duration` seconds. `run` is the model after
+/// the scenario, whose ground is recorded for people and for the analysis.
+pub fn write(src: &ModelSource, base: &Model, run: &Model, scenario: Option<(&str, &str)>, duration: f64, origin: &Origin) -> Result<String> {
+    let mut model = Table::new();
+    for name in MODEL_FILES {
+        let (disp, text) = src.read(name)?;
+        let mut t = parse(&disp, &text)?;
+        match name {
+            // the ground as it was (a terrain file or a --terrain CSV becomes its points)
+            "contact.toml" => {
+                let mut g = Table::new();
+                g.insert("points".into(), points(&base.terrain.points()));
+                t.insert("terrain".into(), Value::Table(g));
+            }
+            "simulation.toml" => {
+                t.insert("dt".into(), Value::Float(base.sim.dt));
+            }
+            // the initial state as set, in the degrees it was given in
+            "initial_state.toml" => {
+                t.insert("forward_speed".into(), Value::Float(base.init.forward_speed));
+                for (s, side) in ["left", "right"].iter().enumerate() {
+                    let mut l = Table::new();
+                    for (j, k) in ["ankle_deg", "knee_deg", "hip_deg"].iter().enumerate() {
+                        l.insert(k.to_string(), Value::Float(base.init.angles_deg[s][j]));
+                    }
+                    t.insert(side.to_string(), Value::Table(l));
+                }
+            }
+            _ => {}
+        }
+        model.insert(name.trim_end_matches(".toml").to_string(), Value::Table(t));
+    }
+    let c = &base.controller;
+    let mut ctrl = Table::new();
+    ctrl.insert("name".into(), Value::String(c.spec.name.clone()));
+    ctrl.insert("file".into(), Value::String(c.spec.file.clone()));
+    ctrl.insert("text".into(), Value::String(c.spec.text.clone()));
+    let mut params = Table::new();
+    for (p, v) in c.spec.params.iter().zip(&c.values) {
+        params.insert(p.name.clone(), Value::Float(*v));
+    }
+    let mut r = Table::new();
+    r.insert("duration".into(), Value::Float(duration));
+    r.insert("dt".into(), Value::Float(base.sim.dt));
+    r.insert("controller".into(), Value::String(c.spec.name.clone()));
+    r.insert("model".into(), Value::String(origin.model.clone()));
+    r.insert("params".into(), Value::String(origin.params.clone()));
+    let mut root = Table::new();
+    root.insert("format".into(), Value::Integer(1));
+    root.insert("run".into(), Value::Table(r));
+    root.insert("model".into(), Value::Table(model));
+    root.insert("controller".into(), Value::Table(ctrl));
+    root.insert("params".into(), Value::Table(params));
+    if let Some((file, text)) = scenario {
+        let mut sc = Table::new();
+        sc.insert("file".into(), Value::String(file.into()));
+        sc.insert("text".into(), Value::String(text.into()));
+        root.insert("scenario".into(), Value::Table(sc));
+    }
+    let mut g = Table::new();
+    g.insert("points".into(), points(&run.terrain.points()));
+    root.insert("terrain".into(), Value::Table(g));
+    let body = toml::to_string(&root).map_err(|e| ConfigError::new("<resolved>", "", format!("cannot write: {}", e)))?;
+    Ok(format!(
+        "# Every value this run used: `reflexgait rerun` (or reflexgait.rerun) re-makes it from this file\n\
+         # alone. [run] model and params say where the values came from; [terrain] is the ground the\n\
+         # run walked on (the model's with the scenario's features).\n{}",
+        body
+    ))
+}
+
+/// Read a resolved configuration back (`file` names it in errors).
+pub fn load(file: &str, text: &str) -> Result<Resolved> {
+    let t = parse(file, text)?;
+    let r = Reader::new(file, &t);
+    r.format_version()?;
+    let run = r.table("run")?;
+    let duration = run.f64("duration", Range::closed(1e-6, 1e5))?;
+    for k in ["dt", "controller", "model", "params"] {
+        let _ = run.get(k);
+    }
+    run.finish()?;
+    let m = r.table("model")?;
+    let mut files = BTreeMap::new();
+    for name in MODEL_FILES {
+        let stem = name.trim_end_matches(".toml");
+        let tv = match m.get(stem) {
+            Some(Value::Table(tv)) => tv,
+            _ => return Err(m.err(stem, "missing model table")),
+        };
+        files.insert(name.to_string(), toml::to_string(tv).map_err(|e| m.err(stem, format!("cannot re-read: {}", e)))?);
+    }
+    m.finish()?;
+    let c = r.table("controller")?;
+    let ctext = c.str("text")?;
+    let cfile = format!("{} [controller]", file);
+    let _ = (c.get("name"), c.get("file"));
+    c.finish()?;
+    let mut controller = Controller::from_spec(std::sync::Arc::new(ControllerSpec::from_text(&cfile, ctext)?));
+    let p = r.table("params")?;
+    for k in p.keys() {
+        let v = p.f64(k, Range::closed(-1e6, 1e6))?;
+        controller.set(&format!("{} [params]", file), k, v)?;
+    }
+    p.finish()?;
+    let scenario = match r.table_opt("scenario")? {
+        None => Scenario::default(),
+        Some(s) => {
+            let stext = s.str("text")?;
+            let sfile = s.str_opt("file")?.unwrap_or("scenario").to_string();
+            s.finish()?;
+            Scenario::from_text(&format!("{} [scenario {}]", file, sfile), stext)?
+        }
+    };
+    let _ = r.get("terrain");
+    r.finish()?;
+    let model = Model::load(&ModelSource::Texts(file.to_string(), files), controller)?;
+    Ok(Resolved { model, scenario, duration })
+}

@@ -1,0 +1,54 @@
+"""config.resolved.toml holds every value a run used: a run re-made from it alone is bitwise the run."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reflexgait
+from reflexgait import ConfigError
+
+
+def test_a_rerun_from_the_file_alone_is_bitwise_the_run(tmp_path: Path) -> None:
+    sc = tmp_path / "sc.toml"
+    sc.write_text('format = 1\n[[terrain.step]]\nx = 2.0\nheight = 0.02\n[[push]]\ntime = 1.0\nduration = 0.1\nforce = 90.0\n'
+                  '[sensor_noise]\nstd = 0.002\nseed = 3\n')
+    ref = tmp_path / "ref.toml"
+    ref.write_text('format = 1\ncontroller = "gh2010"\n[values]\nG_SOL = 1.25\n"init.left.knee_deg" = 172.5\n')
+    a = reflexgait.simulate(params=ref, duration=2.5, scenario=sc, dt=0.0001, overrides={"init.forward_speed": 1.25})
+    run = tmp_path / "run"
+    a.save(run)
+    # the inputs change or go: the file alone must carry the run
+    sc.write_text("format = 1\n")
+    ref.unlink()
+    b = reflexgait.rerun(run)
+    assert b.summary == a.summary
+    assert a.trajectory is not None and b.trajectory is not None
+    for k, v in a.trajectory.items():
+        np.testing.assert_array_equal(b.trajectory[k], v, err_msg=k)
+    assert b.config == a.config
+    assert reflexgait.rerun(run / "config.resolved.toml", record=False).trajectory is None
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "reflexgait", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_cli_rerun_and_its_bad_input(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    reflexgait.simulate(duration=0.5).save(run)
+    p = cli("rerun", str(run), "--out", str(tmp_path / "again"), "--json")
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "again" / "summary.json").read_text() == (run / "summary.json").read_text()
+    cfg = run / "config.resolved.toml"
+    cfg.write_text(cfg.read_text().replace("G_SOL = ", "G_SOL = 77.0\nG_SOLE = "))
+    p = cli("rerun", str(run), "--out", str(tmp_path / "x"))
+    assert p.returncode == 2 and "config.resolved.toml" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    p = cli("rerun", str(tmp_path / "nope"))
+    assert p.returncode == 2 and "nope" in p.stderr
+    with pytest.raises(ConfigError):
+        reflexgait.rerun(3)  # type: ignore[arg-type]
