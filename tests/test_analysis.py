@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -333,3 +334,26 @@ def test_load_run_and_terrain(tmp_path) -> None:  # type: ignore[no-untyped-def]
     np.testing.assert_allclose(run_csv.time, run.time)
     with pytest.raises(FileNotFoundError):
         ga.load_run(tmp_path / "missing")
+
+
+def test_model_facts_come_from_the_runs_own_model(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import re
+    import shutil
+
+    model = tmp_path / "heavy"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "gh2010", model)
+    seg = model / "segments.toml"
+    text = seg.read_text()
+    seg.write_text(re.sub(r"(\[hat\][^\[]*?mass\s*=\s*)53\.5", r"\g<1>60.0", text, count=1, flags=re.S))
+    result = reflexgait.simulate(duration=0.3, model=model)
+    result.save(tmp_path / "run")
+    run = ga.load_run(tmp_path / "run")
+    assert ga.model_facts(run)["total_mass"] == pytest.approx(86.5)
+    assert ga.body_mass_of(ga.as_run(result)) == pytest.approx(86.5)
+    # the built-in model when a run has no configuration at all
+    assert ga.model_facts(ga.as_run(dict(result.trajectory)))["total_mass"] == ga.BODY_MASS == 80.0
+    # a configuration without the embedded model is not guessed at
+    cfg = tmp_path / "run" / "config.resolved.toml"
+    cfg.write_text('format = 1\n[run]\nmodel = "builtin:gh2010"\n[terrain]\npoints = [[0.0, 0.0]]\n')
+    with pytest.raises(ga.AnalysisError, match=r"no \[model\] tables"):
+        ga.model_facts(ga.load_run(tmp_path / "run"))

@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from reflexgait import _core
 from reflexgait.io import json_safe
 
 if sys.version_info >= (3, 11):
@@ -60,6 +61,7 @@ __all__ = [
     "analyze",
     "basal_rate_of",
     "body_mass_of",
+    "model_facts",
     "clinical_angles",
     "cost_of_transport",
     "debounce",
@@ -87,13 +89,15 @@ __all__ = [
 
 StrPath = str | os.PathLike[str]
 
-#: Gravitational acceleration of the gh2010 model [m/s^2] (models/gh2010/segments.toml).
-GRAVITY = 9.81
-#: Total body mass of the gh2010 model [kg]: HAT 53.5 + 2 x (thigh 8.5 + shank 3.5 + foot 1.25).
-BODY_MASS = 80.0
-#: Whole-body basal metabolic rate of the gh2010 model [W/kg] (models/gh2010/energy.toml),
-#: added to the muscles' metabolic power in the cost of transport.
-BASAL_RATE = 1.2
+_BUILTIN: dict[str, float] = dict(_core.model_facts(None))
+#: Gravitational acceleration of the built-in model [m/s^2], from the core (a run's own model:
+#: :func:`model_facts`).
+GRAVITY = _BUILTIN["gravity"]
+#: Total body mass of the built-in model [kg], from the core.
+BODY_MASS = _BUILTIN["total_mass"]
+#: Whole-body basal metabolic rate of the built-in model [W/kg], from the core; added to the
+#: muscles' metabolic power in the cost of transport.
+BASAL_RATE = _BUILTIN["basal_rate"]
 #: The seven muscles of each leg, in the trajectory's order.
 MUSCLES: tuple[str, ...] = ("sol", "ta", "gas", "vas", "ham", "glu", "hfl")
 #: Leg suffixes of the trajectory channels.
@@ -154,6 +158,8 @@ class Run:
     summary: dict[str, Any] = field(default_factory=dict)
     config: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
+    #: the text of ``config.resolved.toml`` ("" if absent), which the core reads the model from
+    config_text: str = ""
 
     @property
     def time(self) -> np.ndarray:
@@ -230,12 +236,14 @@ def load_run(path: StrPath) -> Run:
         except (ValueError, UnicodeDecodeError) as exc:
             raise AnalysisError(f"cannot read {run_dir / SUMMARY_FILE}: {exc}") from None
     config: dict[str, Any] = {}
+    text = ""
     if (run_dir / CONFIG_FILE).is_file():
         try:
-            config = tomllib.loads((run_dir / CONFIG_FILE).read_text(encoding="utf-8"))
+            text = (run_dir / CONFIG_FILE).read_text(encoding="utf-8")
+            config = tomllib.loads(text)
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise AnalysisError(f"cannot read {run_dir / CONFIG_FILE}: {exc}") from None
-    run = Run(traj, summary if isinstance(summary, dict) else {}, config, run_dir)
+    run = Run(traj, summary if isinstance(summary, dict) else {}, config, run_dir, text)
     _check_trajectory(run)
     return run
 
@@ -257,7 +265,7 @@ def as_run(source: Run | StrPath | Mapping[str, Any] | Any) -> Run:
                 config = tomllib.loads(text)
             except tomllib.TOMLDecodeError:
                 config = {}
-        run = Run(dict(source.trajectory), dict(source.summary), config)
+        run = Run(dict(source.trajectory), dict(source.summary), config, None, text if config else "")
     elif isinstance(source, Mapping):
         run = Run({str(k): np.asarray(v, dtype=np.float64).reshape(-1) for k, v in source.items()})
     else:
@@ -296,25 +304,35 @@ def ground_height(points: np.ndarray | Sequence[Sequence[float]], x: np.ndarray 
     return np.interp(np.asarray(x, dtype=np.float64), pts[:, 0], pts[:, 1])
 
 
-def body_mass_of(run: Run) -> float:
-    """Total body mass [kg] of the run's model.
+def model_facts(run: Run | None = None) -> dict[str, float]:
+    """The body's constants (``gravity``, ``total_mass``, ``body_weight``, ``basal_rate``,
+    ``hat_length``, ``thigh_length``, ``shank_length``, ``foot_length``, ``ankle_from_ball``,
+    ``dt``), as the core has them: of the model the run's ``config.resolved.toml`` embeds, or of
+    the built-in model for a run that has no configuration (channel arrays in memory).
 
-    Read from ``segments.toml`` of the model directory named in ``[run] model`` of the
-    resolved config when that directory exists; the built-in gh2010 model weighs
-    :data:`BODY_MASS` (80 kg).
+    Raises:
+        AnalysisError: If the run's configuration does not embed its model (a run folder written
+            before configurations held every value), or is damaged.
     """
-    model = run.config.get("run", {}).get("model") if isinstance(run.config.get("run"), Mapping) else None
-    if isinstance(model, str) and not model.startswith("builtin:"):
-        seg = Path(model) / "segments.toml"
-        if not seg.is_absolute() and run.path is not None and not seg.is_file():
-            seg = run.path / seg
-        if seg.is_file():
-            try:
-                s = tomllib.loads(seg.read_text(encoding="utf-8"))
-                return float(s["hat"]["mass"]) + 2.0 * sum(float(s[k]["mass"]) for k in ("thigh", "shank", "foot"))
-            except (tomllib.TOMLDecodeError, KeyError, TypeError, ValueError, OSError):
-                pass
-    return BODY_MASS
+    if run is None or not run.config_text:
+        return dict(_BUILTIN)
+    cached = getattr(run, "_facts", None)
+    if cached is not None:
+        return dict(cached)
+    where = f"{run.path / CONFIG_FILE}" if run.path is not None else CONFIG_FILE
+    if "model" not in run.config:
+        raise AnalysisError(f"{where}: has no [model] tables (written by an older reflexgait); simulate the run again")
+    try:
+        facts = dict(_core.model_facts(run.config_text))
+    except _core.ConfigError as exc:
+        raise AnalysisError(f"{where}: {exc}") from None
+    object.__setattr__(run, "_facts", facts)
+    return dict(facts)
+
+
+def body_mass_of(run: Run) -> float:
+    """Total body mass [kg] of the run's model (:func:`model_facts`)."""
+    return model_facts(run)["total_mass"]
 
 
 # --- angles
@@ -632,18 +650,8 @@ EnergyModel = Callable[[Mapping[str, np.ndarray]], np.ndarray]
 
 
 def basal_rate_of(run: Run) -> float:
-    """Whole-body basal metabolic rate [W/kg] of the run's model: ``basal_rate`` in the
-    model directory's ``energy.toml`` when ``[run] model`` names one, else gh2010's
-    :data:`BASAL_RATE` (models/gh2010/energy.toml)."""
-    model = run.config.get("run", {}).get("model") if isinstance(run.config.get("run"), Mapping) else None
-    if isinstance(model, str) and not model.startswith("builtin:"):
-        path = Path(model) / "energy.toml"
-        if path.is_file():
-            try:
-                return float(tomllib.loads(path.read_text(encoding="utf-8"))["basal_rate"])
-            except (tomllib.TOMLDecodeError, KeyError, TypeError, ValueError, OSError):
-                pass
-    return BASAL_RATE
+    """Whole-body basal metabolic rate [W/kg] of the run's model (:func:`model_facts`)."""
+    return model_facts(run)["basal_rate"]
 
 
 def cost_of_transport(
@@ -687,11 +695,12 @@ def cost_of_transport(
     rate = basal_rate_of(run) if basal_rate is None else float(basal_rate)
     mean_power = float(_trapezoid(power[sel], t[sel]) / (t[sel][-1] - t[sel][0]))
     basal = rate * mass
-    cot = (mean_power + basal) / (mass * GRAVITY * speed)
+    g = model_facts(run)["gravity"]
+    cot = (mean_power + basal) / (mass * g * speed)
     return {
         "cot": cot,
-        "cot_j_per_kg_m": cot * GRAVITY,
-        "cot_muscles": mean_power / (mass * GRAVITY * speed),
+        "cot_j_per_kg_m": cot * g,
+        "cot_muscles": mean_power / (mass * g * speed),
         "mean_power_w": mean_power,
         "basal_power_w": basal,
         "source": source,
@@ -869,7 +878,7 @@ def analyze(
     run = as_run(source)
     t = run.time
     mass = body_mass_of(run)
-    bw = float(opts.body_weight) if opts.body_weight is not None else mass * GRAVITY
+    bw = float(opts.body_weight) if opts.body_weight is not None else mass * model_facts(run)["gravity"]
 
     events = {s: detect_events(t, run.channel(f"grf_y_{s}"), opts.threshold * bw, opts.debounce, side=s) for s in SIDES}
     cycles = {

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import os
 import secrets
-import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,12 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from reflexgait.analysis import GRAVITY, MUSCLES, AnalysisError, Run, as_run, body_mass_of, ground_height
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, ground_height, model_facts
 
 __all__ = ["Geometry", "AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
            "MP4_FILE", "GIF_FILE"]
@@ -35,6 +29,8 @@ StrPath = str | os.PathLike[str]
 
 MP4_FILE = "animation.mp4"
 GIF_FILE = "animation.gif"
+# the built-in model's lengths, from the core
+_B = model_facts(None)
 #: Length of a GRF arrow of one body weight [m].
 GRF_SCALE = 0.4
 #: Colormap of the muscle activation.
@@ -43,35 +39,26 @@ CMAP = "plasma"
 
 @dataclass(frozen=True)
 class Geometry:
-    """Segment lengths of the stick figure [m] (models/gh2010/segments.toml)."""
+    """Segment lengths of the stick figure [m]: of the built-in model by default, of a run's own
+    model with :meth:`of_run` (both from the core, :func:`reflexgait.analysis.model_facts`)."""
 
-    hat: float = 0.8
-    thigh: float = 0.5
-    shank: float = 0.5
-    ankle_to_ball: float = 0.16
-    ankle_to_heel: float = 0.04
+    hat: float = _B["hat_length"]
+    thigh: float = _B["thigh_length"]
+    shank: float = _B["shank_length"]
+    ankle_to_ball: float = _B["ankle_from_ball"]
+    ankle_to_heel: float = _B["foot_length"] - _B["ankle_from_ball"]
 
     @classmethod
     def of_run(cls, run: Run) -> Geometry:
-        """The geometry of the run's model directory when it names one, else gh2010's."""
-        cfg = run.config.get("run", {})
-        model = cfg.get("model") if isinstance(cfg, dict) else None
-        if isinstance(model, str) and not model.startswith("builtin:"):
-            seg = Path(model) / "segments.toml"
-            if seg.is_file():
-                try:
-                    s = tomllib.loads(seg.read_text(encoding="utf-8"))
-                    foot = s["foot"]
-                    return cls(
-                        hat=float(s["hat"]["length"]),
-                        thigh=float(s["thigh"]["length"]),
-                        shank=float(s["shank"]["length"]),
-                        ankle_to_ball=float(foot["ankle_from_ball"]),
-                        ankle_to_heel=float(foot["length"]) - float(foot["ankle_from_ball"]),
-                    )
-                except (tomllib.TOMLDecodeError, KeyError, TypeError, ValueError, OSError):
-                    pass
-        return cls()
+        """The geometry of the run's model."""
+        f = model_facts(run)
+        return cls(
+            hat=f["hat_length"],
+            thigh=f["thigh_length"],
+            shank=f["shank_length"],
+            ankle_to_ball=f["ankle_from_ball"],
+            ankle_to_heel=f["foot_length"] - f["ankle_from_ball"],
+        )
 
 
 def frame_times(t_first: float, t_last: float, fps: float, speed: float, start: float, duration: float | None) -> np.ndarray:
@@ -173,7 +160,7 @@ class _Scene:
 
         self.run = run
         self.geo = Geometry.of_run(run)
-        self.bw = body_mass_of(run) * GRAVITY
+        self.bw = model_facts(run)["body_weight"]
         self.cmap = colormaps[CMAP]
         self.terrain = run.terrain_points
         dpi = 100

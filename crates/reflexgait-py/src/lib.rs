@@ -241,6 +241,29 @@ fn trajectory_dict<'py>(py: Python<'py>, t: core::sim::Trajectory) -> PyResult<B
     Ok(d)
 }
 
+/// The body's constants: of the model a resolved configuration embeds (`config`), or of the
+/// built-in model (None). Python takes them from here and keeps no copy.
+#[pyfunction]
+#[pyo3(signature = (config=None))]
+fn model_facts<'py>(py: Python<'py>, config: Option<&str>) -> PyResult<Bound<'py, PyDict>> {
+    let m = match config {
+        None => core::load(None, "gh2010", None, &[]).map_err(cfg_err)?,
+        Some(text) => core::resolved::load("config.resolved.toml", text).map_err(cfg_err)?.model,
+    };
+    let d = PyDict::new(py);
+    d.set_item("gravity", m.gravity)?;
+    d.set_item("total_mass", m.total_mass())?;
+    d.set_item("body_weight", m.body_weight())?;
+    d.set_item("basal_rate", m.energy.basal_rate)?;
+    d.set_item("hat_length", m.hat.length)?;
+    d.set_item("thigh_length", m.thigh.length)?;
+    d.set_item("shank_length", m.shank.length)?;
+    d.set_item("foot_length", m.foot.length)?;
+    d.set_item("ankle_from_ball", m.foot.ankle_from_ball)?;
+    d.set_item("dt", m.sim.dt)?;
+    Ok(d)
+}
+
 /// Re-make a run from its resolved configuration (`text`, read from `file`); returns (summary,
 /// trajectory or None, the configuration).
 #[pyfunction]
@@ -522,6 +545,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
     m.add_function(wrap_pyfunction!(step_check, m)?)?;
     m.add_function(wrap_pyfunction!(rerun, m)?)?;
+    m.add_function(wrap_pyfunction!(model_facts, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(controller_params, m)?)?;
     m.add_function(wrap_pyfunction!(bench_batch, m)?)?;
