@@ -53,7 +53,7 @@ demo: build ## simulate 60 s of walking into runs/demo, with its report and anim
 	@echo "outputs written to $(CURDIR)/runs/demo"
 
 test: build ## run the Rust and Python test suites
-	cargo test --release -p reflexgait-core
+	cargo test --profile ci -p reflexgait-core
 	$(BIN)/python -m pytest -q
 
 bench: build ## measure single-walk and batch simulation speed
