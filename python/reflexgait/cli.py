@@ -316,20 +316,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         dt=args.dt,
         scenario=args.scenario,
     )
-    with atomic_dir(out, force=args.force) as tmp:
-        result.save(tmp)
-
-    if args.json:
-        print(json.dumps(json_safe(result.summary), allow_nan=False))
-    elif not args.quiet:
-        print(_format_summary(result.summary, out))
-    return 0
+    return _save_run(result, out, args)
 
 
 def _cmd_rerun(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else _default_out_dir("rerun")
     check_replaceable(out, force=args.force)
-    result = reflexgait.rerun(args.run)
+    return _save_run(reflexgait.rerun(args.run), out, args)
+
+
+def _save_run(result: reflexgait.SimResult, out: Path, args: argparse.Namespace) -> int:
+    """Write the run folder whole, then print its summary (--json, --quiet)."""
     with atomic_dir(out, force=args.force) as tmp:
         result.save(tmp)
     if args.json:
