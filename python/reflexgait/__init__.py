@@ -26,7 +26,7 @@ import numpy as np
 
 from reflexgait import _core
 from reflexgait._core import ConfigError
-from reflexgait.io import atomic_open, atomic_savez, atomic_write_text, json_safe
+from reflexgait.io import TrajectoryWriter, atomic_dir, atomic_write_text, json_safe
 from reflexgait.io import short_repr as _short
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "simulate_batch",
     "BatchResult",
     "rerun",
+    "simulate_to",
     "list_controllers",
     "list_params",
     "default_params",
@@ -122,15 +123,10 @@ class SimResult:
         atomic_write_text(out / SUMMARY_FILE, text)
         atomic_write_text(out / CONFIG_FILE, self.config if self.config.endswith("\n") else self.config + "\n")
 
-        # trajectory, one column / member per channel
+        # trajectory, one column / member per channel (the writer a streamed walk uses too)
         if self.trajectory is not None:
-            names = list(self.trajectory)
-            with atomic_open(out / TRAJECTORY_CSV, "w") as f:
-                f.write(",".join(names) + "\n")
-                if names:
-                    table = np.column_stack([self.trajectory[n] for n in names])
-                    np.savetxt(f, table, fmt="%.9g", delimiter=",")
-            atomic_savez(out / TRAJECTORY_NPZ, self.trajectory)
+            with TrajectoryWriter(out, TRAJECTORY_CSV, TRAJECTORY_NPZ) as w:
+                w.append(self.trajectory)
         return out
 
 
@@ -178,10 +174,20 @@ def simulate(
             message names the file or argument, the key path and the allowed range.
         FileNotFoundError: If a given model directory, controller file or params file does not exist.
     """
-    duration = _positive_finite("duration", duration)
-    dt = None if dt is None else _positive_finite("dt", dt)
     if not isinstance(record, (bool, np.bool_)):
         raise ConfigError(f"<arguments>: record: must be True or False, got {_short(record)}")
+    args = _walk_args(controller, params, duration, model, overrides, dt, terrain, scenario)
+    summary, trajectory, config = _core.simulate(*args[:5], bool(record), *args[5:])
+    return SimResult(summary, trajectory if record else None, config)
+
+
+def _walk_args(
+    controller: object, params: object, duration: object, model: object, overrides: object, dt: object, terrain: object, scenario: object
+) -> tuple[Any, ...]:
+    """The checked arguments of a walk, in the order the core's simulate functions take them
+    (model, controller, params, overrides, duration, then dt, terrain, scenario)."""
+    duration = _positive_finite("duration", duration)
+    dt = None if dt is None else _positive_finite("dt", dt)
     if params is not None and not isinstance(params, (str, os.PathLike, Mapping)):
         raise ConfigError(f"<arguments>: params: must be a set name, a file path or a mapping of values, got {_short(params)}")
     if overrides is not None and not isinstance(overrides, Mapping):
@@ -224,18 +230,39 @@ def simulate(
     scenario_arg = None if scenario is None else _existing_file("scenario file", scenario)
     if terrain is not None:
         terrain = _existing_file("terrain file", terrain)
-    summary, trajectory, config = _core.simulate(
-        model_arg,
-        controller_arg,
-        params_arg,
-        merged or None,
-        duration,
-        bool(record),
-        dt,
-        terrain,
-        scenario_arg,
-    )
-    return SimResult(summary, trajectory if record else None, config)
+    return (model_arg, controller_arg, params_arg, merged or None, duration, dt, terrain, scenario_arg)
+
+
+def simulate_to(
+    out_dir: StrPath,
+    controller: str = "gh2010",
+    params: str | os.PathLike[str] | Mapping[str, float] | None = None,
+    duration: float = 10.0,
+    model: StrPath | None = None,
+    *,
+    overrides: Mapping[str, float] | None = None,
+    dt: float | None = None,
+    terrain: str | None = None,
+    scenario: StrPath | None = None,
+    force: bool = False,
+) -> SimResult:
+    """Simulate like :func:`simulate` with the recording on, streaming the trajectory into the
+    run folder ``out_dir`` as the walk goes, so that memory stays flat however long it is (a
+    600 s walk: see docs/reliability.md). The folder is written whole or not at all (an
+    existing one is replaced only with ``force``). The result has the summary and configuration;
+    its trajectory is None (read it back with :func:`reflexgait.analysis.load_run`).
+
+    Raises:
+        ConfigError, FileNotFoundError: As :func:`simulate`.
+        FileExistsError: If ``out_dir`` holds files and ``force`` is false.
+    """
+    args = _walk_args(controller, params, duration, model, overrides, dt, terrain, scenario)
+    with atomic_dir(out_dir, force=force) as tmp:
+        with TrajectoryWriter(tmp, TRAJECTORY_CSV, TRAJECTORY_NPZ) as w:
+            summary, config = _core.simulate_stream(*args[:5], w.append, *args[5:])
+        result = SimResult(summary, None, config)
+        result.save(tmp)
+    return result
 
 
 def rerun(run: StrPath, *, record: bool = True) -> SimResult:

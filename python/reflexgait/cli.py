@@ -308,15 +308,18 @@ def build_parser() -> argparse.ArgumentParser:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else _default_out_dir("simulate")
     check_replaceable(out, force=args.force)  # before the walk, not after it
-    result = reflexgait.simulate(
+    # the recording streams into the folder: a long walk keeps memory flat
+    result = reflexgait.simulate_to(
+        out,
         controller=args.controller,
         params=args.params,
         duration=args.duration,
         model=args.model,
         dt=args.dt,
         scenario=args.scenario,
+        force=args.force,
     )
-    return _save_run(result, out, args)
+    return _print_run(result, out, args)
 
 
 def _cmd_rerun(args: argparse.Namespace) -> int:
@@ -329,6 +332,10 @@ def _save_run(result: reflexgait.SimResult, out: Path, args: argparse.Namespace)
     """Write the run folder whole, then print its summary (--json, --quiet)."""
     with atomic_dir(out, force=args.force) as tmp:
         result.save(tmp)
+    return _print_run(result, out, args)
+
+
+def _print_run(result: reflexgait.SimResult, out: Path, args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(json_safe(result.summary), allow_nan=False))
     elif not args.quiet:

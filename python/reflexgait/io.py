@@ -13,13 +13,15 @@ import math
 import os
 import secrets
 import shutil
+import tempfile
+import zipfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["atomic_open", "atomic_write_text", "atomic_write_bytes", "atomic_savez", "atomic_dir", "check_replaceable", "json_safe", "short_repr"]
+__all__ = ["TrajectoryWriter", "atomic_open", "atomic_write_text", "atomic_write_bytes", "atomic_savez", "atomic_dir", "check_replaceable", "json_safe", "short_repr"]
 
 StrPath = str | os.PathLike[str]
 
@@ -69,6 +71,81 @@ def atomic_open(path: StrPath, mode: str = "w", *, encoding: str = "utf-8") -> I
         tmp.unlink(missing_ok=True)
         raise
     _fsync_dir(path.parent)
+
+
+class TrajectoryWriter:
+    """Writes ``trajectory.csv`` and ``trajectory.npz`` into a folder from chunks of samples,
+    holding one chunk at a time, so that a long recording streams to disk with flat memory.
+
+    The CSV gets a header row of channel names, then one row per sample (``%.9g``). Each
+    channel also goes to a raw file, and :meth:`close` packs them into the npz one by one (as
+    ``np.savez_compressed`` would name and store them). Both files appear only when
+    :meth:`close` succeeds; :meth:`abort` (or an error in a ``with`` block) leaves neither.
+    """
+
+    def __init__(self, out_dir: StrPath, csv_name: str, npz_name: str) -> None:
+        self.out = Path(out_dir)
+        self.npz_name = npz_name
+        self.names: list[str] | None = None
+        self.samples = 0
+        self._stack = contextlib.ExitStack()
+        self._csv = self._stack.enter_context(atomic_open(self.out / csv_name, "w"))
+        self._raw_dir = Path(tempfile.mkdtemp(prefix=".raw.", dir=self.out))
+        self._raw: dict[str, IO[bytes]] = {}
+
+    def append(self, chunk: Mapping[str, np.ndarray]) -> None:
+        """Add the samples of ``chunk`` (channel -> 1-D array, the same channels every time)."""
+        if self.names is None:
+            self.names = [str(k) for k in chunk]
+            self._csv.write(",".join(self.names) + "\n")
+            for i, n in enumerate(self.names):
+                self._raw[n] = open(self._raw_dir / f"{i}.f8", "wb")  # noqa: SIM115 (closed in close/abort)
+        elif list(chunk) != self.names:
+            raise ValueError("TrajectoryWriter: a chunk must have the channels of the first one")
+        cols = [np.ascontiguousarray(chunk[n], dtype="<f8").reshape(-1) for n in self.names]
+        if not cols or len(cols[0]) == 0:
+            return
+        np.savetxt(self._csv, np.column_stack(cols), fmt="%.9g", delimiter=",")
+        for n, c in zip(self.names, cols):
+            c.tofile(self._raw[n])
+        self.samples += len(cols[0])
+
+    def close(self) -> None:
+        """Finish both files."""
+        try:
+            for f in self._raw.values():
+                f.close()
+            with atomic_open(self.out / self.npz_name, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED, allowZip64=True) as z:
+                for i, n in enumerate(self.names or []):
+                    with z.open(f"{n}.npy", "w", force_zip64=True) as member, open(self._raw_dir / f"{i}.f8", "rb") as raw:
+                        np.lib.format.write_array_header_1_0(member, {"descr": "<f8", "fortran_order": False, "shape": (self.samples,)})
+                        shutil.copyfileobj(raw, member, 1 << 20)
+        except BaseException:
+            self.abort()
+            raise
+        shutil.rmtree(self._raw_dir, ignore_errors=True)
+        self._stack.close()
+
+    def abort(self) -> None:
+        """Leave neither file."""
+        for f in self._raw.values():
+            f.close()
+        shutil.rmtree(self._raw_dir, ignore_errors=True)
+        # thrown into the CSV's atomic_open, which then removes its temporary file
+        self._stack.__exit__(_Aborted, _Aborted(), None)
+
+    def __enter__(self) -> TrajectoryWriter:
+        return self
+
+    def __exit__(self, exc_type: object, *rest: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+class _Aborted(Exception):
+    """Raised into a writer's open files so that they are removed, not renamed into place."""
 
 
 def atomic_write_text(path: StrPath, text: str, *, encoding: str = "utf-8") -> None:

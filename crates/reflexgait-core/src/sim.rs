@@ -996,6 +996,23 @@ impl Trajectory {
         Trajectory { names, columns }
     }
 
+    /// Samples held.
+    pub fn len(&self) -> usize {
+        self.columns.first().map_or(0, Vec::len)
+    }
+
+    /// True when no sample is held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Drop the samples, keeping the room (a streamed recording reuses it).
+    pub fn clear(&mut self) {
+        for c in &mut self.columns {
+            c.clear();
+        }
+    }
+
     /// Append the current sample. Kinematics and muscle forces are re-evaluated at the recorded
     /// state so every channel of a sample belongs to the same instant; stimulations are the ones
     /// held over the step that ended here, and ground forces the ones applied during it.
@@ -1115,11 +1132,24 @@ pub fn rollout(m: &Model, opts: &RolloutOpts) -> Outcome {
 /// Simulate with a scenario's pushes and sensor noise (its terrain and delays are in `m` already,
 /// see [`crate::scenario::Scenario::apply`]).
 pub fn rollout_with(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario) -> Outcome {
+    run(m, opts, sc, None)
+}
+
+/// [`rollout_with`] whose recording is handed to `sink` every `chunk` samples (and the rest at the
+/// end), so that memory stays flat however long the walk: the outcome has no trajectory. A sink
+/// that returns false stops the walk (`Interrupted`), as a failed write must.
+pub fn rollout_streamed(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario, chunk: usize, sink: &mut dyn FnMut(&Trajectory) -> bool) -> Outcome {
+    run(m, opts, sc, Some((chunk.max(1), sink)))
+}
+
+fn run(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario, mut stream: Option<(usize, &mut dyn FnMut(&Trajectory) -> bool)>) -> Outcome {
     let mut d = Data::with_scenario(m, sc);
     d.reserve_events(opts.duration);
     let n_total = (opts.duration / m.sim.dt).round() as u64;
     let every = ((opts.record_dt / m.sim.dt).round() as u64).max(1);
-    let mut traj = if opts.record { Some(Trajectory::new((n_total / every) as usize + 2)) } else { None };
+    let samples = (n_total / every) as usize + 2;
+    let capacity = stream.as_ref().map_or(samples, |(c, _)| samples.min(*c));
+    let mut traj = if opts.record { Some(Trajectory::new(capacity)) } else { None };
     let mut mt = Metrics::default();
     if let Some(t) = traj.as_mut() {
         t.record(m, &d, &mt);
@@ -1132,8 +1162,22 @@ pub fn rollout_with(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenari
         if d.n_steps % every == 0 && d.status != Status::Diverged {
             if let Some(t) = traj.as_mut() {
                 t.record(m, &d, &mt);
+                if let Some((chunk, sink)) = stream.as_mut() {
+                    if t.len() >= *chunk {
+                        if !sink(t) {
+                            d.status = Status::Interrupted;
+                        }
+                        t.clear();
+                    }
+                }
             }
         }
+    }
+    if let (Some((_, sink)), Some(t)) = (stream.as_mut(), traj.as_mut()) {
+        if t.len() > 0 && !sink(t) && d.status == Status::Running {
+            d.status = Status::Interrupted;
+        }
+        traj = None;
     }
     let summary = summarize(m, &d, opts.duration, &mt, opts.energy);
     Outcome { summary, trajectory: traj, data: d }

@@ -203,3 +203,37 @@ fn recorded_metabolic_power_is_the_same_with_and_without_the_energy_integral() {
     assert_eq!(a.len(), 2001);
     assert!(a == b, "the reused power differs from a fresh evaluation");
 }
+
+/// A streamed recording is the whole recording cut into chunks: the same samples, bit for bit,
+/// and the same summary; a sink that fails stops the walk as interrupted.
+#[test]
+fn a_streamed_recording_is_the_recording_in_chunks() {
+    use reflexgait_core::scenario::Scenario;
+    use reflexgait_core::sim::{rollout_streamed, rollout_with, Status};
+    let m = load(None, "gh2010", None, &[]).unwrap();
+    let opts = RolloutOpts { duration: 2.0, record: true, energy: true, ..Default::default() };
+    let sc = Scenario::default();
+    let whole = rollout_with(&m, &opts, &sc);
+    let mut cols: Vec<Vec<u64>> = Vec::new();
+    let mut sizes = Vec::new();
+    let streamed = rollout_streamed(&m, &opts, &sc, 300, &mut |t| {
+        if cols.is_empty() {
+            cols = vec![Vec::new(); t.columns.len()];
+        }
+        for (c, src) in cols.iter_mut().zip(&t.columns) {
+            c.extend(src.iter().map(|x| x.to_bits()));
+        }
+        sizes.push(t.len());
+        true
+    });
+    assert!(streamed.trajectory.is_none());
+    assert_eq!(format!("{:?}", streamed.summary), format!("{:?}", whole.summary));
+    let t = whole.trajectory.unwrap();
+    for (a, b) in cols.iter().zip(&t.columns) {
+        assert!(a.iter().copied().eq(b.iter().map(|x| x.to_bits())));
+    }
+    assert_eq!(sizes, vec![300, 300, 300, 300, 300, 300, 201]);
+    let failed = rollout_streamed(&m, &opts, &sc, 300, &mut |_| false);
+    assert_eq!(failed.data.status, Status::Interrupted);
+    assert!(failed.data.time < 0.4);
+}

@@ -207,18 +207,7 @@ fn simulate<'py>(
     terrain: Option<&str>,
     scenario: Option<&str>,
 ) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
-    check_duration(duration)?;
-    let base = load_model(model, controller, params, overrides, dt, terrain)?;
-    let sc_text = match scenario {
-        Some(p) => Some(std::fs::read_to_string(p).map_err(|e| ConfigError::new_err(format!("{}: cannot read: {}", p, e)))?),
-        None => None,
-    };
-    let sc = match (scenario, &sc_text) {
-        (Some(p), Some(t)) => core::scenario::Scenario::from_text(p, t).map_err(cfg_err)?,
-        _ => core::scenario::Scenario::default(),
-    };
-    let m = sc.apply(&base).map_err(cfg_err)?;
-    let config = resolved_config(&base, &m, model, params, scenario.zip(sc_text.as_deref()), duration)?;
+    let (m, sc, config) = prepare(model, controller, params, overrides, duration, dt, terrain, scenario)?;
     let cancel = Arc::new(AtomicBool::new(false));
     let opts = RolloutOpts { duration, record, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
     if record {
@@ -231,6 +220,86 @@ fn simulate<'py>(
         Some(t) => Some(trajectory_dict(py, t)?),
     };
     Ok((summary, traj, config))
+}
+
+/// A walk's model (scenario applied), scenario and resolved configuration, from the arguments of
+/// `simulate`.
+#[allow(clippy::too_many_arguments)]
+fn prepare(
+    model: Option<&str>,
+    controller: &str,
+    params: Option<&str>,
+    overrides: Option<&Bound<'_, PyDict>>,
+    duration: f64,
+    dt: Option<f64>,
+    terrain: Option<&str>,
+    scenario: Option<&str>,
+) -> PyResult<(Model, core::scenario::Scenario, String)> {
+    check_duration(duration)?;
+    let base = load_model(model, controller, params, overrides, dt, terrain)?;
+    let sc_text = match scenario {
+        Some(p) => Some(std::fs::read_to_string(p).map_err(|e| ConfigError::new_err(format!("{}: cannot read: {}", p, e)))?),
+        None => None,
+    };
+    let sc = match (scenario, &sc_text) {
+        (Some(p), Some(t)) => core::scenario::Scenario::from_text(p, t).map_err(cfg_err)?,
+        _ => core::scenario::Scenario::default(),
+    };
+    let m = sc.apply(&base).map_err(cfg_err)?;
+    let config = resolved_config(&base, &m, model, params, scenario.zip(sc_text.as_deref()), duration)?;
+    Ok((m, sc, config))
+}
+
+/// Samples per chunk of a streamed recording: 4 s of walking at 1 kHz, about 3 MB.
+const STREAM_CHUNK: usize = 4096;
+
+/// `simulate` with the recording handed to `sink(dict of arrays)` every few thousand samples, so
+/// that memory stays flat; returns (summary, config). An exception in `sink` stops the walk and
+/// is raised.
+#[pyfunction]
+#[pyo3(signature = (model, controller, params, overrides, duration, sink, dt=None, terrain=None, scenario=None))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_stream<'py>(
+    py: Python<'py>,
+    model: Option<&str>,
+    controller: &str,
+    params: Option<&str>,
+    overrides: Option<&Bound<'py, PyDict>>,
+    duration: f64,
+    sink: Py<PyAny>,
+    dt: Option<f64>,
+    terrain: Option<&str>,
+    scenario: Option<&str>,
+) -> PyResult<(Bound<'py, PyDict>, String)> {
+    let (m, sc, config) = prepare(model, controller, params, overrides, duration, dt, terrain, scenario)?;
+    let cancel = Arc::new(AtomicBool::new(false));
+    let opts = RolloutOpts { duration, record: true, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
+    let failed: std::sync::Mutex<Option<PyErr>> = std::sync::Mutex::new(None);
+    let out = interruptible(py, &cancel, || {
+        core::sim::rollout_streamed(&m, &opts, &sc, STREAM_CHUNK, &mut |t| {
+            Python::attach(|py| {
+                let r = (|| -> PyResult<()> {
+                    let d = PyDict::new(py);
+                    for (name, col) in t.names.iter().zip(&t.columns) {
+                        d.set_item(name, PyArray1::from_slice(py, col))?;
+                    }
+                    sink.call1(py, (d,))?;
+                    Ok(())
+                })();
+                match r {
+                    Ok(()) => true,
+                    Err(e) => {
+                        *failed.lock().unwrap() = Some(e);
+                        false
+                    }
+                }
+            })
+        })
+    })?;
+    if let Some(e) = failed.into_inner().unwrap() {
+        return Err(e);
+    }
+    Ok((summary_dict(py, &out.summary)?, config))
 }
 
 fn trajectory_dict<'py>(py: Python<'py>, t: core::sim::Trajectory) -> PyResult<Bound<'py, PyDict>> {
@@ -546,6 +615,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(step_check, m)?)?;
     m.add_function(wrap_pyfunction!(rerun, m)?)?;
     m.add_function(wrap_pyfunction!(model_facts, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_stream, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(controller_params, m)?)?;
     m.add_function(wrap_pyfunction!(bench_batch, m)?)?;
