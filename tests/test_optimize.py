@@ -7,6 +7,7 @@ import math
 import os
 import signal
 import subprocess
+import time
 import sys
 from pathlib import Path
 
@@ -145,6 +146,35 @@ def test_ray_backend_gives_the_local_result(tmp_path: Path) -> None:
         ray.shutdown()
     assert distributed.best_x == local.best_x
     assert [r["best"] for r in _history(tmp_path / "ray")] == [r["best"] for r in _history(tmp_path / "local")]
+
+
+def test_no_ray_process_outlives_a_sigkilled_optimizer(tmp_path: Path) -> None:
+    ray = pytest.importorskip("ray") if os.environ.get("REFLEXGAIT_ALLOW_NO_RAY") else __import__("ray")
+    import psutil
+
+    del ray
+
+    def ray_processes() -> set[tuple[int, float]]:
+        # raylet, gcs_server, workers, and the agents (ray::DashboardAgent, ray::RuntimeEnvAgent)
+        # that outlived a killed driver before the watchdog
+        out = set()
+        for p in psutil.process_iter(["pid", "cmdline", "create_time"]):
+            if "ray" in " ".join(p.info["cmdline"] or []).lower():
+                out.add((p.info["pid"], p.info["create_time"]))
+        return out
+
+    before = ray_processes()
+    exp = tmp_path / "exp.toml"
+    exp.write_text(TINY.format(duration=2.0, popsize=4, gens=5))
+    env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", opt.FAULT_ENV: "checkpoint:1"}
+    p = _run_cli(str(exp), "--out", str(tmp_path / "run"), "--backend", "ray", "--quiet", env=env)
+    # the optimizer kills itself with SIGKILL after its first checkpoint, with Ray up
+    assert p.wait(timeout=300) == -signal.SIGKILL
+    assert (tmp_path / "run" / "history.csv").exists()
+    deadline = time.time() + 30
+    while time.time() < deadline and ray_processes() - before:
+        time.sleep(0.5)
+    assert not (ray_processes() - before), "Ray processes outlived the optimizer"
 
 
 def test_bad_experiment_files_name_file_key_and_range(tmp_path: Path) -> None:

@@ -491,6 +491,8 @@ class RayBackend:
             if address:
                 ray.init(address=address, log_to_driver=False)
             else:
+                # started first, so that it sees every process Ray starts
+                self._watchdog = _reap_when_gone(os.getpid())
                 ray.init(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
             self._owns = True
 
@@ -516,6 +518,54 @@ class RayBackend:
     def close(self) -> None:
         if self._owns:
             self.ray.shutdown()
+        wd = getattr(self, "_watchdog", None)
+        if wd is not None:
+            wd.kill()
+            wd.wait()
+
+
+#: The watchdog of a local Ray: when the process that started Ray is gone (a SIGKILL gives it no
+#: chance to shut Ray down), it kills what Ray started. Ray's own fate-sharing takes the raylet
+#: and the GCS down with the driver, but not the agents they started, whose parent is then
+#: gone too; so the watchdog keeps a fresh list of the driver's descendants while it lives.
+#: psutil remembers each process's start time, so a reused pid is never hit.
+_WATCHDOG = r"""
+import os, sys, time
+import psutil
+parent = psutil.Process(int(sys.argv[1]))
+me = os.getpid()
+seen = {}
+def alive():
+    try:
+        return parent.is_running() and parent.status() != psutil.STATUS_ZOMBIE
+    except psutil.Error:
+        return False
+while alive():
+    try:
+        for c in parent.children(recursive=True):
+            if c.pid != me:
+                seen[(c.pid, c.create_time())] = c
+    except psutil.Error:
+        pass
+    time.sleep(0.25)
+for c in seen.values():
+    try:
+        c.kill()
+    except psutil.Error:
+        pass
+"""
+
+
+def _reap_when_gone(parent: int) -> Any:
+    """Start the watchdog over everything ``parent`` starts from now on (Ray's processes)."""
+    import subprocess
+
+    import psutil  # Ray brings it (on its own path, which the watchdog is given)
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(psutil.__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")])}
+    # its own session: a Ctrl-C to the terminal's process group is the driver's to handle
+    return subprocess.Popen([sys.executable, "-c", _WATCHDOG, str(parent)], start_new_session=True, env=env,
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 # --------------------------------------------------------------------------- the loop
