@@ -190,17 +190,15 @@ def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, de
     base = {p["name"]: p["value"] for p in _core.controller_params(controller, start)}
     vals = dict(base)
     vals.update(dict(zip(names, map(float, x))))
-    lines = ["# Re-derived from the paper's gains by experiments/rederive.py (human-likeness and robustness).",
-             "format = 1", f'controller = "{controller}"', f'description = "{desc}"',
-             "# the step the set was found at; --params brings it along (--dt overrides it)",
-             f"dt = {step_of(None, controller, start)!r}", "", "[provenance]"]
-    for k, v in prov.items():
-        lines.append(f"{k} = {json.dumps(v)}")
-    lines += ["", "[values]"]
-    for k in sorted(vals):
-        if any(p["name"] == k and p["free"] for p in _core.controller_params(controller, start)):
-            lines.append(f"{k} = {vals[k]!r}")
-    return "\n".join(lines) + "\n"
+    free = {p["name"] for p in _core.controller_params(controller, start) if p["free"]}
+    return _core.params_file(
+        controller,
+        [(k, vals[k]) for k in sorted(vals) if k in free],
+        step_of(None, controller, start),
+        desc,
+        prov,
+        "Re-derived from the paper's gains by experiments/rederive.py (human-likeness and robustness).",
+    )
 
 
 def main() -> None:

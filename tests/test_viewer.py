@@ -179,6 +179,10 @@ def test_the_browser_walks_the_native_walk_bitwise_and_the_controls_work(page) -
         assert not same(nat0, web0), same(nat0, web0)
         assert same(web, web0), "G_SOL = 0 left the gait unchanged"
         assert web0["distance"] < web["distance"], (web0, web)
+        # the exported params TOML is what `simulate --params` reads: the same walk again
+        exported = SHOTS / "exported.toml"
+        exported.write_text(page.evaluate("window.reflexgait.state.walker.params_toml()"))
+        assert not same(reflexgait.simulate(params=exported, duration=10.0, record=False).summary, web0)
 
         # back to the set (a fresh walker), pause at 3 s, push, walk on to 10 s: the native
         # walk with the same push in a scenario

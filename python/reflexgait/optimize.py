@@ -784,31 +784,27 @@ def params_toml(cfg: Config, result: Result, description: str | None = None) -> 
         else:
             values[k] = v
     s = result.best_summary
-    lines = [
-        "# Optimized with reflexgait optimize (CMA-ES); provenance below.",
-        "format = 1",
-        f'controller = "{cfg.controller}"',
-        f'description = "{description or _describe(s)}"',
-        "# the step the set was found at; --params brings it along (--dt overrides it)",
-        f"dt = {run_dt(cfg)!r}",
-        "",
-        "[provenance]",
-        f"model = {json.dumps(cfg.model or 'built-in gh2010')}",
-        f'config = "{Path(cfg.file).name}"',
-        f"seed = {cfg.seed}",
-        f"generations = {result.generations}",
-        f"evaluations = {result.evaluations}",
-        f"wall_time_s = {result.wall_time:.1f}",
-        f'start_params = "{cfg.params or "default"}"',
-        f"best_cost = {result.best_cost:.6g}",
-        f"eval_duration_s = {cfg.duration}",
-        f"eval_mean_speed = {s.get('mean_speed', float('nan')):.4f}",
-    ]
-    lines += ["", "[values]"]
-    lines += [f"{k} = {v!r}" for k, v in values.items()]
-    # initial-state values found together with the gains
-    lines += [f'"{k}" = {v!r}' for k, v in init.items()]
-    return "\n".join(lines) + "\n"
+    provenance = {
+        "model": cfg.model or "built-in gh2010",
+        "config": Path(cfg.file).name,
+        "seed": cfg.seed,
+        "generations": result.generations,
+        "evaluations": result.evaluations,
+        "wall_time_s": round(result.wall_time, 1),
+        "start_params": cfg.params or "default",
+        "best_cost": float(f"{result.best_cost:.6g}"),
+        "eval_duration_s": cfg.duration,
+        "eval_mean_speed": round(float(s.get("mean_speed", float("nan"))), 4),
+    }
+    # initial-state values found together with the gains come last
+    return _core.params_file(
+        cfg.controller,
+        list(values.items()) + list(init.items()),
+        run_dt(cfg),
+        description or _describe(s),
+        provenance,
+        "Optimized with reflexgait optimize (CMA-ES); provenance below.",
+    )
 
 
 def step_of(model: str | None, controller: str, params: str | None) -> float:

@@ -468,12 +468,56 @@ impl Controller {
 
     /// Parameter values as TOML text (a file `--params` accepts).
     pub fn params_toml(&self) -> String {
-        let mut s = format!("format = 1\ncontroller = \"{}\"\n\n[values]\n", self.spec.name);
-        for (p, v) in self.spec.params.iter().zip(&self.values) {
-            s += &format!("{} = {:?}\n", p.name, v);
-        }
-        s
+        let values: Vec<(String, f64)> = self.spec.params.iter().map(|p| p.name.clone()).zip(self.values.iter().copied()).collect();
+        params_file(&ParamsFile { controller: &self.spec.name, values: &values, ..Default::default() })
     }
+}
+
+/// What a parameter file holds; [`params_file`] writes it. The one writer of params files: the
+/// optimizer, experiments/rederive.py and the web viewer's export all go through it.
+#[derive(Default)]
+pub struct ParamsFile<'a> {
+    /// a comment line at the top (who wrote the file), without the `#`
+    pub header: Option<&'a str>,
+    /// the controller the values are for
+    pub controller: &'a str,
+    /// for people
+    pub description: Option<&'a str>,
+    /// the step the values were found at; `--params` brings it along
+    pub dt: Option<f64>,
+    /// where the values came from (any TOML values)
+    pub provenance: Option<&'a toml::Table>,
+    /// parameter (or `init.*`) name and value, in this order
+    pub values: &'a [(String, f64)],
+}
+
+/// A params TOML that `reflexgait simulate --params` reads back exactly (floats in Rust's
+/// shortest round-trip form).
+pub fn params_file(f: &ParamsFile) -> String {
+    let quote = |s: &str| toml::Value::String(s.to_string()).to_string();
+    let mut s = String::new();
+    if let Some(h) = f.header {
+        s += &format!("# {}\n", h);
+    }
+    s += &format!("format = 1\ncontroller = {}\n", quote(f.controller));
+    if let Some(d) = f.description {
+        s += &format!("description = {}\n", quote(d));
+    }
+    if let Some(dt) = f.dt {
+        s += &format!("# the step the set was found at; --params brings it along (--dt overrides it)\ndt = {:?}\n", dt);
+    }
+    if let Some(p) = f.provenance {
+        let mut t = toml::Table::new();
+        t.insert("provenance".into(), toml::Value::Table(p.clone()));
+        s += "\n";
+        s += &toml::to_string(&t).expect("a table of plain values serializes");
+    }
+    s += "\n[values]\n";
+    for (k, v) in f.values {
+        let key = if k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') { k.clone() } else { quote(k) };
+        s += &format!("{} = {:?}\n", key, v);
+    }
+    s
 }
 
 // ------------------------------------------------------------------ runtime

@@ -331,9 +331,9 @@ impl Model {
     /// The controller's parameter values and this model's step as a params TOML (a file
     /// `--params` accepts, which brings the step along).
     pub fn params_toml(&self) -> String {
-        let p = self.controller.params_toml();
-        let (head, values) = p.split_once("\n[values]\n").expect("params_toml has a [values] table");
-        format!("{}\n# the step these values were used at; --params brings it along (--dt overrides it)\ndt = {:?}\n\n[values]\n{}", head.trim_end(), self.sim.dt, values)
+        let c = &self.controller;
+        let values: Vec<(String, f64)> = c.spec.params.iter().map(|p| p.name.clone()).zip(c.values.iter().copied()).collect();
+        crate::controller::params_file(&crate::controller::ParamsFile { controller: &c.spec.name, dt: Some(self.sim.dt), values: &values, ..Default::default() })
     }
 
     /// A copy with another time step (the delays must still be whole numbers of steps).

@@ -310,6 +310,41 @@ fn trajectory_dict<'py>(py: Python<'py>, t: core::sim::Trajectory) -> PyResult<B
     Ok(d)
 }
 
+/// A params TOML (reflexgait_core::controller::params_file): the one writer of params files.
+/// `provenance` values are strings, numbers or booleans.
+#[pyfunction]
+#[pyo3(signature = (controller, values, dt=None, description=None, provenance=None, header=None))]
+fn params_file(
+    controller: &str,
+    values: Vec<(String, f64)>,
+    dt: Option<f64>,
+    description: Option<&str>,
+    provenance: Option<&Bound<'_, PyDict>>,
+    header: Option<&str>,
+) -> PyResult<String> {
+    let prov = match provenance {
+        None => None,
+        Some(d) => {
+            let mut t = toml::Table::new();
+            for (k, v) in d.iter() {
+                let k: String = k.extract()?;
+                let v = if let Ok(b) = v.extract::<bool>() {
+                    toml::Value::Boolean(b)
+                } else if let Ok(i) = v.extract::<i64>() {
+                    toml::Value::Integer(i)
+                } else if let Ok(x) = v.extract::<f64>() {
+                    toml::Value::Float(x)
+                } else {
+                    toml::Value::String(v.str()?.to_string())
+                };
+                t.insert(k, v);
+            }
+            Some(t)
+        }
+    };
+    Ok(core::controller::params_file(&core::controller::ParamsFile { header, controller, description, dt, provenance: prov.as_ref(), values: &values }))
+}
+
 /// The body's constants: of the model a resolved configuration embeds (`config`), or of the
 /// built-in model (None). Python takes them from here and keeps no copy.
 #[pyfunction]
@@ -616,6 +651,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rerun, m)?)?;
     m.add_function(wrap_pyfunction!(model_facts, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_stream, m)?)?;
+    m.add_function(wrap_pyfunction!(params_file, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(controller_params, m)?)?;
     m.add_function(wrap_pyfunction!(bench_batch, m)?)?;
