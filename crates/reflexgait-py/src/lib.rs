@@ -113,28 +113,22 @@ fn check_duration(duration: f64) -> PyResult<()> {
 }
 
 fn summary_dict<'py>(py: Python<'py>, s: &core::Summary) -> PyResult<Bound<'py, PyDict>> {
+    // the fields as `Summary` declares them, in its order (serde), so that they are listed once;
+    // NaN (energy not computed, no landings) becomes None, as JSON writes it null
     let d = PyDict::new(py);
-    d.set_item("walked", s.walked)?;
-    d.set_item("fall_reason", s.fall_reason.clone())?;
-    d.set_item("sim_time", s.sim_time)?;
-    d.set_item("distance", s.distance)?;
-    d.set_item("mean_speed", s.mean_speed)?;
-    d.set_item("steps", s.steps)?;
-    d.set_item("step_length", s.step_length)?;
-    d.set_item("cadence", s.cadence)?;
-    d.set_item("stance_fraction", s.stance_fraction)?;
-    d.set_item("stride_time", s.stride_time)?;
-    d.set_item("n_steps", s.n_steps)?;
-    let nan_none = |x: f64| if x.is_finite() { Some(x) } else { None };
-    d.set_item("metabolic_energy", nan_none(s.metabolic_energy))?;
-    d.set_item("cost_of_transport", nan_none(s.cost_of_transport))?;
-    d.set_item("limit_torque", s.limit_torque)?;
-    d.set_item("grf_excess", s.grf_excess)?;
-    d.set_item("trunk_excursion", s.trunk_excursion)?;
-    d.set_item("trunk_mean", s.trunk_mean)?;
-    d.set_item("short_phases", s.short_phases)?;
-    d.set_item("heel_strike_fraction", nan_none(s.heel_strike_fraction))?;
-    d.set_item("ball_off_fraction", nan_none(s.ball_off_fraction))?;
+    let serde_json::Value::Object(fields) = serde_json::to_value(s).expect("a summary serializes") else {
+        unreachable!("a summary is a struct")
+    };
+    for (k, v) in fields {
+        match v {
+            serde_json::Value::Null => d.set_item(k, py.None())?,
+            serde_json::Value::Bool(b) => d.set_item(k, b)?,
+            serde_json::Value::String(t) => d.set_item(k, t)?,
+            serde_json::Value::Number(n) if n.is_u64() => d.set_item(k, n.as_u64())?,
+            serde_json::Value::Number(n) => d.set_item(k, n.as_f64())?,
+            other => unreachable!("summary field {} is {:?}", k, other),
+        }
+    }
     Ok(d)
 }
 
