@@ -30,6 +30,25 @@ REPORT_FILE = "report.html"
 PLOTS_DIR = "plots"
 
 
+class _Lines:
+    """Off a terminal, tqdm's in-place updates (each starts with a carriage return) become lines
+    of their own, as a log file wants them."""
+
+    def __init__(self, stream: IO[str]) -> None:
+        self.stream = stream
+        self._last = ""
+
+    def write(self, text: str) -> None:
+        text = text.replace("\r", "").rstrip("\n")
+        # tqdm draws its last state again when it closes
+        if text.strip() and text != self._last:
+            self.stream.write(text + "\n")
+            self._last = text
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
 class Progress:
     """Progress of a long command (report, animate) on stderr, drawn by tqdm: a bar rewritten in
     place on a terminal; elsewhere (a log file, a pipe) an update at every 10 %. Disabled, it
@@ -49,7 +68,7 @@ class Progress:
         return tqdm(
             total=100,
             desc=self.label,
-            file=self.stream,
+            file=self.stream if tty else _Lines(self.stream),
             bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}" if tty else "{desc}: {percentage:3.0f}% ({elapsed})",
             mininterval=0.1 if tty else 0.0,
             miniters=1 if tty else 10,
