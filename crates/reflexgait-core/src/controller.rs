@@ -598,20 +598,15 @@ pub struct LegGait {
     pub has_takeoff: bool,
 }
 
-/// Controller memory: delay lines and gait state. Preallocated; `step` allocates nothing.
+/// A controller compiled for one step: its delay lines and, per gait state, the terms of every
+/// rule with the gains folded in. Immutable; the `Model` holds it (`Model::compiled`) and every
+/// walk's [`ControllerData`] shares it.
 #[derive(Clone, Debug)]
-pub struct ControllerData {
+pub struct Compiled {
     lines: Vec<Line>,
-    // the last `depth` sensor vectors, one row each: a push copies one row, and a delayed read is
-    // one load from the row `steps` behind the newest, so no line keeps a buffer of its own
-    ring: Vec<[f64; sensor::N]>,
+    // rows of sensor memory a walk needs: the longest delay, plus one
     depth: usize,
-    head: usize,
     delays: Vec<usize>,
-    // this step's ring row of the sensors `delays[k]` pushes old
-    delay_row: Vec<usize>,
-    /// pushes so far
-    pub n_pushed: u64,
     // [side][stance as usize][trailing as usize][muscle] -> range into `terms`: each range holds
     // only the terms active in that state, in the rule's order, so a step tests no gate
     ranges: [[[[TermRange; 7]; 2]; 2]; 2],
@@ -620,13 +615,36 @@ pub struct ControllerData {
     takeoff_line: usize,
     s_min: f64,
     s_max: f64,
+}
+
+/// Controller memory of one walk: the sensor rows behind the delay lines, and the gait state.
+/// Preallocated; `step` allocates nothing.
+#[derive(Clone, Debug)]
+pub struct ControllerData {
+    // the compiled controller of the Model this walk runs on
+    p: Arc<Compiled>,
+    // the last `depth` sensor vectors, one row each: a push copies one row, and a delayed read is
+    // one load from the row `steps` behind the newest, so no line keeps a buffer of its own
+    ring: Vec<[f64; sensor::N]>,
+    head: usize,
+    // this step's ring row of the sensors `delays[k]` pushes old
+    delay_row: Vec<usize>,
+    /// pushes so far
+    pub n_pushed: u64,
     /// gait state per leg
     pub gait: [LegGait; 2],
 }
 
 impl ControllerData {
+    /// Memory for a walk on `p`.
+    pub fn new(p: &Arc<Compiled>) -> ControllerData {
+        ControllerData { p: p.clone(), ring: vec![[0.0; sensor::N]; p.depth], head: 0, delay_row: vec![0; p.delays.len()], n_pushed: 0, gait: [LegGait::default(); 2] }
+    }
+}
+
+impl Compiled {
     /// Compile `c` for time step `dt`.
-    pub fn new(c: &Controller, dt: f64) -> ControllerData {
+    pub fn new(c: &Controller, dt: f64) -> Compiled {
         let extra = c.extra_delay;
         let steps = |d: f64| ((d + extra) / dt).round() as usize;
         let mut lines: Vec<Line> = Vec::new();
@@ -708,33 +726,18 @@ impl ControllerData {
             l.delay = delays.iter().position(|&d| d == l.steps).unwrap();
             l.always = i == stance_line[0] || i == stance_line[1];
         }
-        let n_delays = delays.len();
-        ControllerData {
-            lines,
-            ring: vec![[0.0; sensor::N]; depth],
-            depth,
-            head: 0,
-            delays,
-            delay_row: vec![0; n_delays],
-            n_pushed: 0,
-            ranges,
-            terms,
-            stance_line,
-            takeoff_line,
-            s_min: sp.s_min,
-            s_max: sp.s_max,
-            gait: [LegGait::default(); 2],
-        }
+        Compiled { lines, depth, delays, ranges, terms, stance_line, takeoff_line, s_min: sp.s_min, s_max: sp.s_max }
     }
+}
 
-    /// New gains for a running controller: the terms are compiled again from `c`, while the delay
-    /// lines, their memory and the gait state go on (a live slider in the viewer). `c` must have
-    /// the spec, step and extra delay this memory was built for, which fix the lines.
-    pub fn retune(&mut self, c: &Controller, dt: f64) {
-        let fresh = ControllerData::new(c, dt);
-        assert!(fresh.lines.len() == self.lines.len() && fresh.depth == self.depth, "retune needs the same controller spec, step and delays");
-        self.ranges = fresh.ranges;
-        self.terms = fresh.terms;
+impl ControllerData {
+    /// New gains for a running walk: from the next step it runs on `p` (the Model's controller
+    /// compiled again after a parameter changed: a live slider in the viewer), while the delay
+    /// lines, their memory and the gait state go on. `p` must have the spec, step and extra delay
+    /// this memory was built for, which fix the lines.
+    pub fn retune(&mut self, p: &Arc<Compiled>) {
+        assert!(p.lines.len() == self.p.lines.len() && p.depth == self.p.depth, "retune needs the same controller spec, step and delays");
+        self.p = p.clone();
     }
 
     /// Start: fill the stance-flag lines with the initial contact state (the flag has a defined
@@ -745,7 +748,7 @@ impl ControllerData {
             *row = *sensors;
         }
         self.n_pushed = 0;
-        self.head = self.depth - 1;
+        self.head = self.p.depth - 1;
         for side in 0..2 {
             let v = sensors[side * sensor::PER_LEG + sensor::CONTACT];
             self.gait[side] = LegGait { stance: v > 0.5, ..LegGait::default() };
@@ -754,11 +757,11 @@ impl ControllerData {
 
     #[inline]
     fn read(&self, line: usize) -> Option<f64> {
-        let l = &self.lines[line];
-        if (self.n_pushed as usize) <= l.steps && line != self.stance_line[0] && line != self.stance_line[1] {
+        let l = &self.p.lines[line];
+        if (self.n_pushed as usize) <= l.steps && line != self.p.stance_line[0] && line != self.p.stance_line[1] {
             return None;
         }
-        let row = if self.head >= l.steps { self.head - l.steps } else { self.head + self.depth - l.steps };
+        let row = if self.head >= l.steps { self.head - l.steps } else { self.head + self.p.depth - l.steps };
         Some(self.ring[row][l.sensor])
     }
 
@@ -770,7 +773,7 @@ impl ControllerData {
 
     /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago.
     pub fn delayed(&self, sensor: usize, delay_steps: usize) -> Option<f64> {
-        self.lines.iter().position(|l| l.sensor == sensor && l.steps == delay_steps).and_then(|i| self.read(i))
+        self.p.lines.iter().position(|l| l.sensor == sensor && l.steps == delay_steps).and_then(|i| self.read(i))
     }
 
     /// Push this step's sensors, update the gait state, and write the stimulations [side][muscle].
@@ -783,7 +786,7 @@ impl ControllerData {
     /// step copies no sensor vector). [`ControllerData::evaluate`] must follow.
     #[inline]
     pub fn push_row(&mut self) -> &mut [f64; sensor::N] {
-        self.head = if self.head + 1 == self.depth { 0 } else { self.head + 1 };
+        self.head = if self.head + 1 == self.p.depth { 0 } else { self.head + 1 };
         self.n_pushed += 1;
         &mut self.ring[self.head]
     }
@@ -791,16 +794,16 @@ impl ControllerData {
     /// Finish a step begun by [`ControllerData::push_row`]: gait state and stimulations.
     pub fn evaluate(&mut self, stim: &mut [[f64; 7]; 2]) {
         let n = self.n_pushed as usize;
-        for (row, &d) in self.delay_row.iter_mut().zip(&self.delays) {
-            *row = if self.head >= d { self.head - d } else { self.head + self.depth - d };
+        for (row, &d) in self.delay_row.iter_mut().zip(&self.p.delays) {
+            *row = if self.head >= d { self.head - d } else { self.head + self.p.depth - d };
         }
         // once the ring is full (after the longest delay) every line has a value
-        let warm = n >= self.depth;
+        let warm = n >= self.p.depth;
 
         // phase logic (C.4)
-        let theta_to = self.read(self.takeoff_line);
+        let theta_to = self.read(self.p.takeoff_line);
         for side in 0..2 {
-            let on = self.read(self.stance_line[side]).unwrap_or(0.0) > 0.5;
+            let on = self.read(self.p.stance_line[side]).unwrap_or(0.0) > 0.5;
             let g = &mut self.gait[side];
             if on && !g.stance {
                 g.stance_steps = 0;
@@ -834,12 +837,12 @@ impl ControllerData {
         for side in 0..2 {
             let g = self.gait[side];
             for m in 0..7 {
-                let r = &self.ranges[side][g.stance as usize][g.trailing as usize][m];
+                let r = &self.p.ranges[side][g.stance as usize][g.trailing as usize][m];
                 let mut u = r.u0;
-                for t in &self.terms[r.start as usize..r.end as usize] {
+                for t in &self.p.terms[r.start as usize..r.end as usize] {
                     u += t.scale * self.eval::<WARM>(&t.kind, &g);
                 }
-                stim[side][m] = u.clamp(self.s_min, self.s_max);
+                stim[side][m] = u.clamp(self.p.s_min, self.p.s_max);
             }
         }
     }
@@ -848,7 +851,7 @@ impl ControllerData {
     fn eval<const WARM: bool>(&self, k: &RTerm, g: &LegGait) -> f64 {
         // a term reads its lines straight from the ring: only the lines this state's terms use
         let get = |i: usize| -> Option<f64> {
-            let l = &self.lines[i];
+            let l = &self.p.lines[i];
             if !WARM && self.n_pushed as usize <= l.steps && !l.always {
                 None
             } else {

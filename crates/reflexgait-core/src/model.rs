@@ -250,6 +250,10 @@ pub struct Model {
     pub sim: SimParams,
     /// reflex controller, parameters applied
     pub controller: Controller,
+    /// the controller compiled for `sim.dt`, shared by every walk on this model; kept in step
+    /// with `controller` by the setters here (call [`Model::recompile`] after changing
+    /// `controller` or `sim.dt` directly)
+    pub compiled: std::sync::Arc<crate::controller::Compiled>,
     /// metabolic energy model
     pub energy: crate::energy::EnergyParams,
 }
@@ -280,7 +284,8 @@ impl Model {
         let init = load_init(src)?;
         let sim = load_sim(src)?;
         let energy = crate::energy::EnergyParams::load(src)?;
-        let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, energy };
+        let compiled = std::sync::Arc::new(crate::controller::Compiled::new(&controller, sim.dt));
+        let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, compiled, energy };
         let dt = m.sim.dt;
         m.controller.check_dt(dt).map_err(|mut e| {
             let file = match src {
@@ -325,7 +330,14 @@ impl Model {
                 _ => Err(bad("unknown initial-state value (init.forward_speed or init.<left|right>.<ankle|knee|hip>_deg)".into())),
             };
         }
-        self.controller.set(file, name, value)
+        self.controller.set(file, name, value)?;
+        self.recompile();
+        Ok(())
+    }
+
+    /// Compile the controller again for the current values, extra delay and step.
+    pub fn recompile(&mut self) {
+        self.compiled = std::sync::Arc::new(crate::controller::Compiled::new(&self.controller, self.sim.dt));
     }
 
     /// The controller's parameter values and this model's step as a params TOML (a file
@@ -346,6 +358,7 @@ impl Model {
         m.controller.check_dt(dt).map_err(|e| {
             ConfigError::new("<dt>", "dt", format!("{} s must divide every delay: {} ({}: {})", dt, e.msg, e.file, e.key))
         })?;
+        m.recompile();
         Ok(m)
     }
 }

@@ -137,6 +137,7 @@ impl Scenario {
                 e.key = format!("neural_delay.extra: {}", e.key);
                 e
             })?;
+            m.recompile();
         }
         Ok(m)
     }

@@ -187,7 +187,7 @@ impl Data {
             contact: [[ContactPoint { sliding: true, x0: 0.0, force: [0.0; 2] }; 2]; 2],
             tau_limit: [[0.0; 3]; 2],
             tau_muscle: [[0.0; 3]; 2],
-            ctrl: ControllerData::new(&m.controller, m.sim.dt),
+            ctrl: ControllerData::new(&m.compiled),
             foot_on: [false; 2],
             status: Status::Running,
             events: Vec::with_capacity(256),

@@ -33,7 +33,7 @@ fn model(ctrl: &str) -> Model {
 
 fn ctrl(m: &Model) -> ControllerData {
     assert_eq!(m.sim.dt, 0.0005, "delays in steps assume dt = 0.5 ms");
-    ControllerData::new(&m.controller, m.sim.dt)
+    ControllerData::new(&m.compiled)
 }
 
 type S = [f64; sensor::N];

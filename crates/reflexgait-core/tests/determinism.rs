@@ -172,7 +172,7 @@ fn retune_is_a_rebuild_with_the_new_gains() {
         }
     };
     let (mut d, mut mt) = (Data::new(&m1), Metrics::default());
-    d.ctrl.retune(&m2.controller, m2.sim.dt);
+    d.ctrl.retune(&m2.compiled);
     walk(&m2, &mut d, &mut mt, 3.0);
     let native = rollout(&m2, &opts(3.0, false));
     assert_same(&summarize(&m2, &d, 3.0, &mt, false), &native.summary, "retuned at t = 0");
@@ -182,7 +182,7 @@ fn retune_is_a_rebuild_with_the_new_gains() {
     walk(&m1, &mut d, &mut mt, 1.0);
     let before = rollout(&m1, &opts(1.0, false));
     assert_eq!(bits(&d.q), bits(&before.data.q), "the walk up to the change is the old one");
-    d.ctrl.retune(&m2.controller, m2.sim.dt);
+    d.ctrl.retune(&m2.compiled);
     walk(&m2, &mut d, &mut mt, 3.0);
     let old = rollout(&m1, &opts(3.0, false));
     assert_ne!(bits(&d.q), bits(&old.data.q), "the new gain acts");

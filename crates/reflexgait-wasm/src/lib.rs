@@ -155,7 +155,7 @@ impl Walker {
     pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), JsError> {
         self.base.set_value("<slider>", name, value).map_err(js_err)?;
         self.model.set_value("<slider>", name, value).map_err(js_err)?;
-        self.data.ctrl.retune(&self.model.controller, self.model.sim.dt);
+        self.data.ctrl.retune(&self.model.compiled);
         Ok(())
     }
 
