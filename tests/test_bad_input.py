@@ -7,6 +7,7 @@ the API and every kind of input file with hypothesis.
 from __future__ import annotations
 
 import math
+import re
 import pickle
 import shutil
 import subprocess
@@ -224,12 +225,32 @@ FILES = {
     "simulation": ROOT / "models" / "gh2010" / "simulation.toml",
     "initial_state": ROOT / "models" / "gh2010" / "initial_state.toml",
     "experiment": ROOT / "experiments" / "opt_gh2010_1p3.toml",
+    "energy": ROOT / "models" / "gh2010" / "energy.toml",
+    # a run's resolved configuration, which `rerun` reads (written at collection, below)
+    "resolved": Path("config.resolved.toml"),
 }
 FUZZ = settings(max_examples=70, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 
+def _base_text(kind: str) -> str:
+    if kind == "resolved":
+        return simulate(duration=0.02, record=False, scenario=ROOT / "scenarios" / "combined.toml").config
+    return FILES[kind].read_text()
+
+
 def _run_file(kind: str, text: str, tmp: Path) -> None:
     """Load (and for a model or parameter file, briefly run) one mutated file."""
+    if kind == "resolved":
+        # the walk stays short whatever the mutation (the duration's bounds are tested elsewhere)
+        text = re.sub(r"(?m)^duration = .*$", "duration = 0.02", text)
+        p = tmp / "config.resolved.toml"
+        p.write_text(text)
+        try:
+            r = reflexgait.rerun(p, record=False)
+            assert isinstance(r.summary["walked"], bool)
+        except (ConfigError, FileNotFoundError) as e:
+            assert len(str(e)) < MAX_LINE and "\n" not in str(e), str(e)[:200]
+        return
     if kind == "experiment":
         p = tmp / "exp.toml"
         p.write_text(text)
@@ -264,7 +285,7 @@ def _run_file(kind: str, text: str, tmp: Path) -> None:
 @pytest.mark.parametrize("kind", sorted(FILES))
 def test_fuzz_mutated_files_never_panic(kind: str, tmp_path_factory: pytest.TempPathFactory) -> None:
     tmp = tmp_path_factory.mktemp(kind)
-    base = FILES[kind].read_text()
+    base = _base_text(kind)
 
     @FUZZ
     @given(line_no=st.integers(min_value=0, max_value=10_000), value=VALUES, mode=st.integers(0, 2))
