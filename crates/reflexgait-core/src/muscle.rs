@@ -166,3 +166,63 @@ pub fn equilibrium_fiber_length(act: f64, l_mtu: f64, m: &MuscleParams, sh: &Mus
 pub fn activation_step(act: f64, stim: f64, decay: f64) -> f64 {
     stim + (act - stim) * decay
 }
+
+// ------------------------------------------------------------------ stages of a step
+
+/// The muscle stage (B.3-B.4): from the muscle states and the joint angles, each muscle's MTU
+/// length, force, normalized force and fiber velocity, and the joint torques they make
+/// [side][ankle, knee, hip].
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn forces(
+    m: &crate::model::Model,
+    k: &crate::mechanics::Kinematics,
+    act: &[[f64; 7]; 2],
+    l_ce: &[[f64; 7]; 2],
+    l_mtu_out: &mut [[f64; 7]; 2],
+    force: &mut [[f64; 7]; 2],
+    f_norm: &mut [[f64; 7]; 2],
+    v_ce: &mut [[f64; 7]; 2],
+    tau_muscle: &mut [[f64; 3]; 2],
+) {
+    let sh = &m.muscle_shared;
+    for side in 0..2 {
+        let phi = k.phi[side];
+        let sc = k.phi_sc[side];
+        let mut tau = [0.0; 3];
+        let mut arms = [0.0; 2];
+        for mi in 0..7 {
+            let mp = &m.muscles[mi];
+            let l_mtu = mtu_length_arms(mp, &phi, &sc, &mut arms);
+            let ev = contraction(act[side][mi], l_ce[side][mi], l_mtu, mp, sh);
+            l_mtu_out[side][mi] = l_mtu;
+            force[side][mi] = ev.force;
+            f_norm[side][mi] = ev.f_norm;
+            v_ce[side][mi] = ev.v_ce;
+            for (jp, r) in mp.joints.iter().zip(arms) {
+                tau[jp.joint] -= jp.s * r * ev.force;
+            }
+        }
+        tau_muscle[side] = tau;
+    }
+}
+
+/// The muscle states advance over the step: activation exactly for the held stimulation, fiber
+/// length by `fiber_substeps` explicit sub-steps (the least damped first-order state), each
+/// re-evaluating the fiber velocity at the step's MTU length.
+#[inline]
+pub(crate) fn advance_states(m: &crate::model::Model, stim: &[[f64; 7]; 2], decay: f64, l_mtu: &[[f64; 7]; 2], v_ce: &[[f64; 7]; 2], act: &mut [[f64; 7]; 2], l_ce: &mut [[f64; 7]; 2]) {
+    let h_ce = m.sim.dt / m.sim.fiber_substeps as f64;
+    for side in 0..2 {
+        for mi in 0..7 {
+            act[side][mi] = activation_step(act[side][mi], stim[side][mi], decay);
+            let mp = &m.muscles[mi];
+            let mut l = l_ce[side][mi] + h_ce * v_ce[side][mi];
+            for _ in 1..m.sim.fiber_substeps {
+                l = l.max(1e-3 * mp.l_opt);
+                l += h_ce * contraction(act[side][mi], l, l_mtu[side][mi], mp, &m.muscle_shared).v_ce;
+            }
+            l_ce[side][mi] = l.max(1e-3 * m.muscles[mi].l_opt);
+        }
+    }
+}

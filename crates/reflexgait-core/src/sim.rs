@@ -12,8 +12,11 @@
 //! Every memory (delays, activations, fiber lengths, gait state, latches) advances exactly once
 //! per accepted step, never per force evaluation (reference E.3).
 
+use crate::contact::{self, PointStep};
+pub use crate::contact::ContactPoint;
 use crate::controller::{sensor, ControllerData};
-use crate::mechanics::{self, joint_map, Chain, Kinematics, LEG_DOF, NQ};
+use crate::mechanics::{self, Kinematics, LEG_DOF, NQ};
+use crate::{integrate, limits, sensors};
 use crate::model::{Model, MUSCLE_NAMES, SIDES};
 use crate::muscle;
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -46,40 +49,6 @@ impl Status {
     }
 }
 
-/// Stick-slip latch of one contact point.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct ContactPoint {
-    /// true while sliding (also out of contact)
-    pub sliding: bool,
-    /// anchor x of stiction [m]
-    pub x0: f64,
-    /// applied force [N]
-    pub force: [f64; 2],
-}
-
-#[derive(Clone, Copy, Debug, Default)]
-struct PointStep {
-    pos: [f64; 2],
-    vel: [f64; 2],
-    f0: [f64; 2],
-    damp: [f64; 2],
-    // sliding: F_x = -slide * mu_sl * F_y, with F_y the implicit normal force of this step
-    slide: f64,
-    // penetrating (the law applies) and in this pass's active set
-    pen: bool,
-    on: bool,
-}
-
-#[derive(Clone, Copy, Debug, Default)]
-struct LimitStep {
-    // beyond the limit (the law applies)
-    beyond: bool,
-    // in this pass's active set
-    active: bool,
-    tau0: f64,
-    damp: f64,
-}
-
 /// A gait event: touchdown or lift-off of one leg.
 #[derive(Clone, Copy, Debug)]
 pub struct Event {
@@ -102,8 +71,6 @@ struct EventLeg {
     pending: Option<(f64, f64, f64)>,
 }
 
-/// Most solves of one step's active set; a set still changing then keeps its last solution.
-const MAX_ACTIVE_SET_PASSES: usize = 8;
 
 /// Minimum time a contact change must persist to count as a gait event [s]: filters flicker of a
 /// grazing foot without shifting the event time (the event is dated at the start of the change).
@@ -303,342 +270,75 @@ impl Data {
 /// Advance one accepted step of `m.sim.dt`. Sets `d.status` on a fall or divergence.
 pub fn step(m: &Model, d: &mut Data) {
     let dt = m.sim.dt;
-    let inv_bw = 1.0 / m.body_weight();
     mechanics::kinematics(m, &d.q, &d.v, &mut d.kin);
     let k = &d.kin;
-
-    // --- ground contact (A.4): springs explicit, dampers implicit
-    let c = &m.contact;
-    // one division per law and step rather than one per point
-    let (inv_vy, inv_vx) = (1.0 / c.max_relax_speed_y, 1.0 / c.max_relax_speed_x);
+    // generalized forces of the explicit parts, added stage by stage
     let mut qf = [0.0; NQ];
-    let mut leg_fy = [0.0; 2];
-    // per point: position, velocity, explicit force, damping (cx, cy); cy = 0 means inactive
+
+    // ground contact (A.4) and soft joint limits (A.3): springs explicit, dampers implicit
     let mut pts = [[PointStep::default(); 2]; 2];
-    for side in 0..2 {
-        for p in 0..2 {
-            let ch: &Chain = &k.contact[side][p];
-            let ps = &mut pts[side][p];
-            ps.pos = ch.pos(k.hip);
-            ps.vel = ch.vel(&d.v);
-            let (h, slope) = m.terrain.height_slope(ps.pos[0]);
-            let delta = h - ps.pos[1];
-            let cp = &mut d.contact[side][p];
-            if delta <= 0.0 {
-                continue;
-            }
-            // every penetrating point enters the implicit solve; whether it pushes is decided
-            // there, at v_{n+1} (the active-set pass below). Deciding from the explicit force at
-            // v_n dropped a point that the implicit damper would have held, so the ball of a
-            // loaded foot alternated between full and zero force on successive steps.
-            let cy = c.stiffness_y * delta * inv_vy;
-            let (fx0, cx) = if cp.sliding {
-                // sliding friction is mu_sl times the normal force of the same step, solved with
-                // it (below). Taken from the last step's normal force instead, it alternated with
-                // it: a loaded sliding ball got full and zero force on successive steps.
-                // sgn(0) = 0: a point at rest feels no sliding friction
-                ps.slide = if ps.vel[0] > 0.0 { 1.0 } else if ps.vel[0] < 0.0 { -1.0 } else { 0.0 };
-                (0.0, 0.0)
-            } else {
-                let dx = ps.pos[0] - cp.x0;
-                (-c.stiffness_x * dx, c.stiffness_x * dx.abs() * inv_vx)
-            };
-            // explicit part k δ + c_y h' ẋ; the -c_y ẏ part is implicit
-            ps.f0 = [fx0, c.stiffness_y * delta + cy * slope * ps.vel[0]];
-            ps.damp = [cx, cy];
-            ps.pen = true;
-            ps.on = true;
-        }
-        // leg load and contact as sensed: the forces applied over the last step (the explicit
-        // estimate at v_n would overstate impacts many times over)
-        leg_fy[side] = d.contact[side][0].force[1] + d.contact[side][1].force[1];
-    }
+    let leg_fy = contact::prepare(m, k, &d.v, &d.contact, &mut pts);
+    let mut lims = limits::prepare(m, k);
 
-    // --- soft joint limits (A.3): τ = -k Δφ - (k |Δφ| / ω_max) φ̇ while the bracket is positive
-    let lim = &m.limits;
-    let inv_w = 1.0 / lim.max_relax_speed;
-    let mut lims = [[LimitStep::default(); 3]; 2];
-    for side in 0..2 {
-        for j in 0..3 {
-            let phi = k.phi[side][j];
-            let dphi = match lim.bounds[j] {
-                (_, Some(h)) if phi > h => phi - h,
-                (Some(l), _) if phi < l => phi - l,
-                _ => continue,
-            };
-            // whether the limit pushes is decided at v_{n+1} by the active-set pass, as for contact
-            lims[side][j] = LimitStep { beyond: true, active: true, tau0: -lim.stiffness * dphi, damp: lim.stiffness * dphi.abs() * inv_w };
-        }
-    }
-
-    // --- muscles (B.3-B.4)
-    let sh = &m.muscle_shared;
-    for side in 0..2 {
-        let phi = k.phi[side];
-        let sc = k.phi_sc[side];
-        let mut tau = [0.0; 3];
-        let mut arms = [0.0; 2];
-        for mi in 0..7 {
-            let mp = &m.muscles[mi];
-            let l_mtu = muscle::mtu_length_arms(mp, &phi, &sc, &mut arms);
-            let ev = muscle::contraction(d.act[side][mi], d.l_ce[side][mi], l_mtu, mp, sh);
-            d.l_mtu[side][mi] = l_mtu;
-            d.force[side][mi] = ev.force;
-            d.f_norm[side][mi] = ev.f_norm;
-            d.v_ce[side][mi] = ev.v_ce;
-            for (jp, r) in mp.joints.iter().zip(arms) {
-                tau[jp.joint] -= jp.s * r * ev.force;
-            }
-        }
-        d.tau_muscle[side] = tau;
-    }
+    // muscles (B.3-B.4)
+    muscle::forces(m, k, &d.act, &d.l_ce, &mut d.l_mtu, &mut d.force, &mut d.f_norm, &mut d.v_ce, &mut d.tau_muscle);
     mechanics::apply_joint_torques(&d.tau_muscle, &mut qf);
 
-    // --- sensors, gait state, reflexes (C)
-    let sn = d.ctrl.push_row();
-    for side in 0..2 {
-        let o = side * sensor::PER_LEG;
-        for mi in 0..7 {
-            sn[o + sensor::force(mi)] = d.f_norm[side][mi];
-            sn[o + sensor::length(mi)] = d.l_ce[side][mi] * m.muscles[mi].inv_l_opt;
-        }
-        sn[o + sensor::KNEE_ANGLE] = k.phi[side][1];
-        sn[o + sensor::KNEE_VEL] = k.phi_dot[side][1];
-        sn[o + sensor::LOAD] = leg_fy[side] * inv_bw;
-        // foot contact with hysteresis: touchdown needs more load than lift-off leaves, so a
-        // grazing foot does not toggle the gait state (its flag would reset the stance timer and
-        // swap the trailing leg)
-        let load = leg_fy[side] * inv_bw;
-        let g = &m.controller.spec.gait;
-        d.foot_on[side] = if d.foot_on[side] { load > g.stance_off } else { load > g.stance_on };
-        sn[o + sensor::CONTACT] = if d.foot_on[side] { 1.0 } else { 0.0 };
-    }
-    sn[sensor::THETA] = theta_trunk(&d.q);
-    sn[sensor::THETA_DOT] = -d.v[mechanics::HAT_DOF];
-    if let Some((std, rng)) = d.noise.as_mut() {
-        use rand_distr::Distribution;
-        let n = rand_distr::Normal::new(0.0, *std).expect("finite std");
-        for x in sn.iter_mut() {
-            *x += n.sample(rng);
-        }
-    }
+    // sensors, gait state, reflexes (C)
+    sensors::sense(m, k, &d.q, &d.v, &d.f_norm, &d.l_ce, &leg_fy, &mut d.foot_on, &mut d.noise, &mut d.ctrl);
     d.ctrl.evaluate(&mut d.stim);
 
-    // --- gait events (debounced actual contact)
-    let x_ankle = [k.ankle[0].pos(k.hip)[0], k.ankle[1].pos(k.hip)[0]];
-    for side in 0..2 {
-        let raw = leg_fy[side] > 0.0;
-        let e = &mut d.ev[side];
-        if raw == e.state {
-            e.pending = None;
-        } else {
-            let (t0, xa, xo) = *e.pending.get_or_insert((d.time, x_ankle[side], x_ankle[1 - side]));
-            if d.time - t0 >= EVENT_DEBOUNCE - 1e-12 {
-                e.state = raw;
-                e.pending = None;
-                // room is reserved up front (`reserve_events`); growing past it is rare and allowed
-                d.events.push(Event { t: t0, side, touchdown: raw, x_ankle: xa, x_ankle_other: xo });
-            }
-        }
-    }
+    gait_events(k, &leg_fy, d.time, &mut d.ev, &mut d.events);
 
-    // --- external force on the HAT
+    // external force on the HAT
     if d.f_ext_hat != [0.0, 0.0] {
         k.com[0].apply(d.f_ext_hat, &mut qf);
     }
 
-    // --- rigid-body step: (M + dt D) v+ = M v + dt Q, solved for the increment,
-    // (M + dt D) (v+ - v) = dt (Q - D v), which needs no product M v
-    mechanics::mass_matrix(m, k, &mut d.mm);
-    mechanics::bias_and_gravity(m, k, &d.v, &mut qf);
-    let mut rhs0 = [0.0; NQ];
-    for i in 0..NQ {
-        rhs0[i] = dt * qf[i];
-    }
-    // Active set of the unilateral elements (contact points, joint limits): each law clamps its
-    // force at zero, so an element belongs to the set when its implicit force at v_{n+1} pushes.
-    // Each pass drops the one element that pulls hardest relative to its spring (F / (k delta)
-    // = 1 - rate / v_max, unitless) and adds back every excluded element that would push at the
-    // new solution. Dropping all pulling elements at once dropped a loaded ball together with a
-    // rising heel, and the ball then sank unresisted for a step.
-    let mut v_new = [0.0; NQ];
-    let mut solved = false;
-    let mut have = false;
-    for pass in 0..MAX_ACTIVE_SET_PASSES {
-        // the dampers are added to M in place; the rare repeat rebuilds M rather than every
-        // step keeping a copy
-        if pass > 0 {
-            mechanics::mass_matrix(m, k, &mut d.mm);
-        }
-        let a = &mut d.mm;
-        let mut rhs = rhs0;
-        // sliding points couple F_x to F_y: A + U V^T with one column pair per sliding point
-        let mut n_slide = 0;
-        let mut su = [[0.0; NQ]; 4];
-        let mut sv = [[0.0; NQ]; 4];
-        for side in 0..2 {
-            for p in 0..2 {
-                let ps = &pts[side][p];
-                if !ps.on {
-                    continue;
-                }
-                let ch = &k.contact[side][p];
-                // the point's force at v: the explicit part and the damper at the step's start
-                let fy_v = ps.f0[1] - ps.damp[1] * ps.vel[1];
-                let fx_v = if ps.slide != 0.0 { -ps.slide * c.mu_slide * fy_v } else { ps.f0[0] - ps.damp[0] * ps.vel[0] };
-                ch.apply([dt * fx_v, dt * fy_v], &mut rhs);
-                ch.add_damping(dt * ps.damp[0], dt * ps.damp[1], a);
-                if ps.slide != 0.0 {
-                    // d(J_x^T F_x)/dv = -slide mu c_y J_x^T J_y
-                    let jx = ch.jac_row(0);
-                    let g = -dt * ps.slide * c.mu_slide * ps.damp[1];
-                    for i in 0..NQ {
-                        su[n_slide][i] = g * jx[i];
-                    }
-                    sv[n_slide] = ch.jac_row(1);
-                    n_slide += 1;
-                }
-            }
-            for j in 0..3 {
-                let l = &lims[side][j];
-                if !l.active {
-                    continue;
-                }
-                let map = joint_map(LEG_DOF[side], j);
-                let tau_v = l.tau0 - l.damp * (map[0].1 * d.v[map[0].0] + map[1].1 * d.v[map[1].0]);
-                for (da, sa) in map {
-                    rhs[da] += dt * sa * tau_v;
-                    for (db, sb) in map {
-                        a[da][db] += dt * l.damp * sa * sb;
-                    }
-                }
-            }
-        }
-        if !mechanics::solve_arrow(a, &mut rhs) || (n_slide > 0 && !woodbury(a, &mut su, &sv, n_slide, &mut rhs)) || rhs.iter().any(|x| !x.is_finite()) {
-            break;
-        }
-        for i in 0..NQ {
-            v_new[i] = d.v[i] + rhs[i];
-        }
-        solved = true;
-        have = true;
-        let mut changed = false;
-        // (side, index, is_point) of the hardest-pulling active element and its relative force
-        let mut worst: Option<(usize, usize, bool)> = None;
-        let mut worst_rel = 0.0;
-        for side in 0..2 {
-            for p in 0..2 {
-                let ps = &mut pts[side][p];
-                if !ps.pen {
-                    continue;
-                }
-                let vn = k.contact[side][p].vel(&v_new);
-                // F_y / (k delta) = 1 - (ydot - slope xdot) / v_max
-                let rel = (ps.f0[1] - ps.damp[1] * vn[1]) / (ps.damp[1] * c.max_relax_speed_y);
-                changed |= review(&mut ps.on, rel, (side, p, true), &mut worst, &mut worst_rel);
-            }
-            for j in 0..3 {
-                let l = &mut lims[side][j];
-                if !l.beyond {
-                    continue;
-                }
-                let map = joint_map(LEG_DOF[side], j);
-                let rate = map[0].1 * v_new[map[0].0] + map[1].1 * v_new[map[1].0];
-                let rel = (l.tau0 - l.damp * rate) / l.tau0;
-                changed |= review(&mut l.active, rel, (side, j, false), &mut worst, &mut worst_rel);
-            }
-        }
-        match worst {
-            Some((side, p, true)) => {
-                pts[side][p].on = false;
-                changed = true;
-            }
-            Some((side, j, false)) => {
-                lims[side][j].active = false;
-                changed = true;
-            }
-            None => {}
-        }
-        if !changed {
-            break;
-        }
-        solved = false;
-    }
-    if !solved && !have {
-        // an active set that still changed falls back to its last solution; no solution at all
-        // is a diverged state
+    // the rigid body, implicitly, with the active set of contact points and limits
+    let Some(v_new) = integrate::solve(m, k, &mut d.mm, &d.v, &mut qf, &mut pts, &mut lims) else {
         d.status = Status::Diverged;
         return;
-    }
+    };
     d.v = v_new;
     for i in 0..NQ {
         d.q[i] += dt * d.v[i];
     }
-    for side in 0..2 {
-        for j in 0..3 {
-            let l = &lims[side][j];
-            d.tau_limit[side][j] = if l.active {
-                let map = joint_map(LEG_DOF[side], j);
-                l.tau0 - l.damp * (map[0].1 * d.v[map[0].0] + map[1].1 * d.v[map[1].0])
-            } else {
-                0.0
-            };
-        }
-    }
-
-    // --- applied contact forces and stick-slip latches
-    for side in 0..2 {
-        for p in 0..2 {
-            let ps = &pts[side][p];
-            let cp = &mut d.contact[side][p];
-            let vn = k.contact[side][p].vel(&d.v);
-            let x_new = ps.pos[0] + dt * vn[0];
-            if !ps.on {
-                // out of contact: the latch resets to sliding (A.4)
-                cp.force = [0.0, 0.0];
-                cp.sliding = true;
-                cp.x0 = x_new;
-                continue;
-            }
-            let fy = ps.f0[1] - ps.damp[1] * vn[1];
-            let f = [if ps.slide != 0.0 { -ps.slide * c.mu_slide * fy } else { ps.f0[0] - ps.damp[0] * vn[0] }, fy];
-            cp.force = f;
-            if cp.sliding {
-                // the latch closes when the speed falls below v_lim, or when the sliding
-                // velocity changed sign within the step (it passed through zero)
-                cp.x0 = x_new;
-                if vn[0].abs() < c.v_stick || vn[0] * ps.vel[0] < 0.0 {
-                    cp.sliding = false;
-                }
-            } else if f[0].abs() > c.mu_stick * f[1] {
-                cp.sliding = true;
-                cp.x0 = x_new;
-            }
-        }
-    }
-
-    // --- muscle states
-    let h_ce = dt / m.sim.fiber_substeps as f64;
-    for side in 0..2 {
-        for mi in 0..7 {
-            d.act[side][mi] = muscle::activation_step(d.act[side][mi], d.stim[side][mi], d.decay);
-            // the fiber ODE is the least damped first-order state: it takes `fiber_substeps`
-            // explicit sub-steps, re-evaluating the fiber velocity at the step's MTU length
-            let mp = &m.muscles[mi];
-            let mut l = d.l_ce[side][mi] + h_ce * d.v_ce[side][mi];
-            for _ in 1..m.sim.fiber_substeps {
-                l = l.max(1e-3 * mp.l_opt);
-                l += h_ce * muscle::contraction(d.act[side][mi], l, d.l_mtu[side][mi], mp, &m.muscle_shared).v_ce;
-            }
-            d.l_ce[side][mi] = l.max(1e-3 * m.muscles[mi].l_opt);
-        }
-    }
+    d.tau_limit = limits::applied(&lims, &d.v);
+    contact::latch(m, k, &d.v, &pts, &mut d.contact);
+    muscle::advance_states(m, &d.stim, d.decay, &d.l_mtu, &d.v_ce, &mut d.act, &mut d.l_ce);
 
     d.n_steps += 1;
     // time from the step count, so long runs do not accumulate rounding
     d.time = d.n_steps as f64 * dt;
+    d.status = termination(m, d);
+}
 
-    // --- termination
+/// Gait events from the actual contact of each leg, debounced: a change counts once it has
+/// lasted [`EVENT_DEBOUNCE`], dated at its start.
+#[inline]
+fn gait_events(k: &Kinematics, leg_fy: &[f64; 2], time: f64, ev: &mut [EventLeg; 2], events: &mut Vec<Event>) {
+    let x_ankle = [k.ankle[0].pos(k.hip)[0], k.ankle[1].pos(k.hip)[0]];
+    for side in 0..2 {
+        let raw = leg_fy[side] > 0.0;
+        let e = &mut ev[side];
+        if raw == e.state {
+            e.pending = None;
+        } else {
+            let (t0, xa, xo) = *e.pending.get_or_insert((time, x_ankle[side], x_ankle[1 - side]));
+            if time - t0 >= EVENT_DEBOUNCE - 1e-12 {
+                e.state = raw;
+                e.pending = None;
+                // room is reserved up front (`reserve_events`); growing past it is rare and allowed
+                events.push(Event { t: t0, side, touchdown: raw, x_ankle: xa, x_ankle_other: xo });
+            }
+        }
+    }
+}
+
+/// Whether the walk goes on after this step: a fall, or a non-finite value anywhere.
+#[inline]
+fn termination(m: &Model, d: &Data) -> Status {
     // NaN can hide from the body state: min/max clamps turn a NaN stimulation into a bound, so the
     // muscle states and this step's sensor row (the controller's inputs) are checked as well
     let finite = |x: &f64| x.is_finite();
@@ -647,85 +347,18 @@ pub fn step(m: &Model, d: &mut Data) {
         && d.act.iter().chain(d.l_ce.iter()).chain(d.stim.iter()).all(|leg| leg.iter().all(finite))
         && d.ctrl.newest().iter().all(finite))
     {
-        d.status = Status::Diverged;
-        return;
+        return Status::Diverged;
     }
     let hip_h = d.q[1] - m.terrain.height(d.q[0]);
     if hip_h < m.sim.hip_height_min {
-        d.status = Status::HipTooLow;
+        Status::HipTooLow
     } else if theta_trunk(&d.q).abs() > m.sim.trunk_pitch_max {
-        d.status = Status::TrunkPitch;
-    }
-}
-
-/// One unilateral element's part in an active-set pass, from its force relative to its spring
-/// `rel`: an active element that pulls harder than any seen so far becomes the one to drop; an
-/// inactive one that would push joins the set (returns true).
-#[inline]
-fn review(on: &mut bool, rel: f64, id: (usize, usize, bool), worst: &mut Option<(usize, usize, bool)>, worst_rel: &mut f64) -> bool {
-    if *on {
-        if rel < *worst_rel {
-            *worst_rel = rel;
-            *worst = Some(id);
-        }
-        false
-    } else if rel > 0.0 {
-        *on = true;
-        true
+        Status::TrunkPitch
     } else {
-        false
+        d.status.clone()
     }
 }
 
-/// Apply the low-rank correction of (A + U V^T) x = b to y = A^-1 b (Woodbury identity):
-/// x = y - Z (I + V^T Z)^-1 V^T y with Z = A^-1 U. `u` holds U's columns and is overwritten by Z.
-/// At most four columns, so the small system is solved by hand (Gaussian elimination with partial
-/// pivoting); a linear-algebra crate would cost more in conversions than the solve itself.
-/// Returns false when the small system is singular.
-fn woodbury(a: &[[f64; NQ]; NQ], u: &mut [[f64; NQ]; 4], v: &[[f64; NQ]; 4], n: usize, y: &mut [f64; NQ]) -> bool {
-    // each column refactors A: only steps with a loaded sliding point come here, a few per
-    // touchdown, so keeping the factor for reuse is not worth a second solve interface
-    for z in u.iter_mut().take(n) {
-        if !mechanics::solve_arrow(a, z) {
-            return false;
-        }
-    }
-    let dot = |p: &[f64; NQ], q: &[f64; NQ]| -> f64 { p.iter().zip(q).map(|(x, y)| x * y).sum() };
-    let mut s = [[0.0; 5]; 4];
-    for i in 0..n {
-        for j in 0..n {
-            s[i][j] = dot(&v[i], &u[j]) + if i == j { 1.0 } else { 0.0 };
-        }
-        s[i][4] = dot(&v[i], y);
-    }
-    for col in 0..n {
-        let piv = (col..n).max_by(|&p, &q| s[p][col].abs().total_cmp(&s[q][col].abs())).unwrap();
-        if s[piv][col].abs() < 1e-12 {
-            return false;
-        }
-        s.swap(col, piv);
-        for r in col + 1..n {
-            let f = s[r][col] / s[col][col];
-            for cc in col..5 {
-                s[r][cc] -= f * s[col][cc];
-            }
-        }
-    }
-    let mut w = [0.0; 4];
-    for r in (0..n).rev() {
-        let mut x = s[r][4];
-        for cc in r + 1..n {
-            x -= s[r][cc] * w[cc];
-        }
-        w[r] = x / s[r][r];
-    }
-    for j in 0..n {
-        for i in 0..NQ {
-            y[i] -= u[j][i] * w[j];
-        }
-    }
-    true
-}
 
 /// Running integrals for objectives, accumulated once per accepted step.
 #[derive(Clone, Debug, Default)]

@@ -1,0 +1,239 @@
+//! The implicit step of the rigid body: (M + dt D) (v' - v) = dt (Q - D v), with the dampers of
+//! the contact points and joint limits in D. Which of those unilateral elements push is decided
+//! at v' by an active set, solved again until it settles; sliding friction couples a point's
+//! F_x to its implicit F_y through a low-rank term (Woodbury).
+
+use crate::contact::Points;
+use crate::limits::{self, Limits};
+use crate::mechanics::{self, joint_map, Kinematics, LEG_DOF, NQ};
+use crate::model::Model;
+
+/// Most solves of one step's active set; a set still changing then keeps its last solution.
+pub const MAX_ACTIVE_SET_PASSES: usize = 8;
+
+/// The new velocity, or None when no pass could be solved (the state has diverged). `qf` holds
+/// the generalized forces so far (muscles, pushes); gravity and bias forces are added here.
+/// `mm` is scratch for the mass matrix.
+pub(crate) fn solve(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f64; NQ], qf: &mut [f64; NQ], pts: &mut Points, lims: &mut Limits) -> Option<[f64; NQ]> {
+    let dt = m.sim.dt;
+    // (M + dt D) v+ = M v + dt Q, solved for the increment,
+    // (M + dt D) (v+ - v) = dt (Q - D v), which needs no product M v
+    mechanics::mass_matrix(m, k, mm);
+    mechanics::bias_and_gravity(m, k, v, qf);
+    let mut rhs0 = [0.0; NQ];
+    for i in 0..NQ {
+        rhs0[i] = dt * qf[i];
+    }
+    // Active set of the unilateral elements (contact points, joint limits): each law clamps its
+    // force at zero, so an element belongs to the set when its implicit force at v_{n+1} pushes.
+    // Each pass drops the one element that pulls hardest relative to its spring (F / (k delta)
+    // = 1 - rate / v_max, unitless) and adds back every excluded element that would push at the
+    // new solution. Dropping all pulling elements at once dropped a loaded ball together with a
+    // rising heel, and the ball then sank unresisted for a step.
+    let mut v_new = [0.0; NQ];
+    let mut solved = false;
+    let mut have = false;
+    for pass in 0..MAX_ACTIVE_SET_PASSES {
+        // the dampers are added to M in place; the rare repeat rebuilds M rather than every
+        // step keeping a copy
+        if pass > 0 {
+            mechanics::mass_matrix(m, k, mm);
+        }
+        let mut rhs = rhs0;
+        // sliding points couple F_x to F_y: A + U V^T with one column pair per sliding point
+        let mut su = [[0.0; NQ]; 4];
+        let mut sv = [[0.0; NQ]; 4];
+        let n_slide = assemble(m, k, v, pts, lims, mm, &mut rhs, &mut su, &mut sv);
+        if !mechanics::solve_arrow(mm, &mut rhs) || (n_slide > 0 && !woodbury(mm, &mut su, &sv, n_slide, &mut rhs)) || rhs.iter().any(|x| !x.is_finite()) {
+            break;
+        }
+        for i in 0..NQ {
+            v_new[i] = v[i] + rhs[i];
+        }
+        solved = true;
+        have = true;
+        if !revise(m, k, &v_new, pts, lims) {
+            break;
+        }
+        solved = false;
+    }
+    // an active set that still changed falls back to its last solution; no solution at all
+    // is a diverged state
+    if !solved && !have {
+        None
+    } else {
+        Some(v_new)
+    }
+}
+
+/// Add the active elements to the system: their forces at v to `rhs` and their dampers to `a`;
+/// the sliding points' coupling columns go to `su`, `sv`. Returns how many points slide.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn assemble(
+    m: &Model,
+    k: &Kinematics,
+    v: &[f64; NQ],
+    pts: &Points,
+    lims: &Limits,
+    a: &mut [[f64; NQ]; NQ],
+    rhs: &mut [f64; NQ],
+    su: &mut [[f64; NQ]; 4],
+    sv: &mut [[f64; NQ]; 4],
+) -> usize {
+    let (c, dt) = (&m.contact, m.sim.dt);
+    let mut n_slide = 0;
+    for side in 0..2 {
+        for p in 0..2 {
+            let ps = &pts[side][p];
+            if !ps.on {
+                continue;
+            }
+            let ch = &k.contact[side][p];
+            // the point's force at v: the explicit part and the damper at the step's start
+            let fy_v = ps.f0[1] - ps.damp[1] * ps.vel[1];
+            let fx_v = if ps.slide != 0.0 { -ps.slide * c.mu_slide * fy_v } else { ps.f0[0] - ps.damp[0] * ps.vel[0] };
+            ch.apply([dt * fx_v, dt * fy_v], rhs);
+            ch.add_damping(dt * ps.damp[0], dt * ps.damp[1], a);
+            if ps.slide != 0.0 {
+                // d(J_x^T F_x)/dv = -slide mu c_y J_x^T J_y
+                let jx = ch.jac_row(0);
+                let g = -dt * ps.slide * c.mu_slide * ps.damp[1];
+                for i in 0..NQ {
+                    su[n_slide][i] = g * jx[i];
+                }
+                sv[n_slide] = ch.jac_row(1);
+                n_slide += 1;
+            }
+        }
+        for j in 0..3 {
+            let l = &lims[side][j];
+            if !l.active {
+                continue;
+            }
+            let map = joint_map(LEG_DOF[side], j);
+            let tau_v = limits::torque(l, side, j, v);
+            for (da, sa) in map {
+                rhs[da] += dt * sa * tau_v;
+                for (db, sb) in map {
+                    a[da][db] += dt * l.damp * sa * sb;
+                }
+            }
+        }
+    }
+    n_slide
+}
+
+/// Review the active set at the solution `v_new`: elements that would push join, the one that
+/// pulls hardest leaves. Returns whether the set changed.
+#[inline]
+fn revise(m: &Model, k: &Kinematics, v_new: &[f64; NQ], pts: &mut Points, lims: &mut Limits) -> bool {
+    let c = &m.contact;
+    let mut changed = false;
+    // (side, index, is_point) of the hardest-pulling active element and its relative force
+    let mut worst: Option<(usize, usize, bool)> = None;
+    let mut worst_rel = 0.0;
+    for side in 0..2 {
+        for p in 0..2 {
+            let ps = &mut pts[side][p];
+            if !ps.pen {
+                continue;
+            }
+            let vn = k.contact[side][p].vel(v_new);
+            // F_y / (k delta) = 1 - (ydot - slope xdot) / v_max
+            let rel = (ps.f0[1] - ps.damp[1] * vn[1]) / (ps.damp[1] * c.max_relax_speed_y);
+            changed |= review(&mut ps.on, rel, (side, p, true), &mut worst, &mut worst_rel);
+        }
+        for j in 0..3 {
+            let l = &mut lims[side][j];
+            if !l.beyond {
+                continue;
+            }
+            let map = joint_map(LEG_DOF[side], j);
+            let rate = map[0].1 * v_new[map[0].0] + map[1].1 * v_new[map[1].0];
+            let rel = (l.tau0 - l.damp * rate) / l.tau0;
+            changed |= review(&mut l.active, rel, (side, j, false), &mut worst, &mut worst_rel);
+        }
+    }
+    match worst {
+        Some((side, p, true)) => {
+            pts[side][p].on = false;
+            changed = true;
+        }
+        Some((side, j, false)) => {
+            lims[side][j].active = false;
+            changed = true;
+        }
+        None => {}
+    }
+    changed
+}
+
+/// One unilateral element's part in an active-set pass, from its force relative to its spring
+/// `rel`: an active element that pulls harder than any seen so far becomes the one to drop; an
+/// inactive one that would push joins the set (returns true).
+#[inline]
+fn review(on: &mut bool, rel: f64, id: (usize, usize, bool), worst: &mut Option<(usize, usize, bool)>, worst_rel: &mut f64) -> bool {
+    if *on {
+        if rel < *worst_rel {
+            *worst_rel = rel;
+            *worst = Some(id);
+        }
+        false
+    } else if rel > 0.0 {
+        *on = true;
+        true
+    } else {
+        false
+    }
+}
+
+/// Apply the low-rank correction of (A + U V^T) x = b to y = A^-1 b (Woodbury identity):
+/// x = y - Z (I + V^T Z)^-1 V^T y with Z = A^-1 U. `u` holds U's columns and is overwritten by Z.
+/// At most four columns, so the small system is solved by hand (Gaussian elimination with partial
+/// pivoting); a linear-algebra crate would cost more in conversions than the solve itself.
+/// Returns false when the small system is singular.
+fn woodbury(a: &[[f64; NQ]; NQ], u: &mut [[f64; NQ]; 4], v: &[[f64; NQ]; 4], n: usize, y: &mut [f64; NQ]) -> bool {
+    // each column refactors A: only steps with a loaded sliding point come here, a few per
+    // touchdown, so keeping the factor for reuse is not worth a second solve interface
+    for z in u.iter_mut().take(n) {
+        if !mechanics::solve_arrow(a, z) {
+            return false;
+        }
+    }
+    let dot = |p: &[f64; NQ], q: &[f64; NQ]| -> f64 { p.iter().zip(q).map(|(x, y)| x * y).sum() };
+    let mut s = [[0.0; 5]; 4];
+    for i in 0..n {
+        for j in 0..n {
+            s[i][j] = dot(&v[i], &u[j]) + if i == j { 1.0 } else { 0.0 };
+        }
+        s[i][4] = dot(&v[i], y);
+    }
+    for col in 0..n {
+        let piv = (col..n).max_by(|&p, &q| s[p][col].abs().total_cmp(&s[q][col].abs())).unwrap();
+        if s[piv][col].abs() < 1e-12 {
+            return false;
+        }
+        s.swap(col, piv);
+        for r in col + 1..n {
+            let f = s[r][col] / s[col][col];
+            for cc in col..5 {
+                s[r][cc] -= f * s[col][cc];
+            }
+        }
+    }
+    let mut w = [0.0; 4];
+    for r in (0..n).rev() {
+        let mut x = s[r][4];
+        for cc in r + 1..n {
+            x -= s[r][cc] * w[cc];
+        }
+        w[r] = x / s[r][r];
+    }
+    for j in 0..n {
+        for i in 0..NQ {
+            y[i] -= u[j][i] * w[j];
+        }
+    }
+    true
+}
