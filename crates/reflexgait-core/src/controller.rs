@@ -7,7 +7,7 @@
 
 use crate::cfg::{parse, Range, Reader};
 use crate::error::{ConfigError, Result};
-use crate::model::MUSCLE_NAMES;
+use crate::names::MUSCLE_NAMES;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -411,7 +411,7 @@ impl Controller {
             }
         }
         if r.get("dt").is_some() {
-            self.params_dt = Some(r.f64("dt", Range::closed(crate::model::DT_MIN, crate::model::DT_MAX))?);
+            self.params_dt = Some(r.f64("dt", Range::closed(crate::names::DT_MIN, crate::names::DT_MAX))?);
         }
         // description and provenance are for people
         let _ = r.str_opt("description")?;

@@ -4,7 +4,7 @@
 
 use crate::cfg::{parse, Range, Reader};
 use crate::error::Result;
-use crate::model::{ModelSource, MuscleParams, MUSCLE_NAMES};
+use crate::names::MUSCLE_NAMES;
 
 /// Energy model parameters.
 #[derive(Clone, Debug)]
@@ -33,11 +33,10 @@ pub struct EnergyParams {
 }
 
 impl EnergyParams {
-    /// Load `energy.toml`.
-    pub fn load(src: &ModelSource) -> Result<EnergyParams> {
-        let (file, text) = src.read("energy.toml")?;
-        let t = parse(&file, &text)?;
-        let r = Reader::new(&file, &t);
+    /// Parse `energy.toml` (its text, read from `file`).
+    pub fn parse(file: &str, text: &str) -> Result<EnergyParams> {
+        let t = parse(file, text)?;
+        let r = Reader::new(file, &t);
         r.format_version()?;
         let st = r.table("slow_twitch")?;
         let mut slow_twitch = [0.0; 7];
@@ -65,17 +64,18 @@ impl EnergyParams {
     }
 
     /// Muscle mass m = (F_max / sigma) rho l_opt [kg].
-    pub fn muscle_mass(&self, m: &MuscleParams) -> f64 {
-        m.f_max / self.specific_tension * self.density * m.l_opt
+    pub fn muscle_mass(&self, f_max: f64, l_opt: f64) -> f64 {
+        f_max / self.specific_tension * self.density * l_opt
     }
 }
 
 /// Metabolic power of one muscle [W].
 ///
+/// `l_opt` optimal fiber length [m] and `v_max` maximum shortening speed [l_opt/s] of the muscle,
 /// `stim` excitation, `act` activation, `l_norm` = l_ce/l_opt, `v_ce` fiber velocity [m/s]
 /// (positive lengthening), `f_ce` contractile force [N], `f_iso` = f_L, `st` slow-twitch fraction.
 #[allow(clippy::too_many_arguments)]
-pub fn muscle_power(p: &EnergyParams, m: &MuscleParams, mass: f64, st: f64, stim: f64, act: f64, l_norm: f64, v_ce: f64, f_ce: f64, f_iso: f64) -> f64 {
+pub fn muscle_power(p: &EnergyParams, l_opt: f64, v_max: f64, mass: f64, st: f64, stim: f64, act: f64, l_norm: f64, v_ce: f64, f_ce: f64, f_iso: f64) -> f64 {
     let ft = 1.0 - st;
     let s = p.aerobic_scale;
     // effective activation: the excitation while it exceeds the activation, else the mean
@@ -84,9 +84,9 @@ pub fn muscle_power(p: &EnergyParams, m: &MuscleParams, mass: f64, st: f64, stim
     // activation-maintenance heat [W/kg]
     let mut h_am = (128.0 * ft + 25.0) * crate::math::pow(a, 0.6) * s;
     // shortening-lengthening heat [W/kg], velocity in l_opt/s
-    let v = v_ce / m.l_opt;
-    let v_max_ft = m.v_max;
-    let v_max_st = m.v_max / p.vmax_ft_over_st;
+    let v = v_ce / l_opt;
+    let v_max_ft = v_max;
+    let v_max_st = v_max / p.vmax_ft_over_st;
     let alpha_st = 100.0 / v_max_st;
     let alpha_ft = 153.0 / v_max_ft;
     let mut h_sl = if v <= 0.0 {

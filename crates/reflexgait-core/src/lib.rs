@@ -19,6 +19,7 @@ pub mod mechanics;
 pub mod model;
 pub mod resolved;
 pub mod muscle;
+pub mod names;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;

@@ -545,3 +545,9 @@ pub fn energy(m: &Model, q: &[f64; NQ], v: &[f64; NQ]) -> (f64, f64) {
     let pe: f64 = (0..7).map(|b| ms[b] * m.gravity * k.com[b].pos(k.hip)[1]).sum();
     (ke, pe)
 }
+
+/// Trunk pitch from vertical, forward positive [rad].
+#[inline]
+pub fn theta_trunk(q: &[f64; NQ]) -> f64 {
+    -q[HAT_DOF]
+}

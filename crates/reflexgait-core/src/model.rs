@@ -201,12 +201,7 @@ pub struct InitialState {
     pub stance_penetration_fraction: f64,
 }
 
-/// Smallest accepted time step [s]. The delay lines hold (longest delay / dt) sensor rows, so a
-/// step far below this would allocate without bound; 1 us is 16 times finer than the 1/64 ms
-/// reference of the convergence study (docs/integration.md).
-pub const DT_MIN: f64 = 1e-6;
-/// Largest accepted time step [s].
-pub const DT_MAX: f64 = 0.01;
+pub use crate::names::{DT_MAX, DT_MIN};
 
 /// Integration and fall detection.
 #[derive(Clone, Debug)]
@@ -258,12 +253,7 @@ pub struct Model {
     pub energy: crate::energy::EnergyParams,
 }
 
-/// The muscle order every per-leg array uses.
-pub const MUSCLE_NAMES: [&str; 7] = ["sol", "ta", "gas", "vas", "ham", "glu", "hfl"];
-/// Joint order.
-pub const JOINT_NAMES: [&str; 3] = ["ankle", "knee", "hip"];
-/// Side suffixes.
-pub const SIDES: [&str; 2] = ["l", "r"];
+pub use crate::names::{JOINT_NAMES, MUSCLE_NAMES, SIDES};
 
 impl Model {
     /// Total mass [kg].
@@ -283,7 +273,10 @@ impl Model {
         let (muscle_shared, muscles) = load_muscles(src)?;
         let init = load_init(src)?;
         let sim = load_sim(src)?;
-        let energy = crate::energy::EnergyParams::load(src)?;
+        let energy = {
+            let (file, text) = src.read("energy.toml")?;
+            crate::energy::EnergyParams::parse(&file, &text)?
+        };
         let compiled = std::sync::Arc::new(crate::controller::Compiled::new(&controller, sim.dt));
         let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, compiled, energy };
         let dt = m.sim.dt;

@@ -4,7 +4,6 @@
 use crate::cfg::{parse, Range, Reader};
 use crate::error::{ConfigError, Result};
 use crate::model::Model;
-use crate::sim::{rollout_with, Outcome, RolloutOpts};
 use crate::terrain::Terrain;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -142,11 +141,6 @@ impl Scenario {
         Ok(m)
     }
 
-    /// Simulate the scenario.
-    pub fn rollout(&self, base: &Model, opts: &RolloutOpts) -> Result<Outcome> {
-        let m = self.apply(base)?;
-        Ok(rollout_with(&m, opts, self))
-    }
 
     /// External force on the HAT at time `t` [N].
     #[inline]

@@ -41,7 +41,7 @@ pub(crate) fn sense(
         foot_on[side] = if foot_on[side] { load > g.stance_off } else { load > g.stance_on };
         sn[o + sensor::CONTACT] = if foot_on[side] { 1.0 } else { 0.0 };
     }
-    sn[sensor::THETA] = crate::sim::theta_trunk(q);
+    sn[sensor::THETA] = crate::mechanics::theta_trunk(q);
     sn[sensor::THETA_DOT] = -v[HAT_DOF];
     if let Some((std, rng)) = noise.as_mut() {
         use rand_distr::Distribution;

@@ -129,11 +129,7 @@ pub struct Data {
     decay: f64,
 }
 
-/// Trunk pitch from vertical, forward positive [rad].
-#[inline]
-pub fn theta_trunk(q: &[f64; NQ]) -> f64 {
-    -q[mechanics::HAT_DOF]
-}
+pub use crate::mechanics::theta_trunk;
 
 impl Data {
     /// Initial state (A.5) with fiber lengths in static equilibrium (F15).
@@ -415,8 +411,8 @@ pub fn metabolic_power(m: &Model, d: &Data) -> f64 {
             let active = d.act[side][mi] * mp.f_max * f_l;
             // contractile share of the fibre force: the CE and PE are scaled by f_V together (F5)
             let f_ce = (d.force[side][mi] + muscle::buffer_force(d.l_ce[side][mi], mp, sh)) * active / (active + f_pe);
-            let mass = m.energy.muscle_mass(mp);
-            p += crate::energy::muscle_power(&m.energy, mp, mass, m.energy.slow_twitch[mi], d.stim[side][mi], d.act[side][mi], l_norm, d.v_ce[side][mi], f_ce, f_l);
+            let mass = m.energy.muscle_mass(mp.f_max, mp.l_opt);
+            p += crate::energy::muscle_power(&m.energy, mp.l_opt, mp.v_max, mass, m.energy.slow_twitch[mi], d.stim[side][mi], d.act[side][mi], l_norm, d.v_ce[side][mi], f_ce, f_l);
         }
     }
     p
@@ -741,6 +737,12 @@ pub struct Outcome {
     pub trajectory: Option<Trajectory>,
     /// final data
     pub data: Data,
+}
+
+/// Simulate a scenario on `base`: its terrain and delays applied, then its pushes and noise.
+pub fn rollout_scenario(base: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario) -> crate::error::Result<Outcome> {
+    let m = sc.apply(base)?;
+    Ok(rollout_with(&m, opts, sc))
 }
 
 /// One accepted step of a rollout: the scenario's pushes, [`step`], and the running metrics. Every

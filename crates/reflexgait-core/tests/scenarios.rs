@@ -4,6 +4,7 @@
 use reflexgait_core::scenario::{combine, Scenario, TerrainFeatures, STEP_RAMP};
 use reflexgait_core::terrain::Terrain;
 use reflexgait_core::mechanics::{kinematics, Kinematics};
+use reflexgait_core::sim::rollout_scenario;
 use reflexgait_core::{load, RolloutOpts};
 
 #[test]
@@ -55,7 +56,7 @@ fn scenario_files_are_checked() {
 fn pushes_noise_and_delay_change_the_walk_deterministically() {
     let m = load(None, "gh2010", None, &[]).unwrap();
     let opts = RolloutOpts::new(8.0);
-    let run = |text: &str| Scenario::from_text("s.toml", text).unwrap().rollout(&m, &opts).unwrap().summary;
+    let run = |text: &str| rollout_scenario(&m, &opts, &Scenario::from_text("s.toml", text).unwrap()).unwrap().summary;
     let nominal = run("format = 1\n");
     assert!(nominal.walked);
     let fwd = run("format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\n");
@@ -64,7 +65,7 @@ fn pushes_noise_and_delay_change_the_walk_deterministically() {
     // slower) than without it, by a good share of impulse / body mass = 12 N s / 80 kg = 0.15 m/s
     let trunk_vx_at = |text: &str, t: f64| {
         let sc = Scenario::from_text("s.toml", text).unwrap();
-        let d = sc.rollout(&m, &RolloutOpts::new(t)).unwrap().data;
+        let d = rollout_scenario(&m, &RolloutOpts::new(t), &sc).unwrap().data;
         let mut k = Kinematics::default();
         kinematics(&m, &d.q, &d.v, &mut k);
         k.com[0].vel(&d.v)[0]
