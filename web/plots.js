@@ -1,5 +1,7 @@
 // Live plots: joint angles and vertical GRF of the right leg over its last gait cycle against
-// the human mean +- SD, and speed and cadence over time.
+// the human mean +- SD, and speed and cadence over time. Drawn on canvas by hand: a charting
+// library (uPlot, Chart.js) would have to ship inside the package, since the page works offline
+// and has no build step, and each plot here is a band and two polylines.
 
 // One gait cycle of the right leg, from touchdown (its vertical GRF rising from zero) to the next.
 export class CycleRecorder {

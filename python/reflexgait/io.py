@@ -79,7 +79,8 @@ class TrajectoryWriter:
 
     The CSV gets a header row of channel names, then one row per sample (``%.9g``). Each
     channel also goes to a raw file, and :meth:`close` packs them into the npz one by one (as
-    ``np.savez_compressed`` would name and store them). Both files appear only when
+    ``np.savez_compressed`` would name and store them; numpy itself writes an npz only from
+    arrays held whole in memory, hence zipfile and ``np.lib.format`` here). Both files appear only when
     :meth:`close` succeeds; :meth:`abort` (or an error in a ``with`` block) leaves neither.
     """
 
