@@ -20,45 +20,20 @@ from typing import Any
 
 import numpy as np
 
+from reflexgait import _core
 from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, ground_height, model_facts
 
-__all__ = ["Geometry", "AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
+__all__ = ["AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
            "MP4_FILE", "GIF_FILE"]
 
 StrPath = str | os.PathLike[str]
 
 MP4_FILE = "animation.mp4"
 GIF_FILE = "animation.gif"
-# the built-in model's lengths, from the core
-_B = model_facts(None)
 #: Length of a GRF arrow of one body weight [m].
 GRF_SCALE = 0.4
 #: Colormap of the muscle activation.
 CMAP = "plasma"
-
-
-@dataclass(frozen=True)
-class Geometry:
-    """Segment lengths of the stick figure [m]: of the built-in model by default, of a run's own
-    model with :meth:`of_run` (both from the core, :func:`reflexgait.analysis.model_facts`)."""
-
-    hat: float = _B["hat_length"]
-    thigh: float = _B["thigh_length"]
-    shank: float = _B["shank_length"]
-    ankle_to_ball: float = _B["ankle_from_ball"]
-    ankle_to_heel: float = _B["foot_length"] - _B["ankle_from_ball"]
-
-    @classmethod
-    def of_run(cls, run: Run) -> Geometry:
-        """The geometry of the run's model."""
-        f = model_facts(run)
-        return cls(
-            hat=f["hat_length"],
-            thigh=f["thigh_length"],
-            shank=f["shank_length"],
-            ankle_to_ball=f["ankle_from_ball"],
-            ankle_to_heel=f["foot_length"] - f["ankle_from_ball"],
-        )
 
 
 def frame_times(t_first: float, t_last: float, fps: float, speed: float, start: float, duration: float | None) -> np.ndarray:
@@ -87,34 +62,24 @@ def _dirs(psi: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     return np.array([s, -c]), np.array([c, s])
 
 
-def body_points(q: dict[str, float], geo: Geometry = Geometry()) -> dict[str, np.ndarray]:
+#: The pose channels, in the core's coordinate order.
+Q_CHANNELS = ["q_x_hip", "q_y_hip", "q_psi_hat"] + [f"q_psi_{seg}_{s}" for s in ("l", "r") for seg in ("thigh", "shank", "foot")]
+
+
+def body_points(q: dict[str, float], run: Run | None = None) -> dict[str, np.ndarray]:
     """Joint and end points of the figure for one pose ``q`` (the ``q_*`` channels at one
     instant): ``hip``, ``head`` (top of the HAT) and per leg ``knee_l``, ``ankle_l``,
-    ``ball_l``, ``heel_l`` (and ``_r``)."""
-    hip = np.array([q["q_x_hip"], q["q_y_hip"]])
-    ph = q["q_psi_hat"]
-    pts = {"hip": hip, "head": hip + geo.hat * np.array([-math.sin(ph), math.cos(ph)])}
-    for s in ("l", "r"):
-        ut, _ = _dirs(q[f"q_psi_thigh_{s}"])
-        us, _ = _dirs(q[f"q_psi_shank_{s}"])
-        pf = q[f"q_psi_foot_{s}"]
-        f = np.array([math.cos(pf), math.sin(pf)])
-        knee = hip + geo.thigh * ut
-        ankle = knee + geo.shank * us
-        pts[f"knee_{s}"] = knee
-        pts[f"ankle_{s}"] = ankle
-        pts[f"ball_{s}"] = ankle + geo.ankle_to_ball * f
-        pts[f"heel_{s}"] = ankle - geo.ankle_to_heel * f
-    return pts
+    ``ball_l``, ``heel_l`` (and ``_r``), from the core's kinematics of the run's model (the
+    built-in one without a run)."""
+    pts = _core.pose_points(np.array([[q[n] for n in Q_CHANNELS]], dtype=np.float64), (run.config_text or None) if run else None)
+    return {k: v[0] for k, v in pts.items()}
 
 
-def muscle_paths(
-    q: dict[str, float], side: str, geo: Geometry = Geometry(), points: dict[str, np.ndarray] | None = None
-) -> dict[str, np.ndarray]:
+def muscle_paths(q: dict[str, float], side: str, points: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
     """Schematic muscle paths of leg ``side``: muscle -> ``(k, 2)`` polyline. Each runs
     from a point on one segment, past the joint(s) it crosses at roughly its moment arm
     (front or back as it flexes or extends), to a point on the next segment."""
-    p = body_points(q, geo) if points is None else points
+    p = body_points(q) if points is None else points
     hip, knee, ankle, heel = p["hip"], p[f"knee_{side}"], p[f"ankle_{side}"], p[f"heel_{side}"]
     ph = q["q_psi_hat"]
     up = np.array([-math.sin(ph), math.cos(ph)])     # along the trunk
@@ -159,7 +124,6 @@ class _Scene:
         from matplotlib.figure import Figure
 
         self.run = run
-        self.geo = Geometry.of_run(run)
         self.bw = model_facts(run)["body_weight"]
         self.cmap = colormaps[CMAP]
         self.terrain = run.terrain_points
@@ -203,22 +167,21 @@ class _Scene:
                              family="monospace", zorder=10)
         self.overlay = self._render_overlay(width, height, dpi, Normalize)
 
-        self.q_names = ["q_x_hip", "q_y_hip", "q_psi_hat"] + [
-            f"q_psi_{seg}_{s}" for s in ("l", "r") for seg in ("thigh", "shank", "foot")
-        ]
-        for n in self.q_names:
-            run.channel(n)  # fail early on a trajectory without the pose channels
+        self.q_names = Q_CHANNELS
+        # every frame's points at once, from the core's kinematics of the run's own model (this
+        # also fails early on a trajectory without the pose channels)
+        self.points = _core.pose_points(np.column_stack([run.channel(n) for n in self.q_names]), run.config_text or None)
 
     def draw(self, i: int) -> np.ndarray:
         tr = self.run.trajectory
         q = {n: float(tr[n][i]) for n in self.q_names}
-        p = body_points(q, self.geo)
+        p = {k: v[i] for k, v in self.points.items()}
         for side in ("l", "r"):
             self.legs[side].set_data(
                 *np.array([p["hip"], p[f"knee_{side}"], p[f"ankle_{side}"], p[f"heel_{side}"], p[f"ball_{side}"],
                            p[f"ankle_{side}"]]).T
             )
-            paths = muscle_paths(q, side, self.geo, p)
+            paths = muscle_paths(q, side, p)
             acts = [float(tr[f"act_{m}_{side}"][i]) if f"act_{m}_{side}" in tr else 0.0 for m in MUSCLES]
             self.muscles[side].set_segments([paths[m] for m in MUSCLES])
             self.muscles[side].set_color(self.cmap(np.clip(acts, 0.0, 1.0)))

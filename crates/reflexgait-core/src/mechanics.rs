@@ -551,3 +551,27 @@ pub fn energy(m: &Model, q: &[f64; NQ], v: &[f64; NQ]) -> (f64, f64) {
 pub fn theta_trunk(q: &[f64; NQ]) -> f64 {
     -q[HAT_DOF]
 }
+
+/// Names of the points [`drawn_points`] gives, in order.
+pub const DRAWN_POINTS: [&str; 10] = ["hip", "head", "knee_l", "ankle_l", "heel_l", "ball_l", "knee_r", "ankle_r", "heel_r", "ball_r"];
+
+/// The points a drawing of pose `q` needs (see [`DRAWN_POINTS`]): the hip, the top of the HAT,
+/// and per leg knee, ankle, heel and ball. The one forward kinematics behind the animation and
+/// the web viewer.
+pub fn drawn_points(m: &Model, q: &[f64; NQ]) -> [[f64; 2]; 10] {
+    let mut k = Kinematics::default();
+    kinematics(m, q, &[0.0; NQ], &mut k);
+    let hip = k.hip;
+    let ph = q[HAT_DOF];
+    let mut out = [[0.0; 2]; 10];
+    out[0] = hip;
+    out[1] = [hip[0] - m.hat.length * crate::math::sin(ph), hip[1] + m.hat.length * crate::math::cos(ph)];
+    for side in 0..2 {
+        let o = 2 + 4 * side;
+        out[o] = k.knee[side].pos(hip);
+        out[o + 1] = k.ankle[side].pos(hip);
+        out[o + 2] = k.contact[side][0].pos(hip);
+        out[o + 3] = k.contact[side][1].pos(hip);
+    }
+    out
+}

@@ -362,6 +362,37 @@ fn model_facts<'py>(py: Python<'py>, config: Option<&str>) -> PyResult<Bound<'py
     Ok(d)
 }
 
+/// The drawn points (hip, head, knee, ankle, heel, ball per leg) of every pose in `q` (one row of
+/// the nine coordinates per sample), for the model a resolved configuration embeds (`config`) or
+/// the built-in one: name -> (n, 2) array.
+#[pyfunction]
+#[pyo3(signature = (q, config=None))]
+fn pose_points<'py>(py: Python<'py>, q: numpy::PyReadonlyArray2<'py, f64>, config: Option<&str>) -> PyResult<Bound<'py, PyDict>> {
+    use core::mechanics::{drawn_points, DRAWN_POINTS, NQ};
+    let q = q.as_array();
+    if q.ncols() != NQ {
+        return Err(ConfigError::new_err(format!("<arguments>: q: must have {} columns (the q_* channels), got {}", NQ, q.ncols())));
+    }
+    let m = match config {
+        None => builtin_model(None)?,
+        Some(text) => std::borrow::Cow::Owned(core::resolved::load("config.resolved.toml", text).map_err(cfg_err)?.model),
+    };
+    let n = q.nrows();
+    let mut cols = vec![vec![0.0; 2 * n]; DRAWN_POINTS.len()];
+    for (i, row) in q.rows().into_iter().enumerate() {
+        let qi: [f64; NQ] = std::array::from_fn(|j| row[j]);
+        for (c, p) in cols.iter_mut().zip(drawn_points(&m, &qi)) {
+            c[2 * i] = p[0];
+            c[2 * i + 1] = p[1];
+        }
+    }
+    let d = PyDict::new(py);
+    for (name, c) in DRAWN_POINTS.iter().zip(cols) {
+        d.set_item(*name, numpy::PyArrayMethods::reshape(&PyArray1::from_vec(py, c), [n, 2])?)?;
+    }
+    Ok(d)
+}
+
 /// Re-make a run from its resolved configuration (`text`, read from `file`); returns (summary,
 /// trajectory or None, the configuration).
 #[pyfunction]
@@ -646,6 +677,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(model_facts, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_stream, m)?)?;
     m.add_function(wrap_pyfunction!(params_file, m)?)?;
+    m.add_function(wrap_pyfunction!(pose_points, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(controller_params, m)?)?;
     m.add_function(wrap_pyfunction!(bench_batch, m)?)?;

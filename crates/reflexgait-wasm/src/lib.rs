@@ -5,11 +5,11 @@
 //! its transcendental functions from the `libm` crate on every target). Everything a page needs
 //! to draw one instant is one flat `Float64Array` (`frame`), laid out by `frame_names`.
 
-use reflexgait_core::mechanics::{self, Kinematics, HAT_DOF, NQ};
+use reflexgait_core::mechanics::{self, Kinematics, NQ};
 use reflexgait_core::model::{MUSCLE_NAMES, SIDES};
 use reflexgait_core::scenario::{combine, Push, Scenario};
 use reflexgait_core::sim::{self, Data, Metrics, Status};
-use reflexgait_core::{builtin, math, ConfigError, Model};
+use reflexgait_core::{builtin, ConfigError, Model};
 use wasm_bindgen::prelude::*;
 
 fn js_err(e: ConfigError) -> JsError {
@@ -44,12 +44,10 @@ pub fn frame_names() -> String {
 }
 
 fn names() -> Vec<String> {
-    let mut n: Vec<String> = ["time", "x_com", "v_com", "hip_x", "hip_y", "head_x", "head_y"].iter().map(|s| s.to_string()).collect();
-    for s in SIDES {
-        for p in ["knee", "ankle", "heel", "ball"] {
-            n.push(format!("{}_{}_x", p, s));
-            n.push(format!("{}_{}_y", p, s));
-        }
+    let mut n: Vec<String> = ["time", "x_com", "v_com"].iter().map(|s| s.to_string()).collect();
+    for p in mechanics::DRAWN_POINTS {
+        n.push(format!("{}_x", p));
+        n.push(format!("{}_y", p));
     }
     for s in SIDES {
         for m in MUSCLE_NAMES {
@@ -70,17 +68,10 @@ fn names() -> Vec<String> {
     n
 }
 
-/// The drawn points of a pose: hip, head, then per side knee, ankle, heel, ball (x, y each).
+/// The drawn points of a pose, flat (x, y each), in the order of `mechanics::DRAWN_POINTS`.
 fn points(m: &Model, q: &[f64; NQ], out: &mut Vec<f64>) {
-    let mut k = Kinematics::default();
-    mechanics::kinematics(m, q, &[0.0; NQ], &mut k);
-    let hip = k.hip;
-    let ph = q[HAT_DOF];
-    out.extend_from_slice(&[hip[0], hip[1], hip[0] - m.hat.length * math::sin(ph), hip[1] + m.hat.length * math::cos(ph)]);
-    for side in 0..2 {
-        for p in [k.knee[side].pos(hip), k.ankle[side].pos(hip), k.contact[side][0].pos(hip), k.contact[side][1].pos(hip)] {
-            out.extend_from_slice(&p);
-        }
+    for p in mechanics::drawn_points(m, q) {
+        out.extend_from_slice(&p);
     }
 }
 
