@@ -707,19 +707,12 @@ def _report_inputs(args: argparse.Namespace) -> Any:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from reflexgait import humandata as hd
-    from reflexgait.analysis import ANALYSIS_FILE, analyze, load_run
+    from reflexgait.analysis import ANALYSIS_FILE
     from reflexgait.io import atomic_write_text
+    from reflexgait.report import analyze_run
 
-    run = load_run(args.run)
-    an = analyze(run, _analysis_options(args))
-    inputs = _report_inputs(args)
-    comparison = hd.compare_kinematics(an, inputs.reference) if inputs.reference is not None else []
-    emg = hd.compare_emg(an, inputs.reference, inputs.onoff) if (inputs.reference or inputs.onoff) else []
-    record = an.to_dict()
-    record["comparison"] = comparison
-    record["emg"] = hd.emg_rows_json(emg)
-    record["reference"] = str(inputs.reference.path) if inputs.reference is not None else None
+    ra = analyze_run(args.run, _analysis_options(args), _report_inputs(args))
+    an, comparison, emg, record = ra.analysis, ra.comparison, ra.emg, ra.record()
     out = Path(args.out) if args.out else Path(args.run) / ANALYSIS_FILE
     atomic_write_text(out, json.dumps(json_safe(record), allow_nan=False) + "\n")
     if args.json:

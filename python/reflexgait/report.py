@@ -126,6 +126,35 @@ def default_inputs(
     )
 
 
+@dataclass
+class RunAnalysis:
+    """A run analysed and compared with the reference data: what `reflexgait analyze` writes and
+    the report shows, made in one place (:func:`analyze_run`)."""
+
+    analysis: GaitAnalysis
+    inputs: ReportInputs
+    comparison: list[dict[str, Any]]
+    emg: list[dict[str, Any]]
+
+    def record(self) -> dict[str, Any]:
+        """The ``analysis.json`` record."""
+        rec = self.analysis.to_dict()
+        rec["comparison"] = self.comparison
+        rec["emg"] = hd.emg_rows_json(self.emg)
+        rec["reference"] = str(self.inputs.reference.path) if self.inputs.reference is not None else None
+        return rec
+
+
+def analyze_run(run_dir: Any, options: AnalysisOptions | None = None, inputs: ReportInputs | None = None) -> RunAnalysis:
+    """Load and analyse a run folder and compare it with the reference (default:
+    :func:`default_inputs`): the kinematics and GRF, and the EMG."""
+    an = analyze(load_run(run_dir), options)
+    inputs = inputs if inputs is not None else default_inputs()
+    comparison = hd.compare_kinematics(an, inputs.reference) if inputs.reference is not None else []
+    emg = hd.compare_emg(an, inputs.reference, inputs.onoff) if (inputs.reference or inputs.onoff) else []
+    return RunAnalysis(an, inputs, comparison, emg)
+
+
 # --- formatting
 
 
@@ -404,11 +433,8 @@ def build_report(
     prog = progress or Progress("report", enabled=False)
     # everything that can reject the input comes before the first progress line, so that an
     # error is the only thing printed
-    run = load_run(run_dir)
-    an = analyze(run, options)
-    inputs = inputs if inputs is not None else default_inputs()
-    comparison = hd.compare_kinematics(an, inputs.reference) if inputs.reference is not None else []
-    emg = hd.compare_emg(an, inputs.reference, inputs.onoff) if (inputs.reference or inputs.onoff) else []
+    ra = analyze_run(run_dir, options, inputs)
+    an, inputs, comparison, emg = ra.analysis, ra.inputs, ra.comparison, ra.emg
     prog.update(0.3)
     by_var = {r["variable"]: r for r in comparison}
     by_muscle = {r["muscle"]: r for r in emg}
