@@ -37,11 +37,11 @@ $(WASM_BINDGEN):
 
 # a Rust without rustup (and without the wasm32 target) still builds and tests everything else:
 # the viewer then says it is not built, and its browser tests skip
-web: ## build the core for the browser into web/pkg (reflexgait view)
+web: ## build the core for the browser into python/reflexgait/web/pkg (reflexgait view)
 	@if rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown; then \
 		$(MAKE) --no-print-directory $(WASM_BINDGEN) && \
 		cargo build --profile wasm -p reflexgait-wasm --target wasm32-unknown-unknown && \
-		$(WASM_BINDGEN) --target web --no-typescript --out-dir web/pkg $(WASM); \
+		$(WASM_BINDGEN) --target web --no-typescript --out-dir python/reflexgait/web/pkg $(WASM); \
 	else \
 		echo "note: no wasm32-unknown-unknown target (rustup target add wasm32-unknown-unknown); the web viewer is not built"; \
 	fi
@@ -62,7 +62,7 @@ bench: build ## measure single-walk and batch simulation speed
 clean: ## remove build outputs and caches (keeps .venv and runs/)
 	rm -rf target .pytest_cache
 	rm -f python/reflexgait/*.so
-	rm -rf web/pkg
+	rm -rf python/reflexgait/web/pkg
 	find python tests -name __pycache__ -type d -prune -exec rm -rf {} +
 
 distclean: clean ## also remove .venv and runs/

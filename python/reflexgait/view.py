@@ -1,6 +1,7 @@
 """The web viewer: a live walker in the browser (the core in WebAssembly), or the replay of a run.
 
-:func:`serve` serves the page of ``reflexgait/web`` (the repository's ``web/``) on 127.0.0.1;
+:func:`serve` serves the page of ``reflexgait/web`` (``web/`` at the repository's root links to
+it) on 127.0.0.1;
 :func:`export_site` writes the same files as a static site. Beside the page's own files the
 server answers three generated ones:
 
