@@ -86,12 +86,12 @@ class TrajectoryWriter:
 
     def __init__(self, out_dir: StrPath, csv_name: str, npz_name: str) -> None:
         self.out = Path(out_dir)
-        self.npz_name = npz_name
+        self.csv_name, self.npz_name = csv_name, npz_name
         self.names: list[str] | None = None
         self.samples = 0
-        self._stack = contextlib.ExitStack()
-        self._csv = self._stack.enter_context(atomic_open(self.out / csv_name, "w"))
+        # everything is written in a hidden folder beside the files and moved into place at the end
         self._raw_dir = Path(tempfile.mkdtemp(prefix=".raw.", dir=self.out))
+        self._csv: IO[str] = open(self._raw_dir / "table.csv", "w", encoding="utf-8", newline="\n")  # noqa: SIM115
         self._raw: dict[str, IO[bytes]] = {}
 
     def append(self, chunk: Mapping[str, np.ndarray]) -> None:
@@ -116,24 +116,26 @@ class TrajectoryWriter:
         try:
             for f in self._raw.values():
                 f.close()
+            self._csv.flush()
+            os.fsync(self._csv.fileno())
+            self._csv.close()
             with atomic_open(self.out / self.npz_name, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED, allowZip64=True) as z:
                 for i, n in enumerate(self.names or []):
                     with z.open(f"{n}.npy", "w", force_zip64=True) as member, open(self._raw_dir / f"{i}.f8", "rb") as raw:
                         np.lib.format.write_array_header_1_0(member, {"descr": "<f8", "fortran_order": False, "shape": (self.samples,)})
                         shutil.copyfileobj(raw, member, 1 << 20)
+            os.replace(self._raw_dir / "table.csv", self.out / self.csv_name)
+            _fsync_dir(self.out)
         except BaseException:
             self.abort()
             raise
         shutil.rmtree(self._raw_dir, ignore_errors=True)
-        self._stack.close()
 
     def abort(self) -> None:
         """Leave neither file."""
-        for f in self._raw.values():
+        for f in [*self._raw.values(), self._csv]:
             f.close()
         shutil.rmtree(self._raw_dir, ignore_errors=True)
-        # thrown into the CSV's atomic_open, which then removes its temporary file
-        self._stack.__exit__(_Aborted, _Aborted(), None)
 
     def __enter__(self) -> TrajectoryWriter:
         return self
@@ -143,10 +145,6 @@ class TrajectoryWriter:
             self.close()
         else:
             self.abort()
-
-
-class _Aborted(Exception):
-    """Raised into a writer's open files so that they are removed, not renamed into place."""
 
 
 def atomic_write_text(path: StrPath, text: str, *, encoding: str = "utf-8") -> None:

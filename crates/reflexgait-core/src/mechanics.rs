@@ -561,6 +561,11 @@ pub const DRAWN_POINTS: [&str; 10] = ["hip", "head", "knee_l", "ankle_l", "heel_
 pub fn drawn_points(m: &Model, q: &[f64; NQ]) -> [[f64; 2]; 10] {
     let mut k = Kinematics::default();
     kinematics(m, q, &[0.0; NQ], &mut k);
+    drawn_points_of(m, &k, q)
+}
+
+/// [`drawn_points`] from the kinematics `k` of pose `q`, already computed.
+pub fn drawn_points_of(m: &Model, k: &Kinematics, q: &[f64; NQ]) -> [[f64; 2]; 10] {
     let hip = k.hip;
     let ph = q[HAT_DOF];
     let mut out = [[0.0; 2]; 10];

@@ -127,6 +127,8 @@ pub struct Data {
     // scratch
     mm: [[f64; NQ]; NQ],
     decay: f64,
+    // steps between samples of the metabolic power for the energy integral
+    energy_every: u64,
 }
 
 pub use crate::mechanics::theta_trunk;
@@ -160,6 +162,7 @@ impl Data {
             noise: None,
             mm: [[0.0; NQ]; NQ],
             decay: crate::math::exp(-m.sim.dt / m.muscle_shared.tau_act),
+            energy_every: ((m.energy.sample_interval / m.sim.dt).round() as u64).max(1),
         };
         d.set_initial_pose(m);
         d
@@ -425,7 +428,7 @@ impl Metrics {
         if energy {
             // the power is smooth on the scale of the activation dynamics (10 ms), so a sample
             // every `sample_interval` holds its integral (docs/energy.md) at a fraction of the cost
-            let k = ((m.energy.sample_interval / dt).round() as u64).max(1);
+            let k = d.energy_every;
             // sampled at whole multiples of k steps, the instants a recording at the same rate takes
             if d.n_steps % k == 0 {
                 let p = metabolic_power(m, d);

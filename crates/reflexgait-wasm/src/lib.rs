@@ -6,7 +6,7 @@
 //! to draw one instant is one flat `Float64Array` (`frame`), laid out by `frame_names`.
 
 use reflexgait_core::mechanics::{self, Kinematics, NQ};
-use reflexgait_core::model::{MUSCLE_NAMES, SIDES};
+use reflexgait_core::model::{JOINT_NAMES, MUSCLE_NAMES, SIDES};
 use reflexgait_core::scenario::{combine, Push, Scenario};
 use reflexgait_core::sim::{self, Data, Metrics, Status};
 use reflexgait_core::{builtin, ConfigError, Model};
@@ -59,7 +59,7 @@ fn names() -> Vec<String> {
         n.push(format!("grf_y_{}", s));
         n.push(format!("cop_x_{}", s));
         n.push(format!("stance_{}", s));
-        for j in ["ankle", "knee", "hip"] {
+        for j in JOINT_NAMES {
             n.push(format!("phi_{}_{}", j, s));
         }
     }
@@ -242,14 +242,18 @@ impl Walker {
     pub fn frame(&self) -> Vec<f64> {
         let (m, d) = (&self.model, &self.data);
         let mut out = Vec::with_capacity(64);
-        let vx = d.kin.com[0].vel(&d.v)[0];
+        // one kinematics of the current state serves the points, the speed, the centre of
+        // pressure and the angles (the step's own is of the state before it)
+        let mut kin = Kinematics::default();
+        mechanics::kinematics(m, &d.q, &d.v, &mut kin);
+        let vx = kin.com[0].vel(&d.v)[0];
         out.extend_from_slice(&[d.time, d.x_com(), vx]);
-        points(m, &d.q, &mut out);
+        for p in mechanics::drawn_points_of(m, &kin, &d.q) {
+            out.extend_from_slice(&p);
+        }
         for side in 0..2 {
             out.extend_from_slice(&d.act[side]);
         }
-        let mut kin = Kinematics::default();
-        mechanics::kinematics(m, &d.q, &d.v, &mut kin);
         for side in 0..2 {
             let c = &d.contact[side];
             let (fx, fy) = (c[0].force[0] + c[1].force[0], c[0].force[1] + c[1].force[1]);
