@@ -171,6 +171,14 @@ fn inertias(m: &Model) -> [f64; 7] {
 /// Own-angle dof of each body.
 pub const BODY_DOF: [usize; 7] = [2, 3, 4, 5, 6, 7, 8];
 
+/// Rates of the interior angles [ankle, knee, hip] of one leg [rad/s]: the angles are linear in
+/// q, so these are exact for any velocity, including the step's new one.
+#[inline]
+pub fn interior_angle_rates(v: &[f64; NQ], side: usize) -> [f64; 3] {
+    let t = LEG_DOF[side];
+    [v[t + 1] - v[t + 2], v[t + 1] - v[t], v[HAT_DOF] - v[t]]
+}
+
 /// Compute positions, chains and joint angles.
 pub fn kinematics(m: &Model, q: &[f64; NQ], v: &[f64; NQ], k: &mut Kinematics) {
     k.hip = [q[0], q[1]];
@@ -198,7 +206,7 @@ pub fn kinematics(m: &Model, q: &[f64; NQ], v: &[f64; NQ], k: &mut Kinematics) {
         k.knee[side] = knee;
         k.ankle[side] = ankle;
         k.phi[side] = [FRAC_PI_2 - q[t + 2] + q[t + 1], PI - q[t] + q[t + 1], PI - q[t] + q[HAT_DOF]];
-        k.phi_dot[side] = [v[t + 1] - v[t + 2], v[t + 1] - v[t], v[HAT_DOF] - v[t]];
+        k.phi_dot[side] = interior_angle_rates(v, side);
         // phi_a = pi/2 + (psi_s - psi_f), phi_k = pi + (psi_s - psi_t), phi_h = pi + (psi_h - psi_t)
         let (s_sf, c_sf) = (ss * cf - cs * sf, cs * cf + ss * sf);
         let (s_st, c_st) = (ss * ct - cs * st, cs * ct + ss * st);

@@ -208,19 +208,37 @@ pub(crate) fn forces(
 }
 
 /// The muscle states advance over the step: activation exactly for the held stimulation, fiber
-/// length by `fiber_substeps` explicit sub-steps (the least damped first-order state), each
-/// re-evaluating the fiber velocity at the step's MTU length.
+/// length by `fiber_substeps` explicit sub-steps (the least damped first-order state). Sub-step j
+/// re-evaluates the fiber velocity at the MTU length interpolated to its time between the step's
+/// start (`l_mtu`) and its end (from the new joint angles `phi_end`); held at the start value,
+/// the sub-steps chased a stale MTU length, and the 1/64 ms walk of the paper's gains moved by
+/// 0.7 % in cadence with 4 sub-steps (docs/integration.md).
+#[allow(clippy::too_many_arguments)]
 #[inline]
-pub(crate) fn advance_states(m: &crate::model::Model, stim: &[[f64; 7]; 2], decay: f64, l_mtu: &[[f64; 7]; 2], v_ce: &[[f64; 7]; 2], act: &mut [[f64; 7]; 2], l_ce: &mut [[f64; 7]; 2]) {
-    let h_ce = m.sim.dt / m.sim.fiber_substeps as f64;
+pub(crate) fn advance_states(
+    m: &crate::model::Model,
+    stim: &[[f64; 7]; 2],
+    decay: f64,
+    l_mtu: &[[f64; 7]; 2],
+    phi_end: &[[f64; 3]; 2],
+    v_ce: &[[f64; 7]; 2],
+    act: &mut [[f64; 7]; 2],
+    l_ce: &mut [[f64; 7]; 2],
+) {
+    let n = m.sim.fiber_substeps;
+    let h_ce = m.sim.dt / n as f64;
     for side in 0..2 {
         for mi in 0..7 {
             act[side][mi] = activation_step(act[side][mi], stim[side][mi], decay);
             let mp = &m.muscles[mi];
             let mut l = l_ce[side][mi] + h_ce * v_ce[side][mi];
-            for _ in 1..m.sim.fiber_substeps {
-                l = l.max(1e-3 * mp.l_opt);
-                l += h_ce * contraction(act[side][mi], l, l_mtu[side][mi], mp, &m.muscle_shared).v_ce;
+            if n > 1 {
+                let (l0, l1) = (l_mtu[side][mi], mtu_length(mp, &phi_end[side]));
+                for j in 1..n {
+                    l = l.max(1e-3 * mp.l_opt);
+                    let lm = l0 + (l1 - l0) * (j as f64 / n as f64);
+                    l += h_ce * contraction(act[side][mi], l, lm, mp, &m.muscle_shared).v_ce;
+                }
             }
             l_ce[side][mi] = l.max(1e-3 * m.muscles[mi].l_opt);
         }

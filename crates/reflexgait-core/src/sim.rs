@@ -305,7 +305,12 @@ pub fn step(m: &Model, d: &mut Data) {
     }
     d.tau_limit = limits::applied(&lims, &d.v);
     contact::latch(m, k, &d.v, &pts, &mut d.contact);
-    muscle::advance_states(m, &d.stim, d.decay, &d.l_mtu, &d.v_ce, &mut d.act, &mut d.l_ce);
+    // the joint angles at the step's end, for fiber sub-steps (phi is linear in q)
+    let phi_end = [0, 1].map(|side| {
+        let r = mechanics::interior_angle_rates(&d.v, side);
+        [0, 1, 2].map(|j| d.kin.phi[side][j] + dt * r[j])
+    });
+    muscle::advance_states(m, &d.stim, d.decay, &d.l_mtu, &phi_end, &d.v_ce, &mut d.act, &mut d.l_ce);
 
     d.n_steps += 1;
     // time from the step count, so long runs do not accumulate rounding

@@ -28,3 +28,18 @@ fn every_shipped_walking_set_converges_at_the_default_step() {
         check(c, s);
     }
 }
+
+/// Fiber sub-steps refine the fiber-length ODE without changing what it converges to: at a fine
+/// step, four sub-steps walk as one does (within 0.05 %; measured 0.004 / 0.011 / 0.008 %). When
+/// the sub-steps held the MTU length at its start-of-step value they converged elsewhere: 0.12 %
+/// off in speed over this window, and 0.3 / 0.7 / 0.5 % over 5-25 s, at 1/64 ms.
+#[test]
+fn fiber_substeps_are_consistent() {
+    let one = load(None, "gh2010", Some("paper"), &[]).unwrap().with_dt(stepcheck::REFERENCE_DT).unwrap();
+    let mut four = one.clone();
+    four.sim.fiber_substeps = 4;
+    let (a, b) = (stepcheck::gait_window(&one, (2.0, 8.0)).unwrap(), stepcheck::gait_window(&four, (2.0, 8.0)).unwrap());
+    for k in 0..3 {
+        assert!(((b[k] - a[k]) / a[k]).abs() < 5e-4, "measure {}: {} with four fiber sub-steps against {} with one", k, b[k], a[k]);
+    }
+}
