@@ -1,0 +1,69 @@
+"""Comparing curves and measures: correlation, RMS difference, share inside a band, left/right
+symmetry, and the peaks of a normalized ground reaction force."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def pearson_r(a: np.ndarray, b: np.ndarray) -> float:
+    """Pearson correlation coefficient of two curves; NaN if either is constant."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    da, db = a - a.mean(), b - b.mean()
+    den = math.sqrt(float(np.dot(da, da)) * float(np.dot(db, db)))
+    return float(np.dot(da, db) / den) if den > 0.0 else math.nan
+
+
+def rmse(a: np.ndarray, b: np.ndarray) -> float:
+    """Root mean square difference of two curves."""
+    d = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)
+    return float(np.sqrt(np.mean(d * d)))
+
+
+def fraction_within(curve: np.ndarray, mean: np.ndarray, sd: np.ndarray) -> float:
+    """Fraction of points where ``curve`` lies inside ``mean +- sd`` (inclusive)."""
+    c, m, s = (np.asarray(v, dtype=np.float64) for v in (curve, mean, sd))
+    return float(np.mean(np.abs(c - m) <= np.abs(s)))
+
+
+def symmetry_index(left: float, right: float) -> float:
+    """Symmetry index [%]: ``100 * |L - R| / (0.5 * |L + R|)``; 0 is perfect symmetry."""
+    den = 0.5 * abs(left + right)
+    if not (math.isfinite(left) and math.isfinite(right)) or den == 0.0:
+        return math.nan
+    return 100.0 * abs(left - right) / den
+
+
+
+def grf_peaks(
+    vertical: np.ndarray, foreaft: np.ndarray | None, foot_off_pct: float, skip_pct: float = 0.0
+) -> dict[str, float]:
+    """Peaks of a normalized GRF curve (``n`` points over 0..100 %).
+
+    First peak: the maximum of the vertical force in the first half of stance, searched
+    from ``skip_pct`` on (to step over the heel-strike impact); second peak: the maximum
+    in the second half; mid-stance minimum: the minimum between them. Braking and
+    propulsion: the minimum and maximum of the fore-aft force in stance.
+    """
+    n = len(vertical)
+    if not math.isfinite(foot_off_pct):
+        foot_off_pct = 100.0
+    k_off = max(2, min(n - 1, int(round(foot_off_pct / 100.0 * (n - 1)))))
+    k_mid = max(1, k_off // 2)
+    k0 = min(k_mid, max(0, int(math.ceil(skip_pct / 100.0 * (n - 1)))))
+    i1 = k0 + int(np.argmax(vertical[k0 : k_mid + 1]))
+    i2 = k_mid + int(np.argmax(vertical[k_mid : k_off + 1]))
+    out = {
+        "first_peak_bw": float(vertical[i1]),
+        "first_peak_pct": 100.0 * i1 / (n - 1),
+        "second_peak_bw": float(vertical[i2]),
+        "second_peak_pct": 100.0 * i2 / (n - 1),
+        "midstance_min_bw": float(vertical[i1 : i2 + 1].min()),
+    }
+    if foreaft is not None:
+        out["braking_peak_bw"] = float(foreaft[: k_off + 1].min())
+        out["propulsion_peak_bw"] = float(foreaft[: k_off + 1].max())
+    return out

@@ -1,0 +1,378 @@
+"""The analysis of a walk: its steady-state cycles, per-cycle measures, normalized curves and gait
+metrics (:func:`analyze`), and the JSON record of it (:func:`save_analysis`)."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reflexgait.analysis.compare import grf_peaks, pearson_r, rmse, symmetry_index
+from reflexgait.analysis.energetics import EnergyModel, cost_of_transport
+from reflexgait.analysis.events import N_POINTS, Events, _covered, _overlap, detect_events, gait_cycles, normalize_cycles
+from reflexgait.analysis.run import SIDES, AnalysisError, Run, StrPath, as_run, body_mass_of, model_facts
+from reflexgait.analysis.signal import DERIVED_UNITS, derived_channels, lowpass
+from reflexgait.io import json_safe
+
+#: The heel-strike impact window [s]: ``impact_peak_bw`` is the largest raw vertical GRF in
+#: it, and the first GRF peak is searched after it.
+IMPACT_WINDOW = 0.05
+#: Low-pass cutoff of ``impact_peak_50hz_bw``, the transient as a force plate reads it [Hz].
+IMPACT_LOWPASS_HZ = 50.0
+
+
+@dataclass(frozen=True)
+class AnalysisOptions:
+    """Options of :func:`analyze`.
+
+    Attributes:
+        transient: Initial time [s] to skip; cycles must start at or after it.
+        threshold: Contact threshold on the vertical GRF, as a fraction of body weight.
+        debounce: Minimum duration [s] of a contact or flight for it to count.
+        n_points: Samples per normalized cycle.
+        max_cycle_deviation: Drop cycles whose duration differs from the median by more
+            than this fraction (None keeps all).
+        grf_lowpass_hz: Low-pass cutoff [Hz] applied to the GRF before normalization
+            (:func:`lowpass`); None uses the raw force as recorded (1 kHz by default).
+        body_weight: Body weight [N]; None for the model's mass times gravity.
+    """
+
+    transient: float = 5.0
+    threshold: float = 0.01
+    debounce: float = 0.02
+    n_points: int = N_POINTS
+    max_cycle_deviation: float | None = 0.5
+    grf_lowpass_hz: float | None = None
+    body_weight: float | None = None
+
+    def validate(self) -> None:
+        """Raise :class:`AnalysisError` for out-of-range values."""
+        if not (math.isfinite(self.transient) and self.transient >= 0.0):
+            raise AnalysisError(f"transient must be a finite number >= 0 [s], got {self.transient!r}")
+        if not (math.isfinite(self.threshold) and 0.0 < self.threshold < 1.0):
+            raise AnalysisError(f"contact threshold must lie in (0, 1) body weights, got {self.threshold!r}")
+        if not (math.isfinite(self.debounce) and 0.0 <= self.debounce <= 1.0):
+            raise AnalysisError(f"debounce must lie in [0, 1] s, got {self.debounce!r}")
+        if int(self.n_points) < 3:
+            raise AnalysisError(f"n_points must be >= 3, got {self.n_points!r}")
+        if self.body_weight is not None and not (math.isfinite(self.body_weight) and self.body_weight > 0):
+            raise AnalysisError(f"body weight must be a finite number > 0 [N], got {self.body_weight!r}")
+
+
+@dataclass
+class GaitAnalysis:
+    """Result of :func:`analyze`.
+
+    Attributes:
+        run: The analysed run.
+        options: The options used.
+        body_weight: Body weight [N] used to scale the GRF.
+        events: Side -> :class:`Events` over the whole run.
+        cycles: Side -> steady-state cycles ``(n, 2)`` [s].
+        curves: ``"l"``, ``"r"`` or ``"both"`` -> channel -> normalized cycles
+            ``(n_cycles, n_points)``. ``"l"``/``"r"`` hold the derived side-neutral
+            channels of that leg (see :data:`DERIVED_UNITS`) and every raw trajectory
+            channel, normalized over that leg's cycles; ``"both"`` pools the derived
+            channels of both legs.
+        per_cycle: Side -> measure -> value per cycle.
+        metrics: Gait metrics (see :func:`analyze`).
+    """
+
+    run: Run
+    options: AnalysisOptions
+    body_weight: float
+    events: dict[str, Events]
+    cycles: dict[str, np.ndarray]
+    curves: dict[str, dict[str, np.ndarray]]
+    per_cycle: dict[str, dict[str, np.ndarray]]
+    metrics: dict[str, Any]
+
+    @property
+    def percent(self) -> np.ndarray:
+        """Gait-cycle axis 0..100 %."""
+        return np.linspace(0.0, 100.0, self.options.n_points)
+
+    def n_cycles(self, side: str = "both") -> int:
+        """Number of normalized cycles of ``side``."""
+        if side == "both":
+            return sum(len(self.cycles[s]) for s in SIDES)
+        return len(self.cycles[side])
+
+    def has(self, name: str, side: str = "both") -> bool:
+        """Whether channel ``name`` is normalized for ``side``."""
+        return name in self.curves.get(side, {})
+
+    def cycles_of(self, name: str, side: str = "both") -> np.ndarray:
+        """Normalized cycles of channel ``name`` for ``side``: ``(n_cycles, n_points)``."""
+        try:
+            return self.curves[side][name]
+        except KeyError:
+            raise AnalysisError(f"no normalized channel {name!r} for side {side!r}") from None
+
+    def mean(self, name: str, side: str = "both") -> np.ndarray:
+        """Mean over cycles of channel ``name``."""
+        return self.cycles_of(name, side).mean(axis=0)
+
+    def sd(self, name: str, side: str = "both") -> np.ndarray:
+        """Between-cycle standard deviation (``ddof=1``; zeros for a single cycle)."""
+        c = self.cycles_of(name, side)
+        return c.std(axis=0, ddof=1) if len(c) > 1 else np.zeros(c.shape[1])
+
+    def to_dict(self, curves: bool = True) -> dict[str, Any]:
+        """JSON-ready summary: options, metrics, events, cycles and (optionally) the
+        mean and SD curves of the derived channels, pooled over both legs."""
+        out: dict[str, Any] = {
+            "run": str(self.run.path) if self.run.path is not None else None,
+            "options": {
+                "transient": self.options.transient,
+                "threshold_bw": self.options.threshold,
+                "debounce_s": self.options.debounce,
+                "n_points": self.options.n_points,
+                "max_cycle_deviation": self.options.max_cycle_deviation,
+                "grf_lowpass_hz": self.options.grf_lowpass_hz,
+                "body_weight_n": self.body_weight,
+            },
+            "metrics": self.metrics,
+            "events": {
+                s: {"heel_strikes": self.events[s].heel_strikes, "toe_offs": self.events[s].toe_offs} for s in SIDES
+            },
+            "cycles": {s: self.cycles[s] for s in SIDES},
+        }
+        if curves:
+            out["curves"] = {
+                name: {"unit": DERIVED_UNITS.get(name, ""), "mean": self.mean(name), "sd": self.sd(name)}
+                for name in self.curves["both"]
+            }
+        return json_safe(out)
+
+
+def analyze(
+    source: Run | StrPath | Mapping[str, Any] | Any,
+    options: AnalysisOptions | None = None,
+    *,
+    energy_model: EnergyModel | None = None,
+    **kwargs: Any,
+) -> GaitAnalysis:
+    """Analyse a walk: gait events, steady-state cycles, normalized curves and metrics.
+
+    Args:
+        source: A run folder, :class:`Run`, :class:`~reflexgait.SimResult` or mapping of
+            channel arrays (needs ``time``, ``grf_y_l``, ``grf_y_r``; uses the others
+            when present).
+        options: :class:`AnalysisOptions`; keyword arguments override its fields, e.g.
+            ``analyze(run, transient=3.0)``.
+        energy_model: Optional function trajectory -> metabolic power [W] per sample for
+            the cost of transport; without it the ``metabolic_power`` channel is used if
+            present.
+
+    Returns:
+        The :class:`GaitAnalysis`. ``metrics`` holds (means over the steady cycles, both
+        legs pooled unless noted): ``speed`` [m/s], ``stride_time`` [s],
+        ``stride_length`` and ``step_length`` [m], ``cadence`` [steps/min],
+        ``stance_fraction``, ``double_support_fraction`` (both periods),
+        ``first_double_support_fraction``, event timings in % cycle, vertical GRF peaks
+        and fore-aft peaks [BW], ``impact_peak_bw``, the cost of transport, per-side
+        values under ``per_side`` and left/right ``symmetry``.
+
+    Raises:
+        AnalysisError: If required channels are missing, an option is out of range or no
+            complete steady-state cycle is found.
+    """
+    opts = options or AnalysisOptions()
+    if kwargs:
+        unknown = set(kwargs) - set(AnalysisOptions.__dataclass_fields__)
+        if unknown:
+            raise TypeError(f"unknown analysis option(s): {', '.join(sorted(unknown))}")
+        opts = AnalysisOptions(**{**opts.__dict__, **kwargs})
+    opts.validate()
+    run = as_run(source)
+    t = run.time
+    mass = body_mass_of(run)
+    bw = float(opts.body_weight) if opts.body_weight is not None else mass * model_facts(run)["gravity"]
+
+    events = {s: detect_events(t, run.channel(f"grf_y_{s}"), opts.threshold * bw, opts.debounce, side=s) for s in SIDES}
+    cycles = {
+        s: gait_cycles(events[s].heel_strikes, opts.transient, float(t[-1]), events[s].toe_offs, opts.max_cycle_deviation)
+        for s in SIDES
+    }
+    if sum(len(c) for c in cycles.values()) == 0:
+        n_hs = sum(len(e.heel_strikes) for e in events.values())
+        raise AnalysisError(
+            f"no complete gait cycle after the {opts.transient:g} s transient "
+            f"(run of {float(t[-1]):g} s with {n_hs} heel strikes); try a shorter transient"
+        )
+
+    curves: dict[str, dict[str, np.ndarray]] = {}
+    derived: dict[str, dict[str, np.ndarray]] = {}
+    for s in SIDES:
+        derived[s] = derived_channels(run, s, bw, opts.grf_lowpass_hz)
+        c: dict[str, np.ndarray] = {}
+        for name, arr in {**derived[s], **run.trajectory}.items():
+            c[name] = normalize_cycles(t, arr, cycles[s], opts.n_points)
+        curves[s] = c
+    common = [n for n in derived["l"] if n in derived["r"]]
+    curves["both"] = {n: np.concatenate([curves[s][n] for s in SIDES], axis=0) for n in common}
+
+    per_cycle = {s: _per_cycle_measures(run, events, cycles, s, bw) for s in SIDES}
+    an = GaitAnalysis(run, opts, bw, events, cycles, curves, per_cycle, {})
+    an.metrics = _metrics(an, mass, energy_model)
+    return an
+
+
+def _x_progress(run: Run) -> np.ndarray:
+    for name in ("q_x_hip", "x_com"):
+        if run.has(name):
+            return run.trajectory[name]
+    raise AnalysisError("trajectory has neither q_x_hip nor x_com; cannot measure progression")
+
+
+def _per_cycle_measures(
+    run: Run, events: dict[str, Events], cycles: dict[str, np.ndarray], side: str, bw: float
+) -> dict[str, np.ndarray]:
+    other = "r" if side == "l" else "l"
+    t = run.time
+    x = _x_progress(run)
+    ipsi, contra = events[side], events[other]
+    ci, cc = ipsi.contact_intervals(), contra.contact_intervals()
+    rows: dict[str, list[float]] = {k: [] for k in (
+        "start", "stride_time", "stride_length", "step_length", "stance_fraction", "foot_off_pct",
+        "contra_foot_off_pct", "contra_foot_strike_pct", "double_support_fraction",
+        "first_double_support_fraction", "impact_peak_bw", "impact_peak_50hz_bw",
+    )}
+    g = run.trajectory.get(f"grf_y_{side}")
+    # the transient as a force plate reads it: plates and their usual processing pass about
+    # 50 Hz, and the raw 1 kHz peak of a stiff contact model has no measured counterpart
+    fs = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    g50 = lowpass(g, fs, IMPACT_LOWPASS_HZ) if g is not None and fs > 2 * IMPACT_LOWPASS_HZ else None
+    for a, b in cycles[side]:
+        T = b - a
+        pct = lambda te: 100.0 * (te - a) / T  # noqa: E731
+        to = ipsi.toe_offs[(ipsi.toe_offs > a) & (ipsi.toe_offs < b)]
+        cto = contra.toe_offs[(contra.toe_offs > a) & (contra.toe_offs < b)]
+        chs = contra.heel_strikes[(contra.heel_strikes > a) & (contra.heel_strikes < b)]
+        prev_chs = contra.heel_strikes[(contra.heel_strikes < a) & (contra.heel_strikes > a - T)]
+        xa, xb = np.interp([a, b], t, x)
+        rows["start"].append(a)
+        rows["stride_time"].append(T)
+        rows["stride_length"].append(xb - xa)
+        rows["step_length"].append(xa - float(np.interp(prev_chs[-1], t, x)) if len(prev_chs) else math.nan)
+        rows["stance_fraction"].append(_covered(ci, a, b) / T)
+        rows["foot_off_pct"].append(pct(to[0]) if len(to) else math.nan)
+        rows["contra_foot_off_pct"].append(pct(cto[0]) if len(cto) else math.nan)
+        rows["contra_foot_strike_pct"].append(pct(chs[0]) if len(chs) else math.nan)
+        rows["double_support_fraction"].append(_overlap(ci, cc, a, b) / T)
+        first_end = chs[0] if len(chs) else b
+        rows["first_double_support_fraction"].append(_overlap(ci, cc, a, first_end) / T)
+        if g is not None:
+            sel = (t >= a) & (t <= a + IMPACT_WINDOW)
+            rows["impact_peak_bw"].append(float(g[sel].max()) / bw if sel.any() else math.nan)
+            rows["impact_peak_50hz_bw"].append(float(g50[sel].max()) / bw if sel.any() and g50 is not None else math.nan)
+        else:
+            rows["impact_peak_bw"].append(math.nan)
+            rows["impact_peak_50hz_bw"].append(math.nan)
+    return {k: np.asarray(v, dtype=np.float64) for k, v in rows.items()}
+
+
+def _nanmean(v: np.ndarray) -> float:
+    v = np.asarray(v, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if len(v) else math.nan
+
+
+def _nansd(v: np.ndarray) -> float:
+    v = np.asarray(v, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return float(v.std(ddof=1)) if len(v) > 1 else (0.0 if len(v) == 1 else math.nan)
+
+
+
+#: Per-cycle measures summarized as mean and SD.
+CYCLE_MEASURES = (
+    "stride_time", "stride_length", "step_length", "stance_fraction", "double_support_fraction",
+    "first_double_support_fraction", "foot_off_pct", "contra_foot_off_pct", "contra_foot_strike_pct",
+    "impact_peak_bw", "impact_peak_50hz_bw",
+)
+
+
+def _add_cycle_means(m: dict[str, Any], per_cycle: dict[str, Any]) -> None:
+    """Mean and SD of every per-cycle measure, and the cadence from the mean stride time."""
+    for key in CYCLE_MEASURES:
+        m[key] = _nanmean(per_cycle[key])
+        m[key + "_sd"] = _nansd(per_cycle[key])
+    m["cadence"] = 120.0 / m["stride_time"]
+
+
+def _side_metrics(an: GaitAnalysis, side: str) -> dict[str, Any]:
+    pc = an.per_cycle[side]
+    m: dict[str, Any] = {"cycles": len(an.cycles[side])}
+    if not len(an.cycles[side]):
+        return m
+    _add_cycle_means(m, pc)
+    if an.has("grf_vertical", side):
+        fa = an.mean("grf_foreaft", side) if an.has("grf_foreaft", side) else None
+        skip = 100.0 * IMPACT_WINDOW / m["stride_time"]
+        peaks = grf_peaks(an.mean("grf_vertical", side), fa, m["foot_off_pct"], skip)
+        m.update({f"grf_{k}": v for k, v in peaks.items()})
+    return m
+
+
+def _metrics(an: GaitAnalysis, mass: float, energy_model: EnergyModel | None) -> dict[str, Any]:
+    run = an.run
+    t = run.time
+    all_cycles = np.concatenate([an.cycles[s] for s in SIDES if len(an.cycles[s])], axis=0)
+    w0, w1 = float(all_cycles[:, 0].min()), float(all_cycles[:, 1].max())
+    x = _x_progress(run)
+    speed = float((np.interp(w1, t, x) - np.interp(w0, t, x)) / (w1 - w0))
+
+    pooled = {k: np.concatenate([an.per_cycle[s][k] for s in SIDES]) for k in an.per_cycle["l"]}
+    per_side = {s: _side_metrics(an, s) for s in SIDES}
+    m: dict[str, Any] = {
+        "walked": run.summary.get("walked"),
+        "sim_time": float(t[-1]),
+        "window_start": w0,
+        "window_end": w1,
+        "cycles": an.n_cycles("both"),
+        "speed": speed,
+    }
+    _add_cycle_means(m, pooled)
+    if an.has("grf_vertical"):
+        fa = an.mean("grf_foreaft") if an.has("grf_foreaft") else None
+        skip = 100.0 * IMPACT_WINDOW / m["stride_time"]
+        peaks = grf_peaks(an.mean("grf_vertical"), fa, m["foot_off_pct"], skip)
+        m.update({f"grf_{k}": v for k, v in peaks.items()})
+
+    cot = cost_of_transport(run, (w0, w1), speed, mass, energy_model)
+    m["cost_of_transport"] = cot["cot"]
+    m["cost_of_transport_j_per_kg_m"] = cot["cot_j_per_kg_m"]
+    m["cost_of_transport_muscles"] = cot["cot_muscles"]
+    m["metabolic_power_w"] = cot["mean_power_w"]
+    m["basal_power_w"] = cot["basal_power_w"]
+    m["cost_of_transport_note"] = cot["note"]
+    m["body_mass_kg"] = mass
+
+    sym: dict[str, Any] = {}
+    if per_side["l"].get("cycles") and per_side["r"].get("cycles"):
+        for key in ("stride_time", "step_length", "stance_fraction", "grf_first_peak_bw", "grf_second_peak_bw"):
+            if key in per_side["l"] and key in per_side["r"]:
+                sym[f"{key}_si_pct"] = symmetry_index(per_side["l"][key], per_side["r"][key])
+        for name in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion", "grf_vertical"):
+            if an.has(name, "l") and an.has(name, "r"):
+                sym[f"{name}_r"] = pearson_r(an.mean(name, "l"), an.mean(name, "r"))
+                sym[f"{name}_rmse"] = rmse(an.mean(name, "l"), an.mean(name, "r"))
+    m["symmetry"] = sym
+    m["per_side"] = per_side
+    return m
+
+
+def save_analysis(an: GaitAnalysis, path: StrPath) -> Path:
+    """Write :meth:`GaitAnalysis.to_dict` as JSON to ``path`` (atomically)."""
+    from reflexgait.io import atomic_write_text
+
+    out = Path(path)
+    atomic_write_text(out, json.dumps(an.to_dict(), allow_nan=False) + "\n")
+    return out

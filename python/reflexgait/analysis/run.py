@@ -1,0 +1,248 @@
+"""A simulated walk as the analysis reads it: the run folder, its trajectory and the body's constants.
+
+:func:`load_run` reads a folder written by ``reflexgait simulate --out DIR``; :func:`as_run`
+also takes a :class:`~reflexgait.SimResult` or a mapping of channel arrays. Both check the
+trajectory (every channel as long as ``time``, time increasing strictly). The body's constants
+come from the core (:func:`model_facts`), not from copies.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reflexgait import _core
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+StrPath = str | os.PathLike[str]
+
+_BUILTIN: dict[str, float] = dict(_core.model_facts(None))
+#: Gravitational acceleration of the built-in model [m/s^2], from the core (a run's own model:
+#: :func:`model_facts`).
+GRAVITY = _BUILTIN["gravity"]
+#: Total body mass of the built-in model [kg], from the core.
+BODY_MASS = _BUILTIN["total_mass"]
+#: Whole-body basal metabolic rate of the built-in model [W/kg], from the core; added to the
+#: muscles' metabolic power in the cost of transport.
+BASAL_RATE = _BUILTIN["basal_rate"]
+#: The seven muscles of each leg, in the trajectory's order.
+MUSCLES: tuple[str, ...] = ("sol", "ta", "gas", "vas", "ham", "glu", "hfl")
+#: Leg suffixes of the trajectory channels.
+SIDES: tuple[str, ...] = ("l", "r")
+
+#: File names inside a run folder.
+SUMMARY_FILE = "summary.json"
+TRAJECTORY_NPZ = "trajectory.npz"
+TRAJECTORY_CSV = "trajectory.csv"
+CONFIG_FILE = "config.resolved.toml"
+ANALYSIS_FILE = "analysis.json"
+
+
+class AnalysisError(ValueError):
+    """The run cannot be analysed (missing channels, no steady gait cycles, bad options)."""
+
+
+# --- run folders
+
+
+@dataclass
+class Run:
+    """A simulated walk as stored in a run folder.
+
+    Attributes:
+        trajectory: Channel name -> 1-D float64 array (``time`` first).
+        summary: The ``summary.json`` content (empty if absent).
+        config: The parsed ``config.resolved.toml`` (empty if absent).
+        path: The run folder, or None for an in-memory run.
+    """
+
+    trajectory: dict[str, np.ndarray]
+    summary: dict[str, Any] = field(default_factory=dict)
+    config: dict[str, Any] = field(default_factory=dict)
+    path: Path | None = None
+    #: the text of ``config.resolved.toml`` ("" if absent), which the core reads the model from
+    config_text: str = ""
+
+    @property
+    def time(self) -> np.ndarray:
+        """Sample times [s]."""
+        return self.channel("time")
+
+    @property
+    def duration(self) -> float:
+        """Time of the last sample [s]."""
+        t = self.time
+        return float(t[-1]) if len(t) else 0.0
+
+    def channel(self, name: str) -> np.ndarray:
+        """The channel ``name``; raises :class:`AnalysisError` if the trajectory lacks it."""
+        try:
+            return self.trajectory[name]
+        except KeyError:
+            where = f" in {self.path}" if self.path is not None else ""
+            raise AnalysisError(f"trajectory{where} has no channel {name!r}") from None
+
+    def has(self, name: str) -> bool:
+        """Whether the trajectory holds channel ``name``."""
+        return name in self.trajectory
+
+    @property
+    def terrain_points(self) -> np.ndarray:
+        """Ground profile ``[[x, y], ...]`` [m] from ``[terrain] points``; flat y = 0 if absent."""
+        terrain = self.config.get("terrain", {})
+        pts = terrain.get("points") if isinstance(terrain, Mapping) else None
+        if not pts:
+            return np.zeros((1, 2))
+        try:
+            arr = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+        except (TypeError, ValueError):
+            raise AnalysisError(f"{CONFIG_FILE}: [terrain] points must be a list of [x, y] pairs") from None
+        if not np.all(np.isfinite(arr)) or np.any(np.diff(arr[:, 0]) <= 0):
+            raise AnalysisError(f"{CONFIG_FILE}: [terrain] points must be finite with x increasing strictly")
+        return arr
+
+
+def load_run(path: StrPath) -> Run:
+    """Read a run folder written by ``reflexgait simulate --out DIR``.
+
+    Reads ``trajectory.npz`` (or, if absent, ``trajectory.csv``), and ``summary.json``
+    and ``config.resolved.toml`` when present.
+
+    Raises:
+        FileNotFoundError: If the folder or its trajectory does not exist.
+        NotADirectoryError: If ``path`` is not a directory.
+        AnalysisError: If a file cannot be parsed.
+    """
+    run_dir = Path(path)
+    if not run_dir.exists():
+        raise FileNotFoundError(f"run folder not found: {run_dir}")
+    if not run_dir.is_dir():
+        raise NotADirectoryError(f"run folder is not a directory: {run_dir}")
+
+    npz, csv = run_dir / TRAJECTORY_NPZ, run_dir / TRAJECTORY_CSV
+    if npz.is_file():
+        try:
+            with np.load(npz, allow_pickle=False) as data:
+                traj = {k: np.ascontiguousarray(data[k], dtype=np.float64).reshape(-1) for k in data.files}
+        except Exception as exc:  # zipfile.BadZipFile, OSError, ValueError, ...
+            raise AnalysisError(f"cannot read {npz}: {exc}") from None
+    elif csv.is_file():
+        traj = _read_trajectory_csv(csv)
+    else:
+        raise FileNotFoundError(f"not a run folder (no {TRAJECTORY_NPZ} or {TRAJECTORY_CSV}): {run_dir}")
+
+    summary: dict[str, Any] = {}
+    if (run_dir / SUMMARY_FILE).is_file():
+        try:
+            summary = json.loads((run_dir / SUMMARY_FILE).read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise AnalysisError(f"cannot read {run_dir / SUMMARY_FILE}: {exc}") from None
+    config: dict[str, Any] = {}
+    text = ""
+    if (run_dir / CONFIG_FILE).is_file():
+        try:
+            text = (run_dir / CONFIG_FILE).read_text(encoding="utf-8")
+            config = tomllib.loads(text)
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise AnalysisError(f"cannot read {run_dir / CONFIG_FILE}: {exc}") from None
+    run = Run(traj, summary if isinstance(summary, dict) else {}, config, run_dir, text)
+    _check_trajectory(run)
+    return run
+
+
+def as_run(source: Run | StrPath | Mapping[str, Any] | Any) -> Run:
+    """Coerce a :class:`Run`, a run folder path, a :class:`~reflexgait.SimResult` or a
+    mapping of channel arrays into a :class:`Run`."""
+    if isinstance(source, Run):
+        return source
+    if isinstance(source, (str, os.PathLike)):
+        return load_run(source)
+    if hasattr(source, "trajectory") and hasattr(source, "summary"):  # SimResult
+        if source.trajectory is None:
+            raise AnalysisError("the result has no trajectory (simulated with record=False)")
+        config: dict[str, Any] = {}
+        text = getattr(source, "config", "") or ""
+        if text:
+            try:
+                config = tomllib.loads(text)
+            except tomllib.TOMLDecodeError:
+                config = {}
+        run = Run(dict(source.trajectory), dict(source.summary), config, None, text if config else "")
+    elif isinstance(source, Mapping):
+        run = Run({str(k): np.asarray(v, dtype=np.float64).reshape(-1) for k, v in source.items()})
+    else:
+        raise TypeError(f"cannot analyse a {type(source).__name__}; pass a run folder, SimResult or mapping")
+    _check_trajectory(run)
+    return run
+
+
+def _read_trajectory_csv(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with open(path, encoding="utf-8") as f:
+            header = f.readline().strip().split(",")
+            table = np.loadtxt(f, delimiter=",", ndmin=2)
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        raise AnalysisError(f"cannot read {path}: {exc}") from None
+    if table.shape[1] != len(header):
+        raise AnalysisError(f"cannot read {path}: {len(header)} header names but {table.shape[1]} columns")
+    return {name: np.ascontiguousarray(table[:, j]) for j, name in enumerate(header)}
+
+
+def _check_trajectory(run: Run) -> None:
+    t = run.time
+    if t.ndim != 1 or len(t) < 2:
+        raise AnalysisError("trajectory must hold at least two samples")
+    for name, arr in run.trajectory.items():
+        if arr.shape != t.shape:
+            raise AnalysisError(f"channel {name!r} has {arr.size} samples, time has {t.size}")
+    if not np.all(np.diff(t) > 0):
+        raise AnalysisError("trajectory time must increase strictly")
+
+
+def ground_height(points: np.ndarray | Sequence[Sequence[float]], x: np.ndarray | float) -> np.ndarray:
+    """Height of the ground profile at ``x``: piecewise linear through ``points``
+    (``[[x, y], ...]``, x increasing), constant beyond the first and last point."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    return np.interp(np.asarray(x, dtype=np.float64), pts[:, 0], pts[:, 1])
+
+
+def model_facts(run: Run | None = None) -> dict[str, float]:
+    """The body's constants (``gravity``, ``total_mass``, ``body_weight``, ``basal_rate``,
+    ``hat_length``, ``thigh_length``, ``shank_length``, ``foot_length``, ``ankle_from_ball``,
+    ``dt``), as the core has them: of the model the run's ``config.resolved.toml`` embeds, or of
+    the built-in model for a run that has no configuration (channel arrays in memory).
+
+    Raises:
+        AnalysisError: If the run's configuration does not embed its model (a run folder written
+            before configurations held every value), or is damaged.
+    """
+    if run is None or not run.config_text:
+        return dict(_BUILTIN)
+    cached = getattr(run, "_facts", None)
+    if cached is not None:
+        return dict(cached)
+    where = f"{run.path / CONFIG_FILE}" if run.path is not None else CONFIG_FILE
+    if "model" not in run.config:
+        raise AnalysisError(f"{where}: has no [model] tables (written by an older reflexgait); simulate the run again")
+    try:
+        facts = dict(_core.model_facts(run.config_text))
+    except _core.ConfigError as exc:
+        raise AnalysisError(f"{where}: {exc}") from None
+    object.__setattr__(run, "_facts", facts)
+    return dict(facts)
+
+
+def body_mass_of(run: Run) -> float:
+    """Total body mass [kg] of the run's model (:func:`model_facts`)."""
+    return model_facts(run)["total_mass"]
