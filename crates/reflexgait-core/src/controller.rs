@@ -2,8 +2,8 @@
 //! evaluated once per accepted step from delayed sensory signals. A rule gives one muscle's
 //! stimulation in one phase (stance or swing) as a sum of terms, clamped to [s_min, s_max].
 //!
-//! Adding a kind of term: one `TermKind` variant, one arm in `Term::eval`, one section in
-//! docs/controller.md, one unit test.
+//! Adding a kind of term touches three places: its `Law` variant, its arm in `parse_law`, and
+//! its arm in `ControllerData::eval` (docs/controller.md has a worked example).
 
 use crate::cfg::{parse, Range, Reader};
 use crate::error::{ConfigError, Result};
@@ -21,35 +21,6 @@ pub enum When {
     /// only when the leg is not the trailing leg in double support ([SSup], X11)
     NotTrailing,
 }
-
-/// The kinds of term, one equation each (docs/controller.md).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum TermKind {
-    /// value
-    Constant,
-    /// gain * F(source)/F_max, optionally gated on knee extension beyond an offset
-    Force,
-    /// gain * [l_ce(source)/l_opt - offset] (positive part unless positive_part = false)
-    Length,
-    /// gain * (phi_k - offset) while phi_k > offset and dphi_k/dt > 0
-    KneeOverextension,
-    /// gain * load of the other leg [BW]
-    ContraLoad,
-    /// [kp_share kp (theta - theta_ref) + kd dtheta]_(+/-) * load_gain * own load [BW]
-    TrunkPd,
-    /// gain * (theta at take-off - theta_ref); 0 before the first take-off
-    TakeoffLean,
-}
-
-const KINDS: [(&str, TermKind); 7] = [
-    ("constant", TermKind::Constant),
-    ("force", TermKind::Force),
-    ("length", TermKind::Length),
-    ("knee_overextension", TermKind::KneeOverextension),
-    ("contra_load", TermKind::ContraLoad),
-    ("trunk_pd", TermKind::TrunkPd),
-    ("takeoff_lean", TermKind::TakeoffLean),
-];
 
 /// A number in a rule: a literal or a parameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -77,35 +48,162 @@ pub struct ParamDecl {
     pub source: String,
 }
 
-/// One term of a rule, as written.
+/// A number a term reads: slot `.0` of its term's numbers ([`TermSpec::nums`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Val(pub u8);
+
+/// A delayed sensory signal a term reads: slot `.0` of its term's signals ([`TermSpec::signals`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sig(pub u8);
+
+/// Whose sensor a signal reads.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Channel {
+    /// the rule's own leg: a channel within the leg (`sensor::force(m)`, `sensor::LOAD`, ...)
+    Own(usize),
+    /// the other leg
+    Other(usize),
+    /// the body: an absolute channel (`sensor::THETA`, `sensor::THETA_DOT`)
+    Body(usize),
+}
+
+/// A delayed sensory signal, as written.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Signal {
+    /// the sensor channel
+    pub channel: Channel,
+    /// sensory delay [s]
+    pub delay: f64,
+}
+
+/// The kinds of term, one equation each (docs/controller.md). Each variant holds what its
+/// equation reads: numbers as [`Val`] slots, delayed signals as [`Sig`] slots, and plain settings.
+// the fields are the symbols of the equation in each variant's doc
+#[allow(missing_docs)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Law {
+    /// value
+    Constant { value: Val },
+    /// gain * F(source)/F_max; with a knee gate (Appendix D VAS, X4), only while the knee angle
+    /// exceeds the gate's offset and extends
+    Force { force: Sig, gain: Val, knee_gate: Option<(Sig, Sig, Val)> },
+    /// gain * [l_ce(source)/l_opt - offset] (positive part unless `positive`)
+    Length { length: Sig, gain: Val, offset: Val, positive: bool },
+    /// gain * (phi_k - offset) while phi_k > offset and dphi_k/dt > 0
+    KneeOverextension { phi: Sig, phi_dot: Sig, gain: Val, offset: Val },
+    /// gain * load of the other leg [BW]
+    ContraLoad { load: Sig, gain: Val },
+    /// [kp_share kp (theta - theta_ref) + kd dtheta]_(+ if positive, else -) * load_gain * own load [BW]
+    TrunkPd { theta: Sig, theta_dot: Sig, load: Sig, kp: Val, kp_share: Val, kd: Val, theta_ref: Val, load_gain: Val, positive: bool },
+    /// gain * (theta at take-off - theta_ref); 0 before the first take-off
+    TakeoffLean { gain: Val, theta_ref: Val },
+}
+
+/// One term of a rule, as written: its law, with the numbers and signals the law's slots name.
 #[derive(Clone, Debug)]
 pub struct TermSpec {
-    /// kind
-    pub kind: TermKind,
+    /// the equation
+    pub law: Law,
     /// fixed multiplier (e.g. -1 for inhibition)
     pub scale: f64,
     /// gate
     pub when: When,
-    /// muscle index of the sensed muscle (force, length)
-    pub source: usize,
-    /// gain (or value for constants)
-    pub gain: Num,
-    /// offset (length, knee, knee gate) or theta_ref
-    pub offset: Num,
-    /// kp for trunk_pd
-    pub kp: Num,
-    /// kp share for trunk_pd
-    pub kp_share: Num,
-    /// kd for trunk_pd
-    pub kd: Num,
-    /// load gain for trunk_pd
-    pub load_gain: Num,
-    /// positive part on length terms; for trunk_pd: true = [.]+, false = [.]-
-    pub positive: bool,
-    /// optional knee gate offset on force terms (Appendix D VAS, X4)
-    pub knee_gate: Option<Num>,
-    /// sensory delay [s]
-    pub delay: f64,
+    /// the numbers of the law's `Val` slots
+    pub nums: Vec<Num>,
+    /// the signals of the law's `Sig` slots
+    pub signals: Vec<Signal>,
+}
+
+/// What a term's parse reads keys through: each number and signal it reads gets the next slot.
+struct TermReader<'r, 'a> {
+    tr: &'r Reader<'a>,
+    num_of: &'r dyn Fn(&Reader, &str, bool) -> Result<Option<Num>>,
+    delay_of: &'r dyn Fn(&Reader, &str) -> Result<f64>,
+    nums: Vec<Num>,
+    signals: Vec<Signal>,
+}
+
+impl TermReader<'_, '_> {
+    fn slot(&mut self, n: Num) -> Val {
+        self.nums.push(n);
+        Val((self.nums.len() - 1) as u8)
+    }
+    /// a required number
+    fn num(&mut self, key: &str) -> Result<Val> {
+        let n = (self.num_of)(self.tr, key, true)?.expect("required");
+        Ok(self.slot(n))
+    }
+    /// an optional number, with its default
+    fn num_or(&mut self, key: &str, default: f64) -> Result<Val> {
+        let n = (self.num_of)(self.tr, key, false)?.unwrap_or(Num::Lit(default));
+        Ok(self.slot(n))
+    }
+    /// an optional number
+    fn num_opt(&mut self, key: &str) -> Result<Option<Val>> {
+        Ok((self.num_of)(self.tr, key, false)?.map(|n| self.slot(n)))
+    }
+    /// a signal delayed by the term's `delay` key
+    fn signal(&mut self, channel: Channel) -> Result<Sig> {
+        let delay = (self.delay_of)(self.tr, "delay")?;
+        self.signals.push(Signal { channel, delay });
+        Ok(Sig((self.signals.len() - 1) as u8))
+    }
+    /// the sensed muscle of the `source` key
+    fn source(&self) -> Result<usize> {
+        let s = self.tr.choice("source", &MUSCLE_NAMES, None)?;
+        Ok(MUSCLE_NAMES.iter().position(|m| *m == s).unwrap())
+    }
+}
+
+/// The law of a term from its keys: one arm per kind, named as in the TOML's `kind`.
+fn parse_law(r: &mut TermReader, stance: bool) -> Result<Law> {
+    use sensor::*;
+    // the kinds' names, from the arms below, for the error that lists them
+    macro_rules! kinds {
+        ($($name:literal => $law:expr),* $(,)?) => {{
+            let kind = r.tr.choice("kind", &[$($name),*], None)?;
+            match kind.as_str() {
+                $($name => $law,)*
+                _ => unreachable!("choice checked the kind"),
+            }
+        }};
+    }
+    Ok(kinds! {
+        "constant" => Law::Constant { value: r.num("value")? },
+        "force" => {
+            let m = r.source()?;
+            let force = r.signal(Channel::Own(force(m)))?;
+            let gain = r.num("gain")?;
+            let knee_gate = match r.num_opt("knee_gate")? {
+                Some(off) => Some((r.signal(Channel::Own(KNEE_ANGLE))?, r.signal(Channel::Own(KNEE_VEL))?, off)),
+                None => None,
+            };
+            Law::Force { force, gain, knee_gate }
+        },
+        "length" => {
+            let m = r.source()?;
+            Law::Length { length: r.signal(Channel::Own(length(m)))?, gain: r.num("gain")?, offset: r.num("offset")?, positive: r.tr.bool_or("positive_part", true)? }
+        },
+        "knee_overextension" => Law::KneeOverextension { phi: r.signal(Channel::Own(KNEE_ANGLE))?, phi_dot: r.signal(Channel::Own(KNEE_VEL))?, gain: r.num("gain")?, offset: r.num("offset")? },
+        "contra_load" => Law::ContraLoad { load: r.signal(Channel::Other(LOAD))?, gain: r.num("gain")? },
+        "trunk_pd" => Law::TrunkPd {
+            positive: r.tr.choice("part", &["positive", "negative"], None)? == "positive",
+            kp: r.num("kp")?,
+            kp_share: r.num_or("kp_share", 1.0)?,
+            kd: r.num("kd")?,
+            theta_ref: r.num("theta_ref")?,
+            load_gain: r.num("load_gain")?,
+            theta: r.signal(Channel::Body(THETA))?,
+            theta_dot: r.signal(Channel::Body(THETA_DOT))?,
+            load: r.signal(Channel::Own(LOAD))?,
+        },
+        "takeoff_lean" => {
+            if stance {
+                return Err(r.tr.err("kind", "takeoff_lean acts in swing only"));
+            }
+            Law::TakeoffLean { gain: r.num("gain")?, theta_ref: r.num("theta_ref")? }
+        },
+    })
 }
 
 /// A rule: one muscle, one phase.
@@ -259,8 +357,6 @@ impl ControllerSpec {
             let mut terms = Vec::new();
             for (j, tv) in rr.array("terms")?.iter().enumerate() {
                 let tr = rr.sub(format!("rule[{}].terms[{}]", i, j), tv)?;
-                let kname = tr.choice("kind", &KINDS.map(|k| k.0), None)?;
-                let kind = KINDS.iter().find(|k| k.0 == kname).unwrap().1;
                 let when = match tr.choice("when", &["always", "trailing", "not_trailing"], Some("always"))?.as_str() {
                     "trailing" => When::Trailing,
                     "not_trailing" => When::NotTrailing,
@@ -270,55 +366,9 @@ impl ControllerSpec {
                     return Err(tr.err("when", "only stance rules can depend on double support"));
                 }
                 let scale = tr.f64_or("scale", 1.0, Range::closed(-100.0, 100.0))?;
-                let mut t = TermSpec {
-                    kind, scale, when, source: 0, gain: Num::Lit(0.0), offset: Num::Lit(0.0), kp: Num::Lit(0.0),
-                    kp_share: Num::Lit(1.0), kd: Num::Lit(0.0), load_gain: Num::Lit(0.0), positive: true, knee_gate: None, delay: 0.0,
-                };
-                let src = |tr: &Reader| -> Result<usize> {
-                    let s = tr.choice("source", &MUSCLE_NAMES, None)?;
-                    Ok(MUSCLE_NAMES.iter().position(|m| *m == s).unwrap())
-                };
-                match kind {
-                    TermKind::Constant => t.gain = num_of(&tr, "value", true)?.unwrap(),
-                    TermKind::Force => {
-                        t.source = src(&tr)?;
-                        t.gain = num_of(&tr, "gain", true)?.unwrap();
-                        t.knee_gate = num_of(&tr, "knee_gate", false)?;
-                        t.delay = delay_of(&tr, "delay")?;
-                    }
-                    TermKind::Length => {
-                        t.source = src(&tr)?;
-                        t.gain = num_of(&tr, "gain", true)?.unwrap();
-                        t.offset = num_of(&tr, "offset", true)?.unwrap();
-                        t.positive = tr.bool_or("positive_part", true)?;
-                        t.delay = delay_of(&tr, "delay")?;
-                    }
-                    TermKind::KneeOverextension => {
-                        t.gain = num_of(&tr, "gain", true)?.unwrap();
-                        t.offset = num_of(&tr, "offset", true)?.unwrap();
-                        t.delay = delay_of(&tr, "delay")?;
-                    }
-                    TermKind::ContraLoad => {
-                        t.gain = num_of(&tr, "gain", true)?.unwrap();
-                        t.delay = delay_of(&tr, "delay")?;
-                    }
-                    TermKind::TrunkPd => {
-                        t.positive = tr.choice("part", &["positive", "negative"], None)? == "positive";
-                        t.kp = num_of(&tr, "kp", true)?.unwrap();
-                        t.kp_share = num_of(&tr, "kp_share", false)?.unwrap_or(Num::Lit(1.0));
-                        t.kd = num_of(&tr, "kd", true)?.unwrap();
-                        t.offset = num_of(&tr, "theta_ref", true)?.unwrap();
-                        t.load_gain = num_of(&tr, "load_gain", true)?.unwrap();
-                        t.delay = delay_of(&tr, "delay")?;
-                    }
-                    TermKind::TakeoffLean => {
-                        if stance {
-                            return Err(tr.err("kind", "takeoff_lean acts in swing only"));
-                        }
-                        t.gain = num_of(&tr, "gain", true)?.unwrap();
-                        t.offset = num_of(&tr, "theta_ref", true)?.unwrap();
-                    }
-                }
+                let mut rd = TermReader { tr: &tr, num_of: &num_of, delay_of: &delay_of, nums: Vec::new(), signals: Vec::new() };
+                let law = parse_law(&mut rd, stance)?;
+                let t = TermSpec { law, scale, when, nums: rd.nums, signals: rd.signals };
                 tr.finish()?;
                 terms.push(t);
             }
@@ -454,7 +504,9 @@ impl Controller {
         let mut all = vec![("gait.stance_delay".to_string(), self.spec.gait.stance_delay), ("gait.takeoff_delay".to_string(), self.spec.gait.takeoff_delay)];
         for (i, r) in self.spec.rules.iter().enumerate() {
             for (j, t) in r.terms.iter().enumerate() {
-                all.push((format!("rule[{}].terms[{}].delay", i, j), t.delay));
+                for sg in &t.signals {
+                    all.push((format!("rule[{}].terms[{}].delay", i, j), sg.delay));
+                }
             }
         }
         for (k, d) in all {
@@ -557,16 +609,9 @@ struct Line {
     always: bool,
 }
 
-#[derive(Clone, Copy, Debug)]
-enum RTerm {
-    Constant { v: f64 },
-    Force { line: usize, gain: f64, gate: Option<(usize, usize, f64)> },
-    Length { line: usize, gain: f64, offset: f64, positive: bool },
-    Knee { phi: usize, phid: usize, gain: f64, offset: f64 },
-    ContraLoad { line: usize, gain: f64 },
-    TrunkPd { th: usize, thd: usize, load: usize, kp: f64, kd: f64, theta_ref: f64, positive: bool, load_gain: f64 },
-    TakeoffLean { gain: f64, theta_ref: f64 },
-}
+// Most numbers and signals one law reads (trunk_pd: five numbers, three signals).
+const MAX_NUMS: usize = 6;
+const MAX_SIGNALS: usize = 3;
 
 // one rule's compiled terms in one gait state, and the sum's start: the rule's leading
 // constant terms, folded at compile time
@@ -577,10 +622,14 @@ struct TermRange {
     u0: f64,
 }
 
+// a term compiled for one leg: its law, with the law's numbers resolved and its signals' delay
+// lines, held in the term so that evaluating it reads nothing else but the sensor ring
 #[derive(Clone, Copy, Debug)]
 struct Term {
-    kind: RTerm,
+    law: Law,
     scale: f64,
+    vals: [f64; MAX_NUMS],
+    lines: [u32; MAX_SIGNALS],
 }
 
 /// Gait state of one leg (C.4).
@@ -667,34 +716,20 @@ impl Compiled {
             for rule in &sp.rules {
                 let mut compiled = Vec::new();
                 for t in &rule.terms {
-                    let kind = match t.kind {
-                        TermKind::Constant => RTerm::Constant { v: c.num(t.gain) },
-                        TermKind::Force => RTerm::Force {
-                            line: line_of(own + sensor::force(t.source), t.delay),
-                            gain: c.num(t.gain),
-                            gate: t.knee_gate.map(|g| (line_of(own + sensor::KNEE_ANGLE, t.delay), line_of(own + sensor::KNEE_VEL, t.delay), c.num(g))),
-                        },
-                        TermKind::Length => RTerm::Length { line: line_of(own + sensor::length(t.source), t.delay), gain: c.num(t.gain), offset: c.num(t.offset), positive: t.positive },
-                        TermKind::KneeOverextension => RTerm::Knee {
-                            phi: line_of(own + sensor::KNEE_ANGLE, t.delay),
-                            phid: line_of(own + sensor::KNEE_VEL, t.delay),
-                            gain: c.num(t.gain),
-                            offset: c.num(t.offset),
-                        },
-                        TermKind::ContraLoad => RTerm::ContraLoad { line: line_of(other + sensor::LOAD, t.delay), gain: c.num(t.gain) },
-                        TermKind::TrunkPd => RTerm::TrunkPd {
-                            th: line_of(sensor::THETA, t.delay),
-                            thd: line_of(sensor::THETA_DOT, t.delay),
-                            load: line_of(own + sensor::LOAD, t.delay),
-                            kp: c.num(t.kp) * c.num(t.kp_share),
-                            kd: c.num(t.kd),
-                            theta_ref: c.num(t.offset),
-                            positive: t.positive,
-                            load_gain: c.num(t.load_gain),
-                        },
-                        TermKind::TakeoffLean => RTerm::TakeoffLean { gain: c.num(t.gain), theta_ref: c.num(t.offset) },
-                    };
-                    compiled.push((Term { kind, scale: t.scale }, t.when));
+                    assert!(t.nums.len() <= MAX_NUMS && t.signals.len() <= MAX_SIGNALS, "a law reads at most {} numbers and {} signals", MAX_NUMS, MAX_SIGNALS);
+                    let mut term = Term { law: t.law, scale: t.scale, vals: [0.0; MAX_NUMS], lines: [0; MAX_SIGNALS] };
+                    for (v, n) in term.vals.iter_mut().zip(&t.nums) {
+                        *v = c.num(*n);
+                    }
+                    for (l, sg) in term.lines.iter_mut().zip(&t.signals) {
+                        let channel = match sg.channel {
+                            Channel::Own(ch) => own + ch,
+                            Channel::Other(ch) => other + ch,
+                            Channel::Body(ch) => ch,
+                        };
+                        *l = line_of(channel, sg.delay) as u32;
+                    }
+                    compiled.push((term, t.when));
                 }
                 for trailing in [false, true] {
                     let start = terms.len() as u32;
@@ -709,8 +744,8 @@ impl Compiled {
                             continue;
                         }
                         // a leading constant starts the sum (the same value the loop would add first)
-                        match term.kind {
-                            RTerm::Constant { v } if terms.len() as u32 == start => u0 += term.scale * v,
+                        match term.law {
+                            Law::Constant { value } if terms.len() as u32 == start => u0 += term.scale * term.vals[value.0 as usize],
                             _ => terms.push(*term),
                         }
                     }
@@ -840,60 +875,67 @@ impl ControllerData {
                 let r = &self.p.ranges[side][g.stance as usize][g.trailing as usize][m];
                 let mut u = r.u0;
                 for t in &self.p.terms[r.start as usize..r.end as usize] {
-                    u += t.scale * self.eval::<WARM>(&t.kind, &g);
+                    u += t.scale * self.eval::<WARM>(t, &g);
                 }
                 stim[side][m] = u.clamp(self.p.s_min, self.p.s_max);
             }
         }
     }
 
+    // one arm per law: the equations of docs/controller.md
     #[inline]
-    fn eval<const WARM: bool>(&self, k: &RTerm, g: &LegGait) -> f64 {
+    fn eval<const WARM: bool>(&self, t: &Term, g: &LegGait) -> f64 {
         // a term reads its lines straight from the ring: only the lines this state's terms use
-        let get = |i: usize| -> Option<f64> {
-            let l = &self.p.lines[i];
+        let get = |s: Sig| -> Option<f64> {
+            let l = &self.p.lines[t.lines[s.0 as usize] as usize];
             if !WARM && self.n_pushed as usize <= l.steps && !l.always {
                 None
             } else {
                 Some(self.ring[self.delay_row[l.delay]][l.sensor])
             }
         };
-        match *k {
-            RTerm::Constant { v } => v,
-            RTerm::Force { line, gain, gate } => {
-                let f = match get(line) { Some(f) => f, None => return 0.0 };
-                if let Some((phi, phid, off)) = gate {
-                    match (get(phi), get(phid)) {
-                        (Some(p), Some(pd)) if p > off && pd > 0.0 => {}
+        let v = |x: Val| t.vals[x.0 as usize];
+        match t.law {
+            Law::Constant { value } => v(value),
+            Law::Force { force, gain, knee_gate } => {
+                let f = match get(force) {
+                    Some(f) => f,
+                    None => return 0.0,
+                };
+                if let Some((phi, phi_dot, off)) = knee_gate {
+                    match (get(phi), get(phi_dot)) {
+                        (Some(p), Some(pd)) if p > v(off) && pd > 0.0 => {}
                         _ => return 0.0,
                     }
                 }
-                gain * f
+                v(gain) * f
             }
-            RTerm::Length { line, gain, offset, positive } => match get(line) {
+            Law::Length { length, gain, offset, positive } => match get(length) {
                 Some(l) => {
-                    let d = l - offset;
-                    gain * if positive { d.max(0.0) } else { d }
+                    let d = l - v(offset);
+                    v(gain) * if positive { d.max(0.0) } else { d }
                 }
                 None => 0.0,
             },
-            RTerm::Knee { phi, phid, gain, offset } => match (get(phi), get(phid)) {
-                (Some(p), Some(pd)) if p > offset && pd > 0.0 => gain * (p - offset),
+            Law::KneeOverextension { phi, phi_dot, gain, offset } => match (get(phi), get(phi_dot)) {
+                (Some(p), Some(pd)) if p > v(offset) && pd > 0.0 => v(gain) * (p - v(offset)),
                 _ => 0.0,
             },
-            RTerm::ContraLoad { line, gain } => get(line).map_or(0.0, |l| gain * l),
-            RTerm::TrunkPd { th, thd, load, kp, kd, theta_ref, positive, load_gain } => {
-                match (get(th), get(thd), get(load)) {
-                    (Some(t), Some(td), Some(l)) => {
-                        let u = kp * (t - theta_ref) + kd * td;
-                        let part = if positive { u.max(0.0) } else { (-u).max(0.0) };
-                        part * load_gain * l
-                    }
-                    _ => 0.0,
+            Law::ContraLoad { load, gain } => get(load).map_or(0.0, |l| v(gain) * l),
+            Law::TrunkPd { theta, theta_dot, load, kp, kp_share, kd, theta_ref, load_gain, positive } => match (get(theta), get(theta_dot), get(load)) {
+                (Some(th), Some(td), Some(l)) => {
+                    let u = (v(kp) * v(kp_share)) * (th - v(theta_ref)) + v(kd) * td;
+                    let part = if positive { u.max(0.0) } else { (-u).max(0.0) };
+                    part * v(load_gain) * l
                 }
-            }
-            RTerm::TakeoffLean { gain, theta_ref } => {
-                if g.has_takeoff { gain * (g.theta_takeoff - theta_ref) } else { 0.0 }
+                _ => 0.0,
+            },
+            Law::TakeoffLean { gain, theta_ref } => {
+                if g.has_takeoff {
+                    v(gain) * (g.theta_takeoff - v(theta_ref))
+                } else {
+                    0.0
+                }
             }
         }
     }

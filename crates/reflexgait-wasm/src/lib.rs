@@ -158,8 +158,8 @@ impl Walker {
         let mut group: Vec<Option<&str>> = vec![None; sp.params.len()];
         for rule in &sp.rules {
             for t in &rule.terms {
-                for n in [t.gain, t.offset, t.kp, t.kp_share, t.kd, t.load_gain].into_iter().chain(t.knee_gate) {
-                    if let reflexgait_core::controller::Num::Param(i) = n {
+                for n in &t.nums {
+                    if let reflexgait_core::controller::Num::Param(i) = *n {
                         group[i].get_or_insert(MUSCLE_NAMES[rule.muscle]);
                     }
                 }
