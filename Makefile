@@ -7,10 +7,11 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.deps
 DEPS   := maturin numpy scipy matplotlib cma imageio imageio-ffmpeg tqdm pytest hypothesis mujoco ray playwright
 # the web viewer's WebAssembly: wasm-bindgen-cli must match the wasm-bindgen crate exactly
-# (crates/reflexgait-wasm/Cargo.toml); it is installed into .venv/tools, not the user's ~/.cargo
+# (crates/reflexgait-wasm/Cargo.toml). One of that version on PATH is used; else it is installed
+# into .venv/tools (about 2.5 min), not into the user's ~/.cargo
 WASM_BINDGEN_VERSION := 0.2.130
 TOOLS  := $(VENV)/tools
-WASM_BINDGEN := $(TOOLS)/bin/wasm-bindgen
+WASM_BINDGEN := $(or $(shell p=$$(command -v wasm-bindgen) && [ "$$($$p --version 2>/dev/null)" = "wasm-bindgen $(WASM_BINDGEN_VERSION)" ] && echo $$p),$(TOOLS)/bin/wasm-bindgen)
 WASM   := target/wasm32-unknown-unknown/wasm/reflexgait_wasm.wasm
 
 .DEFAULT_GOAL := help
