@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import reflexgait
+from reflexgait import _core
 from reflexgait import analysis as ga
 from reflexgait.animate import body_points
 
@@ -105,6 +106,19 @@ def test_debounce_ignores_bounces_but_keeps_real_gaps() -> None:
     assert len(ev2.heel_strikes) == len(ev.heel_strikes) + 1
     # without debouncing even the blip counts
     assert len(ga.detect_events(t, g, 0.01 * BW, 0.0).heel_strikes) == len(ev2.heel_strikes) + 1
+
+
+def test_a_change_counts_once_it_has_lasted_the_debounce() -> None:
+    # the rule of the simulator's own events (core events.rs): a flight counts when a sample at
+    # least the debounce after its first is still in flight
+    t = np.round(np.arange(0.0, 1.0 + DT / 2, DT), 9)
+    for flight_samples, counts in ((20, False), (21, True)):
+        g = np.full_like(t, BW)
+        g[500 : 500 + flight_samples] = 0.0  # spans (flight_samples - 1) ms, first to last sample
+        ev = ga.detect_events(t, g, 0.01 * BW, 0.02)
+        assert len(ev.toe_offs) == int(counts), flight_samples
+        assert not counts or ev.toe_offs[0] == pytest.approx(0.5 - 0.01 * DT)
+    assert ga.AnalysisOptions().debounce == ga.EVENT_DEBOUNCE == _core.EVENT_DEBOUNCE == 0.02
 
 
 def test_gait_cycles_selection() -> None:
@@ -221,6 +235,19 @@ def test_cost_of_transport_absent_and_from_channel() -> None:
     # a plugged-in energy model takes precedence over the channel
     an = ga.analyze(tr, transient=1.0, energy_model=lambda traj: np.full_like(traj["time"], 100.0))
     assert an.metrics["cost_of_transport_muscles"] == pytest.approx(100.0 / (80.0 * ga.GRAVITY * 1.25), rel=1e-9)
+
+
+def test_cost_of_transport_is_the_summarys_formula() -> None:
+    # one formula (core energy::cost_of_transport): the summary's over the whole walk, the
+    # analysis's over its window with the mean power and the speed
+    s = reflexgait.simulate(duration=3.0, record=False).summary
+    f = ga.model_facts()
+    cot = _core.cost_of_transport(s["metabolic_energy"], f["basal_rate"], f["total_mass"], f["gravity"], s["sim_time"], s["distance"])
+    assert cot == s["cost_of_transport"]
+    run = ga.as_run({"time": np.array([0.0, 1.0, 2.0]), "metabolic_power": np.array([200.0, 300.0, 400.0])})
+    c = ga.cost_of_transport(run, (0.0, 2.0), 1.25, 80.0)
+    assert c["cot"] == _core.cost_of_transport(2.0 * 300.0, ga.BASAL_RATE, 80.0, ga.GRAVITY, 2.0, 2.0 * 1.25)
+    assert c["cot_muscles"] == pytest.approx(300.0 / (80.0 * ga.GRAVITY * 1.25), rel=1e-15)
 
 
 # --- statistics against hand-computed values

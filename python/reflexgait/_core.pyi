@@ -82,3 +82,14 @@ def energy(q: list[float], v: list[float], model: str | None = None) -> tuple[fl
 
 def coordinate_names() -> list[str]:
     """Names of the generalized coordinates."""
+
+#: The simulator's debounce of gait events [s], also the analysis's default.
+EVENT_DEBOUNCE: float
+
+def gait_events(
+    time: npt.NDArray[np.float64], force: npt.NDArray[np.float64], threshold: float, debounce: float
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """One leg's debounced contact per sample, touchdown and lift-off times (the core's events rule)."""
+
+def cost_of_transport(energy: float, basal_rate: float, mass: float, gravity: float, duration: float, distance: float) -> float:
+    """(energy + basal_rate mass duration) / (mass gravity distance), the summary's formula."""

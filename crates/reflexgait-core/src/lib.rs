@@ -11,6 +11,7 @@ pub mod cfg;
 pub mod contact;
 pub mod controller;
 pub mod energy;
+pub mod events;
 pub mod integrate;
 pub mod limits;
 pub mod math;

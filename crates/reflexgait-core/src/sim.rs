@@ -323,19 +323,13 @@ pub fn step(m: &Model, d: &mut Data) {
 #[inline]
 fn gait_events(k: &Kinematics, leg_fy: &[f64; 2], time: f64, ev: &mut [EventLeg; 2], events: &mut Vec<Event>) {
     let x_ankle = [k.ankle[0].pos(k.hip)[0], k.ankle[1].pos(k.hip)[0]];
+    // the rule of crate::events, at any load (the parameters' reasons are there)
+    let rule = crate::events::Rule { threshold: 0.0, debounce: EVENT_DEBOUNCE };
     for side in 0..2 {
-        let raw = leg_fy[side] > 0.0;
         let e = &mut ev[side];
-        if raw == e.state {
-            e.pending = None;
-        } else {
-            let (t0, xa, xo) = *e.pending.get_or_insert((time, x_ankle[side], x_ankle[1 - side]));
-            if time - t0 >= EVENT_DEBOUNCE - 1e-12 {
-                e.state = raw;
-                e.pending = None;
-                // room is reserved up front (`reserve_events`); growing past it is rare and allowed
-                events.push(Event { t: t0, side, touchdown: raw, x_ankle: xa, x_ankle_other: xo });
-            }
+        if let Some((t0, xa, xo)) = rule.feed(&mut e.state, &mut e.pending, leg_fy[side], time, || (time, x_ankle[side], x_ankle[1 - side])) {
+            // room is reserved up front (`reserve_events`); growing past it is rare and allowed
+            events.push(Event { t: t0, side, touchdown: e.state, x_ankle: xa, x_ankle_other: xo });
         }
     }
 }

@@ -362,6 +362,51 @@ fn model_facts<'py>(py: Python<'py>, config: Option<&str>) -> PyResult<Bound<'py
     Ok(d)
 }
 
+/// A recorded array as a slice, copied only when it is not contiguous.
+fn samples<'a>(a: &'a numpy::PyReadonlyArray1<'_, f64>) -> std::borrow::Cow<'a, [f64]> {
+    match a.as_slice() {
+        Ok(s) => std::borrow::Cow::Borrowed(s),
+        Err(_) => std::borrow::Cow::Owned(a.as_array().to_vec()),
+    }
+}
+
+/// A leg's debounced contact per sample, touchdown times and lift-off times.
+type GaitEvents<'py> = (Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// Gait events of one leg from its recorded vertical ground force (reflexgait_core::events, the
+/// rule the simulator's own events follow): contact is `force > threshold` [N], a change counts once
+/// it has lasted `debounce` [s]. Returns (the debounced contact per sample, touchdown times,
+/// lift-off times), each change dated at its threshold crossing.
+#[pyfunction]
+fn gait_events<'py>(
+    py: Python<'py>,
+    time: numpy::PyReadonlyArray1<'py, f64>,
+    force: numpy::PyReadonlyArray1<'py, f64>,
+    threshold: f64,
+    debounce: f64,
+) -> PyResult<GaitEvents<'py>> {
+    let (t, f) = (samples(&time), samples(&force));
+    if t.len() != f.len() {
+        return Err(ConfigError::new_err(format!("<arguments>: force: has {} samples, time has {}", f.len(), t.len())));
+    }
+    if !threshold.is_finite() {
+        return Err(ConfigError::new_err(format!("<arguments>: threshold: must be a finite number [N], got {}", threshold)));
+    }
+    if !(debounce.is_finite() && debounce >= 0.0) {
+        return Err(ConfigError::new_err(format!("<arguments>: debounce: must be a finite number >= 0 [s], got {}", debounce)));
+    }
+    let (contact, changes) = core::events::detect(&t, &f, core::events::Rule { threshold, debounce });
+    let at = |touchdown: bool| changes.iter().filter(|c| c.touchdown == touchdown).map(|c| c.t).collect::<Vec<f64>>();
+    Ok((PyArray1::from_vec(py, contact), PyArray1::from_vec(py, at(true)), PyArray1::from_vec(py, at(false))))
+}
+
+/// Metabolic cost of transport (reflexgait_core::energy::cost_of_transport, the summary's formula):
+/// (energy + basal_rate mass duration) / (mass gravity distance).
+#[pyfunction]
+fn cost_of_transport(energy: f64, basal_rate: f64, mass: f64, gravity: f64, duration: f64, distance: f64) -> f64 {
+    core::energy::cost_of_transport(energy, basal_rate, mass, gravity, duration, distance)
+}
+
 /// The drawn points (hip, head, knee, ankle, heel, ball per leg) of every pose in `q` (one row of
 /// the nine coordinates per sample), for the model a resolved configuration embeds (`config`) or
 /// the built-in one: name -> (n, 2) array.
@@ -684,5 +729,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(forward_dynamics, m)?)?;
     m.add_function(wrap_pyfunction!(energy, m)?)?;
     m.add_function(wrap_pyfunction!(coordinate_names, m)?)?;
+    m.add_function(wrap_pyfunction!(gait_events, m)?)?;
+    m.add_function(wrap_pyfunction!(cost_of_transport, m)?)?;
+    // the simulator's debounce of gait events [s], also the analysis's default
+    m.add("EVENT_DEBOUNCE", core::sim::EVENT_DEBOUNCE)?;
     Ok(())
 }

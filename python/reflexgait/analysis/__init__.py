@@ -6,7 +6,8 @@ The input is a run folder written by ``reflexgait simulate --out DIR`` (or a
 1. detects ground contact per leg from the vertical ground reaction force
    (``grf_y > threshold``, default 1 % body weight), debounced so that a contact or a
    flight shorter than ``debounce`` (default 20 ms) is ignored; heel strike and toe off
-   are the threshold crossings, interpolated linearly between samples;
+   are the threshold crossings, interpolated linearly between samples. The rule is the one
+   the simulator's own gait events follow (the core's ``events.rs``);
 2. keeps the steady-state gait cycles, heel strike to heel strike of the same leg,
    starting after an initial transient (default 5 s);
 3. normalizes every channel to 0-100 % of the gait cycle (101 points) and takes the mean
@@ -44,7 +45,7 @@ from __future__ import annotations
 
 from reflexgait.analysis.compare import fraction_within, grf_peaks, pearson_r, rmse, symmetry_index
 from reflexgait.analysis.energetics import EnergyModel, basal_rate_of, cost_of_transport
-from reflexgait.analysis.events import N_POINTS, Events, detect_events, gait_cycles, normalize_cycles
+from reflexgait.analysis.events import EVENT_DEBOUNCE, N_POINTS, Events, detect_events, gait_cycles, normalize_cycles
 from reflexgait.analysis.gait import (
     CYCLE_MEASURES,
     IMPACT_LOWPASS_HZ,
@@ -117,4 +118,5 @@ __all__ = [
     "MUSCLES",
     "SIDES",
     "N_POINTS",
+    "EVENT_DEBOUNCE",
 ]

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from reflexgait import _core
 from reflexgait.analysis.run import AnalysisError, Run, model_facts
 
 _trapezoid = getattr(np, "trapezoid", None) or getattr(np, "trapz")
@@ -38,6 +39,10 @@ def cost_of_transport(
 
         cot = (mean muscle power + basal_rate * mass) / (mass * g * speed)
 
+    The formula is the core's (``energy::cost_of_transport``, which the summary's cost of
+    transport is held equal to): energy plus basal energy over a duration, per body weight and
+    distance, here the energy and the distance of one second.
+
     Returns:
         ``cot`` (dimensionless), ``cot_j_per_kg_m`` (= cot * g), ``cot_muscles`` (muscle
         power only, dimensionless), ``mean_power_w`` (muscles), ``basal_power_w``,
@@ -62,11 +67,11 @@ def cost_of_transport(
     mean_power = float(_trapezoid(power[sel], t[sel]) / (t[sel][-1] - t[sel][0]))
     basal = rate * mass
     g = model_facts(run)["gravity"]
-    cot = (mean_power + basal) / (mass * g * speed)
+    cot = _core.cost_of_transport(mean_power, rate, mass, g, 1.0, speed)
     return {
         "cot": cot,
         "cot_j_per_kg_m": cot * g,
-        "cot_muscles": mean_power / (mass * g * speed),
+        "cot_muscles": _core.cost_of_transport(mean_power, 0.0, mass, g, 1.0, speed),
         "mean_power_w": mean_power,
         "basal_power_w": basal,
         "source": source,

@@ -8,11 +8,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from reflexgait import _core
 from reflexgait.analysis.run import AnalysisError
-from reflexgait.analysis.signal import debounce
 
 #: Samples per normalized gait cycle (0, 1, ..., 100 %).
 N_POINTS = 101
+#: The shortest contact or flight that counts as one [s]: the simulator's, from the core.
+EVENT_DEBOUNCE: float = _core.EVENT_DEBOUNCE
 
 
 @dataclass(frozen=True)
@@ -55,14 +57,21 @@ def detect_events(
     time: np.ndarray,
     grf_y: np.ndarray,
     threshold: float,
-    debounce_s: float = 0.02,
+    debounce_s: float = EVENT_DEBOUNCE,
     side: str = "l",
 ) -> Events:
-    """Heel strikes and toe offs from the vertical GRF of one foot.
+    """Heel strikes and toe offs from the vertical GRF of one foot, by the rule the simulator's
+    own gait events follow (the core's ``events.rs``, ``_core.gait_events``).
 
-    Contact is ``grf_y > threshold`` [N], debounced (:func:`debounce`) over ``debounce_s``
-    seconds. An event's time is the threshold crossing, interpolated linearly between the
-    two samples around it. Contact at the first sample is not an event.
+    Contact is ``grf_y > threshold`` [N]. A change of contact counts once it has lasted
+    ``debounce_s`` seconds (at the first sample at least that long after the one that began
+    it); shorter contacts and flights are ignored, and so is a change still pending at the end.
+    An event's time is the threshold crossing, interpolated linearly between the last sample
+    before the change and the first of it. Contact at the first sample is not an event.
+
+    The simulator applies the same rule to the force at every step, with a threshold of 0 N (its
+    contact force is exactly zero in flight); the analysis defaults to 1 % of body weight
+    (:class:`~reflexgait.analysis.AnalysisOptions`), as force plates are thresholded.
     """
     t = np.asarray(time, dtype=np.float64)
     g = np.asarray(grf_y, dtype=np.float64)
@@ -72,31 +81,15 @@ def detect_events(
         raise AnalysisError(f"contact threshold must be finite, got {threshold!r}")
     if not (math.isfinite(debounce_s) and debounce_s >= 0.0):
         raise AnalysisError(f"debounce must be a finite number >= 0 [s], got {debounce_s!r}")
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
-    contact = debounce(g > threshold, int(round(debounce_s / dt)))
-    i_on = np.flatnonzero(~contact[:-1] & contact[1:]) + 1
-    i_off = np.flatnonzero(contact[:-1] & ~contact[1:]) + 1
+    contact, heel_strikes, toe_offs = _core.gait_events(t, g, float(threshold), float(debounce_s))
     return Events(
         side=side,
-        heel_strikes=_crossing_times(t, g, i_on, threshold),
-        toe_offs=_crossing_times(t, g, i_off, threshold),
+        heel_strikes=heel_strikes,
+        toe_offs=toe_offs,
         contact=contact,
         t_start=float(t[0]),
         t_end=float(t[-1]),
     )
-
-
-def _crossing_times(t: np.ndarray, g: np.ndarray, idx: np.ndarray, threshold: float) -> np.ndarray:
-    """Times where ``g`` crosses ``threshold`` between samples ``idx - 1`` and ``idx``."""
-    if len(idx) == 0:
-        return np.zeros(0)
-    g0, g1 = g[idx - 1], g[idx]
-    t0, t1 = t[idx - 1], t[idx]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        frac = np.where(g1 != g0, (threshold - g0) / (g1 - g0), 1.0)
-    # a debounced transition may sit where the raw signal does not cross: use the sample
-    frac = np.where((frac >= 0.0) & (frac <= 1.0), frac, 1.0)
-    return t0 + frac * (t1 - t0)
 
 
 def gait_cycles(

@@ -14,7 +14,7 @@ import numpy as np
 
 from reflexgait.analysis.compare import grf_peaks, pearson_r, rmse, symmetry_index
 from reflexgait.analysis.energetics import EnergyModel, cost_of_transport
-from reflexgait.analysis.events import N_POINTS, Events, _covered, _overlap, detect_events, gait_cycles, normalize_cycles
+from reflexgait.analysis.events import EVENT_DEBOUNCE, N_POINTS, Events, _covered, _overlap, detect_events, gait_cycles, normalize_cycles
 from reflexgait.analysis.run import SIDES, AnalysisError, Run, StrPath, as_run, body_mass_of, model_facts
 from reflexgait.analysis.signal import DERIVED_UNITS, derived_channels, lowpass
 from reflexgait.io import json_safe
@@ -44,7 +44,7 @@ class AnalysisOptions:
 
     transient: float = 5.0
     threshold: float = 0.01
-    debounce: float = 0.02
+    debounce: float = EVENT_DEBOUNCE
     n_points: int = N_POINTS
     max_cycle_deviation: float | None = 0.5
     grf_lowpass_hz: float | None = None

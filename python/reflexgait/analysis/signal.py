@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from reflexgait import _core
 from reflexgait.analysis.run import MUSCLES, SIDES, AnalysisError, Run
 
 #: Side-neutral channels derived for each leg (see :func:`derived_channels`): name -> unit.
@@ -147,21 +148,14 @@ def debounce(mask: np.ndarray, min_samples: int) -> np.ndarray:
     """Debounce a boolean signal: a change of state is accepted only if the new state
     lasts at least ``min_samples`` samples; shorter runs take the preceding state.
     The first run is always kept. A short run at the very end is not accepted either.
+
+    This is the rule of gait events (:func:`~reflexgait.analysis.detect_events`, the core's
+    ``events.rs``) counted in samples: a run of ``min_samples`` samples lasts ``min_samples - 1``
+    sample intervals from its first sample to its last.
     """
     mask = np.asarray(mask, dtype=bool)
-    out = mask.copy()
     if len(mask) == 0 or min_samples <= 1:
-        return out
-    edges = np.flatnonzero(mask[1:] != mask[:-1]) + 1
-    starts = np.concatenate(([0], edges))
-    ends = np.concatenate((edges, [len(mask)]))
-    state = bool(mask[0])
-    for s, e in zip(starts[1:].tolist(), ends[1:].tolist()):
-        value = bool(mask[s])
-        if value == state:
-            continue
-        if e - s >= min_samples:
-            state = value
-        else:
-            out[s:e] = state
-    return out
+        return mask.copy()
+    index = np.arange(len(mask), dtype=np.float64)
+    contact, _, _ = _core.gait_events(index, mask.astype(np.float64), 0.5, float(min_samples - 1))
+    return contact

@@ -1,0 +1,178 @@
+//! Gait events from a leg's vertical ground force: the one definition of contact, touchdown and
+//! lift-off. The simulator applies it step by step as it walks (`sim::gait_events`, whose events
+//! make the summary's steps, cadence and stance fraction); the analysis of a recording applies it
+//! to the recorded force ([`detect`], `_core.gait_events` in Python).
+//!
+//! The rule ([`Rule`]): a leg is in contact while its force exceeds `threshold`. A change of
+//! contact counts once it has lasted `debounce`: at the first sample at least `debounce` after the
+//! sample that began it (to within 1e-12 s of rounding); a return to the old state before then
+//! drops it, and a change still pending when the record ends does not count. The change is dated
+//! at the sample that began it. The first sample's contact is the initial state, not an event.
+//!
+//! The two users pass different parameters, each for a reason. The simulator counts any load as
+//! contact (threshold 0 N), because its contact model's force is exactly zero in flight; the
+//! analysis puts its threshold at 1 % of body weight, as force-plate studies threshold measured
+//! forces, so that its events are timed as the normative data's are. And a recording, 1 ms between
+//! samples, dates a change at the threshold crossing, interpolated linearly between the sample
+//! before and the sample that began it ([`Change::t`]); the simulator's steps are 1/8 ms apart and
+//! it dates a change at its step.
+
+/// How a leg's vertical ground force is read as contact and gait events.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rule {
+    /// contact is a force above this [N]
+    pub threshold: f64,
+    /// a change of contact counts once it has lasted this long [s]
+    pub debounce: f64,
+}
+
+/// What a pending change keeps of the sample that began it: at least its time.
+pub trait Onset: Copy {
+    /// time of the sample that began the change [s]
+    fn time(&self) -> f64;
+}
+
+/// The simulator's onset: time [s], this leg's ankle x and the other leg's ankle x [m].
+impl Onset for (f64, f64, f64) {
+    #[inline]
+    fn time(&self) -> f64 {
+        self.0
+    }
+}
+
+/// A recording's onset: time [s] and sample index.
+impl Onset for (f64, usize) {
+    #[inline]
+    fn time(&self) -> f64 {
+        self.0
+    }
+}
+
+impl Rule {
+    /// Feed one sample, the force `force` [N] at `time` [s], to a leg's debounced contact `state`
+    /// and the change `pending` on it; `onset` makes what a change keeps when this sample begins
+    /// one. Returns the change's onset when the change counts (`state` is then the new contact).
+    #[inline]
+    pub fn feed<P: Onset>(&self, state: &mut bool, pending: &mut Option<P>, force: f64, time: f64, onset: impl FnOnce() -> P) -> Option<P> {
+        let contact = force > self.threshold;
+        if contact == *state {
+            *pending = None;
+            return None;
+        }
+        let p = *pending.get_or_insert_with(onset);
+        if time - p.time() >= self.debounce - 1e-12 {
+            *state = contact;
+            *pending = None;
+            Some(p)
+        } else {
+            None
+        }
+    }
+}
+
+/// A change of contact in a recording.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Change {
+    /// the sample that began it: the first of the new contact state
+    pub index: usize,
+    /// true for a touchdown, false for a lift-off
+    pub touchdown: bool,
+    /// the threshold crossing [s], interpolated linearly between samples `index - 1` (the old
+    /// state) and `index` (the new); the time of sample `index` if a force there is not a number
+    pub t: f64,
+}
+
+/// The debounced contact of one leg at every sample of a recording (`time` [s], `force` [N], of
+/// equal length) and its changes, in order, by `rule`.
+pub fn detect(time: &[f64], force: &[f64], rule: Rule) -> (Vec<bool>, Vec<Change>) {
+    assert_eq!(time.len(), force.len(), "time and force must have the same length");
+    let n = time.len();
+    let mut contact = vec![false; n];
+    let mut changes = Vec::new();
+    if n == 0 {
+        return (contact, changes);
+    }
+    let mut state = force[0] > rule.threshold;
+    let mut pending: Option<(f64, usize)> = None;
+    for i in 1..n {
+        if let Some((_, k)) = rule.feed(&mut state, &mut pending, force[i], time[i], || (time[i], i)) {
+            changes.push(Change { index: k, touchdown: state, t: crossing(time, force, k, rule.threshold) });
+        }
+    }
+    // the contact flag: the initial state, switched at every change from the sample that began it
+    let mut on = force[0] > rule.threshold;
+    let mut next = changes.iter().peekable();
+    for (i, c) in contact.iter_mut().enumerate() {
+        if next.peek().is_some_and(|ch| ch.index == i) {
+            on = next.next().expect("peeked").touchdown;
+        }
+        *c = on;
+    }
+    (contact, changes)
+}
+
+/// Where `force` crosses `threshold` between samples `k - 1` and `k` (k >= 1).
+fn crossing(time: &[f64], force: &[f64], k: usize, threshold: f64) -> f64 {
+    let (g0, g1, t0, t1) = (force[k - 1], force[k], time[k - 1], time[k]);
+    let frac = if g1 != g0 { (threshold - g0) / (g1 - g0) } else { 1.0 };
+    // a NaN force makes a NaN fraction, which takes the sample
+    let frac = if (0.0..=1.0).contains(&frac) { frac } else { 1.0 };
+    t0 + frac * (t1 - t0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RULE: Rule = Rule { threshold: 0.5, debounce: 2.0 };
+
+    fn run(mask: &[u8]) -> (Vec<bool>, Vec<Change>) {
+        let t: Vec<f64> = (0..mask.len()).map(|i| i as f64).collect();
+        let f: Vec<f64> = mask.iter().map(|&m| m as f64).collect();
+        detect(&t, &f, RULE)
+    }
+
+    #[test]
+    fn a_change_counts_once_it_has_lasted_the_debounce() {
+        // unit samples, debounce 2: a run of 3 samples (spanning 2) counts, one of 2 does not
+        let (c, ch) = run(&[0, 0, 1, 1, 0, 0, 1, 1, 1, 0, 0]);
+        assert_eq!(c, [0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1].map(|x| x == 1));
+        assert_eq!(ch.len(), 1);
+        assert_eq!((ch[0].index, ch[0].touchdown), (6, true));
+        // the closing 2-sample flight is still pending at the end: no lift-off
+    }
+
+    #[test]
+    fn the_initial_state_is_not_an_event() {
+        let (c, ch) = run(&[1, 1, 1, 0, 0, 0, 1]);
+        assert!(c[0]);
+        assert_eq!(ch, [Change { index: 3, touchdown: false, t: 2.5 }]);
+    }
+
+    #[test]
+    fn a_change_is_dated_at_the_threshold_crossing() {
+        let t = [0.0, 0.001, 0.002, 0.003, 0.004];
+        let f = [0.0, 0.0, 30.0, 50.0, 60.0];
+        let (_, ch) = detect(&t, &f, Rule { threshold: 10.0, debounce: 0.002 });
+        assert_eq!(ch.len(), 1);
+        assert_eq!(ch[0].index, 2);
+        assert!((ch[0].t - (0.001 + 0.001 / 3.0)).abs() < 1e-15, "{}", ch[0].t);
+    }
+
+    #[test]
+    fn a_nan_force_is_no_contact_and_its_change_takes_the_sample() {
+        let (c, ch) = detect(&[0.0, 1.0, 2.0], &[0.0, f64::NAN, 3.0], Rule { threshold: 1.0, debounce: 0.0 });
+        assert_eq!(c, [false, false, true]);
+        assert_eq!(ch, [Change { index: 2, touchdown: true, t: 2.0 }]);
+        let (_, ch) = detect(&[0.0, 1.0, 2.0], &[0.0, 0.5, 3.0], Rule { threshold: 1.0, debounce: 0.0 });
+        assert_eq!(ch, [Change { index: 2, touchdown: true, t: 1.0 + 0.5 / 2.5 }]);
+    }
+
+    #[test]
+    fn without_debounce_every_change_counts() {
+        let (c, ch) = detect(&[0.0, 1.0, 2.0, 3.0], &[0.0, 1.0, 0.0, 1.0], Rule { threshold: 0.5, debounce: 0.0 });
+        assert_eq!(c, [false, true, false, true]);
+        assert_eq!(ch.iter().map(|c| (c.index, c.touchdown)).collect::<Vec<_>>(), [(1, true), (2, false), (3, true)]);
+        assert_eq!(detect(&[], &[], RULE), (vec![], vec![]));
+    }
+}
