@@ -609,9 +609,11 @@ struct Line {
     always: bool,
 }
 
-// Most numbers and signals one law reads (trunk_pd: five numbers, three signals).
-const MAX_NUMS: usize = 6;
-const MAX_SIGNALS: usize = 3;
+// Most numbers and signals one law reads (trunk_pd: five numbers, three signals). Powers of two:
+// a slot is read as `slot & (MAX - 1)`, which is the slot itself (parse checks the counts) and
+// lets the compiler drop the bounds check from the hot loop.
+const MAX_NUMS: usize = 8;
+const MAX_SIGNALS: usize = 4;
 
 // one rule's compiled terms in one gait state, and the sum's start: the rule's leading
 // constant terms, folded at compile time
@@ -629,7 +631,17 @@ struct Term {
     law: Law,
     scale: f64,
     vals: [f64; MAX_NUMS],
-    lines: [u32; MAX_SIGNALS],
+    lines: [TermLine; MAX_SIGNALS],
+}
+
+// a delay line as a term reads it: a copy of the line's fields, so a read needs no lookup
+#[derive(Clone, Copy, Debug, Default)]
+struct TermLine {
+    sensor: u32,
+    // index into the distinct delays
+    delay: u32,
+    steps: u32,
+    always: bool,
 }
 
 /// Gait state of one leg (C.4).
@@ -709,6 +721,7 @@ impl Compiled {
         let stance_line = [line_of(sensor::CONTACT, sp.gait.stance_delay), line_of(sensor::PER_LEG + sensor::CONTACT, sp.gait.stance_delay)];
         let takeoff_line = line_of(sensor::THETA, sp.gait.takeoff_delay);
         let mut terms = Vec::new();
+        let mut term_lines: Vec<[usize; MAX_SIGNALS]> = Vec::new();
         let mut ranges = [[[[TermRange::default(); 7]; 2]; 2]; 2];
         for side in 0..2 {
             let own = side * sensor::PER_LEG;
@@ -717,24 +730,25 @@ impl Compiled {
                 let mut compiled = Vec::new();
                 for t in &rule.terms {
                     assert!(t.nums.len() <= MAX_NUMS && t.signals.len() <= MAX_SIGNALS, "a law reads at most {} numbers and {} signals", MAX_NUMS, MAX_SIGNALS);
-                    let mut term = Term { law: t.law, scale: t.scale, vals: [0.0; MAX_NUMS], lines: [0; MAX_SIGNALS] };
+                    let mut term = Term { law: t.law, scale: t.scale, vals: [0.0; MAX_NUMS], lines: [TermLine::default(); MAX_SIGNALS] };
                     for (v, n) in term.vals.iter_mut().zip(&t.nums) {
                         *v = c.num(*n);
                     }
-                    for (l, sg) in term.lines.iter_mut().zip(&t.signals) {
+                    let mut line_ids = [0; MAX_SIGNALS];
+                    for (l, sg) in line_ids.iter_mut().zip(&t.signals) {
                         let channel = match sg.channel {
                             Channel::Own(ch) => own + ch,
                             Channel::Other(ch) => other + ch,
                             Channel::Body(ch) => ch,
                         };
-                        *l = line_of(channel, sg.delay) as u32;
+                        *l = line_of(channel, sg.delay);
                     }
-                    compiled.push((term, t.when));
+                    compiled.push((term, t.when, line_ids));
                 }
                 for trailing in [false, true] {
                     let start = terms.len() as u32;
                     let mut u0 = 0.0;
-                    for (term, when) in &compiled {
+                    for (term, when, ids) in &compiled {
                         let active = match when {
                             When::Always => true,
                             When::Trailing => trailing,
@@ -746,7 +760,10 @@ impl Compiled {
                         // a leading constant starts the sum (the same value the loop would add first)
                         match term.law {
                             Law::Constant { value } if terms.len() as u32 == start => u0 += term.scale * term.vals[value.0 as usize],
-                            _ => terms.push(*term),
+                            _ => {
+                                terms.push(*term);
+                                term_lines.push(*ids);
+                            }
                         }
                     }
                     ranges[side][rule.stance as usize][trailing as usize][rule.muscle] = TermRange { start, end: terms.len() as u32, u0 };
@@ -760,6 +777,13 @@ impl Compiled {
         for (i, l) in lines.iter_mut().enumerate() {
             l.delay = delays.iter().position(|&d| d == l.steps).unwrap();
             l.always = i == stance_line[0] || i == stance_line[1];
+        }
+        // each term gets its lines' final fields
+        for (t, ids) in terms.iter_mut().zip(&term_lines) {
+            for (tl, &i) in t.lines.iter_mut().zip(ids) {
+                let l = &lines[i];
+                *tl = TermLine { sensor: l.sensor as u32, delay: l.delay as u32, steps: l.steps as u32, always: l.always };
+            }
         }
         Compiled { lines, depth, delays, ranges, terms, stance_line, takeoff_line, s_min: sp.s_min, s_max: sp.s_max }
     }
@@ -887,14 +911,14 @@ impl ControllerData {
     fn eval<const WARM: bool>(&self, t: &Term, g: &LegGait) -> f64 {
         // a term reads its lines straight from the ring: only the lines this state's terms use
         let get = |s: Sig| -> Option<f64> {
-            let l = &self.p.lines[t.lines[s.0 as usize] as usize];
-            if !WARM && self.n_pushed as usize <= l.steps && !l.always {
+            let l = &t.lines[s.0 as usize & (MAX_SIGNALS - 1)];
+            if !WARM && self.n_pushed <= l.steps as u64 && !l.always {
                 None
             } else {
-                Some(self.ring[self.delay_row[l.delay]][l.sensor])
+                Some(self.ring[self.delay_row[l.delay as usize]][l.sensor as usize])
             }
         };
-        let v = |x: Val| t.vals[x.0 as usize];
+        let v = |x: Val| t.vals[x.0 as usize & (MAX_NUMS - 1)];
         match t.law {
             Law::Constant { value } => v(value),
             Law::Force { force, gain, knee_gate } => {
