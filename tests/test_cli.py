@@ -80,6 +80,59 @@ def test_bad_time_values(tmp_path: Path, flag: str, value: str) -> None:
     assert_usage_error(proc, flag, "> 0")
 
 
+# a shared option (reflexgait.cliargs) checks its value alike in every subcommand
+@pytest.mark.parametrize(
+    "argv, flag, allowed",
+    [
+        (["bench", "--duration", "0"], "--duration", "> 0 [s]"),
+        (["batch", "rows.csv", "--duration", "nan"], "--duration", "> 0 [s]"),
+        (["robustness", "--duration", "-3"], "--duration", "> 0 [s]"),
+        (["animate", "RUN", "--duration", "inf"], "--duration", "> 0 [s]"),
+        (["bench", "--threads", "0"], "--threads", ">= 1"),
+        (["batch", "rows.csv", "--threads", "two"], "--threads", ">= 1"),
+        (["analyze", "RUN", "--debounce", "-0.1"], "--debounce", ">= 0 [s]"),
+        (["report", "RUN", "--threshold", "1"], "--threshold", "between 0 and 1"),
+    ],
+)
+def test_shared_options_reject_bad_values_alike(capsys: pytest.CaptureFixture[str], argv: list[str], flag: str, allowed: str) -> None:
+    from reflexgait import cli
+
+    assert cli.main(argv) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("reflexgait: error: "), lines
+    assert f"argument {flag}: must be " in lines[0] and allowed in lines[0], lines[0]
+
+
+def test_shared_options_read_the_same_in_every_subcommand() -> None:
+    import argparse
+
+    from reflexgait import cliargs
+    from reflexgait.cli import build_parser
+
+    def actions(parser: argparse.ArgumentParser, path: str) -> list[tuple[str, argparse.Action]]:
+        out = []
+        for a in parser._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for name, sp in a.choices.items():
+                    out += actions(sp, f"{path} {name}".strip())
+            else:
+                out.append((path, a))
+        return out
+
+    seen: dict[str, set[tuple[object, ...]]] = {}
+    for path, a in actions(build_parser(), ""):
+        key = a.option_strings[0] if a.option_strings else a.dest
+        seen.setdefault(key, set()).add((a.metavar, getattr(a.type, "__qualname__", a.type), a.help))
+        if key == "--duration":
+            assert a.type is cliargs.positive_seconds and a.help.endswith(f"(default: {a.default:g})"), (path, a.help)
+        if key == "--quiet":
+            assert a.help.startswith("print nothing but errors"), (path, a.help)
+        if key == "--json":
+            assert a.help.startswith("print ") and a.help.endswith(" as one JSON line"), (path, a.help)
+    for key in ("--model", "--dt", "--scenario", "--threads", "--reference"):
+        assert len(seen[key]) == 1, (key, seen[key])
+
+
 def test_params_file_with_unknown_key(tmp_path: Path) -> None:
     params = tmp_path / "bad_key.toml"
     params.write_text('format = 1\ncontroller = "gh2010"\n\n[values]\nno_such_parameter = 1.0\n')

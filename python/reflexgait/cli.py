@@ -15,12 +15,13 @@ import platform
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 import reflexgait
 from reflexgait import _core
+from reflexgait import cliargs as ca
 from reflexgait.io import atomic_dir, check_replaceable, json_safe
 
 PROG = "reflexgait"
@@ -46,42 +47,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{PROG}: error: {_one_line(message)} (see '{self.prog} --help')\n")
 
 
-# --- argument types
-
-
-def _positive_seconds(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        x = math.nan
-    if not math.isfinite(x) or x <= 0.0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0 [s], got {text!r}")
-    return x
-
-
-def _int_at_least(low: int) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            n = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}") from None
-        if n < low:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
-        return n
-
-    return parse
-
-
 # --- parser
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Build the argument parser for all subcommands."""
+    """Build the argument parser for all subcommands (shared options: :mod:`reflexgait.cliargs`)."""
     fmt = argparse.RawDescriptionHelpFormatter
-    try:
-        controllers = ", ".join(_core.builtin_controllers())
-    except Exception:  # help must work even if the core misbehaves
-        controllers = "gh2010"
 
     parser = _Parser(
         prog=PROG,
@@ -107,37 +78,16 @@ def build_parser() -> argparse.ArgumentParser:
         ),
         formatter_class=fmt,
     )
-    p.add_argument("--model", metavar="DIR", help="model directory (default: the built-in gh2010 model)")
-    p.add_argument(
-        "--controller",
-        metavar="NAME|FILE",
-        default="gh2010",
-        help=f"shipped controller ({controllers}) or a controller TOML file (default: gh2010)",
-    )
-    p.add_argument(
-        "--params",
-        metavar="NAME|FILE",
-        help="shipped parameter set name or a params TOML file (default: the controller's default set)",
-    )
-    p.add_argument(
-        "--duration",
-        metavar="S",
-        type=_positive_seconds,
-        default=10.0,
-        help="simulated time [s] (default: 10)",
-    )
-    p.add_argument(
-        "--dt",
-        metavar="S",
-        type=_positive_seconds,
-        default=None,
-        help="integration time step [s] (default: the model's)",
-    )
-    p.add_argument("--scenario", metavar="FILE", default=None, help="scenario TOML: terrain, pushes, sensor noise, extra delay")
-    p.add_argument("--out", metavar="DIR", help="output directory (default: runs/simulate-YYYYmmdd-HHMMSS)")
-    p.add_argument("--force", action="store_true", help="replace an existing --out folder whole (its report, animation and exports go too)")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success")
-    p.add_argument("--json", action="store_true", help="print the summary as one JSON line instead of a table")
+    ca.add_model(p)
+    ca.add_controller(p)
+    ca.add_params(p)
+    ca.add_duration(p, 10.0)
+    ca.add_dt(p)
+    ca.add_scenario(p)
+    ca.add_out(p, "output directory", "runs/simulate-YYYYmmdd-HHMMSS")
+    ca.add_force(p, note=_RUN_FOLDER_GOES)
+    ca.add_quiet(p)
+    ca.add_json(p, "the summary")
     p.set_defaults(func=_cmd_simulate)
 
     # params
@@ -156,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Example:\n  reflexgait params list",
         formatter_class=fmt,
     )
-    pl.add_argument("--controller", metavar="NAME", default="gh2010", help="shipped controller (default: gh2010)")
+    ca.add_controller(pl, files=False)
     pl.set_defaults(func=_cmd_params_list)
 
     # bench
@@ -172,42 +122,30 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Example:\n  reflexgait bench --duration 10 --batch 64 --json",
         formatter_class=fmt,
     )
-    p.add_argument(
-        "--duration",
-        metavar="S",
-        type=_positive_seconds,
-        default=10.0,
-        help="simulated time per walk [s] (default: 10)",
-    )
+    ca.add_duration(p, 10.0, "simulated time per walk")
     p.add_argument(
         "--batch",
         metavar="N",
-        type=_int_at_least(0),
+        type=ca.int_at_least(0),
         default=32,
         help="walks in the parallel batch; 0 skips the batch (default: 32)",
     )
     p.add_argument(
         "--repeats",
         metavar="R",
-        type=_int_at_least(1),
+        type=ca.int_at_least(1),
         default=5,
         help="timed single walks (default: 5)",
     )
-    p.add_argument(
-        "--threads",
-        metavar="T",
-        type=_int_at_least(1),
-        default=None,
-        help="worker threads for the batch (default: all available cores)",
-    )
+    ca.add_threads(p)
     p.add_argument(
         "--time-to-walk",
         action="store_true",
         help="also time an optimization from the paper's gains to a 20 s walk at 1.6 +- 0.05 m/s",
     )
-    p.add_argument("--seed", type=_int_at_least(1), default=1, help="seed of the time-to-walk run (default: 1)")
+    p.add_argument("--seed", type=ca.int_at_least(1), default=1, help="seed of the time-to-walk run (default: 1)")
     p.add_argument("--no-step-check", action="store_true", help="skip the step's convergence check (about 2 s)")
-    p.add_argument("--json", action="store_true", help="print the results as one JSON line")
+    ca.add_json(p, "the results")
     p.set_defaults(func=_cmd_bench)
 
     # rerun
@@ -223,10 +161,10 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=fmt,
     )
     p.add_argument("run", metavar="RUN", help="run folder, or a config.resolved.toml")
-    p.add_argument("--out", metavar="DIR", help="output directory (default: runs/rerun-YYYYmmdd-HHMMSS)")
-    p.add_argument("--force", action="store_true", help="replace DIR if it already holds files")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success")
-    p.add_argument("--json", action="store_true", help="print the summary as one JSON line")
+    ca.add_out(p, "output directory", "runs/rerun-YYYYmmdd-HHMMSS")
+    ca.add_force(p, note=_RUN_FOLDER_GOES)
+    ca.add_quiet(p)
+    ca.add_json(p, "the summary")
     p.set_defaults(func=_cmd_rerun)
 
     # batch
@@ -244,12 +182,12 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=fmt,
     )
     p.add_argument("rows", metavar="ROWS.csv", help="rows to simulate")
-    p.add_argument("--out", metavar="FILE", default=None, help="results CSV (default: ROWS-results.csv beside ROWS.csv)")
-    p.add_argument("--controller", default="gh2010", metavar="NAME|FILE", help="controller of rows without one (default: gh2010)")
-    p.add_argument("--params", default=None, metavar="NAME|FILE", help="parameter set of rows without one (default: the controller's)")
-    p.add_argument("--duration", type=_positive_seconds, default=10.0, metavar="S", help="simulated time per row [s] (default: 10)")
-    p.add_argument("--threads", type=_int_at_least(1), default=None, metavar="T", help="worker threads (default: all cores)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar; print nothing but errors")
+    ca.add_out(p, "results CSV", "ROWS-results.csv beside ROWS.csv", metavar="FILE")
+    ca.add_controller(p, rows=True)
+    ca.add_params(p, rows=True)
+    ca.add_duration(p, 10.0, "simulated time per row")
+    ca.add_threads(p)
+    ca.add_quiet(p, progress=True)
     p.set_defaults(func=_cmd_batch)
 
     # optimize
@@ -265,13 +203,13 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=fmt,
     )
     p.add_argument("config", metavar="CONFIG.toml", help="experiment file")
-    p.add_argument("--out", metavar="DIR", help="output directory (default: runs/optimize-<time>)")
+    ca.add_out(p, "output directory", "runs/optimize-<time>")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     p.add_argument("--backend", choices=["local", "ray"], default=None, help="evaluation backend (default: the config's)")
     p.add_argument("--address", metavar="ADDR", default=None, help="Ray cluster address (default: start a local Ray)")
-    p.add_argument("--max-generations", type=_int_at_least(1), default=None, metavar="N", help="override the config's limit")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
-    p.add_argument("--json", action="store_true", help="print one JSON event per line to stdout")
+    p.add_argument("--max-generations", type=ca.int_at_least(1), default=None, metavar="N", help="override the config's limit")
+    ca.add_quiet(p, progress=True)
+    ca.add_json(p, "each event")
     p.set_defaults(func=_cmd_optimize)
 
     # robustness
@@ -287,19 +225,23 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Example:\n  reflexgait robustness --params opt-1.3 --out runs/robust13",
         formatter_class=fmt,
     )
-    p.add_argument("--controller", default="gh2010", metavar="NAME|FILE", help="controller (default: gh2010)")
-    p.add_argument("--params", default=None, metavar="NAME|FILE", help="parameter set (default: the controller's)")
-    p.add_argument("--model", default=None, metavar="DIR", help="model directory (default: built-in)")
-    p.add_argument("--duration", type=_positive_seconds, default=20.0, metavar="S", help="walk per scenario [s] (default: 20)")
-    p.add_argument("--seeds", type=_int_at_least(1), default=10, metavar="N", help="rough-ground seeds per level (default: 10)")
-    p.add_argument("--out", metavar="DIR", help="output directory (default: runs/robustness-<time>)")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
-    p.add_argument("--json", action="store_true", help="print the result as one JSON line")
+    ca.add_controller(p)
+    ca.add_params(p)
+    ca.add_model(p)
+    ca.add_duration(p, 20.0, "simulated time per scenario")
+    p.add_argument("--seeds", type=ca.int_at_least(1), default=10, metavar="N", help="rough-ground seeds per level (default: 10)")
+    ca.add_out(p, "output directory", "runs/robustness-<time>")
+    ca.add_quiet(p, progress=True)
+    ca.add_json(p, "the result")
     p.set_defaults(func=_cmd_robustness)
 
     _add_analysis_commands(sub, fmt)
 
     return parser
+
+
+#: What replacing a run folder takes with it.
+_RUN_FOLDER_GOES = "its report, animation and exports go too"
 
 
 # --- commands
@@ -483,74 +425,40 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 # --- analysis, report, animation and export of a run folder
 
 
-def _nonnegative_seconds(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        x = math.nan
-    if not math.isfinite(x) or x < 0.0:
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0 [s], got {text!r}")
-    return x
-
-
-def _positive_number(unit: str) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            x = math.nan
-        if not math.isfinite(x) or x <= 0.0:
-            raise argparse.ArgumentTypeError(f"must be a finite number > 0{unit}, got {text!r}")
-        return x
-
-    return parse
-
-
-def _open_fraction(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        x = math.nan
-    if not (0.0 < x < 1.0):
-        raise argparse.ArgumentTypeError(f"must be a number between 0 and 1 (exclusive), got {text!r}")
-    return x
-
-
 def _add_analysis_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run", metavar="RUN", help="run folder written by 'reflexgait simulate --out RUN'")
+    from reflexgait.analysis import AnalysisOptions
+
+    default = AnalysisOptions()
+    ca.add_run(p)
     p.add_argument(
         "--transient",
         metavar="S",
-        type=_nonnegative_seconds,
-        default=5.0,
-        help="initial time skipped before the steady-state cycles [s] (default: 5)",
+        type=ca.nonnegative_seconds,
+        default=default.transient,
+        help=f"initial time skipped before the steady-state cycles [s] (default: {default.transient:g})",
     )
     p.add_argument(
         "--threshold",
         metavar="BW",
-        type=_open_fraction,
-        default=0.01,
-        help="contact threshold on the vertical GRF, in body weights (default: 0.01)",
+        type=ca.open_fraction,
+        default=default.threshold,
+        help=f"contact threshold on the vertical GRF, in body weights (default: {default.threshold:g})",
     )
     p.add_argument(
         "--debounce",
         metavar="S",
-        type=_nonnegative_seconds,
-        default=0.02,
-        help="shortest contact or flight that counts [s] (default: 0.02)",
+        type=ca.nonnegative_seconds,
+        default=default.debounce,
+        help=f"shortest contact or flight that counts [s] (default: {default.debounce:g})",
     )
     p.add_argument(
         "--grf-lowpass",
         metavar="HZ",
-        type=_positive_number(" [Hz]"),
-        default=None,
+        type=ca.positive_number(" [Hz]"),
+        default=default.grf_lowpass_hz,
         help="low-pass the GRF (zero-lag Butterworth) before normalization (default: raw)",
     )
-    p.add_argument(
-        "--reference",
-        metavar="FILE",
-        help="normative gait-cycle CSV (default: bovi2011_adult_natural.csv in the human data folder)",
-    )
+    ca.add_reference(p)
     p.add_argument(
         "--onoff",
         metavar="FILE",
@@ -578,9 +486,9 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         formatter_class=fmt,
     )
     _add_analysis_options(p)
-    p.add_argument("--out", metavar="FILE", help="analysis JSON file (default: RUN/analysis.json)")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success")
-    p.add_argument("--json", action="store_true", help="print metrics and comparisons as one JSON line")
+    ca.add_out(p, "analysis JSON file", "RUN/analysis.json", metavar="FILE")
+    ca.add_quiet(p)
+    ca.add_json(p, "metrics and comparisons")
     p.set_defaults(func=_cmd_analyze)
 
     # report
@@ -595,8 +503,8 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         formatter_class=fmt,
     )
     _add_analysis_options(p)
-    p.add_argument("--out", metavar="FILE", help="report file (default: RUN/report.html)")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success (no progress)")
+    ca.add_out(p, "report file", "RUN/report.html", metavar="FILE")
+    ca.add_quiet(p, progress=True)
     p.set_defaults(func=_cmd_report)
 
     # animate
@@ -610,28 +518,22 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         epilog="Example:\n  reflexgait animate runs/demo\n  reflexgait animate runs/demo --start 20 --duration 4 --speed 0.25",
         formatter_class=fmt,
     )
-    p.add_argument("run", metavar="RUN", help="run folder written by 'reflexgait simulate --out RUN'")
-    p.add_argument("--fps", metavar="N", type=_positive_number(""), default=25.0, help="video frames per second (default: 25)")
+    ca.add_run(p)
+    p.add_argument("--fps", metavar="N", type=ca.positive_number(""), default=25.0, help="video frames per second (default: 25)")
     p.add_argument(
         "--speed",
         metavar="X",
-        type=_positive_number(""),
+        type=ca.positive_number(""),
         default=1.0,
         help="simulated seconds per video second; 1 is real time (default: 1)",
     )
-    p.add_argument("--start", metavar="S", type=_nonnegative_seconds, default=0.0, help="first frame's time [s] (default: 0)")
-    p.add_argument(
-        "--duration",
-        metavar="S",
-        type=_positive_seconds,
-        default=10.0,
-        help="simulated time shown [s], cut at the end of the run (default: 10)",
-    )
+    p.add_argument("--start", metavar="S", type=ca.nonnegative_seconds, default=0.0, help="first frame's time [s] (default: 0)")
+    ca.add_duration(p, 10.0, "simulated time shown", note="cut at the end of the run")
     p.add_argument("--mp4", metavar="FILE", help="MP4 file (default: RUN/animation.mp4)")
     p.add_argument("--gif", metavar="FILE", help="GIF file (default: RUN/animation.gif)")
     p.add_argument("--no-mp4", action="store_true", help="write no MP4")
     p.add_argument("--no-gif", action="store_true", help="write no GIF")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success (no progress)")
+    ca.add_quiet(p, progress=True)
     p.set_defaults(func=_cmd_animate)
 
     # export
@@ -645,16 +547,16 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         epilog="Example:\n  reflexgait export runs/demo --rate 100",
         formatter_class=fmt,
     )
-    p.add_argument("run", metavar="RUN", help="run folder written by 'reflexgait simulate --out RUN'")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: RUN)")
+    ca.add_run(p)
+    ca.add_out(p, "output directory", "RUN")
     p.add_argument(
         "--rate",
         metavar="HZ",
-        type=_positive_number(" [Hz]"),
+        type=ca.positive_number(" [Hz]"),
         default=None,
-        help="output sampling rate (default: every recorded sample, 800 at the default step)",
+        help="output sampling rate (default: every recorded sample, 1000 at the default step)",
     )
-    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    ca.add_quiet(p)
     p.set_defaults(func=_cmd_export)
 
     # view
@@ -671,11 +573,11 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         formatter_class=fmt,
     )
     p.add_argument("run", metavar="RUN", nargs="?", default=None, help="run folder to replay (default: the live walker)")
-    p.add_argument("--port", type=_int_at_least(0), default=8765, metavar="N", help="port on 127.0.0.1 (default: 8765; 0 picks a free one)")
+    p.add_argument("--port", type=ca.int_at_least(0), default=8765, metavar="N", help="port on 127.0.0.1 (default: 8765; 0 picks a free one)")
     p.add_argument("--no-open", action="store_true", help="do not open a browser")
     p.add_argument("--export", metavar="DIR", default=None, help="write a self-contained static site into DIR and exit")
-    p.add_argument("--force", action="store_true", help="with --export, replace DIR if it holds files")
-    p.add_argument("--reference", metavar="FILE", default=None, help="normative CSV of the plots' bands (default: Bovi 2011 natural)")
+    ca.add_force(p, "--export")
+    ca.add_reference(p)
     p.set_defaults(func=_cmd_view)
 
 
