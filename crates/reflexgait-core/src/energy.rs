@@ -112,9 +112,8 @@ pub fn muscle_power(p: &EnergyParams, l_opt: f64, v_max: f64, mass: f64, st: f64
 /// gravity distance)`, the muscles' metabolic `energy` [J] and the whole body's basal rate
 /// [W/kg] over `duration` [s], per body weight [N] and `distance` walked [m]. The analysis of a
 /// recording computes it here (`_core.cost_of_transport`, over the steady cycles, with the mean
-/// power and the speed as the energy and the distance of one second); the summary of a walk
-/// (`sim::summarize`, over the whole walk) spells out the same expression, which
-/// tests/events.rs holds bitwise equal to this one.
+/// power and the speed as the energy and the distance of one second), and so does the summary
+/// of a walk (`sim::summarize`, over the whole walk).
 pub fn cost_of_transport(energy: f64, basal_rate: f64, mass: f64, gravity: f64, duration: f64, distance: f64) -> f64 {
     (energy + basal_rate * mass * duration) / (mass * gravity * distance)
 }

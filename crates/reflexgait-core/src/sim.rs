@@ -564,7 +564,7 @@ pub fn summarize(m: &Model, d: &Data, duration: f64, mt: &Metrics, energy: bool)
         n_steps: d.n_steps,
         metabolic_energy: if energy { mt.energy } else { f64::NAN },
         cost_of_transport: if energy && distance > 0.0 {
-            (mt.energy + m.energy.basal_rate * m.total_mass() * sim_time) / (m.body_weight() * distance)
+            crate::energy::cost_of_transport(mt.energy, m.energy.basal_rate, m.total_mass(), m.gravity, sim_time, distance)
         } else {
             f64::NAN
         },
