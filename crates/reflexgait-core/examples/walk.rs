@@ -1,6 +1,7 @@
 //! Walk with a shipped controller and print the gait summary.
 //! Usage: cargo run --release --example walk -- [controller] [params] [duration_s] [dt_s]
-//! Environment: WALK_USER_PATH=1 walks as `simulate()` does, with energy and a 1 kHz recording.
+//! Environment: WALK_USER_PATH=1 walks as `simulate()` does, with energy and a 1 kHz recording;
+//! WALK_RECORD=0 then turns the recording off.
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let ctrl = a.get(1).map(|s| s.as_str()).unwrap_or("gh2010");
@@ -12,7 +13,7 @@ fn main() {
     }
     let user_path = std::env::var("WALK_USER_PATH").is_ok_and(|v| v == "1");
     let t0 = std::time::Instant::now();
-    let out = reflexgait_core::rollout(&m, &reflexgait_core::RolloutOpts { duration, record: user_path, record_dt: 0.001, energy: user_path, cancel: None });
+    let out = reflexgait_core::rollout(&m, &reflexgait_core::RolloutOpts { duration, record: user_path && std::env::var("WALK_RECORD").map_or(true, |v| v != "0"), record_dt: 0.001, energy: user_path, cancel: None });
     let wall = t0.elapsed().as_secs_f64();
     println!("{:?}", out.summary);
     println!("real-time factor {:.0}", out.summary.sim_time / wall);

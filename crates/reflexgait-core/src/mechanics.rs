@@ -171,6 +171,21 @@ fn inertias(m: &Model) -> [f64; 7] {
 /// Own-angle dof of each body.
 pub const BODY_DOF: [usize; 7] = [2, 3, 4, 5, 6, 7, 8];
 
+/// Interior angles [ankle, knee, hip] of one leg [rad]: phi_a = pi/2 + (psi_s - psi_f),
+/// phi_k = pi + (psi_s - psi_t), phi_h = pi + (psi_h - psi_t), linear in q.
+#[inline]
+pub fn interior_angles(q: &[f64; NQ], side: usize) -> [f64; 3] {
+    let t = LEG_DOF[side];
+    [FRAC_PI_2 - q[t + 2] + q[t + 1], PI - q[t] + q[t + 1], PI - q[t] + q[HAT_DOF]]
+}
+
+/// x of the HAT's centre of mass [m]: the value [`kinematics`] gives, without the legs.
+#[inline]
+pub fn hat_com_x(m: &Model, q: &[f64; NQ]) -> f64 {
+    let (sh, _) = crate::math::sincos(q[HAT_DOF]);
+    q[0] + -sh * m.hat.com
+}
+
 /// Rates of the interior angles [ankle, knee, hip] of one leg [rad/s]: the angles are linear in
 /// q, so these are exact for any velocity, including the step's new one.
 #[inline]
@@ -205,7 +220,7 @@ pub fn kinematics(m: &Model, q: &[f64; NQ], v: &[f64; NQ], k: &mut Kinematics) {
         k.contact[side][1] = ankle.extend(t + 2, [cf * ankle_to_ball, sf * ankle_to_ball]);
         k.knee[side] = knee;
         k.ankle[side] = ankle;
-        k.phi[side] = [FRAC_PI_2 - q[t + 2] + q[t + 1], PI - q[t] + q[t + 1], PI - q[t] + q[HAT_DOF]];
+        k.phi[side] = interior_angles(q, side);
         k.phi_dot[side] = interior_angle_rates(v, side);
         // phi_a = pi/2 + (psi_s - psi_f), phi_k = pi + (psi_s - psi_t), phi_h = pi + (psi_h - psi_t)
         let (s_sf, c_sf) = (ss * cf - cs * sf, cs * cf + ss * sf);

@@ -648,13 +648,14 @@ impl Trajectory {
     /// state so every channel of a sample belongs to the same instant; stimulations are the ones
     /// held over the step that ended here, and ground forces the ones applied during it.
     pub fn record(&mut self, m: &Model, d: &Data, mt: &Metrics) {
-        let mut kin = Kinematics::default();
-        mechanics::kinematics(m, &d.q, &d.v, &mut kin);
+        // only what a sample needs of the kinematics: the joint angles (linear in q) and the HAT's
+        // x; and of the muscles their force, the tendon's (B.3)
+        let phi = [mechanics::interior_angles(&d.q, 0), mechanics::interior_angles(&d.q, 1)];
         let mut force = [[0.0; 7]; 2];
         for side in 0..2 {
             for mi in 0..7 {
-                let l_mtu = muscle::mtu_length(&m.muscles[mi], &kin.phi[side]);
-                force[side][mi] = muscle::contraction(d.act[side][mi], d.l_ce[side][mi], l_mtu, &m.muscles[mi], &m.muscle_shared).force;
+                let mp = &m.muscles[mi];
+                force[side][mi] = muscle::series_force(muscle::mtu_length(mp, &phi[side]) - d.l_ce[side][mi], mp, &m.muscle_shared);
             }
         }
         let mut c = 0;
@@ -672,7 +673,7 @@ impl Trajectory {
         }
         for side in 0..2 {
             for j in 0..3 {
-                put(kin.phi[side][j], cols);
+                put(phi[side][j], cols);
             }
         }
         put(theta_trunk(&d.q), cols);
@@ -691,7 +692,7 @@ impl Trajectory {
         for side in 0..2 {
             put(if d.ctrl.gait[side].stance { 1.0 } else { 0.0 }, cols);
         }
-        put(kin.com[0].pos(kin.hip)[0], cols);
+        put(mechanics::hat_com_x(m, &d.q), cols);
         for side in 0..2 {
             for j in 0..3 {
                 put(d.tau_muscle[side][j] + d.tau_limit[side][j], cols);
