@@ -276,7 +276,9 @@ const ground = x => (state.replay ? state.ground(x) : state.walker.ground(x));
 function stepLive(wall, budgetEnd) {
   const w = state.walker;
   const dt = w.dt();
-  const chunk = Math.max(1, Math.round(0.002 / dt));   // frames sampled every 2 ms of walking
+  // frames sampled every 2 ms of walking; at "fastest" every 10 ms (still 100 per gait cycle for
+  // the plots), since taking a frame costs about a tenth of the 2 ms of stepping it follows
+  const chunk = Math.max(1, Math.round((state.speed === 'max' ? 0.01 : 0.002) / dt));
   let target = state.speed === 'max' ? Infinity : w.time() + wall * state.speed;
   if (state.until !== null) target = Math.min(target, state.until);
   while (w.status() === 'running' && w.time() < target - 0.5 * dt) {
