@@ -305,11 +305,8 @@ pub fn step(m: &Model, d: &mut Data) {
     }
     d.tau_limit = limits::applied(&lims, &d.v);
     contact::latch(m, k, &d.v, &pts, &mut d.contact);
-    // the joint angles at the step's end, for fiber sub-steps (phi is linear in q)
-    let phi_end = [0, 1].map(|side| {
-        let r = mechanics::interior_angle_rates(&d.v, side);
-        [0, 1, 2].map(|j| d.kin.phi[side][j] + dt * r[j])
-    });
+    // the joint angles at the step's end, which only fiber sub-steps read (phi is linear in q)
+    let phi_end = if m.sim.fiber_substeps > 1 { [mechanics::interior_angles(&d.q, 0), mechanics::interior_angles(&d.q, 1)] } else { d.kin.phi };
     muscle::advance_states(m, &d.stim, d.decay, &d.l_mtu, &phi_end, &d.v_ce, &mut d.act, &mut d.l_ce);
 
     d.n_steps += 1;
