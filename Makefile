@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.deps
-DEPS   := maturin numpy scipy matplotlib cma imageio imageio-ffmpeg tqdm pytest hypothesis mujoco ray playwright
+DEPS   := maturin numpy scipy matplotlib cma imageio imageio-ffmpeg tqdm pytest pytest-xdist hypothesis mujoco ray playwright
 # the web viewer's WebAssembly: wasm-bindgen-cli must match the wasm-bindgen crate exactly
 # (crates/reflexgait-wasm/Cargo.toml). One of that version on PATH is used; else it is installed
 # into .venv/tools (about 2.5 min), not into the user's ~/.cargo
@@ -23,11 +23,13 @@ help: ## list the targets
 
 .venv: $(STAMP) ## create .venv and install the build and test dependencies
 
-# the stamp records that the dependencies are installed; delete it to reinstall
-$(STAMP):
+# the stamp records that the dependencies are installed; delete it to reinstall. uv (inside
+# .venv) fetches and installs the wheels in parallel: 10 s against pip's 40 s on a cold cache;
+# plain pip is the fallback
+$(STAMP): Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install -U pip
-	$(BIN)/pip install $(DEPS)
+	($(BIN)/pip install -q uv && $(BIN)/uv pip install --python $(BIN)/python $(DEPS)) || \
+		($(BIN)/pip install -U pip && $(BIN)/pip install $(DEPS))
 	touch $@
 
 build: $(STAMP) web ## compile the Rust core and install the package into .venv
@@ -53,9 +55,13 @@ demo: build ## simulate 60 s of walking into runs/demo, with its report and anim
 	$(BIN)/reflexgait animate runs/demo --start 40   # 10 s of steady walking, after the start-up
 	@echo "outputs written to $(CURDIR)/runs/demo"
 
+# pytest-xdist workers, one per core up to 4 (more would each load numpy and the extension for
+# little gain); the browser and Ray tests keep to one worker each (--dist loadgroup)
+PYTEST_JOBS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); [ $$n -gt 4 ] && n=4; echo $$n)
+
 test: build ## run the Rust and Python test suites
 	cargo test --profile ci -p reflexgait-core
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(PYTEST_JOBS) --dist loadgroup
 
 bench: build ## measure single-walk and batch simulation speed
 	$(BIN)/reflexgait bench

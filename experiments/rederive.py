@@ -87,8 +87,9 @@ class Scorer:
                  scenarios: list[str], cadence: tuple[float, float] = (103.0, 117.0),
                  stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0,
                  reference: str | None = None, emg_weight: float = 0.3, speed_weight: float = 50.0,
-                 step_check: bool = False) -> None:
+                 step_check: bool = False, transient_weight: float = 20.0) -> None:
         self.speed_weight = speed_weight
+        self.transient_weight = transient_weight
         self.step_check = step_check
         self.dt = step_of(None, controller, start)
         self.cadence, self.stance, self.fall_weight = cadence, stance, fall_weight
@@ -160,7 +161,7 @@ class Scorer:
         c += 0.2 * band(f("cadence"), *self.cadence)
         c += 50.0 * band(f("stance"), *self.stance)
         c += 10.0 * band(f("peak1"), 1.05, 1.3)
-        c += 20.0 * band(f("impact50"), 0.0, 1.55)
+        c += self.transient_weight * band(f("impact50"), 0.0, 1.55)
         c += 5.0 * band(f("impact_raw"), 0.0, 2.9)
         c += 0.5 * band(f("knee_max_deg"), 0.0, 179.0)
         # an optimizer finds contact artifacts: a heel that bounces (stance-flag chatter) lowers
@@ -221,6 +222,7 @@ def main() -> None:
     ap.add_argument("--fall-weight", type=float, default=5.0, help="cost of each disturbed walk that falls")
     ap.add_argument("--speed-weight", type=float, default=50.0, help="cost per m/s outside the target speed +- 0.05")
     ap.add_argument("--step-check", action="store_true", help="walk each candidate at an eighth of the step too (the 1/64 ms reference of tests/convergence.rs), and cost any difference beyond 0.3 %%")
+    ap.add_argument("--transient-weight", type=float, default=20.0, help="cost per BW of heel-strike transient (50 Hz) above 1.55 BW")
     ap.add_argument("--speed-ramp", type=int, default=0, help="generations over which the target speed moves from the start's to --speed")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
@@ -234,7 +236,8 @@ def main() -> None:
     pair = lambda t: tuple(float(v) for v in t.split(","))  # noqa: E731
     scen = a.scenarios or ("robust" if a.robust else "normal")
     sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS[scen],
-                pair(a.cadence), pair(a.stance), a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight, step_check=a.step_check)
+                pair(a.cadence), pair(a.stance), a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight, step_check=a.step_check,
+                transient_weight=a.transient_weight)
     ck = a.out / "checkpoint.pkl"
     if ck.exists():
         es, best, hist = pickle.loads(ck.read_bytes())

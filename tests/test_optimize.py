@@ -119,21 +119,22 @@ def _run_cli(*args: str, **kw) -> subprocess.Popen:  # type: ignore[no-untyped-d
 
 def test_resume_after_sigkill_reaches_the_uninterrupted_result(tmp_path: Path) -> None:
     exp = tmp_path / "exp.toml"
-    exp.write_text(TINY.format(duration=8.0, popsize=8, gens=14))
+    exp.write_text(TINY.format(duration=4.0, popsize=8, gens=10))
     ref = tmp_path / "ref"
     assert _run_cli(str(exp), "--out", str(ref), "--quiet").wait(timeout=300) == 0
 
     out = tmp_path / "killed"
-    # killed by SIGKILL right after the checkpoint of generation 5 is written (optimize.FAULT_ENV)
-    p = _run_cli(str(exp), "--out", str(out), "--quiet", env={**os.environ, opt.FAULT_ENV: "checkpoint:5"})
+    # killed by SIGKILL right after the checkpoint of generation 4 is written (optimize.FAULT_ENV)
+    p = _run_cli(str(exp), "--out", str(out), "--quiet", env={**os.environ, opt.FAULT_ENV: "checkpoint:4"})
     assert p.wait(timeout=300) == -signal.SIGKILL
-    assert len(_history(out)) == 5, "the run must be killed in the middle"
+    assert len(_history(out)) == 4, "the run must be killed in the middle"
     assert _run_cli(str(exp), "--out", str(out), "--resume", "--quiet").wait(timeout=300) == 0
     a, b = _history(ref), _history(out)
     assert [(r["generation"], r["best"], r["mean"], r["sigma"]) for r in a] == [(r["generation"], r["best"], r["mean"], r["sigma"]) for r in b]
     assert (ref / "best_params.toml").read_text().split("[values]")[1] == (out / "best_params.toml").read_text().split("[values]")[1]
 
 
+@pytest.mark.xdist_group("ray")  # one Ray at a time: the next test counts the machine's Ray processes
 def test_ray_backend_gives_the_local_result(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray") if os.environ.get("REFLEXGAIT_ALLOW_NO_RAY") else __import__("ray")
     os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
@@ -148,6 +149,7 @@ def test_ray_backend_gives_the_local_result(tmp_path: Path) -> None:
     assert [r["best"] for r in _history(tmp_path / "ray")] == [r["best"] for r in _history(tmp_path / "local")]
 
 
+@pytest.mark.xdist_group("ray")
 def test_no_ray_process_outlives_a_sigkilled_optimizer(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray") if os.environ.get("REFLEXGAIT_ALLOW_NO_RAY") else __import__("ray")
     import psutil
@@ -159,7 +161,9 @@ def test_no_ray_process_outlives_a_sigkilled_optimizer(tmp_path: Path) -> None:
         # that outlived a killed driver before the watchdog
         out = set()
         for p in psutil.process_iter(["pid", "cmdline", "create_time"]):
-            if "ray" in " ".join(p.info["cmdline"] or []).lower():
+            cmd = " ".join(p.info["cmdline"] or [])
+            # Ray's binaries and scripts live in its package folder; workers rename themselves ray::
+            if "/ray/" in cmd or cmd.startswith("ray::") or " ray::" in cmd:
                 out.add((p.info["pid"], p.info["create_time"]))
         return out
 

@@ -20,6 +20,9 @@ import pytest
 import reflexgait
 from reflexgait import view
 
+# one worker drives the browser (pytest -n): one Chromium, started once for the module
+pytestmark = pytest.mark.xdist_group("browser")
+
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = os.environ.get("REFLEXGAIT_CHROMIUM", "/usr/bin/chromium")
 REQUIRE = os.environ.get("REFLEXGAIT_REQUIRE_BROWSER") == "1"
@@ -201,6 +204,17 @@ def test_the_browser_walks_the_native_walk_bitwise_and_the_controls_work(page) -
         natp = native(10.0, scenario=str(sc))
         assert not same(natp, webp), same(natp, webp)
         assert same(web, webp), "the push changed nothing"
+
+        # sensor noise draws hundreds of thousands of normal samples per simulated second: the
+        # same seed gives the same noise in the browser as in the native extension
+        noisy = ROOT / "scenarios" / "combined.toml"
+        page.evaluate("([n, t]) => { const s = window.reflexgait.state; s.until = 10; s.walker.set_scenario(n, t); }",
+                      [noisy.name, noisy.read_text()])
+        wait_time(page, 10.0)
+        webn = summary(page, 10.0)
+        natn = native(10.0, scenario=str(noisy))
+        assert not same(natn, webn), same(natn, webn)
+        assert same(natn, native(10.0, scenario=str(noisy), overrides={"S0": 0.0100000001})), "the walk is insensitive"
         assert not page.errors, page.errors  # type: ignore[attr-defined]
 
 
