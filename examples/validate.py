@@ -211,6 +211,8 @@ def tables(run: Run, duration: float | None, transient: float, lowpass: float, c
             f"{', '.join(fmt(v, '+.0f') for v in r['onoff_onset']) if r['onoff_onset'] else '–'} | "
             f"{', '.join(fmt(v, '+.0f') for v in r['onoff_offset']) if r['onoff_offset'] else '–'} |"
         )
+    out.append("")
+    out.extend(fidelity_targets(cmp_rows, m, emg))
     names = [n for n in compare if n != cfg.get("params")]
     if names and duration is not None:
         out.append("")
@@ -218,6 +220,41 @@ def tables(run: Run, duration: float | None, transient: float, lowpass: float, c
         out.append("")
         out.extend(others(names, duration, transient, ref))
     return "\n".join(out) + "\n"
+
+
+# the default set's targets of the fidelity work (docs/paper-gains.md): stricter than the R
+# targets above, which are the model's acceptance bounds
+FIDELITY_R = {"hip_flexion": 0.97, "knee_flexion": 0.97, "ankle_dorsiflexion": 0.92, "grf_vertical": 0.95}
+FIDELITY_BANDS = [
+    ("cadence", "cadence 101-119 steps/min", 101.0, 119.0, 1.0, ".1f"),
+    ("stance_fraction", "stance 59-66 % of the cycle", 59.0, 66.0, 100.0, ".1f"),
+    ("grf_first_peak_bw", "first vertical GRF peak 1.0-1.35 BW", 1.0, 1.35, 1.0, ".2f"),
+    ("impact_peak_50hz_bw", "heel-strike transient at 50 Hz <= 1.6 BW", 0.0, 1.6, 1.0, ".2f"),
+    ("impact_peak_bw", "heel-strike transient raw <= 3 BW", 0.0, 3.0, 1.0, ".2f"),
+]
+FIDELITY_EMG = ("SOL", "GAS", "TA", "VAS", "GLU")
+
+
+def fidelity_targets(cmp_rows: list[dict], m: dict, emg: list[dict]) -> list[str]:
+    yes = lambda ok: "**yes**" if ok else "**no**"  # noqa: E731
+    out = ["| target of the fidelity work | model | met |", "|---|---|---|"]
+    for r in cmp_rows:
+        t = FIDELITY_R.get(r["variable"])
+        if t is not None:
+            ok = r["r"] is not None and r["r"] >= t
+            out.append(f"| R {r['label']} >= {t:.2f} | {fmt(r['r'])} | {yes(ok)} |")
+    for key, label, lo, hi, scale, spec in FIDELITY_BANDS:
+        v = m.get(key)
+        v = None if v is None else v * scale
+        out.append(f"| {label} | {fmt(v, spec)} | {yes(v is not None and math.isfinite(v) and lo <= v <= hi)} |")
+    for r in emg:
+        name = r["muscle"].upper()
+        if name in FIDELITY_EMG:
+            d = (r["onoff_onset"] or []) + (r["onoff_offset"] or [])
+            ok = bool(d) and all(x is not None and abs(x) <= 10.0 for x in d)
+            shown = ", ".join(fmt(x, "+.0f") for x in r["onoff_onset"] or []) + " / " + ", ".join(fmt(x, "+.0f") for x in r["onoff_offset"] or [])
+            out.append(f"| {name} onset / offset within 10 % of the cycle of the on/off table | {shown} | {yes(ok)} |")
+    return out
 
 
 def write_doc(block: str) -> None:
