@@ -224,10 +224,17 @@ def main() -> None:
     ap.add_argument("--step-check", action="store_true", help="walk each candidate at an eighth of the step too (the 1/64 ms reference of tests/convergence.rs), and cost any difference beyond 0.3 %%")
     ap.add_argument("--transient-weight", type=float, default=20.0, help="cost per BW of heel-strike transient (50 Hz) above 1.55 BW")
     ap.add_argument("--speed-ramp", type=int, default=0, help="generations over which the target speed moves from the start's to --speed")
+    ap.add_argument("--free", help="search only these free parameters, comma separated (the rest keep the start's values)")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     decl = [p for p in _core.controller_params(a.controller, a.start) if p["free"]]
+    if a.free:
+        want = a.free.split(",")
+        unknown = sorted(set(want) - {p["name"] for p in decl})
+        if unknown:
+            raise SystemExit(f"--free: not free parameters of {a.controller}: {', '.join(unknown)}")
+        decl = [p for p in decl if p["name"] in want]
     names = [p["name"] for p in decl]
     x0 = np.array([p["value"] for p in decl])
     lo = np.array([p["min"] for p in decl])

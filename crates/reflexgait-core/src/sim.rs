@@ -331,16 +331,27 @@ fn gait_events(k: &Kinematics, leg_fy: &[f64; 2], time: f64, ev: &mut [EventLeg;
     }
 }
 
+/// Whether every value is finite. Inf and NaN have all exponent bits set, so adding one to the
+/// exponent field carries into the sign bit exactly for them: one integer add and OR per value,
+/// which vectorizes, where a chain of `is_finite` early exits cost about 480 instructions a step.
+#[inline]
+fn all_finite(xs: &[f64]) -> bool {
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    let carry = xs.iter().fold(0u64, |acc, x| acc | (x.to_bits() & EXP).wrapping_add(1 << 52));
+    carry >> 63 == 0
+}
+
 /// Whether the walk goes on after this step: a fall, or a non-finite value anywhere.
 #[inline]
 fn termination(m: &Model, d: &Data) -> Status {
     // NaN can hide from the body state: min/max clamps turn a NaN stimulation into a bound, so the
     // muscle states and this step's sensor row (the controller's inputs) are checked as well
-    let finite = |x: &f64| x.is_finite();
-    if !(d.q.iter().all(finite)
-        && d.v.iter().all(finite)
-        && d.act.iter().chain(d.l_ce.iter()).chain(d.stim.iter()).all(|leg| leg.iter().all(finite))
-        && d.ctrl.newest().iter().all(finite))
+    if !(all_finite(&d.q)
+        && all_finite(&d.v)
+        && all_finite(d.act.as_flattened())
+        && all_finite(d.l_ce.as_flattened())
+        && all_finite(d.stim.as_flattened())
+        && all_finite(d.ctrl.newest()))
     {
         return Status::Diverged;
     }
@@ -816,4 +827,21 @@ fn run(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario, mut stream
     }
     let summary = summarize(m, &d, opts.duration, &mt, opts.energy);
     Outcome { summary, trajectory: traj, data: d }
+}
+
+#[cfg(test)]
+mod finite_tests {
+    #[test]
+    fn all_finite_is_is_finite_for_every_kind_of_value() {
+        let finite = [0.0, -0.0, 1.0, -1.0, f64::MAX, f64::MIN, f64::MIN_POSITIVE, 5e-324, -5e-324, 1e308];
+        let not = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN, f64::from_bits(0x7ff0_0000_0000_0001)];
+        assert!(super::all_finite(&finite) && super::all_finite(&[]));
+        for x in not {
+            for i in 0..=finite.len() {
+                let mut v = finite.to_vec();
+                v.insert(i, x);
+                assert!(!super::all_finite(&v), "{x} at {i}");
+            }
+        }
+    }
 }
