@@ -16,7 +16,12 @@ def test_a_signal_stops_a_long_walk_within_a_fraction_of_a_second(tmp_path: Path
     out = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "reflexgait", "simulate", "--duration", "2000", "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)  # past start-up, inside the core's loop
+    # inside the core's loop once the walk's recording has reached its temporary run folder
+    deadline = time.monotonic() + 60.0
+    while not any(f.is_file() and f.stat().st_size > 0 for d in tmp_path.glob(".run.*.tmp") for f in d.rglob("*")):
+        assert p.poll() is None and time.monotonic() < deadline, p.communicate()
+        time.sleep(0.05)
+    time.sleep(0.2)
     assert p.poll() is None, p.communicate()
     t0 = time.monotonic()
     p.send_signal(sig)
