@@ -87,8 +87,9 @@ class Scorer:
                  scenarios: list[str], cadence: tuple[float, float] = (103.0, 117.0),
                  stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0,
                  reference: str | None = None, emg_weight: float = 0.3, speed_weight: float = 50.0,
-                 step_check: bool = False, transient_weight: float = 20.0) -> None:
+                 step_check: bool = False, transient_weight: float = 20.0, knee_weight: float = 0.5) -> None:
         self.speed_weight = speed_weight
+        self.knee_weight = knee_weight
         self.transient_weight = transient_weight
         self.step_check = step_check
         self.dt = step_of(None, controller, start)
@@ -163,7 +164,7 @@ class Scorer:
         c += 10.0 * band(f("peak1"), 1.05, 1.3)
         c += self.transient_weight * band(f("impact50"), 0.0, 1.55)
         c += 5.0 * band(f("impact_raw"), 0.0, 2.9)
-        c += 0.5 * band(f("knee_max_deg"), 0.0, 179.0)
+        c += self.knee_weight * band(f("knee_max_deg"), 0.0, 179.0)
         # an optimizer finds contact artifacts: a heel that bounces (stance-flag chatter) lowers
         # the measured transient, a flat-footed landing too
         c += 3.0 * w.get("short_phases", 10)
@@ -223,6 +224,7 @@ def main() -> None:
     ap.add_argument("--speed-weight", type=float, default=50.0, help="cost per m/s outside the target speed +- 0.05")
     ap.add_argument("--step-check", action="store_true", help="walk each candidate at an eighth of the step too (the 1/64 ms reference of tests/convergence.rs), and cost any difference beyond 0.3 %%")
     ap.add_argument("--transient-weight", type=float, default=20.0, help="cost per BW of heel-strike transient (50 Hz) above 1.55 BW")
+    ap.add_argument("--knee-weight", type=float, default=0.5, help="cost per deg of knee extension past 179 deg")
     ap.add_argument("--speed-ramp", type=int, default=0, help="generations over which the target speed moves from the start's to --speed")
     ap.add_argument("--free", help="search only these free parameters, comma separated (the rest keep the start's values)")
     ap.add_argument("--out", type=Path, required=True)
@@ -244,7 +246,7 @@ def main() -> None:
     scen = a.scenarios or ("robust" if a.robust else "normal")
     sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS[scen],
                 pair(a.cadence), pair(a.stance), a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight, step_check=a.step_check,
-                transient_weight=a.transient_weight)
+                transient_weight=a.transient_weight, knee_weight=a.knee_weight)
     ck = a.out / "checkpoint.pkl"
     if ck.exists():
         es, best, hist = pickle.loads(ck.read_bytes())
