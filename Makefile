@@ -24,11 +24,12 @@ help: ## list the targets
 .venv: $(STAMP) ## create .venv and install the build and test dependencies
 
 # the stamp records that the dependencies are installed; delete it to reinstall. uv (inside
-# .venv) fetches and installs the wheels in parallel: 10 s against pip's 40 s on a cold cache;
-# plain pip is the fallback
+# .venv) fetches and installs the wheels in parallel: 14 s against pip's 40 s on a cold cache;
+# plain pip is the fallback. Bytecode is compiled at install, as pip does: where
+# PYTHONDONTWRITEBYTECODE is set, every import would otherwise compile numpy and Ray from source
 $(STAMP): Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	($(BIN)/pip install -q uv && $(BIN)/uv pip install --python $(BIN)/python $(DEPS)) || \
+	($(BIN)/pip install -q uv && $(BIN)/uv pip install --compile-bytecode --python $(BIN)/python $(DEPS)) || \
 		($(BIN)/pip install -U pip && $(BIN)/pip install $(DEPS))
 	touch $@
 
