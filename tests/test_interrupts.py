@@ -17,8 +17,14 @@ def test_a_signal_stops_a_long_walk_within_a_fraction_of_a_second(tmp_path: Path
     p = subprocess.Popen([sys.executable, "-m", "reflexgait", "simulate", "--duration", "2000", "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # inside the core's loop once the walk's recording has reached its temporary run folder
+    def recording() -> bool:
+        try:
+            return any(f.is_file() and f.stat().st_size > 0 for d in tmp_path.glob(".run.*.tmp") for f in d.rglob("*"))
+        except OSError:  # a file that went away between listing and stat
+            return False
+
     deadline = time.monotonic() + 60.0
-    while not any(f.is_file() and f.stat().st_size > 0 for d in tmp_path.glob(".run.*.tmp") for f in d.rglob("*")):
+    while not recording():
         assert p.poll() is None and time.monotonic() < deadline, p.communicate()
         time.sleep(0.05)
     time.sleep(0.2)
