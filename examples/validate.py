@@ -222,9 +222,8 @@ def tables(run: Run, duration: float | None, transient: float, lowpass: float, c
     return "\n".join(out) + "\n"
 
 
-# the default set's targets of the fidelity work (docs/paper-gains.md): stricter than the R
-# targets above, which are the model's acceptance bounds
-FIDELITY_R = {"hip_flexion": 0.97, "knee_flexion": 0.97, "ankle_dorsiflexion": 0.92, "grf_vertical": 0.95}
+# the default set's targets of the fidelity work (docs/paper-gains.md), beside the R targets
+# (hd.FIDELITY_TARGETS, stricter than the model's acceptance bounds)
 FIDELITY_BANDS = [
     ("cadence", "cadence 101-119 steps/min", 101.0, 119.0, 1.0, ".1f"),
     ("stance_fraction", "stance 59-66 % of the cycle", 59.0, 66.0, 100.0, ".1f"),
@@ -239,7 +238,7 @@ def fidelity_targets(cmp_rows: list[dict], m: dict, emg: list[dict]) -> list[str
     yes = lambda ok: "**yes**" if ok else "**no**"  # noqa: E731
     out = ["| target of the fidelity work | model | met |", "|---|---|---|"]
     for r in cmp_rows:
-        t = FIDELITY_R.get(r["variable"])
+        t = hd.FIDELITY_TARGETS.get(r["variable"])
         if t is not None:
             ok = r["r"] is not None and r["r"] >= t
             out.append(f"| R {r['label']} >= {t:.2f} | {fmt(r['r'])} | {yes(ok)} |")

@@ -72,7 +72,8 @@ SCENARIOS = {
     ],
 }
 FALL = 1e4
-R_TARGETS = {"r_hip": 0.97, "r_knee": 0.97, "r_ankle": 0.92, "r_grf": 0.95}
+R_KEYS = {"r_hip": "hip_flexion", "r_knee": "knee_flexion", "r_ankle": "ankle_dorsiflexion", "r_grf": "grf_vertical"}
+R_TARGETS = {k: hd.FIDELITY_TARGETS[v] for k, v in R_KEYS.items()}
 EMG_MUSCLES = ("SOL", "GAS", "TA", "VAS", "GLU")
 
 

@@ -97,6 +97,9 @@ ONOFF_CODES: dict[str, str] = {
 }
 #: Target correlations of the default walk against the natural-speed adult band.
 TARGETS: dict[str, float] = {"hip_flexion": 0.9, "knee_flexion": 0.85, "ankle_dorsiflexion": 0.7, "grf_vertical": 0.85}
+#: Stricter R targets of the fidelity work for the default set (docs/validation.md); examples/validate.py
+#: reports them and experiments/rederive.py scores against them.
+FIDELITY_TARGETS: dict[str, float] = {"hip_flexion": 0.97, "knee_flexion": 0.97, "ankle_dorsiflexion": 0.92, "grf_vertical": 0.95}
 #: Labels and units for tables and plots.
 LABELS: dict[str, tuple[str, str]] = {
     "hip_flexion": ("hip flexion", "deg"),
