@@ -223,7 +223,7 @@ def main() -> None:
     ap.add_argument("--stance", default="0.60,0.65", help="stance band [fraction of the cycle]")
     ap.add_argument("--fall-weight", type=float, default=5.0, help="cost of each disturbed walk that falls")
     ap.add_argument("--speed-weight", type=float, default=50.0, help="cost per m/s outside the target speed +- 0.05")
-    ap.add_argument("--step-check", action="store_true", help="walk each candidate at an eighth of the step too (the 1/64 ms reference of tests/convergence.rs), and cost any difference beyond 0.3 %%")
+    ap.add_argument("--step-check", action="store_true", help="walk each candidate at an eighth of the step too (the 1/64 ms reference of crates/reflexgait-core/tests/core/convergence.rs), and cost any difference beyond 0.3 %%")
     ap.add_argument("--transient-weight", type=float, default=20.0, help="cost per BW of heel-strike transient (50 Hz) above 1.55 BW")
     ap.add_argument("--knee-weight", type=float, default=0.5, help="cost per deg of knee extension past 179 deg")
     ap.add_argument("--speed-ramp", type=int, default=0, help="generations over which the target speed moves from the start's to --speed")
