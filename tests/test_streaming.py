@@ -51,9 +51,11 @@ def test_a_write_that_fails_mid_walk_leaves_no_folder(tmp_path: Path, monkeypatc
 
 
 def test_a_long_recorded_walk_keeps_memory_flat(tmp_path: Path) -> None:
-    # 120 s recorded: held in memory it would take 96 channels x 120001 samples x 8 B = 92 MB
-    # twice over (the core's columns and the CSV table); streamed it stays near the interpreter's
-    # own size. The 600 s walk of docs/reliability.md peaked at 54 MB (951 MB before streaming).
+    # 40 s recorded: held in memory it would take 96 channels x 40001 samples x 8 B = 31 MB
+    # twice over (the core's columns and the CSV table) beyond what a 4 s walk takes; streamed,
+    # the two peaks are within a few MB (47.5 and 48.6 MB here; 53.7 MB at 120 s, and the 600 s
+    # walk of docs/reliability.md peaked at 54 MB, 951 MB before streaming). The difference of
+    # two walks does not depend on the interpreter's own size.
     # A child's peak RSS includes the parent's at the fork (Linux folds it in at exec), so the
     # walk is started from a small launcher, not from this large test process.
     launcher = (
@@ -63,9 +65,13 @@ def test_a_long_recorded_walk_keeps_memory_flat(tmp_path: Path) -> None:
         "print(usage.ru_maxrss)\n"
         "sys.exit(os.waitstatus_to_exitcode(status))\n"
     )
-    cmd = [sys.executable, "-m", "reflexgait", "simulate", "--duration", "120", "--out", str(tmp_path / "run"), "--quiet"]
-    p = subprocess.run([sys.executable, "-c", launcher, *cmd], capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
-    peak_mb = int(p.stdout.split()[-1]) / 1024  # kilobytes on Linux
-    assert peak_mb < 150, f"peak RSS {peak_mb:.0f} MB"
-    assert len(load_run(tmp_path / "run").time) == 120001
+
+    def peak_mb(duration: int) -> float:
+        cmd = [sys.executable, "-m", "reflexgait", "simulate", "--duration", str(duration), "--out", str(tmp_path / f"run{duration}"), "--quiet"]
+        p = subprocess.run([sys.executable, "-c", launcher, *cmd], capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stderr
+        return int(p.stdout.split()[-1]) / 1024  # kilobytes on Linux
+
+    short, long = peak_mb(4), peak_mb(40)
+    assert long - short < 15, f"peak RSS {short:.0f} MB for 4 s, {long:.0f} MB for 40 s"
+    assert len(load_run(tmp_path / "run40").time) == 40001
