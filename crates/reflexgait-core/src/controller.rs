@@ -660,8 +660,8 @@ pub struct LegGait {
 }
 
 /// A controller compiled for one step: its delay lines and, per gait state, the terms of every
-/// rule with the gains folded in. Immutable; the `Model` holds it (`Model::compiled`) and every
-/// walk's [`ControllerData`] shares it.
+/// rule with the gains folded in. Immutable; the `Model` holds it (`Model::compiled`), and each
+/// step hands it to the walk's [`ControllerData`], which holds only memory.
 #[derive(Clone, Debug)]
 pub struct Compiled {
     lines: Vec<Line>,
@@ -679,11 +679,9 @@ pub struct Compiled {
 }
 
 /// Controller memory of one walk: the sensor rows behind the delay lines, and the gait state.
-/// Preallocated; `step` allocates nothing.
+/// Preallocated; `step` allocates nothing. The compiled controller is the Model's, passed in.
 #[derive(Clone, Debug)]
 pub struct ControllerData {
-    // the compiled controller of the Model this walk runs on
-    p: Arc<Compiled>,
     // the last `depth` sensor vectors, one row each: a push copies one row, and a delayed read is
     // one load from the row `steps` behind the newest, so no line keeps a buffer of its own
     ring: Vec<[f64; sensor::N]>,
@@ -698,8 +696,8 @@ pub struct ControllerData {
 
 impl ControllerData {
     /// Memory for a walk on `p`.
-    pub fn new(p: &Arc<Compiled>) -> ControllerData {
-        ControllerData { p: p.clone(), ring: vec![[0.0; sensor::N]; p.depth], head: 0, delay_row: vec![0; p.delays.len()], n_pushed: 0, gait: [LegGait::default(); 2] }
+    pub fn new(p: &Compiled) -> ControllerData {
+        ControllerData { ring: vec![[0.0; sensor::N]; p.depth], head: 0, delay_row: vec![0; p.delays.len()], n_pushed: 0, gait: [LegGait::default(); 2] }
     }
 }
 
@@ -790,24 +788,23 @@ impl Compiled {
 }
 
 impl ControllerData {
-    /// New gains for a running walk: from the next step it runs on `p` (the Model's controller
-    /// compiled again after a parameter changed: a live slider in the viewer), while the delay
-    /// lines, their memory and the gait state go on. `p` must have the spec, step and extra delay
-    /// this memory was built for, which fix the lines.
-    pub fn retune(&mut self, p: &Arc<Compiled>) {
-        assert!(p.lines.len() == self.p.lines.len() && p.depth == self.p.depth, "retune needs the same controller spec, step and delays");
-        self.p = p.clone();
+    /// Whether this memory serves `p`: the same delay lines, so the same spec, step and extra
+    /// delay. New gains (the Model's controller compiled again after a parameter changed: a live
+    /// slider in the viewer) keep the lines, so a walk goes on with its memory and gait state.
+    pub fn fits(&self, p: &Compiled) -> bool {
+        self.ring.len() == p.depth && self.delay_row.len() == p.delays.len()
     }
 
     /// Start: fill the stance-flag lines with the initial contact state (the flag has a defined
     /// history); every other line stays empty until it has seen its delay (the term is then 0).
-    pub fn reset(&mut self, sensors: &[f64; sensor::N]) {
+    pub fn reset(&mut self, p: &Compiled, sensors: &[f64; sensor::N]) {
+        debug_assert!(self.fits(p));
         // every row holds the start state; only the stance lines may read it before their delay
         for row in self.ring.iter_mut() {
             *row = *sensors;
         }
         self.n_pushed = 0;
-        self.head = self.p.depth - 1;
+        self.head = p.depth - 1;
         for side in 0..2 {
             let v = sensors[side * sensor::PER_LEG + sensor::CONTACT];
             self.gait[side] = LegGait { stance: v > 0.5, ..LegGait::default() };
@@ -815,12 +812,12 @@ impl ControllerData {
     }
 
     #[inline]
-    fn read(&self, line: usize) -> Option<f64> {
-        let l = &self.p.lines[line];
-        if (self.n_pushed as usize) <= l.steps && line != self.p.stance_line[0] && line != self.p.stance_line[1] {
+    fn read(&self, p: &Compiled, line: usize) -> Option<f64> {
+        let l = &p.lines[line];
+        if (self.n_pushed as usize) <= l.steps && line != p.stance_line[0] && line != p.stance_line[1] {
             return None;
         }
-        let row = if self.head >= l.steps { self.head - l.steps } else { self.head + self.p.depth - l.steps };
+        let row = if self.head >= l.steps { self.head - l.steps } else { self.head + p.depth - l.steps };
         Some(self.ring[row][l.sensor])
     }
 
@@ -831,38 +828,39 @@ impl ControllerData {
     }
 
     /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago.
-    pub fn delayed(&self, sensor: usize, delay_steps: usize) -> Option<f64> {
-        self.p.lines.iter().position(|l| l.sensor == sensor && l.steps == delay_steps).and_then(|i| self.read(i))
+    pub fn delayed(&self, p: &Compiled, sensor: usize, delay_steps: usize) -> Option<f64> {
+        p.lines.iter().position(|l| l.sensor == sensor && l.steps == delay_steps).and_then(|i| self.read(p, i))
     }
 
     /// Push this step's sensors, update the gait state, and write the stimulations [side][muscle].
-    pub fn step(&mut self, sensors: &[f64; sensor::N], stim: &mut [[f64; 7]; 2]) {
+    pub fn step(&mut self, p: &Compiled, sensors: &[f64; sensor::N], stim: &mut [[f64; 7]; 2]) {
         *self.push_row() = *sensors;
-        self.evaluate(stim);
+        self.evaluate(p, stim);
     }
 
     /// Start a step: the ring row that this step's sensors are written into (in place, so the
     /// step copies no sensor vector). [`ControllerData::evaluate`] must follow.
     #[inline]
     pub fn push_row(&mut self) -> &mut [f64; sensor::N] {
-        self.head = if self.head + 1 == self.p.depth { 0 } else { self.head + 1 };
+        self.head = if self.head + 1 == self.ring.len() { 0 } else { self.head + 1 };
         self.n_pushed += 1;
         &mut self.ring[self.head]
     }
 
     /// Finish a step begun by [`ControllerData::push_row`]: gait state and stimulations.
-    pub fn evaluate(&mut self, stim: &mut [[f64; 7]; 2]) {
+    pub fn evaluate(&mut self, p: &Compiled, stim: &mut [[f64; 7]; 2]) {
+        debug_assert!(self.fits(p));
         let n = self.n_pushed as usize;
-        for (row, &d) in self.delay_row.iter_mut().zip(&self.p.delays) {
-            *row = if self.head >= d { self.head - d } else { self.head + self.p.depth - d };
+        for (row, &d) in self.delay_row.iter_mut().zip(&p.delays) {
+            *row = if self.head >= d { self.head - d } else { self.head + p.depth - d };
         }
         // once the ring is full (after the longest delay) every line has a value
-        let warm = n >= self.p.depth;
+        let warm = n >= p.depth;
 
         // phase logic (C.4)
-        let theta_to = self.read(self.p.takeoff_line);
+        let theta_to = self.read(p, p.takeoff_line);
         for side in 0..2 {
-            let on = self.read(self.p.stance_line[side]).unwrap_or(0.0) > 0.5;
+            let on = self.read(p, p.stance_line[side]).unwrap_or(0.0) > 0.5;
             let g = &mut self.gait[side];
             if on && !g.stance {
                 g.stance_steps = 0;
@@ -884,24 +882,24 @@ impl ControllerData {
         self.gait[1].trailing = both && b > a;
 
         if warm {
-            self.reflexes::<true>(stim);
+            self.reflexes::<true>(p, stim);
         } else {
-            self.reflexes::<false>(stim);
+            self.reflexes::<false>(p, stim);
         }
     }
 
     // reflex laws (C.3); WARM: every line has a value, so no read needs the empty-line test
     #[inline]
-    fn reflexes<const WARM: bool>(&self, stim: &mut [[f64; 7]; 2]) {
+    fn reflexes<const WARM: bool>(&self, p: &Compiled, stim: &mut [[f64; 7]; 2]) {
         for side in 0..2 {
             let g = self.gait[side];
             for m in 0..7 {
-                let r = &self.p.ranges[side][g.stance as usize][g.trailing as usize][m];
+                let r = &p.ranges[side][g.stance as usize][g.trailing as usize][m];
                 let mut u = r.u0;
-                for t in &self.p.terms[r.start as usize..r.end as usize] {
+                for t in &p.terms[r.start as usize..r.end as usize] {
                     u += t.scale * self.eval::<WARM>(t, &g);
                 }
-                stim[side][m] = u.clamp(self.p.s_min, self.p.s_max);
+                stim[side][m] = u.clamp(p.s_min, p.s_max);
             }
         }
     }

@@ -1,5 +1,5 @@
 //! Gait events from a leg's vertical ground force: the one definition of contact, touchdown and
-//! lift-off. The simulator applies it step by step as it walks (`sim::gait_events`, whose events
+//! lift-off. The simulator applies it step by step as it walks (`step_events`, whose events
 //! make the summary's steps, cadence and stance fraction); the analysis of a recording applies it
 //! to the recorded force ([`detect`], `_core.gait_events` in Python).
 //!
@@ -16,6 +16,8 @@
 //! samples, dates a change at the threshold crossing, interpolated linearly between the sample
 //! before and the sample that began it ([`Change::t`]); the simulator's steps are 1/8 ms apart and
 //! it dates a change at its step.
+
+use crate::mechanics::Kinematics;
 
 /// How a leg's vertical ground force is read as contact and gait events.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -118,6 +120,50 @@ fn crossing(time: &[f64], force: &[f64], k: usize, threshold: f64) -> f64 {
     // a NaN force makes a NaN fraction, which takes the sample
     let frac = if (0.0..=1.0).contains(&frac) { frac } else { 1.0 };
     t0 + frac * (t1 - t0)
+}
+
+// The simulator's side: events as a walk goes, one step at a time.
+
+/// A gait event: touchdown or lift-off of one leg.
+#[derive(Clone, Copy, Debug)]
+pub struct Event {
+    /// time [s]
+    pub t: f64,
+    /// 0 left, 1 right
+    pub side: usize,
+    /// true for touchdown
+    pub touchdown: bool,
+    /// ankle x of this leg [m]
+    pub x_ankle: f64,
+    /// ankle x of the other leg [m]
+    pub x_ankle_other: f64,
+}
+
+/// Debounced contact per leg, for gait events (not the controller's flag).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct EventLeg {
+    pub(crate) state: bool,
+    pending: Option<(f64, f64, f64)>,
+}
+
+/// Minimum time a contact change must persist to count as a gait event [s]: filters flicker of a
+/// grazing foot without shifting the event time (the event is dated at the start of the change).
+pub const EVENT_DEBOUNCE: f64 = 0.02;
+
+/// Gait events from the actual contact of each leg, debounced: a change counts once it has
+/// lasted [`EVENT_DEBOUNCE`], dated at its start.
+#[inline]
+pub(crate) fn step_events(k: &Kinematics, leg_fy: &[f64; 2], time: f64, ev: &mut [EventLeg; 2], events: &mut Vec<Event>) {
+    let x_ankle = [k.ankle[0].pos(k.hip)[0], k.ankle[1].pos(k.hip)[0]];
+    // the rule above, at any load (the module comment gives the parameters' reasons)
+    let rule = Rule { threshold: 0.0, debounce: EVENT_DEBOUNCE };
+    for side in 0..2 {
+        let e = &mut ev[side];
+        if let Some((t0, xa, xo)) = rule.feed(&mut e.state, &mut e.pending, leg_fy[side], time, || (time, x_ankle[side], x_ankle[1 - side])) {
+            // room is reserved up front (`reserve_events`); growing past it is rare and allowed
+            events.push(Event { t: t0, side, touchdown: e.state, x_ankle: xa, x_ankle_other: xo });
+        }
+    }
 }
 
 #[cfg(test)]

@@ -237,3 +237,12 @@ fn woodbury(a: &[[f64; NQ]; NQ], u: &mut [[f64; NQ]; 4], v: &[[f64; NQ]; 4], n: 
     }
     true
 }
+
+/// The state update of semi-implicit Euler: v_{n+1} from the solve, then q_{n+1} = q_n + dt v_{n+1}.
+#[inline]
+pub fn advance(dt: f64, v_new: [f64; NQ], q: &mut [f64; NQ], v: &mut [f64; NQ]) {
+    *v = v_new;
+    for i in 0..NQ {
+        q[i] += dt * v[i];
+    }
+}

@@ -1,14 +1,20 @@
-//! Simulation: `Data` (all mutable state), one accepted step, rollouts, gait events and summaries.
+//! Simulation: `Data` (all mutable state), one accepted step, rollouts and summaries.
 //!
-//! One step at time t_n, in order:
-//!   1. kinematics of q_n, v_n;
-//!   2. ground contact (A.4) and soft joint limits (A.3): spring parts explicit, damping parts
-//!      collected into a matrix D and integrated implicitly;
-//!   3. muscle forces and fiber velocities from the muscle states (B.3);
-//!   4. sensors into the delay lines, gait state, reflex stimulations (C);
-//!   5. (M + dt D) v_{n+1} = M v_n + dt Q,  q_{n+1} = q_n + dt v_{n+1} (semi-implicit Euler);
-//!   6. activation (exact for a held stimulation) and fiber length (explicit sub-steps) advance;
-//!   7. stick-slip latches switch.
+//! One step at time t_n ([`step`]), stage by stage, each in the module named for it:
+//!   1. `mechanics::kinematics` of q_n, v_n;
+//!   2. `contact::prepare` (A.4) and `limits::prepare` (A.3): spring parts explicit, damping parts
+//!      kept per point and per limit for the implicit solve;
+//!   3. `muscle::forces` and fiber velocities from the muscle states (B.3);
+//!   4. `sensors::sense` into the delay lines, then `ControllerData::evaluate`: gait state and
+//!      reflex stimulations (C), from the Model's compiled controller;
+//!   5. `events::step_events`: debounced touchdowns and lift-offs;
+//!   6. `integrate::solve`: (M + dt D) v_{n+1} = M v_n + dt Q with the active set of contact points
+//!      and limits, then `integrate::advance`: q_{n+1} = q_n + dt v_{n+1} (semi-implicit Euler);
+//!   7. `limits::applied` and `contact::latch` (stick-slip), then `muscle::advance_states`:
+//!      activation (exact for a held stimulation) and fiber length (explicit sub-steps);
+//!   8. `termination`: a fall, or a non-finite value anywhere.
+//! The per-step scratch of each stage (contact `PointStep`s, `Limits`, the generalized forces) lives
+//! on the stack of `step`; `Data` holds the state and what the recording and bindings read.
 //! Every memory (delays, activations, fiber lengths, gait state, latches) advances exactly once
 //! per accepted step, never per force evaluation (reference E.3).
 
@@ -49,32 +55,8 @@ impl Status {
     }
 }
 
-/// A gait event: touchdown or lift-off of one leg.
-#[derive(Clone, Copy, Debug)]
-pub struct Event {
-    /// time [s]
-    pub t: f64,
-    /// 0 left, 1 right
-    pub side: usize,
-    /// true for touchdown
-    pub touchdown: bool,
-    /// ankle x of this leg [m]
-    pub x_ankle: f64,
-    /// ankle x of the other leg [m]
-    pub x_ankle_other: f64,
-}
-
-/// Debounced contact per leg, for gait events (not the controller's flag).
-#[derive(Clone, Copy, Debug, Default)]
-struct EventLeg {
-    state: bool,
-    pending: Option<(f64, f64, f64)>,
-}
-
-
-/// Minimum time a contact change must persist to count as a gait event [s]: filters flicker of a
-/// grazing foot without shifting the event time (the event is dated at the start of the change).
-pub const EVENT_DEBOUNCE: f64 = 0.02;
+pub use crate::events::{Event, EVENT_DEBOUNCE};
+use crate::events::EventLeg;
 
 /// Everything that changes during a simulation. Built by [`Data::new`]; `step` allocates nothing.
 #[derive(Clone, Debug)]
@@ -235,7 +217,7 @@ impl Data {
             s[side * sensor::PER_LEG + sensor::CONTACT] = if on { 1.0 } else { 0.0 };
             self.ev[side].state = load > 0.0;
         }
-        self.ctrl.reset(&s);
+        self.ctrl.reset(&m.compiled, &s);
         for side in 0..2 {
             for mi in 0..7 {
                 let ev = muscle::contraction(self.act[side][mi], self.l_ce[side][mi], self.l_mtu[side][mi], &m.muscles[mi], &m.muscle_shared);
@@ -285,9 +267,9 @@ pub fn step(m: &Model, d: &mut Data) {
 
     // sensors, gait state, reflexes (C)
     sensors::sense(m, k, &d.q, &d.v, &d.f_norm, &d.l_ce, &leg_fy, &mut d.foot_on, &mut d.noise, &mut d.ctrl);
-    d.ctrl.evaluate(&mut d.stim);
+    d.ctrl.evaluate(&m.compiled, &mut d.stim);
 
-    gait_events(k, &leg_fy, d.time, &mut d.ev, &mut d.events);
+    crate::events::step_events(k, &leg_fy, d.time, &mut d.ev, &mut d.events);
 
     // external force on the HAT
     if d.f_ext_hat != [0.0, 0.0] {
@@ -299,10 +281,7 @@ pub fn step(m: &Model, d: &mut Data) {
         d.status = Status::Diverged;
         return;
     };
-    d.v = v_new;
-    for i in 0..NQ {
-        d.q[i] += dt * d.v[i];
-    }
+    integrate::advance(dt, v_new, &mut d.q, &mut d.v);
     d.tau_limit = limits::applied(&lims, &d.v);
     contact::latch(m, k, &d.v, &pts, &mut d.contact);
     // the joint angles at the step's end, which only fiber sub-steps read (phi is linear in q)
@@ -313,22 +292,6 @@ pub fn step(m: &Model, d: &mut Data) {
     // time from the step count, so long runs do not accumulate rounding
     d.time = d.n_steps as f64 * dt;
     d.status = termination(m, d);
-}
-
-/// Gait events from the actual contact of each leg, debounced: a change counts once it has
-/// lasted [`EVENT_DEBOUNCE`], dated at its start.
-#[inline]
-fn gait_events(k: &Kinematics, leg_fy: &[f64; 2], time: f64, ev: &mut [EventLeg; 2], events: &mut Vec<Event>) {
-    let x_ankle = [k.ankle[0].pos(k.hip)[0], k.ankle[1].pos(k.hip)[0]];
-    // the rule of crate::events, at any load (the parameters' reasons are there)
-    let rule = crate::events::Rule { threshold: 0.0, debounce: EVENT_DEBOUNCE };
-    for side in 0..2 {
-        let e = &mut ev[side];
-        if let Some((t0, xa, xo)) = rule.feed(&mut e.state, &mut e.pending, leg_fy[side], time, || (time, x_ankle[side], x_ankle[1 - side])) {
-            // room is reserved up front (`reserve_events`); growing past it is rare and allowed
-            events.push(Event { t: t0, side, touchdown: e.state, x_ankle: xa, x_ankle_other: xo });
-        }
-    }
 }
 
 /// Whether every value is finite. Inf and NaN have all exponent bits set, so adding one to the

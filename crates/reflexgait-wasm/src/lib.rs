@@ -146,7 +146,8 @@ impl Walker {
     pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), JsError> {
         self.base.set_value("<slider>", name, value).map_err(js_err)?;
         self.model.set_value("<slider>", name, value).map_err(js_err)?;
-        self.data.ctrl.retune(&self.model.compiled);
+        // the walk's controller memory serves the recompiled controller: a gain fixes no delay line
+        debug_assert!(self.data.ctrl.fits(&self.model.compiled));
         Ok(())
     }
 

@@ -2,7 +2,8 @@
 //! and the paper gains (C.2), for hand-written sensory states held constant until every delay line
 //! has filled; plus delay lines, phase logic and the stimulation clamp.
 
-use reflexgait_core::controller::{sensor, ControllerData, LegGait};
+use reflexgait_core::controller::{sensor, Compiled, ControllerData, LegGait};
+use std::sync::Arc;
 use reflexgait_core::model::Model;
 
 const SOL: usize = 0;
@@ -31,9 +32,34 @@ fn model(ctrl: &str) -> Model {
     reflexgait_core::load(None, ctrl, Some(set), &[]).expect("model loads").with_dt(0.0005).expect("0.5 ms divides the delays")
 }
 
-fn ctrl(m: &Model) -> ControllerData {
+fn ctrl(m: &Model) -> Ctl {
     assert_eq!(m.sim.dt, 0.0005, "delays in steps assume dt = 0.5 ms");
-    ControllerData::new(&m.compiled)
+    Ctl { p: m.compiled.clone(), mem: ControllerData::new(&m.compiled) }
+}
+
+/// A walk's controller memory with the Model's compiled controller it runs on, as `step` pairs them.
+struct Ctl {
+    p: Arc<Compiled>,
+    mem: ControllerData,
+}
+
+impl Ctl {
+    fn reset(&mut self, s: &S) {
+        self.mem.reset(&self.p, s);
+    }
+    fn step(&mut self, s: &S, stim: &mut [[f64; 7]; 2]) {
+        self.mem.step(&self.p, s, stim);
+    }
+    fn delayed(&self, sensor: usize, delay_steps: usize) -> Option<f64> {
+        self.mem.delayed(&self.p, sensor, delay_steps)
+    }
+}
+
+impl std::ops::Deref for Ctl {
+    type Target = ControllerData;
+    fn deref(&self) -> &ControllerData {
+        &self.mem
+    }
 }
 
 type S = [f64; sensor::N];
@@ -69,7 +95,7 @@ fn base() -> S {
 }
 
 /// reset with `s`, then `n` steps holding it.
-fn hold(cd: &mut ControllerData, s: &S, n: usize) -> [[f64; 7]; 2] {
+fn hold(cd: &mut Ctl, s: &S, n: usize) -> [[f64; 7]; 2] {
     cd.reset(s);
     let mut stim = [[0.0; 7]; 2];
     for _ in 0..n {
@@ -78,7 +104,7 @@ fn hold(cd: &mut ControllerData, s: &S, n: usize) -> [[f64; 7]; 2] {
     stim
 }
 
-fn steps(cd: &mut ControllerData, s: &S, n: usize) -> [[f64; 7]; 2] {
+fn steps(cd: &mut Ctl, s: &S, n: usize) -> [[f64; 7]; 2] {
     let mut stim = [[0.0; 7]; 2];
     for _ in 0..n {
         cd.step(s, &mut stim);

@@ -155,9 +155,10 @@ fn evaluate_matches_rollout_batch() {
     assert!(e.to_string().contains("G_SOL") && e.to_string().contains("[0, 5]"), "{}", e);
 }
 
-/// A controller retuned in place (the viewer's live sliders) walks as one built with those gains:
-/// retuning at the start changes nothing but the gains, and retuning mid-walk keeps the memory
-/// (the walk before the change is the old walk's, the walk after differs).
+/// A walk whose Model gets new gains (the viewer's live sliders) walks as one built with them:
+/// the controller memory holds no compiled terms, so a change at the start changes nothing but
+/// the gains, and one mid-walk keeps the memory (the walk before the change is the old walk's,
+/// the walk after differs).
 #[test]
 fn retune_is_a_rebuild_with_the_new_gains() {
     use reflexgait_core::scenario::Scenario;
@@ -172,7 +173,7 @@ fn retune_is_a_rebuild_with_the_new_gains() {
         }
     };
     let (mut d, mut mt) = (Data::new(&m1), Metrics::default());
-    d.ctrl.retune(&m2.compiled);
+    assert!(d.ctrl.fits(&m2.compiled), "a gain keeps the delay lines");
     walk(&m2, &mut d, &mut mt, 3.0);
     let native = rollout(&m2, &opts(3.0, false));
     assert_same(&summarize(&m2, &d, 3.0, &mt, false), &native.summary, "retuned at t = 0");
@@ -182,7 +183,7 @@ fn retune_is_a_rebuild_with_the_new_gains() {
     walk(&m1, &mut d, &mut mt, 1.0);
     let before = rollout(&m1, &opts(1.0, false));
     assert_eq!(bits(&d.q), bits(&before.data.q), "the walk up to the change is the old one");
-    d.ctrl.retune(&m2.compiled);
+    assert!(d.ctrl.fits(&m2.compiled), "a gain keeps the delay lines");
     walk(&m2, &mut d, &mut mt, 3.0);
     let old = rollout(&m1, &opts(3.0, false));
     assert_ne!(bits(&d.q), bits(&old.data.q), "the new gain acts");
