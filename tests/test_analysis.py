@@ -384,3 +384,9 @@ def test_model_facts_come_from_the_runs_own_model(tmp_path) -> None:  # type: ig
     cfg.write_text('format = 1\n[run]\nmodel = "builtin:gh2010"\n[terrain]\npoints = [[0.0, 0.0]]\n')
     with pytest.raises(ga.AnalysisError, match=r"no \[model\] tables"):
         ga.model_facts(ga.load_run(tmp_path / "run"))
+    # nor is the model of a run folder that lost its configuration, or of a damaged result
+    cfg.unlink()
+    with pytest.raises(ga.AnalysisError, match=r"config.resolved.toml: not found; the run's model is unknown"):
+        ga.model_facts(ga.load_run(tmp_path / "run"))
+    with pytest.raises(ga.AnalysisError, match=r"not valid TOML"):
+        ga.as_run(reflexgait.SimResult(result.summary, result.trajectory, "[run\n"))

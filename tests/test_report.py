@@ -6,6 +6,7 @@ import base64
 import io
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -165,4 +166,7 @@ def test_cli_bad_input(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixt
     short = tmp_path / "short"
     short.mkdir()
     np.savez(short / "trajectory.npz", time=np.array([0.0, 0.001]), grf_y_l=np.zeros(2))
+    # without its configuration a folder's model is unknown: no silent fallback to the built-in one
+    assert_one_line_error(*run_main(capsys, "analyze", str(short))[::2], "config.resolved.toml", "model is unknown")
+    shutil.copy(run_dir / "config.resolved.toml", short)
     assert_one_line_error(*run_main(capsys, "analyze", str(short))[::2], "grf_y_r")

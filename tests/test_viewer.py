@@ -113,6 +113,11 @@ def test_export_writes_a_self_contained_site(tmp_path: Path) -> None:
     with pytest.raises(FileExistsError):
         view.export_site(tmp_path / "site")
     view.export_site(tmp_path / "site", force=True)
+    # a configuration without the run's controller is an error, not the default controller's replay
+    cfg = run / "config.resolved.toml"
+    cfg.write_text(cfg.read_text().replace('controller = "gh2010"', ""))
+    with pytest.raises(ValueError, match=r"config.resolved.toml: no 'controller' key"):
+        view.viewer_info(run)
     assert not (out / "run").exists()
 
 

@@ -83,6 +83,12 @@ def energy(q: list[float], v: list[float], model: str | None = None) -> tuple[fl
 def coordinate_names() -> list[str]:
     """Names of the generalized coordinates."""
 
+def muscle_names() -> list[str]:
+    """The muscles of each leg, in the order of every per-leg array and trajectory channel."""
+
+def side_names() -> list[str]:
+    """The leg suffixes of the trajectory channels (left, right)."""
+
 #: The simulator's debounce of gait events [s], also the analysis's default.
 EVENT_DEBOUNCE: float
 

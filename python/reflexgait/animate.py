@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from reflexgait import _core
-from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, ground_height, model_facts
+from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, ground_height, model_config, model_facts
 
 __all__ = ["AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
            "MP4_FILE", "GIF_FILE"]
@@ -63,7 +63,7 @@ def _dirs(psi: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
 
 
 #: The pose channels, in the core's coordinate order.
-Q_CHANNELS = ["q_x_hip", "q_y_hip", "q_psi_hat"] + [f"q_psi_{seg}_{s}" for s in ("l", "r") for seg in ("thigh", "shank", "foot")]
+Q_CHANNELS = [f"q_{n}" for n in _core.coordinate_names()]
 
 
 def body_points(q: dict[str, float], run: Run | None = None) -> dict[str, np.ndarray]:
@@ -71,7 +71,7 @@ def body_points(q: dict[str, float], run: Run | None = None) -> dict[str, np.nda
     instant): ``hip``, ``head`` (top of the HAT) and per leg ``knee_l``, ``ankle_l``,
     ``ball_l``, ``heel_l`` (and ``_r``), from the core's kinematics of the run's model (the
     built-in one without a run)."""
-    pts = _core.pose_points(np.array([[q[n] for n in Q_CHANNELS]], dtype=np.float64), (run.config_text or None) if run else None)
+    pts = _core.pose_points(np.array([[q[n] for n in Q_CHANNELS]], dtype=np.float64), model_config(run))
     return {k: v[0] for k, v in pts.items()}
 
 
@@ -170,7 +170,7 @@ class _Scene:
         self.q_names = Q_CHANNELS
         # every frame's points at once, from the core's kinematics of the run's own model (this
         # also fails early on a trajectory without the pose channels)
-        self.points = _core.pose_points(np.column_stack([run.channel(n) for n in self.q_names]), run.config_text or None)
+        self.points = _core.pose_points(np.column_stack([run.channel(n) for n in self.q_names]), model_config(run))
 
     def draw(self, i: int) -> np.ndarray:
         tr = self.run.trajectory

@@ -65,7 +65,8 @@ def viewer_info(run_dir: StrPath | None) -> dict[str, Any]:
 
     Raises:
         FileNotFoundError: If ``run_dir`` lacks a file the replay needs.
-        ValueError: If its ``config.toml`` is not valid TOML.
+        ValueError: If its ``config.resolved.toml`` is not valid TOML or lacks the run's controller,
+            parameters or terrain.
     """
     if run_dir is None:
         return {"mode": "live"}
@@ -78,14 +79,12 @@ def viewer_info(run_dir: StrPath | None) -> dict[str, Any]:
         cfg = tomllib.loads((run / CONFIG_FILE).read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{run / CONFIG_FILE}: not valid TOML: {exc}") from None
-    r = cfg.get("run", {})
-    return {
-        "mode": "replay",
-        "run": run.name,
-        "controller": r.get("controller", "gh2010"),
-        "params": r.get("params", ""),
-        "terrain": cfg.get("terrain", {}).get("points", []),
-    }
+    try:
+        r, terrain = cfg["run"], cfg["terrain"]["points"]
+        controller, params = r["controller"], r["params"]
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"{run / CONFIG_FILE}: no {exc} key (written by an older reflexgait); simulate the run again") from None
+    return {"mode": "replay", "run": run.name, "controller": controller, "params": params, "terrain": terrain}
 
 
 def humandata_bands(reference: StrPath | None = None) -> dict[str, Any]:

@@ -706,6 +706,18 @@ fn coordinate_names(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
     PyList::new(py, core::sim::Q_NAMES)
 }
 
+/// The muscles of each leg, in the order of every per-leg array and trajectory channel.
+#[pyfunction]
+fn muscle_names(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    PyList::new(py, core::names::MUSCLE_NAMES)
+}
+
+/// The leg suffixes of the trajectory channels (left, right).
+#[pyfunction]
+fn side_names(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    PyList::new(py, core::names::SIDES)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigError", config_error_type(m.py()))?;
@@ -729,6 +741,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(forward_dynamics, m)?)?;
     m.add_function(wrap_pyfunction!(energy, m)?)?;
     m.add_function(wrap_pyfunction!(coordinate_names, m)?)?;
+    m.add_function(wrap_pyfunction!(muscle_names, m)?)?;
+    m.add_function(wrap_pyfunction!(side_names, m)?)?;
     m.add_function(wrap_pyfunction!(gait_events, m)?)?;
     m.add_function(wrap_pyfunction!(cost_of_transport, m)?)?;
     // the simulator's debounce of gait events [s], also the analysis's default

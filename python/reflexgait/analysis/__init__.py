@@ -33,7 +33,7 @@ Example:
 
 The package's modules, each with one job (every public name is also here):
 
-- ``run``: :class:`Run`, :func:`load_run`, :func:`as_run`, the body's constants (:func:`model_facts`);
+- ``run``: :class:`Run`, :func:`load_run`, :func:`as_run`, the body's constants (:func:`model_facts`) and whose model they are (:func:`model_config`);
 - ``signal``: :func:`lowpass`, :func:`debounce`, :func:`clinical_angles`, :func:`derived_channels`;
 - ``events``: :func:`detect_events`, :func:`gait_cycles`, :func:`normalize_cycles`;
 - ``compare``: :func:`pearson_r`, :func:`rmse`, :func:`fraction_within`, :func:`symmetry_index`, :func:`grf_peaks`;
@@ -73,6 +73,7 @@ from reflexgait.analysis.run import (
     body_mass_of,
     ground_height,
     load_run,
+    model_config,
     model_facts,
 )
 from reflexgait.analysis.signal import (
@@ -94,6 +95,7 @@ __all__ = [
     "analyze",
     "basal_rate_of",
     "body_mass_of",
+    "model_config",
     "model_facts",
     "clinical_angles",
     "cost_of_transport",

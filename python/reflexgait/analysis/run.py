@@ -36,10 +36,10 @@ BODY_MASS = _BUILTIN["total_mass"]
 #: Whole-body basal metabolic rate of the built-in model [W/kg], from the core; added to the
 #: muscles' metabolic power in the cost of transport.
 BASAL_RATE = _BUILTIN["basal_rate"]
-#: The seven muscles of each leg, in the trajectory's order.
-MUSCLES: tuple[str, ...] = ("sol", "ta", "gas", "vas", "ham", "glu", "hfl")
-#: Leg suffixes of the trajectory channels.
-SIDES: tuple[str, ...] = ("l", "r")
+#: The seven muscles of each leg, in the trajectory's order (the core's).
+MUSCLES: tuple[str, ...] = tuple(_core.muscle_names())
+#: Leg suffixes of the trajectory channels (the core's).
+SIDES: tuple[str, ...] = tuple(_core.side_names())
 
 #: File names inside a run folder.
 SUMMARY_FILE = "summary.json"
@@ -176,9 +176,9 @@ def as_run(source: Run | StrPath | Mapping[str, Any] | Any) -> Run:
         if text:
             try:
                 config = tomllib.loads(text)
-            except tomllib.TOMLDecodeError:
-                config = {}
-        run = Run(dict(source.trajectory), dict(source.summary), config, None, text if config else "")
+            except tomllib.TOMLDecodeError as exc:
+                raise AnalysisError(f"the result's configuration is not valid TOML: {exc}") from None
+        run = Run(dict(source.trajectory), dict(source.summary), config, None, text)
     elif isinstance(source, Mapping):
         run = Run({str(k): np.asarray(v, dtype=np.float64).reshape(-1) for k, v in source.items()})
     else:
@@ -217,17 +217,32 @@ def ground_height(points: np.ndarray | Sequence[Sequence[float]], x: np.ndarray 
     return np.interp(np.asarray(x, dtype=np.float64), pts[:, 0], pts[:, 1])
 
 
+def model_config(run: Run | None) -> str | None:
+    """The configuration text whose model the core should use for ``run``: the run's own, or None
+    (the built-in model) for channel arrays in memory, which carry none.
+
+    Raises:
+        AnalysisError: If ``run`` is a run folder without ``config.resolved.toml``: its model is
+            unknown, and the built-in one may not be it.
+    """
+    if run is None:
+        return None
+    if run.path is not None and not run.config_text:
+        raise AnalysisError(f"{run.path / CONFIG_FILE}: not found; the run's model is unknown (simulate the run again)")
+    return run.config_text or None
+
+
 def model_facts(run: Run | None = None) -> dict[str, float]:
     """The body's constants (``gravity``, ``total_mass``, ``body_weight``, ``basal_rate``,
     ``hat_length``, ``thigh_length``, ``shank_length``, ``foot_length``, ``ankle_from_ball``,
-    ``dt``), as the core has them: of the model the run's ``config.resolved.toml`` embeds, or of
-    the built-in model for a run that has no configuration (channel arrays in memory).
+    ``dt``), as the core has them: of the model the run's ``config.resolved.toml`` embeds, or,
+    for channel arrays in memory (which carry no configuration), of the built-in model.
 
     Raises:
-        AnalysisError: If the run's configuration does not embed its model (a run folder written
-            before configurations held every value), or is damaged.
+        AnalysisError: If a run folder has no ``config.resolved.toml``, or its configuration does
+            not embed its model (written before configurations held every value), or is damaged.
     """
-    if run is None or not run.config_text:
+    if model_config(run) is None:
         return dict(_BUILTIN)
     cached = getattr(run, "_facts", None)
     if cached is not None:
