@@ -385,8 +385,11 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     if args.params is not None and ("/" in args.params or args.params.endswith(".toml")) and not Path(args.params).is_file():
         raise FileNotFoundError(f"params file not found: {args.params}")
     out = Path(args.out) if args.out else _default_out_dir("robustness")
-    say = (lambda m: None) if (args.quiet or args.json) else (lambda m: print(m, file=sys.stderr, flush=True))
-    result = rb.run_suite(args.controller, args.params, rb.Suite(duration=args.duration, seeds=args.seeds), model=args.model, progress=say)
+    from reflexgait.report import Progress
+
+    bar = Progress("robustness", enabled=not (args.quiet or args.json))
+    result = rb.run_suite(args.controller, args.params, rb.Suite(duration=args.duration, seeds=args.seeds), model=args.model, progress=bar.update)
+    bar.done()
     rb.write(result, out)
     if args.json:
         print(json.dumps(json_safe(result)))

@@ -901,6 +901,8 @@ def progress_line(e: dict[str, Any], limit: int) -> str:
 
 def print_event(e: dict[str, Any], limit: int, as_json: bool, quiet: bool) -> None:
     """The CLI's rendering of events: NDJSON to stdout, or one line per generation to stderr."""
+    # lines, not a tqdm bar: each generation's best cost, sigma and speed are the search's record,
+    # read back afterwards (as CMA-ES tools print them), and a bar would overwrite them
     if as_json:
         print(json.dumps(e), flush=True)
     elif not quiet and e["event"] == "generation":

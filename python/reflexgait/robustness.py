@@ -6,7 +6,7 @@ to which the walker survives (walks the whole ``duration``) every magnitude trie
 ``grid_points`` magnitudes refined by bisection inside the cell of the first fall, and the largest
 magnitude survived anywhere on the grid (survival is not monotone: a larger step can land better).
 Rough ground is scored as the success rate over ``seeds`` generated profiles at each amplitude. The
-scan and every refinement round are one parallel batch each in the Rust core, and every scenario
+scan of each family and every refinement round are one parallel batch each in the Rust core, and every scenario
 is seeded, so the suite is deterministic.
 """
 
@@ -99,9 +99,9 @@ def run_suite(
     suite: Suite | None = None,
     model: str | None = None,
     threads: int | None = None,
-    progress: Callable[[str], None] | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> dict[str, Any]:
-    """Run the standard suite.
+    """Run the standard suite. ``progress`` is called with the fraction of its walks done (0..1).
 
     Returns:
         ``{"families": [{"family", "unit", "max_survived" (every magnitude up to it survived),
@@ -110,19 +110,30 @@ def run_suite(
         "rough": [{"amplitude", "success_rate", "successes", "seeds"}], "settings": {...}}``.
     """
     s = suite or Suite()
-    say = progress or (lambda msg: None)
-    nominal = _walks(controller, params, [("nominal", "format = 1\n")], s, model, threads)[0]
+    n = s.grid_points
+    # walks at most: the nominal one, the grid, one per family and refinement round, rough ground
+    total = 1 + n * len(s.families) + s.refine_steps * len(s.families) + len(s.rough_levels) * s.seeds
+    walked = 0
+
+    def walks(scenarios: list[tuple[str, str]]) -> list[dict[str, Any]]:
+        nonlocal walked
+        res = _walks(controller, params, scenarios, s, model, threads)
+        walked += len(scenarios)
+        if progress is not None:
+            progress(walked / total)
+        return res
+
+    nominal = walks([("nominal", "format = 1\n")])[0]
 
     # Survival is not monotone in the magnitude: a walker can fall at 10 cm and survive 12 cm (its
     # step timing lands differently on the edge). So every family is first scanned on a grid, all
     # families in one batch; the tolerance is the largest magnitude below which every grid point
     # survives, refined by bisection inside the grid cell of the first fall.
-    n = s.grid_points
     if nominal["walked"]:
-        grid = _walks(controller, params, [(f.name, f.make(f.max_magnitude * (i + 1) / n, s)) for f in s.families for i in range(n)], s, model, threads)
+        # a batch per family, so that progress moves as the scan goes (each walk is independent)
+        grid = [r for f in s.families for r in walks([(f.name, f.make(f.max_magnitude * (i + 1) / n, s)) for i in range(n)])]
     else:
         grid = [{"walked": False}] * (n * len(s.families))
-    say("grid scan done")
     lo: dict[str, float] = {}
     hi: dict[str, float | None] = {}
     largest: dict[str, float] = {}
@@ -138,13 +149,12 @@ def run_suite(
         if not active:
             break
         mids = {f.name: 0.5 * (lo[f.name] + hi[f.name]) for f in active}  # type: ignore[operator]
-        res = _walks(controller, params, [(f.name, f.make(mids[f.name], s)) for f in active], s, model, threads)
+        res = walks([(f.name, f.make(mids[f.name], s)) for f in active])
         for f, r in zip(active, res):
             if r["walked"]:
                 lo[f.name] = mids[f.name]
             else:
                 hi[f.name] = mids[f.name]
-        say(f"refinement round {k + 1}/{s.refine_steps}")
     families = []
     for f in s.families:
         v = lo[f.name] if nominal["walked"] else math.nan
@@ -164,13 +174,14 @@ def run_suite(
     # rough ground: every level x seed in one batch
     x1 = s.at_x + 2.0 * s.duration  # beyond where the walker can get
     scen = [(f"rough {a} {seed}", rough_scenario(a, seed, s.at_x, x1, s.rough_segment)) for a in s.rough_levels for seed in range(1, s.seeds + 1)]
-    res = _walks(controller, params, scen, s, model, threads) if nominal["walked"] else [{"walked": False}] * len(scen)
+    res = walks(scen) if nominal["walked"] else [{"walked": False}] * len(scen)
     rough = []
     for i, a in enumerate(s.rough_levels):
         part = res[i * s.seeds : (i + 1) * s.seeds]
         n_ok = sum(1 for r in part if r["walked"])
         rough.append({"amplitude": a, "successes": n_ok, "seeds": s.seeds, "success_rate": n_ok / s.seeds})
-    say("rough ground done")
+    if progress is not None:
+        progress(1.0)
     return {
         "controller": controller,
         "params": params,
