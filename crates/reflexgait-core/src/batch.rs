@@ -45,21 +45,6 @@ pub fn rollout_batch(models: &[Model], opts: &RolloutOpts, threads: Option<usize
     in_pool(threads, || models.par_iter().map(|m| guarded(m, opts)).collect())
 }
 
-/// Run each (model, scenario) pair (the scenario's terrain and delays already applied to its
-/// model, see [`crate::scenario::Scenario::apply`]) on a pool of `threads` threads, in input order.
-/// A panic inside a rollout is reported as a diverged run.
-pub fn rollout_tasks(tasks: &[(Model, crate::scenario::Scenario)], opts: &RolloutOpts, threads: Option<usize>) -> Vec<Summary> {
-    in_pool(threads, || {
-        tasks
-            .par_iter()
-            .map(|(m, sc)| match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| crate::sim::rollout_with(m, opts, sc).summary)) {
-                Ok(s) => s,
-                Err(_) => Summary { fall_reason: Some("diverged".into()), ..Summary::default() },
-            })
-            .collect()
-    })
-}
-
 /// Evaluate candidates given as values for `names` (controller parameters or `init.*` values),
 /// one row per candidate, on top of `base`.
 pub fn evaluate(base: &Model, names: &[String], rows: &[Vec<f64>], opts: &RolloutOpts, threads: Option<usize>) -> Result<Vec<Summary>> {
@@ -91,10 +76,10 @@ pub fn evaluate_scenarios(
             m.set_value(&format!("<candidate {}>", i), n, *v)?;
         }
         for sc in scenarios {
-            tasks.push((sc.apply(&m)?, sc.clone()));
+            tasks.push(sc.apply(&m)?);
         }
     }
-    let flat = rollout_tasks(&tasks, opts, threads);
+    let flat = rollout_batch(&tasks, opts, threads);
     let k = scenarios.len().max(1);
     Ok(flat.chunks(k).map(|c| c.to_vec()).collect())
 }

@@ -9,6 +9,7 @@ pub mod batch;
 pub mod builtin;
 pub mod cfg;
 pub mod contact;
+pub mod disturbance;
 pub mod controller;
 pub mod energy;
 pub mod events;

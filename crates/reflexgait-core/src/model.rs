@@ -251,6 +251,8 @@ pub struct Model {
     pub compiled: std::sync::Arc<crate::controller::Compiled>,
     /// metabolic energy model
     pub energy: crate::energy::EnergyParams,
+    /// pushes and sensor noise of the walk (none unless a scenario is applied: `Scenario::apply`)
+    pub disturbances: crate::disturbance::Disturbances,
 }
 
 pub use crate::names::{JOINT_NAMES, MUSCLE_NAMES, SIDES};
@@ -278,7 +280,7 @@ impl Model {
             crate::energy::EnergyParams::parse(&file, &text)?
         };
         let compiled = std::sync::Arc::new(crate::controller::Compiled::new(&controller, sim.dt));
-        let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, compiled, energy };
+        let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, compiled, energy, disturbances: Default::default() };
         let dt = m.sim.dt;
         m.controller.check_dt(dt).map_err(|mut e| {
             let file = match src {

@@ -12,16 +12,7 @@ use rand_chacha::ChaCha8Rng;
 /// function of x, and 1 mm is far below the foot length.
 pub const STEP_RAMP: f64 = 0.001;
 
-/// A force on the HAT centre of mass over a time window.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Push {
-    /// start [s]
-    pub time: f64,
-    /// duration [s]
-    pub duration: f64,
-    /// force [N], world frame (x forward, y up)
-    pub force: [f64; 2],
-}
+pub use crate::disturbance::{Disturbances, Push};
 
 /// Terrain features added to the model's ground profile.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -41,13 +32,9 @@ pub struct Scenario {
     pub name: String,
     /// terrain features
     pub terrain: TerrainFeatures,
-    /// pushes on the HAT
-    pub pushes: Vec<Push>,
-    /// standard deviation of Gaussian noise added to every sensory channel, in its own unit
-    /// (F/F_max, l/l_opt, rad, rad/s, body weights) [-]
-    pub sensor_noise: f64,
-    /// seed of the sensor noise
-    pub noise_seed: u64,
+    /// pushes on the HAT and sensor noise (the sensor noise's standard deviation is in each
+    /// sensory channel's own unit: F/F_max, l/l_opt, rad, rad/s, body weights)
+    pub disturbances: Disturbances,
     /// extra delay added to every neural delay, stance flag included [s]
     pub extra_delay: f64,
 }
@@ -98,7 +85,7 @@ impl Scenario {
                 let p = r.sub(format!("push[{}]", i), pv)?;
                 let mag = p.f64("force", Range::closed(0.0, 1e4))?;
                 let dir = p.f64_or("direction_deg", 0.0, Range::closed(-360.0, 360.0))?.to_radians();
-                s.pushes.push(Push {
+                s.disturbances.pushes.push(Push {
                     time: p.f64("time", Range::closed(0.0, 1e5))?,
                     duration: p.f64("duration", Range::positive(100.0))?,
                     force: [mag * crate::math::cos(dir), mag * crate::math::sin(dir)],
@@ -107,8 +94,8 @@ impl Scenario {
             }
         }
         if let Some(n) = r.table_opt("sensor_noise")? {
-            s.sensor_noise = n.f64("std", Range::closed(0.0, 10.0))?;
-            s.noise_seed = n.f64_or("seed", 0.0, Range::closed(0.0, 9.0e15))? as u64;
+            s.disturbances.sensor_noise = n.f64("std", Range::closed(0.0, 10.0))?;
+            s.disturbances.noise_seed = n.f64_or("seed", 0.0, Range::closed(0.0, 9.0e15))? as u64;
             n.finish()?;
         }
         if let Some(n) = r.table_opt("neural_delay")? {
@@ -125,10 +112,12 @@ impl Scenario {
         Scenario::from_text(path, &text)
     }
 
-    /// The model with this scenario's terrain and delays.
+    /// The model with this scenario's terrain, delays and disturbances: the one place a scenario is
+    /// applied. A walk on the result needs nothing else of the scenario.
     pub fn apply(&self, base: &Model) -> Result<Model> {
         let mut m = base.clone();
         m.terrain = combine(&base.terrain, &self.terrain)?;
+        m.disturbances = self.disturbances.clone();
         if self.extra_delay > 0.0 {
             m.controller.extra_delay = self.extra_delay;
             m.controller.check_dt(m.sim.dt).map_err(|mut e| {
@@ -139,20 +128,6 @@ impl Scenario {
             m.recompile();
         }
         Ok(m)
-    }
-
-
-    /// External force on the HAT at time `t` [N].
-    #[inline]
-    pub fn push_at(&self, t: f64) -> [f64; 2] {
-        let mut f = [0.0, 0.0];
-        for p in &self.pushes {
-            if t >= p.time && t < p.time + p.duration {
-                f[0] += p.force[0];
-                f[1] += p.force[1];
-            }
-        }
-        f
     }
 }
 

@@ -116,7 +116,8 @@ pub struct Data {
 pub use crate::mechanics::theta_trunk;
 
 impl Data {
-    /// Initial state (A.5) with fiber lengths in static equilibrium (F15).
+    /// Initial state (A.5) with fiber lengths in static equilibrium (F15), and the sensor noise
+    /// generator of the model's disturbances.
     pub fn new(m: &Model) -> Data {
         let mut d = Data {
             time: 0.0,
@@ -147,6 +148,11 @@ impl Data {
             energy_every: ((m.energy.sample_interval / m.sim.dt).round() as u64).max(1),
         };
         d.set_initial_pose(m);
+        let dist = &m.disturbances;
+        if dist.sensor_noise > 0.0 {
+            use rand::SeedableRng;
+            d.noise = Some((dist.sensor_noise, rand_chacha::ChaCha8Rng::seed_from_u64(dist.noise_seed)));
+        }
         d
     }
 
@@ -225,16 +231,6 @@ impl Data {
                 self.f_norm[side][mi] = ev.f_norm;
             }
         }
-    }
-
-    /// Initial state with a scenario's sensor noise generator (its terrain and delays are in `m`).
-    pub fn with_scenario(m: &Model, sc: &crate::scenario::Scenario) -> Data {
-        use rand::SeedableRng;
-        let mut d = Data::new(m);
-        if sc.sensor_noise > 0.0 {
-            d.noise = Some((sc.sensor_noise, rand_chacha::ChaCha8Rng::seed_from_u64(sc.noise_seed)));
-        }
-        d
     }
 
     /// Reserve room for the gait events of a run of `duration` seconds, so stepping never allocates.
@@ -713,19 +709,18 @@ pub struct Outcome {
     pub data: Data,
 }
 
-/// Simulate a scenario on `base`: its terrain and delays applied, then its pushes and noise.
+/// Simulate a scenario on `base` ([`crate::scenario::Scenario::apply`], then [`rollout`]).
 pub fn rollout_scenario(base: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario) -> crate::error::Result<Outcome> {
-    let m = sc.apply(base)?;
-    Ok(rollout_with(&m, opts, sc))
+    Ok(rollout(&sc.apply(base)?, opts))
 }
 
-/// One accepted step of a rollout: the scenario's pushes, [`step`], and the running metrics. Every
+/// One accepted step of a rollout: the model's pushes, [`step`], and the running metrics. Every
 /// caller that steps a walk (rollouts here, the live walker of the web viewer) goes through this,
 /// so that they walk the same walk.
 #[inline]
-pub fn advance(m: &Model, d: &mut Data, mt: &mut Metrics, sc: &crate::scenario::Scenario, energy: bool) {
-    if !sc.pushes.is_empty() {
-        d.f_ext_hat = sc.push_at(d.time);
+pub fn advance(m: &Model, d: &mut Data, mt: &mut Metrics, energy: bool) {
+    if !m.disturbances.pushes.is_empty() {
+        d.f_ext_hat = m.disturbances.push_at(d.time);
     }
     step(m, d);
     if d.status != Status::Diverged {
@@ -733,26 +728,21 @@ pub fn advance(m: &Model, d: &mut Data, mt: &mut Metrics, sc: &crate::scenario::
     }
 }
 
-/// Simulate from the initial state for `opts.duration` or until a fall.
+/// Simulate from the initial state for `opts.duration` or until a fall, with the model's
+/// disturbances (a scenario's, once applied).
 pub fn rollout(m: &Model, opts: &RolloutOpts) -> Outcome {
-    rollout_with(m, opts, &crate::scenario::Scenario::default())
+    run(m, opts, None)
 }
 
-/// Simulate with a scenario's pushes and sensor noise (its terrain and delays are in `m` already,
-/// see [`crate::scenario::Scenario::apply`]).
-pub fn rollout_with(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario) -> Outcome {
-    run(m, opts, sc, None)
-}
-
-/// [`rollout_with`] whose recording is handed to `sink` every `chunk` samples (and the rest at the
+/// [`rollout`] whose recording is handed to `sink` every `chunk` samples (and the rest at the
 /// end), so that memory stays flat however long the walk: the outcome has no trajectory. A sink
 /// that returns false stops the walk (`Interrupted`), as a failed write must.
-pub fn rollout_streamed(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario, chunk: usize, sink: &mut dyn FnMut(&Trajectory) -> bool) -> Outcome {
-    run(m, opts, sc, Some((chunk.max(1), sink)))
+pub fn rollout_streamed(m: &Model, opts: &RolloutOpts, chunk: usize, sink: &mut dyn FnMut(&Trajectory) -> bool) -> Outcome {
+    run(m, opts, Some((chunk.max(1), sink)))
 }
 
-fn run(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario, mut stream: Option<(usize, &mut dyn FnMut(&Trajectory) -> bool)>) -> Outcome {
-    let mut d = Data::with_scenario(m, sc);
+fn run(m: &Model, opts: &RolloutOpts, mut stream: Option<(usize, &mut dyn FnMut(&Trajectory) -> bool)>) -> Outcome {
+    let mut d = Data::new(m);
     d.reserve_events(opts.duration);
     let n_total = (opts.duration / m.sim.dt).round() as u64;
     let every = ((opts.record_dt / m.sim.dt).round() as u64).max(1);
@@ -764,7 +754,7 @@ fn run(m: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario, mut stream
         t.record(m, &d, &mt);
     }
     while d.n_steps < n_total && d.status == Status::Running {
-        advance(m, &mut d, &mut mt, sc, opts.energy);
+        advance(m, &mut d, &mut mt, opts.energy);
         if d.n_steps % 1024 == 0 && opts.cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
             d.status = Status::Interrupted;
         }

@@ -201,13 +201,13 @@ fn simulate<'py>(
     terrain: Option<&str>,
     scenario: Option<&str>,
 ) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
-    let (m, sc, config) = prepare(model, controller, params, overrides, duration, dt, terrain, scenario)?;
+    let (m, config) = prepare(model, controller, params, overrides, duration, dt, terrain, scenario)?;
     let cancel = Arc::new(AtomicBool::new(false));
     let opts = RolloutOpts { duration, record, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
     if record {
         check_record_budget(duration, opts.record_dt)?;
     }
-    let out = interruptible(py, &cancel, || core::sim::rollout_with(&m, &opts, &sc))?;
+    let out = interruptible(py, &cancel, || core::sim::rollout(&m, &opts))?;
     let summary = summary_dict(py, &out.summary)?;
     let traj = match out.trajectory {
         None => None,
@@ -216,8 +216,8 @@ fn simulate<'py>(
     Ok((summary, traj, config))
 }
 
-/// A walk's model (scenario applied), scenario and resolved configuration, from the arguments of
-/// `simulate`.
+/// A walk's model (scenario applied: its terrain, delays and disturbances) and resolved
+/// configuration, from the arguments of `simulate`.
 #[allow(clippy::too_many_arguments)]
 fn prepare(
     model: Option<&str>,
@@ -228,7 +228,7 @@ fn prepare(
     dt: Option<f64>,
     terrain: Option<&str>,
     scenario: Option<&str>,
-) -> PyResult<(Model, core::scenario::Scenario, String)> {
+) -> PyResult<(Model, String)> {
     check_duration(duration)?;
     let base = load_model(model, controller, params, overrides, dt, terrain)?;
     let sc_text = match scenario {
@@ -241,7 +241,7 @@ fn prepare(
     };
     let m = sc.apply(&base).map_err(cfg_err)?;
     let config = resolved_config(&base, &m, model, params, scenario.zip(sc_text.as_deref()), duration)?;
-    Ok((m, sc, config))
+    Ok((m, config))
 }
 
 /// Samples per chunk of a streamed recording: 4 s of walking at 1 kHz, about 3 MB.
@@ -265,12 +265,12 @@ fn simulate_stream<'py>(
     terrain: Option<&str>,
     scenario: Option<&str>,
 ) -> PyResult<(Bound<'py, PyDict>, String)> {
-    let (m, sc, config) = prepare(model, controller, params, overrides, duration, dt, terrain, scenario)?;
+    let (m, config) = prepare(model, controller, params, overrides, duration, dt, terrain, scenario)?;
     let cancel = Arc::new(AtomicBool::new(false));
     let opts = RolloutOpts { duration, record: true, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
     let failed: std::sync::Mutex<Option<PyErr>> = std::sync::Mutex::new(None);
     let out = interruptible(py, &cancel, || {
-        core::sim::rollout_streamed(&m, &opts, &sc, STREAM_CHUNK, &mut |t| {
+        core::sim::rollout_streamed(&m, &opts, STREAM_CHUNK, &mut |t| {
             Python::attach(|py| {
                 let r = (|| -> PyResult<()> {
                     let d = PyDict::new(py);
@@ -450,7 +450,7 @@ fn rerun<'py>(py: Python<'py>, file: &str, text: &str, record: bool) -> PyResult
     if record {
         check_record_budget(r.duration, opts.record_dt)?;
     }
-    let out = interruptible(py, &cancel, || core::sim::rollout_with(&m, &opts, &r.scenario))?;
+    let out = interruptible(py, &cancel, || core::sim::rollout(&m, &opts))?;
     let summary = summary_dict(py, &out.summary)?;
     let traj = match out.trajectory {
         None => None,
@@ -522,14 +522,14 @@ fn simulate_batch<'py>(py: Python<'py>, model: Option<&str>, rows: Vec<BatchRow>
             Some(p) => core::scenario::Scenario::load(p).map_err(row_err)?,
             None => core::scenario::Scenario::default(),
         };
-        tasks.push((sc.apply(&m).map_err(row_err)?, sc));
+        tasks.push(sc.apply(&m).map_err(row_err)?);
     }
     if check_only {
         return Ok(PyList::empty(py));
     }
     let cancel = Arc::new(AtomicBool::new(false));
     let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy, cancel: Some(cancel.clone()) };
-    let out = interruptible(py, &cancel, || core::batch::rollout_tasks(&tasks, &opts, threads))?;
+    let out = interruptible(py, &cancel, || core::batch::rollout_batch(&tasks, &opts, threads))?;
     let list = PyList::empty(py);
     for s in &out {
         list.append(summary_dict(py, s)?)?;

@@ -80,11 +80,11 @@ fn points(m: &Model, q: &[f64; NQ], out: &mut Vec<f64>) {
 pub struct Walker {
     // the loaded model with the set and the sliders applied, on the model's own ground
     base: Model,
-    // base with the scenario's terrain and delays
+    // base with the scenario applied (terrain, delays, disturbances), and the pushes given since
+    // the last reset
     model: Model,
-    // the scenario as loaded, and with the pushes given since the last reset
+    // the scenario as loaded
     scenario: Scenario,
-    live: Scenario,
     data: Data,
     metrics: Metrics,
     energy: bool,
@@ -106,9 +106,8 @@ impl Walker {
     }
 
     fn of_model(base: Model) -> Walker {
-        let scenario = Scenario::default();
-        let data = Data::with_scenario(&base, &scenario);
-        Walker { model: base.clone(), base, live: scenario.clone(), scenario, data, metrics: Metrics::default(), energy: false }
+        let data = Data::new(&base);
+        Walker { model: base.clone(), base, scenario: Scenario::default(), data, metrics: Metrics::default(), energy: false }
     }
 
     /// Integrate metabolic energy from now on (off by default: the viewer does not show it;
@@ -119,8 +118,8 @@ impl Walker {
 
     /// Back to the initial state, on the current scenario (pushes given live are dropped).
     pub fn reset(&mut self) {
-        self.live = self.scenario.clone();
-        self.data = Data::with_scenario(&self.model, &self.live);
+        self.model.disturbances = self.scenario.disturbances.clone();
+        self.data = Data::new(&self.model);
         self.metrics = Metrics::default();
     }
 
@@ -192,7 +191,7 @@ impl Walker {
         if !(duration > 0.0 && duration <= 100.0) {
             return Err(JsError::new(&format!("<push>: duration: must be in (0, 100] s, got {}", duration)));
         }
-        self.live.pushes.push(Push { time: self.data.time, duration, force: [fx, fy] });
+        self.model.disturbances.pushes.push(Push { time: self.data.time, duration, force: [fx, fy] });
         Ok(())
     }
 
@@ -200,7 +199,7 @@ impl Walker {
     pub fn advance(&mut self, n: u32) -> u32 {
         let mut k = 0;
         while k < n && self.data.status == Status::Running {
-            sim::advance(&self.model, &mut self.data, &mut self.metrics, &self.live, self.energy);
+            sim::advance(&self.model, &mut self.data, &mut self.metrics, self.energy);
             k += 1;
         }
         k

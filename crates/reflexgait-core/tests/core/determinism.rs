@@ -161,15 +161,13 @@ fn evaluate_matches_rollout_batch() {
 /// the walk after differs).
 #[test]
 fn retune_is_a_rebuild_with_the_new_gains() {
-    use reflexgait_core::scenario::Scenario;
     use reflexgait_core::sim::{advance, summarize, Metrics};
     let m1 = load(None, "gh2010", None, &[]).unwrap();
     let mut m2 = m1.clone();
     m2.set_value("<test>", "G_SOL", 0.8).unwrap();
-    let sc = Scenario::default();
     let walk = |m: &Model, d: &mut Data, mt: &mut Metrics, until: f64| {
         while d.time < until - 0.5 * m.sim.dt && d.status == reflexgait_core::sim::Status::Running {
-            advance(m, d, mt, &sc, false);
+            advance(m, d, mt, false);
         }
     };
     let (mut d, mut mt) = (Data::new(&m1), Metrics::default());
@@ -209,15 +207,13 @@ fn recorded_metabolic_power_is_the_same_with_and_without_the_energy_integral() {
 /// and the same summary; a sink that fails stops the walk as interrupted.
 #[test]
 fn a_streamed_recording_is_the_recording_in_chunks() {
-    use reflexgait_core::scenario::Scenario;
-    use reflexgait_core::sim::{rollout_streamed, rollout_with, Status};
+    use reflexgait_core::sim::{rollout_streamed, Status};
     let m = load(None, "gh2010", None, &[]).unwrap();
     let opts = RolloutOpts { duration: 2.0, record: true, energy: true, ..Default::default() };
-    let sc = Scenario::default();
-    let whole = rollout_with(&m, &opts, &sc);
+    let whole = rollout(&m, &opts);
     let mut cols: Vec<Vec<u64>> = Vec::new();
     let mut sizes = Vec::new();
-    let streamed = rollout_streamed(&m, &opts, &sc, 300, &mut |t| {
+    let streamed = rollout_streamed(&m, &opts, 300, &mut |t| {
         if cols.is_empty() {
             cols = vec![Vec::new(); t.columns.len()];
         }
@@ -234,7 +230,7 @@ fn a_streamed_recording_is_the_recording_in_chunks() {
         assert!(a.iter().copied().eq(b.iter().map(|x| x.to_bits())));
     }
     assert_eq!(sizes, vec![300, 300, 300, 300, 300, 300, 201]);
-    let failed = rollout_streamed(&m, &opts, &sc, 300, &mut |_| false);
+    let failed = rollout_streamed(&m, &opts, 300, &mut |_| false);
     assert_eq!(failed.data.status, Status::Interrupted);
     assert!(failed.data.time < 0.4);
 }

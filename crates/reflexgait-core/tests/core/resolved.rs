@@ -5,8 +5,7 @@
 use reflexgait_core::model::ModelSource;
 use reflexgait_core::resolved::{self, Origin};
 use reflexgait_core::scenario::Scenario;
-use reflexgait_core::sim::rollout_with;
-use reflexgait_core::{load, RolloutOpts};
+use reflexgait_core::{load, rollout, RolloutOpts};
 
 const SCENARIO: &str = "format = 1\n[[terrain.step]]\nx = 2.5\nheight = 0.02\n[[push]]\ntime = 1.5\nduration = 0.1\nforce = 80.0\n\
                         [sensor_noise]\nstd = 0.002\nseed = 5\n[neural_delay]\nextra = 0.001\n";
@@ -18,13 +17,13 @@ fn a_run_remade_from_its_resolved_configuration_is_bitwise_the_same() {
     let sc = Scenario::from_text("s.toml", SCENARIO).unwrap();
     let run = sc.apply(&base).unwrap();
     let opts = RolloutOpts { duration: 3.0, record: true, energy: true, ..Default::default() };
-    let a = rollout_with(&run, &opts, &sc);
+    let a = rollout(&run, &opts);
 
     let text = resolved::write(&ModelSource::Builtin, &base, &run, Some(("s.toml", SCENARIO)), 3.0, &Origin::default()).unwrap();
     let r = resolved::load("config.resolved.toml", &text).unwrap();
     assert_eq!(r.duration, 3.0);
     let run2 = r.scenario.apply(&r.model).unwrap();
-    let b = rollout_with(&run2, &opts, &r.scenario);
+    let b = rollout(&run2, &opts);
 
     assert_eq!(format!("{:?}", a.summary), format!("{:?}", b.summary));
     let (ta, tb) = (a.trajectory.unwrap(), b.trajectory.unwrap());

@@ -38,9 +38,13 @@ fn step_slope_and_rough_ground_add_up() {
 fn scenario_files_are_checked() {
     let ok = Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 5.0\nheight = 0.05\n[[push]]\ntime = 3.0\nduration = 0.1\nforce = 100.0\ndirection_deg = 180.0\n[sensor_noise]\nstd = 0.01\nseed = 2\n[neural_delay]\nextra = 0.005\n").unwrap();
     assert_eq!(ok.terrain.steps, vec![(5.0, 0.05)]);
-    assert!((ok.pushes[0].force[0] + 100.0).abs() < 1e-9);
-    assert_eq!(ok.push_at(3.05), ok.pushes[0].force);
-    assert_eq!(ok.push_at(3.1), [0.0, 0.0]);
+    let dist = &ok.disturbances;
+    assert!((dist.pushes[0].force[0] + 100.0).abs() < 1e-9);
+    assert_eq!(dist.push_at(3.05), dist.pushes[0].force);
+    assert_eq!(dist.push_at(3.1), [0.0, 0.0]);
+    assert_eq!((dist.sensor_noise, dist.noise_seed), (0.01, 2));
+    // applied, the model carries them: a walk on it needs nothing else of the scenario
+    assert_eq!(&ok.apply(&load(None, "gh2010", None, &[]).unwrap()).unwrap().disturbances, dist);
     for (text, key) in [
         ("format = 1\n[[terrain.step]]\nx = 5.0\nheight = 3.0\n", "terrain.step[0].height"),
         ("format = 1\n[[push]]\ntime = 1.0\nduration = 0.0\nforce = 1.0\n", "push[0].duration"),
