@@ -172,6 +172,8 @@ def to_mjcf(model_dir: str | os.PathLike[str] | None = None) -> str:
             f"segments.toml not found: {path}"
             + (" (the default model directory is located relative to the source tree)" if model_dir is None else "")
         )
+    # the oracle reads segments.toml itself rather than the core's model facts: an oracle that
+    # took its inputs from the code under test would share that code's misreadings
     with path.open("rb") as fh:
         seg = tomllib.load(fh)
 

@@ -106,10 +106,11 @@ pub struct Data {
     pub f_ext_hat: [f64; 2],
     /// Gaussian sensor noise: standard deviation and generator (None: no noise)
     pub noise: Option<(f64, rand_chacha::ChaCha8Rng)>,
-    // scratch
+    // scratch of the solve stage: the mass matrix, which `integrate::solve` writes whole each step
     mm: [[f64; NQ]; NQ],
+    // constants of this walk's step: the activation decay exp(-dt/tau_act) of
+    // `muscle::advance_states`, and the steps between samples of the metabolic power
     decay: f64,
-    // steps between samples of the metabolic power for the energy integral
     energy_every: u64,
 }
 
