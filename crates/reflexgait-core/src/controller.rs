@@ -788,8 +788,8 @@ impl Compiled {
 }
 
 impl ControllerData {
-    /// Whether this memory serves `p`: the same delay lines, so the same spec, step and extra
-    /// delay. New gains (the Model's controller compiled again after a parameter changed: a live
+    /// Whether this memory serves `p`: a ring as deep as its longest delay, and its delays (the
+    /// rows hold every sensor, so which lines read them does not matter). New gains (the Model's controller compiled again after a parameter changed: a live
     /// slider in the viewer) keep the lines, so a walk goes on with its memory and gait state.
     pub fn fits(&self, p: &Compiled) -> bool {
         self.ring.len() == p.depth && self.delay_row.len() == p.delays.len()
@@ -798,7 +798,7 @@ impl ControllerData {
     /// Start: fill the stance-flag lines with the initial contact state (the flag has a defined
     /// history); every other line stays empty until it has seen its delay (the term is then 0).
     pub fn reset(&mut self, p: &Compiled, sensors: &[f64; sensor::N]) {
-        debug_assert!(self.fits(p));
+        assert!(self.fits(p), "the controller memory was made for another step or other delays");
         // every row holds the start state; only the stance lines may read it before their delay
         for row in self.ring.iter_mut() {
             *row = *sensors;
@@ -849,7 +849,8 @@ impl ControllerData {
 
     /// Finish a step begun by [`ControllerData::push_row`]: gait state and stimulations.
     pub fn evaluate(&mut self, p: &Compiled, stim: &mut [[f64; 7]; 2]) {
-        debug_assert!(self.fits(p));
+        // a walk stepped on another controller's model would read the wrong lines
+        assert!(self.fits(p), "the controller memory was made for another step or other delays");
         let n = self.n_pushed as usize;
         for (row, &d) in self.delay_row.iter_mut().zip(&p.delays) {
             *row = if self.head >= d { self.head - d } else { self.head + p.depth - d };

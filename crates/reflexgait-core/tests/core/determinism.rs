@@ -234,3 +234,14 @@ fn a_streamed_recording_is_the_recording_in_chunks() {
     assert_eq!(failed.data.status, Status::Interrupted);
     assert!(failed.data.time < 0.4);
 }
+
+/// A walk stepped on a model with another step (so other delay lines) stops at once, rather than
+/// reading the wrong sensor rows.
+#[test]
+#[should_panic(expected = "made for another step or other delays")]
+fn a_walk_on_a_model_with_other_delays_is_refused() {
+    let m1 = load(None, "gh2010", None, &[]).unwrap();
+    let m2 = m1.clone().with_dt(0.0005).unwrap();
+    let mut d = Data::new(&m1);
+    reflexgait_core::step(&m2, &mut d);
+}
