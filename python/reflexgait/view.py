@@ -82,8 +82,10 @@ def viewer_info(run_dir: StrPath | None) -> dict[str, Any]:
     try:
         r, terrain = cfg["run"], cfg["terrain"]["points"]
         controller, params = r["controller"], r["params"]
-    except (KeyError, TypeError) as exc:
+    except KeyError as exc:
         raise ValueError(f"{run / CONFIG_FILE}: no {exc} key (written by an older reflexgait); simulate the run again") from None
+    except TypeError:
+        raise ValueError(f"{run / CONFIG_FILE}: [run] and [terrain] must be tables; simulate the run again") from None
     return {"mode": "replay", "run": run.name, "controller": controller, "params": params, "terrain": terrain}
 
 
