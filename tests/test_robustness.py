@@ -44,6 +44,27 @@ def test_scan_finds_the_boundary_below_the_first_fall(monkeypatch: pytest.Monkey
     assert all(x["success_rate"] == 0.0 for x in r["rough"])
     md = rb.to_markdown(r)
     assert "12.0 cm (after a fall)" in md
+    phased = {(x["family"], x["magnitude"]): x["successes"] for x in r["phased"]}
+    assert phased[("step up", 0.05)] == phased[("forward push", 100.0)] == 12 and phased[("uphill", 0.02)] == 0
+
+
+def test_the_phase_test_meets_each_magnitude_across_one_stride(monkeypatch: pytest.MonkeyPatch) -> None:
+    # a stand-in walker that survives a step only where it meets it in the first 0.5 m, and a push
+    # only in the first 0.3 s: of 12 onsets spread over 1.3 m and 1.05 s, 5 and 4
+    def ok(text: str) -> bool:
+        if m := re.search(r"x = ([0-9.e-]+)\nheight", text):
+            return float(m.group(1)) < 5.0 + 0.5
+        if m := re.search(r"time = ([0-9.e-]+)", text):
+            return float(m.group(1)) < 5.0 + 0.3
+        return "terrain.slope" not in text
+
+    monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": ok(t)} for _, t in scenarios])
+    r = rb.run_suite(suite=rb.Suite(grid_points=4, refine_steps=1))
+    got = {(x["family"], x["magnitude"]): (x["successes"], x["phases"]) for x in r["phased"]}
+    assert got[("step up", 0.03)] == got[("step down", 0.05)] == (5, 12)
+    assert got[("forward push", 100.0)] == got[("backward push", 100.0)] == (4, 12)
+    assert got[("uphill", 0.02)] == (0, 12)
+    assert "| step down 5 cm | 5/12 |" in rb.to_markdown(r)
 
 
 def test_a_walker_that_survives_everything_is_reported_as_or_more(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -65,7 +86,7 @@ def test_suite_is_deterministic_and_sane() -> None:
 
 def test_cli_writes_tables_and_plot(tmp_path: Path) -> None:
     r = subprocess.run(
-        [sys.executable, "-m", "reflexgait", "robustness", "--params", "opt-1.3", "--duration", "5", "--seeds", "2", "--out", str(tmp_path), "--quiet"],
+        [sys.executable, "-m", "reflexgait", "robustness", "--params", "opt-1.3", "--duration", "5", "--seeds", "2", "--phases", "2", "--out", str(tmp_path), "--quiet"],
         capture_output=True,
         text=True,
         timeout=600,
@@ -74,7 +95,8 @@ def test_cli_writes_tables_and_plot(tmp_path: Path) -> None:
     for f in ("robustness.csv", "robustness.md", "robustness.png"):
         assert (tmp_path / f).stat().st_size > 0
     rows = (tmp_path / "robustness.csv").read_text().splitlines()
-    assert rows[0].startswith("kind,name,value") and len(rows) == 1 + 6 + 4
+    assert rows[0].startswith("kind,name,value") and len(rows) == 1 + 6 + 10 + 4
+    assert sum(r.startswith("phased,") for r in rows) == 10 and rows[7].startswith("phased,step up 0.03,") and rows[7].endswith(",2,")
     bad = subprocess.run([sys.executable, "-m", "reflexgait", "robustness", "--params", "nope.toml"], capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
 

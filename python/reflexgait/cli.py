@@ -230,6 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_model(p)
     ca.add_duration(p, 20.0, "simulated time per scenario")
     p.add_argument("--seeds", type=ca.int_at_least(1), default=10, metavar="N", help="rough-ground seeds per level (default: 10)")
+    p.add_argument("--phases", type=ca.int_at_least(1), default=12, metavar="N", help="points of the stride at which each magnitude of the phase test is met (default: 12)")
     ca.add_out(p, "output directory", "runs/robustness-<time>")
     ca.add_quiet(p, progress=True)
     ca.add_json(p, "the result")
@@ -388,7 +389,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     from reflexgait.report import Progress
 
     bar = Progress("robustness", enabled=not (args.quiet or args.json))
-    result = rb.run_suite(args.controller, args.params, rb.Suite(duration=args.duration, seeds=args.seeds), model=args.model, progress=bar.update)
+    result = rb.run_suite(args.controller, args.params, rb.Suite(duration=args.duration, seeds=args.seeds, phases=args.phases), model=args.model, progress=bar.update)
     bar.done()
     rb.write(result, out)
     if args.json:

@@ -5,7 +5,9 @@ Families (docs/scenarios.md): a single step up or down at ``at_x``, a slope up o
 to which the walker survives (walks the whole ``duration``) every magnitude tried, from a scan of
 ``grid_points`` magnitudes refined by bisection inside the cell of the first fall, and the largest
 magnitude survived anywhere on the grid (survival is not monotone: a larger step can land better).
-Rough ground is scored as the success rate over ``seeds`` generated profiles at each amplitude. The
+Both depend on where in the stride the disturbance comes, so the phase test walks a few fixed
+magnitudes per family (``Family.phase_magnitudes``) with the disturbance met at ``phases`` points
+spread over one stride, and counts the walks survived. Rough ground is scored as the success rate over ``seeds`` generated profiles at each amplitude. The
 scan of each family and every refinement round are one parallel batch each in the Rust core, and every scenario
 is seeded, so the suite is deterministic.
 """
@@ -32,7 +34,13 @@ class Family:
     name: str
     unit: str
     max_magnitude: float
-    make: Callable[[float, "Suite"], str]
+    # the scenario for a magnitude, met `shift` later than the suite's place (m) or time (s)
+    make: Callable[[float, "Suite", float], str]
+    # magnitudes of the phase test: each walked with the disturbance met at `Suite.phases` points
+    # of the stride
+    phase_magnitudes: tuple[float, ...] = ()
+    # the span of those points: about one stride, in metres of ground or seconds of walking
+    phase_span: float = 0.0
 
 
 def step_scenario(height: float, x: float) -> str:
@@ -74,17 +82,21 @@ class Suite:
     rough_levels: Sequence[float] = (0.01, 0.02, 0.03, 0.04)
     rough_segment: float = 0.5
     seeds: int = 10
+    # the phase test: each of a family's `phase_magnitudes` met at this many points of the stride
+    phases: int = 12
     families: list[Family] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if not self.families:
+            # a stride is about 1.3 m and 1.05 s at 1.2 m/s and 115 steps/min (Bovi's natural adults)
+            x, t = 1.3, 1.05
             self.families = [
-                Family("step up", "m", 0.20, lambda m, s: step_scenario(m, s.at_x)),
-                Family("step down", "m", 0.20, lambda m, s: step_scenario(-m, s.at_x)),
-                Family("uphill", "grade", 0.30, lambda m, s: slope_scenario(m, s.at_x)),
-                Family("downhill", "grade", 0.30, lambda m, s: slope_scenario(-m, s.at_x)),
-                Family("forward push", "N", 800.0, lambda m, s: push_scenario(m, 0.0, s.at_t, s.push_duration)),
-                Family("backward push", "N", 800.0, lambda m, s: push_scenario(m, 180.0, s.at_t, s.push_duration)),
+                Family("step up", "m", 0.20, lambda m, s, d: step_scenario(m, s.at_x + d), (0.03, 0.05), x),
+                Family("step down", "m", 0.20, lambda m, s, d: step_scenario(-m, s.at_x + d), (0.03, 0.05), x),
+                Family("uphill", "grade", 0.30, lambda m, s, d: slope_scenario(m, s.at_x + d), (0.02, 0.04), x),
+                Family("downhill", "grade", 0.30, lambda m, s, d: slope_scenario(-m, s.at_x + d), (0.03, 0.05), x),
+                Family("forward push", "N", 800.0, lambda m, s, d: push_scenario(m, 0.0, s.at_t + d, s.push_duration), (100.0,), t),
+                Family("backward push", "N", 800.0, lambda m, s, d: push_scenario(m, 180.0, s.at_t + d, s.push_duration), (100.0,), t),
             ]
 
 
@@ -111,8 +123,10 @@ def run_suite(
     """
     s = suite or Suite()
     n = s.grid_points
-    # walks at most: the nominal one, the grid, one per family and refinement round, rough ground
-    total = 1 + n * len(s.families) + s.refine_steps * len(s.families) + len(s.rough_levels) * s.seeds
+    # walks at most: the nominal one, the grid, one per family and refinement round, the phase
+    # test, rough ground
+    phase_walks = s.phases * sum(len(f.phase_magnitudes) for f in s.families)
+    total = 1 + n * len(s.families) + s.refine_steps * len(s.families) + phase_walks + len(s.rough_levels) * s.seeds
     walked = 0
 
     def walks(scenarios: list[tuple[str, str]]) -> list[dict[str, Any]]:
@@ -131,7 +145,7 @@ def run_suite(
     # survives, refined by bisection inside the grid cell of the first fall.
     if nominal["walked"]:
         # a batch per family, so that progress moves as the scan goes (each walk is independent)
-        grid = [r for f in s.families for r in walks([(f.name, f.make(f.max_magnitude * (i + 1) / n, s)) for i in range(n)])]
+        grid = [r for f in s.families for r in walks([(f.name, f.make(f.max_magnitude * (i + 1) / n, s, 0.0)) for i in range(n)])]
     else:
         grid = [{"walked": False}] * (n * len(s.families))
     lo: dict[str, float] = {}
@@ -149,7 +163,7 @@ def run_suite(
         if not active:
             break
         mids = {f.name: 0.5 * (lo[f.name] + hi[f.name]) for f in active}  # type: ignore[operator]
-        res = walks([(f.name, f.make(mids[f.name], s)) for f in active])
+        res = walks([(f.name, f.make(mids[f.name], s, 0.0)) for f in active])
         for f, r in zip(active, res):
             if r["walked"]:
                 lo[f.name] = mids[f.name]
@@ -171,6 +185,17 @@ def run_suite(
             }
         )
 
+    # the phase test: one threshold depends on where in the stride the disturbance comes (a set's
+    # near neighbours can differ by a factor of four), so each magnitude is also walked at
+    # `phases` onsets spread over one stride, and the count survived reported
+    phased = []
+    for f in s.families:
+        for mag in f.phase_magnitudes:
+            onsets = [f.phase_span * i / s.phases for i in range(s.phases)]
+            res = walks([(f.name, f.make(mag, s, d)) for d in onsets]) if nominal["walked"] else [{"walked": False}] * len(onsets)
+            ok = sum(1 for r in res if r["walked"])
+            phased.append({"family": f.name, "unit": f.unit, "magnitude": mag, "successes": ok, "phases": s.phases, "success_rate": ok / s.phases})
+
     # rough ground: every level x seed in one batch
     x1 = s.at_x + 2.0 * s.duration  # beyond where the walker can get
     scen = [(f"rough {a} {seed}", rough_scenario(a, seed, s.at_x, x1, s.rough_segment)) for a in s.rough_levels for seed in range(1, s.seeds + 1)]
@@ -187,6 +212,7 @@ def run_suite(
         "params": params,
         "nominal_walks": bool(nominal["walked"]),
         "families": families,
+        "phased": phased,
         "rough": rough,
         "settings": {
             "duration": s.duration,
@@ -197,6 +223,7 @@ def run_suite(
             "refine_steps": s.refine_steps,
             "rough_segment": s.rough_segment,
             "seeds": s.seeds,
+            "phases": s.phases,
         },
     }
 
@@ -217,6 +244,10 @@ def to_markdown(result: dict[str, Any]) -> str:
         big = "-" if nan else _fmt(f["largest_survived"], f["unit"])
         island = " (after a fall)" if not nan and f["largest_survived"] > v else ""
         lines.append(f"| {f['family']} | {shown}{more} | {big}{island} | {_fmt(f['searched_up_to'], f['unit'])} | {_fmt(f['resolution'], f['unit'], 2)} |")
+    if result.get("phased"):
+        lines += ["", f"| met at {result['phased'][0]['phases']} points of the stride | survived |", "|---|---|"]
+        for r in result["phased"]:
+            lines.append(f"| {r['family']} {_fmt(r['magnitude'], r['unit'], 0 if r['unit'] != 'N' else 1)} | {r['successes']}/{r['phases']} |")
     lines += ["", "| rough ground amplitude | success rate |", "|---|---|"]
     for r in result["rough"]:
         lines.append(f"| +-{r['amplitude'] * 100:.0f} cm | {r['successes']}/{r['seeds']} ({100 * r['success_rate']:.0f} %) |")
@@ -238,6 +269,8 @@ def to_csv(result: dict[str, Any]) -> str:
     w.writerow(["kind", "name", "value", "unit", "searched_up_to", "successes", "seeds", "largest_survived"])
     for f in result["families"]:
         w.writerow(["family", f["family"], f"{f['max_survived']:.6g}", f["unit"], f["searched_up_to"], "", "", f"{f['largest_survived']:.6g}"])
+    for r in result.get("phased", []):
+        w.writerow(["phased", f"{r['family']} {r['magnitude']:g}", f"{r['success_rate']:.6g}", "success_rate", "", r["successes"], r["phases"], ""])
     for r in result["rough"]:
         w.writerow(["rough", f"amplitude {r['amplitude']}", f"{r['success_rate']:.6g}", "success_rate", "", r["successes"], r["seeds"], ""])
     return buf.getvalue()
