@@ -46,6 +46,7 @@ from reflexgait import humandata as hd
 from reflexgait.analysis import AnalysisOptions, analyze
 from reflexgait.io import atomic_write_text
 from reflexgait.optimize import step_of
+from reflexgait.robustness import slope_scenario, step_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = {
@@ -71,6 +72,21 @@ SCENARIOS = {
         "scenarios/robust/downhill_5pct.toml",
     ],
 }
+
+
+def _phased() -> list[tuple[str, str]]:
+    # steps of 4 cm and slopes of 3 % up and 4 % down, each met at three points of the stride (1.3 m
+    # apart in all), and two rough grounds: a set scored on one onset per disturbance can be
+    # fitted to that onset (the phase test of docs/robustness.md). The onsets lie before the
+    # suite's (5-6.3 m), so the suite does not test what was scored.
+    out = [(p, (ROOT / p).read_text()) for p in ("scenarios/robust/rough_2cm_s201.toml", "scenarios/robust/rough_2cm_s202.toml")]
+    for x in (3.0, 3.43, 3.87):
+        out += [(f"<step up 4 cm at {x} m>", step_scenario(0.04, x)), (f"<step down 4 cm at {x} m>", step_scenario(-0.04, x)),
+                (f"<uphill 3 % at {x} m>", slope_scenario(0.03, x)), (f"<downhill 4 % at {x} m>", slope_scenario(-0.04, x))]
+    return out
+
+
+SCENARIOS["phased"] = _phased()
 FALL = 1e4
 R_KEYS = {"r_hip": "hip_flexion", "r_knee": "knee_flexion", "r_ankle": "ankle_dorsiflexion", "r_grf": "grf_vertical"}
 R_TARGETS = {k: hd.FIDELITY_TARGETS[v] for k, v in R_KEYS.items()}
@@ -97,7 +113,7 @@ class Scorer:
         self.cadence, self.stance, self.fall_weight = cadence, stance, fall_weight
         self.controller, self.start, self.names = controller, start, names
         self.speed, self.duration, self.transient = speed, duration, transient
-        self.scen = [(p, (ROOT / p).read_text()) for p in scenarios]
+        self.scen = [(p, (ROOT / p).read_text()) if isinstance(p, str) else p for p in scenarios]
         ref_path = hd.default_reference_file()
         if ref_path is None:
             raise SystemExit("no human data folder (set REFLEXGAIT_HUMANDATA)")
