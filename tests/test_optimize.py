@@ -119,15 +119,15 @@ def _run_cli(*args: str, **kw) -> subprocess.Popen:  # type: ignore[no-untyped-d
 
 def test_resume_after_sigkill_reaches_the_uninterrupted_result(tmp_path: Path) -> None:
     exp = tmp_path / "exp.toml"
-    exp.write_text(TINY.format(duration=4.0, popsize=8, gens=10))
+    exp.write_text(TINY.format(duration=4.0, popsize=8, gens=6))
     ref = tmp_path / "ref"
     assert _run_cli(str(exp), "--out", str(ref), "--quiet").wait(timeout=300) == 0
 
     out = tmp_path / "killed"
-    # killed by SIGKILL right after the checkpoint of generation 4 is written (optimize.FAULT_ENV)
-    p = _run_cli(str(exp), "--out", str(out), "--quiet", env={**os.environ, opt.FAULT_ENV: "checkpoint:4"})
+    # killed by SIGKILL right after the checkpoint of generation 3 is written (optimize.FAULT_ENV)
+    p = _run_cli(str(exp), "--out", str(out), "--quiet", env={**os.environ, opt.FAULT_ENV: "checkpoint:3"})
     assert p.wait(timeout=300) == -signal.SIGKILL
-    assert len(_history(out)) == 4, "the run must be killed in the middle"
+    assert len(_history(out)) == 3, "the run must be killed in the middle"
     assert _run_cli(str(exp), "--out", str(out), "--resume", "--quiet").wait(timeout=300) == 0
     a, b = _history(ref), _history(out)
     assert [(r["generation"], r["best"], r["mean"], r["sigma"]) for r in a] == [(r["generation"], r["best"], r["mean"], r["sigma"]) for r in b]

@@ -12,7 +12,7 @@ import pytest
 
 from reflexgait import robustness as rb
 
-SMALL = dict(duration=6.0, at_x=3.0, at_t=3.0, grid_points=10, refine_steps=3, rough_levels=(0.01, 0.05), seeds=2)
+SMALL = dict(duration=6.0, at_x=3.0, at_t=3.0, grid_points=10, refine_steps=3, rough_levels=(0.01, 0.05), seeds=2, phases=2)
 
 
 def test_scan_finds_the_boundary_below_the_first_fall(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -82,6 +82,7 @@ def test_suite_is_deterministic_and_sane() -> None:
     fam = {f["family"]: f["max_survived"] for f in a["families"]}
     assert 0.0 < fam["step down"] and 0.0 < fam["forward push"]
     assert a["rough"][0]["success_rate"] >= a["rough"][1]["success_rate"]
+    assert len(a["phased"]) == 10 and all(x["phases"] == 2 for x in a["phased"])
 
 
 def test_cli_writes_tables_and_plot(tmp_path: Path) -> None:
