@@ -49,10 +49,17 @@ from reflexgait.optimize import step_of
 from reflexgait.robustness import slope_scenario, step_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = {
+
+
+def _files(*paths: str) -> list[tuple[str, str]]:
+    return [(p, (ROOT / p).read_text()) for p in paths]
+
+
+# each set of disturbed walks as (name, scenario TOML) pairs
+SCENARIOS: dict[str, list[tuple[str, str]]] = {
     "normal": [],
     # the robust set's own walks: rough-ground seeds 201-209, none of the suite's 1-10
-    "robust-set": [
+    "robust-set": _files(
         *[f"scenarios/robust/rough_2cm_s{seed}.toml" for seed in range(201, 210)],
         "scenarios/robust/step_up_5cm.toml",
         "scenarios/robust/step_down_5cm.toml",
@@ -62,15 +69,15 @@ SCENARIOS = {
         "scenarios/robust/downhill_5pct.toml",
         "scenarios/robust/uphill_8pct.toml",
         "scenarios/robust/downhill_8pct.toml",
-    ],
-    "robust": [
+    ),
+    "robust": _files(
         "scenarios/robust/rough_2cm_s201.toml",
         "scenarios/robust/rough_2cm_s202.toml",
         "scenarios/robust/step_up_5cm.toml",
         "scenarios/robust/step_down_5cm.toml",
         "scenarios/robust/uphill_5pct.toml",
         "scenarios/robust/downhill_5pct.toml",
-    ],
+    ),
 }
 
 
@@ -79,7 +86,7 @@ def _phased() -> list[tuple[str, str]]:
     # apart in all), and two rough grounds: a set scored on one onset per disturbance can be
     # fitted to that onset (the phase test of docs/robustness.md). The onsets lie before the
     # suite's (5-6.3 m), so the suite does not test what was scored.
-    out = [(p, (ROOT / p).read_text()) for p in ("scenarios/robust/rough_2cm_s201.toml", "scenarios/robust/rough_2cm_s202.toml")]
+    out = _files("scenarios/robust/rough_2cm_s201.toml", "scenarios/robust/rough_2cm_s202.toml")
     for x in (3.0, 3.43, 3.87):
         out += [(f"<step up 4 cm at {x} m>", step_scenario(0.04, x)), (f"<step down 4 cm at {x} m>", step_scenario(-0.04, x)),
                 (f"<uphill 3 % at {x} m>", slope_scenario(0.03, x)), (f"<downhill 4 % at {x} m>", slope_scenario(-0.04, x))]
@@ -101,7 +108,7 @@ def band(x: float, lo: float, hi: float) -> float:
 
 class Scorer:
     def __init__(self, controller: str, start: str, names: list[str], speed: float, duration: float,
-                 scenarios: list[str], cadence: tuple[float, float] = (103.0, 117.0),
+                 scenarios: list[tuple[str, str]], cadence: tuple[float, float] = (103.0, 117.0),
                  stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0,
                  reference: str | None = None, emg_weight: float = 0.3, speed_weight: float = 50.0,
                  step_check: bool = False, transient_weight: float = 20.0, knee_weight: float = 0.5) -> None:
@@ -113,7 +120,7 @@ class Scorer:
         self.cadence, self.stance, self.fall_weight = cadence, stance, fall_weight
         self.controller, self.start, self.names = controller, start, names
         self.speed, self.duration, self.transient = speed, duration, transient
-        self.scen = [(p, (ROOT / p).read_text()) if isinstance(p, str) else p for p in scenarios]
+        self.scen = scenarios
         ref_path = hd.default_reference_file()
         if ref_path is None:
             raise SystemExit("no human data folder (set REFLEXGAIT_HUMANDATA)")

@@ -188,13 +188,13 @@ def run_suite(
     # the phase test: one threshold depends on where in the stride the disturbance comes (a set's
     # near neighbours can differ by a factor of four), so each magnitude is also walked at
     # `phases` onsets spread over one stride, and the count survived reported
+    cases = [(f, mag) for f in s.families for mag in f.phase_magnitudes]
+    scen = [(f.name, f.make(mag, s, f.phase_span * i / s.phases)) for f, mag in cases for i in range(s.phases)]
+    res = walks(scen) if nominal["walked"] else [{"walked": False}] * len(scen)
     phased = []
-    for f in s.families:
-        for mag in f.phase_magnitudes:
-            onsets = [f.phase_span * i / s.phases for i in range(s.phases)]
-            res = walks([(f.name, f.make(mag, s, d)) for d in onsets]) if nominal["walked"] else [{"walked": False}] * len(onsets)
-            ok = sum(1 for r in res if r["walked"])
-            phased.append({"family": f.name, "unit": f.unit, "magnitude": mag, "successes": ok, "phases": s.phases, "success_rate": ok / s.phases})
+    for k, (f, mag) in enumerate(cases):
+        ok = sum(1 for r in res[k * s.phases : (k + 1) * s.phases] if r["walked"])
+        phased.append({"family": f.name, "unit": f.unit, "magnitude": mag, "successes": ok, "phases": s.phases, "success_rate": ok / s.phases})
 
     # rough ground: every level x seed in one batch
     x1 = s.at_x + 2.0 * s.duration  # beyond where the walker can get
@@ -247,7 +247,7 @@ def to_markdown(result: dict[str, Any]) -> str:
     if result.get("phased"):
         lines += ["", f"| met at {result['phased'][0]['phases']} points of the stride | survived |", "|---|---|"]
         for r in result["phased"]:
-            lines.append(f"| {r['family']} {_fmt(r['magnitude'], r['unit'], 0 if r['unit'] != 'N' else 1)} | {r['successes']}/{r['phases']} |")
+            lines.append(f"| {r['family']} {_fmt(r['magnitude'], r['unit'], 0)} | {r['successes']}/{r['phases']} |")
     lines += ["", "| rough ground amplitude | success rate |", "|---|---|"]
     for r in result["rough"]:
         lines.append(f"| +-{r['amplitude'] * 100:.0f} cm | {r['successes']}/{r['seeds']} ({100 * r['success_rate']:.0f} %) |")
