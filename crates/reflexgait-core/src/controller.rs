@@ -76,6 +76,23 @@ pub struct Signal {
     pub delay: f64,
 }
 
+/// The knee gate of Appendix D's VAS force feedback (X4). Its text, "phi_k > phi_k_off &
+/// phi_k > 0", has two readings: open only while the knee is beyond the offset and extends
+/// (`while_extending`, the text with its second condition read as the velocity), or closed only
+/// while the knee is inside the offset and flexes (the source the text was adapted from, [VdN]
+/// `StimGeyerCtrl.cc`, which resets VAS to S0 when phi_k < off and dphi_k/dt < 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KneeGate {
+    /// knee angle phi_k
+    pub phi: Sig,
+    /// knee angular velocity dphi_k/dt
+    pub phi_dot: Sig,
+    /// the gate's offset phi_k_off
+    pub off: Val,
+    /// which reading: `knee_gate_reading = "extending"` (true) or `"not_yielding"`
+    pub while_extending: bool,
+}
+
 /// The kinds of term, one equation each (docs/controller.md). Each variant holds what its
 /// equation reads: numbers as [`Val`] slots, delayed signals as [`Sig`] slots, and plain settings.
 // the fields are the symbols of the equation in each variant's doc
@@ -84,9 +101,8 @@ pub struct Signal {
 pub enum Law {
     /// value
     Constant { value: Val },
-    /// gain * F(source)/F_max; with a knee gate (Appendix D VAS, X4), only while the knee angle
-    /// exceeds the gate's offset and extends
-    Force { force: Sig, gain: Val, knee_gate: Option<(Sig, Sig, Val)> },
+    /// gain * F(source)/F_max, opened and closed by a knee gate if it has one (Appendix D VAS, X4)
+    Force { force: Sig, gain: Val, knee_gate: Option<KneeGate> },
     /// gain * [l_ce(source)/l_opt - offset] (positive part unless `positive`)
     Length { length: Sig, gain: Val, offset: Val, positive: bool },
     /// gain * (phi_k - offset) while phi_k > offset and dphi_k/dt > 0
@@ -175,7 +191,12 @@ fn parse_law(r: &mut TermReader, stance: bool) -> Result<Law> {
             let force = r.signal(Channel::Own(force(m)))?;
             let gain = r.num("gain")?;
             let knee_gate = match r.num_opt("knee_gate")? {
-                Some(off) => Some((r.signal(Channel::Own(KNEE_ANGLE))?, r.signal(Channel::Own(KNEE_VEL))?, off)),
+                Some(off) => Some(KneeGate {
+                    phi: r.signal(Channel::Own(KNEE_ANGLE))?,
+                    phi_dot: r.signal(Channel::Own(KNEE_VEL))?,
+                    off,
+                    while_extending: r.tr.choice("knee_gate_reading", &["extending", "not_yielding"], Some("extending"))? == "extending",
+                }),
                 None => None,
             };
             Law::Force { force, gain, knee_gate }
@@ -925,9 +946,14 @@ impl ControllerData {
                     Some(f) => f,
                     None => return 0.0,
                 };
-                if let Some((phi, phi_dot, off)) = knee_gate {
-                    match (get(phi), get(phi_dot)) {
-                        (Some(p), Some(pd)) if p > v(off) && pd > 0.0 => {}
+                if let Some(g) = knee_gate {
+                    match (get(g.phi), get(g.phi_dot)) {
+                        (Some(p), Some(pd)) => {
+                            let open = if g.while_extending { p > v(g.off) && pd > 0.0 } else { !(p < v(g.off) && pd < 0.0) };
+                            if !open {
+                                return 0.0;
+                            }
+                        }
                         _ => return 0.0,
                     }
                 }

@@ -812,3 +812,33 @@ fn gh2010_random_sensors_match_the_equations_and_stay_in_range() {
 fn appendix_d_random_sensors_match_the_equations_and_stay_in_range() {
     random_run("appendix_d", appendix_d_oracle, 987654321);
 }
+
+#[test]
+fn appendix_d_knee_gate_not_yielding_reading() {
+    // the source the appendix was adapted from closes the VAS force feedback only while the knee
+    // is inside the offset and flexes ([VdN] StimGeyerCtrl.cc)
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../controllers/appendix_d.toml")).unwrap();
+    let gate = r#"knee_gate = "phi_k_off""#;
+    assert_eq!(text.matches(gate).count(), 1);
+    let text = text.replace(gate, r#"knee_gate = "phi_k_off", knee_gate_reading = "not_yielding""#);
+    let dir = std::env::temp_dir().join(format!("rg_kneegate_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("appendix_d.toml");
+    std::fs::write(&path, text).unwrap();
+    let m = reflexgait_core::load(None, path.to_str().unwrap(), Some("paper"), &[]).expect("loads").with_dt(0.0005).unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    let mut cd = ctrl(&m);
+    let mut s = base();
+    let open = 0.09 + 1.15 * 0.4;
+    for (phi, phi_dot, want, why) in [
+        (2.9, -0.5, 0.09, "inside the offset and flexing: closed"),
+        (2.9, 0.5, open, "inside the offset, extending: open"),
+        (3.05, -0.5, open, "beyond the offset, flexing: open"),
+        (3.05, 0.5, open, "beyond the offset, extending: open"),
+    ] {
+        set(&mut s, L, sensor::KNEE_ANGLE, phi);
+        set(&mut s, L, sensor::KNEE_VEL, phi_dot);
+        let st = hold(&mut cd, &s, FILL);
+        assert!((st[L][VAS] - want).abs() < 1e-12, "{why}: {}", st[L][VAS]);
+    }
+}
