@@ -228,6 +228,7 @@ def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, de
 
 
 def main() -> None:
+    t_main = time.time()
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--controller", default="gh2010")
     ap.add_argument("--start", default="paper")
@@ -240,6 +241,8 @@ def main() -> None:
     ap.add_argument("--popsize", type=int, default=12)
     ap.add_argument("--sigma", type=float, default=0.08, help="initial step, relative to each value")
     ap.add_argument("--generations", type=int, default=40)
+    ap.add_argument("--minutes", type=float, default=None,
+                    help="also stop after the generation that ends past this wall time (the time of a whole re-derivation, docs/performance.md)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--description", default="")
     ap.add_argument("--cadence", default="103,117", help="cadence band [steps/min] (inside Bovi's natural mean +- 1 SD)")
@@ -288,7 +291,7 @@ def main() -> None:
         hist.insert(0, {"gen": 0, "start_speed": v_start})
     t0 = time.time()
     with ThreadPoolExecutor(2) as pool:
-        while es.countiter < a.generations:
+        while es.countiter < a.generations and (a.minutes is None or time.time() - t_main < 60.0 * a.minutes):
             if a.speed_ramp > 0:
                 # the target moves from the start's speed to --speed; the best set is only
                 # kept once the target has arrived, since earlier costs are against other targets
