@@ -30,8 +30,8 @@ The `robust` set was re-derived by `experiments/rederive.py --scenarios robust-s
 +-8 %), each fall costing as much as an R 0.5 short of its target. The aim for it: single steps of
 +-5 cm, slopes of +-5 % and rough ground of +-2 cm in at least 90 % of seeds.
 
-A single set's thresholds say little about its neighbourhood. Sets on the line between `opt-1.3`
-and `experiments/candidates/opt-1.3-stage4.toml` (their values interpolated at 0.4, 0.5 and 0.6 of
+A single set's thresholds say little about its neighbourhood. Sets on the line between the former
+default (`experiments/candidates/opt-1.3-former.toml`) and `experiments/candidates/opt-1.3-stage4.toml` (their values interpolated at 0.4, 0.5 and 0.6 of
 the way) walk alike, with R against Bovi within 0.005 of each other and transients of 1.56-1.59 BW,
 yet they survive steps up to 1.8, 7.3 and 0.5 cm and backward pushes up to 65, 208 and 78 N: where
 the disturbance meets the stride decides. Their rough-ground rates, over 10 seeds each, vary less

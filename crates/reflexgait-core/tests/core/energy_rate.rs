@@ -1,5 +1,5 @@
 //! The metabolic energy integral sampled every `sample_interval` (1 ms) holds its value: within
-//! 0.1 % of sampling every step (docs/energy.md has the table; measured 0.003 % at most).
+//! 0.1 % of sampling every step (docs/energy.md has the table; measured 0.010 % at most).
 
 use reflexgait_core::{load, rollout, RolloutOpts};
 
