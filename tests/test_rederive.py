@@ -1,0 +1,42 @@
+"""experiments/rederive.py, the script that derives the shipped sets: it writes a set that loads, and
+--minutes bounds a search by wall time."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+import reflexgait
+from reflexgait import humandata as hd
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "experiments" / "rederive.py"
+pytestmark = pytest.mark.skipif(hd.default_reference_file() is None, reason="no human data folder")
+
+
+def _run(out: Path, *extra: str) -> dict:
+    cmd = [sys.executable, str(SCRIPT), "--start", "paper", "--speed", "1.3", "--duration", "3",
+           "--popsize", "4", "--seed", "3", "--out", str(out), *extra]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return tomllib.loads((out / "best_params.toml").read_text())
+
+
+def test_a_search_writes_a_set_that_simulate_accepts(tmp_path: Path) -> None:
+    params = _run(tmp_path / "two", "--generations", "2")
+    assert params["controller"] == "gh2010" and params["provenance"]["generations"] == 2
+    assert params["provenance"]["start_params"] == "paper"
+    r = reflexgait.simulate(params=str(tmp_path / "two" / "best_params.toml"), duration=1.0, record=False)
+    assert r.summary["sim_time"] > 0.5
+
+
+def test_minutes_stops_the_search(tmp_path: Path) -> None:
+    # a budget already spent: no generation runs, and the start is the best set
+    params = _run(tmp_path / "none", "--generations", "50", "--minutes", "0")
+    assert params["provenance"]["generations"] == 0
+    paper = {p["name"]: p["value"] for p in reflexgait._core.controller_params("gh2010", "paper") if p["free"]}
+    assert all(params["values"][k] == v for k, v in paper.items())
