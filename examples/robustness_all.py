@@ -25,7 +25,7 @@ land on such an island: its step-down result for `robust` moved from 16.3 to 9.8
 floating-point rounding of the solver changed. Only the first column is a tolerance.
 
 The `robust` set was re-derived by `experiments/rederive.py --scenarios robust-set` (see its
-`[provenance]`): human-likeness as for `opt-1.3`, plus survival on 13 disturbed walks (rough ground
+`[provenance]`): human-likeness as for the former default, plus survival on 13 disturbed walks (rough ground
 +-2 cm with seeds 201-209, none of the suite's 1-10; steps of +-5 and +-8 cm; slopes of +-5 and
 +-8 %), each fall costing as much as an R 0.5 short of its target. The aim for it: single steps of
 +-5 cm, slopes of +-5 % and rough ground of +-2 cm in at least 90 % of seeds.

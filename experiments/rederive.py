@@ -242,7 +242,7 @@ def main() -> None:
     ap.add_argument("--sigma", type=float, default=0.08, help="initial step, relative to each value")
     ap.add_argument("--generations", type=int, default=40)
     ap.add_argument("--minutes", type=float, default=None,
-                    help="also stop after the generation that ends past this wall time (the time of a whole re-derivation, docs/performance.md)")
+                    help="also stop after the generation that ends past this wall time of this process (a resumed run starts its clock again); docs/performance.md times a whole re-derivation with it")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--description", default="")
     ap.add_argument("--cadence", default="103,117", help="cadence band [steps/min] (inside Bovi's natural mean +- 1 SD)")
@@ -314,6 +314,8 @@ def main() -> None:
             print(f"gen {es.countiter:3d} tgt {sc.speed:.2f} best {best[0]:.3f} gen {costs[i]:.3f} walkers {hist[-1]['walkers']}/{len(X)} "
                   f"| v {b.get('speed', 0):.3f} cad {b.get('cadence', 0) or 0:.1f} R {b.get('r_hip')}/{b.get('r_knee')}/{b.get('r_ankle')}/{b.get('r_grf')} "
                   f"imp50 {b.get('impact50')} stepdev {b.get('step_dev')} emg {b.get('emg_err')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
+    if a.speed_ramp > 0 and es.countiter < a.speed_ramp:
+        print(f"warning: stopped during the speed ramp; the best set was scored against {sc.speed:.3f} m/s, not {a.speed}", file=sys.stderr, flush=True)
     prov = {"script": "experiments/rederive.py", "start_params": a.start, "speed_target": a.speed, "scenarios": scen, "reference": a.reference or "bovi2011_adult_natural.csv",
             "seed": a.seed, "popsize": a.popsize, "generations": es.countiter, "eval_duration_s": a.duration,
             "best_cost": round(float(best[0]), 6), "speed_ramp_generations": a.speed_ramp,

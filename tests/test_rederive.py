@@ -40,3 +40,10 @@ def test_minutes_stops_the_search(tmp_path: Path) -> None:
     assert params["provenance"]["generations"] == 0
     paper = {p["name"]: p["value"] for p in reflexgait._core.controller_params("gh2010", "paper") if p["free"]}
     assert all(params["values"][k] == v for k, v in paper.items())
+
+
+def test_minutes_stops_a_running_search(tmp_path: Path) -> None:
+    # a budget of 6 s: the search stops after the generation that crosses it, well before the 200
+    # it was given (each takes about 0.1 s here, and the start's walks take under a second)
+    params = _run(tmp_path / "short", "--generations", "200", "--minutes", "0.1")
+    assert 1 <= params["provenance"]["generations"] < 200
