@@ -2,9 +2,9 @@
 //! and the paper gains (C.2), for hand-written sensory states held constant until every delay line
 //! has filled; plus delay lines, phase logic and the stimulation clamp.
 
-use reflexgait_core::controller::{sensor, Compiled, ControllerData, LegGait};
+use reflexgait_core::controller::{sensor, Compiled, Controller, ControllerData, ControllerSpec, LegGait};
 use std::sync::Arc;
-use reflexgait_core::model::Model;
+use reflexgait_core::model::{Model, ModelSource};
 
 const SOL: usize = 0;
 const TA: usize = 1;
@@ -821,12 +821,9 @@ fn appendix_d_knee_gate_not_yielding_reading() {
     let gate = r#"knee_gate = "phi_k_off""#;
     assert_eq!(text.matches(gate).count(), 1);
     let text = text.replace(gate, r#"knee_gate = "phi_k_off", knee_gate_reading = "not_yielding""#);
-    let dir = std::env::temp_dir().join(format!("rg_kneegate_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("appendix_d.toml");
-    std::fs::write(&path, text).unwrap();
-    let m = reflexgait_core::load(None, path.to_str().unwrap(), Some("paper"), &[]).expect("loads").with_dt(0.0005).unwrap();
-    std::fs::remove_dir_all(&dir).ok();
+    // the controller's defaults are the paper's values, as `model` loads them
+    let spec = ControllerSpec::from_text("appendix_d.toml", &text).expect("parses");
+    let m = Model::load(&ModelSource::Builtin, Controller::from_spec(Arc::new(spec))).expect("loads").with_dt(0.0005).unwrap();
     let mut cd = ctrl(&m);
     let mut s = base();
     let open = 0.09 + 1.15 * 0.4;
