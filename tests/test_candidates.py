@@ -10,7 +10,8 @@ import pytest
 
 import reflexgait
 
-DIR = Path(__file__).resolve().parents[1] / "experiments" / "candidates"
+ROOT = Path(__file__).resolve().parents[1]
+DIR = ROOT / "experiments" / "candidates"
 # candidates for a controller variant kept beside them rather than a shipped controller
 CONTROLLER_OF = {"appendix_d-1.05-not-yielding.toml": DIR / "appendix_d-not-yielding.toml"}
 
@@ -23,6 +24,18 @@ def test_the_folder_holds_candidates() -> None:
     assert len(_params_files()) >= 5
     for name, ctrl in CONTROLLER_OF.items():
         assert (DIR / name).is_file() and ctrl.is_file()
+
+
+def _rules(path: Path) -> list[str]:
+    return [line for line in path.read_text().splitlines() if not line.lstrip().startswith("#")]
+
+
+def test_the_controller_variant_is_the_shipped_rules_but_one_option() -> None:
+    # a copy of the shipped rules would drift from them unnoticed: it may differ only in the
+    # reading of the VAS knee gate
+    variant = [line.replace(', knee_gate_reading = "not_yielding"', "") for line in _rules(DIR / "appendix_d-not-yielding.toml")]
+    assert variant == _rules(ROOT / "controllers" / "appendix_d.toml")
+    assert sum('knee_gate_reading = "not_yielding"' in line for line in _rules(DIR / "appendix_d-not-yielding.toml")) == 1
 
 
 @pytest.mark.parametrize("path", _params_files(), ids=lambda p: p.stem)
