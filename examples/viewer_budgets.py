@@ -48,7 +48,7 @@ def measure(page, url: str) -> dict:  # type: ignore[no-untyped-def]
     # bare stepping of a fresh 10 s walk, no drawing
     page.click("#play")
     out["bare_x"] = page.evaluate(
-        """() => { const W = window.reflexgait.state.walker.constructor; const w = new W('gh2010', '');
+        """() => { const w = new window.reflexgait.Walker('gh2010', '');
                    const t0 = performance.now(); w.run_until(10.0); const dt = performance.now() - t0; w.free();
                    return 10.0 / (dt / 1000); }"""
     )

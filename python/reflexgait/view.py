@@ -36,7 +36,7 @@ from reflexgait.io import StrPath, atomic_dir
 __all__ = ["web_root", "viewer_info", "humandata_bands", "serve", "export_site", "ViewerServer"]
 
 #: The page's own files, relative to :func:`web_root`.
-PAGE_FILES = ("index.html", "style.css", "app.js", "draw.js", "plots.js", "pkg/reflexgait_wasm.js", "pkg/reflexgait_wasm_bg.wasm")
+PAGE_FILES = ("index.html", "style.css", "app.js", "worker.js", "draw.js", "plots.js", "pkg/reflexgait_wasm.js", "pkg/reflexgait_wasm_bg.wasm")
 #: Files of a run that a replay reads.
 RUN_FILES = (TRAJECTORY_CSV, SUMMARY_FILE, CONFIG_FILE)
 #: The plots' bands: the angles and the vertical GRF, with the reference columns the analysis

@@ -1,4 +1,5 @@
-// The live walker: the reflexgait core in WebAssembly, stepped from requestAnimationFrame.
+// The live walker: the reflexgait core in WebAssembly, stepped in a Web Worker (worker.js) while
+// this thread draws from requestAnimationFrame.
 // URL options: ?controller=&set=&speed=(0.1..50|max)&until=<s> (stop at that simulated time)
 // &energy=1 (integrate metabolic energy, as `reflexgait simulate` does).
 import init, { Walker, catalog, frame_names } from './pkg/reflexgait_wasm.js';
@@ -32,10 +33,22 @@ const CLIN = human.clinical || {
 const DEG = 180 / Math.PI;
 
 const state = {
-  walker: null, controller: null, set: null, frame: null, playing: true, speed: 1, until: null,
-  simStart: 0, wallStart: 0, base: {}, pushUntil: -1, pushForce: 0, lastTick: null,
+  walker: null, controller: null, set: null, frame: null,
+  base: {}, pushUntil: -1, pushForce: 0, lastTick: null,
   intervals: [], firstFrameMs: null, series: [], cycles: new CycleRecorder(), replay: null,
 };
+// what the stepping needs to know goes to the worker as soon as it is set (also from a test or
+// the console: `window.reflexgait.state.until = 10`)
+let worker = null; // live mode only (setupLive)
+const toWorker = m => { if (worker) worker.postMessage(m); };
+for (const [key, op, init] of [['playing', 'play', true], ['speed', 'speed', 1], ['until', 'until', null]]) {
+  let v = init;
+  Object.defineProperty(state, key, {
+    enumerable: true,
+    get: () => v,
+    set: x => { v = x; toWorker(op === 'play' ? { op, on: x } : { op, [key]: x }); },
+  });
+}
 
 function sampleOf(f) {
   const s = { t: f[IX.time], grf: f[IX.grf_y_r] / state.bodyWeight };
@@ -61,34 +74,96 @@ function record(f) {
 
 // ---------------------------------------------------------------- live mode
 
-function newWalker(make) {
+// The page's view of the walk in the worker: what it reads (time, status, touchdowns) is the
+// worker's latest report; what it changes is checked on a copy here first, which never steps and
+// also answers what needs no stepping (parameters, ground, exported TOML), then sent on.
+class LiveWalker {
+  constructor(spec) {
+    this.copy = spec.text === undefined ? new Walker(spec.controller, spec.set) : Walker.from_params_text(spec.controller, spec.file, spec.text);
+    if (spec.energy) this.copy.set_energy(true);
+    this.t = 0; this.st = 'running'; this.td = [];
+    this.epoch = ++LiveWalker.epoch;
+    toWorker({ op: 'new', epoch: this.epoch, ...spec });
+  }
+  restarted(m) {
+    this.epoch = ++LiveWalker.epoch;
+    this.t = 0; this.st = 'running'; this.td = [];
+    toWorker({ ...m, epoch: this.epoch });
+  }
+  take(m) {
+    if (m.epoch !== this.epoch) return false; // a report of a walk left since
+    this.t = m.time; this.st = m.status; this.td = m.td;
+    return true;
+  }
+  time() { return this.t; }
+  status() { return this.st; }
+  touchdowns() { return this.td; }
+  dt() { return this.copy.dt(); }
+  frame() { return this.copy.frame(); } // at a (re)start, where the copy and the walk agree
+  body_weight() { return this.copy.body_weight(); }
+  params() { return this.copy.params(); }
+  params_toml() { return this.copy.params_toml(); }
+  ground(x) { return this.copy.ground(x); }
+  // the summary of the walk as the worker has it, once it has taken every command sent before
+  summary(duration) {
+    const id = ++LiveWalker.asks;
+    return new Promise(resolve => { LiveWalker.waiting.set(id, resolve); toWorker({ op: 'summary', id, duration }); });
+  }
+  set_param(name, value) { this.copy.set_param(name, value); toWorker({ op: 'set_param', name, value }); }
+  push(fx, fy, duration) { this.copy.push(fx, fy, duration); toWorker({ op: 'push', fx, fy, duration }); }
+  add_terrain(file, text) { this.copy.add_terrain(file, text); toWorker({ op: 'add_terrain', file, text }); }
+  set_scenario(file, text) { this.copy.set_scenario(file, text); this.restarted({ op: 'set_scenario', file, text }); }
+  reset() { this.copy.reset(); this.restarted({ op: 'reset' }); }
+  free() { this.copy.free(); }
+}
+LiveWalker.epoch = 0;
+LiveWalker.asks = 0;
+LiveWalker.waiting = new Map();
+
+function fromWorker(e) {
+  const m = e.data;
+  if (m.op === 'summary') {
+    LiveWalker.waiting.get(m.id)(m.json);
+    LiveWalker.waiting.delete(m.id);
+  } else if (m.op === 'error') {
+    note(m.message);
+  } else if (m.op === 'frames' && state.walker && state.walker.take(m)) {
+    for (const f of m.frames) record(f);
+    state.frame = m.frames[m.frames.length - 1];
+  }
+}
+
+// spec: { controller, set } for a shipped set, or { controller, file, text } for a params TOML
+function newWalker(spec) {
   let w;
   try {
-    w = make();
+    // ?energy=1: the metabolic model on, as `reflexgait simulate` runs (the summary then has it)
+    w = new LiveWalker({ ...spec, energy: url.get('energy') === '1' });
   } catch (e) {
     note(String(e.message || e));
     return false;
   }
   if (state.walker) state.walker.free();
-  // ?energy=1: the metabolic model on, as `reflexgait simulate` runs (the summary then has it)
-  if (url.get('energy') === '1') w.set_energy(true);
   state.walker = w;
   state.bodyWeight = w.body_weight();
   state.base = Object.fromEntries(JSON.parse(w.params()).map(p => [p.name, p.value]));
   buildSliders();
-  restart();
+  restartView();
   return true;
+}
+
+// the plots and readout from the start of the walk
+function restartView() {
+  state.cycles.reset();
+  state.series = [];
+  state.frame = state.walker.frame();
+  state.pushUntil = -1;
+  record(state.frame);
 }
 
 function restart() {
   state.walker.reset();
-  state.cycles.reset();
-  state.series = [];
-  state.frame = state.walker.frame();
-  state.simStart = 0;
-  state.wallStart = performance.now();
-  state.pushUntil = -1;
-  record(state.frame);
+  restartView();
 }
 
 function buildSliders() {
@@ -148,13 +223,20 @@ function terrainToml(kind, ahead) {
 }
 
 function setupLive() {
+  worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'module' });
+  worker.onmessage = fromWorker;
+  worker.onerror = e => note(`worker: ${e.message}`);
+  toWorker({ op: 'play', on: state.playing });
+  toWorker({ op: 'speed', speed: state.speed });
+  toWorker({ op: 'until', until: state.until });
   for (const c of Object.keys(CAT.controllers)) $('controller').add(new Option(c, c));
   $('controller').value = url.get('controller') || 'gh2010';
   fillSets();
   if (url.get('set')) $('set').value = url.get('set');
   for (const s of Object.keys(CAT.scenarios)) $('scenario').add(new Option(s, s));
-  $('controller').addEventListener('change', () => { fillSets(); newWalker(() => new Walker($('controller').value, $('set').value)); });
-  $('set').addEventListener('change', () => newWalker(() => new Walker($('controller').value, $('set').value)));
+  const named = () => ({ controller: $('controller').value, set: $('set').value });
+  $('controller').addEventListener('change', () => { fillSets(); newWalker(named()); });
+  $('set').addEventListener('change', () => newWalker(named()));
   $('push').addEventListener('click', () => {
     const f = parseFloat($('push-force').value), d = parseFloat($('push-time').value);
     try {
@@ -172,7 +254,7 @@ function setupLive() {
     try {
       if (k === 'flat') {
         state.walker.set_scenario('<terrain>', '');
-        restart();
+        restartView();
       } else if (k) {
         // the feature starts 1.5 m ahead of the hip; the walk goes on
         state.walker.add_terrain(`<terrain ${k}>`, terrainToml(k, state.frame[IX.hip_x] + 1.5));
@@ -185,7 +267,7 @@ function setupLive() {
     const s = $('scenario').value;
     try {
       state.walker.set_scenario(`scenarios/${s}.toml`, s ? CAT.scenarios[s] : '');
-      restart();
+      restartView();
     } catch (e) {
       note(String(e.message || e));
     }
@@ -202,9 +284,9 @@ function setupLive() {
     const file = $('load').files[0];
     if (!file) return;
     const text = await file.text();
-    if (newWalker(() => Walker.from_params_text($('controller').value, file.name, text))) note(`loaded ${file.name}`);
+    if (newWalker({ controller: $('controller').value, file: file.name, text })) note(`loaded ${file.name}`);
   });
-  newWalker(() => new Walker($('controller').value, $('set').value));
+  newWalker(named());
 }
 
 // ---------------------------------------------------------------- replay mode
@@ -273,24 +355,6 @@ async function setupReplay() {
 const scene = new Scene($('scene'));
 const ground = x => (state.replay ? state.ground(x) : state.walker.ground(x));
 
-function stepLive(wall, budgetEnd) {
-  const w = state.walker;
-  const dt = w.dt();
-  // frames sampled every 2 ms of walking; at "fastest" every 10 ms (still 100 per gait cycle for
-  // the plots), since taking a frame costs about a tenth of the 2 ms of stepping it follows
-  const chunk = Math.max(1, Math.round((state.speed === 'max' ? 0.01 : 0.002) / dt));
-  let target = state.speed === 'max' ? Infinity : w.time() + wall * state.speed;
-  if (state.until !== null) target = Math.min(target, state.until);
-  while (w.status() === 'running' && w.time() < target - 0.5 * dt) {
-    const left = Math.round((target - w.time()) / dt);
-    if (state.until !== null && left <= chunk) w.run_until(target);
-    else w.advance(Math.min(chunk, left));
-    state.frame = w.frame();
-    record(state.frame);
-    if (performance.now() > budgetEnd) break;
-  }
-}
-
 function stepReplay(wall) {
   const rp = state.replay, tr = rp.tr;
   if (state.speed === 'max') rp.t += wall * 50; else rp.t += wall * state.speed;
@@ -346,12 +410,8 @@ function tick(now) {
   if (state.lastTick !== null) state.intervals.push(now - state.lastTick);
   if (state.intervals.length > 600) state.intervals.shift();
   state.lastTick = now;
-  if (state.playing) {
-    // at up to 50x, leave the rest of a 60 Hz frame to drawing; fast-forward steps for 45 ms a
-    // frame, so that drawing (about 3 ms) takes a small share and the picture still moves
-    const budget = state.speed === 'max' ? 45 : 11;
-    if (state.replay) stepReplay(wall); else stepLive(wall, performance.now() + budget);
-  }
+  // a live walk steps in the worker; a replay here
+  if (state.playing && state.replay) stepReplay(wall);
   state.rtf = !state.replay && state.speed === 'max' && state.ffWall ? state.ffSim / state.ffWall : null;
   const push = !state.replay && state.frame[IX.time] < state.pushUntil ? state.pushForce : 0;
   scene.draw(state.frame, IX, ground, { bodyWeight: state.bodyWeight, push });
@@ -405,7 +465,7 @@ try {
 
 // what a test (or a curious user at the console) can read
 window.reflexgait = {
-  state, IX, NAMES,
+  state, IX, NAMES, Walker,
   ready: true,
   summary: d => state.walker.summary(d),
   fps: () => {
