@@ -107,7 +107,7 @@ class LiveWalker {
   // the summary of the walk as the worker has it, once it has taken every command sent before
   summary(duration) {
     const id = ++LiveWalker.asks;
-    return new Promise(resolve => { LiveWalker.waiting.set(id, resolve); toWorker({ op: 'summary', id, duration }); });
+    return new Promise((resolve, reject) => { LiveWalker.waiting.set(id, { resolve, reject }); toWorker({ op: 'summary', id, duration }); });
   }
   set_param(name, value) { this.copy.set_param(name, value); toWorker({ op: 'set_param', name, value }); }
   push(fx, fy, duration) { this.copy.push(fx, fy, duration); toWorker({ op: 'push', fx, fy, duration }); }
@@ -123,8 +123,9 @@ LiveWalker.waiting = new Map();
 function fromWorker(e) {
   const m = e.data;
   if (m.op === 'summary') {
-    LiveWalker.waiting.get(m.id)(m.json);
+    const ask = LiveWalker.waiting.get(m.id);
     LiveWalker.waiting.delete(m.id);
+    if (m.error === null) ask.resolve(m.json); else ask.reject(new Error(m.error));
   } else if (m.op === 'error') {
     note(m.message);
   } else if (m.op === 'frames' && state.walker && state.walker.take(m)) {

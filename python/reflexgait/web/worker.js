@@ -75,7 +75,13 @@ function handle(m) {
     case 'play': playing = m.on; last = null; break;
     case 'speed': speed = m.speed; last = null; break;
     case 'until': until = m.until; break;
-    case 'summary': self.postMessage({ op: 'summary', id: m.id, json: w.summary(m.duration) }); break;
+    case 'summary': {
+      // the page waits on this answer, so a failure answers too
+      let json = null, error = null;
+      try { json = w.summary(m.duration); } catch (e) { error = String(e.message || e); }
+      self.postMessage({ op: 'summary', id: m.id, json, error });
+      break;
+    }
     default: throw new Error(`worker: unknown command ${m.op}`);
   }
 }
