@@ -154,6 +154,25 @@ def test_resume_with_nothing_to_resume_says_so_and_cleans_temporaries(tmp_path: 
     assert not list(out.glob(".*.tmp"))
 
 
+def test_optimize_cli_keeps_a_finished_run_unless_told(tmp_path: Path) -> None:
+    p = tmp_path / "exp.toml"
+    p.write_text(EXPERIMENT)
+    out = tmp_path / "o"
+    run = lambda *a: subprocess.run([sys.executable, "-m", "reflexgait", "optimize", str(p), "--out", str(out), "--quiet", *a], capture_output=True, text=True, timeout=300)  # noqa: E731
+    assert run().returncode == 0
+    history = (out / "history.csv").read_text()
+    again = run()
+    assert again.returncode == 2 and "already holds files; give --resume to continue it, --force to replace it" in again.stderr
+    assert (out / "history.csv").read_text() == history
+    both = run("--resume", "--force")
+    assert both.returncode == 2 and "give one of them" in both.stderr
+    (out / "stale.txt").write_text("from before")
+    assert run("--force").returncode == 0
+    # the same seed gives the same run, but for its wall time
+    costs = lambda text: [r.split(",")[:5] for r in text.splitlines()]  # noqa: E731
+    assert not (out / "stale.txt").exists() and costs((out / "history.csv").read_text()) == costs(history)
+
+
 def test_best_params_records_the_step_and_simulate_uses_it(tmp_path: Path) -> None:
     p = tmp_path / "exp.toml"
     p.write_text(EXPERIMENT.replace("duration = 0.5", "duration = 0.5\ndt = 0.00025"))

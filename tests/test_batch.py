@@ -95,6 +95,11 @@ def test_cli_batch_writes_a_row_per_input_row(tmp_path: Path) -> None:
         ("", "empty"),
         ("G_SOL\n1,2\n", "more cells than the header"),
         ("G_XX\n1\n", "data row 1 (line 2): <overrides>: G_XX: unknown parameter"),
+        ("G_SOL,G_VAS\n1.0,1.0\n1.1\n", "data row 2 (line 3): has fewer cells than the header has columns (2)"),
+        ('G_SOL\n"1.1\n', "not a valid CSV file: unexpected end of data"),
+        ("G_SOL\nnan\n", "data row 1 (line 2), column G_SOL: must be a finite number, got 'nan'"),
+        ("scenario\nnope.toml\n", "data row 1 (line 2), column scenario: no such file: "),
+        ("params\nmy/set.toml\n", "data row 1 (line 2), column params: no such file: "),
     ],
 )
 def test_cli_batch_bad_rows_exit_2_naming_the_row(tmp_path: Path, text: str, message: str) -> None:
@@ -104,6 +109,21 @@ def test_cli_batch_bad_rows_exit_2_naming_the_row(tmp_path: Path, text: str, mes
     assert p.returncode == 2, (p.returncode, p.stderr)
     assert message in p.stderr and "Traceback" not in p.stderr, p.stderr
     assert not (tmp_path / "rows-results.csv").exists()
+
+
+def test_cli_batch_finds_row_files_beside_the_csv_and_keeps_an_existing_result(tmp_path: Path) -> None:
+    (tmp_path / "study").mkdir()
+    (tmp_path / "study" / "up.toml").write_text(Path(STEP).read_text())
+    rows = tmp_path / "study" / "rows.csv"
+    rows.write_text("scenario\nup.toml\n")
+    p = subprocess.run([sys.executable, "-m", "reflexgait", "batch", str(rows), "--duration", "2", "--quiet"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    out = tmp_path / "study" / "rows-results.csv"
+    first = out.read_text()
+    assert float(next(csv.DictReader(first.splitlines()))["distance"]) == alone({"scenario": STEP}, 2.0)["distance"]
+    again = cli("batch", str(rows), "--duration", "1", "--quiet")
+    assert again.returncode == 2 and "exists; give --force" in again.stderr and out.read_text() == first
+    assert cli("batch", str(rows), "--duration", "1", "--quiet", "--force").returncode == 0 and out.read_text() != first
 
 
 def test_bench_times_the_user_path_beside_the_bare_one() -> None:

@@ -12,7 +12,9 @@ import pytest
 
 from reflexgait import robustness as rb
 
-SMALL = dict(duration=6.0, at_x=3.0, at_t=3.0, grid_points=10, refine_steps=3, rough_levels=(0.01, 0.05), seeds=2, phases=2)
+# what a stand-in walk reports beside "walked": far enough past every disturbance
+REACHED = {"distance": 30.0, "mean_speed": 1.2}
+SMALL = dict(duration=8.0, at_x=3.0, at_t=3.0, grid_points=10, refine_steps=3, rough_levels=(0.01, 0.05), seeds=2, phases=2)
 
 
 def test_scan_finds_the_boundary_below_the_first_fall(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -27,7 +29,7 @@ def test_scan_finds_the_boundary_below_the_first_fall(monkeypatch: pytest.Monkey
         return "nominal" in text or text == "format = 1\n"
 
     def fake(controller, params, scenarios, suite, model, threads):  # type: ignore[no-untyped-def]
-        return [{"walked": ok(text)} for _, text in scenarios]
+        return [{"walked": ok(text), **REACHED} for _, text in scenarios]
 
     monkeypatch.setattr(rb, "_walks", fake)
     s = rb.Suite(grid_points=40, refine_steps=6)
@@ -58,7 +60,7 @@ def test_the_phase_test_meets_each_magnitude_across_one_stride(monkeypatch: pyte
             return float(m.group(1)) < 5.0 + 0.3
         return "terrain.slope" not in text
 
-    monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": ok(t)} for _, t in scenarios])
+    monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": ok(t), **REACHED} for _, t in scenarios])
     r = rb.run_suite(suite=rb.Suite(grid_points=4, refine_steps=1))
     got = {(x["family"], x["magnitude"]): (x["successes"], x["phases"]) for x in r["phased"]}
     assert got[("step up", 0.03)] == got[("step down", 0.05)] == (5, 12)
@@ -68,7 +70,7 @@ def test_the_phase_test_meets_each_magnitude_across_one_stride(monkeypatch: pyte
 
 
 def test_a_walker_that_survives_everything_is_reported_as_or_more(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True} for _ in scenarios])
+    monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True, **REACHED} for _ in scenarios])
     r = rb.run_suite(suite=rb.Suite(grid_points=8, refine_steps=2))
     assert all(f["max_survived"] == f["searched_up_to"] and f["first_fall"] is None for f in r["families"])
     assert "(or more)" in rb.to_markdown(r)
@@ -87,7 +89,7 @@ def test_suite_is_deterministic_and_sane() -> None:
 
 def test_cli_writes_tables_and_plot(tmp_path: Path) -> None:
     r = subprocess.run(
-        [sys.executable, "-m", "reflexgait", "robustness", "--params", "opt-1.3", "--duration", "5", "--seeds", "2", "--phases", "2", "--out", str(tmp_path), "--quiet"],
+        [sys.executable, "-m", "reflexgait", "robustness", "--params", "opt-1.3", "--duration", "10", "--seeds", "2", "--phases", "2", "--out", str(tmp_path), "--quiet"],
         capture_output=True,
         text=True,
         timeout=600,
@@ -110,3 +112,22 @@ def test_simulate_scenario_cli_and_bad_scenario(tmp_path: Path) -> None:
     sc.write_text("format = 1\n[[terrain.step]]\nx = 3.0\nheight = 7.0\n")
     r = subprocess.run([sys.executable, "-m", "reflexgait", "simulate", "--scenario", str(sc), "--duration", "5", "--out", str(tmp_path / "o"), "--force"], capture_output=True, text=True)
     assert r.returncode == 2 and "terrain.step[0].height" in r.stderr and "[-1, 1]" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_suite_that_ends_before_its_disturbances_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    # pushes at 5-6 s: a 3 s walk meets none of them, and "survived 800 N" would be meaningless
+    with pytest.raises(ValueError, match=r"--duration 3 s: .* at least 8.25 s"):
+        rb.run_suite(suite=rb.Suite(duration=3.0))
+    # long enough in time, but the walk does not get past the terrain (5-6.3 m ahead)
+    monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True, "distance": 6.0, "mean_speed": 0.6} for _ in scenarios])
+    with pytest.raises(ValueError, match=r"covers 6.0 m, short of the suite's terrain at 5-6.3 m"):
+        rb.run_suite(suite=rb.Suite(duration=10.0))
+    r = subprocess.run([sys.executable, "-m", "reflexgait", "robustness", "--duration", "3"], capture_output=True, text=True)
+    assert r.returncode == 2 and "at least 8.25 s" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_refuses_an_existing_folder_without_force(tmp_path: Path) -> None:
+    (tmp_path / "keep.txt").write_text("a run")
+    r = subprocess.run([sys.executable, "-m", "reflexgait", "robustness", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 2 and "already holds files; give --force" in r.stderr
+    assert (tmp_path / "keep.txt").read_text() == "a run"

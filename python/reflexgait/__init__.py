@@ -346,7 +346,7 @@ def _existing_file(what: str, value: object) -> str:
     if not path.exists():
         raise FileNotFoundError(f"{what} not found: {path}")
     if path.is_dir():
-        raise ConfigError(f"<arguments>: {what}: must be a file, got the directory {_short(path)}")
+        raise ConfigError(f"<arguments>: {what}: must be a file, got the directory {path}")
     return str(path)
 
 

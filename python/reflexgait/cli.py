@@ -22,7 +22,7 @@ from typing import Any, NoReturn
 import reflexgait
 from reflexgait import _core
 from reflexgait import cliargs as ca
-from reflexgait.io import atomic_dir, check_replaceable, json_safe
+from reflexgait.io import atomic_dir, check_replaceable, empty_folder, json_safe
 
 PROG = "reflexgait"
 
@@ -175,8 +175,9 @@ def build_parser() -> argparse.ArgumentParser:
             "Read ROWS.csv: a header row, then one simulation per row. The columns controller,\n"
             "params (set name or file), scenario (file) and dt set those of the row; every other\n"
             "column is a parameter value (a controller parameter or an init.* value). An empty\n"
-            "cell leaves the default. The rows run in parallel; the results (the row's own cells,\n"
-            "then every summary field) go to --out, in row order."
+            "cell leaves the default. A relative file path in a cell is found beside ROWS.csv.\n"
+            "The rows run in parallel; the results (the row's own cells, then every summary\n"
+            "field) go to --out, in row order."
         ),
         epilog="Example:\n  reflexgait batch sweep.csv --out sweep-results.csv --duration 20",
         formatter_class=fmt,
@@ -187,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_params(p, rows=True)
     ca.add_duration(p, 10.0, "simulated time per row")
     ca.add_threads(p)
+    p.add_argument("--force", action="store_true", help="replace an existing results CSV")
     ca.add_quiet(p, progress=True)
     p.set_defaults(func=_cmd_batch)
 
@@ -205,6 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", metavar="CONFIG.toml", help="experiment file")
     ca.add_out(p, "output directory", "runs/optimize-<time>")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    ca.add_force(p, note="without --resume, a run already in it is refused")
     p.add_argument("--backend", choices=["local", "ray"], default=None, help="evaluation backend (default: the config's)")
     p.add_argument("--address", metavar="ADDR", default=None, help="Ray cluster address (default: start a local Ray)")
     p.add_argument("--max-generations", type=ca.int_at_least(1), default=None, metavar="N", help="override the config's limit")
@@ -232,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=ca.int_at_least(1), default=10, metavar="N", help="rough-ground seeds per level (default: 10)")
     p.add_argument("--phases", type=ca.int_at_least(1), default=12, metavar="N", help="points of the stride at which each magnitude of the phase test is met (default: 12)")
     ca.add_out(p, "output directory", "runs/robustness-<time>")
+    ca.add_force(p)
     ca.add_quiet(p, progress=True)
     ca.add_json(p, "the result")
     p.set_defaults(func=_cmd_robustness)
@@ -293,10 +297,16 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from reflexgait.batch import ROW_KEYS, simulate_batch
     from reflexgait.io import atomic_open
 
+    from reflexgait import _is_path
+
     src = Path(args.rows)
+    out = Path(args.out) if args.out else src.with_name(f"{src.stem}-results.csv")
+    if out.exists() and not args.force:
+        raise FileExistsError(f"--out {out} exists; give --force to replace it, or choose another")
     try:
         with open(src, newline="", encoding="utf-8") as f:
-            reader = csv.DictReader(f)
+            # strict: an unclosed quote is an error, not a cell that runs to the end of the file
+            reader = csv.DictReader(f, strict=True)
             header = list(reader.fieldnames or [])
             raw = list(reader)
     except UnicodeDecodeError as exc:
@@ -312,25 +322,35 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         where = f"{src}: data row {i + 1} (line {i + 2})"
         if None in cells:
             raise ValueError(f"{where}: has more cells than the header has columns")
+        if any(v is None for v in cells.values()):
+            raise ValueError(f"{where}: has fewer cells than the header has columns ({len(header)}); leave a cell empty for the default")
         row: dict[str, object] = {}
         for k, v in cells.items():
-            v = (v or "").strip()
+            v = v.strip()
             if not v:
                 continue
             if k in ROW_KEYS and k != "dt":
+                if k == "scenario" or _is_path(v):
+                    # files named in the rows are found beside the CSV, as an experiment file's are
+                    path = Path(v) if Path(v).is_absolute() else src.parent / v
+                    if not path.is_file():
+                        raise ValueError(f"{where}, column {k}: {'no such file' if not path.exists() else 'not a file'}: {path}")
+                    v = str(path)
                 row[k] = v
                 continue
             try:
-                row[k] = float(v)
+                x = float(v)
             except ValueError:
                 raise ValueError(f"{where}, column {k}: not a number: {v!r}") from None
+            if not math.isfinite(x):
+                raise ValueError(f"{where}, column {k}: must be a finite number, got {v!r}")
+            row[k] = x
         rows.append(row)
-    out = Path(args.out) if args.out else src.with_name(f"{src.stem}-results.csv")
     try:
         table = simulate_batch(rows, controller=args.controller, params=args.params, duration=args.duration, threads=args.threads, progress=not args.quiet)
     except reflexgait.ConfigError as exc:
         # the core counts rows from 0; a CSV's reader counts data rows from 1, after the header
-        m = re.match(r"(?:<arguments>: )?rows?[\[ ](\d+)\]?:? ?(.*)", str(exc), re.S)
+        m = re.match(r"(?:<arguments>: )?<?rows?[\[ ](\d+)\]?>?:? ?(.*)", str(exc), re.S)
         if m:
             i = int(m.group(1))
             raise reflexgait.ConfigError(f"{src}: data row {i + 1} (line {i + 2}): {m.group(2)}") from None
@@ -362,6 +382,13 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     if args.resume and not args.out:
         raise ValueError("--resume needs --out DIR (the folder holding the checkpoint)")
     out = Path(args.out) if args.out else _default_out_dir("optimize")
+    if args.resume and args.force:
+        raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
+    if not args.resume:
+        # a finished or killed run's checkpoint and history would be overwritten piecemeal
+        check_replaceable(out, force=args.force, hint="give --resume to continue it, --force to replace it, or choose another")
+        if args.force and out.is_dir():
+            empty_folder(out)
     limit = args.max_generations or cfg.max_generations
     result = opt.optimize(
         cfg,
@@ -386,12 +413,15 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     if args.params is not None and ("/" in args.params or args.params.endswith(".toml")) and not Path(args.params).is_file():
         raise FileNotFoundError(f"params file not found: {args.params}")
     out = Path(args.out) if args.out else _default_out_dir("robustness")
+    check_replaceable(out, force=args.force)  # before the suite, not after it
     from reflexgait.report import Progress
 
+    suite = rb.Suite(duration=args.duration, seeds=args.seeds, phases=args.phases)
     bar = Progress("robustness", enabled=not (args.quiet or args.json))
-    result = rb.run_suite(args.controller, args.params, rb.Suite(duration=args.duration, seeds=args.seeds, phases=args.phases), model=args.model, progress=bar.update)
+    result = rb.run_suite(args.controller, args.params, suite, model=args.model, progress=bar.update)
     bar.done()
-    rb.write(result, out)
+    with atomic_dir(out, force=args.force) as tmp:
+        rb.write(result, tmp)
     if args.json:
         print(json.dumps(json_safe(result)))
     elif not args.quiet:
@@ -591,7 +621,12 @@ def _cmd_view(args: argparse.Namespace) -> int:
     if args.export is not None:
         print(export_site(args.export, args.run, force=args.force, reference=args.reference))
         return 0
-    serve(args.run, args.port, open_browser=not args.no_open, reference=args.reference)
+    try:
+        serve(args.run, args.port, open_browser=not args.no_open, reference=args.reference)
+    except OSError as exc:
+        if isinstance(exc, FileNotFoundError):
+            raise
+        return _fail(str(exc))  # a port in use or not ours: the user's choice of --port
     return 0
 
 

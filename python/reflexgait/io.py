@@ -188,8 +188,11 @@ def atomic_savez(path: StrPath, arrays: Mapping[str, np.ndarray], *, compressed:
         save(f, **dict(arrays))
 
 
-def check_replaceable(path: StrPath, *, force: bool = False) -> None:
+def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out", hint: str = "") -> None:
     """Refuse a run folder :func:`atomic_dir` would not replace (callers check before long work).
+
+    ``flag`` is the option that named the folder, ``hint`` what the message suggests instead of
+    the default "give --force (force=True) to replace the folder whole, or choose another".
 
     Raises:
         FileExistsError: If ``path`` holds files and ``force`` is false.
@@ -197,13 +200,22 @@ def check_replaceable(path: StrPath, *, force: bool = False) -> None:
     """
     dest = Path(path)
     if dest.exists() and not dest.is_dir():
-        raise NotADirectoryError(f"--out {dest} is not a directory")
+        raise NotADirectoryError(f"{flag} {dest} is not a directory")
     if dest.is_dir() and any(dest.iterdir()) and not force:
-        raise FileExistsError(f"--out {dest} already holds files; give --force to replace the folder whole, or choose another")
+        raise FileExistsError(f"{flag} {dest} already holds files; {hint or 'give --force (force=True) to replace the folder whole, or choose another'}")
+
+
+def empty_folder(path: StrPath) -> None:
+    """Replace the folder ``path`` with an empty one: moved aside first, so no half-removed folder stays."""
+    dest = Path(path)
+    old = dest.with_name(f".{dest.name}.{os.getpid()}.{secrets.token_hex(4)}.old")
+    os.replace(dest, old)
+    dest.mkdir()
+    shutil.rmtree(old, ignore_errors=True)
 
 
 @contextlib.contextmanager
-def atomic_dir(path: StrPath, *, force: bool = False) -> Iterator[Path]:
+def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out") -> Iterator[Path]:
     """A temporary sibling folder that becomes ``path`` when the block exits without error.
 
     A run folder holds several files that belong together (summary, trajectory, later the
@@ -216,7 +228,7 @@ def atomic_dir(path: StrPath, *, force: bool = False) -> Iterator[Path]:
         NotADirectoryError: If ``path`` exists and is not a folder.
     """
     dest = Path(path)
-    check_replaceable(dest, force=force)
+    check_replaceable(dest, force=force, flag=flag)
     dest.parent.mkdir(parents=True, exist_ok=True)
     tag = f"{os.getpid()}.{secrets.token_hex(4)}"
     tmp = dest.with_name(f".{dest.name}.{tag}.tmp")

@@ -105,6 +105,37 @@ def _walks(controller: str, params: str | None, scenarios: list[tuple[str, str]]
     return list(rows[0])
 
 
+#: Walking the suite needs after its last disturbance, so that a fall it causes is seen [s]
+#: (most falls after a step or push come within two strides).
+AFTER_S = 2.0
+
+
+def _spans(s: Suite) -> tuple[float, float]:
+    """The phase test's spans: of ground (terrain families) and of time (pushes)."""
+    x = max((f.phase_span for f in s.families if f.unit != "N"), default=0.0)
+    t = max((f.phase_span for f in s.families if f.unit == "N"), default=0.0)
+    return x, t
+
+
+def _check_duration(s: Suite) -> None:
+    need = s.at_t + _spans(s)[1] + s.push_duration + AFTER_S
+    if s.duration < need:
+        raise ValueError(
+            f"--duration {s.duration:g} s: the suite pushes at {s.at_t:g}-{s.at_t + _spans(s)[1]:g} s and needs "
+            f"{AFTER_S:g} s of walking after that; give at least {need:g} s (default {Suite.duration:g})"
+        )
+
+
+def _check_reach(s: Suite, nominal: dict[str, Any]) -> None:
+    need = s.at_x + _spans(s)[0] + AFTER_S * float(nominal["mean_speed"])
+    if float(nominal["distance"]) < need:
+        raise ValueError(
+            f"--duration {s.duration:g} s: the undisturbed walk covers {float(nominal['distance']):.1f} m, short of "
+            f"the suite's terrain at {s.at_x:g}-{s.at_x + _spans(s)[0]:g} m and {AFTER_S:g} s of walking beyond it "
+            f"({need:.1f} m); give a longer duration"
+        )
+
+
 def run_suite(
     controller: str = "gh2010",
     params: str | None = None,
@@ -137,7 +168,10 @@ def run_suite(
             progress(walked / total)
         return res
 
+    _check_duration(s)
     nominal = walks([("nominal", "format = 1\n")])[0]
+    if nominal["walked"]:
+        _check_reach(s, nominal)
 
     # Survival is not monotone in the magnitude: a walker can fall at 10 cm and survive 12 cm (its
     # step timing lands differently on the edge). So every family is first scanned on a grid, all

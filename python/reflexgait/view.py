@@ -71,9 +71,11 @@ def viewer_info(run_dir: StrPath | None) -> dict[str, Any]:
     if run_dir is None:
         return {"mode": "live"}
     run = Path(run_dir)
+    if not run.is_dir():
+        raise FileNotFoundError(f"{run}: no such run folder (a folder that `reflexgait simulate --out` wrote)")
     for name in (TRAJECTORY_CSV, CONFIG_FILE):
         if not (run / name).is_file():
-            hint = " (simulate without --no-record)" if name == TRAJECTORY_CSV else ""
+            hint = " (`simulate(..., record=False)` writes none)" if name == TRAJECTORY_CSV else ""
             raise FileNotFoundError(f"{run / name}: not found; a replay needs the run's {name}{hint}")
     try:
         cfg = tomllib.loads((run / CONFIG_FILE).read_text(encoding="utf-8"))
@@ -201,7 +203,7 @@ def export_site(out: StrPath, run_dir: StrPath | None = None, *, force: bool = F
     root = web_root()
     info = viewer_info(run_dir)
     bands = humandata_bands(reference)
-    with atomic_dir(out, force=force) as tmp:
+    with atomic_dir(out, force=force, flag="--export") as tmp:
         for f in PAGE_FILES:
             (tmp / f).parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(root / f, tmp / f)
