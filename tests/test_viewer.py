@@ -11,6 +11,7 @@ import json
 import math
 import os
 import shutil
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -97,9 +98,21 @@ def test_cli_view_bad_input_exits_2_with_a_message(tmp_path: Path) -> None:
     cmd = [sys.executable, "-m", "reflexgait", "view", str(tmp_path / "nope"), "--export", str(tmp_path / "site")]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
-    assert "nope" in p.stderr and "Traceback" not in p.stderr
+    assert "nope: no such run folder" in p.stderr and "Traceback" not in p.stderr
     p = subprocess.run([sys.executable, "-m", "reflexgait", "view", "--port", "-1", "--no-open"], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "--port" in p.stderr and "Traceback" not in p.stderr
+    # a port another server holds: the user's choice, so status 2 like any bad option
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = str(busy.getsockname()[1])
+        p = subprocess.run([sys.executable, "-m", "reflexgait", "view", "--port", port, "--no-open"], capture_output=True, text=True, timeout=60)
+    if MISSING is None or "web viewer" not in str(MISSING):
+        assert p.returncode == 2 and f"127.0.0.1:{port}: cannot serve the viewer there" in p.stderr, p.stderr
+        (tmp_path / "site").mkdir()
+        (tmp_path / "site" / "keep").write_text("")
+        p = subprocess.run([sys.executable, "-m", "reflexgait", "view", "--export", str(tmp_path / "site")], capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2 and f"--export {tmp_path / 'site'} already holds files" in p.stderr, p.stderr
 
 
 @pytest.mark.skipif(MISSING is not None and "web viewer" in str(MISSING), reason=str(MISSING))
