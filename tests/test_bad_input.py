@@ -154,6 +154,20 @@ def test_resume_with_nothing_to_resume_says_so_and_cleans_temporaries(tmp_path: 
     assert not list(out.glob(".*.tmp"))
 
 
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ('params = "paper"', 'params = "papr"', 'exp.toml: controller.params: "papr" is neither a parameter set shipped for gh2010'),
+        ('params = "paper"', 'name = "nope"', 'exp.toml: controller.name: "nope" is neither a shipped controller'),
+    ],
+)
+def test_an_experiments_unknown_start_is_named_by_its_key(tmp_path: Path, old: str, new: str, message: str) -> None:
+    p = tmp_path / "exp.toml"
+    p.write_text(EXPERIMENT.replace(old, new))
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        opt.load_config(p)
+
+
 def test_optimize_cli_keeps_a_finished_run_unless_told(tmp_path: Path) -> None:
     p = tmp_path / "exp.toml"
     p.write_text(EXPERIMENT)

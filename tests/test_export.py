@@ -69,6 +69,10 @@ def test_decimation_and_cli(run_dir: Path, tmp_path: Path, capsys: pytest.Captur
     code = cli.main(["export", str(run_dir), "--rate", "0"])
     err = capsys.readouterr().err
     assert code == 2 and "--rate" in err and len(err.strip().splitlines()) == 1
+    # decimation only: above the recorded 1 kHz there are no samples to write
+    code = cli.main(["export", str(run_dir), "--out", str(tmp_path / "hi"), "--rate", "3000"])
+    err = capsys.readouterr().err
+    assert code == 2 and "rate must be at most the run's recorded 1000 Hz, got 3000" in err and not (tmp_path / "hi").exists()
 
 
 def test_write_sto_rejects_bad_tables(tmp_path: Path) -> None:

@@ -127,6 +127,9 @@ def _rows(run: Run, rate: float | None) -> np.ndarray:
     if not (np.isfinite(rate) and rate > 0.0):
         raise AnalysisError(f"rate must be a finite number > 0 [Hz], got {rate!r}")
     fs = 1.0 / float(np.median(np.diff(t)))
+    if rate > fs * (1.0 + 1e-6):
+        # decimation only: a higher rate would need samples the run never recorded
+        raise AnalysisError(f"rate must be at most the run's recorded {fs:.6g} Hz, got {rate:g}")
     step = max(1, int(round(fs / rate)))
     return np.arange(0, len(t), step)
 

@@ -190,6 +190,14 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     params = c.get("params")
     if params is not None and not isinstance(params, str):
         raise _err(file, "controller.params", f"must be a parameter set name or file path (a string), got {_short(params)}")
+    try:
+        _core.controller_params(controller, params)
+    except ConfigError as e:
+        # the core names the controller and start set as arguments; here they are this file's keys
+        for prefix, key in (("<params>: params: ", "controller.params"), ("<controller>: controller: ", "controller.name")):
+            if str(e).startswith(prefix):
+                raise _err(file, key, str(e)[len(prefix):]) from None
+        raise
     m = _table(file, raw, "model", "")
     _check_keys(file, m, ["dir"], "model.")
     model = m.get("dir") or None
