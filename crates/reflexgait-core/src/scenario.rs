@@ -30,6 +30,8 @@ pub struct TerrainFeatures {
 pub struct Scenario {
     /// name, for tables
     pub name: String,
+    /// the file it was read from, for errors found when it is applied
+    pub file: String,
     /// terrain features
     pub terrain: TerrainFeatures,
     /// pushes on the HAT and sensor noise (the sensor noise's standard deviation is in each
@@ -45,7 +47,7 @@ impl Scenario {
         let t = parse(file, text)?;
         let r = Reader::new(file, &t);
         r.format_version()?;
-        let mut s = Scenario { name: r.str_opt("name")?.unwrap_or("scenario").to_string(), ..Default::default() };
+        let mut s = Scenario { name: r.str_opt("name")?.unwrap_or("scenario").to_string(), file: file.to_string(), ..Default::default() };
         if let Some(tr) = r.table_opt("terrain")? {
             let items = |key: &str| -> Result<Vec<Reader>> {
                 match tr.get(key) {
@@ -120,10 +122,13 @@ impl Scenario {
         m.disturbances = self.disturbances.clone();
         if self.extra_delay > 0.0 {
             m.controller.extra_delay = self.extra_delay;
-            m.controller.check_dt(m.sim.dt).map_err(|mut e| {
-                e.file = format!("{} (scenario {})", e.file, self.name);
-                e.key = format!("neural_delay.extra: {}", e.key);
-                e
+            m.controller.check_dt(m.sim.dt).map_err(|_| {
+                // the model's own delays passed this check at load, so the extra is what is off the step grid
+                ConfigError::new(
+                    &self.file,
+                    "neural_delay.extra",
+                    format!("must be a whole number of time steps of {} s, as the model's delays are, got {} s", m.sim.dt, self.extra_delay),
+                )
             })?;
             m.recompile();
         }

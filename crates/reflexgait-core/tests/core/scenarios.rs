@@ -88,7 +88,7 @@ fn pushes_noise_and_delay_change_the_walk_deterministically() {
     let slow = run("format = 1\n[neural_delay]\nextra = 0.005\n");
     assert_ne!(slow.distance, nominal.distance);
     let e = Scenario::from_text("s.toml", "format = 1\n[neural_delay]\nextra = 0.0003\n").unwrap().apply(&m).unwrap_err().to_string();
-    assert!(e.contains("whole number of time steps"), "{}", e);
+    assert!(e.starts_with("s.toml: neural_delay.extra: must be a whole number of time steps of 0.000125 s, as the model's delays are, got 0.0003 s"), "{}", e);
 }
 
 #[test]
