@@ -363,6 +363,21 @@ def test_load_run_and_terrain(tmp_path) -> None:  # type: ignore[no-untyped-def]
         ga.load_run(tmp_path / "missing")
 
 
+def test_a_corrupt_or_truncated_trajectory_is_named_without_numpys_advice(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    reflexgait.simulate(duration=0.3).save(tmp_path / "run")
+    npz, csv = tmp_path / "run" / "trajectory.npz", tmp_path / "run" / "trajectory.csv"
+    npz.write_bytes(b"garbage" * 10)
+    with pytest.raises(ga.AnalysisError, match=r"trajectory.npz: not a trajectory archive reflexgait wrote, or a truncated one") as e:
+        ga.load_run(tmp_path / "run")
+    assert "pickle" not in str(e.value)
+    npz.unlink()
+    text = csv.read_text()
+    csv.write_text(text[: len(text) // 2 + 7])  # cut inside a row
+    with pytest.raises(ga.AnalysisError, match=r"trajectory.csv: not a trajectory table reflexgait wrote, or a truncated one") as e:
+        ga.load_run(tmp_path / "run")
+    assert "usecols" not in str(e.value)
+
+
 def test_model_facts_come_from_the_runs_own_model(tmp_path) -> None:  # type: ignore[no-untyped-def]
     import re
     import shutil
