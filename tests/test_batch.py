@@ -100,6 +100,7 @@ def test_cli_batch_writes_a_row_per_input_row(tmp_path: Path) -> None:
         ("G_SOL\nnan\n", "data row 1 (line 2), column G_SOL: must be a finite number, got 'nan'"),
         ("scenario\nnope.toml\n", "data row 1 (line 2), column scenario: no such file: "),
         ("params\nmy/set.toml\n", "data row 1 (line 2), column params: no such file: "),
+        ("dt\n-1\n", "data row 1 (line 2): dt: must be a finite number > 0 [s], got -1.0"),
     ],
 )
 def test_cli_batch_bad_rows_exit_2_naming_the_row(tmp_path: Path, text: str, message: str) -> None:

@@ -133,6 +133,14 @@ def test_shared_options_read_the_same_in_every_subcommand() -> None:
         assert len(seen[key]) == 1, (key, seen[key])
 
 
+def test_an_out_folder_that_cannot_be_made_is_named_not_its_temporary(tmp_path: Path) -> None:
+    (tmp_path / "a_file").write_text("")
+    proc = run_cli("simulate", "--duration", "0.1", "--out", "a_file/run", cwd=tmp_path)
+    assert proc.returncode != 0 and "a_file/run: cannot create the folder" in proc.stderr and ".tmp" not in proc.stderr, proc.stderr
+    proc = run_cli("simulate", "--duration", "0.1", "--params", str(tmp_path), cwd=tmp_path)
+    assert_usage_error(proc, f"must be a file, got the directory {tmp_path}")
+
+
 def test_params_file_with_unknown_key(tmp_path: Path) -> None:
     params = tmp_path / "bad_key.toml"
     params.write_text('format = 1\ncontroller = "gh2010"\n\n[values]\nno_such_parameter = 1.0\n')

@@ -303,6 +303,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else src.with_name(f"{src.stem}-results.csv")
     if out.exists() and not args.force:
         raise FileExistsError(f"--out {out} exists; give --force to replace it, or choose another")
+    if not out.parent.is_dir():  # before the walks, not after them
+        raise FileNotFoundError(f"--out {out}: no folder {out.parent} to write it in")
     try:
         with open(src, newline="", encoding="utf-8") as f:
             # strict: an unclosed quote is an error, not a cell that runs to the end of the file
@@ -350,7 +352,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         table = simulate_batch(rows, controller=args.controller, params=args.params, duration=args.duration, threads=args.threads, progress=not args.quiet)
     except reflexgait.ConfigError as exc:
         # the core counts rows from 0; a CSV's reader counts data rows from 1, after the header
-        m = re.match(r"(?:<arguments>: )?<?rows?[\[ ](\d+)\]?>?:? ?(.*)", str(exc), re.S)
+        m = re.match(r"(?:<arguments>: )?<?rows?[\[ ](\d+)\]?>?\.?:? ?(.*)", str(exc), re.S)
         if m:
             i = int(m.group(1))
             raise reflexgait.ConfigError(f"{src}: data row {i + 1} (line {i + 2}): {m.group(2)}") from None
@@ -531,7 +533,7 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         help="write a self-contained HTML report with plots and tables",
         description=(
             "Analyse the run and write RUN/report.html: gait metrics, comparison tables and\n"
-            "plots embedded as PNG; the plots are also written to RUN/plots/.\n" + humandata_note
+            "plots embedded as PNG; the plots are also written to plots/ beside the report.\n" + humandata_note
         ),
         epilog="Example:\n  reflexgait report runs/demo",
         formatter_class=fmt,

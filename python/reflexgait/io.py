@@ -51,7 +51,11 @@ def atomic_open(path: StrPath, mode: str = "w", *, encoding: str = "utf-8") -> I
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
-    fd = os.open(tmp, flags, 0o666)
+    try:
+        fd = os.open(tmp, flags, 0o666)
+    except OSError as e:
+        # name the file asked for, not the hidden temporary beside it
+        raise OSError(e.errno, f"cannot write there ({e.strerror})", str(path)) from None
     try:
         if mode == "w":
             f: IO[Any] = os.fdopen(fd, "w", encoding=encoding, newline="\n")
@@ -229,10 +233,14 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out") -> It
     """
     dest = Path(path)
     check_replaceable(dest, force=force, flag=flag)
-    dest.parent.mkdir(parents=True, exist_ok=True)
     tag = f"{os.getpid()}.{secrets.token_hex(4)}"
     tmp = dest.with_name(f".{dest.name}.{tag}.tmp")
-    tmp.mkdir()
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp.mkdir()
+    except OSError as e:
+        # name the folder asked for, not the hidden temporary beside it
+        raise OSError(e.errno, f"cannot create the folder ({e.strerror})", str(dest)) from None
     try:
         yield tmp
         _fsync_dir(tmp)
