@@ -114,8 +114,9 @@ impl<'a> Reader<'a> {
         self.used.borrow_mut().push(key.to_string());
     }
 
-    /// True when the key is present.
+    /// True when the key is present (a key asked about is one this table takes).
     pub fn has(&self, key: &str) -> bool {
+        self.mark(key);
         self.table.contains_key(key)
     }
 
@@ -247,7 +248,12 @@ impl<'a> Reader<'a> {
         let used = self.used.borrow();
         for k in self.table.keys() {
             if !used.iter().any(|u| u == k) {
-                return Err(self.err(k, "unknown key"));
+                // every key this table takes has been asked for by now, present or not
+                let mut known: Vec<&str> = used.iter().map(String::as_str).collect();
+                known.sort_unstable();
+                known.dedup();
+                let msg = if known.is_empty() { "unknown key; this table takes none".to_string() } else { format!("unknown key; the keys here are {}", known.join(", ")) };
+                return Err(self.err(k, msg));
             }
         }
         Ok(())

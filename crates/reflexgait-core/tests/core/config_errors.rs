@@ -96,9 +96,10 @@ fn unmodified_copy_loads() {
 #[test]
 fn unknown_key() {
     let e = model_err("unknown", "segments.toml", "mass = 8.5 ", "mass = 8.5\nmas = 8.5 ");
-    check(&e, "segments.toml", "thigh.mas", &["unknown key"]);
+    // the message lists the keys the table takes, so a misspelling shows its fix
+    check(&e, "segments.toml", "thigh.mas", &["unknown key; the keys here are ", "mass"]);
     let e = model_err("unknown-top", "contact.toml", "mu_slide = 0.8", "mu_slide = 0.8\nmu_slid = 0.8");
-    check(&e, "contact.toml", "mu_slid", &["unknown key"]);
+    check(&e, "contact.toml", "mu_slid", &["unknown key", "mu_slide"]);
 }
 
 #[test]
