@@ -368,3 +368,10 @@ def test_an_unreachable_ray_head_fails_within_its_timeout() -> None:
     with pytest.raises(ConfigError, match="no Ray head answers at 127.0.0.1:9 within 5 s"):
         opt._probe_ray_head("127.0.0.1:9")  # the discard port: closed here, so refused at once
     assert time.monotonic() - t0 < 6
+
+
+def test_a_value_that_is_not_a_number_is_told_its_range() -> None:
+    # as the core words a value out of range, so both mistakes read alike
+    _rejects(r"^<params>: G_SOL: must be a finite number in \[0, 5\], got 'abc'$", params={"G_SOL": "abc"})
+    _rejects(r"^<overrides>: G_SOL: must be in \[0, 5\], got 7$", overrides={"G_SOL": 7.0})
+    _rejects(r"^<overrides>: 'init.vx': must be a finite number, got None$", overrides={"init.vx": None})

@@ -221,11 +221,11 @@ def _walk_args(
     merged: dict[str, float] = {}
     params_arg: str | None = None
     if isinstance(params, Mapping):
-        merged.update(_float_values("params", params))
+        merged.update(_float_values("params", params, controller))
     elif params is not None:
         params_arg = _existing_file("params file", params) if _is_path(params) else str(params)
     if overrides is not None:
-        merged.update(_float_values("overrides", overrides))
+        merged.update(_float_values("overrides", overrides, controller))
 
     scenario_arg = None if scenario is None else _existing_file("scenario file", scenario)
     if terrain is not None:
@@ -368,21 +368,34 @@ def _text_arg(name: str, value: object) -> str:
     return value
 
 
-def _float_values(what: str, values: Mapping[str, Any]) -> dict[str, float]:
+def _float_values(what: str, values: Mapping[str, Any], controller: object = None) -> dict[str, float]:
     out: dict[str, float] = {}
     for key, value in values.items():
         if not isinstance(key, str):
             raise ConfigError(f"<{what}>: parameter names must be strings, got {_short(key)}")
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise ConfigError(f"<{what}>: {_short(key, 60)}: must be a finite number, got {_short(value)}")
-        try:
-            x = float(value)
-        except OverflowError:
-            x = math.inf
+        x = math.nan
+        if not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating)):
+            try:
+                x = float(value)
+            except OverflowError:
+                x = math.inf
         if not math.isfinite(x):
-            raise ConfigError(f"<{what}>: {_short(key, 60)}: must be a finite number, got {_short(value)}")
+            name = key if key.isidentifier() else _short(key, 60)
+            raise ConfigError(f"<{what}>: {name}: must be a finite number{_bounds_of(controller, key)}, got {_short(value)}")
         out[key] = x
     return out
+
+
+def _bounds_of(controller: object, name: str) -> str:
+    """`` in [lo, hi]`` for a controller parameter, as the core words a value out of range; else ''."""
+    if not isinstance(controller, (str, os.PathLike)):
+        return ""
+    try:
+        decl = {d["name"]: d for d in _core.controller_params(os.fspath(controller), None)}
+    except (ConfigError, OSError):
+        return ""  # the controller's own error comes when it is loaded
+    d = decl.get(name)
+    return f" in [{d['min']:g}, {d['max']:g}]" if d is not None else ""
 
 
 # after the helpers it uses are defined

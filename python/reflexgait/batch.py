@@ -86,7 +86,7 @@ def _row(i: int, row: object, controller: object, params: object, scenario: obje
     c_arg = _existing_file("controller file", c) if _is_path(c) else str(c)
     base: dict[str, float] = {}
     if isinstance(p, Mapping):
-        base = _float_values(f"{where}.params", p)
+        base = _float_values(f"{where}.params", p, c_arg)
         p_arg = None
     elif p is None:
         p_arg = None
@@ -98,7 +98,7 @@ def _row(i: int, row: object, controller: object, params: object, scenario: obje
         raise ConfigError(f"<arguments>: {where}: scenario: must be a path, got {short_repr(s)}")
     s_arg = None if s is None else _existing_file("scenario file", s)
     d_arg = None if d is None else _positive_finite(f"{where}.dt", d)
-    values = {**base, **_float_values(where, {k: v for k, v in row.items() if k not in ROW_KEYS})}
+    values = {**base, **_float_values(where, {k: v for k, v in row.items() if k not in ROW_KEYS}, c_arg)}
     return c_arg, p_arg, list(values.items()), s_arg, d_arg
 
 

@@ -117,6 +117,18 @@ def _spans(s: Suite) -> tuple[float, float]:
     return x, t
 
 
+def _params_label(result: dict[str, Any]) -> str:
+    """The set a result was walked with: given, or the controller's default by name."""
+    if result["params"]:
+        return str(result["params"])
+    from reflexgait import ConfigError, default_params
+
+    try:
+        return f"{default_params(result['controller'])} (default)"
+    except ConfigError:  # a controller file: its own default set has no shipped name
+        return "the controller's default"
+
+
 def _check_duration(s: Suite) -> None:
     need = s.at_t + _spans(s)[1] + s.push_duration + AFTER_S
     if s.duration < need:
@@ -265,7 +277,7 @@ def run_suite(
 def to_markdown(result: dict[str, Any]) -> str:
     """The suite's tables as markdown."""
     lines = [
-        f"Controller `{result['controller']}`, parameters `{result['params'] or 'default'}`; nominal walk: {'yes' if result['nominal_walks'] else 'NO'}.",
+        f"Controller `{result['controller']}`, parameters `{_params_label(result)}`; nominal walk: {'yes' if result['nominal_walks'] else 'NO'}.",
         "",
         "| family | survives every magnitude up to | largest survived | searched up to | resolution |",
         "|---|---|---|---|---|",
@@ -279,7 +291,8 @@ def to_markdown(result: dict[str, Any]) -> str:
         island = " (after a fall)" if not nan and f["largest_survived"] > v else ""
         lines.append(f"| {f['family']} | {shown}{more} | {big}{island} | {_fmt(f['searched_up_to'], f['unit'])} | {_fmt(f['resolution'], f['unit'], 2)} |")
     if result.get("phased"):
-        lines += ["", f"| met at {result['phased'][0]['phases']} points of the stride | survived |", "|---|---|"]
+        n = result["phased"][0]["phases"]
+        lines += ["", f"| met at {n} point{'s' if n != 1 else ''} of the stride | survived |", "|---|---|"]
         for r in result["phased"]:
             lines.append(f"| {r['family']} {_fmt(r['magnitude'], r['unit'], 0)} | {r['successes']}/{r['phases']} |")
     lines += ["", "| rough ground amplitude | success rate |", "|---|---|"]
@@ -335,7 +348,7 @@ def plot(result: dict[str, Any], png: Path) -> None:
     b.set_xlabel("rough ground amplitude [cm]")
     b.set_ylabel("success rate [%]")
     b.set_ylim(-5, 105)
-    fig.suptitle(f"{result['controller']} / {result['params'] or 'default'}")
+    fig.suptitle(f"{result['controller']} / {_params_label(result)}")
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
