@@ -185,6 +185,32 @@ def test_optimize_cli_keeps_a_finished_run_unless_told(tmp_path: Path) -> None:
     # the same seed gives the same run, but for its wall time
     costs = lambda text: [r.split(",")[:5] for r in text.splitlines()]  # noqa: E731
     assert not (out / "stale.txt").exists() and costs((out / "history.csv").read_text()) == costs(history)
+    # --force replaces a run, not any folder
+    other = tmp_path / "notes"
+    other.mkdir()
+    (other / "mine.txt").write_text("keep")
+    p2 = subprocess.run([sys.executable, "-m", "reflexgait", "optimize", str(p), "--out", str(other), "--force", "--quiet"], capture_output=True, text=True, timeout=300)
+    assert p2.returncode == 2 and "no optimization run" in p2.stderr and (other / "mine.txt").read_text() == "keep"
+
+
+def test_optimize_force_keeps_the_old_run_when_the_new_one_fails_to_start(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from reflexgait import cli
+
+    p = tmp_path / "exp.toml"
+    p.write_text(EXPERIMENT)
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "history.csv").write_text("the old run")
+
+    def fails(cfg, out_dir, **kw):  # type: ignore[no-untyped-def]
+        Path(out_dir).mkdir()  # as optimize() makes its folder
+        (Path(out_dir) / "config.resolved.toml").write_text("half a new run")
+        raise ConfigError("<backend>: cannot reach the Ray head")
+
+    monkeypatch.setattr(opt, "optimize", fails)
+    assert cli.main(["optimize", str(p), "--out", str(out), "--force", "--quiet"]) == 2
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["exp.toml", "o"]
+    assert [f.name for f in out.iterdir()] == ["history.csv"] and (out / "history.csv").read_text() == "the old run"
 
 
 def test_best_params_records_the_step_and_simulate_uses_it(tmp_path: Path) -> None:

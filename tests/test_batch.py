@@ -125,6 +125,17 @@ def test_cli_batch_finds_row_files_beside_the_csv_and_keeps_an_existing_result(t
     again = cli("batch", str(rows), "--duration", "1", "--quiet")
     assert again.returncode == 2 and "exists; give --force" in again.stderr and out.read_text() == first
     assert cli("batch", str(rows), "--duration", "1", "--quiet", "--force").returncode == 0 and out.read_text() != first
+    # refused before any walk: a folder as --out; a CSV in a missing folder is named as the CSV
+    p = cli("batch", str(rows), "--out", str(tmp_path), "--force", "--quiet")
+    assert p.returncode == 2 and f"--out {tmp_path} is a folder" in p.stderr and ".tmp" not in p.stderr
+    p = cli("batch", str(tmp_path / "nodir" / "rows.csv"), "--quiet")
+    assert p.returncode == 2 and "nodir/rows.csv: No such file" in p.stderr and "--out" not in p.stderr, p.stderr
+    # a path written for the working directory is pointed out, not silently taken
+    p = subprocess.run([sys.executable, "-m", "reflexgait", "batch", "rows.csv", "--quiet", "--force"], capture_output=True, text=True, timeout=300, cwd=tmp_path / "study")
+    assert p.returncode == 0, p.stderr
+    rows.write_text("scenario\nstudy/up.toml\n")
+    p = subprocess.run([sys.executable, "-m", "reflexgait", "batch", str(rows), "--quiet", "--force"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert p.returncode == 2 and "relative to the CSV's folder; study/up.toml is a file relative to the working directory" in p.stderr, p.stderr
 
 
 def test_bench_times_the_user_path_beside_the_bare_one() -> None:

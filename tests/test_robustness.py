@@ -116,12 +116,22 @@ def test_simulate_scenario_cli_and_bad_scenario(tmp_path: Path) -> None:
 
 def test_a_suite_that_ends_before_its_disturbances_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
     # pushes at 5-6 s: a 3 s walk meets none of them, and "survived 800 N" would be meaningless
-    with pytest.raises(ValueError, match=r"--duration 3 s: .* at least 8.25 s"):
+    with pytest.raises(ValueError, match=r"duration 3 s: .* at least 8.25 s"):
         rb.run_suite(suite=rb.Suite(duration=3.0))
     # long enough in time, but the walk does not get past the terrain (5-6.3 m ahead)
     monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True, "distance": 6.0, "mean_speed": 0.6} for _ in scenarios])
     with pytest.raises(ValueError, match=r"covers 6.0 m, short of the suite's terrain at 5-6.3 m"):
         rb.run_suite(suite=rb.Suite(duration=10.0))
+    # each rule holds only for the disturbances a suite has: 4 s and 5 m suit terrain 1-2.3 m
+    # ahead with no pushes, and 8.5 s pushes with no terrain however far away it would be
+    families = rb.Suite().families
+    pushes, grounds = [f for f in families if f.unit == "N"], [f for f in families if f.unit != "N"]
+    monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True, "distance": 5.0, "mean_speed": 0.9} for _ in scenarios])
+    small = dict(rough_levels=(), grid_points=2, refine_steps=0, phases=1)
+    rb.run_suite(suite=rb.Suite(duration=4.0, at_x=1.0, families=grounds, **small))
+    rb.run_suite(suite=rb.Suite(duration=8.5, at_x=50.0, families=pushes, **small))
+    with pytest.raises(ValueError, match=r"short of the suite's terrain at 2-3.3 m"):
+        rb.run_suite(suite=rb.Suite(duration=4.0, at_x=2.0, families=grounds, **small))
     r = subprocess.run([sys.executable, "-m", "reflexgait", "robustness", "--duration", "3"], capture_output=True, text=True)
     assert r.returncode == 2 and "at least 8.25 s" in r.stderr and "Traceback" not in r.stderr
 

@@ -8,6 +8,7 @@ unless REFLEXGAIT_REQUIRE_BROWSER=1 (as .ci/run sets), when they fail. Only 127.
 from __future__ import annotations
 
 import json
+import re
 import math
 import os
 import shutil
@@ -250,9 +251,23 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
         page.wait_for_timeout(3000)
         rtf = page.evaluate("window.reflexgait.state.rtf")
         assert rtf is not None and rtf > 10.0, rtf
-        # terrain ahead, and the walk goes on
+        # terrain ahead, and the walk goes on: placed 1.5 m before the hip as the worker has it
+        # when the command arrives, so at "fastest" it is still ahead when the page hears of it
         page.select_option("#terrain", "step:0.05")
+        page.wait_for_function("() => window.reflexgait.state.lastTerrain")
+        placed = page.evaluate("window.reflexgait.state.lastTerrain")
+        x = float(re.search(r"\nx = ([0-9.]+)\n", placed["text"]).group(1))
+        assert x > placed["hip_x"], placed
         assert page.evaluate("window.reflexgait.state.walker.status()") in ("running", "hip_below_threshold", "trunk_pitch_limit")
+        # paused, the page's frame is the worker's: the step lies exactly 1.5 m ahead of it
+        page.click("#play")
+        page.wait_for_timeout(300)
+        hip = page.evaluate("window.reflexgait.state.frame[window.reflexgait.IX.hip_x]")
+        page.select_option("#terrain", "step:-0.05")
+        page.wait_for_function("() => window.reflexgait.state.lastTerrain.text.includes('height = -0.05')")
+        x = float(re.search(r"\nx = ([0-9.]+)\n", page.evaluate("window.reflexgait.state.lastTerrain.text")).group(1))
+        assert x == pytest.approx(hip + 1.5, abs=6e-4), (x, hip)
+        assert page.evaluate(f"window.reflexgait.state.walker.ground({x + 0.01})") == pytest.approx(page.evaluate(f"window.reflexgait.state.walker.ground({x - 0.01})") - 0.05)
         page.screenshot(path=str(SHOTS / "fast-forward.png"))
         assert first < 5000, first
         assert not page.errors, page.errors  # type: ignore[attr-defined]

@@ -12,6 +12,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import signal
 import sys
 import time
@@ -22,7 +23,7 @@ from typing import Any, NoReturn
 import reflexgait
 from reflexgait import _core
 from reflexgait import cliargs as ca
-from reflexgait.io import atomic_dir, check_replaceable, empty_folder, json_safe
+from reflexgait.io import atomic_dir, check_replaceable, json_safe, move_aside
 
 PROG = "reflexgait"
 
@@ -300,11 +301,6 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from reflexgait import _is_path
 
     src = Path(args.rows)
-    out = Path(args.out) if args.out else src.with_name(f"{src.stem}-results.csv")
-    if out.exists() and not args.force:
-        raise FileExistsError(f"--out {out} exists; give --force to replace it, or choose another")
-    if not out.parent.is_dir():  # before the walks, not after them
-        raise FileNotFoundError(f"--out {out}: no folder {out.parent} to write it in")
     try:
         with open(src, newline="", encoding="utf-8") as f:
             # strict: an unclosed quote is an error, not a cell that runs to the end of the file
@@ -336,7 +332,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                     # files named in the rows are found beside the CSV, as an experiment file's are
                     path = Path(v) if Path(v).is_absolute() else src.parent / v
                     if not path.is_file():
-                        raise ValueError(f"{where}, column {k}: {'no such file' if not path.exists() else 'not a file'}: {path}")
+                        hint = f" (a path in a cell is relative to the CSV's folder; {v} is a file relative to the working directory)" if not Path(v).is_absolute() and Path(v).is_file() else ""
+                        raise ValueError(f"{where}, column {k}: {'no such file' if not path.exists() else 'not a file'}: {path}{hint}")
                     v = str(path)
                 row[k] = v
                 continue
@@ -348,6 +345,15 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                 raise ValueError(f"{where}, column {k}: must be a finite number, got {v!r}")
             row[k] = x
         rows.append(row)
+    # the results file, checked before the walks rather than after them
+    out = Path(args.out) if args.out else src.with_name(f"{src.stem}-results.csv")
+    named = f"--out {out}" if args.out else f"the results file {out}"
+    if out.is_dir():
+        raise IsADirectoryError(f"{named} is a folder; --out names a CSV file")
+    if out.exists() and not args.force:
+        raise FileExistsError(f"{named} exists; give --force to replace it, or choose another --out")
+    if not out.parent.is_dir():
+        raise FileNotFoundError(f"{named}: no folder {out.parent} to write it in")
     try:
         table = simulate_batch(rows, controller=args.controller, params=args.params, duration=args.duration, threads=args.threads, progress=not args.quiet)
     except reflexgait.ConfigError as exc:
@@ -386,21 +392,40 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else _default_out_dir("optimize")
     if args.resume and args.force:
         raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
+    aside: Path | None = None
     if not args.resume:
-        # a finished or killed run's checkpoint and history would be overwritten piecemeal
-        check_replaceable(out, force=args.force, hint="give --resume to continue it, --force to replace it, or choose another")
-        if args.force and out.is_dir():
-            empty_folder(out)
+        # an optimization writes into its folder as it goes: a run there would be overwritten piecemeal
+        resumable = (out / opt.CHECKPOINT).is_file()
+        check_replaceable(out, force=args.force, hint=f"give {'--resume to continue it, ' if resumable else ''}--force to replace it, or choose another")
+        if args.force and out.is_dir() and any(out.iterdir()):
+            if not any((out / f).exists() for f in (opt.CHECKPOINT, "history.csv", "config.resolved.toml")) or Path(args.config).resolve().is_relative_to(out.resolve()):
+                raise FileExistsError(f"--out {out} holds files but no optimization run (or this experiment's own file); --force replaces only a run: choose another folder")
+            # kept until the new run has its first checkpoint, so a run that fails to start loses nothing
+            aside = move_aside(out)
     limit = args.max_generations or cfg.max_generations
-    result = opt.optimize(
-        cfg,
-        out,
-        resume=args.resume,
-        backend=args.backend,
-        address=args.address,
-        max_generations=args.max_generations,
-        callback=lambda e: opt.print_event(e, limit, args.json, args.quiet),
-    )
+
+    def event(e: dict[str, Any]) -> None:
+        nonlocal aside
+        if aside is not None and e["event"] == "generation":  # the new run can be resumed now
+            shutil.rmtree(aside, ignore_errors=True)
+            aside = None
+        opt.print_event(e, limit, args.json, args.quiet)
+
+    try:
+        result = opt.optimize(
+            cfg,
+            out,
+            resume=args.resume,
+            backend=args.backend,
+            address=args.address,
+            max_generations=args.max_generations,
+            callback=event,
+        )
+    except BaseException:
+        if aside is not None:  # failed before its first generation: the old run comes back
+            shutil.rmtree(out, ignore_errors=True)
+            os.replace(aside, out)
+        raise
     if not args.quiet and not args.json:
         s = result.best_summary
         print(f"best cost {result.best_cost:.6g}; walks {bool(s.get('walked'))} at {s.get('mean_speed', 0):.3f} m/s; outputs {out}")
@@ -618,17 +643,15 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from reflexgait.view import export_site, serve
+    from reflexgait.view import PortError, export_site, serve
 
     if args.export is not None:
         print(export_site(args.export, args.run, force=args.force, reference=args.reference))
         return 0
     try:
         serve(args.run, args.port, open_browser=not args.no_open, reference=args.reference)
-    except OSError as exc:
-        if isinstance(exc, FileNotFoundError):
-            raise
-        return _fail(str(exc))  # a port in use or not ours: the user's choice of --port
+    except PortError as exc:
+        return _fail(exc.strerror or str(exc))  # the user's choice of --port, like any bad option
     return 0
 
 

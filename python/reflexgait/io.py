@@ -70,7 +70,10 @@ def atomic_open(path: StrPath, mode: str = "w", *, encoding: str = "utf-8") -> I
             yield f
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, path)
+        except OSError as e:  # e.g. a folder of that name: named as asked for, as above
+            raise OSError(e.errno, f"cannot write there ({e.strerror})", str(path)) from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -209,13 +212,13 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
         raise FileExistsError(f"{flag} {dest} already holds files; {hint or 'give --force (force=True) to replace the folder whole, or choose another'}")
 
 
-def empty_folder(path: StrPath) -> None:
-    """Replace the folder ``path`` with an empty one: moved aside first, so no half-removed folder stays."""
+def move_aside(path: StrPath) -> Path:
+    """Rename ``path`` to a hidden sibling and return it: out of the way in one step, removed or
+    put back by the caller once what replaces it is known to have succeeded."""
     dest = Path(path)
     old = dest.with_name(f".{dest.name}.{os.getpid()}.{secrets.token_hex(4)}.old")
     os.replace(dest, old)
-    dest.mkdir()
-    shutil.rmtree(old, ignore_errors=True)
+    return old
 
 
 @contextlib.contextmanager
@@ -245,8 +248,7 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out") -> It
         yield tmp
         _fsync_dir(tmp)
         if dest.exists():
-            old = dest.with_name(f".{dest.name}.{tag}.old")
-            os.replace(dest, old)
+            old = move_aside(dest)
             os.replace(tmp, dest)
             shutil.rmtree(old, ignore_errors=True)
         else:

@@ -110,40 +110,37 @@ def _walks(controller: str, params: str | None, scenarios: list[tuple[str, str]]
 AFTER_S = 2.0
 
 
-def _spans(s: Suite) -> tuple[float, float]:
-    """The phase test's spans: of ground (terrain families) and of time (pushes)."""
-    x = max((f.phase_span for f in s.families if f.unit != "N"), default=0.0)
-    t = max((f.phase_span for f in s.families if f.unit == "N"), default=0.0)
-    return x, t
+def _pushes(s: Suite) -> list[Family]:
+    return [f for f in s.families if f.unit == "N"]
 
 
-def _params_label(result: dict[str, Any]) -> str:
-    """The set a result was walked with: given, or the controller's default by name."""
-    if result["params"]:
-        return str(result["params"])
-    from reflexgait import ConfigError, default_params
-
-    try:
-        return f"{default_params(result['controller'])} (default)"
-    except ConfigError:  # a controller file: its own default set has no shipped name
-        return "the controller's default"
+def _grounds(s: Suite) -> list[Family]:
+    return [f for f in s.families if f.unit != "N"]
 
 
 def _check_duration(s: Suite) -> None:
-    need = s.at_t + _spans(s)[1] + s.push_duration + AFTER_S
+    """Refuse a suite whose walks end before its pushes (the CLI's --duration)."""
+    if not _pushes(s):
+        return
+    span = max(f.phase_span for f in _pushes(s))
+    need = s.at_t + span + s.push_duration + AFTER_S
     if s.duration < need:
         raise ValueError(
-            f"--duration {s.duration:g} s: the suite pushes at {s.at_t:g}-{s.at_t + _spans(s)[1]:g} s and needs "
+            f"duration {s.duration:g} s: the suite pushes at {s.at_t:g}-{s.at_t + span:g} s and needs "
             f"{AFTER_S:g} s of walking after that; give at least {need:g} s (default {Suite.duration:g})"
         )
 
 
 def _check_reach(s: Suite, nominal: dict[str, Any]) -> None:
-    need = s.at_x + _spans(s)[0] + AFTER_S * float(nominal["mean_speed"])
+    """Refuse a suite whose undisturbed walk does not get past its terrain (steps, slopes, rough)."""
+    if not _grounds(s) and not s.rough_levels:
+        return
+    end = max([s.at_x + f.phase_span for f in _grounds(s)] + ([s.at_x] if s.rough_levels else []))
+    need = end + AFTER_S * float(nominal["mean_speed"])
     if float(nominal["distance"]) < need:
         raise ValueError(
-            f"--duration {s.duration:g} s: the undisturbed walk covers {float(nominal['distance']):.1f} m, short of "
-            f"the suite's terrain at {s.at_x:g}-{s.at_x + _spans(s)[0]:g} m and {AFTER_S:g} s of walking beyond it "
+            f"duration {s.duration:g} s: the undisturbed walk covers {float(nominal['distance']):.1f} m, short of "
+            f"the suite's terrain at {s.at_x:g}-{end:g} m and {AFTER_S:g} s of walking beyond it "
             f"({need:.1f} m); give a longer duration"
         )
 

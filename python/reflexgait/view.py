@@ -33,15 +33,19 @@ from reflexgait import CONFIG_FILE, SUMMARY_FILE, TRAJECTORY_CSV
 from reflexgait.analysis import CLINICAL_OFFSETS_DEG
 from reflexgait.io import StrPath, atomic_dir
 
-__all__ = ["web_root", "viewer_info", "humandata_bands", "serve", "export_site", "ViewerServer"]
+__all__ = ["PortError", "web_root", "viewer_info", "humandata_bands", "serve", "export_site", "ViewerServer"]
 
 #: The page's own files, relative to :func:`web_root`.
-PAGE_FILES = ("index.html", "style.css", "app.js", "worker.js", "draw.js", "plots.js", "pkg/reflexgait_wasm.js", "pkg/reflexgait_wasm_bg.wasm")
+PAGE_FILES = ("index.html", "style.css", "app.js", "worker.js", "terrain.js", "draw.js", "plots.js", "pkg/reflexgait_wasm.js", "pkg/reflexgait_wasm_bg.wasm")
 #: Files of a run that a replay reads.
 RUN_FILES = (TRAJECTORY_CSV, SUMMARY_FILE, CONFIG_FILE)
 #: The plots' bands: the angles and the vertical GRF, with the reference columns the analysis
 #: compares them with (reflexgait.humandata: the Bovi ankle with its protocol offset added back).
 BANDS = ("hip_flexion", "knee_flexion", "ankle_dorsiflexion", "grf_vertical")
+
+
+class PortError(OSError):
+    """The viewer's port cannot be bound (in use, or not ours to take)."""
 
 
 def web_root() -> Path:
@@ -71,8 +75,10 @@ def viewer_info(run_dir: StrPath | None) -> dict[str, Any]:
     if run_dir is None:
         return {"mode": "live"}
     run = Path(run_dir)
-    if not run.is_dir():
+    if not run.exists():
         raise FileNotFoundError(f"{run}: no such run folder (a folder that `reflexgait simulate --out` wrote)")
+    if not run.is_dir():
+        raise NotADirectoryError(f"{run}: not a run folder but a file; give the folder that `reflexgait simulate --out` wrote")
     for name in (TRAJECTORY_CSV, CONFIG_FILE):
         if not (run / name).is_file():
             hint = " (`simulate(..., record=False)` writes none)" if name == TRAJECTORY_CSV else ""
@@ -164,7 +170,7 @@ class ViewerServer:
         try:
             self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", port), handler)
         except OSError as exc:
-            raise OSError(f"127.0.0.1:{port}: cannot serve the viewer there ({exc.strerror}); try another --port") from None
+            raise PortError(exc.errno, f"127.0.0.1:{port}: cannot serve the viewer there ({exc.strerror}); try another --port") from None
         self.port = self.httpd.server_address[1]
         self.url = f"http://127.0.0.1:{self.port}/"
         self._thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)

@@ -135,7 +135,9 @@ def load_run(path: StrPath) -> Run:
         try:
             with np.load(npz, allow_pickle=False) as data:
                 traj = {k: np.ascontiguousarray(data[k], dtype=np.float64).reshape(-1) for k in data.files}
-        except Exception as exc:  # zipfile.BadZipFile, OSError, ValueError, ...
+        except OSError as exc:  # the file system's answer is the useful one (permissions, I/O)
+            raise AnalysisError(f"cannot read {npz}: {exc.strerror or exc}") from None
+        except Exception as exc:  # zipfile.BadZipFile, ValueError, ...
             # numpy's own advice (allow_pickle, usecols) does not apply to a file reflexgait wrote
             raise AnalysisError(f"cannot read {npz}: not a trajectory archive reflexgait wrote, or a truncated one ({type(exc).__name__}); simulate the run again") from None
     elif csv.is_file():
@@ -193,8 +195,11 @@ def _read_trajectory_csv(path: Path) -> dict[str, np.ndarray]:
         with open(path, encoding="utf-8") as f:
             header = f.readline().strip().split(",")
             table = np.loadtxt(f, delimiter=",", ndmin=2)
-    except (OSError, ValueError, UnicodeDecodeError) as exc:
-        raise AnalysisError(f"cannot read {path}: not a trajectory table reflexgait wrote, or a truncated one ({'a row of the wrong length or a cell that is not a number' if isinstance(exc, ValueError) and not isinstance(exc, UnicodeDecodeError) else type(exc).__name__}); simulate the run again") from None
+    except OSError as exc:
+        raise AnalysisError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        what = "not UTF-8 text" if isinstance(exc, UnicodeDecodeError) else "a row of the wrong length or a cell that is not a number"
+        raise AnalysisError(f"cannot read {path}: not a trajectory table reflexgait wrote, or a truncated one ({what}); simulate the run again") from None
     if table.shape[1] != len(header):
         raise AnalysisError(f"cannot read {path}: {len(header)} header names but {table.shape[1]} columns")
     return {name: np.ascontiguousarray(table[:, j]) for j, name in enumerate(header)}

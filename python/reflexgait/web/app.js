@@ -34,7 +34,7 @@ const DEG = 180 / Math.PI;
 
 const state = {
   walker: null, controller: null, set: null, frame: null,
-  base: {}, pushUntil: -1, pushForce: 0, lastTick: null,
+  base: {}, pushFrom: 0, pushUntil: -1, pushForce: 0, lastTick: null,
   intervals: [], firstFrameMs: null, series: [], cycles: new CycleRecorder(), replay: null,
 };
 // what the stepping needs to know goes to the worker as soon as it is set (also from a test or
@@ -110,8 +110,13 @@ class LiveWalker {
     return new Promise((resolve, reject) => { LiveWalker.waiting.set(id, { resolve, reject }); toWorker({ op: 'summary', id, duration }); });
   }
   set_param(name, value) { this.copy.set_param(name, value); toWorker({ op: 'set_param', name, value }); }
+  // from the walk's time when the worker takes it; it answers with that time ('pushed')
   push(fx, fy, duration) { this.copy.push(fx, fy, duration); toWorker({ op: 'push', fx, fy, duration }); }
   add_terrain(file, text) { this.copy.add_terrain(file, text); toWorker({ op: 'add_terrain', file, text }); }
+  // a preset `ahead` metres before the hip as the worker has it (at "fastest" the page's last
+  // report can be metres behind); the worker answers with the TOML it placed ('terrain')
+  // (the presets are fixed values of the page, so there is nothing to check here first)
+  add_terrain_ahead(kind, ahead) { toWorker({ op: 'add_terrain_ahead', kind, ahead }); }
   set_scenario(file, text) { this.copy.set_scenario(file, text); this.restarted({ op: 'set_scenario', file, text }); }
   reset() { this.copy.reset(); this.restarted({ op: 'reset' }); }
   free() { this.copy.free(); }
@@ -128,6 +133,15 @@ function fromWorker(e) {
     if (m.error === null) ask.resolve(m.json); else ask.reject(new Error(m.error));
   } else if (m.op === 'error') {
     note(m.message);
+  } else if (m.op === 'pushed' && state.walker && m.epoch === state.walker.epoch) {
+    state.pushFrom = m.from; state.pushUntil = m.until;
+  } else if (m.op === 'terrain' && state.walker && m.epoch === state.walker.epoch) {
+    state.walker.copy.add_terrain(m.file, m.text); // the ground the page draws
+    state.lastTerrain = { file: m.file, text: m.text, hip_x: state.frame[IX.hip_x] };
+  } else if (m.op === 'failed') {
+    // the worker is gone: no answer will come
+    for (const ask of LiveWalker.waiting.values()) ask.reject(new Error(m.message));
+    LiveWalker.waiting.clear();
   } else if (m.op === 'frames' && state.walker && state.walker.take(m)) {
     for (const f of m.frames) record(f);
     state.frame = m.frames[m.frames.length - 1];
@@ -214,19 +228,13 @@ function fillSets() {
   for (const s of info.sets) $('set').add(new Option(s, s, false, s === info.default));
 }
 
-function terrainToml(kind, ahead) {
-  const x = Math.max(0, ahead).toFixed(3);
-  const [what, v] = kind.split(':');
-  if (what === 'step') return `format = 1\nname = "step"\n[[terrain.step]]\nx = ${x}\nheight = ${v}\n`;
-  if (what === 'slope') return `format = 1\nname = "slope"\n[[terrain.slope]]\nx = ${x}\ngrade = ${v}\n`;
-  const end = (+x + 30).toFixed(3);
-  return `format = 1\nname = "rough"\n[[terrain.rough]]\nx_start = ${x}\nx_end = ${end}\namplitude = ${v}\nsegment = 0.5\nseed = ${1 + Math.floor(+x)}\n`;
-}
-
 function setupLive() {
   worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'module' });
   worker.onmessage = fromWorker;
-  worker.onerror = e => note(`worker: ${e.message}`);
+  worker.onerror = e => {
+    note(`worker: ${e.message}`);
+    fromWorker({ data: { op: 'failed', message: `worker: ${e.message}` } });
+  };
   toWorker({ op: 'play', on: state.playing });
   toWorker({ op: 'speed', speed: state.speed });
   toWorker({ op: 'until', until: state.until });
@@ -246,8 +254,7 @@ function setupLive() {
       note(String(e.message || e));
       return;
     }
-    state.pushUntil = state.walker.time() + d;
-    state.pushForce = f;
+    state.pushForce = f; // drawn over the window the worker answers with
   });
   $('terrain').addEventListener('change', () => {
     const k = $('terrain').value;
@@ -258,7 +265,7 @@ function setupLive() {
         restartView();
       } else if (k) {
         // the feature starts 1.5 m ahead of the hip; the walk goes on
-        state.walker.add_terrain(`<terrain ${k}>`, terrainToml(k, state.frame[IX.hip_x] + 1.5));
+        state.walker.add_terrain_ahead(k, 1.5);
       }
     } catch (e) {
       note(String(e.message || e));
@@ -414,7 +421,8 @@ function tick(now) {
   // a live walk steps in the worker; a replay here
   if (state.playing && state.replay) stepReplay(wall);
   state.rtf = !state.replay && state.speed === 'max' && state.ffWall ? state.ffSim / state.ffWall : null;
-  const push = !state.replay && state.frame[IX.time] < state.pushUntil ? state.pushForce : 0;
+  const t = state.frame[IX.time];
+  const push = !state.replay && t >= state.pushFrom && t < state.pushUntil ? state.pushForce : 0;
   scene.draw(state.frame, IX, ground, { bodyWeight: state.bodyWeight, push });
   drawPlots();
   readout();

@@ -1,12 +1,15 @@
 // The walk, stepped off the page's main thread, so that drawing and stepping run side by side.
 // The page sends commands in order; every command that restarts the walk carries an epoch, and
 // each report names the epoch it belongs to, so the page can drop reports of a walk it has left.
-import init, { Walker } from './pkg/reflexgait_wasm.js';
+import init, { Walker, frame_names } from './pkg/reflexgait_wasm.js';
+import { terrainToml } from './terrain.js';
 
 // commands that arrive while the WebAssembly loads wait for it
 const early = [];
 self.onmessage = e => early.push(e.data);
 await init();
+const HIP_X = JSON.parse(frame_names()).indexOf('hip_x');
+if (HIP_X < 0) throw new Error('worker: the frame has no hip_x');
 
 let w = null, epoch = 0, playing = true, speed = 1, until = null, last = null, timer = null;
 const kick = new MessageChannel();
@@ -62,6 +65,7 @@ function handle(m) {
   switch (m.op) {
     case 'new':
       if (w) w.free();
+      w = null; // until the new one stands: a failure leaves no freed walker behind
       w = m.text === undefined ? new Walker(m.controller, m.set) : Walker.from_params_text(m.controller, m.file, m.text);
       if (m.energy) w.set_energy(true);
       restarted(m);
@@ -69,8 +73,19 @@ function handle(m) {
     case 'reset': w.reset(); restarted(m); break;
     case 'set_scenario': w.set_scenario(m.file, m.text); restarted(m); break;
     case 'add_terrain': w.add_terrain(m.file, m.text); break;
+    case 'add_terrain_ahead': {
+      const file = `<terrain ${m.kind}>`, text = terrainToml(m.kind, w.frame()[HIP_X] + m.ahead);
+      w.add_terrain(file, text);
+      self.postMessage({ op: 'terrain', epoch, file, text });
+      break;
+    }
     case 'set_param': w.set_param(m.name, m.value); break;
-    case 'push': w.push(m.fx, m.fy, m.duration); break;
+    case 'push': {
+      const from = w.time();
+      w.push(m.fx, m.fy, m.duration);
+      self.postMessage({ op: 'pushed', epoch, from, until: from + m.duration });
+      break;
+    }
     case 'set_energy': w.set_energy(m.on); break;
     case 'play': playing = m.on; last = null; break;
     case 'speed': speed = m.speed; last = null; break;
@@ -94,7 +109,7 @@ function take(m) {
     self.postMessage({ op: 'error', message: String(e.message || e) });
   }
   if (timer !== null && timer !== 0) { clearTimeout(timer); timer = null; }
-  schedule();
+  if (w !== null) schedule();
 }
 
 self.onmessage = e => take(e.data);
