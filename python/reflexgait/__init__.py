@@ -257,7 +257,7 @@ def simulate_to(
         FileExistsError: If ``out_dir`` holds files and ``force`` is false.
     """
     args = _walk_args(controller, params, duration, model, overrides, dt, terrain, scenario)
-    with atomic_dir(out_dir, force=force) as tmp:
+    with atomic_dir(out_dir, force=force, flag="out_dir", hint="give force=True to replace the folder whole, or choose another") as tmp:
         with TrajectoryWriter(tmp, TRAJECTORY_CSV, TRAJECTORY_NPZ) as w:
             summary, config = _core.simulate_stream(*args[:5], w.append, *args[5:])
         result = SimResult(summary, None, config)

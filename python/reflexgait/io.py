@@ -199,7 +199,7 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
     """Refuse a run folder :func:`atomic_dir` would not replace (callers check before long work).
 
     ``flag`` is the option that named the folder, ``hint`` what the message suggests instead of
-    the default "give --force (force=True) to replace the folder whole, or choose another".
+    the default "give --force to replace the folder whole, or choose another".
 
     Raises:
         FileExistsError: If ``path`` holds files and ``force`` is false.
@@ -209,7 +209,7 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
     if dest.exists() and not dest.is_dir():
         raise NotADirectoryError(f"{flag} {dest} is not a directory")
     if dest.is_dir() and any(dest.iterdir()) and not force:
-        raise FileExistsError(f"{flag} {dest} already holds files; {hint or 'give --force (force=True) to replace the folder whole, or choose another'}")
+        raise FileExistsError(f"{flag} {dest} already holds files; {hint or 'give --force to replace the folder whole, or choose another'}")
 
 
 def move_aside(path: StrPath) -> Path:
@@ -222,7 +222,7 @@ def move_aside(path: StrPath) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out") -> Iterator[Path]:
+def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out", hint: str = "") -> Iterator[Path]:
     """A temporary sibling folder that becomes ``path`` when the block exits without error.
 
     A run folder holds several files that belong together (summary, trajectory, later the
@@ -235,7 +235,7 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out") -> It
         NotADirectoryError: If ``path`` exists and is not a folder.
     """
     dest = Path(path)
-    check_replaceable(dest, force=force, flag=flag)
+    check_replaceable(dest, force=force, flag=flag, hint=hint)
     tag = f"{os.getpid()}.{secrets.token_hex(4)}"
     tmp = dest.with_name(f".{dest.name}.{tag}.tmp")
     try:
