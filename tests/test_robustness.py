@@ -67,6 +67,8 @@ def test_the_phase_test_meets_each_magnitude_across_one_stride(monkeypatch: pyte
     assert got[("forward push", 100.0)] == got[("backward push", 100.0)] == (4, 12)
     assert got[("uphill", 0.02)] == (0, 12)
     assert "| step down 5 cm | 5/12 |" in rb.to_markdown(r)
+    # the set is named even when the default was walked
+    assert "parameters `opt-1.3 (default)`" in rb.to_markdown(r) and "met at 12 points of the stride" in rb.to_markdown(r)
 
 
 def test_a_walker_that_survives_everything_is_reported_as_or_more(monkeypatch: pytest.MonkeyPatch) -> None:

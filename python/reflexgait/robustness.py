@@ -110,6 +110,18 @@ def _walks(controller: str, params: str | None, scenarios: list[tuple[str, str]]
 AFTER_S = 2.0
 
 
+def _params_label(result: dict[str, Any]) -> str:
+    """The set a result was walked with: given, or the controller's default by name."""
+    if result["params"]:
+        return str(result["params"])
+    from reflexgait import ConfigError, default_params
+
+    try:
+        return f"{default_params(result['controller'])} (default)"
+    except ConfigError:  # a controller file: its own default set has no shipped name
+        return "the controller's default"
+
+
 def _pushes(s: Suite) -> list[Family]:
     return [f for f in s.families if f.unit == "N"]
 
