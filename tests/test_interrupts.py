@@ -14,8 +14,20 @@ import pytest
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_stops_a_long_walk_within_a_fraction_of_a_second(tmp_path: Path, sig: int, status: int) -> None:
     out = tmp_path / "run"
+    # a suite started in the background hands its xdist workers, and so this walk, SIGINT ignored,
+    # and Python keeps an ignored SIGINT ignored: the walk gets the default, as at a terminal
     p = subprocess.Popen([sys.executable, "-m", "reflexgait", "simulate", "--duration", "2000", "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        _stops(p, out, tmp_path, sig, status)
+    finally:
+        if p.poll() is None:  # a failed check leaves no 2000 s walk behind
+            p.kill()
+        p.communicate()
+
+
+def _stops(p: subprocess.Popen[str], out: Path, tmp_path: Path, sig: int, status: int) -> None:
     # inside the core's loop once the walk's recording has reached its temporary run folder
     def recording() -> bool:
         try:
