@@ -401,3 +401,11 @@ def test_a_value_that_is_not_a_number_is_told_its_range() -> None:
     _rejects(r"^<params>: G_SOL: must be a finite number in \[0, 5\], got 'abc'$", params={"G_SOL": "abc"})
     _rejects(r"^<overrides>: G_SOL: must be in \[0, 5\], got 7$", overrides={"G_SOL": 7.0})
     _rejects(r"^<overrides>: 'init.vx': must be a finite number, got None$", overrides={"init.vx": None})
+
+
+def test_a_multi_line_value_is_echoed_on_one_line(tmp_path: Path) -> None:
+    # found by the fuzzing below: the core echoed the value with its line breaks
+    p = tmp_path / "params.toml"
+    p.write_text('format = """\n\n"""\ncontroller = "gh2010"\n[values]\n')
+    e = _rejects(r'format: must be 1, got """\\n\\n"""', params=p)
+    assert "\n" not in str(e)

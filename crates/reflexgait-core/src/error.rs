@@ -28,10 +28,17 @@ pub fn cap(s: String, max: usize) -> String {
     }
 }
 
+/// `s` with its line breaks written as `\n` and `\r`.
+fn one_line(s: String) -> String {
+    if s.contains(['\n', '\r']) { s.replace('\n', "\\n").replace('\r', "\\r") } else { s }
+}
+
 impl ConfigError {
     /// Build an error for `file`, `key`; each part is capped at [`MAX_MESSAGE_CHARS`].
+    /// Line breaks are escaped: an error is one line, whatever value it echoes.
     pub fn new(file: impl Into<String>, key: impl Into<String>, msg: impl Into<String>) -> Self {
-        ConfigError { file: cap(file.into(), MAX_MESSAGE_CHARS), key: cap(key.into(), MAX_MESSAGE_CHARS), msg: cap(msg.into(), MAX_MESSAGE_CHARS) }
+        let part = |s: String| cap(one_line(s), MAX_MESSAGE_CHARS);
+        ConfigError { file: part(file.into()), key: part(key.into()), msg: part(msg.into()) }
     }
 }
 
@@ -58,6 +65,9 @@ mod tests {
         assert!(e.msg.ends_with("(99700 more characters)"));
         assert_eq!(cap("\u{e9}t\u{e9}".into(), 2), "\u{e9}t... (1 more characters)");
         assert_eq!(cap("short".into(), 300), "short");
+        // a multi-line string value echoed in a message stays on one line
+        let e = ConfigError::new("f.toml", "format", "must be 1, got \"\"\"\n\r\n\"\"\"");
+        assert_eq!(e.to_string(), "f.toml: format: must be 1, got \"\"\"\\n\\r\\n\"\"\"");
     }
 }
 
