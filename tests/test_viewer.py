@@ -262,6 +262,12 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
         # paused, the page's frame is the worker's: the step lies exactly 1.5 m ahead of it
         page.click("#play")
         page.wait_for_timeout(300)
+        # the distance in the readout is from the walk's start, though the plots keep only the last 40 s
+        shown, now, start, t = page.evaluate("""() => { const r = window.reflexgait, ix = r.IX.x_com;
+            const w = new r.Walker('gh2010', ''); const x0 = w.frame()[ix]; w.free();
+            return [document.getElementById('readout').textContent, r.state.frame[ix], x0, r.state.frame[r.IX.time]]; }""")
+        metres = float(re.search(r"([0-9.]+) m ", shown).group(1))
+        assert t > 45.0 and metres == pytest.approx(now - start, abs=0.01), (shown, now, start, t)
         hip = page.evaluate("window.reflexgait.state.frame[window.reflexgait.IX.hip_x]")
         page.select_option("#terrain", "step:-0.05")
         page.wait_for_function("() => window.reflexgait.state.lastTerrain.text.includes('height = -0.05')")

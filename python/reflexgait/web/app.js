@@ -59,6 +59,7 @@ function sampleOf(f) {
 function record(f) {
   state.cycles.add(sampleOf(f), f[IX.grf_y_r] > 0);
   const t = f[IX.time], s = state.series;
+  if (!s.length) state.x0 = f[IX.x_com]; // the walk's start: the series itself keeps only the last 30-40 s
   if (!s.length || t - s[s.length - 1].t >= 0.02) {
     // 2 s moving mean of the trunk speed, from the COM travel
     let j = s.length - 1;
@@ -393,7 +394,7 @@ function readout() {
   const mean = s.length ? s[s.length - 1].mean : null;
   const c = s.length ? s[s.length - 1].cad : null;
   const cad = c === null ? '' : `${c.toFixed(1)} steps/min`;
-  const travelled = f[IX.x_com] - (s.length ? s[0].x : 0);
+  const travelled = f[IX.x_com] - (state.x0 ?? f[IX.x_com]);
   $('readout').textContent = `t ${t.toFixed(2)} s   speed ${mean === null ? '-' : mean.toFixed(2) + ' m/s'}   ${cad}   ` +
     `${travelled.toFixed(2)} m   ${state.rtf ? state.rtf.toFixed(0) + 'x real time' : ''}`;
   const st = state.replay ? 'replay' : state.walker.status();
