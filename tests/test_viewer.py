@@ -315,3 +315,23 @@ def test_an_exported_site_runs_from_a_plain_static_server(page, tmp_path: Path) 
     finally:
         httpd.shutdown()
         httpd.server_close()
+
+
+@needs_browser
+def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    with view.ViewerServer(port=0) as srv:
+        page.goto(srv.url + "?controller=bogus&set=nope")
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.walker")
+        assert page.text_content("#note") == "unknown controller=bogus, set=nope in the address; showing gh2010 opt-1.3"
+        page.click("#reset")
+        assert page.text_content("#note") == ""  # a reset leaves no stale message
+        # a file loaded, mended on disk and loaded again is read again
+        f = tmp_path / "mine.toml"
+        f.write_text("format = 1\ncontroller = \"gh2010\"\n[values]\nG_SOL = 99\n")
+        page.set_input_files("#load", str(f))
+        page.wait_for_function("() => document.getElementById('note').textContent.includes('G_SOL')")
+        f.write_text("format = 1\ncontroller = \"gh2010\"\n[values]\nG_SOL = 1.0\n")
+        page.set_input_files("#load", str(f))
+        page.wait_for_function("() => document.getElementById('note').textContent === 'loaded mine.toml'")
+        assert page.evaluate("JSON.parse(window.reflexgait.state.walker.params()).find(p => p.name === 'G_SOL').value") == 1.0
+        assert not page.errors, page.errors  # type: ignore[attr-defined]

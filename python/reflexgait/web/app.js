@@ -161,6 +161,7 @@ function newWalker(spec) {
   }
   if (state.walker) state.walker.free();
   state.walker = w;
+  note('');
   state.bodyWeight = w.body_weight();
   state.base = Object.fromEntries(JSON.parse(w.params()).map(p => [p.name, p.value]));
   buildSliders();
@@ -179,6 +180,7 @@ function restartView() {
 
 function restart() {
   state.walker.reset();
+  note('');
   restartView();
 }
 
@@ -206,11 +208,13 @@ function buildSliders() {
       const val = document.createElement('span');
       val.textContent = (+p.value).toPrecision(3);
       r.addEventListener('input', () => {
-        const v = parseFloat(r.value);
+        // the set's own value lies between two grid points: within half a step is the set's value
+        const base = state.base[p.name], v = Math.abs(parseFloat(r.value) - base) < r.step / 2 ? base : parseFloat(r.value);
         try {
           state.walker.set_param(p.name, v);
+          note('');
           val.textContent = v.toPrecision(3);
-          val.className = v !== state.base[p.name] ? 'changed' : '';
+          val.className = v !== base ? 'changed' : '';
         } catch (e) {
           note(String(e.message || e));
         }
@@ -240,9 +244,12 @@ function setupLive() {
   toWorker({ op: 'speed', speed: state.speed });
   toWorker({ op: 'until', until: state.until });
   for (const c of Object.keys(CAT.controllers)) $('controller').add(new Option(c, c));
-  $('controller').value = url.get('controller') || 'gh2010';
+  const asked = url.get('controller');
+  $('controller').value = asked && asked in CAT.controllers ? asked : 'gh2010';
   fillSets();
-  if (url.get('set')) $('set').value = url.get('set');
+  const set = url.get('set');
+  if (set && CAT.controllers[$('controller').value].sets.includes(set)) $('set').value = set;
+  const wrong = [asked && !(asked in CAT.controllers) ? `controller=${asked}` : '', set && $('set').value !== set ? `set=${set}` : ''].filter(Boolean);
   for (const s of Object.keys(CAT.scenarios)) $('scenario').add(new Option(s, s));
   const named = () => ({ controller: $('controller').value, set: $('set').value });
   $('controller').addEventListener('change', () => { fillSets(); newWalker(named()); });
@@ -256,6 +263,7 @@ function setupLive() {
       return;
     }
     state.pushForce = f; // drawn over the window the worker answers with
+    note('');
   });
   $('terrain').addEventListener('change', () => {
     const k = $('terrain').value;
@@ -293,9 +301,11 @@ function setupLive() {
     const file = $('load').files[0];
     if (!file) return;
     const text = await file.text();
+    $('load').value = '';
     if (newWalker({ controller: $('controller').value, file: file.name, text })) note(`loaded ${file.name}`);
   });
   newWalker(named());
+  if (wrong.length) note(`unknown ${wrong.join(', ')} in the address; showing ${$('controller').value} ${$('set').value}`);
 }
 
 // ---------------------------------------------------------------- replay mode

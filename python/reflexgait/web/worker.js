@@ -12,6 +12,9 @@ const HIP_X = JSON.parse(frame_names()).indexOf('hip_x');
 if (HIP_X < 0) throw new Error('worker: the frame has no hip_x');
 
 let w = null, epoch = 0, playing = true, speed = 1, until = null, last = null, timer = null;
+// simulated time owed to a set speed: what one chunk could not step is carried to the next, so
+// 50x is 50x while the thread keeps up (dropped, it ran at a third of that)
+let owed = 0;
 const kick = new MessageChannel();
 kick.port1.onmessage = () => loop();
 
@@ -24,8 +27,9 @@ function schedule() {
   if (timer !== null || w === null) return;
   const atEnd = w.status() !== 'running' || (until !== null && w.time() >= until - 0.5 * w.dt());
   if (!playing || atEnd) return; // a command wakes the loop again
-  // fast-forward goes on at once; at a set speed the page wants a few frames of walk per frame
-  if (speed === 'max') { timer = 0; kick.port2.postMessage(0); } else timer = setTimeout(() => { timer = null; loop(); }, 4);
+  // fast-forward, and a set speed that is behind, go on at once; else the page wants a few
+  // frames of walk per frame
+  if (speed === 'max' || owed > 0.002) { timer = 0; kick.port2.postMessage(0); } else timer = setTimeout(() => { timer = null; loop(); }, 4);
 }
 
 function loop() {
@@ -35,11 +39,15 @@ function loop() {
   // as on the main thread before: at most 0.1 s of wall time is caught up at once
   const wall = last === null ? 0 : Math.min((now - last) / 1000, 0.1);
   last = now;
+  // at most 0.1 s of wall time owed, as the catch-up above: a slow thread falls behind, not away
+  if (speed !== 'max') owed = Math.min(owed + wall * speed, 0.1 * speed);
   const dt = w.dt();
-  // frames every 2 ms of walking; at "fastest" every 10 ms (still 100 per gait cycle for the
-  // plots), since taking a frame costs about a tenth of the 2 ms of stepping it follows
-  const chunk = Math.max(1, Math.round((speed === 'max' ? 0.01 : 0.002) / dt));
-  let target = speed === 'max' ? Infinity : w.time() + wall * speed;
+  // frames every 2 ms of walking; from 10x and at "fastest" every 10 ms (still 100 per gait
+  // cycle for the plots), since taking a frame costs about a tenth of the 2 ms of stepping it
+  // follows, and the page then draws a frame for every 170 ms of walking or more anyway
+  const chunk = Math.max(1, Math.round((speed === 'max' || speed >= 10 ? 0.01 : 0.002) / dt));
+  const t0 = w.time();
+  let target = speed === 'max' ? Infinity : t0 + owed;
   if (until !== null) target = Math.min(target, until);
   // fast-forward reports every 20 ms of wall time, so that commands are taken between chunks
   const end = now + (speed === 'max' ? 20 : 8);
@@ -51,6 +59,7 @@ function loop() {
     frames.push(w.frame());
     if (performance.now() > end) break;
   }
+  if (speed !== 'max') owed = Math.max(0, owed - (w.time() - t0));
   if (frames.length) report(frames);
   schedule();
 }
@@ -58,6 +67,7 @@ function loop() {
 function restarted(m) {
   epoch = m.epoch;
   last = null;
+  owed = 0;
   report([w.frame()]);
 }
 
@@ -87,8 +97,8 @@ function handle(m) {
       break;
     }
     case 'set_energy': w.set_energy(m.on); break;
-    case 'play': playing = m.on; last = null; break;
-    case 'speed': speed = m.speed; last = null; break;
+    case 'play': playing = m.on; last = null; owed = 0; break;
+    case 'speed': speed = m.speed; last = null; owed = 0; break;
     case 'until': until = m.until; break;
     case 'summary': {
       // the page waits on this answer, so a failure answers too
