@@ -202,15 +202,20 @@ def test_optimize_force_keeps_the_old_run_when_the_new_one_fails_to_start(tmp_pa
     out.mkdir()
     (out / "history.csv").write_text("the old run")
 
-    def fails(cfg, out_dir, **kw):  # type: ignore[no-untyped-def]
-        Path(out_dir).mkdir()  # as optimize() makes its folder
-        (Path(out_dir) / "config.resolved.toml").write_text("half a new run")
-        raise ConfigError("<backend>: cannot reach the Ray head")
+    def fails(cfg):  # type: ignore[no-untyped-def]
+        raise ConfigError("<backend>: cannot start the evaluation")
 
-    monkeypatch.setattr(opt, "optimize", fails)
+    # the new run has made its folder when its backend fails to start
+    monkeypatch.setattr(opt, "LocalBackend", fails)
     assert cli.main(["optimize", str(p), "--out", str(out), "--force", "--quiet"]) == 2
     assert sorted(f.name for f in tmp_path.iterdir()) == ["exp.toml", "o"]
     assert [f.name for f in out.iterdir()] == ["history.csv"] and (out / "history.csv").read_text() == "the old run"
+    # the API keeps to the same rules
+    with pytest.raises(FileExistsError, match="already holds files; give --force"):
+        opt.optimize(opt.load_config(p), out)
+    with pytest.raises(ConfigError, match="cannot start the evaluation"):
+        opt.optimize(opt.load_config(p), out, force=True)
+    assert (out / "history.csv").read_text() == "the old run"
 
 
 def test_best_params_records_the_step_and_simulate_uses_it(tmp_path: Path) -> None:

@@ -127,7 +127,7 @@ def test_a_suite_that_ends_before_its_disturbances_is_refused(monkeypatch: pytes
     # each rule holds only for the disturbances a suite has: 4 s and 5 m suit terrain 1-2.3 m
     # ahead with no pushes, and 8.5 s pushes with no terrain however far away it would be
     families = rb.Suite().families
-    pushes, grounds = [f for f in families if f.unit == "N"], [f for f in families if f.unit != "N"]
+    pushes, grounds = [f for f in families if f.by_time], [f for f in families if not f.by_time]
     monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True, "distance": 5.0, "mean_speed": 0.9} for _ in scenarios])
     small = dict(rough_levels=(), grid_points=2, refine_steps=0, phases=1)
     rb.run_suite(suite=rb.Suite(duration=4.0, at_x=1.0, families=grounds, **small))

@@ -12,7 +12,6 @@ import json
 import math
 import os
 import platform
-import shutil
 import signal
 import sys
 import time
@@ -23,7 +22,7 @@ from typing import Any, NoReturn
 import reflexgait
 from reflexgait import _core
 from reflexgait import cliargs as ca
-from reflexgait.io import atomic_dir, check_replaceable, json_safe, move_aside
+from reflexgait.io import atomic_dir, check_replaceable, json_safe
 
 PROG = "reflexgait"
 
@@ -390,42 +389,17 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     if args.resume and not args.out:
         raise ValueError("--resume needs --out DIR (the folder holding the checkpoint)")
     out = Path(args.out) if args.out else _default_out_dir("optimize")
-    if args.resume and args.force:
-        raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
-    aside: Path | None = None
-    if not args.resume:
-        # an optimization writes into its folder as it goes: a run there would be overwritten piecemeal
-        resumable = (out / opt.CHECKPOINT).is_file()
-        check_replaceable(out, force=args.force, hint=f"give {'--resume to continue it, ' if resumable else ''}--force to replace it, or choose another")
-        if args.force and out.is_dir() and any(out.iterdir()):
-            if not any((out / f).exists() for f in (opt.CHECKPOINT, "history.csv", "config.resolved.toml")) or Path(args.config).resolve().is_relative_to(out.resolve()):
-                raise FileExistsError(f"--out {out} holds files but no optimization run (or this experiment's own file); --force replaces only a run: choose another folder")
-            # kept until the new run has its first checkpoint, so a run that fails to start loses nothing
-            aside = move_aside(out)
     limit = args.max_generations or cfg.max_generations
-
-    def event(e: dict[str, Any]) -> None:
-        nonlocal aside
-        if aside is not None and e["event"] == "generation":  # the new run can be resumed now
-            shutil.rmtree(aside, ignore_errors=True)
-            aside = None
-        opt.print_event(e, limit, args.json, args.quiet)
-
-    try:
-        result = opt.optimize(
-            cfg,
-            out,
-            resume=args.resume,
-            backend=args.backend,
-            address=args.address,
-            max_generations=args.max_generations,
-            callback=event,
-        )
-    except BaseException:
-        if aside is not None:  # failed before its first generation: the old run comes back
-            shutil.rmtree(out, ignore_errors=True)
-            os.replace(aside, out)
-        raise
+    result = opt.optimize(
+        cfg,
+        out,
+        resume=args.resume,
+        force=args.force,
+        backend=args.backend,
+        address=args.address,
+        max_generations=args.max_generations,
+        callback=lambda e: opt.print_event(e, limit, args.json, args.quiet),
+    )
     if not args.quiet and not args.json:
         s = result.best_summary
         print(f"best cost {result.best_cost:.6g}; walks {bool(s.get('walked'))} at {s.get('mean_speed', 0):.3f} m/s; outputs {out}")

@@ -21,6 +21,7 @@ import json
 import math
 import os
 import pickle
+import shutil
 import signal
 import sys
 import time
@@ -32,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from reflexgait import _core
-from reflexgait.io import atomic_write_bytes, atomic_write_text
+from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, move_aside
 from reflexgait.io import short_repr as _short
 
 try:
@@ -608,6 +609,7 @@ def optimize(
     backend: str | None = None,
     address: str | None = None,
     max_generations: int | None = None,
+    force: bool = False,
 ) -> Result:
     """Run CMA-ES on an experiment.
 
@@ -619,14 +621,62 @@ def optimize(
         backend: ``"local"`` or ``"ray"``; overrides the config.
         address: Ray cluster address (``ray`` backend); None starts a local Ray.
         max_generations: Overrides the config's limit (for tests and benchmarks).
+        force: Replace a run already in ``out_dir`` (without it, and without ``resume``, a
+            folder that holds files is refused). The old run is kept until the new one has
+            its first checkpoint, and comes back if the new one fails before that.
 
     Returns:
         A :class:`Result`. The output folder holds config.resolved.toml, history.csv,
         best_params.toml, best/ (summary and trajectory of the best candidate), convergence.png.
+
+    Raises:
+        FileExistsError: If ``out_dir`` holds files and neither ``resume`` nor ``force`` is
+            given, or ``force`` is given for a folder that holds no optimization run.
     """
+    if resume and force:
+        raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
+    out = Path(out_dir) if out_dir is not None else None
+    if out is None or resume or not (out.is_dir() and any(out.iterdir())):
+        return _optimize(cfg, out, resume, callback, backend, address, max_generations)
+    if not force:
+        # an optimization writes into its folder as it goes: a run there would be overwritten piecemeal
+        hint = f"give {'--resume to continue it, ' if (out / CHECKPOINT).is_file() else ''}--force to replace it, or choose another"
+        check_replaceable(out, hint=hint)
+    if not any((out / f).exists() for f in (CHECKPOINT, "history.csv", "config.resolved.toml")) or Path(cfg.file).resolve().is_relative_to(out.resolve()):
+        raise FileExistsError(f"--out {out} holds files but no optimization run (or this experiment's own file); --force replaces only a run: choose another folder")
+    aside: Path | None = move_aside(out)
+
+    def event(e: dict[str, Any]) -> None:
+        nonlocal aside
+        if aside is not None and e["event"] == "generation":  # the new run can be resumed now
+            shutil.rmtree(aside, ignore_errors=True)
+            aside = None
+        if callback is not None:
+            callback(e)
+
+    try:
+        result = _optimize(cfg, out, False, event, backend, address, max_generations)
+    except BaseException:
+        if aside is not None:  # it failed before its first generation: the old run comes back
+            shutil.rmtree(out, ignore_errors=True)
+            os.replace(aside, out)
+        raise
+    if aside is not None:
+        shutil.rmtree(aside, ignore_errors=True)
+    return result
+
+
+def _optimize(
+    cfg: Config,
+    out: Path | None,
+    resume: bool,
+    callback: Callable[[dict[str, Any]], None] | None,
+    backend: str | None,
+    address: str | None,
+    max_generations: int | None,
+) -> Result:
     import cma
 
-    out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
     space = make_space(cfg)

@@ -41,6 +41,8 @@ class Family:
     phase_magnitudes: tuple[float, ...] = ()
     # the span of those points: about one stride, in metres of ground or seconds of walking
     phase_span: float = 0.0
+    # met at a time (a push, from Suite.at_t) rather than at a place (terrain, from Suite.at_x)
+    by_time: bool = False
 
 
 def step_scenario(height: float, x: float) -> str:
@@ -95,8 +97,8 @@ class Suite:
                 Family("step down", "m", 0.20, lambda m, s, d: step_scenario(-m, s.at_x + d), (0.03, 0.05), x),
                 Family("uphill", "grade", 0.30, lambda m, s, d: slope_scenario(m, s.at_x + d), (0.02, 0.04), x),
                 Family("downhill", "grade", 0.30, lambda m, s, d: slope_scenario(-m, s.at_x + d), (0.03, 0.05), x),
-                Family("forward push", "N", 800.0, lambda m, s, d: push_scenario(m, 0.0, s.at_t + d, s.push_duration), (100.0,), t),
-                Family("backward push", "N", 800.0, lambda m, s, d: push_scenario(m, 180.0, s.at_t + d, s.push_duration), (100.0,), t),
+                Family("forward push", "N", 800.0, lambda m, s, d: push_scenario(m, 0.0, s.at_t + d, s.push_duration), (100.0,), t, by_time=True),
+                Family("backward push", "N", 800.0, lambda m, s, d: push_scenario(m, 180.0, s.at_t + d, s.push_duration), (100.0,), t, by_time=True),
             ]
 
 
@@ -123,11 +125,11 @@ def _params_label(result: dict[str, Any]) -> str:
 
 
 def _pushes(s: Suite) -> list[Family]:
-    return [f for f in s.families if f.unit == "N"]
+    return [f for f in s.families if f.by_time]
 
 
 def _grounds(s: Suite) -> list[Family]:
-    return [f for f in s.families if f.unit != "N"]
+    return [f for f in s.families if not f.by_time]
 
 
 def _check_duration(s: Suite) -> None:
