@@ -10,10 +10,12 @@ use crate::model::Model;
 pub struct ContactPoint {
     /// true while sliding (also out of contact)
     pub sliding: bool,
-    /// anchor x of stiction [m]
+    /// anchor of stiction along the surface [m]: x on the ground, y on a face
     pub x0: f64,
     /// applied force [N]
     pub force: [f64; 2],
+    /// whether the point is on a face (its anchor is a y)
+    pub face: bool,
 }
 
 /// One contact point within one step: the scratch of the contact stages and the solve.
@@ -23,11 +25,43 @@ pub(crate) struct PointStep {
     pub vel: [f64; 2],
     pub f0: [f64; 2],
     pub damp: [f64; 2],
-    // sliding: F_x = -slide * mu_sl * F_y, with F_y the implicit normal force of this step
+    // sliding: F_t = -slide * mu_sl * F_n, with F_n the implicit normal force of this step
     pub slide: f64,
     // penetrating (the law applies) and in this pass's active set
     pub pen: bool,
     pub on: bool,
+    // the normal's axis (1: the ground, 0: a face) and its sign along that axis
+    pub axis: usize,
+    pub sgn: f64,
+    // friction from sliding (no stiction anchor on this surface this step)
+    pub unlatched: bool,
+}
+
+impl PointStep {
+    /// The point's force [F_x, F_y] at the velocity `vel`: the normal law along `axis`, and
+    /// along the other axis sliding friction or the stiction spring.
+    #[inline]
+    pub(crate) fn force_at(&self, vel: [f64; 2], mu_slide: f64) -> [f64; 2] {
+        let (n, t) = (self.axis, 1 - self.axis);
+        let f_n = self.f0[n] - self.damp[n] * vel[n];
+        let f_t = if self.slide != 0.0 {
+            -self.slide * mu_slide * self.sgn * f_n
+        } else {
+            self.f0[t] - self.damp[t] * vel[t]
+        };
+        let mut f = [0.0; 2];
+        f[n] = f_n;
+        f[t] = f_t;
+        f
+    }
+
+    /// The normal force at `vel` relative to its spring: 1 - (penetration rate) / v_max, and
+    /// negative when the point would pull.
+    #[inline]
+    pub(crate) fn relative_normal(&self, vel: [f64; 2], max_relax_speed: f64) -> f64 {
+        let n = self.axis;
+        self.sgn * (self.f0[n] - self.damp[n] * vel[n]) / (self.damp[n] * max_relax_speed)
+    }
 }
 
 /// The contact points of a step [side][heel, ball].
@@ -36,7 +70,13 @@ pub(crate) type Points = [[PointStep; 2]; 2];
 /// Springs explicit, dampers implicit: every penetrating point with its explicit force and
 /// damping. Returns each leg's vertical load as sensed: the forces applied over the last step.
 #[inline]
-pub(crate) fn prepare(m: &Model, k: &Kinematics, v: &[f64; NQ], latches: &[[ContactPoint; 2]; 2], pts: &mut Points) -> [f64; 2] {
+pub(crate) fn prepare(
+    m: &Model,
+    k: &Kinematics,
+    v: &[f64; NQ],
+    latches: &[[ContactPoint; 2]; 2],
+    pts: &mut Points,
+) -> [f64; 2] {
     let c = &m.contact;
     // one division per law and step rather than one per point
     let (inv_vy, inv_vx) = (1.0 / c.max_relax_speed_y, 1.0 / c.max_relax_speed_x);
@@ -53,27 +93,50 @@ pub(crate) fn prepare(m: &Model, k: &Kinematics, v: &[f64; NQ], latches: &[[Cont
             if delta <= 0.0 {
                 continue;
             }
-            // every penetrating point enters the implicit solve; whether it pushes is decided
-            // there, at v_{n+1} (the active-set pass). Deciding from the explicit force at
-            // v_n dropped a point that the implicit damper would have held, so the ball of a
-            // loaded foot alternated between full and zero force on successive steps.
-            let cy = c.stiffness_y * delta * inv_vy;
-            let (fx0, cx) = if cp.sliding {
+            ps.pen = true;
+            ps.on = true;
+            let face = m.terrain.face(ps.pos[0], ps.pos[1], delta);
+            if let Some(f) = face {
+                // a face nearer than the ground above: the normal law horizontally, at the
+                // depth into the face, with the penetration rate n (x_f' - x'), x_f' = y'/slope
+                // explicit as the ground's slope * x' is. The vertical law here took the whole
+                // rise under a toe that had moved 1 mm, and its damper the rise rate slope * x':
+                // over a thousand body weights lifting a toe that met a step.
+                let cf = c.stiffness_y * f.depth * inv_vy;
+                ps.f0[0] = f.normal * c.stiffness_y * f.depth + cf * ps.vel[1] / f.slope;
+                ps.damp[0] = cf;
+                ps.axis = 0;
+                ps.sgn = f.normal;
+            } else {
+                // explicit part k δ + c_y h' ẋ; the -c_y ẏ part is implicit
+                let cy = c.stiffness_y * delta * inv_vy;
+                ps.f0[1] = c.stiffness_y * delta + cy * slope * ps.vel[0];
+                ps.damp[1] = cy;
+                ps.axis = 1;
+                ps.sgn = 1.0;
+            }
+            // friction along the surface: its anchor holds only on the surface it was set on
+            let t = 1 - ps.axis;
+            ps.unlatched = cp.sliding || cp.face != face.is_some();
+            if ps.unlatched {
                 // sliding friction is mu_sl times the normal force of the same step, solved with
                 // it. Taken from the last step's normal force instead, it alternated with
                 // it: a loaded sliding ball got full and zero force on successive steps.
                 // sgn(0) = 0: a point at rest feels no sliding friction
-                ps.slide = if ps.vel[0] > 0.0 { 1.0 } else if ps.vel[0] < 0.0 { -1.0 } else { 0.0 };
-                (0.0, 0.0)
+                ps.slide = if ps.vel[t] > 0.0 {
+                    1.0
+                } else if ps.vel[t] < 0.0 {
+                    -1.0
+                } else {
+                    0.0
+                };
+                ps.f0[t] = 0.0;
+                ps.damp[t] = 0.0;
             } else {
-                let dx = ps.pos[0] - cp.x0;
-                (-c.stiffness_x * dx, c.stiffness_x * dx.abs() * inv_vx)
-            };
-            // explicit part k δ + c_y h' ẋ; the -c_y ẏ part is implicit
-            ps.f0 = [fx0, c.stiffness_y * delta + cy * slope * ps.vel[0]];
-            ps.damp = [cx, cy];
-            ps.pen = true;
-            ps.on = true;
+                let dx = ps.pos[t] - cp.x0;
+                ps.f0[t] = -c.stiffness_x * dx;
+                ps.damp[t] = c.stiffness_x * dx.abs() * inv_vx;
+            }
         }
         // leg load and contact as sensed: the forces applied over the last step (the explicit
         // estimate at v_n would overstate impacts many times over)
@@ -84,34 +147,40 @@ pub(crate) fn prepare(m: &Model, k: &Kinematics, v: &[f64; NQ], latches: &[[Cont
 
 /// At the new velocity `v`: the force each point applied, and the stick-slip latches.
 #[inline]
-pub(crate) fn latch(m: &Model, k: &Kinematics, v: &[f64; NQ], pts: &Points, latches: &mut [[ContactPoint; 2]; 2]) {
+pub(crate) fn latch(
+    m: &Model,
+    k: &Kinematics,
+    v: &[f64; NQ],
+    pts: &Points,
+    latches: &mut [[ContactPoint; 2]; 2],
+) {
     let (c, dt) = (&m.contact, m.sim.dt);
     for side in 0..2 {
         for p in 0..2 {
             let ps = &pts[side][p];
             let cp = &mut latches[side][p];
             let vn = k.contact[side][p].vel(v);
-            let x_new = ps.pos[0] + dt * vn[0];
             if !ps.on {
                 // out of contact: the latch resets to sliding (A.4)
                 cp.force = [0.0, 0.0];
                 cp.sliding = true;
-                cp.x0 = x_new;
+                cp.face = false;
+                cp.x0 = ps.pos[0] + dt * vn[0];
                 continue;
             }
-            let fy = ps.f0[1] - ps.damp[1] * vn[1];
-            let f = [if ps.slide != 0.0 { -ps.slide * c.mu_slide * fy } else { ps.f0[0] - ps.damp[0] * vn[0] }, fy];
+            let f = ps.force_at(vn, c.mu_slide);
             cp.force = f;
-            if cp.sliding {
+            let (n, t) = (ps.axis, 1 - ps.axis);
+            let along = ps.pos[t] + dt * vn[t];
+            if ps.unlatched {
                 // the latch closes when the speed falls below v_lim, or when the sliding
                 // velocity changed sign within the step (it passed through zero)
-                cp.x0 = x_new;
-                if vn[0].abs() < c.v_stick || vn[0] * ps.vel[0] < 0.0 {
-                    cp.sliding = false;
-                }
-            } else if f[0].abs() > c.mu_stick * f[1] {
+                cp.x0 = along;
+                cp.face = ps.axis == 0;
+                cp.sliding = !(vn[t].abs() < c.v_stick || vn[t] * ps.vel[t] < 0.0);
+            } else if f[t].abs() > c.mu_stick * (ps.sgn * f[n]) {
                 cp.sliding = true;
-                cp.x0 = x_new;
+                cp.x0 = along;
             }
         }
     }

@@ -14,7 +14,15 @@ pub const MAX_ACTIVE_SET_PASSES: usize = 8;
 /// The new velocity, or None when no pass could be solved (the state has diverged). `qf` holds
 /// the generalized forces so far (muscles, pushes); gravity and bias forces are added here.
 /// `mm` is scratch for the mass matrix.
-pub(crate) fn solve(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f64; NQ], qf: &mut [f64; NQ], pts: &mut Points, lims: &mut Limits) -> Option<[f64; NQ]> {
+pub(crate) fn solve(
+    m: &Model,
+    k: &Kinematics,
+    mm: &mut [[f64; NQ]; NQ],
+    v: &[f64; NQ],
+    qf: &mut [f64; NQ],
+    pts: &mut Points,
+    lims: &mut Limits,
+) -> Option<[f64; NQ]> {
     let dt = m.sim.dt;
     // (M + dt D) v+ = M v + dt Q, solved for the increment,
     // (M + dt D) (v+ - v) = dt (Q - D v), which needs no product M v
@@ -44,7 +52,10 @@ pub(crate) fn solve(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f6
         let mut su = [[0.0; NQ]; 4];
         let mut sv = [[0.0; NQ]; 4];
         let n_slide = assemble(m, k, v, pts, lims, mm, &mut rhs, &mut su, &mut sv);
-        if !mechanics::solve_arrow(mm, &mut rhs) || (n_slide > 0 && !woodbury(mm, &mut su, &sv, n_slide, &mut rhs)) || rhs.iter().any(|x| !x.is_finite()) {
+        if !mechanics::solve_arrow(mm, &mut rhs)
+            || (n_slide > 0 && !woodbury(mm, &mut su, &sv, n_slide, &mut rhs))
+            || rhs.iter().any(|x| !x.is_finite())
+        {
             break;
         }
         for i in 0..NQ {
@@ -91,18 +102,18 @@ fn assemble(
             }
             let ch = &k.contact[side][p];
             // the point's force at v: the explicit part and the damper at the step's start
-            let fy_v = ps.f0[1] - ps.damp[1] * ps.vel[1];
-            let fx_v = if ps.slide != 0.0 { -ps.slide * c.mu_slide * fy_v } else { ps.f0[0] - ps.damp[0] * ps.vel[0] };
-            ch.apply([dt * fx_v, dt * fy_v], rhs);
+            let f_v = ps.force_at(ps.vel, c.mu_slide);
+            ch.apply([dt * f_v[0], dt * f_v[1]], rhs);
             ch.add_damping(dt * ps.damp[0], dt * ps.damp[1], a);
             if ps.slide != 0.0 {
-                // d(J_x^T F_x)/dv = -slide mu c_y J_x^T J_y
-                let jx = ch.jac_row(0);
-                let g = -dt * ps.slide * c.mu_slide * ps.damp[1];
+                // d(J_t^T F_t)/dv = -slide mu sgn c_n J_t^T J_n, t the tangent and n the normal
+                let (n, t) = (ps.axis, 1 - ps.axis);
+                let jt = ch.jac_row(t);
+                let g = -dt * ps.slide * c.mu_slide * ps.sgn * ps.damp[n];
                 for i in 0..NQ {
-                    su[n_slide][i] = g * jx[i];
+                    su[n_slide][i] = g * jt[i];
                 }
-                sv[n_slide] = ch.jac_row(1);
+                sv[n_slide] = ch.jac_row(n);
                 n_slide += 1;
             }
         }
@@ -127,7 +138,13 @@ fn assemble(
 /// Review the active set at the solution `v_new`: elements that would push join, the one that
 /// pulls hardest leaves. Returns whether the set changed.
 #[inline]
-fn revise(m: &Model, k: &Kinematics, v_new: &[f64; NQ], pts: &mut Points, lims: &mut Limits) -> bool {
+fn revise(
+    m: &Model,
+    k: &Kinematics,
+    v_new: &[f64; NQ],
+    pts: &mut Points,
+    lims: &mut Limits,
+) -> bool {
     let c = &m.contact;
     let mut changed = false;
     // (side, index, is_point) of the hardest-pulling active element and its relative force
@@ -140,8 +157,8 @@ fn revise(m: &Model, k: &Kinematics, v_new: &[f64; NQ], pts: &mut Points, lims: 
                 continue;
             }
             let vn = k.contact[side][p].vel(v_new);
-            // F_y / (k delta) = 1 - (ydot - slope xdot) / v_max
-            let rel = (ps.f0[1] - ps.damp[1] * vn[1]) / (ps.damp[1] * c.max_relax_speed_y);
+            // F_n / (k delta) = 1 - (penetration rate) / v_max
+            let rel = ps.relative_normal(vn, c.max_relax_speed_y);
             changed |= review(&mut ps.on, rel, (side, p, true), &mut worst, &mut worst_rel);
         }
         for j in 0..3 {
@@ -152,7 +169,13 @@ fn revise(m: &Model, k: &Kinematics, v_new: &[f64; NQ], pts: &mut Points, lims: 
             let map = joint_map(LEG_DOF[side], j);
             let rate = map[0].1 * v_new[map[0].0] + map[1].1 * v_new[map[1].0];
             let rel = (l.tau0 - l.damp * rate) / l.tau0;
-            changed |= review(&mut l.active, rel, (side, j, false), &mut worst, &mut worst_rel);
+            changed |= review(
+                &mut l.active,
+                rel,
+                (side, j, false),
+                &mut worst,
+                &mut worst_rel,
+            );
         }
     }
     match worst {
@@ -173,7 +196,13 @@ fn revise(m: &Model, k: &Kinematics, v_new: &[f64; NQ], pts: &mut Points, lims: 
 /// `rel`: an active element that pulls harder than any seen so far becomes the one to drop; an
 /// inactive one that would push joins the set (returns true).
 #[inline]
-fn review(on: &mut bool, rel: f64, id: (usize, usize, bool), worst: &mut Option<(usize, usize, bool)>, worst_rel: &mut f64) -> bool {
+fn review(
+    on: &mut bool,
+    rel: f64,
+    id: (usize, usize, bool),
+    worst: &mut Option<(usize, usize, bool)>,
+    worst_rel: &mut f64,
+) -> bool {
     if *on {
         if rel < *worst_rel {
             *worst_rel = rel;
@@ -193,7 +222,13 @@ fn review(on: &mut bool, rel: f64, id: (usize, usize, bool), worst: &mut Option<
 /// At most four columns, so the small system is solved by hand (Gaussian elimination with partial
 /// pivoting); a linear-algebra crate would cost more in conversions than the solve itself.
 /// Returns false when the small system is singular.
-fn woodbury(a: &[[f64; NQ]; NQ], u: &mut [[f64; NQ]; 4], v: &[[f64; NQ]; 4], n: usize, y: &mut [f64; NQ]) -> bool {
+fn woodbury(
+    a: &[[f64; NQ]; NQ],
+    u: &mut [[f64; NQ]; 4],
+    v: &[[f64; NQ]; 4],
+    n: usize,
+    y: &mut [f64; NQ],
+) -> bool {
     // each column refactors A: only steps with a loaded sliding point come here, a few per
     // touchdown, so keeping the factor for reuse is not worth a second solve interface
     for z in u.iter_mut().take(n) {
@@ -210,7 +245,9 @@ fn woodbury(a: &[[f64; NQ]; NQ], u: &mut [[f64; NQ]; 4], v: &[[f64; NQ]; 4], n: 
         s[i][4] = dot(&v[i], y);
     }
     for col in 0..n {
-        let piv = (col..n).max_by(|&p, &q| s[p][col].abs().total_cmp(&s[q][col].abs())).unwrap();
+        let piv = (col..n)
+            .max_by(|&p, &q| s[p][col].abs().total_cmp(&s[q][col].abs()))
+            .unwrap();
         if s[piv][col].abs() < 1e-12 {
             return false;
         }

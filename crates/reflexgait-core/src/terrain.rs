@@ -9,12 +9,34 @@ use std::path::Path;
 pub struct Terrain {
     xs: Vec<f64>,
     ys: Vec<f64>,
+    // whether any segment is a face (|slope| > FACE_SLOPE), so flat and gentle ground never
+    // search for one
+    faces: bool,
+}
+
+/// Slope above which a segment is a face, met horizontally by a point that reaches it before
+/// it reaches the ground above [-]: 45 degrees, far above any walkable grade or rough ground.
+pub const FACE_SLOPE: f64 = 1.0;
+
+/// A face that a point below the ground is nearer to horizontally than to the ground above it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Face {
+    /// horizontal penetration [m]
+    pub depth: f64,
+    /// the face's outward normal along x: -1 for a step up, +1 for a step down
+    pub normal: f64,
+    /// the face's slope dh/dx
+    pub slope: f64,
 }
 
 impl Terrain {
     /// y = 0 everywhere.
     pub fn flat() -> Terrain {
-        Terrain { xs: vec![0.0], ys: vec![0.0] }
+        Terrain {
+            xs: vec![0.0],
+            ys: vec![0.0],
+            faces: false,
+        }
     }
 
     /// From points; x must increase strictly.
@@ -24,15 +46,30 @@ impl Terrain {
         }
         for (i, w) in pts.windows(2).enumerate() {
             if !(w[1].0 > w[0].0) {
-                return Err(ConfigError::new(file, format!("{}[{}]", key, i + 1), "x must increase strictly from point to point"));
+                return Err(ConfigError::new(
+                    file,
+                    format!("{}[{}]", key, i + 1),
+                    "x must increase strictly from point to point",
+                ));
             }
         }
         for (i, p) in pts.iter().enumerate() {
             if !(p.0.is_finite() && p.1.is_finite() && p.1.abs() <= 1e4) {
-                return Err(ConfigError::new(file, format!("{}[{}]", key, i), "must be finite, with |y| <= 10 km"));
+                return Err(ConfigError::new(
+                    file,
+                    format!("{}[{}]", key, i),
+                    "must be finite, with |y| <= 10 km",
+                ));
             }
         }
-        Ok(Terrain { xs: pts.iter().map(|p| p.0).collect(), ys: pts.iter().map(|p| p.1).collect() })
+        let faces = pts
+            .windows(2)
+            .any(|w| (w[1].1 - w[0].1).abs() > FACE_SLOPE * (w[1].0 - w[0].0));
+        Ok(Terrain {
+            xs: pts.iter().map(|p| p.0).collect(),
+            ys: pts.iter().map(|p| p.1).collect(),
+            faces,
+        })
     }
 
     /// From the `[terrain]` table: `points = [[x, y], ...]` or `file = "profile.csv"`.
@@ -45,9 +82,19 @@ impl Terrain {
                 let mut pts = Vec::with_capacity(arr.len());
                 for (i, v) in arr.iter().enumerate() {
                     let key = format!("{}[{}]", r.key_path("points"), i);
-                    let pair = v.as_array().filter(|a| a.len() == 2).ok_or_else(|| ConfigError::new(r.file, &key, "must be a pair [x, y] of numbers"))?;
-                    let x = r.check_num(&format!("points[{}][0]", i), &pair[0], Range::closed(-1e6, 1e6))?;
-                    let y = r.check_num(&format!("points[{}][1]", i), &pair[1], Range::closed(-100.0, 100.0))?;
+                    let pair = v.as_array().filter(|a| a.len() == 2).ok_or_else(|| {
+                        ConfigError::new(r.file, &key, "must be a pair [x, y] of numbers")
+                    })?;
+                    let x = r.check_num(
+                        &format!("points[{}][0]", i),
+                        &pair[0],
+                        Range::closed(-1e6, 1e6),
+                    )?;
+                    let y = r.check_num(
+                        &format!("points[{}][1]", i),
+                        &pair[1],
+                        Range::closed(-100.0, 100.0),
+                    )?;
                     pts.push((x, y));
                 }
                 Terrain::from_points(r.file, &r.key_path("points"), &pts)
@@ -66,7 +113,8 @@ impl Terrain {
     /// From a CSV file with two columns x,y [m]; a non-numeric first line is a header.
     pub fn from_csv(path: &Path) -> Result<Terrain> {
         let disp = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::new(&disp, "", format!("cannot read: {}", e)))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::new(&disp, "", format!("cannot read: {}", e)))?;
         let mut pts = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let line = line.trim();
@@ -74,11 +122,21 @@ impl Terrain {
                 continue;
             }
             let cols: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
-            let parsed = if cols.len() == 2 { cols[0].parse::<f64>().ok().zip(cols[1].parse::<f64>().ok()) } else { None };
+            let parsed = if cols.len() == 2 {
+                cols[0].parse::<f64>().ok().zip(cols[1].parse::<f64>().ok())
+            } else {
+                None
+            };
             match parsed {
                 Some(p) => pts.push(p),
                 None if i == 0 => continue,
-                None => return Err(ConfigError::new(&disp, format!("line {}", i + 1), "must be two numbers x,y")),
+                None => {
+                    return Err(ConfigError::new(
+                        &disp,
+                        format!("line {}", i + 1),
+                        "must be two numbers x,y",
+                    ))
+                }
             }
         }
         Terrain::from_points(&disp, "points", &pts)
@@ -101,6 +159,41 @@ impl Terrain {
         (y0 + k * (x - x0), k)
     }
 
+    /// The face nearest to the point (x, y) horizontally, if one is nearer than `reach`, the
+    /// point's vertical penetration: a point under a face is pushed out the shortest way, as a
+    /// box's corner pushes, so a toe that meets a step's face is stopped, not lifted.
+    #[inline]
+    pub fn face(&self, x: f64, y: f64, reach: f64) -> Option<Face> {
+        if !self.faces {
+            return None;
+        }
+        let n = self.xs.len();
+        // the segments that overlap [x - reach, x + reach]
+        let mut i = self.xs.partition_point(|&xi| xi <= x - reach).max(1);
+        let mut best: Option<Face> = None;
+        while i < n && self.xs[i - 1] < x + reach {
+            let (x0, x1, y0, y1) = (self.xs[i - 1], self.xs[i], self.ys[i - 1], self.ys[i]);
+            i += 1;
+            let rise = y1 - y0;
+            if rise.abs() <= FACE_SLOPE * (x1 - x0) {
+                continue;
+            }
+            let slope = rise / (x1 - x0);
+            // the face's x at the point's height, clamped to the face's span
+            let xf = x0 + (y.clamp(y0.min(y1), y0.max(y1)) - y0) / slope;
+            let normal = if slope > 0.0 { -1.0 } else { 1.0 };
+            let depth = normal * (xf - x);
+            if depth >= 0.0 && depth < reach && best.is_none_or(|b| depth < b.depth) {
+                best = Some(Face {
+                    depth,
+                    normal,
+                    slope,
+                });
+            }
+        }
+        best
+    }
+
     /// Height at `x` [m].
     pub fn height(&self, x: f64) -> f64 {
         self.height_slope(x).0
@@ -108,6 +201,62 @@ impl Terrain {
 
     /// The profile points.
     pub fn points(&self) -> Vec<(f64, f64)> {
-        self.xs.iter().copied().zip(self.ys.iter().copied()).collect()
+        self.xs
+            .iter()
+            .copied()
+            .zip(self.ys.iter().copied())
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // a 5 cm step up at x = 1 with a 1 mm face, and a 5 cm step down at x = 2 with a 1 mm face
+    fn steps() -> Terrain {
+        Terrain::from_points(
+            "t",
+            "points",
+            &[
+                (0.0, 0.0),
+                (0.999, 0.0),
+                (1.0, 0.05),
+                (1.999, 0.05),
+                (2.0, 0.0),
+            ],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_point_under_a_face_meets_it_horizontally() {
+        let t = steps();
+        // 0.5 mm inside the step up, 2 cm above its foot: the face is 0.5 mm away (plus the
+        // face's own run at that height), the ground above 3 cm
+        let f = t.face(1.0005, 0.02, 0.05 - 0.02).unwrap();
+        assert_eq!(f.normal, -1.0);
+        let xf = 0.999 + 0.02 / 50.0;
+        assert!((f.depth - (1.0005 - xf)).abs() < 1e-12, "{:?}", f);
+        assert!((f.slope - 50.0).abs() < 1e-6);
+        // the step down's face pushes forward
+        let f = t.face(1.9993, 0.03, 0.005).unwrap();
+        assert_eq!(f.normal, 1.0);
+        assert!(f.depth > 0.0 && f.depth < 0.002, "{:?}", f);
+    }
+
+    #[test]
+    fn a_point_nearer_the_ground_above_meets_the_ground() {
+        let t = steps();
+        // 1 mm deep on top of the step, 5 cm past its face
+        assert_eq!(t.face(1.05, 0.049, 0.001), None);
+        // 1 mm deep before the step up: the face is ahead, not around the point
+        assert_eq!(t.face(0.9985, -0.001, 0.001), None);
+        // gentle ground has no faces, and is never searched
+        let slope =
+            Terrain::from_points("t", "points", &[(0.0, 0.0), (1.0, 0.5), (2.0, 1.5)]).unwrap();
+        assert!(!slope.faces);
+        assert_eq!(slope.face(1.0, 0.4, 0.2), None);
+        assert!(!Terrain::flat().faces && steps().faces);
     }
 }
