@@ -275,6 +275,19 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
         assert x == pytest.approx(hip + 1.5, abs=6e-4), (x, hip)
         assert page.evaluate(f"window.reflexgait.state.walker.ground({x + 0.01})") == pytest.approx(page.evaluate(f"window.reflexgait.state.walker.ground({x - 0.01})") - 0.05)
         page.screenshot(path=str(SHOTS / "fast-forward.png"))
+        # down a slope, the camera follows the ground under the hip: the walker stays in the picture
+        # (a fresh walk on flat ground first: the default set may trip at the 5 cm step down)
+        page.select_option("#terrain", "flat")
+        page.click("#play")
+        page.select_option("#terrain", "slope:-0.05")
+        page.wait_for_function("() => { const r = window.reflexgait; return r.state.walker.ground(r.state.frame[r.IX.hip_x]) < -1.0; }", timeout=60_000)
+        page.click("#play")
+        page.wait_for_timeout(500)
+        cam, g, hip_px, h = page.evaluate("""() => { const r = window.reflexgait, f = r.state.frame, c = r.scene.c;
+            const g = r.state.walker.ground(f[r.IX.hip_x]);
+            return [r.scene.camY, g, c.height - (f[r.IX.hip_y] - (r.scene.camY - 0.2)) * r.scene.scale, c.height]; }""")
+        assert cam == pytest.approx(g, abs=0.05) and 0 < hip_px < h, (cam, g, hip_px, h)
+        page.screenshot(path=str(SHOTS / "slope.png"))
         assert first < 5000, first
         assert not page.errors, page.errors  # type: ignore[attr-defined]
 

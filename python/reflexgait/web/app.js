@@ -485,7 +485,7 @@ try {
 
 // what a test (or a curious user at the console) can read
 window.reflexgait = {
-  state, IX, NAMES, Walker,
+  state, IX, NAMES, Walker, scene,
   ready: true,
   summary: d => state.walker.summary(d),
   fps: () => {

@@ -41,16 +41,23 @@ export class Scene {
     this.ctx = canvas.getContext('2d');
     this.scale = 185;     // px per m: 2.3 m of height
     this.camX = null;
+    this.camY = 0;
   }
 
   draw(f, ix, ground, opts = {}) {
     const { ctx, c, scale } = this;
     const hipX = f[ix.hip_x];
-    // the camera follows the hip, smoothly, and jumps on a reset
-    if (this.camX === null || Math.abs(this.camX - hipX) > 3) this.camX = hipX;
+    // the camera follows the hip along and the ground under it up and down, smoothly, and
+    // jumps on a reset; on a slope or after steps the walker stays in the picture
+    const groundY = ground(hipX);
+    if (this.camX === null || Math.abs(this.camX - hipX) > 3 || Math.abs(this.camY - groundY) > 1) {
+      this.camX = hipX;
+      this.camY = groundY;
+    }
     this.camX += 0.2 * (hipX - this.camX);
+    this.camY += 0.1 * (groundY - this.camY);
     const x0 = this.camX - 0.45 * c.width / scale;
-    const y0 = -0.2;
+    const y0 = this.camY - 0.2;
     const X = x => (x - x0) * scale, Y = y => c.height - (y - y0) * scale;
     const pt = p => [X(p[0]), Y(p[1])];
     ctx.clearRect(0, 0, c.width, c.height);
