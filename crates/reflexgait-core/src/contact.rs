@@ -3,7 +3,8 @@
 //! velocity, the forces applied and the stick-slip latches (`latch`).
 
 use crate::mechanics::{Chain, Kinematics, NQ};
-use crate::model::Model;
+use crate::model::{ContactParams, Model};
+use crate::terrain::Face;
 
 /// Stick-slip latch of one contact point.
 #[derive(Clone, Copy, Debug, Default)]
@@ -42,16 +43,30 @@ impl PointStep {
     /// along the other axis sliding friction or the stiction spring.
     #[inline]
     pub(crate) fn force_at(&self, vel: [f64; 2], mu_slide: f64) -> [f64; 2] {
-        let (n, t) = (self.axis, 1 - self.axis);
-        let f_n = self.f0[n] - self.damp[n] * vel[n];
-        let f_t = if self.slide != 0.0 {
-            -self.slide * mu_slide * self.sgn * f_n
+        if self.axis == 1 {
+            self.force_along::<1, 0>(vel, mu_slide)
         } else {
-            self.f0[t] - self.damp[t] * vel[t]
+            self.force_along::<0, 1>(vel, mu_slide)
+        }
+    }
+
+    // the axes as constants: the ground's law compiles as it did before faces had one
+    #[inline(always)]
+    fn force_along<const N: usize, const T: usize>(
+        &self,
+        vel: [f64; 2],
+        mu_slide: f64,
+    ) -> [f64; 2] {
+        let f_n = self.f0[N] - self.damp[N] * vel[N];
+        let sgn = if N == 1 { 1.0 } else { self.sgn };
+        let f_t = if self.slide != 0.0 {
+            -self.slide * mu_slide * sgn * f_n
+        } else {
+            self.f0[T] - self.damp[T] * vel[T]
         };
         let mut f = [0.0; 2];
-        f[n] = f_n;
-        f[t] = f_t;
+        f[N] = f_n;
+        f[T] = f_t;
         f
     }
 
@@ -59,8 +74,43 @@ impl PointStep {
     /// negative when the point would pull.
     #[inline]
     pub(crate) fn relative_normal(&self, vel: [f64; 2], max_relax_speed: f64) -> f64 {
-        let n = self.axis;
-        self.sgn * (self.f0[n] - self.damp[n] * vel[n]) / (self.damp[n] * max_relax_speed)
+        if self.axis == 1 {
+            (self.f0[1] - self.damp[1] * vel[1]) / (self.damp[1] * max_relax_speed)
+        } else {
+            self.sgn * (self.f0[0] - self.damp[0] * vel[0]) / (self.damp[0] * max_relax_speed)
+        }
+    }
+
+    /// Friction along the surface, tangent axis `T`: the stiction spring on the latch's anchor,
+    /// or sliding friction when the latch slides or was set on the other kind of surface.
+    #[inline(always)]
+    fn tangent<const T: usize>(
+        &mut self,
+        c: &ContactParams,
+        cp: &ContactPoint,
+        on_face: bool,
+        inv_vx: f64,
+    ) {
+        self.unlatched = cp.sliding || cp.face != on_face;
+        if self.unlatched {
+            // sliding friction is mu_sl times the normal force of the same step, solved with
+            // it. Taken from the last step's normal force instead, it alternated with
+            // it: a loaded sliding ball got full and zero force on successive steps.
+            // sgn(0) = 0: a point at rest feels no sliding friction
+            self.slide = if self.vel[T] > 0.0 {
+                1.0
+            } else if self.vel[T] < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
+            self.f0[T] = 0.0;
+            self.damp[T] = 0.0;
+        } else {
+            let dx = self.pos[T] - cp.x0;
+            self.f0[T] = -c.stiffness_x * dx;
+            self.damp[T] = c.stiffness_x * dx.abs() * inv_vx;
+        }
     }
 }
 
@@ -95,18 +145,8 @@ pub(crate) fn prepare(
             }
             ps.pen = true;
             ps.on = true;
-            let face = m.terrain.face(ps.pos[0], ps.pos[1], delta);
-            if let Some(f) = face {
-                // a face nearer than the ground above: the normal law horizontally, at the
-                // depth into the face, with the penetration rate n (x_f' - x'), x_f' = y'/slope
-                // explicit as the ground's slope * x' is. The vertical law here took the whole
-                // rise under a toe that had moved 1 mm, and its damper the rise rate slope * x':
-                // over a thousand body weights lifting a toe that met a step.
-                let cf = c.stiffness_y * f.depth * inv_vy;
-                ps.f0[0] = f.normal * c.stiffness_y * f.depth + cf * ps.vel[1] / f.slope;
-                ps.damp[0] = cf;
-                ps.axis = 0;
-                ps.sgn = f.normal;
+            if let Some(f) = m.terrain.face(ps.pos[0], ps.pos[1], delta) {
+                face_law(c, &f, cp, ps, inv_vy, inv_vx);
             } else {
                 // explicit part k δ + c_y h' ẋ; the -c_y ẏ part is implicit
                 let cy = c.stiffness_y * delta * inv_vy;
@@ -114,28 +154,7 @@ pub(crate) fn prepare(
                 ps.damp[1] = cy;
                 ps.axis = 1;
                 ps.sgn = 1.0;
-            }
-            // friction along the surface: its anchor holds only on the surface it was set on
-            let t = 1 - ps.axis;
-            ps.unlatched = cp.sliding || cp.face != face.is_some();
-            if ps.unlatched {
-                // sliding friction is mu_sl times the normal force of the same step, solved with
-                // it. Taken from the last step's normal force instead, it alternated with
-                // it: a loaded sliding ball got full and zero force on successive steps.
-                // sgn(0) = 0: a point at rest feels no sliding friction
-                ps.slide = if ps.vel[t] > 0.0 {
-                    1.0
-                } else if ps.vel[t] < 0.0 {
-                    -1.0
-                } else {
-                    0.0
-                };
-                ps.f0[t] = 0.0;
-                ps.damp[t] = 0.0;
-            } else {
-                let dx = ps.pos[t] - cp.x0;
-                ps.f0[t] = -c.stiffness_x * dx;
-                ps.damp[t] = c.stiffness_x * dx.abs() * inv_vx;
+                ps.tangent::<0>(c, cp, false, inv_vx);
             }
         }
         // leg load and contact as sensed: the forces applied over the last step (the explicit
@@ -168,20 +187,58 @@ pub(crate) fn latch(
                 cp.x0 = ps.pos[0] + dt * vn[0];
                 continue;
             }
-            let f = ps.force_at(vn, c.mu_slide);
-            cp.force = f;
-            let (n, t) = (ps.axis, 1 - ps.axis);
-            let along = ps.pos[t] + dt * vn[t];
-            if ps.unlatched {
-                // the latch closes when the speed falls below v_lim, or when the sliding
-                // velocity changed sign within the step (it passed through zero)
-                cp.x0 = along;
-                cp.face = ps.axis == 0;
-                cp.sliding = !(vn[t].abs() < c.v_stick || vn[t] * ps.vel[t] < 0.0);
-            } else if f[t].abs() > c.mu_stick * (ps.sgn * f[n]) {
-                cp.sliding = true;
-                cp.x0 = along;
+            if ps.axis == 1 {
+                latch_along::<1, 0>(c, dt, ps, vn, cp);
+            } else {
+                latch_along::<0, 1>(c, dt, ps, vn, cp);
             }
         }
     }
+}
+
+/// The force applied and the latch, normal axis `N` and tangent `T`.
+#[inline(always)]
+fn latch_along<const N: usize, const T: usize>(
+    c: &ContactParams,
+    dt: f64,
+    ps: &PointStep,
+    vn: [f64; 2],
+    cp: &mut ContactPoint,
+) {
+    let f = ps.force_along::<N, T>(vn, c.mu_slide);
+    cp.force = f;
+    let along = ps.pos[T] + dt * vn[T];
+    if ps.unlatched {
+        // the latch closes when the speed falls below v_lim, or when the sliding velocity
+        // changed sign within the step (it passed through zero)
+        cp.x0 = along;
+        cp.face = N == 0;
+        cp.sliding = !(vn[T].abs() < c.v_stick || vn[T] * ps.vel[T] < 0.0);
+    } else if f[T].abs() > c.mu_stick * (if N == 1 { 1.0 } else { ps.sgn } * f[N]) {
+        cp.sliding = true;
+        cp.x0 = along;
+    }
+}
+
+/// A point nearer a face than the ground above: the normal law horizontally, at the depth
+/// into the face, with the penetration rate n (x_f' - x'), x_f' = y'/slope explicit as the
+/// ground's slope * x' is. The vertical law here took the whole rise under a toe that had
+/// moved 1 mm, and its damper the rise rate slope * x': over a thousand body weights lifting
+/// a toe that met a step.
+#[inline(never)]
+fn face_law(
+    c: &ContactParams,
+    f: &Face,
+    cp: &ContactPoint,
+    ps: &mut PointStep,
+    inv_vy: f64,
+    inv_vx: f64,
+) {
+    let cf = c.stiffness_y * f.depth * inv_vy;
+    ps.f0[0] = f.normal * c.stiffness_y * f.depth + cf * ps.vel[1] / f.slope;
+    ps.damp[0] = cf;
+    ps.axis = 0;
+    ps.sgn = f.normal;
+    // friction along the face: its anchor holds only on the surface it was set on
+    ps.tangent::<1>(c, cp, true, inv_vx);
 }

@@ -167,6 +167,12 @@ impl Terrain {
         if !self.faces {
             return None;
         }
+        self.nearest_face(x, y, reach)
+    }
+
+    // out of line: the walk on ground without faces keeps its code as it was
+    #[inline(never)]
+    fn nearest_face(&self, x: f64, y: f64, reach: f64) -> Option<Face> {
         let n = self.xs.len();
         // the segments that overlap [x - reach, x + reach]
         let mut i = self.xs.partition_point(|&xi| xi <= x - reach).max(1);
