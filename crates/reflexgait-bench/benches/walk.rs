@@ -4,22 +4,12 @@ use reflexgait_core::{batch, load, rollout, RolloutOpts};
 
 fn walk(c: &mut Criterion) {
     let m = load(None, "gh2010", None, &[]).unwrap();
-    let opts = RolloutOpts {
-        duration: 10.0,
-        record: false,
-        record_dt: 0.001,
-        energy: false,
-        cancel: None,
-    };
+    let opts = RolloutOpts { duration: 10.0, record: false, record_dt: 0.001, energy: false, cancel: None };
     let mut g = c.benchmark_group("walk");
     g.sample_size(10);
-    g.bench_function("walk_10s_single_thread", |b| {
-        b.iter(|| rollout(&m, &opts).summary)
-    });
+    g.bench_function("walk_10s_single_thread", |b| b.iter(|| rollout(&m, &opts).summary));
     let models = vec![m.clone(); 8];
-    g.bench_function("batch_8x10s_all_cores", |b| {
-        b.iter(|| batch::rollout_batch(&models, &opts, None))
-    });
+    g.bench_function("batch_8x10s_all_cores", |b| b.iter(|| batch::rollout_batch(&models, &opts, None)));
     g.finish();
 }
 

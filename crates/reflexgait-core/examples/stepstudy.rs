@@ -14,22 +14,12 @@ fn main() {
         eprintln!("{}", e);
         std::process::exit(2)
     });
-    if let Some(n) = std::env::var("FIBER_SUBSTEPS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-    {
+    if let Some(n) = std::env::var("FIBER_SUBSTEPS").ok().and_then(|s| s.parse().ok()) {
         m.sim.fiber_substeps = n;
     }
-    let ms = |s: &str| {
-        s.parse::<f64>()
-            .map(|x| x * 1e-3)
-            .unwrap_or_else(|_| panic!("not a step in ms: {}", s))
-    };
+    let ms = |s: &str| s.parse::<f64>().map(|x| x * 1e-3).unwrap_or_else(|_| panic!("not a step in ms: {}", s));
     let dts: Vec<f64> = a[3].split(',').map(ms).collect();
-    let window = (
-        a.get(4).map_or(5.0, |s| s.parse().unwrap()),
-        a.get(5).map_or(25.0, |s| s.parse().unwrap()),
-    );
+    let window = (a.get(4).map_or(5.0, |s| s.parse().unwrap()), a.get(5).map_or(25.0, |s| s.parse().unwrap()));
     let ref_dt = std::env::var("REF_DT_MS").map_or(REFERENCE_DT, |s| ms(&s));
     let reference = gait_window(&m.with_dt(ref_dt).unwrap(), window);
     println!("reference at {:.5} ms: {:?}", ref_dt * 1e3, reference);
@@ -40,14 +30,7 @@ fn main() {
         match (g, reference) {
             (Some(g), Some(r)) => {
                 let rel = [0, 1, 2].map(|k| 100.0 * (g[k] - r[k]) / r[k]);
-                println!(
-                    "{:.5} ms: {:+.2} / {:+.2} / {:+.2} %  ({:.0}x real time)",
-                    dt * 1e3,
-                    rel[0],
-                    rel[1],
-                    rel[2],
-                    rate
-                );
+                println!("{:.5} ms: {:+.2} / {:+.2} / {:+.2} %  ({:.0}x real time)", dt * 1e3, rel[0], rel[1], rel[2], rate);
             }
             _ => println!("{:.5} ms: fell or no reference ({:?})", dt * 1e3, g),
         }

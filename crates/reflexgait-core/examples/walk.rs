@@ -13,27 +13,11 @@ fn main() {
     }
     let user_path = std::env::var("WALK_USER_PATH").is_ok_and(|v| v == "1");
     let t0 = std::time::Instant::now();
-    let out = reflexgait_core::rollout(
-        &m,
-        &reflexgait_core::RolloutOpts {
-            duration,
-            record: user_path && std::env::var("WALK_RECORD").map_or(true, |v| v != "0"),
-            record_dt: 0.001,
-            energy: user_path,
-            cancel: None,
-        },
-    );
+    let out = reflexgait_core::rollout(&m, &reflexgait_core::RolloutOpts { duration, record: user_path && std::env::var("WALK_RECORD").map_or(true, |v| v != "0"), record_dt: 0.001, energy: user_path, cancel: None });
     let wall = t0.elapsed().as_secs_f64();
     println!("{:?}", out.summary);
     println!("real-time factor {:.0}", out.summary.sim_time / wall);
     let d = &out.data;
     println!("q {:?}", d.q);
-    println!(
-        "events {:?}",
-        d.events
-            .iter()
-            .take(12)
-            .map(|e| (format!("{:.3}", e.t), e.side, e.touchdown))
-            .collect::<Vec<_>>()
-    );
+    println!("events {:?}", d.events.iter().take(12).map(|e| (format!("{:.3}", e.t), e.side, e.touchdown)).collect::<Vec<_>>());
 }

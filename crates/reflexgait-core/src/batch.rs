@@ -11,11 +11,7 @@ use rayon::prelude::*;
 #[cfg(feature = "parallel")]
 fn in_pool<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> T {
     match threads {
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
-            .build()
-            .expect("thread pool")
-            .install(f),
+        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build().expect("thread pool").install(f),
         None => f(),
     }
 }
@@ -40,29 +36,18 @@ impl<'a, T: 'a> SerialIter<'a, T> for [T] {
 fn guarded(m: &Model, opts: &RolloutOpts) -> Summary {
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| rollout(m, opts).summary)) {
         Ok(s) => s,
-        Err(_) => Summary {
-            fall_reason: Some("diverged".into()),
-            ..Summary::default()
-        },
+        Err(_) => Summary { fall_reason: Some("diverged".into()), ..Summary::default() },
     }
 }
 
 /// Run every model for the same options, on a pool of `threads` threads (None = all cores).
 pub fn rollout_batch(models: &[Model], opts: &RolloutOpts, threads: Option<usize>) -> Vec<Summary> {
-    in_pool(threads, || {
-        models.par_iter().map(|m| guarded(m, opts)).collect()
-    })
+    in_pool(threads, || models.par_iter().map(|m| guarded(m, opts)).collect())
 }
 
 /// Evaluate candidates given as values for `names` (controller parameters or `init.*` values),
 /// one row per candidate, on top of `base`.
-pub fn evaluate(
-    base: &Model,
-    names: &[String],
-    rows: &[Vec<f64>],
-    opts: &RolloutOpts,
-    threads: Option<usize>,
-) -> Result<Vec<Summary>> {
+pub fn evaluate(base: &Model, names: &[String], rows: &[Vec<f64>], opts: &RolloutOpts, threads: Option<usize>) -> Result<Vec<Summary>> {
     let mut models = Vec::with_capacity(rows.len());
     for (i, row) in rows.iter().enumerate() {
         let mut m = base.clone();

@@ -44,24 +44,14 @@ pub fn get(path: &str) -> Option<&'static str> {
 
 /// Names of the shipped example scenarios (`scenarios/<name>.toml`).
 pub fn scenarios() -> Vec<String> {
-    FILES
-        .iter()
-        .filter_map(|(p, _)| {
-            p.strip_prefix("scenarios/")
-                .and_then(|r| r.strip_suffix(".toml"))
-        })
-        .map(String::from)
-        .collect()
+    FILES.iter().filter_map(|(p, _)| p.strip_prefix("scenarios/").and_then(|r| r.strip_suffix(".toml"))).map(String::from).collect()
 }
 
 /// Names of the shipped controllers.
 pub fn controllers() -> Vec<String> {
     FILES
         .iter()
-        .filter_map(|(p, _)| {
-            p.strip_prefix("controllers/")
-                .and_then(|r| r.strip_suffix(".toml"))
-        })
+        .filter_map(|(p, _)| p.strip_prefix("controllers/").and_then(|r| r.strip_suffix(".toml")))
         .filter(|r| !r.contains('/'))
         .map(String::from)
         .collect()
@@ -72,10 +62,7 @@ pub fn params(controller: &str) -> Vec<String> {
     let prefix = format!("controllers/params/{}/", controller);
     let mut v: Vec<String> = FILES
         .iter()
-        .filter_map(|(p, _)| {
-            p.strip_prefix(prefix.as_str())
-                .and_then(|r| r.strip_suffix(".toml"))
-        })
+        .filter_map(|(p, _)| p.strip_prefix(prefix.as_str()).and_then(|r| r.strip_suffix(".toml")))
         .map(String::from)
         .collect();
     v.sort();
@@ -96,17 +83,8 @@ mod tests {
                 if p.is_dir() && !p.ends_with("scenarios/robust") {
                     dirs.push(p);
                 } else if p.extension().is_some_and(|x| x == "toml") {
-                    let rel = p
-                        .strip_prefix(&root)
-                        .unwrap()
-                        .to_str()
-                        .unwrap()
-                        .replace('\\', "/");
-                    assert!(
-                        super::get(&rel).is_some(),
-                        "{} is not embedded (crates/reflexgait-core/src/builtin.rs)",
-                        rel
-                    );
+                    let rel = p.strip_prefix(&root).unwrap().to_str().unwrap().replace('\\', "/");
+                    assert!(super::get(&rel).is_some(), "{} is not embedded (crates/reflexgait-core/src/builtin.rs)", rel);
                 }
             }
         }

@@ -20,21 +20,11 @@ pub struct Range {
 impl Range {
     /// [lo, hi]
     pub fn closed(lo: f64, hi: f64) -> Self {
-        Range {
-            lo,
-            hi,
-            lo_open: false,
-            hi_open: false,
-        }
+        Range { lo, hi, lo_open: false, hi_open: false }
     }
     /// (0, hi]
     pub fn positive(hi: f64) -> Self {
-        Range {
-            lo: 0.0,
-            hi,
-            lo_open: true,
-            hi_open: false,
-        }
+        Range { lo: 0.0, hi, lo_open: true, hi_open: false }
     }
     /// [0, hi]
     pub fn non_negative(hi: f64) -> Self {
@@ -42,26 +32,13 @@ impl Range {
     }
     /// (lo, hi)
     pub fn open(lo: f64, hi: f64) -> Self {
-        Range {
-            lo,
-            hi,
-            lo_open: true,
-            hi_open: true,
-        }
+        Range { lo, hi, lo_open: true, hi_open: true }
     }
     /// True when `x` lies inside.
     pub fn contains(&self, x: f64) -> bool {
         x.is_finite()
-            && (if self.lo_open {
-                x > self.lo
-            } else {
-                x >= self.lo
-            })
-            && (if self.hi_open {
-                x < self.hi
-            } else {
-                x <= self.hi
-            })
+            && (if self.lo_open { x > self.lo } else { x >= self.lo })
+            && (if self.hi_open { x < self.hi } else { x <= self.hi })
     }
     /// Human form, e.g. `(0, 1e6]`.
     pub fn describe(&self) -> String {
@@ -79,11 +56,7 @@ impl Range {
 /// `{}` writes 1e-300 as 300 digits).
 pub fn fmt_num(x: f64) -> String {
     if x.is_infinite() {
-        if x > 0.0 {
-            "inf".into()
-        } else {
-            "-inf".into()
-        }
+        if x > 0.0 { "inf".into() } else { "-inf".into() }
     } else if x != 0.0 && !(1e-4..1e9).contains(&x.abs()) {
         format!("{:e}", x)
     } else {
@@ -94,12 +67,7 @@ pub fn fmt_num(x: f64) -> String {
 /// Parse TOML text, reporting syntax errors against `file`.
 pub fn parse(file: &str, text: &str) -> Result<Table> {
     text.parse::<Table>().map_err(|e| {
-        let msg = e
-            .to_string()
-            .replace('\n', " ")
-            .split_whitespace()
-            .collect::<Vec<_>>()
-            .join(" ");
+        let msg = e.to_string().replace('\n', " ").split_whitespace().collect::<Vec<_>>().join(" ");
         ConfigError::new(file, "", format!("invalid TOML: {}", msg))
     })
 }
@@ -129,21 +97,12 @@ fn type_name(v: &Value) -> &'static str {
 impl<'a> Reader<'a> {
     /// Root reader of a file.
     pub fn new(file: &'a str, table: &'a Table) -> Self {
-        Reader {
-            file,
-            path: String::new(),
-            table,
-            used: RefCell::new(Vec::new()),
-        }
+        Reader { file, path: String::new(), table, used: RefCell::new(Vec::new()) }
     }
 
     /// Full key path of `key` in this table.
     pub fn key_path(&self, key: &str) -> String {
-        if self.path.is_empty() {
-            key.to_string()
-        } else {
-            format!("{}.{}", self.path, key)
-        }
+        if self.path.is_empty() { key.to_string() } else { format!("{}.{}", self.path, key) }
     }
 
     /// An error at `key`.
@@ -168,8 +127,7 @@ impl<'a> Reader<'a> {
     }
 
     fn require(&self, key: &str) -> Result<&'a Value> {
-        self.get(key)
-            .ok_or_else(|| self.err(key, "missing required key"))
+        self.get(key).ok_or_else(|| self.err(key, "missing required key"))
     }
 
     /// A required number in `range`.
@@ -191,28 +149,13 @@ impl<'a> Reader<'a> {
         let x = match v {
             Value::Float(f) => *f,
             Value::Integer(i) => *i as f64,
-            other => {
-                return Err(self.err(
-                    key,
-                    format!(
-                        "must be a number in {}, got {}",
-                        range.describe(),
-                        type_name(other)
-                    ),
-                ))
-            }
+            other => return Err(self.err(key, format!("must be a number in {}, got {}", range.describe(), type_name(other)))),
         };
         if !x.is_finite() {
-            return Err(self.err(
-                key,
-                format!("must be a finite number in {}, got {}", range.describe(), x),
-            ));
+            return Err(self.err(key, format!("must be a finite number in {}, got {}", range.describe(), x)));
         }
         if !range.contains(x) {
-            return Err(self.err(
-                key,
-                format!("must be in {}, got {}", range.describe(), fmt_num(x)),
-            ));
+            return Err(self.err(key, format!("must be in {}, got {}", range.describe(), fmt_num(x))));
         }
         Ok(x)
     }
@@ -230,9 +173,7 @@ impl<'a> Reader<'a> {
         match self.get(key) {
             None => Ok(None),
             Some(Value::String(s)) => Ok(Some(s.as_str())),
-            Some(other) => {
-                Err(self.err(key, format!("must be a string, got {}", type_name(other))))
-            }
+            Some(other) => Err(self.err(key, format!("must be a string, got {}", type_name(other)))),
         }
     }
 
@@ -241,20 +182,12 @@ impl<'a> Reader<'a> {
         let s = match (self.str_opt(key)?, default) {
             (Some(s), _) => s,
             (None, Some(d)) => d,
-            (None, None) => {
-                return Err(self.err(
-                    key,
-                    format!("missing required key (one of {})", allowed.join(", ")),
-                ))
-            }
+            (None, None) => return Err(self.err(key, format!("missing required key (one of {})", allowed.join(", ")))),
         };
         if allowed.contains(&s) {
             Ok(s.to_string())
         } else {
-            Err(self.err(
-                key,
-                format!("must be one of {}, got \"{}\"", allowed.join(", "), s),
-            ))
+            Err(self.err(key, format!("must be one of {}, got \"{}\"", allowed.join(", "), s)))
         }
     }
 
@@ -263,10 +196,7 @@ impl<'a> Reader<'a> {
         match self.get(key) {
             None => Ok(default),
             Some(Value::Boolean(b)) => Ok(*b),
-            Some(other) => Err(self.err(
-                key,
-                format!("must be true or false, got {}", type_name(other)),
-            )),
+            Some(other) => Err(self.err(key, format!("must be true or false, got {}", type_name(other)))),
         }
     }
 
@@ -282,40 +212,21 @@ impl<'a> Reader<'a> {
     /// A required sub-table.
     pub fn table(&self, key: &str) -> Result<Reader<'a>> {
         match self.require(key)? {
-            Value::Table(t) => Ok(Reader {
-                file: self.file,
-                path: self.key_path(key),
-                table: t,
-                used: RefCell::new(Vec::new()),
-            }),
+            Value::Table(t) => Ok(Reader { file: self.file, path: self.key_path(key), table: t, used: RefCell::new(Vec::new()) }),
             other => Err(self.err(key, format!("must be a table, got {}", type_name(other)))),
         }
     }
 
     /// An optional sub-table.
     pub fn table_opt(&self, key: &str) -> Result<Option<Reader<'a>>> {
-        if self.has(key) {
-            self.table(key).map(Some)
-        } else {
-            self.mark(key);
-            Ok(None)
-        }
+        if self.has(key) { self.table(key).map(Some) } else { self.mark(key); Ok(None) }
     }
 
     /// A reader over a table value found at `key_path` (array items and inline tables).
     pub fn sub(&self, key_path: String, v: &'a Value) -> Result<Reader<'a>> {
         match v {
-            Value::Table(t) => Ok(Reader {
-                file: self.file,
-                path: key_path,
-                table: t,
-                used: RefCell::new(Vec::new()),
-            }),
-            other => Err(ConfigError::new(
-                self.file,
-                key_path,
-                format!("must be a table, got {}", type_name(other)),
-            )),
+            Value::Table(t) => Ok(Reader { file: self.file, path: key_path, table: t, used: RefCell::new(Vec::new()) }),
+            other => Err(ConfigError::new(self.file, key_path, format!("must be a table, got {}", type_name(other)))),
         }
     }
 
@@ -341,11 +252,7 @@ impl<'a> Reader<'a> {
                 let mut known: Vec<&str> = used.iter().map(String::as_str).collect();
                 known.sort_unstable();
                 known.dedup();
-                let msg = if known.is_empty() {
-                    "unknown key; this table takes none".to_string()
-                } else {
-                    format!("unknown key; the keys here are {}", known.join(", "))
-                };
+                let msg = if known.is_empty() { "unknown key; this table takes none".to_string() } else { format!("unknown key; the keys here are {}", known.join(", ")) };
                 return Err(self.err(k, msg));
             }
         }

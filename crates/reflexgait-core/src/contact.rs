@@ -52,18 +52,10 @@ impl PointStep {
 
     // the axes as constants: the ground's law compiles as it did before faces had one
     #[inline(always)]
-    fn force_along<const N: usize, const T: usize>(
-        &self,
-        vel: [f64; 2],
-        mu_slide: f64,
-    ) -> [f64; 2] {
+    fn force_along<const N: usize, const T: usize>(&self, vel: [f64; 2], mu_slide: f64) -> [f64; 2] {
         let f_n = self.f0[N] - self.damp[N] * vel[N];
         let sgn = if N == 1 { 1.0 } else { self.sgn };
-        let f_t = if self.slide != 0.0 {
-            -self.slide * mu_slide * sgn * f_n
-        } else {
-            self.f0[T] - self.damp[T] * vel[T]
-        };
+        let f_t = if self.slide != 0.0 { -self.slide * mu_slide * sgn * f_n } else { self.f0[T] - self.damp[T] * vel[T] };
         let mut f = [0.0; 2];
         f[N] = f_n;
         f[T] = f_t;
@@ -84,26 +76,14 @@ impl PointStep {
     /// Friction along the surface, tangent axis `T`: the stiction spring on the latch's anchor,
     /// or sliding friction when the latch slides or was set on the other kind of surface.
     #[inline(always)]
-    fn tangent<const T: usize>(
-        &mut self,
-        c: &ContactParams,
-        cp: &ContactPoint,
-        on_face: bool,
-        inv_vx: f64,
-    ) {
+    fn tangent<const T: usize>(&mut self, c: &ContactParams, cp: &ContactPoint, on_face: bool, inv_vx: f64) {
         self.unlatched = cp.sliding || cp.face != on_face;
         if self.unlatched {
             // sliding friction is mu_sl times the normal force of the same step, solved with
             // it. Taken from the last step's normal force instead, it alternated with
             // it: a loaded sliding ball got full and zero force on successive steps.
             // sgn(0) = 0: a point at rest feels no sliding friction
-            self.slide = if self.vel[T] > 0.0 {
-                1.0
-            } else if self.vel[T] < 0.0 {
-                -1.0
-            } else {
-                0.0
-            };
+            self.slide = if self.vel[T] > 0.0 { 1.0 } else if self.vel[T] < 0.0 { -1.0 } else { 0.0 };
             self.f0[T] = 0.0;
             self.damp[T] = 0.0;
         } else {
@@ -120,13 +100,7 @@ pub(crate) type Points = [[PointStep; 2]; 2];
 /// Springs explicit, dampers implicit: every penetrating point with its explicit force and
 /// damping. Returns each leg's vertical load as sensed: the forces applied over the last step.
 #[inline]
-pub(crate) fn prepare(
-    m: &Model,
-    k: &Kinematics,
-    v: &[f64; NQ],
-    latches: &[[ContactPoint; 2]; 2],
-    pts: &mut Points,
-) -> [f64; 2] {
+pub(crate) fn prepare(m: &Model, k: &Kinematics, v: &[f64; NQ], latches: &[[ContactPoint; 2]; 2], pts: &mut Points) -> [f64; 2] {
     let c = &m.contact;
     // one division per law and step rather than one per point
     let (inv_vy, inv_vx) = (1.0 / c.max_relax_speed_y, 1.0 / c.max_relax_speed_x);
@@ -143,6 +117,10 @@ pub(crate) fn prepare(
             if delta <= 0.0 {
                 continue;
             }
+            // every penetrating point enters the implicit solve; whether it pushes is decided
+            // there, at v_{n+1} (the active-set pass). Deciding from the explicit force at
+            // v_n dropped a point that the implicit damper would have held, so the ball of a
+            // loaded foot alternated between full and zero force on successive steps.
             ps.pen = true;
             ps.on = true;
             if let Some(f) = m.terrain.face(ps.pos[0], ps.pos[1], delta) {
@@ -166,13 +144,7 @@ pub(crate) fn prepare(
 
 /// At the new velocity `v`: the force each point applied, and the stick-slip latches.
 #[inline]
-pub(crate) fn latch(
-    m: &Model,
-    k: &Kinematics,
-    v: &[f64; NQ],
-    pts: &Points,
-    latches: &mut [[ContactPoint; 2]; 2],
-) {
+pub(crate) fn latch(m: &Model, k: &Kinematics, v: &[f64; NQ], pts: &Points, latches: &mut [[ContactPoint; 2]; 2]) {
     let (c, dt) = (&m.contact, m.sim.dt);
     for side in 0..2 {
         for p in 0..2 {
@@ -196,15 +168,25 @@ pub(crate) fn latch(
     }
 }
 
+/// A point nearer a face than the ground above: the normal law horizontally, at the depth
+/// into the face, with the penetration rate n (x_f' - x'), x_f' = y'/slope explicit as the
+/// ground's slope * x' is. The vertical law here took the whole rise under a toe that had
+/// moved 1 mm, and its damper the rise rate slope * x': over a thousand body weights lifting
+/// a toe that met a step.
+#[inline(never)]
+fn face_law(c: &ContactParams, f: &Face, cp: &ContactPoint, ps: &mut PointStep, inv_vy: f64, inv_vx: f64) {
+    let cf = c.stiffness_y * f.depth * inv_vy;
+    ps.f0[0] = f.normal * c.stiffness_y * f.depth + cf * ps.vel[1] / f.slope;
+    ps.damp[0] = cf;
+    ps.axis = 0;
+    ps.sgn = f.normal;
+    // friction along the face: its anchor holds only on the surface it was set on
+    ps.tangent::<1>(c, cp, true, inv_vx);
+}
+
 /// The force applied and the latch, normal axis `N` and tangent `T`.
 #[inline(always)]
-fn latch_along<const N: usize, const T: usize>(
-    c: &ContactParams,
-    dt: f64,
-    ps: &PointStep,
-    vn: [f64; 2],
-    cp: &mut ContactPoint,
-) {
+fn latch_along<const N: usize, const T: usize>(c: &ContactParams, dt: f64, ps: &PointStep, vn: [f64; 2], cp: &mut ContactPoint) {
     let f = ps.force_along::<N, T>(vn, c.mu_slide);
     cp.force = f;
     let along = ps.pos[T] + dt * vn[T];
@@ -218,27 +200,4 @@ fn latch_along<const N: usize, const T: usize>(
         cp.sliding = true;
         cp.x0 = along;
     }
-}
-
-/// A point nearer a face than the ground above: the normal law horizontally, at the depth
-/// into the face, with the penetration rate n (x_f' - x'), x_f' = y'/slope explicit as the
-/// ground's slope * x' is. The vertical law here took the whole rise under a toe that had
-/// moved 1 mm, and its damper the rise rate slope * x': over a thousand body weights lifting
-/// a toe that met a step.
-#[inline(never)]
-fn face_law(
-    c: &ContactParams,
-    f: &Face,
-    cp: &ContactPoint,
-    ps: &mut PointStep,
-    inv_vy: f64,
-    inv_vx: f64,
-) {
-    let cf = c.stiffness_y * f.depth * inv_vy;
-    ps.f0[0] = f.normal * c.stiffness_y * f.depth + cf * ps.vel[1] / f.slope;
-    ps.damp[0] = cf;
-    ps.axis = 0;
-    ps.sgn = f.normal;
-    // friction along the face: its anchor holds only on the surface it was set on
-    ps.tangent::<1>(c, cp, true, inv_vx);
 }

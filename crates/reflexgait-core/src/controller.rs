@@ -102,39 +102,15 @@ pub enum Law {
     /// value
     Constant { value: Val },
     /// gain * F(source)/F_max, opened and closed by a knee gate if it has one (Appendix D VAS, X4)
-    Force {
-        force: Sig,
-        gain: Val,
-        knee_gate: Option<KneeGate>,
-    },
+    Force { force: Sig, gain: Val, knee_gate: Option<KneeGate> },
     /// gain * [l_ce(source)/l_opt - offset] (positive part unless `positive`)
-    Length {
-        length: Sig,
-        gain: Val,
-        offset: Val,
-        positive: bool,
-    },
+    Length { length: Sig, gain: Val, offset: Val, positive: bool },
     /// gain * (phi_k - offset) while phi_k > offset and dphi_k/dt > 0
-    KneeOverextension {
-        phi: Sig,
-        phi_dot: Sig,
-        gain: Val,
-        offset: Val,
-    },
+    KneeOverextension { phi: Sig, phi_dot: Sig, gain: Val, offset: Val },
     /// gain * load of the other leg [BW]
     ContraLoad { load: Sig, gain: Val },
     /// [kp_share kp (theta - theta_ref) + kd dtheta]_(+ if positive, else -) * load_gain * own load [BW]
-    TrunkPd {
-        theta: Sig,
-        theta_dot: Sig,
-        load: Sig,
-        kp: Val,
-        kp_share: Val,
-        kd: Val,
-        theta_ref: Val,
-        load_gain: Val,
-        positive: bool,
-    },
+    TrunkPd { theta: Sig, theta_dot: Sig, load: Sig, kp: Val, kp_share: Val, kd: Val, theta_ref: Val, load_gain: Val, positive: bool },
     /// gain * (theta at take-off - theta_ref); 0 before the first take-off
     TakeoffLean { gain: Val, theta_ref: Val },
 }
@@ -332,28 +308,12 @@ impl ControllerSpec {
         dl.finish()?;
         let delay_of = |rd: &Reader, key: &str| -> Result<f64> {
             match rd.get(key) {
-                None => Err(rd.err(
-                    key,
-                    "missing required key (a name from [delays] or seconds)",
-                )),
+                None => Err(rd.err(key, "missing required key (a name from [delays] or seconds)")),
                 Some(toml::Value::String(s)) => delays
                     .iter()
                     .find(|(n, _)| n == s)
                     .map(|(_, v)| *v)
-                    .ok_or_else(|| {
-                        rd.err(
-                            key,
-                            format!(
-                                "unknown delay \"{}\"; declared: {}",
-                                s,
-                                delays
-                                    .iter()
-                                    .map(|d| d.0.as_str())
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
-                            ),
-                        )
-                    }),
+                    .ok_or_else(|| rd.err(key, format!("unknown delay \"{}\"; declared: {}", s, delays.iter().map(|d| d.0.as_str()).collect::<Vec<_>>().join(", ")))),
                 Some(v) => rd.check_num(key, v, Range::closed(0.0, 1.0)),
             }
         };
@@ -385,45 +345,23 @@ impl ControllerSpec {
             } else {
                 (f64::NEG_INFINITY, f64::INFINITY)
             };
-            let value = if free {
-                p.f64("value", Range::closed(min, max))?
-            } else {
-                p.f64("value", Range::closed(-1e6, 1e6))?
-            };
+            let value = if free { p.f64("value", Range::closed(min, max))? } else { p.f64("value", Range::closed(-1e6, 1e6))? };
             let source = p.str_opt("source")?.unwrap_or("").to_string();
             p.finish()?;
-            params.push(ParamDecl {
-                name: k.clone(),
-                value,
-                free,
-                min,
-                max,
-                source,
-            });
+            params.push(ParamDecl { name: k.clone(), value, free, min, max, source });
         }
         pt.finish()?;
 
         let num_of = |rd: &Reader, key: &str, required: bool| -> Result<Option<Num>> {
             match rd.get(key) {
-                None if required => {
-                    Err(rd.err(key, "missing required key (a parameter name or a number)"))
-                }
+                None if required => Err(rd.err(key, "missing required key (a parameter name or a number)")),
                 None => Ok(None),
                 Some(toml::Value::String(s)) => params
                     .iter()
                     .position(|p| &p.name == s)
                     .map(|i| Some(Num::Param(i)))
-                    .ok_or_else(|| {
-                        rd.err(
-                            key,
-                            format!("unknown parameter \"{}\" (declare it under [params])", s),
-                        )
-                    }),
-                Some(v) => Ok(Some(Num::Lit(rd.check_num(
-                    key,
-                    v,
-                    Range::closed(-1e6, 1e6),
-                )?))),
+                    .ok_or_else(|| rd.err(key, format!("unknown parameter \"{}\" (declare it under [params])", s))),
+                Some(v) => Ok(Some(Num::Lit(rd.check_num(key, v, Range::closed(-1e6, 1e6))?))),
             }
         };
 
@@ -434,30 +372,13 @@ impl ControllerSpec {
             let mname = rr.choice("muscle", &MUSCLE_NAMES, None)?;
             let muscle = MUSCLE_NAMES.iter().position(|m| *m == mname).unwrap();
             let stance = rr.choice("phase", &["stance", "swing"], None)? == "stance";
-            if rules
-                .iter()
-                .any(|x: &RuleSpec| x.muscle == muscle && x.stance == stance)
-            {
-                return Err(rr.err(
-                    "muscle",
-                    format!(
-                        "a second rule for {} in {}; each muscle has one rule per phase",
-                        mname,
-                        if stance { "stance" } else { "swing" }
-                    ),
-                ));
+            if rules.iter().any(|x: &RuleSpec| x.muscle == muscle && x.stance == stance) {
+                return Err(rr.err("muscle", format!("a second rule for {} in {}; each muscle has one rule per phase", mname, if stance { "stance" } else { "swing" })));
             }
             let mut terms = Vec::new();
             for (j, tv) in rr.array("terms")?.iter().enumerate() {
                 let tr = rr.sub(format!("rule[{}].terms[{}]", i, j), tv)?;
-                let when = match tr
-                    .choice(
-                        "when",
-                        &["always", "trailing", "not_trailing"],
-                        Some("always"),
-                    )?
-                    .as_str()
-                {
+                let when = match tr.choice("when", &["always", "trailing", "not_trailing"], Some("always"))?.as_str() {
                     "trailing" => When::Trailing,
                     "not_trailing" => When::NotTrailing,
                     _ => When::Always,
@@ -466,30 +387,14 @@ impl ControllerSpec {
                     return Err(tr.err("when", "only stance rules can depend on double support"));
                 }
                 let scale = tr.f64_or("scale", 1.0, Range::closed(-100.0, 100.0))?;
-                let mut rd = TermReader {
-                    tr: &tr,
-                    num_of: &num_of,
-                    delay_of: &delay_of,
-                    nums: Vec::new(),
-                    signals: Vec::new(),
-                };
+                let mut rd = TermReader { tr: &tr, num_of: &num_of, delay_of: &delay_of, nums: Vec::new(), signals: Vec::new() };
                 let law = parse_law(&mut rd, stance)?;
-                let t = TermSpec {
-                    law,
-                    scale,
-                    when,
-                    nums: rd.nums,
-                    signals: rd.signals,
-                };
+                let t = TermSpec { law, scale, when, nums: rd.nums, signals: rd.signals };
                 tr.finish()?;
                 terms.push(t);
             }
             rr.finish()?;
-            rules.push(RuleSpec {
-                muscle,
-                stance,
-                terms,
-            });
+            rules.push(RuleSpec { muscle, stance, terms });
         }
         for (m, mname) in MUSCLE_NAMES.iter().enumerate() {
             for stance in [true, false] {
@@ -499,16 +404,7 @@ impl ControllerSpec {
             }
         }
         r.finish()?;
-        Ok(ControllerSpec {
-            name,
-            file: file.to_string(),
-            s_min,
-            s_max,
-            gait,
-            params,
-            rules,
-            text: text.to_string(),
-        })
+        Ok(ControllerSpec { name, file: file.to_string(), s_min, s_max, gait, params, rules, text: text.to_string() })
     }
 
     /// Index of a parameter by name.
@@ -524,18 +420,13 @@ impl Controller {
         let spec = if let Some(text) = crate::builtin::get(&builtin) {
             ControllerSpec::from_text(&builtin, text)?
         } else if Path::new(name_or_path).is_file() {
-            let text = std::fs::read_to_string(name_or_path)
-                .map_err(|e| ConfigError::new(name_or_path, "", format!("cannot read: {}", e)))?;
+            let text = std::fs::read_to_string(name_or_path).map_err(|e| ConfigError::new(name_or_path, "", format!("cannot read: {}", e)))?;
             ControllerSpec::from_text(name_or_path, &text)?
         } else {
             return Err(ConfigError::new(
                 "<controller>",
                 "controller",
-                format!(
-                    "\"{}\" is neither a shipped controller ({}) nor a readable file",
-                    name_or_path,
-                    crate::builtin::controllers().join(", ")
-                ),
+                format!("\"{}\" is neither a shipped controller ({}) nor a readable file", name_or_path, crate::builtin::controllers().join(", ")),
             ));
         };
         Ok(Controller::from_spec(Arc::new(spec)))
@@ -544,44 +435,18 @@ impl Controller {
     /// Defaults from the spec.
     pub fn from_spec(spec: Arc<ControllerSpec>) -> Controller {
         let values = spec.params.iter().map(|p| p.value).collect();
-        Controller {
-            spec,
-            values,
-            extra_delay: 0.0,
-            params_dt: None,
-        }
+        Controller { spec, values, extra_delay: 0.0, params_dt: None }
     }
 
     /// Set one parameter, checking its bounds.
     pub fn set(&mut self, file: &str, name: &str, value: f64) -> Result<()> {
         let i = self.spec.param_index(name).ok_or_else(|| {
-            ConfigError::new(
-                file,
-                name,
-                format!(
-                    "unknown parameter of controller {} (known: {})",
-                    self.spec.name,
-                    self.spec
-                        .params
-                        .iter()
-                        .map(|p| p.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            )
+            ConfigError::new(file, name, format!("unknown parameter of controller {} (known: {})", self.spec.name, self.spec.params.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", ")))
         })?;
         let p = &self.spec.params[i];
         if !value.is_finite() || value < p.min || value > p.max {
-            let range = if p.free {
-                format!("[{}, {}]", p.min, p.max)
-            } else {
-                "a finite number".into()
-            };
-            return Err(ConfigError::new(
-                file,
-                name,
-                format!("must be in {}, got {}", range, value),
-            ));
+            let range = if p.free { format!("[{}, {}]", p.min, p.max) } else { "a finite number".into() };
+            return Err(ConfigError::new(file, name, format!("must be in {}, got {}", range, value)));
         }
         self.values[i] = value;
         Ok(())
@@ -590,26 +455,17 @@ impl Controller {
     /// Apply a parameter file (`[values]` table) or a shipped set name. Returns the file's
     /// initial-state values (`init.*` keys), which belong to the model, not the controller.
     pub fn apply_params(&mut self, name_or_path: &str) -> Result<Vec<(String, f64)>> {
-        let builtin = format!(
-            "controllers/params/{}/{}.toml",
-            self.spec.name, name_or_path
-        );
+        let builtin = format!("controllers/params/{}/{}.toml", self.spec.name, name_or_path);
         let (file, text) = if let Some(text) = crate::builtin::get(&builtin) {
             (builtin, text.to_string())
         } else if Path::new(name_or_path).is_file() {
-            let t = std::fs::read_to_string(name_or_path)
-                .map_err(|e| ConfigError::new(name_or_path, "", format!("cannot read: {}", e)))?;
+            let t = std::fs::read_to_string(name_or_path).map_err(|e| ConfigError::new(name_or_path, "", format!("cannot read: {}", e)))?;
             (name_or_path.to_string(), t)
         } else {
             return Err(ConfigError::new(
                 "<params>",
                 "params",
-                format!(
-                    "\"{}\" is neither a parameter set shipped for {} ({}) nor a readable file",
-                    name_or_path,
-                    self.spec.name,
-                    crate::builtin::params(&self.spec.name).join(", ")
-                ),
+                format!("\"{}\" is neither a parameter set shipped for {} ({}) nor a readable file", name_or_path, self.spec.name, crate::builtin::params(&self.spec.name).join(", ")),
             ));
         };
         self.apply_params_text(&file, &text)
@@ -622,20 +478,11 @@ impl Controller {
         r.format_version()?;
         if let Some(c) = r.str_opt("controller")? {
             if c != self.spec.name {
-                return Err(r.err(
-                    "controller",
-                    format!(
-                        "this set is for controller \"{}\", not \"{}\"",
-                        c, self.spec.name
-                    ),
-                ));
+                return Err(r.err("controller", format!("this set is for controller \"{}\", not \"{}\"", c, self.spec.name)));
             }
         }
         if r.get("dt").is_some() {
-            self.params_dt = Some(r.f64(
-                "dt",
-                Range::closed(crate::names::DT_MIN, crate::names::DT_MAX),
-            )?);
+            self.params_dt = Some(r.f64("dt", Range::closed(crate::names::DT_MIN, crate::names::DT_MAX))?);
         }
         // description and provenance are for people
         let _ = r.str_opt("description")?;
@@ -675,13 +522,7 @@ impl Controller {
 
     /// Every delay must be a whole number of steps.
     pub fn check_dt(&self, dt: f64) -> Result<()> {
-        let mut all = vec![
-            ("gait.stance_delay".to_string(), self.spec.gait.stance_delay),
-            (
-                "gait.takeoff_delay".to_string(),
-                self.spec.gait.takeoff_delay,
-            ),
-        ];
+        let mut all = vec![("gait.stance_delay".to_string(), self.spec.gait.stance_delay), ("gait.takeoff_delay".to_string(), self.spec.gait.takeoff_delay)];
         for (i, r) in self.spec.rules.iter().enumerate() {
             for (j, t) in r.terms.iter().enumerate() {
                 for sg in &t.signals {
@@ -692,15 +533,7 @@ impl Controller {
         for (k, d) in all {
             let n = (d + self.extra_delay) / dt;
             if (n - n.round()).abs() > 1e-6 {
-                return Err(ConfigError::new(
-                    &self.spec.file,
-                    k,
-                    format!(
-                        "delay {} s is not a whole number of time steps of {} s",
-                        d + self.extra_delay,
-                        dt
-                    ),
-                ));
+                return Err(ConfigError::new(&self.spec.file, k, format!("delay {} s is not a whole number of time steps of {} s", d + self.extra_delay, dt)));
             }
         }
         Ok(())
@@ -708,18 +541,8 @@ impl Controller {
 
     /// Parameter values as TOML text (a file `--params` accepts).
     pub fn params_toml(&self) -> String {
-        let values: Vec<(String, f64)> = self
-            .spec
-            .params
-            .iter()
-            .map(|p| p.name.clone())
-            .zip(self.values.iter().copied())
-            .collect();
-        params_file(&ParamsFile {
-            controller: &self.spec.name,
-            values: &values,
-            ..Default::default()
-        })
+        let values: Vec<(String, f64)> = self.spec.params.iter().map(|p| p.name.clone()).zip(self.values.iter().copied()).collect();
+        params_file(&ParamsFile { controller: &self.spec.name, values: &values, ..Default::default() })
     }
 }
 
@@ -764,14 +587,7 @@ pub fn params_file(f: &ParamsFile) -> String {
     }
     s += "\n[values]\n";
     for (k, v) in f.values {
-        let key = if k
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-        {
-            k.clone()
-        } else {
-            quote(k)
-        };
+        let key = if k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') { k.clone() } else { quote(k) };
         s += &format!("{} = {:?}\n", key, v);
     }
     s
@@ -782,13 +598,9 @@ pub fn params_file(f: &ParamsFile) -> String {
 /// Sensory channels of one leg, in the sensor vector.
 pub mod sensor {
     /// normalized force F/F_max of muscle m
-    pub const fn force(m: usize) -> usize {
-        m
-    }
+    pub const fn force(m: usize) -> usize { m }
     /// normalized fiber length l_ce/l_opt of muscle m
-    pub const fn length(m: usize) -> usize {
-        7 + m
-    }
+    pub const fn length(m: usize) -> usize { 7 + m }
     /// knee interior angle [rad]
     pub const KNEE_ANGLE: usize = 14;
     /// knee angular velocity [rad/s]
@@ -906,13 +718,7 @@ pub struct ControllerData {
 impl ControllerData {
     /// Memory for a walk on `p`.
     pub fn new(p: &Compiled) -> ControllerData {
-        ControllerData {
-            ring: vec![[0.0; sensor::N]; p.depth],
-            head: 0,
-            delay_row: vec![0; p.delays.len()],
-            n_pushed: 0,
-            gait: [LegGait::default(); 2],
-        }
+        ControllerData { ring: vec![[0.0; sensor::N]; p.depth], head: 0, delay_row: vec![0; p.delays.len()], n_pushed: 0, gait: [LegGait::default(); 2] }
     }
 }
 
@@ -924,25 +730,14 @@ impl Compiled {
         let mut lines: Vec<Line> = Vec::new();
         let mut line_of = |sensor: usize, delay: f64| -> usize {
             let st = steps(delay);
-            if let Some(i) = lines
-                .iter()
-                .position(|l| l.sensor == sensor && l.steps == st)
-            {
+            if let Some(i) = lines.iter().position(|l| l.sensor == sensor && l.steps == st) {
                 return i;
             }
-            lines.push(Line {
-                sensor,
-                steps: st,
-                delay: 0,
-                always: false,
-            });
+            lines.push(Line { sensor, steps: st, delay: 0, always: false });
             lines.len() - 1
         };
         let sp = &c.spec;
-        let stance_line = [
-            line_of(sensor::CONTACT, sp.gait.stance_delay),
-            line_of(sensor::PER_LEG + sensor::CONTACT, sp.gait.stance_delay),
-        ];
+        let stance_line = [line_of(sensor::CONTACT, sp.gait.stance_delay), line_of(sensor::PER_LEG + sensor::CONTACT, sp.gait.stance_delay)];
         let takeoff_line = line_of(sensor::THETA, sp.gait.takeoff_delay);
         let mut terms = Vec::new();
         let mut term_lines: Vec<[usize; MAX_SIGNALS]> = Vec::new();
@@ -953,18 +748,8 @@ impl Compiled {
             for rule in &sp.rules {
                 let mut compiled = Vec::new();
                 for t in &rule.terms {
-                    assert!(
-                        t.nums.len() <= MAX_NUMS && t.signals.len() <= MAX_SIGNALS,
-                        "a law reads at most {} numbers and {} signals",
-                        MAX_NUMS,
-                        MAX_SIGNALS
-                    );
-                    let mut term = Term {
-                        law: t.law,
-                        scale: t.scale,
-                        vals: [0.0; MAX_NUMS],
-                        lines: [TermLine::default(); MAX_SIGNALS],
-                    };
+                    assert!(t.nums.len() <= MAX_NUMS && t.signals.len() <= MAX_SIGNALS, "a law reads at most {} numbers and {} signals", MAX_NUMS, MAX_SIGNALS);
+                    let mut term = Term { law: t.law, scale: t.scale, vals: [0.0; MAX_NUMS], lines: [TermLine::default(); MAX_SIGNALS] };
                     for (v, n) in term.vals.iter_mut().zip(&t.nums) {
                         *v = c.num(*n);
                     }
@@ -993,21 +778,14 @@ impl Compiled {
                         }
                         // a leading constant starts the sum (the same value the loop would add first)
                         match term.law {
-                            Law::Constant { value } if terms.len() as u32 == start => {
-                                u0 += term.scale * term.vals[value.0 as usize]
-                            }
+                            Law::Constant { value } if terms.len() as u32 == start => u0 += term.scale * term.vals[value.0 as usize],
                             _ => {
                                 terms.push(*term);
                                 term_lines.push(*ids);
                             }
                         }
                     }
-                    ranges[side][rule.stance as usize][trailing as usize][rule.muscle] =
-                        TermRange {
-                            start,
-                            end: terms.len() as u32,
-                            u0,
-                        };
+                    ranges[side][rule.stance as usize][trailing as usize][rule.muscle] = TermRange { start, end: terms.len() as u32, u0 };
                 }
             }
         }
@@ -1023,25 +801,10 @@ impl Compiled {
         for (t, ids) in terms.iter_mut().zip(&term_lines) {
             for (tl, &i) in t.lines.iter_mut().zip(ids) {
                 let l = &lines[i];
-                *tl = TermLine {
-                    sensor: l.sensor as u32,
-                    delay: l.delay as u32,
-                    steps: l.steps as u32,
-                    always: l.always,
-                };
+                *tl = TermLine { sensor: l.sensor as u32, delay: l.delay as u32, steps: l.steps as u32, always: l.always };
             }
         }
-        Compiled {
-            lines,
-            depth,
-            delays,
-            ranges,
-            terms,
-            stance_line,
-            takeoff_line,
-            s_min: sp.s_min,
-            s_max: sp.s_max,
-        }
+        Compiled { lines, depth, delays, ranges, terms, stance_line, takeoff_line, s_min: sp.s_min, s_max: sp.s_max }
     }
 }
 
@@ -1056,10 +819,7 @@ impl ControllerData {
     /// Start: fill the stance-flag lines with the initial contact state (the flag has a defined
     /// history); every other line stays empty until it has seen its delay (the term is then 0).
     pub fn reset(&mut self, p: &Compiled, sensors: &[f64; sensor::N]) {
-        assert!(
-            self.fits(p),
-            "the controller memory was made for another step or other delays"
-        );
+        assert!(self.fits(p), "the controller memory was made for another step or other delays");
         // every row holds the start state; only the stance lines may read it before their delay
         for row in self.ring.iter_mut() {
             *row = *sensors;
@@ -1068,27 +828,17 @@ impl ControllerData {
         self.head = p.depth - 1;
         for side in 0..2 {
             let v = sensors[side * sensor::PER_LEG + sensor::CONTACT];
-            self.gait[side] = LegGait {
-                stance: v > 0.5,
-                ..LegGait::default()
-            };
+            self.gait[side] = LegGait { stance: v > 0.5, ..LegGait::default() };
         }
     }
 
     #[inline]
     fn read(&self, p: &Compiled, line: usize) -> Option<f64> {
         let l = &p.lines[line];
-        if (self.n_pushed as usize) <= l.steps
-            && line != p.stance_line[0]
-            && line != p.stance_line[1]
-        {
+        if (self.n_pushed as usize) <= l.steps && line != p.stance_line[0] && line != p.stance_line[1] {
             return None;
         }
-        let row = if self.head >= l.steps {
-            self.head - l.steps
-        } else {
-            self.head + p.depth - l.steps
-        };
+        let row = if self.head >= l.steps { self.head - l.steps } else { self.head + p.depth - l.steps };
         Some(self.ring[row][l.sensor])
     }
 
@@ -1100,10 +850,7 @@ impl ControllerData {
 
     /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago.
     pub fn delayed(&self, p: &Compiled, sensor: usize, delay_steps: usize) -> Option<f64> {
-        p.lines
-            .iter()
-            .position(|l| l.sensor == sensor && l.steps == delay_steps)
-            .and_then(|i| self.read(p, i))
+        p.lines.iter().position(|l| l.sensor == sensor && l.steps == delay_steps).and_then(|i| self.read(p, i))
     }
 
     /// Push this step's sensors, update the gait state, and write the stimulations [side][muscle].
@@ -1116,11 +863,7 @@ impl ControllerData {
     /// step copies no sensor vector). [`ControllerData::evaluate`] must follow.
     #[inline]
     pub fn push_row(&mut self) -> &mut [f64; sensor::N] {
-        self.head = if self.head + 1 == self.ring.len() {
-            0
-        } else {
-            self.head + 1
-        };
+        self.head = if self.head + 1 == self.ring.len() { 0 } else { self.head + 1 };
         self.n_pushed += 1;
         &mut self.ring[self.head]
     }
@@ -1128,17 +871,10 @@ impl ControllerData {
     /// Finish a step begun by [`ControllerData::push_row`]: gait state and stimulations.
     pub fn evaluate(&mut self, p: &Compiled, stim: &mut [[f64; 7]; 2]) {
         // a walk stepped on another controller's model would read the wrong lines
-        assert!(
-            self.fits(p),
-            "the controller memory was made for another step or other delays"
-        );
+        assert!(self.fits(p), "the controller memory was made for another step or other delays");
         let n = self.n_pushed as usize;
         for (row, &d) in self.delay_row.iter_mut().zip(&p.delays) {
-            *row = if self.head >= d {
-                self.head - d
-            } else {
-                self.head + p.depth - d
-            };
+            *row = if self.head >= d { self.head - d } else { self.head + p.depth - d };
         }
         // once the ring is full (after the longest delay) every line has a value
         let warm = n >= p.depth;
@@ -1205,11 +941,7 @@ impl ControllerData {
         let v = |x: Val| t.vals[x.0 as usize & (MAX_NUMS - 1)];
         match t.law {
             Law::Constant { value } => v(value),
-            Law::Force {
-                force,
-                gain,
-                knee_gate,
-            } => {
+            Law::Force { force, gain, knee_gate } => {
                 let f = match get(force) {
                     Some(f) => f,
                     None => return 0.0,
@@ -1217,11 +949,7 @@ impl ControllerData {
                 if let Some(g) = knee_gate {
                     match (get(g.phi), get(g.phi_dot)) {
                         (Some(p), Some(pd)) => {
-                            let open = if g.while_extending {
-                                p > v(g.off) && pd > 0.0
-                            } else {
-                                !(p < v(g.off) && pd < 0.0)
-                            };
+                            let open = if g.while_extending { p > v(g.off) && pd > 0.0 } else { !(p < v(g.off) && pd < 0.0) };
                             if !open {
                                 return 0.0;
                             }
@@ -1231,39 +959,19 @@ impl ControllerData {
                 }
                 v(gain) * f
             }
-            Law::Length {
-                length,
-                gain,
-                offset,
-                positive,
-            } => match get(length) {
+            Law::Length { length, gain, offset, positive } => match get(length) {
                 Some(l) => {
                     let d = l - v(offset);
                     v(gain) * if positive { d.max(0.0) } else { d }
                 }
                 None => 0.0,
             },
-            Law::KneeOverextension {
-                phi,
-                phi_dot,
-                gain,
-                offset,
-            } => match (get(phi), get(phi_dot)) {
+            Law::KneeOverextension { phi, phi_dot, gain, offset } => match (get(phi), get(phi_dot)) {
                 (Some(p), Some(pd)) if p > v(offset) && pd > 0.0 => v(gain) * (p - v(offset)),
                 _ => 0.0,
             },
             Law::ContraLoad { load, gain } => get(load).map_or(0.0, |l| v(gain) * l),
-            Law::TrunkPd {
-                theta,
-                theta_dot,
-                load,
-                kp,
-                kp_share,
-                kd,
-                theta_ref,
-                load_gain,
-                positive,
-            } => match (get(theta), get(theta_dot), get(load)) {
+            Law::TrunkPd { theta, theta_dot, load, kp, kp_share, kd, theta_ref, load_gain, positive } => match (get(theta), get(theta_dot), get(load)) {
                 (Some(th), Some(td), Some(l)) => {
                     let u = (v(kp) * v(kp_share)) * (th - v(theta_ref)) + v(kd) * td;
                     let part = if positive { u.max(0.0) } else { (-u).max(0.0) };

@@ -75,19 +75,7 @@ impl EnergyParams {
 /// `stim` excitation, `act` activation, `l_norm` = l_ce/l_opt, `v_ce` fiber velocity [m/s]
 /// (positive lengthening), `f_ce` contractile force [N], `f_iso` = f_L, `st` slow-twitch fraction.
 #[allow(clippy::too_many_arguments)]
-pub fn muscle_power(
-    p: &EnergyParams,
-    l_opt: f64,
-    v_max: f64,
-    mass: f64,
-    st: f64,
-    stim: f64,
-    act: f64,
-    l_norm: f64,
-    v_ce: f64,
-    f_ce: f64,
-    f_iso: f64,
-) -> f64 {
+pub fn muscle_power(p: &EnergyParams, l_opt: f64, v_max: f64, mass: f64, st: f64, stim: f64, act: f64, l_norm: f64, v_ce: f64, f_ce: f64, f_iso: f64) -> f64 {
     let ft = 1.0 - st;
     let s = p.aerobic_scale;
     // effective activation: the excitation while it exceeds the activation, else the mean
@@ -126,13 +114,6 @@ pub fn muscle_power(
 /// recording computes it here (`_core.cost_of_transport`, over the steady cycles, with the mean
 /// power and the speed as the energy and the distance of one second), and so does the summary
 /// of a walk (`sim::summarize`, over the whole walk).
-pub fn cost_of_transport(
-    energy: f64,
-    basal_rate: f64,
-    mass: f64,
-    gravity: f64,
-    duration: f64,
-    distance: f64,
-) -> f64 {
+pub fn cost_of_transport(energy: f64, basal_rate: f64, mass: f64, gravity: f64, duration: f64, distance: f64) -> f64 {
     (energy + basal_rate * mass * duration) / (mass * gravity * distance)
 }

@@ -30,11 +30,7 @@ pub fn cap(s: String, max: usize) -> String {
 
 /// `s` with its line breaks written as `\n` and `\r`.
 fn one_line(s: String) -> String {
-    if s.contains(['\n', '\r']) {
-        s.replace('\n', "\\n").replace('\r', "\\r")
-    } else {
-        s
-    }
+    if s.contains(['\n', '\r']) { s.replace('\n', "\\n").replace('\r', "\\r") } else { s }
 }
 
 impl ConfigError {
@@ -42,11 +38,7 @@ impl ConfigError {
     /// Line breaks are escaped: an error is one line, whatever value it echoes.
     pub fn new(file: impl Into<String>, key: impl Into<String>, msg: impl Into<String>) -> Self {
         let part = |s: String| cap(one_line(s), MAX_MESSAGE_CHARS);
-        ConfigError {
-            file: part(file.into()),
-            key: part(key.into()),
-            msg: part(msg.into()),
-        }
+        ConfigError { file: part(file.into()), key: part(key.into()), msg: part(msg.into()) }
     }
 }
 
@@ -71,17 +63,11 @@ mod tests {
         let e = ConfigError::new("f.toml", "k", "x".repeat(100_000));
         assert!(e.to_string().len() < 400, "{}", e.to_string().len());
         assert!(e.msg.ends_with("(99700 more characters)"));
-        assert_eq!(
-            cap("\u{e9}t\u{e9}".into(), 2),
-            "\u{e9}t... (1 more characters)"
-        );
+        assert_eq!(cap("\u{e9}t\u{e9}".into(), 2), "\u{e9}t... (1 more characters)");
         assert_eq!(cap("short".into(), 300), "short");
         // a multi-line string value echoed in a message stays on one line
         let e = ConfigError::new("f.toml", "format", "must be 1, got \"\"\"\n\r\n\"\"\"");
-        assert_eq!(
-            e.to_string(),
-            "f.toml: format: must be 1, got \"\"\"\\n\\r\\n\"\"\""
-        );
+        assert_eq!(e.to_string(), "f.toml: format: must be 1, got \"\"\"\\n\\r\\n\"\"\"");
     }
 }
 

@@ -55,14 +55,7 @@ impl Rule {
     /// and the change `pending` on it; `onset` makes what a change keeps when this sample begins
     /// one. Returns the change's onset when the change counts (`state` is then the new contact).
     #[inline]
-    pub fn feed<P: Onset>(
-        &self,
-        state: &mut bool,
-        pending: &mut Option<P>,
-        force: f64,
-        time: f64,
-        onset: impl FnOnce() -> P,
-    ) -> Option<P> {
+    pub fn feed<P: Onset>(&self, state: &mut bool, pending: &mut Option<P>, force: f64, time: f64, onset: impl FnOnce() -> P) -> Option<P> {
         let contact = force > self.threshold;
         if contact == *state {
             *pending = None;
@@ -94,11 +87,7 @@ pub struct Change {
 /// The debounced contact of one leg at every sample of a recording (`time` [s], `force` [N], of
 /// equal length) and its changes, in order, by `rule`.
 pub fn detect(time: &[f64], force: &[f64], rule: Rule) -> (Vec<bool>, Vec<Change>) {
-    assert_eq!(
-        time.len(),
-        force.len(),
-        "time and force must have the same length"
-    );
+    assert_eq!(time.len(), force.len(), "time and force must have the same length");
     let n = time.len();
     let mut contact = vec![false; n];
     let mut changes = Vec::new();
@@ -108,14 +97,8 @@ pub fn detect(time: &[f64], force: &[f64], rule: Rule) -> (Vec<bool>, Vec<Change
     let mut state = force[0] > rule.threshold;
     let mut pending: Option<(f64, usize)> = None;
     for i in 1..n {
-        if let Some((_, k)) =
-            rule.feed(&mut state, &mut pending, force[i], time[i], || (time[i], i))
-        {
-            changes.push(Change {
-                index: k,
-                touchdown: state,
-                t: crossing(time, force, k, rule.threshold),
-            });
+        if let Some((_, k)) = rule.feed(&mut state, &mut pending, force[i], time[i], || (time[i], i)) {
+            changes.push(Change { index: k, touchdown: state, t: crossing(time, force, k, rule.threshold) });
         }
     }
     // the contact flag: the initial state, switched at every change from the sample that began it
@@ -133,17 +116,9 @@ pub fn detect(time: &[f64], force: &[f64], rule: Rule) -> (Vec<bool>, Vec<Change
 /// Where `force` crosses `threshold` between samples `k - 1` and `k` (k >= 1).
 fn crossing(time: &[f64], force: &[f64], k: usize, threshold: f64) -> f64 {
     let (g0, g1, t0, t1) = (force[k - 1], force[k], time[k - 1], time[k]);
-    let frac = if g1 != g0 {
-        (threshold - g0) / (g1 - g0)
-    } else {
-        1.0
-    };
+    let frac = if g1 != g0 { (threshold - g0) / (g1 - g0) } else { 1.0 };
     // a NaN force makes a NaN fraction, which takes the sample
-    let frac = if (0.0..=1.0).contains(&frac) {
-        frac
-    } else {
-        1.0
-    };
+    let frac = if (0.0..=1.0).contains(&frac) { frac } else { 1.0 };
     t0 + frac * (t1 - t0)
 }
 
@@ -178,34 +153,15 @@ pub const EVENT_DEBOUNCE: f64 = 0.02;
 /// Gait events from the actual contact of each leg, debounced: a change counts once it has
 /// lasted [`EVENT_DEBOUNCE`], dated at its start.
 #[inline]
-pub(crate) fn step_events(
-    k: &Kinematics,
-    leg_fy: &[f64; 2],
-    time: f64,
-    ev: &mut [EventLeg; 2],
-    events: &mut Vec<Event>,
-) {
+pub(crate) fn step_events(k: &Kinematics, leg_fy: &[f64; 2], time: f64, ev: &mut [EventLeg; 2], events: &mut Vec<Event>) {
     let x_ankle = [k.ankle[0].pos(k.hip)[0], k.ankle[1].pos(k.hip)[0]];
     // the rule above, at any load (the module comment gives the parameters' reasons)
-    let rule = Rule {
-        threshold: 0.0,
-        debounce: EVENT_DEBOUNCE,
-    };
+    let rule = Rule { threshold: 0.0, debounce: EVENT_DEBOUNCE };
     for side in 0..2 {
         let e = &mut ev[side];
-        if let Some((t0, xa, xo)) =
-            rule.feed(&mut e.state, &mut e.pending, leg_fy[side], time, || {
-                (time, x_ankle[side], x_ankle[1 - side])
-            })
-        {
+        if let Some((t0, xa, xo)) = rule.feed(&mut e.state, &mut e.pending, leg_fy[side], time, || (time, x_ankle[side], x_ankle[1 - side])) {
             // room is reserved up front (`reserve_events`); growing past it is rare and allowed
-            events.push(Event {
-                t: t0,
-                side,
-                touchdown: e.state,
-                x_ankle: xa,
-                x_ankle_other: xo,
-            });
+            events.push(Event { t: t0, side, touchdown: e.state, x_ankle: xa, x_ankle_other: xo });
         }
     }
 }
@@ -214,10 +170,7 @@ pub(crate) fn step_events(
 mod tests {
     use super::*;
 
-    const RULE: Rule = Rule {
-        threshold: 0.5,
-        debounce: 2.0,
-    };
+    const RULE: Rule = Rule { threshold: 0.5, debounce: 2.0 };
 
     fn run(mask: &[u8]) -> (Vec<bool>, Vec<Change>) {
         let t: Vec<f64> = (0..mask.len()).map(|i| i as f64).collect();
@@ -239,91 +192,33 @@ mod tests {
     fn the_initial_state_is_not_an_event() {
         let (c, ch) = run(&[1, 1, 1, 0, 0, 0, 1]);
         assert!(c[0]);
-        assert_eq!(
-            ch,
-            [Change {
-                index: 3,
-                touchdown: false,
-                t: 2.5
-            }]
-        );
+        assert_eq!(ch, [Change { index: 3, touchdown: false, t: 2.5 }]);
     }
 
     #[test]
     fn a_change_is_dated_at_the_threshold_crossing() {
         let t = [0.0, 0.001, 0.002, 0.003, 0.004];
         let f = [0.0, 0.0, 30.0, 50.0, 60.0];
-        let (_, ch) = detect(
-            &t,
-            &f,
-            Rule {
-                threshold: 10.0,
-                debounce: 0.002,
-            },
-        );
+        let (_, ch) = detect(&t, &f, Rule { threshold: 10.0, debounce: 0.002 });
         assert_eq!(ch.len(), 1);
         assert_eq!(ch[0].index, 2);
-        assert!(
-            (ch[0].t - (0.001 + 0.001 / 3.0)).abs() < 1e-15,
-            "{}",
-            ch[0].t
-        );
+        assert!((ch[0].t - (0.001 + 0.001 / 3.0)).abs() < 1e-15, "{}", ch[0].t);
     }
 
     #[test]
     fn a_nan_force_is_no_contact_and_its_change_takes_the_sample() {
-        let (c, ch) = detect(
-            &[0.0, 1.0, 2.0],
-            &[0.0, f64::NAN, 3.0],
-            Rule {
-                threshold: 1.0,
-                debounce: 0.0,
-            },
-        );
+        let (c, ch) = detect(&[0.0, 1.0, 2.0], &[0.0, f64::NAN, 3.0], Rule { threshold: 1.0, debounce: 0.0 });
         assert_eq!(c, [false, false, true]);
-        assert_eq!(
-            ch,
-            [Change {
-                index: 2,
-                touchdown: true,
-                t: 2.0
-            }]
-        );
-        let (_, ch) = detect(
-            &[0.0, 1.0, 2.0],
-            &[0.0, 0.5, 3.0],
-            Rule {
-                threshold: 1.0,
-                debounce: 0.0,
-            },
-        );
-        assert_eq!(
-            ch,
-            [Change {
-                index: 2,
-                touchdown: true,
-                t: 1.0 + 0.5 / 2.5
-            }]
-        );
+        assert_eq!(ch, [Change { index: 2, touchdown: true, t: 2.0 }]);
+        let (_, ch) = detect(&[0.0, 1.0, 2.0], &[0.0, 0.5, 3.0], Rule { threshold: 1.0, debounce: 0.0 });
+        assert_eq!(ch, [Change { index: 2, touchdown: true, t: 1.0 + 0.5 / 2.5 }]);
     }
 
     #[test]
     fn without_debounce_every_change_counts() {
-        let (c, ch) = detect(
-            &[0.0, 1.0, 2.0, 3.0],
-            &[0.0, 1.0, 0.0, 1.0],
-            Rule {
-                threshold: 0.5,
-                debounce: 0.0,
-            },
-        );
+        let (c, ch) = detect(&[0.0, 1.0, 2.0, 3.0], &[0.0, 1.0, 0.0, 1.0], Rule { threshold: 0.5, debounce: 0.0 });
         assert_eq!(c, [false, true, false, true]);
-        assert_eq!(
-            ch.iter()
-                .map(|c| (c.index, c.touchdown))
-                .collect::<Vec<_>>(),
-            [(1, true), (2, false), (3, true)]
-        );
+        assert_eq!(ch.iter().map(|c| (c.index, c.touchdown)).collect::<Vec<_>>(), [(1, true), (2, false), (3, true)]);
         assert_eq!(detect(&[], &[], RULE), (vec![], vec![]));
     }
 }

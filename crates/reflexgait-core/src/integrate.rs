@@ -14,15 +14,7 @@ pub const MAX_ACTIVE_SET_PASSES: usize = 8;
 /// The new velocity, or None when no pass could be solved (the state has diverged). `qf` holds
 /// the generalized forces so far (muscles, pushes); gravity and bias forces are added here.
 /// `mm` is scratch for the mass matrix.
-pub(crate) fn solve(
-    m: &Model,
-    k: &Kinematics,
-    mm: &mut [[f64; NQ]; NQ],
-    v: &[f64; NQ],
-    qf: &mut [f64; NQ],
-    pts: &mut Points,
-    lims: &mut Limits,
-) -> Option<[f64; NQ]> {
+pub(crate) fn solve(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f64; NQ], qf: &mut [f64; NQ], pts: &mut Points, lims: &mut Limits) -> Option<[f64; NQ]> {
     let dt = m.sim.dt;
     // (M + dt D) v+ = M v + dt Q, solved for the increment,
     // (M + dt D) (v+ - v) = dt (Q - D v), which needs no product M v
@@ -52,10 +44,7 @@ pub(crate) fn solve(
         let mut su = [[0.0; NQ]; 4];
         let mut sv = [[0.0; NQ]; 4];
         let n_slide = assemble(m, k, v, pts, lims, mm, &mut rhs, &mut su, &mut sv);
-        if !mechanics::solve_arrow(mm, &mut rhs)
-            || (n_slide > 0 && !woodbury(mm, &mut su, &sv, n_slide, &mut rhs))
-            || rhs.iter().any(|x| !x.is_finite())
-        {
+        if !mechanics::solve_arrow(mm, &mut rhs) || (n_slide > 0 && !woodbury(mm, &mut su, &sv, n_slide, &mut rhs)) || rhs.iter().any(|x| !x.is_finite()) {
             break;
         }
         for i in 0..NQ {
@@ -138,13 +127,7 @@ fn assemble(
 /// Review the active set at the solution `v_new`: elements that would push join, the one that
 /// pulls hardest leaves. Returns whether the set changed.
 #[inline]
-fn revise(
-    m: &Model,
-    k: &Kinematics,
-    v_new: &[f64; NQ],
-    pts: &mut Points,
-    lims: &mut Limits,
-) -> bool {
+fn revise(m: &Model, k: &Kinematics, v_new: &[f64; NQ], pts: &mut Points, lims: &mut Limits) -> bool {
     let c = &m.contact;
     let mut changed = false;
     // (side, index, is_point) of the hardest-pulling active element and its relative force
@@ -169,13 +152,7 @@ fn revise(
             let map = joint_map(LEG_DOF[side], j);
             let rate = map[0].1 * v_new[map[0].0] + map[1].1 * v_new[map[1].0];
             let rel = (l.tau0 - l.damp * rate) / l.tau0;
-            changed |= review(
-                &mut l.active,
-                rel,
-                (side, j, false),
-                &mut worst,
-                &mut worst_rel,
-            );
+            changed |= review(&mut l.active, rel, (side, j, false), &mut worst, &mut worst_rel);
         }
     }
     match worst {
@@ -196,13 +173,7 @@ fn revise(
 /// `rel`: an active element that pulls harder than any seen so far becomes the one to drop; an
 /// inactive one that would push joins the set (returns true).
 #[inline]
-fn review(
-    on: &mut bool,
-    rel: f64,
-    id: (usize, usize, bool),
-    worst: &mut Option<(usize, usize, bool)>,
-    worst_rel: &mut f64,
-) -> bool {
+fn review(on: &mut bool, rel: f64, id: (usize, usize, bool), worst: &mut Option<(usize, usize, bool)>, worst_rel: &mut f64) -> bool {
     if *on {
         if rel < *worst_rel {
             *worst_rel = rel;
@@ -222,13 +193,7 @@ fn review(
 /// At most four columns, so the small system is solved by hand (Gaussian elimination with partial
 /// pivoting); a linear-algebra crate would cost more in conversions than the solve itself.
 /// Returns false when the small system is singular.
-fn woodbury(
-    a: &[[f64; NQ]; NQ],
-    u: &mut [[f64; NQ]; 4],
-    v: &[[f64; NQ]; 4],
-    n: usize,
-    y: &mut [f64; NQ],
-) -> bool {
+fn woodbury(a: &[[f64; NQ]; NQ], u: &mut [[f64; NQ]; 4], v: &[[f64; NQ]; 4], n: usize, y: &mut [f64; NQ]) -> bool {
     // each column refactors A: only steps with a loaded sliding point come here, a few per
     // touchdown, so keeping the factor for reuse is not worth a second solve interface
     for z in u.iter_mut().take(n) {
@@ -245,9 +210,7 @@ fn woodbury(
         s[i][4] = dot(&v[i], y);
     }
     for col in 0..n {
-        let piv = (col..n)
-            .max_by(|&p, &q| s[p][col].abs().total_cmp(&s[q][col].abs()))
-            .unwrap();
+        let piv = (col..n).max_by(|&p, &q| s[p][col].abs().total_cmp(&s[q][col].abs())).unwrap();
         if s[piv][col].abs() < 1e-12 {
             return false;
         }

@@ -9,19 +9,19 @@ pub mod batch;
 pub mod builtin;
 pub mod cfg;
 pub mod contact;
-pub mod controller;
 pub mod disturbance;
+pub mod controller;
 pub mod energy;
-pub mod error;
 pub mod events;
 pub mod integrate;
 pub mod limits;
 pub mod math;
+pub mod error;
 pub mod mechanics;
 pub mod model;
+pub mod resolved;
 pub mod muscle;
 pub mod names;
-pub mod resolved;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;
@@ -34,12 +34,7 @@ pub use model::{Model, ModelSource};
 pub use sim::{rollout, step, Data, Outcome, RolloutOpts, Summary};
 
 /// Load a model with a controller, a parameter set and overrides, as the CLI does.
-pub fn load(
-    model_dir: Option<&str>,
-    controller: &str,
-    params: Option<&str>,
-    overrides: &[(String, f64)],
-) -> Result<Model> {
+pub fn load(model_dir: Option<&str>, controller: &str, params: Option<&str>, overrides: &[(String, f64)]) -> Result<Model> {
     let mut c = Controller::load(controller)?;
     let set = match params {
         Some(p) => Some(p.to_string()),
@@ -64,18 +59,10 @@ pub fn load_params_text(controller: &str, file: &str, text: &str) -> Result<Mode
     finish_load(&ModelSource::Builtin, c, file, &init, &[])
 }
 
-fn finish_load(
-    src: &ModelSource,
-    c: Controller,
-    params_file: &str,
-    init: &[(String, f64)],
-    overrides: &[(String, f64)],
-) -> Result<Model> {
+fn finish_load(src: &ModelSource, c: Controller, params_file: &str, init: &[(String, f64)], overrides: &[(String, f64)]) -> Result<Model> {
     let mut m = Model::load(src, c)?;
     if let Some(dt) = m.controller.params_dt {
-        m = m
-            .with_dt(dt)
-            .map_err(|e| ConfigError::new(params_file, "dt", e.msg))?;
+        m = m.with_dt(dt).map_err(|e| ConfigError::new(params_file, "dt", e.msg))?;
     }
     for (k, v) in init {
         m.set_value("<params>", k, *v)?;

@@ -34,12 +34,7 @@ pub(crate) fn prepare(m: &Model, k: &Kinematics) -> Limits {
                 _ => continue,
             };
             // whether the limit pushes is decided at v_{n+1} by the active-set pass, as for contact
-            lims[side][j] = LimitStep {
-                beyond: true,
-                active: true,
-                tau0: -lim.stiffness * dphi,
-                damp: lim.stiffness * dphi.abs() * inv_w,
-            };
+            lims[side][j] = LimitStep { beyond: true, active: true, tau0: -lim.stiffness * dphi, damp: lim.stiffness * dphi.abs() * inv_w };
         }
     }
     lims

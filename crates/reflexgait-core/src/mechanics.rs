@@ -44,11 +44,7 @@ pub struct Chain {
 impl Chain {
     #[inline]
     fn one(d: usize, w: [f64; 2]) -> Chain {
-        Chain {
-            n: 1,
-            dof: [d, 0, 0],
-            w: [w, [0.0; 2], [0.0; 2]],
-        }
+        Chain { n: 1, dof: [d, 0, 0], w: [w, [0.0; 2], [0.0; 2]] }
     }
     #[inline]
     fn extend(&self, d: usize, w: [f64; 2]) -> Chain {
@@ -163,29 +159,13 @@ pub fn joint_map(t: usize, j: usize) -> [(usize, f64); 2] {
 /// Masses in the COM chain order.
 #[inline]
 pub fn masses(m: &Model) -> [f64; 7] {
-    [
-        m.hat.mass,
-        m.thigh.mass,
-        m.shank.mass,
-        m.foot.mass,
-        m.thigh.mass,
-        m.shank.mass,
-        m.foot.mass,
-    ]
+    [m.hat.mass, m.thigh.mass, m.shank.mass, m.foot.mass, m.thigh.mass, m.shank.mass, m.foot.mass]
 }
 
 /// Inertias in the COM chain order.
 #[inline]
 fn inertias(m: &Model) -> [f64; 7] {
-    [
-        m.hat.inertia,
-        m.thigh.inertia,
-        m.shank.inertia,
-        m.foot.inertia,
-        m.thigh.inertia,
-        m.shank.inertia,
-        m.foot.inertia,
-    ]
+    [m.hat.inertia, m.thigh.inertia, m.shank.inertia, m.foot.inertia, m.thigh.inertia, m.shank.inertia, m.foot.inertia]
 }
 
 /// Own-angle dof of each body.
@@ -196,11 +176,7 @@ pub const BODY_DOF: [usize; 7] = [2, 3, 4, 5, 6, 7, 8];
 #[inline]
 pub fn interior_angles(q: &[f64; NQ], side: usize) -> [f64; 3] {
     let t = LEG_DOF[side];
-    [
-        FRAC_PI_2 - q[t + 2] + q[t + 1],
-        PI - q[t] + q[t + 1],
-        PI - q[t] + q[HAT_DOF],
-    ]
+    [FRAC_PI_2 - q[t + 2] + q[t + 1], PI - q[t] + q[t + 1], PI - q[t] + q[HAT_DOF]]
 }
 
 /// x of the HAT's centre of mass [m]: the value [`kinematics`] gives, without the legs.
@@ -346,12 +322,7 @@ pub fn bias_and_gravity(m: &Model, k: &Kinematics, v: &[f64; NQ], qf: &mut [f64;
     }
     let h = k.com[0].w[0];
     let vh2 = v[HAT_DOF] * v[HAT_DOF];
-    push(
-        qf,
-        &[HAT_DOF],
-        &[h],
-        [ms[0] * (0.0 + h[0] * vh2), ms[0] * (g + h[1] * vh2)],
-    );
+    push(qf, &[HAT_DOF], &[h], [ms[0] * (0.0 + h[0] * vh2), ms[0] * (g + h[1] * vh2)]);
     for side in 0..2 {
         let t = LEG_DOF[side];
         let b = 1 + 3 * side;
@@ -359,32 +330,11 @@ pub fn bias_and_gravity(m: &Model, k: &Kinematics, v: &[f64; NQ], qf: &mut [f64;
         let [th, a_s, _] = k.com[b + 1].w;
         let [_, sh, a_f] = k.com[b + 2].w;
         let (vt2, vs2, vf2) = (v[t] * v[t], v[t + 1] * v[t + 1], v[t + 2] * v[t + 2]);
-        push(
-            qf,
-            &[t],
-            &[a_t],
-            [ms[b] * (0.0 + a_t[0] * vt2), ms[b] * (g + a_t[1] * vt2)],
-        );
+        push(qf, &[t], &[a_t], [ms[b] * (0.0 + a_t[0] * vt2), ms[b] * (g + a_t[1] * vt2)]);
         let (x1, y1) = (0.0 + th[0] * vt2, g + th[1] * vt2);
-        push(
-            qf,
-            &[t, t + 1],
-            &[th, a_s],
-            [
-                ms[b + 1] * (x1 + a_s[0] * vs2),
-                ms[b + 1] * (y1 + a_s[1] * vs2),
-            ],
-        );
+        push(qf, &[t, t + 1], &[th, a_s], [ms[b + 1] * (x1 + a_s[0] * vs2), ms[b + 1] * (y1 + a_s[1] * vs2)]);
         let (x2, y2) = (x1 + sh[0] * vs2, y1 + sh[1] * vs2);
-        push(
-            qf,
-            &[t, t + 1, t + 2],
-            &[th, sh, a_f],
-            [
-                ms[b + 2] * (x2 + a_f[0] * vf2),
-                ms[b + 2] * (y2 + a_f[1] * vf2),
-            ],
-        );
+        push(qf, &[t, t + 1, t + 2], &[th, sh, a_f], [ms[b + 2] * (x2 + a_f[0] * vf2), ms[b + 2] * (y2 + a_f[1] * vf2)]);
     }
 }
 
@@ -432,18 +382,12 @@ pub fn solve_spd(a: &mut [[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
         inv[j] = r;
         let rj: [f64; NQ] = *row_j;
         for row_i in tail[1..].iter_mut() {
-            let s = row_i[..j]
-                .iter()
-                .zip(&rj[..j])
-                .fold(row_i[j], |s, (x, y)| s - x * y);
+            let s = row_i[..j].iter().zip(&rj[..j]).fold(row_i[j], |s, (x, y)| s - x * y);
             row_i[j] = s * r;
         }
     }
     for i in 0..NQ {
-        let s = a[i][..i]
-            .iter()
-            .zip(&b[..i])
-            .fold(b[i], |s, (x, y)| s - x * y);
+        let s = a[i][..i].iter().zip(&b[..i]).fold(b[i], |s, (x, y)| s - x * y);
         b[i] = s * inv[i];
     }
     for i in (0..NQ).rev() {
@@ -482,10 +426,7 @@ fn ldl3(a: &M3) -> Option<(M3, [f64; 3])> {
     if !(d2 > 0.0) {
         return None;
     }
-    Some((
-        [[0.0; 3], [l10, 0.0, 0.0], [l20, l21, 0.0]],
-        [i0, i1, 1.0 / d2],
-    ))
+    Some(([[0.0; 3], [l10, 0.0, 0.0], [l20, l21, 0.0]], [i0, i1, 1.0 / d2]))
 }
 
 /// Solve L y = b for the unit lower factor of [`ldl3`].
@@ -600,12 +541,7 @@ pub fn solve_arrow(a: &[[f64; NQ]; NQ], b: &mut [f64; NQ]) -> bool {
 
 /// Unconstrained forward dynamics with joint torques only (no contact, limits or muscles):
 /// qacc = M^-1 (Q_gravity + Q_bias + Q_tau). Used to check the rigid-body dynamics.
-pub fn forward_dynamics(
-    m: &Model,
-    q: &[f64; NQ],
-    v: &[f64; NQ],
-    tau: &[[f64; 3]; 2],
-) -> Option<[f64; NQ]> {
+pub fn forward_dynamics(m: &Model, q: &[f64; NQ], v: &[f64; NQ], tau: &[[f64; 3]; 2]) -> Option<[f64; NQ]> {
     let mut k = Kinematics::default();
     kinematics(m, q, v, &mut k);
     let mut mm = [[0.0; NQ]; NQ];
@@ -613,11 +549,7 @@ pub fn forward_dynamics(
     let mut qf = [0.0; NQ];
     bias_and_gravity(m, &k, v, &mut qf);
     apply_joint_torques(tau, &mut qf);
-    if solve_spd(&mut mm, &mut qf) {
-        Some(qf)
-    } else {
-        None
-    }
+    if solve_spd(&mut mm, &mut qf) { Some(qf) } else { None }
 }
 
 /// Kinetic and potential energy [J].
@@ -633,9 +565,7 @@ pub fn energy(m: &Model, q: &[f64; NQ], v: &[f64; NQ]) -> (f64, f64) {
         }
     }
     let ms = masses(m);
-    let pe: f64 = (0..7)
-        .map(|b| ms[b] * m.gravity * k.com[b].pos(k.hip)[1])
-        .sum();
+    let pe: f64 = (0..7).map(|b| ms[b] * m.gravity * k.com[b].pos(k.hip)[1]).sum();
     (ke, pe)
 }
 
@@ -646,9 +576,7 @@ pub fn theta_trunk(q: &[f64; NQ]) -> f64 {
 }
 
 /// Names of the points [`drawn_points`] gives, in order.
-pub const DRAWN_POINTS: [&str; 10] = [
-    "hip", "head", "knee_l", "ankle_l", "heel_l", "ball_l", "knee_r", "ankle_r", "heel_r", "ball_r",
-];
+pub const DRAWN_POINTS: [&str; 10] = ["hip", "head", "knee_l", "ankle_l", "heel_l", "ball_l", "knee_r", "ankle_r", "heel_r", "ball_r"];
 
 /// The points a drawing of pose `q` needs (see [`DRAWN_POINTS`]): the hip, the top of the HAT,
 /// and per leg knee, ankle, heel and ball. The one forward kinematics behind the animation and
@@ -665,10 +593,7 @@ pub fn drawn_points_of(m: &Model, k: &Kinematics, q: &[f64; NQ]) -> [[f64; 2]; 1
     let ph = q[HAT_DOF];
     let mut out = [[0.0; 2]; 10];
     out[0] = hip;
-    out[1] = [
-        hip[0] - m.hat.length * crate::math::sin(ph),
-        hip[1] + m.hat.length * crate::math::cos(ph),
-    ];
+    out[1] = [hip[0] - m.hat.length * crate::math::sin(ph), hip[1] + m.hat.length * crate::math::cos(ph)];
     for side in 0..2 {
         let o = 2 + 4 * side;
         out[o] = k.knee[side].pos(hip);

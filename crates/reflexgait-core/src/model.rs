@@ -26,8 +26,7 @@ impl ModelSource {
         match self {
             ModelSource::Builtin => {
                 let p = format!("models/gh2010/{}", name);
-                let text = crate::builtin::get(&p)
-                    .ok_or_else(|| ConfigError::new(&p, "", "no such shipped file"))?;
+                let text = crate::builtin::get(&p).ok_or_else(|| ConfigError::new(&p, "", "no such shipped file"))?;
                 Ok((p, text.to_string()))
             }
             ModelSource::Dir(d) => {
@@ -39,13 +38,7 @@ impl ModelSource {
             }
             ModelSource::Texts(file, files) => {
                 let disp = format!("{} [model.{}]", file, name.trim_end_matches(".toml"));
-                let text = files.get(name).ok_or_else(|| {
-                    ConfigError::new(
-                        file,
-                        &format!("model.{}", name.trim_end_matches(".toml")),
-                        "missing model table",
-                    )
-                })?;
+                let text = files.get(name).ok_or_else(|| ConfigError::new(file, &format!("model.{}", name.trim_end_matches(".toml")), "missing model table"))?;
                 Ok((disp, text.clone()))
             }
         }
@@ -287,24 +280,7 @@ impl Model {
             crate::energy::EnergyParams::parse(&file, &text)?
         };
         let compiled = std::sync::Arc::new(crate::controller::Compiled::new(&controller, sim.dt));
-        let m = Model {
-            gravity,
-            hat,
-            thigh,
-            shank,
-            foot,
-            limits,
-            contact,
-            terrain,
-            muscle_shared,
-            muscles,
-            init,
-            sim,
-            controller,
-            compiled,
-            energy,
-            disturbances: Default::default(),
-        };
+        let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, compiled, energy, disturbances: Default::default() };
         let dt = m.sim.dt;
         m.controller.check_dt(dt).map_err(|mut e| {
             let file = match src {
@@ -334,16 +310,8 @@ impl Model {
                 return Ok(());
             }
             let parts: Vec<&str> = rest.split('.').collect();
-            let side = match parts.first() {
-                Some(&"left") => Some(0),
-                Some(&"right") => Some(1),
-                _ => None,
-            };
-            let joint = parts.get(1).and_then(|j| {
-                ["ankle_deg", "knee_deg", "hip_deg"]
-                    .iter()
-                    .position(|k| k == j)
-            });
+            let side = match parts.first() { Some(&"left") => Some(0), Some(&"right") => Some(1), _ => None };
+            let joint = parts.get(1).and_then(|j| ["ankle_deg", "knee_deg", "hip_deg"].iter().position(|k| k == j));
             return match (parts.len(), side, joint) {
                 (2, Some(s), Some(j)) => {
                     let (lo, hi) = [(30.0, 180.0), (30.0, 190.0), (60.0, 260.0)][j];
@@ -364,56 +332,26 @@ impl Model {
 
     /// Compile the controller again for the current values, extra delay and step.
     pub fn recompile(&mut self) {
-        self.compiled = std::sync::Arc::new(crate::controller::Compiled::new(
-            &self.controller,
-            self.sim.dt,
-        ));
+        self.compiled = std::sync::Arc::new(crate::controller::Compiled::new(&self.controller, self.sim.dt));
     }
 
     /// The controller's parameter values and this model's step as a params TOML (a file
     /// `--params` accepts, which brings the step along).
     pub fn params_toml(&self) -> String {
         let c = &self.controller;
-        let values: Vec<(String, f64)> = c
-            .spec
-            .params
-            .iter()
-            .map(|p| p.name.clone())
-            .zip(c.values.iter().copied())
-            .collect();
-        crate::controller::params_file(&crate::controller::ParamsFile {
-            controller: &c.spec.name,
-            dt: Some(self.sim.dt),
-            values: &values,
-            ..Default::default()
-        })
+        let values: Vec<(String, f64)> = c.spec.params.iter().map(|p| p.name.clone()).zip(c.values.iter().copied()).collect();
+        crate::controller::params_file(&crate::controller::ParamsFile { controller: &c.spec.name, dt: Some(self.sim.dt), values: &values, ..Default::default() })
     }
 
     /// A copy with another time step (the delays must still be whole numbers of steps).
     pub fn with_dt(&self, dt: f64) -> Result<Model> {
         let mut m = self.clone();
         if !(dt.is_finite() && (DT_MIN..=DT_MAX).contains(&dt)) {
-            return Err(ConfigError::new(
-                "<dt>",
-                "dt",
-                format!(
-                    "must be in [{}, {}] s, got {}",
-                    crate::cfg::fmt_num(DT_MIN),
-                    DT_MAX,
-                    crate::cfg::fmt_num(dt)
-                ),
-            ));
+            return Err(ConfigError::new("<dt>", "dt", format!("must be in [{}, {}] s, got {}", crate::cfg::fmt_num(DT_MIN), DT_MAX, crate::cfg::fmt_num(dt))));
         }
         m.sim.dt = dt;
         m.controller.check_dt(dt).map_err(|e| {
-            ConfigError::new(
-                "<dt>",
-                "dt",
-                format!(
-                    "{} s must divide every delay: {} ({}: {})",
-                    dt, e.msg, e.file, e.key
-                ),
-            )
+            ConfigError::new("<dt>", "dt", format!("{} s must divide every delay: {} ({}: {})", dt, e.msg, e.file, e.key))
         })?;
         m.recompile();
         Ok(m)
@@ -469,22 +407,11 @@ fn load_joints(src: &ModelSource) -> Result<JointLimits> {
     let mut bounds = [(None, None); 3];
     for (j, name) in JOINT_NAMES.iter().enumerate() {
         if let Some(jt) = r.table_opt(name)? {
-            let lo = if jt.has("lower_deg") {
-                Some(jt.f64("lower_deg", Range::closed(0.0, 360.0))?.to_radians())
-            } else {
-                None
-            };
-            let hi = if jt.has("upper_deg") {
-                Some(jt.f64("upper_deg", Range::closed(0.0, 360.0))?.to_radians())
-            } else {
-                None
-            };
+            let lo = if jt.has("lower_deg") { Some(jt.f64("lower_deg", Range::closed(0.0, 360.0))?.to_radians()) } else { None };
+            let hi = if jt.has("upper_deg") { Some(jt.f64("upper_deg", Range::closed(0.0, 360.0))?.to_radians()) } else { None };
             if let (Some(l), Some(h)) = (lo, hi) {
                 if l >= h {
-                    return Err(jt.err(
-                        "upper_deg",
-                        format!("must be greater than lower_deg ({} deg)", l.to_degrees()),
-                    ));
+                    return Err(jt.err("upper_deg", format!("must be greater than lower_deg ({} deg)", l.to_degrees())));
                 }
             }
             jt.finish()?;
@@ -492,11 +419,7 @@ fn load_joints(src: &ModelSource) -> Result<JointLimits> {
         }
     }
     r.finish()?;
-    Ok(JointLimits {
-        stiffness,
-        max_relax_speed,
-        bounds,
-    })
+    Ok(JointLimits { stiffness, max_relax_speed, bounds })
 }
 
 fn load_contact(src: &ModelSource) -> Result<(ContactParams, Terrain)> {
@@ -545,21 +468,10 @@ fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> 
         inv: [0.0; 4],
     };
     let mut shared = shared;
-    shared.inv = [
-        1.0 / shared.w,
-        1.0 / shared.eps_ref,
-        1.0 / shared.eps_pe,
-        1.0 / shared.eps_be,
-    ];
+    shared.inv = [1.0 / shared.w, 1.0 / shared.eps_ref, 1.0 / shared.eps_pe, 1.0 / shared.eps_be];
     s.finish()?;
     if shared.f_v_max > shared.n {
-        return Err(s.err(
-            "f_v_max",
-            format!(
-                "must be in [1, n = {}] so the eccentric law stays defined",
-                shared.n
-            ),
-        ));
+        return Err(s.err("f_v_max", format!("must be in [1, n = {}] so the eccentric law stays defined", shared.n)));
     }
     let mut muscles = Vec::new();
     for name in MUSCLE_NAMES {
@@ -571,36 +483,21 @@ fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> 
             let joint = JOINT_NAMES.iter().position(|n| *n == jname).unwrap();
             let lever = j.choice("lever", &["variable", "constant"], None)?;
             let variable = lever == "variable";
-            let phi_max = if variable {
-                j.f64("phi_max_deg", Range::closed(0.0, 360.0))?
-                    .to_radians()
-            } else {
-                0.0
-            };
+            let phi_max = if variable { j.f64("phi_max_deg", Range::closed(0.0, 360.0))?.to_radians() } else { 0.0 };
             joints.push(MuscleJoint {
                 joint,
                 variable,
                 r0: j.f64("r0", Range::positive(1.0))?,
                 phi_max,
-                phi_ref: j
-                    .f64("phi_ref_deg", Range::closed(0.0, 360.0))?
-                    .to_radians(),
+                phi_ref: j.f64("phi_ref_deg", Range::closed(0.0, 360.0))?.to_radians(),
                 rho: j.f64("rho", Range::positive(2.0))?,
-                s: if j.bool_or("increases_angle", false)? {
-                    -1.0
-                } else {
-                    1.0
-                },
+                s: if j.bool_or("increases_angle", false)? { -1.0 } else { 1.0 },
                 sc_max: phi_max.sin_cos(),
                 len_ref: 0.0,
                 len_gain: 0.0,
             });
             let last = joints.last_mut().unwrap();
-            last.len_ref = if variable {
-                crate::math::sin(last.phi_ref - phi_max)
-            } else {
-                last.phi_ref
-            };
+            last.len_ref = if variable { crate::math::sin(last.phi_ref - phi_max) } else { last.phi_ref };
             last.len_gain = last.s * last.rho * last.r0;
             if !j.has("increases_angle") {
                 return Err(j.err("increases_angle", "missing required key (true or false)"));
@@ -635,8 +532,7 @@ fn load_init(src: &ModelSource) -> Result<InitialState> {
     r.format_version()?;
     let forward_speed = r.f64("forward_speed", Range::closed(-5.0, 5.0))?;
     let side = r.choice("stance_side", &["l", "r"], None)?;
-    let stance_penetration_fraction =
-        r.f64("stance_penetration_fraction", Range::closed(0.0, 5.0))?;
+    let stance_penetration_fraction = r.f64("stance_penetration_fraction", Range::closed(0.0, 5.0))?;
     let mut angles_deg = [[0.0; 3]; 2];
     for (s, key) in ["left", "right"].iter().enumerate() {
         let l = r.table(key)?;
@@ -647,13 +543,7 @@ fn load_init(src: &ModelSource) -> Result<InitialState> {
     }
     r.finish()?;
     let angles = angles_deg.map(|a| a.map(f64::to_radians));
-    Ok(InitialState {
-        forward_speed,
-        stance_side: if side == "l" { 0 } else { 1 },
-        angles,
-        angles_deg,
-        stance_penetration_fraction,
-    })
+    Ok(InitialState { forward_speed, stance_side: if side == "l" { 0 } else { 1 }, angles, angles_deg, stance_penetration_fraction })
 }
 
 fn load_sim(src: &ModelSource) -> Result<SimParams> {
@@ -662,17 +552,12 @@ fn load_sim(src: &ModelSource) -> Result<SimParams> {
     r.format_version()?;
     let substeps = r.f64("fiber_substeps", Range::closed(1.0, 16.0))?;
     if substeps.fract() != 0.0 {
-        return Err(r.err(
-            "fiber_substeps",
-            format!("must be a whole number in [1, 16], got {}", substeps),
-        ));
+        return Err(r.err("fiber_substeps", format!("must be a whole number in [1, 16], got {}", substeps)));
     }
     let p = SimParams {
         dt: r.f64("dt", Range::closed(DT_MIN, DT_MAX))?,
         hip_height_min: r.f64("hip_height_min", Range::closed(0.0, 2.0))?,
-        trunk_pitch_max: r
-            .f64("trunk_pitch_max_deg", Range::positive(180.0))?
-            .to_radians(),
+        trunk_pitch_max: r.f64("trunk_pitch_max_deg", Range::positive(180.0))?.to_radians(),
         fiber_substeps: substeps as u32,
     };
     r.finish()?;

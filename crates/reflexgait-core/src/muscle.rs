@@ -77,11 +77,7 @@ pub fn mtu_length(m: &MuscleParams, phi: &[f64; 3]) -> f64 {
     let mut l = m.l_opt + m.l_slack;
     for j in &m.joints {
         let p = phi[j.joint];
-        let d = if j.variable {
-            crate::math::sin(p - j.phi_max) - crate::math::sin(j.phi_ref - j.phi_max)
-        } else {
-            p - j.phi_ref
-        };
+        let d = if j.variable { crate::math::sin(p - j.phi_max) - crate::math::sin(j.phi_ref - j.phi_max) } else { p - j.phi_ref };
         l += j.s * j.rho * j.r0 * d;
     }
     l
@@ -91,12 +87,7 @@ pub fn mtu_length(m: &MuscleParams, phi: &[f64; 3]) -> f64 {
 /// the same law as [`mtu_length`] and [`lever_arm`], with sin(phi - phi_max) expanded so one
 /// `sin_cos` per joint serves every muscle crossing it.
 #[inline]
-pub fn mtu_length_arms(
-    m: &MuscleParams,
-    phi: &[f64; 3],
-    sc: &[(f64, f64); 3],
-    arms: &mut [f64; 2],
-) -> f64 {
+pub fn mtu_length_arms(m: &MuscleParams, phi: &[f64; 3], sc: &[(f64, f64); 3], arms: &mut [f64; 2]) -> f64 {
     let mut l = m.l_opt + m.l_slack;
     for (i, j) in m.joints.iter().enumerate() {
         let (d, r) = if j.variable {
@@ -115,11 +106,7 @@ pub fn mtu_length_arms(
 /// Lever arm r(phi) at one crossing [m] (B.4).
 #[inline]
 pub fn lever_arm(j: &crate::model::MuscleJoint, phi: f64) -> f64 {
-    if j.variable {
-        j.r0 * crate::math::cos(phi - j.phi_max)
-    } else {
-        j.r0
-    }
+    if j.variable { j.r0 * crate::math::cos(phi - j.phi_max) } else { j.r0 }
 }
 
 /// Result of one contraction-dynamics evaluation.
@@ -135,13 +122,7 @@ pub struct MuscleEval {
 
 /// Muscle force and fiber velocity from activation, fiber length and MTU length (B.3, F5).
 #[inline]
-pub fn contraction(
-    act: f64,
-    l_ce: f64,
-    l_mtu: f64,
-    m: &MuscleParams,
-    sh: &MuscleShared,
-) -> MuscleEval {
+pub fn contraction(act: f64, l_ce: f64, l_mtu: f64, m: &MuscleParams, sh: &MuscleShared) -> MuscleEval {
     let f_norm = series_force_norm(l_mtu - l_ce, m, sh);
     let f_se = m.f_max * f_norm;
     let f_be = buffer_force(l_ce, m, sh);
@@ -158,11 +139,7 @@ pub fn contraction(
     } else {
         inverse_force_velocity(sh.f_v_max, sh)
     };
-    MuscleEval {
-        force: f_se,
-        v_ce: v * m.v_max * m.l_opt,
-        f_norm,
-    }
+    MuscleEval { force: f_se, v_ce: v * m.v_max * m.l_opt, f_norm }
 }
 
 /// Fiber length in static equilibrium (f_V = 1) at activation `act` (F15), by bisection: the
@@ -170,9 +147,7 @@ pub fn contraction(
 /// and this runs once per muscle at start-up.
 pub fn equilibrium_fiber_length(act: f64, l_mtu: f64, m: &MuscleParams, sh: &MuscleShared) -> f64 {
     let g = |l: f64| {
-        series_force(l_mtu - l, m, sh) + buffer_force(l, m, sh)
-            - act * m.f_max * force_length(l / m.l_opt, sh)
-            - parallel_force(l, m, sh)
+        series_force(l_mtu - l, m, sh) + buffer_force(l, m, sh) - act * m.f_max * force_length(l / m.l_opt, sh) - parallel_force(l, m, sh)
     };
     let (mut lo, mut hi) = (1e-6 * m.l_opt, l_mtu.max(2e-6 * m.l_opt));
     if g(hi) > 0.0 {
@@ -180,11 +155,7 @@ pub fn equilibrium_fiber_length(act: f64, l_mtu: f64, m: &MuscleParams, sh: &Mus
     }
     for _ in 0..100 {
         let mid = 0.5 * (lo + hi);
-        if g(mid) > 0.0 {
-            lo = mid
-        } else {
-            hi = mid
-        }
+        if g(mid) > 0.0 { lo = mid } else { hi = mid }
     }
     0.5 * (lo + hi)
 }

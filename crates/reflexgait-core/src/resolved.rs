@@ -14,15 +14,7 @@ use crate::model::{Model, ModelSource};
 use crate::scenario::Scenario;
 
 /// The model's files, each embedded as `[model.<stem>]`.
-pub const MODEL_FILES: [&str; 7] = [
-    "segments.toml",
-    "joints.toml",
-    "contact.toml",
-    "muscles.toml",
-    "initial_state.toml",
-    "simulation.toml",
-    "energy.toml",
-];
+pub const MODEL_FILES: [&str; 7] = ["segments.toml", "joints.toml", "contact.toml", "muscles.toml", "initial_state.toml", "simulation.toml", "energy.toml"];
 
 /// What a resolved configuration says beyond the model: where it came from, for people.
 #[derive(Clone, Debug, Default)]
@@ -45,24 +37,13 @@ pub struct Resolved {
 }
 
 fn points(pts: &[(f64, f64)]) -> Value {
-    Value::Array(
-        pts.iter()
-            .map(|(x, y)| Value::Array(vec![Value::Float(*x), Value::Float(*y)]))
-            .collect(),
-    )
+    Value::Array(pts.iter().map(|(x, y)| Value::Array(vec![Value::Float(*x), Value::Float(*y)])).collect())
 }
 
 /// The resolved configuration of a run of `base` (the model before the scenario, read from
 /// `src`) with `scenario` (file name and text) for `duration` seconds. `run` is the model after
 /// the scenario, whose ground is recorded for people and for the analysis.
-pub fn write(
-    src: &ModelSource,
-    base: &Model,
-    run: &Model,
-    scenario: Option<(&str, &str)>,
-    duration: f64,
-    origin: &Origin,
-) -> Result<String> {
+pub fn write(src: &ModelSource, base: &Model, run: &Model, scenario: Option<(&str, &str)>, duration: f64, origin: &Origin) -> Result<String> {
     let mut model = Table::new();
     for name in MODEL_FILES {
         let (disp, text) = src.read(name)?;
@@ -79,10 +60,7 @@ pub fn write(
             }
             // the initial state as set, in the degrees it was given in
             "initial_state.toml" => {
-                t.insert(
-                    "forward_speed".into(),
-                    Value::Float(base.init.forward_speed),
-                );
+                t.insert("forward_speed".into(), Value::Float(base.init.forward_speed));
                 for (s, side) in ["left", "right"].iter().enumerate() {
                     let mut l = Table::new();
                     for (j, k) in ["ankle_deg", "knee_deg", "hip_deg"].iter().enumerate() {
@@ -125,8 +103,7 @@ pub fn write(
     let mut g = Table::new();
     g.insert("points".into(), points(&run.terrain.points()));
     root.insert("terrain".into(), Value::Table(g));
-    let body = toml::to_string(&root)
-        .map_err(|e| ConfigError::new("<resolved>", "", format!("cannot write: {}", e)))?;
+    let body = toml::to_string(&root).map_err(|e| ConfigError::new("<resolved>", "", format!("cannot write: {}", e)))?;
     Ok(format!(
         "# Every value this run used: `reflexgait rerun` (or reflexgait.rerun) re-makes it from this file\n\
          # alone. [run] model and params say where the values came from; [terrain] is the ground the\n\
@@ -154,10 +131,7 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
             Some(Value::Table(tv)) => tv,
             _ => return Err(m.err(stem, "missing model table")),
         };
-        files.insert(
-            name.to_string(),
-            toml::to_string(tv).map_err(|e| m.err(stem, format!("cannot re-read: {}", e)))?,
-        );
+        files.insert(name.to_string(), toml::to_string(tv).map_err(|e| m.err(stem, format!("cannot re-read: {}", e)))?);
     }
     m.finish()?;
     let c = r.table("controller")?;
@@ -165,9 +139,7 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
     let cfile = format!("{} [controller]", file);
     let _ = (c.get("name"), c.get("file"));
     c.finish()?;
-    let mut controller = Controller::from_spec(std::sync::Arc::new(ControllerSpec::from_text(
-        &cfile, ctext,
-    )?));
+    let mut controller = Controller::from_spec(std::sync::Arc::new(ControllerSpec::from_text(&cfile, ctext)?));
     let p = r.table("params")?;
     for k in p.keys() {
         let v = p.f64(k, Range::closed(-1e6, 1e6))?;
@@ -186,9 +158,5 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
     let _ = r.get("terrain");
     r.finish()?;
     let model = Model::load(&ModelSource::Texts(file.to_string(), files), controller)?;
-    Ok(Resolved {
-        model,
-        scenario,
-        duration,
-    })
+    Ok(Resolved { model, scenario, duration })
 }

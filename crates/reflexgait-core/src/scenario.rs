@@ -47,37 +47,21 @@ impl Scenario {
         let t = parse(file, text)?;
         let r = Reader::new(file, &t);
         r.format_version()?;
-        let mut s = Scenario {
-            name: r.str_opt("name")?.unwrap_or("scenario").to_string(),
-            file: file.to_string(),
-            ..Default::default()
-        };
+        let mut s = Scenario { name: r.str_opt("name")?.unwrap_or("scenario").to_string(), file: file.to_string(), ..Default::default() };
         if let Some(tr) = r.table_opt("terrain")? {
             let items = |key: &str| -> Result<Vec<Reader>> {
                 match tr.get(key) {
                     None => Ok(vec![]),
-                    Some(toml::Value::Array(a)) => a
-                        .iter()
-                        .enumerate()
-                        .map(|(i, v)| tr.sub(format!("{}[{}]", tr.key_path(key), i), v))
-                        .collect(),
-                    Some(_) => {
-                        Err(tr.err(key, "must be an array of tables ([[terrain.step]] ...)"))
-                    }
+                    Some(toml::Value::Array(a)) => a.iter().enumerate().map(|(i, v)| tr.sub(format!("{}[{}]", tr.key_path(key), i), v)).collect(),
+                    Some(_) => Err(tr.err(key, "must be an array of tables ([[terrain.step]] ...)")),
                 }
             };
             for it in items("step")? {
-                s.terrain.steps.push((
-                    it.f64("x", Range::closed(0.0, 1e5))?,
-                    it.f64("height", Range::closed(-1.0, 1.0))?,
-                ));
+                s.terrain.steps.push((it.f64("x", Range::closed(0.0, 1e5))?, it.f64("height", Range::closed(-1.0, 1.0))?));
                 it.finish()?;
             }
             for it in items("slope")? {
-                s.terrain.slopes.push((
-                    it.f64("x", Range::closed(0.0, 1e5))?,
-                    it.f64("grade", Range::closed(-1.0, 1.0))?,
-                ));
+                s.terrain.slopes.push((it.f64("x", Range::closed(0.0, 1e5))?, it.f64("grade", Range::closed(-1.0, 1.0))?));
                 it.finish()?;
             }
             for it in items("rough")? {
@@ -98,15 +82,11 @@ impl Scenario {
             tr.finish()?;
         }
         if let Some(v) = r.get("push") {
-            let a = v
-                .as_array()
-                .ok_or_else(|| r.err("push", "must be an array of tables ([[push]])"))?;
+            let a = v.as_array().ok_or_else(|| r.err("push", "must be an array of tables ([[push]])"))?;
             for (i, pv) in a.iter().enumerate() {
                 let p = r.sub(format!("push[{}]", i), pv)?;
                 let mag = p.f64("force", Range::closed(0.0, 1e4))?;
-                let dir = p
-                    .f64_or("direction_deg", 0.0, Range::closed(-360.0, 360.0))?
-                    .to_radians();
+                let dir = p.f64_or("direction_deg", 0.0, Range::closed(-360.0, 360.0))?.to_radians();
                 s.disturbances.pushes.push(Push {
                     time: p.f64("time", Range::closed(0.0, 1e5))?,
                     duration: p.f64("duration", Range::positive(100.0))?,
@@ -130,8 +110,7 @@ impl Scenario {
 
     /// Read a scenario file.
     pub fn load(path: &str) -> Result<Scenario> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::new(path, "", format!("cannot read: {}", e)))?;
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::new(path, "", format!("cannot read: {}", e)))?;
         Scenario::from_text(path, &text)
     }
 
@@ -189,10 +168,7 @@ pub fn combine(base: &Terrain, f: &TerrainFeatures) -> Result<Terrain> {
     xs.push(xs.iter().cloned().fold(f64::INFINITY, f64::min) - 1.0);
     xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
     xs.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
-    let rough_terrains: Vec<Terrain> = rough_pts
-        .iter()
-        .map(|p| Terrain::from_points("<scenario>", "terrain.rough", p))
-        .collect::<Result<_>>()?;
+    let rough_terrains: Vec<Terrain> = rough_pts.iter().map(|p| Terrain::from_points("<scenario>", "terrain.rough", p)).collect::<Result<_>>()?;
     let pts: Vec<(f64, f64)> = xs
         .iter()
         .map(|&x| {

@@ -38,11 +38,7 @@ pub(crate) fn sense(
         // swap the trailing leg)
         let load = leg_fy[side] * inv_bw;
         let g = &m.controller.spec.gait;
-        foot_on[side] = if foot_on[side] {
-            load > g.stance_off
-        } else {
-            load > g.stance_on
-        };
+        foot_on[side] = if foot_on[side] { load > g.stance_off } else { load > g.stance_on };
         sn[o + sensor::CONTACT] = if foot_on[side] { 1.0 } else { 0.0 };
     }
     sn[sensor::THETA] = crate::mechanics::theta_trunk(q);

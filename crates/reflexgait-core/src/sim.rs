@@ -18,13 +18,13 @@
 //! Every memory (delays, activations, fiber lengths, gait state, latches) advances exactly once
 //! per accepted step, never per force evaluation (reference E.3).
 
-pub use crate::contact::ContactPoint;
 use crate::contact::{self, PointStep};
+pub use crate::contact::ContactPoint;
 use crate::controller::{sensor, ControllerData};
 use crate::mechanics::{self, Kinematics, LEG_DOF, NQ};
+use crate::{integrate, limits, sensors};
 use crate::model::{Model, MUSCLE_NAMES, SIDES};
 use crate::muscle;
-use crate::{integrate, limits, sensors};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// Why a run ended early.
@@ -55,8 +55,8 @@ impl Status {
     }
 }
 
-use crate::events::EventLeg;
 pub use crate::events::{Event, EVENT_DEBOUNCE};
+use crate::events::EventLeg;
 
 /// Everything that changes during a simulation. Built by [`Data::new`]; `step` allocates nothing.
 #[derive(Clone, Debug)]
@@ -133,12 +133,7 @@ impl Data {
             f_norm: [[0.0; 7]; 2],
             v_ce: [[0.0; 7]; 2],
             l_mtu: [[0.0; 7]; 2],
-            contact: [[ContactPoint {
-                sliding: true,
-                x0: 0.0,
-                force: [0.0; 2],
-                face: false,
-            }; 2]; 2],
+            contact: [[ContactPoint { sliding: true, x0: 0.0, force: [0.0; 2], face: false }; 2]; 2],
             tau_limit: [[0.0; 3]; 2],
             tau_muscle: [[0.0; 3]; 2],
             ctrl: ControllerData::new(&m.compiled),
@@ -157,10 +152,7 @@ impl Data {
         let dist = &m.disturbances;
         if dist.sensor_noise > 0.0 {
             use rand::SeedableRng;
-            d.noise = Some((
-                dist.sensor_noise,
-                rand_chacha::ChaCha8Rng::seed_from_u64(dist.noise_seed),
-            ));
+            d.noise = Some((dist.sensor_noise, rand_chacha::ChaCha8Rng::seed_from_u64(dist.noise_seed)));
         }
         d
     }
@@ -189,13 +181,10 @@ impl Data {
         q[tw + 1] = psi_s2;
         q[tw + 2] = psi_f2;
         // stance ankle at x = 0, the flat foot sunk by the static penetration of two points
-        let delta =
-            init.stance_penetration_fraction * m.body_weight() / (2.0 * m.contact.stiffness_y);
+        let delta = init.stance_penetration_fraction * m.body_weight() / (2.0 * m.contact.stiffness_y);
         let ground = m.terrain.height(0.0);
-        let hip_above_ankle =
-            m.thigh.length * crate::math::cos(psi_t) + m.shank.length * crate::math::cos(psi_s);
-        let hip_behind =
-            -(m.thigh.length * crate::math::sin(psi_t) + m.shank.length * crate::math::sin(psi_s));
+        let hip_above_ankle = m.thigh.length * crate::math::cos(psi_t) + m.shank.length * crate::math::cos(psi_s);
+        let hip_behind = -(m.thigh.length * crate::math::sin(psi_t) + m.shank.length * crate::math::sin(psi_s));
         q[0] = hip_behind;
         q[1] = ground - delta + hip_above_ankle;
         let mut v = [0.0; NQ];
@@ -208,8 +197,7 @@ impl Data {
                 let mp = &m.muscles[mi];
                 let l = muscle::mtu_length(mp, &self.kin.phi[side]);
                 self.l_mtu[side][mi] = l;
-                self.l_ce[side][mi] =
-                    muscle::equilibrium_fiber_length(self.act[side][mi], l, mp, &m.muscle_shared);
+                self.l_ce[side][mi] = muscle::equilibrium_fiber_length(self.act[side][mi], l, mp, &m.muscle_shared);
             }
             for p in 0..2 {
                 let x = self.kin.contact[side][p].pos(self.kin.hip)[0];
@@ -239,13 +227,7 @@ impl Data {
         self.ctrl.reset(&m.compiled, &s);
         for side in 0..2 {
             for mi in 0..7 {
-                let ev = muscle::contraction(
-                    self.act[side][mi],
-                    self.l_ce[side][mi],
-                    self.l_mtu[side][mi],
-                    &m.muscles[mi],
-                    &m.muscle_shared,
-                );
+                let ev = muscle::contraction(self.act[side][mi], self.l_ce[side][mi], self.l_mtu[side][mi], &m.muscles[mi], &m.muscle_shared);
                 self.force[side][mi] = ev.force;
                 self.f_norm[side][mi] = ev.f_norm;
             }
@@ -277,32 +259,11 @@ pub fn step(m: &Model, d: &mut Data) {
     let mut lims = limits::prepare(m, k);
 
     // muscles (B.3-B.4)
-    muscle::forces(
-        m,
-        k,
-        &d.act,
-        &d.l_ce,
-        &mut d.l_mtu,
-        &mut d.force,
-        &mut d.f_norm,
-        &mut d.v_ce,
-        &mut d.tau_muscle,
-    );
+    muscle::forces(m, k, &d.act, &d.l_ce, &mut d.l_mtu, &mut d.force, &mut d.f_norm, &mut d.v_ce, &mut d.tau_muscle);
     mechanics::apply_joint_torques(&d.tau_muscle, &mut qf);
 
     // sensors, gait state, reflexes (C)
-    sensors::sense(
-        m,
-        k,
-        &d.q,
-        &d.v,
-        &d.f_norm,
-        &d.l_ce,
-        &leg_fy,
-        &mut d.foot_on,
-        &mut d.noise,
-        &mut d.ctrl,
-    );
+    sensors::sense(m, k, &d.q, &d.v, &d.f_norm, &d.l_ce, &leg_fy, &mut d.foot_on, &mut d.noise, &mut d.ctrl);
     d.ctrl.evaluate(&m.compiled, &mut d.stim);
 
     crate::events::step_events(k, &leg_fy, d.time, &mut d.ev, &mut d.events);
@@ -321,24 +282,8 @@ pub fn step(m: &Model, d: &mut Data) {
     d.tau_limit = limits::applied(&lims, &d.v);
     contact::latch(m, k, &d.v, &pts, &mut d.contact);
     // the joint angles at the step's end, which only fiber sub-steps read (phi is linear in q)
-    let phi_end = if m.sim.fiber_substeps > 1 {
-        [
-            mechanics::interior_angles(&d.q, 0),
-            mechanics::interior_angles(&d.q, 1),
-        ]
-    } else {
-        d.kin.phi
-    };
-    muscle::advance_states(
-        m,
-        &d.stim,
-        d.decay,
-        &d.l_mtu,
-        &phi_end,
-        &d.v_ce,
-        &mut d.act,
-        &mut d.l_ce,
-    );
+    let phi_end = if m.sim.fiber_substeps > 1 { [mechanics::interior_angles(&d.q, 0), mechanics::interior_angles(&d.q, 1)] } else { d.kin.phi };
+    muscle::advance_states(m, &d.stim, d.decay, &d.l_mtu, &phi_end, &d.v_ce, &mut d.act, &mut d.l_ce);
 
     d.n_steps += 1;
     // time from the step count, so long runs do not accumulate rounding
@@ -352,9 +297,7 @@ pub fn step(m: &Model, d: &mut Data) {
 #[inline]
 fn all_finite(xs: &[f64]) -> bool {
     const EXP: u64 = 0x7ff0_0000_0000_0000;
-    let carry = xs.iter().fold(0u64, |acc, x| {
-        acc | (x.to_bits() & EXP).wrapping_add(1 << 52)
-    });
+    let carry = xs.iter().fold(0u64, |acc, x| acc | (x.to_bits() & EXP).wrapping_add(1 << 52));
     carry >> 63 == 0
 }
 
@@ -381,6 +324,7 @@ fn termination(m: &Model, d: &Data) -> Status {
         d.status.clone()
     }
 }
+
 
 /// Running integrals for objectives, accumulated once per accepted step.
 #[derive(Clone, Debug, Default)]
@@ -436,23 +380,9 @@ pub fn metabolic_power(m: &Model, d: &Data) -> f64 {
             let f_pe = muscle::parallel_force(d.l_ce[side][mi], mp, sh);
             let active = d.act[side][mi] * mp.f_max * f_l;
             // contractile share of the fibre force: the CE and PE are scaled by f_V together (F5)
-            let f_ce = (d.force[side][mi] + muscle::buffer_force(d.l_ce[side][mi], mp, sh))
-                * active
-                / (active + f_pe);
+            let f_ce = (d.force[side][mi] + muscle::buffer_force(d.l_ce[side][mi], mp, sh)) * active / (active + f_pe);
             let mass = m.energy.muscle_mass(mp.f_max, mp.l_opt);
-            p += crate::energy::muscle_power(
-                &m.energy,
-                mp.l_opt,
-                mp.v_max,
-                mass,
-                m.energy.slow_twitch[mi],
-                d.stim[side][mi],
-                d.act[side][mi],
-                l_norm,
-                d.v_ce[side][mi],
-                f_ce,
-                f_l,
-            );
+            p += crate::energy::muscle_power(&m.energy, mp.l_opt, mp.v_max, mass, m.energy.slow_twitch[mi], d.stim[side][mi], d.act[side][mi], l_norm, d.v_ce[side][mi], f_ce, f_l);
         }
     }
     p
@@ -492,10 +422,7 @@ impl Metrics {
         // gait-state quality: what a user should see when a set chatters or lands flat-footed
         for side in 0..2 {
             let st = d.ctrl.gait[side].stance;
-            let now = [
-                d.contact[side][0].force[1] > 0.0,
-                d.contact[side][1].force[1] > 0.0,
-            ];
+            let now = [d.contact[side][0].force[1] > 0.0, d.contact[side][1].force[1] > 0.0];
             if self.n == 0 {
                 // the run starts inside a phase: neither a change nor a landing
                 self.stance[side] = st;
@@ -574,16 +501,8 @@ pub fn summarize(m: &Model, d: &Data, duration: f64, mt: &Metrics, energy: bool)
     let ev = &d.events;
     let tds: Vec<&Event> = ev.iter().filter(|e| e.touchdown).collect();
     let steps = tds.len();
-    let step_length = if steps > 0 {
-        tds.iter().map(|e| e.x_ankle - e.x_ankle_other).sum::<f64>() / steps as f64
-    } else {
-        0.0
-    };
-    let cadence = if steps >= 2 {
-        (steps - 1) as f64 / (tds[steps - 1].t - tds[0].t) * 60.0
-    } else {
-        0.0
-    };
+    let step_length = if steps > 0 { tds.iter().map(|e| e.x_ankle - e.x_ankle_other).sum::<f64>() / steps as f64 } else { 0.0 };
+    let cadence = if steps >= 2 { (steps - 1) as f64 / (tds[steps - 1].t - tds[0].t) * 60.0 } else { 0.0 };
     // stride: touchdown to next touchdown of the same leg, with its lift-off between
     let (mut sf_sum, mut st_sum, mut n) = (0.0, 0.0, 0usize);
     for side in 0..2 {
@@ -604,11 +523,7 @@ pub fn summarize(m: &Model, d: &Data, duration: f64, mt: &Metrics, energy: bool)
         fall_reason: d.status.reason().map(String::from),
         sim_time,
         distance,
-        mean_speed: if sim_time > 0.0 {
-            distance / sim_time
-        } else {
-            0.0
-        },
+        mean_speed: if sim_time > 0.0 { distance / sim_time } else { 0.0 },
         steps,
         step_length,
         cadence,
@@ -617,36 +532,17 @@ pub fn summarize(m: &Model, d: &Data, duration: f64, mt: &Metrics, energy: bool)
         n_steps: d.n_steps,
         metabolic_energy: if energy { mt.energy } else { f64::NAN },
         cost_of_transport: if energy && distance > 0.0 {
-            crate::energy::cost_of_transport(
-                mt.energy,
-                m.energy.basal_rate,
-                m.total_mass(),
-                m.gravity,
-                sim_time,
-                distance,
-            )
+            crate::energy::cost_of_transport(mt.energy, m.energy.basal_rate, m.total_mass(), m.gravity, sim_time, distance)
         } else {
             f64::NAN
         },
         limit_torque: mt.limit_torque,
         grf_excess: mt.grf_excess,
         trunk_excursion: mt.trunk_max - mt.trunk_min,
-        trunk_mean: if mt.n > 0 {
-            mt.trunk_sum / mt.n as f64
-        } else {
-            0.0
-        },
+        trunk_mean: if mt.n > 0 { mt.trunk_sum / mt.n as f64 } else { 0.0 },
         short_phases: mt.short_phases,
-        heel_strike_fraction: if mt.touchdowns > 0 {
-            mt.heel_first as f64 / mt.touchdowns as f64
-        } else {
-            f64::NAN
-        },
-        ball_off_fraction: if mt.liftoffs > 0 {
-            mt.ball_last as f64 / mt.liftoffs as f64
-        } else {
-            f64::NAN
-        },
+        heel_strike_fraction: if mt.touchdowns > 0 { mt.heel_first as f64 / mt.touchdowns as f64 } else { f64::NAN },
+        ball_off_fraction: if mt.liftoffs > 0 { mt.ball_last as f64 / mt.liftoffs as f64 } else { f64::NAN },
     }
 }
 
@@ -660,17 +556,7 @@ pub struct Trajectory {
 }
 
 /// Names of the generalized coordinates.
-pub const Q_NAMES: [&str; NQ] = [
-    "x_hip",
-    "y_hip",
-    "psi_hat",
-    "psi_thigh_l",
-    "psi_shank_l",
-    "psi_foot_l",
-    "psi_thigh_r",
-    "psi_shank_r",
-    "psi_foot_r",
-];
+pub const Q_NAMES: [&str; NQ] = ["x_hip", "y_hip", "psi_hat", "psi_thigh_l", "psi_shank_l", "psi_foot_l", "psi_thigh_r", "psi_shank_r", "psi_foot_r"];
 
 impl Trajectory {
     /// Channel layout, with room for `n` samples.
@@ -732,19 +618,12 @@ impl Trajectory {
     pub fn record(&mut self, m: &Model, d: &Data, mt: &Metrics) {
         // only what a sample needs of the kinematics: the joint angles (linear in q) and the HAT's
         // x; and of the muscles their force, the tendon's (B.3)
-        let phi = [
-            mechanics::interior_angles(&d.q, 0),
-            mechanics::interior_angles(&d.q, 1),
-        ];
+        let phi = [mechanics::interior_angles(&d.q, 0), mechanics::interior_angles(&d.q, 1)];
         let mut force = [[0.0; 7]; 2];
         for side in 0..2 {
             for mi in 0..7 {
                 let mp = &m.muscles[mi];
-                force[side][mi] = muscle::series_force(
-                    muscle::mtu_length(mp, &phi[side]) - d.l_ce[side][mi],
-                    mp,
-                    &m.muscle_shared,
-                );
+                force[side][mi] = muscle::series_force(muscle::mtu_length(mp, &phi[side]) - d.l_ce[side][mi], mp, &m.muscle_shared);
             }
         }
         let mut c = 0;
@@ -788,14 +667,7 @@ impl Trajectory {
             }
         }
         // the energy integral sampled this very state at this step: the same value, computed once
-        put(
-            if mt.power.0 == d.n_steps && d.n_steps > 0 {
-                mt.power.1
-            } else {
-                metabolic_power(m, d)
-            },
-            cols,
-        );
+        put(if mt.power.0 == d.n_steps && d.n_steps > 0 { mt.power.1 } else { metabolic_power(m, d) }, cols);
     }
 }
 
@@ -816,23 +688,14 @@ pub struct RolloutOpts {
 
 impl Default for RolloutOpts {
     fn default() -> Self {
-        RolloutOpts {
-            duration: 10.0,
-            record: false,
-            record_dt: 0.001,
-            energy: false,
-            cancel: None,
-        }
+        RolloutOpts { duration: 10.0, record: false, record_dt: 0.001, energy: false, cancel: None }
     }
 }
 
 impl RolloutOpts {
     /// `duration` seconds, nothing recorded, no energy.
     pub fn new(duration: f64) -> Self {
-        RolloutOpts {
-            duration,
-            ..Default::default()
-        }
+        RolloutOpts { duration, ..Default::default() }
     }
 }
 
@@ -848,11 +711,7 @@ pub struct Outcome {
 }
 
 /// Simulate a scenario on `base` ([`crate::scenario::Scenario::apply`], then [`rollout`]).
-pub fn rollout_scenario(
-    base: &Model,
-    opts: &RolloutOpts,
-    sc: &crate::scenario::Scenario,
-) -> crate::error::Result<Outcome> {
+pub fn rollout_scenario(base: &Model, opts: &RolloutOpts, sc: &crate::scenario::Scenario) -> crate::error::Result<Outcome> {
     Ok(rollout(&sc.apply(base)?, opts))
 }
 
@@ -879,43 +738,25 @@ pub fn rollout(m: &Model, opts: &RolloutOpts) -> Outcome {
 /// [`rollout`] whose recording is handed to `sink` every `chunk` samples (and the rest at the
 /// end), so that memory stays flat however long the walk: the outcome has no trajectory. A sink
 /// that returns false stops the walk (`Interrupted`), as a failed write must.
-pub fn rollout_streamed(
-    m: &Model,
-    opts: &RolloutOpts,
-    chunk: usize,
-    sink: &mut dyn FnMut(&Trajectory) -> bool,
-) -> Outcome {
+pub fn rollout_streamed(m: &Model, opts: &RolloutOpts, chunk: usize, sink: &mut dyn FnMut(&Trajectory) -> bool) -> Outcome {
     run(m, opts, Some((chunk.max(1), sink)))
 }
 
-fn run(
-    m: &Model,
-    opts: &RolloutOpts,
-    mut stream: Option<(usize, &mut dyn FnMut(&Trajectory) -> bool)>,
-) -> Outcome {
+fn run(m: &Model, opts: &RolloutOpts, mut stream: Option<(usize, &mut dyn FnMut(&Trajectory) -> bool)>) -> Outcome {
     let mut d = Data::new(m);
     d.reserve_events(opts.duration);
     let n_total = (opts.duration / m.sim.dt).round() as u64;
     let every = ((opts.record_dt / m.sim.dt).round() as u64).max(1);
     let samples = (n_total / every) as usize + 2;
     let capacity = stream.as_ref().map_or(samples, |(c, _)| samples.min(*c));
-    let mut traj = if opts.record {
-        Some(Trajectory::new(capacity))
-    } else {
-        None
-    };
+    let mut traj = if opts.record { Some(Trajectory::new(capacity)) } else { None };
     let mut mt = Metrics::default();
     if let Some(t) = traj.as_mut() {
         t.record(m, &d, &mt);
     }
     while d.n_steps < n_total && d.status == Status::Running {
         advance(m, &mut d, &mut mt, opts.energy);
-        if d.n_steps % 1024 == 0
-            && opts
-                .cancel
-                .as_ref()
-                .is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
-        {
+        if d.n_steps % 1024 == 0 && opts.cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
             d.status = Status::Interrupted;
         }
         if d.n_steps % every == 0 && d.status != Status::Diverged {
@@ -939,36 +780,15 @@ fn run(
         traj = None;
     }
     let summary = summarize(m, &d, opts.duration, &mt, opts.energy);
-    Outcome {
-        summary,
-        trajectory: traj,
-        data: d,
-    }
+    Outcome { summary, trajectory: traj, data: d }
 }
 
 #[cfg(test)]
 mod finite_tests {
     #[test]
     fn all_finite_is_is_finite_for_every_kind_of_value() {
-        let finite = [
-            0.0,
-            -0.0,
-            1.0,
-            -1.0,
-            f64::MAX,
-            f64::MIN,
-            f64::MIN_POSITIVE,
-            5e-324,
-            -5e-324,
-            1e308,
-        ];
-        let not = [
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NAN,
-            -f64::NAN,
-            f64::from_bits(0x7ff0_0000_0000_0001),
-        ];
+        let finite = [0.0, -0.0, 1.0, -1.0, f64::MAX, f64::MIN, f64::MIN_POSITIVE, 5e-324, -5e-324, 1e308];
+        let not = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN, f64::from_bits(0x7ff0_0000_0000_0001)];
         assert!(super::all_finite(&finite) && super::all_finite(&[]));
         for x in not {
             for i in 0..=finite.len() {

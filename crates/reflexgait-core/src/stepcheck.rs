@@ -31,11 +31,7 @@ pub fn gait_window(m: &Model, window: (f64, f64)) -> Option<[f64; 3]> {
     if d.status != Status::Running {
         return None;
     }
-    let td: Vec<_> = d
-        .events
-        .iter()
-        .filter(|e| e.touchdown && e.t >= t0)
-        .collect();
+    let td: Vec<_> = d.events.iter().filter(|e| e.touchdown && e.t >= t0).collect();
     if td.len() < 2 {
         return None;
     }
@@ -63,8 +59,7 @@ impl StepCheck {
     }
     /// Both walked and every difference is under [`TOLERANCE`].
     pub fn converged(&self) -> bool {
-        self.relative()
-            .is_some_and(|r| r.iter().all(|x| x.abs() < TOLERANCE))
+        self.relative().is_some_and(|r| r.iter().all(|x| x.abs() < TOLERANCE))
     }
 }
 
@@ -72,9 +67,5 @@ impl StepCheck {
 /// the steps of the checked one).
 pub fn check(m: &Model) -> Result<StepCheck> {
     let fine = m.with_dt(REFERENCE_DT)?;
-    Ok(StepCheck {
-        dt: m.sim.dt,
-        at_dt: gait_window(m, WINDOW),
-        reference: gait_window(&fine, WINDOW),
-    })
+    Ok(StepCheck { dt: m.sim.dt, at_dt: gait_window(m, WINDOW), reference: gait_window(&fine, WINDOW) })
 }

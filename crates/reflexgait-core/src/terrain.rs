@@ -32,11 +32,7 @@ pub struct Face {
 impl Terrain {
     /// y = 0 everywhere.
     pub fn flat() -> Terrain {
-        Terrain {
-            xs: vec![0.0],
-            ys: vec![0.0],
-            faces: false,
-        }
+        Terrain { xs: vec![0.0], ys: vec![0.0], faces: false }
     }
 
     /// From points; x must increase strictly.
@@ -46,30 +42,16 @@ impl Terrain {
         }
         for (i, w) in pts.windows(2).enumerate() {
             if !(w[1].0 > w[0].0) {
-                return Err(ConfigError::new(
-                    file,
-                    format!("{}[{}]", key, i + 1),
-                    "x must increase strictly from point to point",
-                ));
+                return Err(ConfigError::new(file, format!("{}[{}]", key, i + 1), "x must increase strictly from point to point"));
             }
         }
         for (i, p) in pts.iter().enumerate() {
             if !(p.0.is_finite() && p.1.is_finite() && p.1.abs() <= 1e4) {
-                return Err(ConfigError::new(
-                    file,
-                    format!("{}[{}]", key, i),
-                    "must be finite, with |y| <= 10 km",
-                ));
+                return Err(ConfigError::new(file, format!("{}[{}]", key, i), "must be finite, with |y| <= 10 km"));
             }
         }
-        let faces = pts
-            .windows(2)
-            .any(|w| (w[1].1 - w[0].1).abs() > FACE_SLOPE * (w[1].0 - w[0].0));
-        Ok(Terrain {
-            xs: pts.iter().map(|p| p.0).collect(),
-            ys: pts.iter().map(|p| p.1).collect(),
-            faces,
-        })
+        let faces = pts.windows(2).any(|w| (w[1].1 - w[0].1).abs() > FACE_SLOPE * (w[1].0 - w[0].0));
+        Ok(Terrain { xs: pts.iter().map(|p| p.0).collect(), ys: pts.iter().map(|p| p.1).collect(), faces })
     }
 
     /// From the `[terrain]` table: `points = [[x, y], ...]` or `file = "profile.csv"`.
@@ -82,19 +64,9 @@ impl Terrain {
                 let mut pts = Vec::with_capacity(arr.len());
                 for (i, v) in arr.iter().enumerate() {
                     let key = format!("{}[{}]", r.key_path("points"), i);
-                    let pair = v.as_array().filter(|a| a.len() == 2).ok_or_else(|| {
-                        ConfigError::new(r.file, &key, "must be a pair [x, y] of numbers")
-                    })?;
-                    let x = r.check_num(
-                        &format!("points[{}][0]", i),
-                        &pair[0],
-                        Range::closed(-1e6, 1e6),
-                    )?;
-                    let y = r.check_num(
-                        &format!("points[{}][1]", i),
-                        &pair[1],
-                        Range::closed(-100.0, 100.0),
-                    )?;
+                    let pair = v.as_array().filter(|a| a.len() == 2).ok_or_else(|| ConfigError::new(r.file, &key, "must be a pair [x, y] of numbers"))?;
+                    let x = r.check_num(&format!("points[{}][0]", i), &pair[0], Range::closed(-1e6, 1e6))?;
+                    let y = r.check_num(&format!("points[{}][1]", i), &pair[1], Range::closed(-100.0, 100.0))?;
                     pts.push((x, y));
                 }
                 Terrain::from_points(r.file, &r.key_path("points"), &pts)
@@ -113,8 +85,7 @@ impl Terrain {
     /// From a CSV file with two columns x,y [m]; a non-numeric first line is a header.
     pub fn from_csv(path: &Path) -> Result<Terrain> {
         let disp = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::new(&disp, "", format!("cannot read: {}", e)))?;
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::new(&disp, "", format!("cannot read: {}", e)))?;
         let mut pts = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let line = line.trim();
@@ -122,21 +93,11 @@ impl Terrain {
                 continue;
             }
             let cols: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
-            let parsed = if cols.len() == 2 {
-                cols[0].parse::<f64>().ok().zip(cols[1].parse::<f64>().ok())
-            } else {
-                None
-            };
+            let parsed = if cols.len() == 2 { cols[0].parse::<f64>().ok().zip(cols[1].parse::<f64>().ok()) } else { None };
             match parsed {
                 Some(p) => pts.push(p),
                 None if i == 0 => continue,
-                None => {
-                    return Err(ConfigError::new(
-                        &disp,
-                        format!("line {}", i + 1),
-                        "must be two numbers x,y",
-                    ))
-                }
+                None => return Err(ConfigError::new(&disp, format!("line {}", i + 1), "must be two numbers x,y")),
             }
         }
         Terrain::from_points(&disp, "points", &pts)
@@ -190,11 +151,7 @@ impl Terrain {
             let normal = if slope > 0.0 { -1.0 } else { 1.0 };
             let depth = normal * (xf - x);
             if depth >= 0.0 && depth < reach && best.is_none_or(|b| depth < b.depth) {
-                best = Some(Face {
-                    depth,
-                    normal,
-                    slope,
-                });
+                best = Some(Face { depth, normal, slope });
             }
         }
         best
@@ -207,11 +164,7 @@ impl Terrain {
 
     /// The profile points.
     pub fn points(&self) -> Vec<(f64, f64)> {
-        self.xs
-            .iter()
-            .copied()
-            .zip(self.ys.iter().copied())
-            .collect()
+        self.xs.iter().copied().zip(self.ys.iter().copied()).collect()
     }
 }
 
@@ -221,24 +174,13 @@ mod tests {
 
     // a 5 cm step up at x = 1 with a 1 mm face, and a 5 cm step down at x = 2 with a 1 mm face
     fn steps() -> Terrain {
-        Terrain::from_points(
-            "t",
-            "points",
-            &[
-                (0.0, 0.0),
-                (0.999, 0.0),
-                (1.0, 0.05),
-                (1.999, 0.05),
-                (2.0, 0.0),
-            ],
-        )
-        .unwrap()
+        Terrain::from_points("t", "points", &[(0.0, 0.0), (0.999, 0.0), (1.0, 0.05), (1.999, 0.05), (2.0, 0.0)]).unwrap()
     }
 
     #[test]
     fn a_point_under_a_face_meets_it_horizontally() {
         let t = steps();
-        // 0.5 mm inside the step up, 2 cm above its foot: the face is 0.5 mm away (plus the
+        // 0.5 mm inside the step up, 2 cm above its foot: the face is 0.5 mm away (less the
         // face's own run at that height), the ground above 3 cm
         let f = t.face(1.0005, 0.02, 0.05 - 0.02).unwrap();
         assert_eq!(f.normal, -1.0);
@@ -259,8 +201,7 @@ mod tests {
         // 1 mm deep before the step up: the face is ahead, not around the point
         assert_eq!(t.face(0.9985, -0.001, 0.001), None);
         // gentle ground has no faces, and is never searched
-        let slope =
-            Terrain::from_points("t", "points", &[(0.0, 0.0), (1.0, 0.5), (2.0, 1.5)]).unwrap();
+        let slope = Terrain::from_points("t", "points", &[(0.0, 0.0), (1.0, 0.5), (2.0, 1.5)]).unwrap();
         assert!(!slope.faces);
         assert_eq!(slope.face(1.0, 0.4, 0.2), None);
         assert!(!Terrain::flat().faces && steps().faces);

@@ -51,11 +51,7 @@ fn stepping_allocates_nothing() {
     // the counter sees this thread's allocations
     drop(std::hint::black_box(vec![0u8; 16]));
     WATCHED.with(|w| w.set(false));
-    assert_eq!(
-        ALLOCS.load(Ordering::SeqCst),
-        after + 1,
-        "the probe allocation was not counted"
-    );
+    assert_eq!(ALLOCS.load(Ordering::SeqCst), after + 1, "the probe allocation was not counted");
     assert_eq!(d.status, reflexgait_core::sim::Status::Running);
     assert_eq!(after - before, 0, "allocations during {} steps", n);
 }

@@ -6,9 +6,9 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyList, PyTuple, PyType};
 use reflexgait_core as core;
-use reflexgait_core::{mechanics, Model, RolloutOpts};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use reflexgait_core::{mechanics, Model, RolloutOpts};
 
 static CONFIG_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
@@ -19,29 +19,20 @@ static CONFIG_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 fn config_error_type(py: Python<'_>) -> &Bound<'_, PyType> {
     CONFIG_ERROR
         .get_or_init(py, || {
-            let bases = PyTuple::new(
-                py,
-                [py.get_type::<PyValueError>(), py.get_type::<PyTypeError>()],
-            )
-            .expect("a tuple of two types");
+            let bases = PyTuple::new(py, [py.get_type::<PyValueError>(), py.get_type::<PyTypeError>()]).expect("a tuple of two types");
             // SAFETY: both strings are NUL-terminated literals and `bases` is a live tuple of
             // exception types; the call returns a new reference or NULL with an exception set.
             let ptr = unsafe {
                 pyo3::ffi::PyErr_NewExceptionWithDoc(
                     c"reflexgait._core.ConfigError".as_ptr(),
-                    c"Rejected input; the message names the file, key path and allowed range."
-                        .as_ptr(),
+                    c"Rejected input; the message names the file, key path and allowed range.".as_ptr(),
                     bases.as_ptr(),
                     std::ptr::null_mut(),
                 )
             };
             assert!(!ptr.is_null(), "creating ConfigError failed");
             // SAFETY: a non-NULL result is a new reference to a type object
-            unsafe {
-                Bound::from_owned_ptr(py, ptr)
-                    .cast_into_unchecked::<PyType>()
-                    .unbind()
-            }
+            unsafe { Bound::from_owned_ptr(py, ptr).cast_into_unchecked::<PyType>().unbind() }
         })
         .bind(py)
 }
@@ -60,11 +51,7 @@ impl ConfigError {
 /// scoped thread; this one waits for it and runs Python's signal handlers in between. When a
 /// handler raises (KeyboardInterrupt, or the CLI's SIGTERM handler), `cancel` stops the rollouts
 /// and the exception is returned once the work has wound down, before any array is made.
-fn interruptible<T: Send>(
-    py: Python<'_>,
-    cancel: &Arc<AtomicBool>,
-    f: impl FnOnce() -> T + Send,
-) -> PyResult<T> {
+fn interruptible<T: Send>(py: Python<'_>, cancel: &Arc<AtomicBool>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
     let mut raised: Option<PyErr> = None;
     let out = py.detach(|| {
         let (tx, rx) = std::sync::mpsc::channel();
@@ -83,9 +70,7 @@ fn interruptible<T: Send>(
                             }
                         }
                     }
-                    Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
-                        unreachable!("the worker sends before it ends")
-                    }
+                    Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => unreachable!("the worker sends before it ends"),
                 }
             }
         })
@@ -100,21 +85,12 @@ fn cfg_err(e: core::ConfigError) -> PyErr {
     ConfigError::new_err(e.to_string())
 }
 
-fn load_model(
-    model: Option<&str>,
-    controller: &str,
-    params: Option<&str>,
-    overrides: Option<&Bound<'_, PyDict>>,
-    dt: Option<f64>,
-    terrain: Option<&str>,
-) -> PyResult<Model> {
+fn load_model(model: Option<&str>, controller: &str, params: Option<&str>, overrides: Option<&Bound<'_, PyDict>>, dt: Option<f64>, terrain: Option<&str>) -> PyResult<Model> {
     let mut ov = Vec::new();
     if let Some(d) = overrides {
         for (k, v) in d.iter() {
             let k: String = k.extract()?;
-            let v: f64 = v.extract().map_err(|_| {
-                ConfigError::new_err(format!("<overrides>: {}: must be a number", k))
-            })?;
+            let v: f64 = v.extract().map_err(|_| ConfigError::new_err(format!("<overrides>: {}: must be a number", k)))?;
             ov.push((k, v));
         }
     }
@@ -132,10 +108,7 @@ fn check_duration(duration: f64) -> PyResult<()> {
     if duration.is_finite() && duration > 0.0 && duration <= 1e5 {
         Ok(())
     } else {
-        Err(ConfigError::new_err(format!(
-            "<arguments>: duration: must be in (0, 100000] s, got {}",
-            duration
-        )))
+        Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)))
     }
 }
 
@@ -143,8 +116,7 @@ fn summary_dict<'py>(py: Python<'py>, s: &core::Summary) -> PyResult<Bound<'py, 
     // the fields as `Summary` declares them, in its order (serde), so that they are listed once;
     // NaN (energy not computed, no landings) becomes None, as JSON writes it null
     let d = PyDict::new(py);
-    let serde_json::Value::Object(fields) = serde_json::to_value(s).expect("a summary serializes")
-    else {
+    let serde_json::Value::Object(fields) = serde_json::to_value(s).expect("a summary serializes") else {
         unreachable!("a summary is a struct")
     };
     for (k, v) in fields {
@@ -160,24 +132,14 @@ fn summary_dict<'py>(py: Python<'py>, s: &core::Summary) -> PyResult<Bound<'py, 
     Ok(d)
 }
 
-fn resolved_config(
-    base: &Model,
-    run: &Model,
-    model: Option<&str>,
-    params: Option<&str>,
-    scenario: Option<(&str, &str)>,
-    duration: f64,
-) -> PyResult<String> {
+fn resolved_config(base: &Model, run: &Model, model: Option<&str>, params: Option<&str>, scenario: Option<(&str, &str)>, duration: f64) -> PyResult<String> {
     let src = match model {
         None => core::ModelSource::Builtin,
         Some(d) => core::ModelSource::Dir(d.into()),
     };
     let origin = core::resolved::Origin {
         model: model.unwrap_or("builtin:gh2010").to_string(),
-        params: params
-            .map(String::from)
-            .or_else(|| core::default_params(&base.controller.spec.name))
-            .unwrap_or_default(),
+        params: params.map(String::from).or_else(|| core::default_params(&base.controller.spec.name)).unwrap_or_default(),
     };
     core::resolved::write(&src, base, run, scenario, duration, &origin).map_err(cfg_err)
 }
@@ -191,9 +153,7 @@ fn builtin_controllers() -> Vec<String> {
 /// Text of a file shipped inside the library (e.g. `experiments/bench_time_to_walk.toml`).
 #[pyfunction]
 fn builtin_file(path: &str) -> PyResult<String> {
-    core::builtin::get(path)
-        .map(String::from)
-        .ok_or_else(|| ConfigError::new_err(format!("<builtin>: {}: no such shipped file", path)))
+    core::builtin::get(path).map(String::from).ok_or_else(|| ConfigError::new_err(format!("<builtin>: {}: no such shipped file", path)))
 }
 
 /// Parameter sets shipped for a controller.
@@ -205,12 +165,7 @@ fn builtin_params(controller: &str) -> Vec<String> {
 /// The default parameter set of a controller.
 #[pyfunction]
 fn default_params(controller: &str) -> PyResult<String> {
-    core::default_params(controller).ok_or_else(|| {
-        ConfigError::new_err(format!(
-            "<controller>: controller: no default parameter set for \"{}\"",
-            controller
-        ))
-    })
+    core::default_params(controller).ok_or_else(|| ConfigError::new_err(format!("<controller>: controller: no default parameter set for \"{}\"", controller)))
 }
 
 /// Memory a recorded trajectory may take. The trajectory is held whole (numpy arrays are handed
@@ -246,17 +201,9 @@ fn simulate<'py>(
     terrain: Option<&str>,
     scenario: Option<&str>,
 ) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
-    let (m, config) = prepare(
-        model, controller, params, overrides, duration, dt, terrain, scenario,
-    )?;
+    let (m, config) = prepare(model, controller, params, overrides, duration, dt, terrain, scenario)?;
     let cancel = Arc::new(AtomicBool::new(false));
-    let opts = RolloutOpts {
-        duration,
-        record,
-        record_dt: 0.001,
-        energy: true,
-        cancel: Some(cancel.clone()),
-    };
+    let opts = RolloutOpts { duration, record, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
     if record {
         check_record_budget(duration, opts.record_dt)?;
     }
@@ -285,10 +232,7 @@ fn prepare(
     check_duration(duration)?;
     let base = load_model(model, controller, params, overrides, dt, terrain)?;
     let sc_text = match scenario {
-        Some(p) => Some(
-            std::fs::read_to_string(p)
-                .map_err(|e| ConfigError::new_err(format!("{}: cannot read: {}", p, e)))?,
-        ),
+        Some(p) => Some(std::fs::read_to_string(p).map_err(|e| ConfigError::new_err(format!("{}: cannot read: {}", p, e)))?),
         None => None,
     };
     let sc = match (scenario, &sc_text) {
@@ -296,14 +240,7 @@ fn prepare(
         _ => core::scenario::Scenario::default(),
     };
     let m = sc.apply(&base).map_err(cfg_err)?;
-    let config = resolved_config(
-        &base,
-        &m,
-        model,
-        params,
-        scenario.zip(sc_text.as_deref()),
-        duration,
-    )?;
+    let config = resolved_config(&base, &m, model, params, scenario.zip(sc_text.as_deref()), duration)?;
     Ok((m, config))
 }
 
@@ -328,17 +265,9 @@ fn simulate_stream<'py>(
     terrain: Option<&str>,
     scenario: Option<&str>,
 ) -> PyResult<(Bound<'py, PyDict>, String)> {
-    let (m, config) = prepare(
-        model, controller, params, overrides, duration, dt, terrain, scenario,
-    )?;
+    let (m, config) = prepare(model, controller, params, overrides, duration, dt, terrain, scenario)?;
     let cancel = Arc::new(AtomicBool::new(false));
-    let opts = RolloutOpts {
-        duration,
-        record: true,
-        record_dt: 0.001,
-        energy: true,
-        cancel: Some(cancel.clone()),
-    };
+    let opts = RolloutOpts { duration, record: true, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
     let failed: std::sync::Mutex<Option<PyErr>> = std::sync::Mutex::new(None);
     let out = interruptible(py, &cancel, || {
         core::sim::rollout_streamed(&m, &opts, STREAM_CHUNK, &mut |t| {
@@ -407,16 +336,7 @@ fn params_file(
             Some(t)
         }
     };
-    Ok(core::controller::params_file(
-        &core::controller::ParamsFile {
-            header,
-            controller,
-            description,
-            dt,
-            provenance: prov.as_ref(),
-            values: &values,
-        },
-    ))
+    Ok(core::controller::params_file(&core::controller::ParamsFile { header, controller, description, dt, provenance: prov.as_ref(), values: &values }))
 }
 
 /// The body's constants: of the model a resolved configuration embeds (`config`), or of the
@@ -426,11 +346,7 @@ fn params_file(
 fn model_facts<'py>(py: Python<'py>, config: Option<&str>) -> PyResult<Bound<'py, PyDict>> {
     let m = match config {
         None => core::load(None, "gh2010", None, &[]).map_err(cfg_err)?,
-        Some(text) => {
-            core::resolved::load("config.resolved.toml", text)
-                .map_err(cfg_err)?
-                .model
-        }
+        Some(text) => core::resolved::load("config.resolved.toml", text).map_err(cfg_err)?.model,
     };
     let d = PyDict::new(py);
     d.set_item("gravity", m.gravity)?;
@@ -455,11 +371,7 @@ fn samples<'a>(a: &'a numpy::PyReadonlyArray1<'_, f64>) -> std::borrow::Cow<'a, 
 }
 
 /// A leg's debounced contact per sample, touchdown times and lift-off times.
-type GaitEvents<'py> = (
-    Bound<'py, PyArray1<bool>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-);
+type GaitEvents<'py> = (Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
 /// Gait events of one leg from its recorded vertical ground force (reflexgait_core::events, the
 /// rule the simulator's own events follow): contact is `force > threshold` [N], a change counts once
@@ -475,57 +387,23 @@ fn gait_events<'py>(
 ) -> PyResult<GaitEvents<'py>> {
     let (t, f) = (samples(&time), samples(&force));
     if t.len() != f.len() {
-        return Err(ConfigError::new_err(format!(
-            "<arguments>: force: has {} samples, time has {}",
-            f.len(),
-            t.len()
-        )));
+        return Err(ConfigError::new_err(format!("<arguments>: force: has {} samples, time has {}", f.len(), t.len())));
     }
     if !threshold.is_finite() {
-        return Err(ConfigError::new_err(format!(
-            "<arguments>: threshold: must be a finite number [N], got {}",
-            threshold
-        )));
+        return Err(ConfigError::new_err(format!("<arguments>: threshold: must be a finite number [N], got {}", threshold)));
     }
     if !(debounce.is_finite() && debounce >= 0.0) {
-        return Err(ConfigError::new_err(format!(
-            "<arguments>: debounce: must be a finite number >= 0 [s], got {}",
-            debounce
-        )));
+        return Err(ConfigError::new_err(format!("<arguments>: debounce: must be a finite number >= 0 [s], got {}", debounce)));
     }
-    let (contact, changes) = core::events::detect(
-        &t,
-        &f,
-        core::events::Rule {
-            threshold,
-            debounce,
-        },
-    );
-    let at = |touchdown: bool| {
-        changes
-            .iter()
-            .filter(|c| c.touchdown == touchdown)
-            .map(|c| c.t)
-            .collect::<Vec<f64>>()
-    };
-    Ok((
-        PyArray1::from_vec(py, contact),
-        PyArray1::from_vec(py, at(true)),
-        PyArray1::from_vec(py, at(false)),
-    ))
+    let (contact, changes) = core::events::detect(&t, &f, core::events::Rule { threshold, debounce });
+    let at = |touchdown: bool| changes.iter().filter(|c| c.touchdown == touchdown).map(|c| c.t).collect::<Vec<f64>>();
+    Ok((PyArray1::from_vec(py, contact), PyArray1::from_vec(py, at(true)), PyArray1::from_vec(py, at(false))))
 }
 
 /// Metabolic cost of transport (reflexgait_core::energy::cost_of_transport, the summary's formula):
 /// (energy + basal_rate mass duration) / (mass gravity distance).
 #[pyfunction]
-fn cost_of_transport(
-    energy: f64,
-    basal_rate: f64,
-    mass: f64,
-    gravity: f64,
-    duration: f64,
-    distance: f64,
-) -> f64 {
+fn cost_of_transport(energy: f64, basal_rate: f64, mass: f64, gravity: f64, duration: f64, distance: f64) -> f64 {
     core::energy::cost_of_transport(energy, basal_rate, mass, gravity, duration, distance)
 }
 
@@ -534,27 +412,15 @@ fn cost_of_transport(
 /// the built-in one: name -> (n, 2) array.
 #[pyfunction]
 #[pyo3(signature = (q, config=None))]
-fn pose_points<'py>(
-    py: Python<'py>,
-    q: numpy::PyReadonlyArray2<'py, f64>,
-    config: Option<&str>,
-) -> PyResult<Bound<'py, PyDict>> {
+fn pose_points<'py>(py: Python<'py>, q: numpy::PyReadonlyArray2<'py, f64>, config: Option<&str>) -> PyResult<Bound<'py, PyDict>> {
     use core::mechanics::{drawn_points, DRAWN_POINTS, NQ};
     let q = q.as_array();
     if q.ncols() != NQ {
-        return Err(ConfigError::new_err(format!(
-            "<arguments>: q: must have {} columns (the q_* channels), got {}",
-            NQ,
-            q.ncols()
-        )));
+        return Err(ConfigError::new_err(format!("<arguments>: q: must have {} columns (the q_* channels), got {}", NQ, q.ncols())));
     }
     let m = match config {
         None => builtin_model(None)?,
-        Some(text) => std::borrow::Cow::Owned(
-            core::resolved::load("config.resolved.toml", text)
-                .map_err(cfg_err)?
-                .model,
-        ),
+        Some(text) => std::borrow::Cow::Owned(core::resolved::load("config.resolved.toml", text).map_err(cfg_err)?.model),
     };
     let n = q.nrows();
     let mut cols = vec![vec![0.0; 2 * n]; DRAWN_POINTS.len()];
@@ -567,10 +433,7 @@ fn pose_points<'py>(
     }
     let d = PyDict::new(py);
     for (name, c) in DRAWN_POINTS.iter().zip(cols) {
-        d.set_item(
-            *name,
-            numpy::PyArrayMethods::reshape(&PyArray1::from_vec(py, c), [n, 2])?,
-        )?;
+        d.set_item(*name, numpy::PyArrayMethods::reshape(&PyArray1::from_vec(py, c), [n, 2])?)?;
     }
     Ok(d)
 }
@@ -579,22 +442,11 @@ fn pose_points<'py>(
 /// trajectory or None, the configuration).
 #[pyfunction]
 #[pyo3(signature = (file, text, record=true))]
-fn rerun<'py>(
-    py: Python<'py>,
-    file: &str,
-    text: &str,
-    record: bool,
-) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
+fn rerun<'py>(py: Python<'py>, file: &str, text: &str, record: bool) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
     let r = core::resolved::load(file, text).map_err(cfg_err)?;
     let m = r.scenario.apply(&r.model).map_err(cfg_err)?;
     let cancel = Arc::new(AtomicBool::new(false));
-    let opts = RolloutOpts {
-        duration: r.duration,
-        record,
-        record_dt: 0.001,
-        energy: true,
-        cancel: Some(cancel.clone()),
-    };
+    let opts = RolloutOpts { duration: r.duration, record, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
     if record {
         check_record_budget(r.duration, opts.record_dt)?;
     }
@@ -609,25 +461,11 @@ fn rerun<'py>(
 
 /// The base model of a batch, after checking the batch's shape and duration.
 #[allow(clippy::too_many_arguments)]
-fn batch_model(
-    model: Option<&str>,
-    controller: &str,
-    params: Option<&str>,
-    names: &[String],
-    values: &[Vec<f64>],
-    duration: f64,
-    dt: Option<f64>,
-    terrain: Option<&str>,
-) -> PyResult<Model> {
+fn batch_model(model: Option<&str>, controller: &str, params: Option<&str>, names: &[String], values: &[Vec<f64>], duration: f64, dt: Option<f64>, terrain: Option<&str>) -> PyResult<Model> {
     check_duration(duration)?;
     for (i, r) in values.iter().enumerate() {
         if r.len() != names.len() {
-            return Err(ConfigError::new_err(format!(
-                "<arguments>: values[{}]: has {} entries, names has {}",
-                i,
-                r.len(),
-                names.len()
-            )));
+            return Err(ConfigError::new_err(format!("<arguments>: values[{}]: has {} entries, names has {}", i, r.len(), names.len())));
         }
     }
     load_model(model, controller, params, None, dt, terrain)
@@ -651,21 +489,10 @@ fn evaluate_batch<'py>(
     dt: Option<f64>,
     terrain: Option<&str>,
 ) -> PyResult<Bound<'py, PyList>> {
-    let m = batch_model(
-        model, controller, params, &names, &values, duration, dt, terrain,
-    )?;
+    let m = batch_model(model, controller, params, &names, &values, duration, dt, terrain)?;
     let cancel = Arc::new(AtomicBool::new(false));
-    let opts = RolloutOpts {
-        duration,
-        record: false,
-        record_dt: 0.001,
-        energy,
-        cancel: Some(cancel.clone()),
-    };
-    let out = interruptible(py, &cancel, || {
-        core::batch::evaluate(&m, &names, &values, &opts, threads)
-    })?
-    .map_err(cfg_err)?;
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy, cancel: Some(cancel.clone()) };
+    let out = interruptible(py, &cancel, || core::batch::evaluate(&m, &names, &values, &opts, threads))?.map_err(cfg_err)?;
     let list = PyList::empty(py);
     for s in &out {
         list.append(summary_dict(py, s)?)?;
@@ -675,28 +502,14 @@ fn evaluate_batch<'py>(
 
 /// One row of `simulate_batch`: controller, params (set name or file), overrides, scenario
 /// file, step.
-type BatchRow = (
-    String,
-    Option<String>,
-    Vec<(String, f64)>,
-    Option<String>,
-    Option<f64>,
-);
+type BatchRow = (String, Option<String>, Vec<(String, f64)>, Option<String>, Option<f64>);
 
 /// Simulate many rows in parallel with the GIL released; one summary dict per row, in order.
 /// Every row is loaded and checked before any runs; an error names its row (0-based). With
 /// `check_only` nothing runs (a progress bar checks the whole batch before its first chunk).
 #[pyfunction]
 #[pyo3(signature = (model, rows, duration, energy=true, threads=None, check_only=false))]
-fn simulate_batch<'py>(
-    py: Python<'py>,
-    model: Option<&str>,
-    rows: Vec<BatchRow>,
-    duration: f64,
-    energy: bool,
-    threads: Option<usize>,
-    check_only: bool,
-) -> PyResult<Bound<'py, PyList>> {
+fn simulate_batch<'py>(py: Python<'py>, model: Option<&str>, rows: Vec<BatchRow>, duration: f64, energy: bool, threads: Option<usize>, check_only: bool) -> PyResult<Bound<'py, PyList>> {
     check_duration(duration)?;
     let mut tasks = Vec::with_capacity(rows.len());
     for (i, (controller, params, overrides, scenario, dt)) in rows.iter().enumerate() {
@@ -715,16 +528,8 @@ fn simulate_batch<'py>(
         return Ok(PyList::empty(py));
     }
     let cancel = Arc::new(AtomicBool::new(false));
-    let opts = RolloutOpts {
-        duration,
-        record: false,
-        record_dt: 0.001,
-        energy,
-        cancel: Some(cancel.clone()),
-    };
-    let out = interruptible(py, &cancel, || {
-        core::batch::rollout_batch(&tasks, &opts, threads)
-    })?;
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy, cancel: Some(cancel.clone()) };
+    let out = interruptible(py, &cancel, || core::batch::rollout_batch(&tasks, &opts, threads))?;
     let list = PyList::empty(py);
     for s in &out {
         list.append(summary_dict(py, s)?)?;
@@ -749,26 +554,11 @@ fn evaluate_scenarios<'py>(
     threads: Option<usize>,
     dt: Option<f64>,
 ) -> PyResult<Bound<'py, PyList>> {
-    let m = batch_model(
-        model, controller, params, &names, &values, duration, dt, None,
-    )?;
-    let scs = scenarios
-        .iter()
-        .map(|(f, t)| core::scenario::Scenario::from_text(f, t))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(cfg_err)?;
+    let m = batch_model(model, controller, params, &names, &values, duration, dt, None)?;
+    let scs = scenarios.iter().map(|(f, t)| core::scenario::Scenario::from_text(f, t)).collect::<Result<Vec<_>, _>>().map_err(cfg_err)?;
     let cancel = Arc::new(AtomicBool::new(false));
-    let opts = RolloutOpts {
-        duration,
-        record: false,
-        record_dt: 0.001,
-        energy,
-        cancel: Some(cancel.clone()),
-    };
-    let out = interruptible(py, &cancel, || {
-        core::batch::evaluate_scenarios(&m, &names, &values, &scs, &opts, threads)
-    })?
-    .map_err(cfg_err)?;
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy, cancel: Some(cancel.clone()) };
+    let out = interruptible(py, &cancel, || core::batch::evaluate_scenarios(&m, &names, &values, &scs, &opts, threads))?.map_err(cfg_err)?;
     let list = PyList::empty(py);
     for row in &out {
         let inner = PyList::empty(py);
@@ -783,15 +573,9 @@ fn evaluate_scenarios<'py>(
 /// Parameter declarations of a controller: list of dicts name, value, free, min, max, source.
 #[pyfunction]
 #[pyo3(signature = (controller, params=None))]
-fn controller_params<'py>(
-    py: Python<'py>,
-    controller: &str,
-    params: Option<&str>,
-) -> PyResult<Bound<'py, PyList>> {
+fn controller_params<'py>(py: Python<'py>, controller: &str, params: Option<&str>) -> PyResult<Bound<'py, PyList>> {
     let mut c = core::Controller::load(controller).map_err(cfg_err)?;
-    let set = params
-        .map(String::from)
-        .or_else(|| core::default_params(&c.spec.name));
+    let set = params.map(String::from).or_else(|| core::default_params(&c.spec.name));
     if let Some(p) = set {
         c.apply_params(&p).map_err(cfg_err)?;
     }
@@ -812,19 +596,9 @@ fn controller_params<'py>(
 
 /// Time single walks of the default model; returns rtf_median, rtf_all, steps_per_s.
 #[pyfunction]
-fn bench_single<'py>(
-    py: Python<'py>,
-    duration: f64,
-    repeats: usize,
-) -> PyResult<Bound<'py, PyDict>> {
+fn bench_single<'py>(py: Python<'py>, duration: f64, repeats: usize) -> PyResult<Bound<'py, PyDict>> {
     let m = core::load(None, "gh2010", None, &[]).map_err(cfg_err)?;
-    let opts = RolloutOpts {
-        duration,
-        record: false,
-        record_dt: 0.001,
-        energy: false,
-        cancel: None,
-    };
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy: false, cancel: None };
     let (rtf, steps): (Vec<f64>, Vec<f64>) = py.detach(|| {
         (0..repeats.max(1))
             .map(|_| {
@@ -847,12 +621,7 @@ fn bench_single<'py>(
 /// length over 5-25 s against 1/64 ms (reflexgait_core::stepcheck).
 #[pyfunction]
 #[pyo3(signature = (controller="gh2010", params=None, dt=None))]
-fn step_check<'py>(
-    py: Python<'py>,
-    controller: &str,
-    params: Option<&str>,
-    dt: Option<f64>,
-) -> PyResult<Bound<'py, PyDict>> {
+fn step_check<'py>(py: Python<'py>, controller: &str, params: Option<&str>, dt: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
     use core::stepcheck;
     let m = load_model(None, controller, params, None, dt, None)?;
     let c = py.detach(|| stepcheck::check(&m)).map_err(cfg_err)?;
@@ -872,40 +641,20 @@ fn median(v: &[f64]) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(|a, b| a.partial_cmp(b).unwrap());
     let n = s.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        0.5 * (s[n / 2 - 1] + s[n / 2])
-    }
+    if n == 0 { f64::NAN } else if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
 }
 
 /// Time a parallel batch of walks; returns walks_per_s, sim_s_per_wall_s, threads.
 #[pyfunction]
 #[pyo3(signature = (n, duration, threads=None))]
-fn bench_batch<'py>(
-    py: Python<'py>,
-    n: usize,
-    duration: f64,
-    threads: Option<usize>,
-) -> PyResult<Bound<'py, PyDict>> {
+fn bench_batch<'py>(py: Python<'py>, n: usize, duration: f64, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
     let m = core::load(None, "gh2010", None, &[]).map_err(cfg_err)?;
     let models = vec![m; n.max(1)];
-    let opts = RolloutOpts {
-        duration,
-        record: false,
-        record_dt: 0.001,
-        energy: false,
-        cancel: None,
-    };
+    let opts = RolloutOpts { duration, record: false, record_dt: 0.001, energy: false, cancel: None };
     let (wall, sims) = py.detach(|| {
         let t0 = std::time::Instant::now();
         let s = core::batch::rollout_batch(&models, &opts, threads);
-        (
-            t0.elapsed().as_secs_f64(),
-            s.iter().map(|x| x.sim_time).sum::<f64>(),
-        )
+        (t0.elapsed().as_secs_f64(), s.iter().map(|x| x.sim_time).sum::<f64>())
     });
     let d = PyDict::new(py);
     d.set_item("walks_per_s", models.len() as f64 / wall)?;
@@ -916,18 +665,14 @@ fn bench_batch<'py>(
 }
 
 fn rayon_threads() -> usize {
-    std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
 }
 
 /// The shipped model, loaded once: the mechanics checks call in per state.
 fn builtin_model(model: Option<&str>) -> PyResult<std::borrow::Cow<'static, Model>> {
     static M: std::sync::OnceLock<Model> = std::sync::OnceLock::new();
     match model {
-        Some(_) => core::load(model, "gh2010", None, &[])
-            .map(std::borrow::Cow::Owned)
-            .map_err(cfg_err),
+        Some(_) => core::load(model, "gh2010", None, &[]).map(std::borrow::Cow::Owned).map_err(cfg_err),
         None => {
             if M.get().is_none() {
                 let m = core::load(None, "gh2010", None, &[]).map_err(cfg_err)?;
@@ -942,16 +687,9 @@ fn builtin_model(model: Option<&str>) -> PyResult<std::borrow::Cow<'static, Mode
 /// qacc for q[9], v[9] and joint torques [side][ankle, knee, hip].
 #[pyfunction]
 #[pyo3(signature = (q, v, tau, model=None))]
-fn forward_dynamics(
-    q: [f64; 9],
-    v: [f64; 9],
-    tau: [[f64; 3]; 2],
-    model: Option<&str>,
-) -> PyResult<Vec<f64>> {
+fn forward_dynamics(q: [f64; 9], v: [f64; 9], tau: [[f64; 3]; 2], model: Option<&str>) -> PyResult<Vec<f64>> {
     let m = builtin_model(model)?;
-    mechanics::forward_dynamics(&m, &q, &v, &tau)
-        .map(|a| a.to_vec())
-        .ok_or_else(|| PyValueError::new_err("mass matrix not positive definite"))
+    mechanics::forward_dynamics(&m, &q, &v, &tau).map(|a| a.to_vec()).ok_or_else(|| PyValueError::new_err("mass matrix not positive definite"))
 }
 
 /// Kinetic and potential energy [J] of a state.

@@ -28,23 +28,13 @@ pub fn catalog() -> String {
     for c in builtin::controllers() {
         let sets = builtin::params(&c);
         let default = reflexgait_core::default_params(&c);
-        cs.insert(
-            c.clone(),
-            serde_json::json!({ "sets": sets, "default": default }),
-        );
+        cs.insert(c.clone(), serde_json::json!({ "sets": sets, "default": default }));
     }
     let mut sc = serde_json::Map::new();
     for s in builtin::scenarios() {
-        sc.insert(
-            s.clone(),
-            builtin::get(&format!("scenarios/{}.toml", s))
-                .unwrap_or("")
-                .into(),
-        );
+        sc.insert(s.clone(), builtin::get(&format!("scenarios/{}.toml", s)).unwrap_or("").into());
     }
-    to_json(
-        &serde_json::json!({ "controllers": cs, "scenarios": sc, "version": env!("CARGO_PKG_VERSION") }),
-    )
+    to_json(&serde_json::json!({ "controllers": cs, "scenarios": sc, "version": env!("CARGO_PKG_VERSION") }))
 }
 
 /// Names of the channels of [`Walker::frame`], in order, as JSON.
@@ -54,10 +44,7 @@ pub fn frame_names() -> String {
 }
 
 fn names() -> Vec<String> {
-    let mut n: Vec<String> = ["time", "x_com", "v_com"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let mut n: Vec<String> = ["time", "x_com", "v_com"].iter().map(|s| s.to_string()).collect();
     for p in mechanics::DRAWN_POINTS {
         n.push(format!("{}_x", p));
         n.push(format!("{}_y", p));
@@ -108,32 +95,19 @@ impl Walker {
     /// A walker for `controller` with the shipped parameter set `params` ("" for the default).
     #[wasm_bindgen(constructor)]
     pub fn new(controller: &str, params: &str) -> Result<Walker, JsError> {
-        let p = if params.is_empty() {
-            None
-        } else {
-            Some(params)
-        };
+        let p = if params.is_empty() { None } else { Some(params) };
         let base = reflexgait_core::load(None, controller, p, &[]).map_err(js_err)?;
         Ok(Walker::of_model(base))
     }
 
     /// A walker for a params TOML text (an exported or saved set); `file` names it in errors.
     pub fn from_params_text(controller: &str, file: &str, text: &str) -> Result<Walker, JsError> {
-        Ok(Walker::of_model(
-            reflexgait_core::load_params_text(controller, file, text).map_err(js_err)?,
-        ))
+        Ok(Walker::of_model(reflexgait_core::load_params_text(controller, file, text).map_err(js_err)?))
     }
 
     fn of_model(base: Model) -> Walker {
         let data = Data::new(&base);
-        Walker {
-            model: base.clone(),
-            base,
-            scenario: Scenario::default(),
-            data,
-            metrics: Metrics::default(),
-            energy: false,
-        }
+        Walker { model: base.clone(), base, scenario: Scenario::default(), data, metrics: Metrics::default(), energy: false }
     }
 
     /// Integrate metabolic energy from now on (off by default: the viewer does not show it;
@@ -151,11 +125,7 @@ impl Walker {
 
     /// Take a scenario TOML (terrain, pushes, noise, delays), and reset.
     pub fn set_scenario(&mut self, file: &str, text: &str) -> Result<(), JsError> {
-        let sc = if text.trim().is_empty() {
-            Scenario::default()
-        } else {
-            Scenario::from_text(file, text).map_err(js_err)?
-        };
+        let sc = if text.trim().is_empty() { Scenario::default() } else { Scenario::from_text(file, text).map_err(js_err)? };
         self.model = sc.apply(&self.base).map_err(js_err)?;
         self.scenario = sc;
         self.reset();
@@ -173,12 +143,8 @@ impl Walker {
     /// Set one controller parameter (checked against its bounds). The walk goes on with the new
     /// gain from the next step: the controller's memory and gait state are kept.
     pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), JsError> {
-        self.base
-            .set_value("<slider>", name, value)
-            .map_err(js_err)?;
-        self.model
-            .set_value("<slider>", name, value)
-            .map_err(js_err)?;
+        self.base.set_value("<slider>", name, value).map_err(js_err)?;
+        self.model.set_value("<slider>", name, value).map_err(js_err)?;
         // the walk's controller memory serves the recompiled controller: a gain fixes no delay line
         debug_assert!(self.data.ctrl.fits(&self.model.compiled));
         Ok(())
@@ -220,22 +186,12 @@ impl Walker {
     /// the bounds a scenario file allows.
     pub fn push(&mut self, fx: f64, fy: f64, duration: f64) -> Result<(), JsError> {
         if !(fx.is_finite() && fy.is_finite() && fx.hypot(fy) <= 1e4) {
-            return Err(JsError::new(&format!(
-                "<push>: force: must be at most 10000 N, got ({}, {})",
-                fx, fy
-            )));
+            return Err(JsError::new(&format!("<push>: force: must be at most 10000 N, got ({}, {})", fx, fy)));
         }
         if !(duration > 0.0 && duration <= 100.0) {
-            return Err(JsError::new(&format!(
-                "<push>: duration: must be in (0, 100] s, got {}",
-                duration
-            )));
+            return Err(JsError::new(&format!("<push>: duration: must be in (0, 100] s, got {}", duration)));
         }
-        self.model.disturbances.pushes.push(Push {
-            time: self.data.time,
-            duration,
-            force: [fx, fy],
-        });
+        self.model.disturbances.pushes.push(Push { time: self.data.time, duration, force: [fx, fy] });
         Ok(())
     }
 
@@ -252,9 +208,7 @@ impl Walker {
     /// Step until simulated time `t` [s] (or a fall), as a native rollout of duration `t` does.
     pub fn run_until(&mut self, t: f64) -> u32 {
         let n_total = (t / self.model.sim.dt).round() as u64;
-        let n = n_total
-            .saturating_sub(self.data.n_steps)
-            .min(u32::MAX as u64) as u32;
+        let n = n_total.saturating_sub(self.data.n_steps).min(u32::MAX as u64) as u32;
         self.advance(n)
     }
 
@@ -276,23 +230,12 @@ impl Walker {
     /// The gait summary as `reflexgait simulate` writes it (`summary.json`), for a requested
     /// duration of `duration` [s]; JSON, with NaN as null.
     pub fn summary(&self, duration: f64) -> String {
-        to_json(&sim::summarize(
-            &self.model,
-            &self.data,
-            duration,
-            &self.metrics,
-            self.energy,
-        ))
+        to_json(&sim::summarize(&self.model, &self.data, duration, &self.metrics, self.energy))
     }
 
     /// Times of the touchdowns so far [s] (gait events, debounced as natively).
     pub fn touchdowns(&self) -> Vec<f64> {
-        self.data
-            .events
-            .iter()
-            .filter(|e| e.touchdown)
-            .map(|e| e.t)
-            .collect()
+        self.data.events.iter().filter(|e| e.touchdown).map(|e| e.t).collect()
     }
 
     /// The current instant, laid out as [`frame_names`].
@@ -316,25 +259,12 @@ impl Walker {
             let (fx, fy) = (c[0].force[0] + c[1].force[0], c[0].force[1] + c[1].force[1]);
             let xh = kin.contact[side][0].pos(kin.hip)[0];
             let xb = kin.contact[side][1].pos(kin.hip)[0];
-            let cop = if fy > 0.0 {
-                (c[0].force[1] * xh + c[1].force[1] * xb) / fy
-            } else {
-                0.5 * (xh + xb)
-            };
-            out.extend_from_slice(&[
-                fx,
-                fy,
-                cop,
-                if d.ctrl.gait[side].stance { 1.0 } else { 0.0 },
-            ]);
+            let cop = if fy > 0.0 { (c[0].force[1] * xh + c[1].force[1] * xb) / fy } else { 0.5 * (xh + xb) };
+            out.extend_from_slice(&[fx, fy, cop, if d.ctrl.gait[side].stance { 1.0 } else { 0.0 }]);
             out.extend_from_slice(&kin.phi[side]);
         }
         out.push(sim::theta_trunk(&d.q));
-        out.push(if d.status == Status::Running {
-            1.0
-        } else {
-            0.0
-        });
+        out.push(if d.status == Status::Running { 1.0 } else { 0.0 });
         out
     }
 
@@ -351,9 +281,7 @@ impl Walker {
     /// The drawn points of a recorded pose `q` (the nine `q_*` channels of a trajectory), laid
     /// out as the points of [`frame_names`] (hip to ball): the replay draws with this model.
     pub fn pose_points(&self, q: &[f64]) -> Result<Vec<f64>, JsError> {
-        let q: [f64; NQ] = q.try_into().map_err(|_| {
-            JsError::new(&format!("a pose has {} coordinates, got {}", NQ, q.len()))
-        })?;
+        let q: [f64; NQ] = q.try_into().map_err(|_| JsError::new(&format!("a pose has {} coordinates, got {}", NQ, q.len())))?;
         let mut out = Vec::with_capacity(20);
         points(&self.model, &q, &mut out);
         Ok(out)

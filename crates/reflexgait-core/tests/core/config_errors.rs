@@ -17,12 +17,7 @@ impl Scratch {
     fn new(tag: &str) -> Scratch {
         static N: AtomicUsize = AtomicUsize::new(0);
         let n = N.fetch_add(1, Ordering::SeqCst);
-        let dir = std::env::temp_dir().join(format!(
-            "reflexgait-config-test-{}-{}-{}",
-            std::process::id(),
-            tag,
-            n
-        ));
+        let dir = std::env::temp_dir().join(format!("reflexgait-config-test-{}-{}-{}", std::process::id(), tag, n));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         Scratch(dir)
@@ -45,13 +40,7 @@ impl Scratch {
     fn edit(&self, name: &str, from: &str, to: &str) {
         let p = self.path(name);
         let t = std::fs::read_to_string(&p).unwrap();
-        assert_eq!(
-            t.matches(from).count(),
-            1,
-            "{:?} must occur once in {}",
-            from,
-            name
-        );
+        assert_eq!(t.matches(from).count(), 1, "{:?} must occur once in {}", from, name);
         std::fs::write(&p, t.replacen(from, to, 1)).unwrap();
     }
     fn write(&self, name: &str, text: &str) -> String {
@@ -78,13 +67,7 @@ fn load_dir(dir: &Path) -> Result<Model, ConfigError> {
 /// in both the fields and the Display string.
 fn check(e: &ConfigError, file: &str, key: &str, needles: &[&str]) {
     let s = e.to_string();
-    assert!(
-        e.file.ends_with(file),
-        "file {:?} should end with {:?} ({})",
-        e.file,
-        file,
-        s
-    );
+    assert!(e.file.ends_with(file), "file {:?} should end with {:?} ({})", e.file, file, s);
     assert_eq!(e.key, key, "key in {}", s);
     assert!(s.contains(file), "{:?} lacks the file {:?}", s, file);
     assert!(s.contains(key), "{:?} lacks the key {:?}", s, key);
@@ -112,25 +95,10 @@ fn unmodified_copy_loads() {
 
 #[test]
 fn unknown_key() {
-    let e = model_err(
-        "unknown",
-        "segments.toml",
-        "mass = 8.5 ",
-        "mass = 8.5\nmas = 8.5 ",
-    );
+    let e = model_err("unknown", "segments.toml", "mass = 8.5 ", "mass = 8.5\nmas = 8.5 ");
     // the message lists the keys the table takes, so a misspelling shows its fix
-    check(
-        &e,
-        "segments.toml",
-        "thigh.mas",
-        &["unknown key; the keys here are ", "mass"],
-    );
-    let e = model_err(
-        "unknown-top",
-        "contact.toml",
-        "mu_slide = 0.8",
-        "mu_slide = 0.8\nmu_slid = 0.8",
-    );
+    check(&e, "segments.toml", "thigh.mas", &["unknown key; the keys here are ", "mass"]);
+    let e = model_err("unknown-top", "contact.toml", "mu_slide = 0.8", "mu_slide = 0.8\nmu_slid = 0.8");
     check(&e, "contact.toml", "mu_slid", &["unknown key", "mu_slide"]);
 }
 
@@ -138,41 +106,16 @@ fn unknown_key() {
 fn missing_key() {
     let e = model_err("missing", "segments.toml", "mass = 8.5 ", "# mass = 8.5 ");
     check(&e, "segments.toml", "thigh.mass", &["missing required key"]);
-    let e = model_err(
-        "missing-lever",
-        "muscles.toml",
-        "rho = 0.5, increases_angle = true },\n]\n\n[ta]",
-        "rho = 0.5 },\n]\n\n[ta]",
-    );
-    check(
-        &e,
-        "muscles.toml",
-        "sol.joints[0].increases_angle",
-        &["missing"],
-    );
+    let e = model_err("missing-lever", "muscles.toml", "rho = 0.5, increases_angle = true },\n]\n\n[ta]", "rho = 0.5 },\n]\n\n[ta]");
+    check(&e, "muscles.toml", "sol.joints[0].increases_angle", &["missing"]);
 }
 
 #[test]
 fn wrong_type() {
     let e = model_err("type", "segments.toml", "mass = 8.5 ", "mass = \"heavy\" ");
-    check(
-        &e,
-        "segments.toml",
-        "thigh.mass",
-        &["must be a number", "(0, 1000]", "a string"],
-    );
-    let e = model_err(
-        "type-table",
-        "initial_state.toml",
-        "stance_side = \"l\"",
-        "stance_side = 0",
-    );
-    check(
-        &e,
-        "initial_state.toml",
-        "stance_side",
-        &["must be a string"],
-    );
+    check(&e, "segments.toml", "thigh.mass", &["must be a number", "(0, 1000]", "a string"]);
+    let e = model_err("type-table", "initial_state.toml", "stance_side = \"l\"", "stance_side = 0");
+    check(&e, "initial_state.toml", "stance_side", &["must be a string"]);
 }
 
 #[test]
@@ -183,83 +126,31 @@ fn negative_mass() {
 
 #[test]
 fn out_of_range_values() {
-    let e = model_err(
-        "range-mu",
-        "contact.toml",
-        "mu_slide = 0.8",
-        "mu_slide = 11.0",
-    );
+    let e = model_err("range-mu", "contact.toml", "mu_slide = 0.8", "mu_slide = 11.0");
     check(&e, "contact.toml", "mu_slide", &["[0, 10]", "11"]);
-    let e = model_err(
-        "range-angle",
-        "initial_state.toml",
-        "knee_deg = 175.0         # [GC06] A.5\nhip_deg = 140.0",
-        "knee_deg = 200.0\nhip_deg = 140.0",
-    );
-    check(
-        &e,
-        "initial_state.toml",
-        "right.knee_deg",
-        &["[30, 190]", "200"],
-    );
+    let e = model_err("range-angle", "initial_state.toml", "knee_deg = 175.0         # [GC06] A.5\nhip_deg = 140.0", "knee_deg = 200.0\nhip_deg = 140.0");
+    check(&e, "initial_state.toml", "right.knee_deg", &["[30, 190]", "200"]);
     let e = model_err("range-dt", "simulation.toml", "dt = 0.000125", "dt = 0.02");
     check(&e, "simulation.toml", "dt", &["[1e-6, 0.01]", "0.02"]);
-    let e = model_err(
-        "range-fv",
-        "muscles.toml",
-        "f_v_max = 1.5 ",
-        "f_v_max = 1.6 ",
-    );
+    let e = model_err("range-fv", "muscles.toml", "f_v_max = 1.5 ", "f_v_max = 1.6 ");
     check(&e, "muscles.toml", "shared.f_v_max", &["[1, n = 1.5]"]);
-    let e = model_err(
-        "limits-order",
-        "joints.toml",
-        "upper_deg = 130.0",
-        "upper_deg = 60.0",
-    );
-    check(
-        &e,
-        "joints.toml",
-        "ankle.upper_deg",
-        &["greater than lower_deg"],
-    );
+    let e = model_err("limits-order", "joints.toml", "upper_deg = 130.0", "upper_deg = 60.0");
+    check(&e, "joints.toml", "ankle.upper_deg", &["greater than lower_deg"]);
 }
 
 #[test]
 fn non_finite_values() {
     let e = model_err("nan", "segments.toml", "mass = 8.5 ", "mass = nan ");
-    check(
-        &e,
-        "segments.toml",
-        "thigh.mass",
-        &["finite", "(0, 1000]", "NaN"],
-    );
-    let e = model_err(
-        "inf",
-        "contact.toml",
-        "stiffness_y = 78480.0",
-        "stiffness_y = inf",
-    );
-    check(
-        &e,
-        "contact.toml",
-        "stiffness_y",
-        &["finite", "(0, 100000000]", "inf"],
-    );
+    check(&e, "segments.toml", "thigh.mass", &["finite", "(0, 1000]", "NaN"]);
+    let e = model_err("inf", "contact.toml", "stiffness_y = 78480.0", "stiffness_y = inf");
+    check(&e, "contact.toml", "stiffness_y", &["finite", "(0, 100000000]", "inf"]);
     let e = model_err("ninf", "muscles.toml", "f_max = 4000.0", "f_max = -inf");
     check(&e, "muscles.toml", "sol.f_max", &["finite", "(0, 100000]"]);
 }
 
 #[test]
 fn format_version() {
-    for f in [
-        "segments.toml",
-        "joints.toml",
-        "contact.toml",
-        "muscles.toml",
-        "initial_state.toml",
-        "simulation.toml",
-    ] {
+    for f in ["segments.toml", "joints.toml", "contact.toml", "muscles.toml", "initial_state.toml", "simulation.toml"] {
         let e = model_err("format", f, "format = 1", "format = 2");
         check(&e, f, "format", &["must be 1", "2"]);
     }
@@ -268,20 +159,11 @@ fn format_version() {
 #[test]
 fn bad_choice_and_syntax() {
     let e = model_err("choice", "muscles.toml", "{ joint = \"ankle\", lever = \"variable\", r0 = 0.05, phi_max_deg = 110.0, phi_ref_deg = 80.0, rho = 0.5", "{ joint = \"toe\", lever = \"variable\", r0 = 0.05, phi_max_deg = 110.0, phi_ref_deg = 80.0, rho = 0.5");
-    check(
-        &e,
-        "muscles.toml",
-        "sol.joints[0].joint",
-        &["ankle, knee, hip", "\"toe\""],
-    );
+    check(&e, "muscles.toml", "sol.joints[0].joint", &["ankle, knee, hip", "\"toe\""]);
     let s = Scratch::model("syntax");
     s.edit("contact.toml", "mu_slide = 0.8", "mu_slide = = 0.8");
     let e = load_dir(s.dir()).unwrap_err();
-    assert!(
-        e.file.ends_with("contact.toml") && e.msg.contains("invalid TOML"),
-        "{}",
-        e
-    );
+    assert!(e.file.ends_with("contact.toml") && e.msg.contains("invalid TOML"), "{}", e);
 }
 
 #[test]
@@ -289,11 +171,7 @@ fn missing_file() {
     let s = Scratch::model("nofile");
     std::fs::remove_file(s.path("joints.toml")).unwrap();
     let e = load_dir(s.dir()).unwrap_err();
-    assert!(
-        e.file.ends_with("joints.toml") && e.msg.contains("cannot read"),
-        "{}",
-        e
-    );
+    assert!(e.file.ends_with("joints.toml") && e.msg.contains("cannot read"), "{}", e);
 }
 
 // ------------------------------------------------------------------ controller files
@@ -325,15 +203,8 @@ fn controller_copy_loads() {
 
 #[test]
 fn controller_unknown_parameter_reference() {
-    let (path, e) = ctrl_err("ctrl-param", |t| {
-        replace_once(t, "gain = \"G_SOL\"", "gain = \"G_SOLX\"")
-    });
-    check(
-        &e,
-        &path,
-        "rule[0].terms[1].gain",
-        &["unknown parameter", "G_SOLX"],
-    );
+    let (path, e) = ctrl_err("ctrl-param", |t| replace_once(t, "gain = \"G_SOL\"", "gain = \"G_SOLX\""));
+    check(&e, &path, "rule[0].terms[1].gain", &["unknown parameter", "G_SOLX"]);
 }
 
 #[test]
@@ -347,81 +218,38 @@ fn controller_missing_rule() {
 fn controller_duplicate_rule() {
     let block = "[[rule]]\nmuscle = \"gas\"\nphase = \"swing\"\nterms = [{ kind = \"constant\", value = \"S0\" }]\n";
     let (path, e) = ctrl_err("ctrl-dup", |t| format!("{}\n{}", t, block));
-    check(
-        &e,
-        &path,
-        "rule[14].muscle",
-        &["a second rule for gas in swing"],
-    );
+    check(&e, &path, "rule[14].muscle", &["a second rule for gas in swing"]);
 }
 
 #[test]
 fn controller_unknown_term_kind() {
-    let (path, e) = ctrl_err("ctrl-kind", |t| {
-        replace_once(
-            t,
-            "{ kind = \"force\", source = \"sol\", gain = \"G_SOL\"",
-            "{ kind = \"forse\", source = \"sol\", gain = \"G_SOL\"",
-        )
-    });
-    check(
-        &e,
-        &path,
-        "rule[0].terms[1].kind",
-        &["must be one of", "constant", "takeoff_lean", "\"forse\""],
-    );
+    let (path, e) = ctrl_err("ctrl-kind", |t| replace_once(t, "{ kind = \"force\", source = \"sol\", gain = \"G_SOL\"", "{ kind = \"forse\", source = \"sol\", gain = \"G_SOL\""));
+    check(&e, &path, "rule[0].terms[1].kind", &["must be one of", "constant", "takeoff_lean", "\"forse\""]);
 }
 
 #[test]
 fn controller_other_rejections() {
     // unknown key in a term
-    let (path, e) = ctrl_err("ctrl-term-key", |t| {
-        replace_once(
-            t,
-            "gain = \"G_SOL\", delay = \"t_l\"",
-            "gain = \"G_SOL\", delay = \"t_l\", gian = 1.0",
-        )
-    });
+    let (path, e) = ctrl_err("ctrl-term-key", |t| replace_once(t, "gain = \"G_SOL\", delay = \"t_l\"", "gain = \"G_SOL\", delay = \"t_l\", gian = 1.0"));
     check(&e, &path, "rule[0].terms[1].gian", &["unknown key"]);
     // unknown delay name
-    let (path, e) = ctrl_err("ctrl-delay-name", |t| {
-        replace_once(
-            t,
-            "gain = \"G_SOL\", delay = \"t_l\"",
-            "gain = \"G_SOL\", delay = \"t_x\"",
-        )
-    });
-    check(
-        &e,
-        &path,
-        "rule[0].terms[1].delay",
-        &["unknown delay", "t_x"],
-    );
+    let (path, e) = ctrl_err("ctrl-delay-name", |t| replace_once(t, "gain = \"G_SOL\", delay = \"t_l\"", "gain = \"G_SOL\", delay = \"t_x\""));
+    check(&e, &path, "rule[0].terms[1].delay", &["unknown delay", "t_x"]);
     // a default outside its own bounds
-    let (path, e) = ctrl_err("ctrl-bounds", |t| {
-        replace_once(t, "G_SOL    = { value = 1.2,", "G_SOL    = { value = 6.2,")
-    });
+    let (path, e) = ctrl_err("ctrl-bounds", |t| replace_once(t, "G_SOL    = { value = 1.2,", "G_SOL    = { value = 6.2,"));
     check(&e, &path, "params.G_SOL.value", &["[0, 5]", "6.2"]);
     // a DS gate on a swing rule
-    let (path, e) = ctrl_err("ctrl-when", |t| {
-        replace_once(t, "terms = [{ kind = \"constant\", value = \"S0\" }]\n\n[[rule]]\nmuscle = \"ta\"", "terms = [{ kind = \"constant\", value = \"S0\", when = \"trailing\" }]\n\n[[rule]]\nmuscle = \"ta\"")
-    });
+    let (path, e) = ctrl_err("ctrl-when", |t| replace_once(t, "terms = [{ kind = \"constant\", value = \"S0\" }]\n\n[[rule]]\nmuscle = \"ta\"", "terms = [{ kind = \"constant\", value = \"S0\", when = \"trailing\" }]\n\n[[rule]]\nmuscle = \"ta\""));
     check(&e, &path, "rule[7].terms[0].when", &["only stance rules"]);
     // format
-    let (path, e) = ctrl_err("ctrl-format", |t| {
-        replace_once(t, "format = 1", "format = 2")
-    });
+    let (path, e) = ctrl_err("ctrl-format", |t| replace_once(t, "format = 1", "format = 2"));
     check(&e, &path, "format", &["must be 1"]);
 }
 
 #[test]
 fn controller_unknown_name() {
     let e = Controller::load("no_such_controller").unwrap_err();
-    assert!(
-        e.to_string().contains("no_such_controller") && e.to_string().contains("gh2010"),
-        "{}",
-        e
-    );
+    assert!(e.to_string().contains("no_such_controller") && e.to_string().contains("gh2010"), "{}", e);
 }
 
 // ------------------------------------------------------------------ parameter files and overrides
@@ -429,10 +257,7 @@ fn controller_unknown_name() {
 #[test]
 fn params_unknown_parameter() {
     let s = Scratch::new("params-unknown");
-    let path = s.write(
-        "p.toml",
-        "format = 1\ncontroller = \"gh2010\"\n\n[values]\nG_SOL = 1.3\nG_FOO = 1.0\n",
-    );
+    let path = s.write("p.toml", "format = 1\ncontroller = \"gh2010\"\n\n[values]\nG_SOL = 1.3\nG_FOO = 1.0\n");
     let mut c = Controller::load("gh2010").unwrap();
     let e = c.apply_params(&path).unwrap_err();
     check(&e, &path, "values.G_FOO", &["unknown parameter"]);
@@ -441,17 +266,11 @@ fn params_unknown_parameter() {
 #[test]
 fn params_value_out_of_bounds() {
     let s = Scratch::new("params-range");
-    let path = s.write(
-        "p.toml",
-        "format = 1\ncontroller = \"gh2010\"\n\n[values]\nG_SOL = 7.0\n",
-    );
+    let path = s.write("p.toml", "format = 1\ncontroller = \"gh2010\"\n\n[values]\nG_SOL = 7.0\n");
     let e = reflexgait_core::load(None, "gh2010", Some(&path), &[]).unwrap_err();
     check(&e, &path, "values.G_SOL", &["[0, 5]", "7"]);
     // and a valid file is applied
-    let path = s.write(
-        "q.toml",
-        "format = 1\ncontroller = \"gh2010\"\n\n[values]\nG_SOL = 2.5\n",
-    );
+    let path = s.write("q.toml", "format = 1\ncontroller = \"gh2010\"\n\n[values]\nG_SOL = 2.5\n");
     let m = reflexgait_core::load(None, "gh2010", Some(&path), &[]).unwrap();
     let i = m.controller.spec.param_index("G_SOL").unwrap();
     assert_eq!(m.controller.values[i], 2.5);
@@ -460,24 +279,18 @@ fn params_value_out_of_bounds() {
 #[test]
 fn params_for_another_controller() {
     let s = Scratch::new("params-ctrl");
-    let path = s.write(
-        "p.toml",
-        "format = 1\ncontroller = \"appendix_d\"\n\n[values]\nG_SOL = 1.3\n",
-    );
+    let path = s.write("p.toml", "format = 1\ncontroller = \"appendix_d\"\n\n[values]\nG_SOL = 1.3\n");
     let e = reflexgait_core::load(None, "gh2010", Some(&path), &[]).unwrap_err();
     check(&e, &path, "controller", &["appendix_d"]);
 }
 
 #[test]
 fn override_out_of_bounds_and_unknown() {
-    let e =
-        reflexgait_core::load(None, "gh2010", Some("paper"), &[("G_SOL".into(), 9.0)]).unwrap_err();
+    let e = reflexgait_core::load(None, "gh2010", Some("paper"), &[("G_SOL".into(), 9.0)]).unwrap_err();
     check(&e, "<overrides>", "G_SOL", &["[0, 5]", "9"]);
-    let e = reflexgait_core::load(None, "gh2010", Some("paper"), &[("G_SOL".into(), f64::NAN)])
-        .unwrap_err();
+    let e = reflexgait_core::load(None, "gh2010", Some("paper"), &[("G_SOL".into(), f64::NAN)]).unwrap_err();
     check(&e, "<overrides>", "G_SOL", &["[0, 5]"]);
-    let e = reflexgait_core::load(None, "gh2010", Some("paper"), &[("G_NOPE".into(), 1.0)])
-        .unwrap_err();
+    let e = reflexgait_core::load(None, "gh2010", Some("paper"), &[("G_NOPE".into(), 1.0)]).unwrap_err();
     check(&e, "<overrides>", "G_NOPE", &["unknown parameter"]);
 }
 
@@ -486,32 +299,14 @@ fn override_out_of_bounds_and_unknown() {
 #[test]
 fn delay_not_a_whole_number_of_steps() {
     let s = Scratch::new("delay");
-    let path = s.write(
-        "ctrl.toml",
-        &replace_once(ctrl_text(), "t_l = 0.020 ", "t_l = 0.0203 "),
-    );
+    let path = s.write("ctrl.toml", &replace_once(ctrl_text(), "t_l = 0.020 ", "t_l = 0.0203 "));
     let c = Controller::load(&path).expect("the file itself is valid");
     let e = Model::load(&ModelSource::Builtin, c).unwrap_err();
-    check(
-        &e,
-        &path,
-        "rule[0].terms[1].delay",
-        &["0.0203", "whole number of time steps", "0.000125"],
-    );
+    check(&e, &path, "rule[0].terms[1].delay", &["0.0203", "whole number of time steps", "0.000125"]);
     // the same through another time step
     let m = reflexgait_core::load(None, "gh2010", Some("paper"), &[]).unwrap();
     let e = m.with_dt(0.0003).unwrap_err();
-    check(
-        &e,
-        "<dt>",
-        "dt",
-        &[
-            "whole number of time steps",
-            "0.0003",
-            "controllers/gh2010.toml",
-            "gait.stance_delay",
-        ],
-    );
+    check(&e, "<dt>", "dt", &["whole number of time steps", "0.0003", "controllers/gh2010.toml", "gait.stance_delay"]);
     let e = m.with_dt(0.02).unwrap_err();
     check(&e, "<dt>", "dt", &["[1e-6, 0.01]"]);
     // a tiny step is refused before the delay lines are sized (1e-300 once indexed past a
@@ -525,39 +320,22 @@ fn delay_not_a_whole_number_of_steps() {
     let sm = Scratch::model("delay-dt");
     sm.edit("simulation.toml", "dt = 0.000125", "dt = 0.0007");
     let e = load_dir(sm.dir()).unwrap_err();
-    check(
-        &e,
-        "controllers/gh2010.toml",
-        "gait.stance_delay",
-        &["whole number of time steps", "0.0007", "simulation.toml"],
-    );
+    check(&e, "controllers/gh2010.toml", "gait.stance_delay", &["whole number of time steps", "0.0007", "simulation.toml"]);
 }
 
 #[test]
 fn initial_state_overrides() {
-    let ov = |k: &str, v: f64| {
-        reflexgait_core::load(None, "gh2010", Some("paper"), &[(k.to_string(), v)])
-    };
+    let ov = |k: &str, v: f64| reflexgait_core::load(None, "gh2010", Some("paper"), &[(k.to_string(), v)]);
     let m = ov("init.left.knee_deg", 170.0).unwrap();
     assert!((m.init.angles[0][1] - 170f64.to_radians()).abs() < 1e-15);
     let m = ov("init.forward_speed", 1.1).unwrap();
     assert_eq!(m.init.forward_speed, 1.1);
     let e = ov("init.left.knee_deg", 200.0).unwrap_err();
-    check(
-        &e,
-        "<overrides>",
-        "init.left.knee_deg",
-        &["[30, 190]", "200"],
-    );
+    check(&e, "<overrides>", "init.left.knee_deg", &["[30, 190]", "200"]);
     let e = ov("init.forward_speed", f64::INFINITY).unwrap_err();
     check(&e, "<overrides>", "init.forward_speed", &["finite"]);
     let e = ov("init.middle.knee_deg", 170.0).unwrap_err();
-    check(
-        &e,
-        "<overrides>",
-        "init.middle.knee_deg",
-        &["unknown initial-state value"],
-    );
+    check(&e, "<overrides>", "init.middle.knee_deg", &["unknown initial-state value"]);
 }
 
 #[test]
@@ -568,10 +346,7 @@ fn a_parameter_file_brings_the_step_it_was_found_at() {
     let path = s.write("p.toml", &with_dt);
     let m = reflexgait_core::load(None, "gh2010", Some(&path), &[]).unwrap();
     assert_eq!(m.sim.dt, 0.00025);
-    let bad = s.write(
-        "bad.toml",
-        &text.replacen("format = 1", "format = 1\ndt = 1e-9", 1),
-    );
+    let bad = s.write("bad.toml", &text.replacen("format = 1", "format = 1\ndt = 1e-9", 1));
     let e = reflexgait_core::load(None, "gh2010", Some(&bad), &[]).unwrap_err();
     check(&e, "bad.toml", "dt", &["[1e-6, 0.01]", "1e-9"]);
     // a NaN gain is told its own range
@@ -583,13 +358,7 @@ fn a_parameter_file_brings_the_step_it_was_found_at() {
 /// `text` with the value of the first `key = ...` line replaced.
 fn regex_free_replace(text: &str, key: &str, value: &str) -> String {
     text.lines()
-        .map(|l| {
-            if l.split('=').next().map(str::trim) == Some(key) {
-                format!("{} = {}", key, value)
-            } else {
-                l.to_string()
-            }
-        })
+        .map(|l| if l.split('=').next().map(str::trim) == Some(key) { format!("{} = {}", key, value) } else { l.to_string() })
         .collect::<Vec<_>>()
         .join("\n")
 }

@@ -43,10 +43,7 @@ fn kin(m: &Model, d: &Data) -> Kinematics {
 fn com_ahead_of_foot_middle(m: &Model) -> f64 {
     let d = Data::new(m);
     let ms = mechanics::masses(m);
-    let x: f64 = (0..7)
-        .map(|b| ms[b] * d.kin.com[b].pos(d.kin.hip)[0])
-        .sum::<f64>()
-        / m.total_mass();
+    let x: f64 = (0..7).map(|b| ms[b] * d.kin.com[b].pos(d.kin.hip)[0]).sum::<f64>() / m.total_mass();
     let ankle = d.kin.ankle[0].pos(d.kin.hip)[0];
     x - (ankle + m.foot.ankle_from_ball - 0.5 * m.foot.length)
 }
@@ -80,13 +77,7 @@ fn dropped_body_settles_at_static_penetration() {
     let k0 = kin(&m, &d);
     for (s, p) in POINTS {
         let y = k0.contact[s][p].pos(k0.hip)[1];
-        assert!(
-            (y - 0.005).abs() < 1e-4,
-            "point {} {} starts at {}",
-            s,
-            p,
-            y
-        );
+        assert!((y - 0.005).abs() < 1e-4, "point {} {} starts at {}", s, p, y);
     }
     let bw = m.body_weight();
     let target = bw / (4.0 * m.contact.stiffness_y);
@@ -98,62 +89,26 @@ fn dropped_body_settles_at_static_penetration() {
         if i >= n / 2 {
             // average over the second second (the rigid body still rocks gently)
             let k = kin(&m, &d);
-            pen_sum += POINTS
-                .iter()
-                .map(|&(s, p)| -k.contact[s][p].pos(k.hip)[1])
-                .sum::<f64>()
-                / 4.0;
-            fy_sum += POINTS
-                .iter()
-                .map(|&(s, p)| d.contact[s][p].force[1])
-                .sum::<f64>();
+            pen_sum += POINTS.iter().map(|&(s, p)| -k.contact[s][p].pos(k.hip)[1]).sum::<f64>() / 4.0;
+            fy_sum += POINTS.iter().map(|&(s, p)| d.contact[s][p].force[1]).sum::<f64>();
             count += 1;
         }
     }
     let pen = pen_sum / count as f64;
     let fy = fy_sum / count as f64;
-    assert!(
-        (pen - target).abs() < 0.1 * target,
-        "mean penetration {} vs BW/(4 k_y) = {}",
-        pen,
-        target
-    );
-    assert!(
-        (fy - bw).abs() < 0.01 * bw,
-        "vertical GRF {} vs BW {}",
-        fy,
-        bw
-    );
+    assert!((pen - target).abs() < 0.1 * target, "mean penetration {} vs BW/(4 k_y) = {}", pen, target);
+    assert!((fy - bw).abs() < 0.01 * bw, "vertical GRF {} vs BW {}", fy, bw);
     // at the end: every point in contact and near the same depth, the body nearly at rest
     let k = kin(&m, &d);
     let fy_now: f64 = POINTS.iter().map(|&(s, p)| d.contact[s][p].force[1]).sum();
-    assert!(
-        (fy_now - bw).abs() < 0.01 * bw,
-        "vertical GRF now {}",
-        fy_now
-    );
+    assert!((fy_now - bw).abs() < 0.01 * bw, "vertical GRF now {}", fy_now);
     for (s, p) in POINTS {
         let pen = -k.contact[s][p].pos(k.hip)[1];
-        assert!(
-            (pen - target).abs() < 0.25 * target,
-            "point {} {} at {}",
-            s,
-            p,
-            pen
-        );
+        assert!((pen - target).abs() < 0.25 * target, "point {} {} at {}", s, p, pen);
         assert!(d.contact[s][p].force[1] > 0.0);
     }
-    assert!(
-        d.v.iter().all(|v| v.abs() < 0.02),
-        "still moving: {:?}",
-        d.v
-    );
-    assert!(
-        (d.q[2] + beta).abs() < 0.01,
-        "trunk turned from {} to {}",
-        -beta,
-        d.q[2]
-    );
+    assert!(d.v.iter().all(|v| v.abs() < 0.02), "still moving: {:?}", d.v);
+    assert!((d.q[2] + beta).abs() < 0.01, "trunk turned from {} to {}", -beta, d.q[2]);
 }
 
 /// A squat block: the paper's masses on legs of 2 cm with the HAT COM at the hip, both feet side by
@@ -183,23 +138,14 @@ fn stick_slip_cycle() {
     let dt = m.sim.dt;
     let mut d = Data::new(&m);
     let secs = |t: f64| (t / dt).round() as usize;
-    let fsum = |d: &Data, i: usize| {
-        POINTS
-            .iter()
-            .map(|&(s, p)| d.contact[s][p].force[i])
-            .sum::<f64>()
-    };
+    let fsum = |d: &Data, i: usize| POINTS.iter().map(|&(s, p)| d.contact[s][p].force[i]).sum::<f64>();
 
     // settle: every point sticks
     for _ in 0..secs(0.5) {
         step(&m, &mut d);
     }
     for (s, p) in POINTS {
-        assert!(
-            !d.contact[s][p].sliding,
-            "point {} {} should stick after settling",
-            s, p
-        );
+        assert!(!d.contact[s][p].sliding, "point {} {} should stick after settling", s, p);
     }
     assert!((fsum(&d, 1) - bw).abs() < 0.01 * bw);
     let x0: Vec<f64> = POINTS.iter().map(|&(s, p)| d.contact[s][p].x0).collect();
@@ -212,35 +158,16 @@ fn stick_slip_cycle() {
         step(&m, &mut d);
         for (j, &(s, p)) in POINTS.iter().enumerate() {
             let cp = &d.contact[s][p];
-            assert!(
-                !cp.sliding,
-                "step {}: point {} {} slid under {} N",
-                i, s, p, d.f_ext_hat[0]
-            );
+            assert!(!cp.sliding, "step {}: point {} {} slid under {} N", i, s, p, d.f_ext_hat[0]);
             assert_eq!(cp.x0, x0[j], "anchor moved");
             assert!(cp.force[0].abs() <= c.mu_stick * cp.force[1]);
         }
     }
     let k = kin(&m, &d);
-    let disp: f64 = POINTS
-        .iter()
-        .enumerate()
-        .map(|(j, &(s, p))| k.contact[s][p].pos(k.hip)[0] - x0[j])
-        .sum::<f64>()
-        / 4.0;
+    let disp: f64 = POINTS.iter().enumerate().map(|(j, &(s, p))| k.contact[s][p].pos(k.hip)[0] - x0[j]).sum::<f64>() / 4.0;
     let want = f1 / (4.0 * c.stiffness_x);
-    assert!(
-        (disp - want).abs() < 0.05 * want,
-        "stick displacement {} vs F/(4 k_x) = {}",
-        disp,
-        want
-    );
-    assert!(
-        (fsum(&d, 0) + f1).abs() < 0.02 * f1,
-        "friction {} vs push {}",
-        fsum(&d, 0),
-        f1
-    );
+    assert!((disp - want).abs() < 0.05 * want, "stick displacement {} vs F/(4 k_x) = {}", disp, want);
+    assert!((fsum(&d, 0) + f1).abs() < 0.02 * f1, "friction {} vs push {}", fsum(&d, 0), f1);
 
     // 2. a push above mu_stick F_y: every point breaks loose and slides with F_x = -mu_slide F_y
     let f2 = 1.2 * c.mu_stick * bw;
@@ -264,68 +191,33 @@ fn stick_slip_cycle() {
             // the latch anchor follows the point while sliding
             let x_new = d.kin.contact[s][p].pos(d.kin.hip)[0] + dt * v[0];
             assert!((cp.x0 - x_new).abs() < 1e-12);
-            assert!(
-                (cp.force[0] + c.mu_slide * cp.force[1]).abs() < 0.02 * c.mu_slide * cp.force[1],
-                "point {} {}: F_x {} F_y {}",
-                s,
-                p,
-                cp.force[0],
-                cp.force[1]
-            );
+            assert!((cp.force[0] + c.mu_slide * cp.force[1]).abs() < 0.02 * c.mu_slide * cp.force[1], "point {} {}: F_x {} F_y {}", s, p, cp.force[0], cp.force[1]);
         }
     }
     let ratio = -fsum(&d, 0) / fsum(&d, 1);
-    assert!(
-        (ratio - c.mu_slide).abs() < 0.01 * c.mu_slide,
-        "sliding friction / normal force = {}",
-        ratio
-    );
+    assert!((ratio - c.mu_slide).abs() < 0.01 * c.mu_slide, "sliding friction / normal force = {}", ratio);
     let speed = d.v[0];
-    assert!(
-        speed > 0.1,
-        "the block should be sliding forward, v = {}",
-        speed
-    );
+    assert!(speed > 0.1, "the block should be sliding forward, v = {}", speed);
 
     // 3. push removed: friction brakes the block; each point sticks again once its speed is below
     // v_stick (or its velocity changed sign within a step)
     d.f_ext_hat = [0.0, 0.0];
     let mut stuck_at = [None; 4];
     for i in 0..secs(0.5) {
-        let was: Vec<bool> = POINTS
-            .iter()
-            .map(|&(s, p)| d.contact[s][p].sliding)
-            .collect();
+        let was: Vec<bool> = POINTS.iter().map(|&(s, p)| d.contact[s][p].sliding).collect();
         let v_start: Vec<f64> = {
             let k = kin(&m, &d);
-            POINTS
-                .iter()
-                .map(|&(s, p)| k.contact[s][p].vel(&d.v)[0])
-                .collect()
+            POINTS.iter().map(|&(s, p)| k.contact[s][p].vel(&d.v)[0]).collect()
         };
         step(&m, &mut d);
         for (j, &(s, p)) in POINTS.iter().enumerate() {
             let cp = &d.contact[s][p];
             let v = d.kin.contact[s][p].vel(&d.v)[0];
             if was[j] && cp.sliding {
-                assert!(
-                    v.abs() >= c.v_stick && v * v_start[j] >= 0.0,
-                    "step {}: point {} {} still sliding at {} m/s",
-                    i,
-                    s,
-                    p,
-                    v
-                );
+                assert!(v.abs() >= c.v_stick && v * v_start[j] >= 0.0, "step {}: point {} {} still sliding at {} m/s", i, s, p, v);
             }
             if was[j] && !cp.sliding {
-                assert!(
-                    v.abs() < c.v_stick || v * v_start[j] < 0.0,
-                    "step {}: point {} {} stuck at {} m/s",
-                    i,
-                    s,
-                    p,
-                    v
-                );
+                assert!(v.abs() < c.v_stick || v * v_start[j] < 0.0, "step {}: point {} {} stuck at {} m/s", i, s, p, v);
                 stuck_at[j].get_or_insert(i);
             }
         }
@@ -333,13 +225,7 @@ fn stick_slip_cycle() {
     let t_stop = speed / (c.mu_slide * m.gravity); // Coulomb deceleration mu g
     for (j, t) in stuck_at.iter().enumerate() {
         let t = t.expect("every point sticks again") as f64 * dt;
-        assert!(
-            (t - t_stop).abs() < 0.2 * t_stop + 0.005,
-            "point {} stuck after {} s, Coulomb stop {} s",
-            j,
-            t,
-            t_stop
-        );
+        assert!((t - t_stop).abs() < 0.2 * t_stop + 0.005, "point {} stuck after {} s, Coulomb stop {} s", j, t, t_stop);
     }
     for (s, p) in POINTS {
         assert!(!d.contact[s][p].sliding);
@@ -362,10 +248,7 @@ fn contact_law_during_walking() {
         let before = d.contact;
         let v_start: Vec<[f64; 2]> = {
             let k = kin(&m, &d);
-            POINTS
-                .iter()
-                .map(|&(s, p)| k.contact[s][p].vel(&d.v))
-                .collect()
+            POINTS.iter().map(|&(s, p)| k.contact[s][p].vel(&d.v)).collect()
         };
         step(&m, &mut d);
         assert_eq!(d.status, reflexgait_core::sim::Status::Running);
@@ -376,32 +259,19 @@ fn contact_law_during_walking() {
             let cp = &d.contact[s][p];
             let delta = m.terrain.height(pos[0]) - pos[1];
             if cp.force == [0.0, 0.0] {
-                assert!(
-                    cp.sliding,
-                    "a point out of contact must be reset to sliding"
-                );
+                assert!(cp.sliding, "a point out of contact must be reset to sliding");
                 continue;
             }
             n_contact += 1;
             assert!(delta > 0.0);
             let fy = c.stiffness_y * delta * (1.0 - vn[1] / c.max_relax_speed_y);
-            assert!(
-                (cp.force[1] - fy).abs() <= 1e-9 * fy.abs().max(1.0),
-                "F_y {} vs {}",
-                cp.force[1],
-                fy
-            );
+            assert!((cp.force[1] - fy).abs() <= 1e-9 * fy.abs().max(1.0), "F_y {} vs {}", cp.force[1], fy);
             assert!(cp.force[1] >= 0.0);
             if !before[s][p].sliding {
                 n_stick += 1;
                 let dx = pos[0] - before[s][p].x0;
                 let fx = -c.stiffness_x * dx * (1.0 + dx.signum() * vn[0] / c.max_relax_speed_x);
-                assert!(
-                    (cp.force[0] - fx).abs() <= 1e-9 * fx.abs().max(1.0),
-                    "F_x {} vs {}",
-                    cp.force[0],
-                    fx
-                );
+                assert!((cp.force[0] - fx).abs() <= 1e-9 * fx.abs().max(1.0), "F_x {} vs {}", cp.force[0], fx);
                 assert_eq!(cp.sliding, cp.force[0].abs() > c.mu_stick * cp.force[1]);
                 if cp.sliding {
                     n_open += 1;
@@ -412,30 +282,13 @@ fn contact_law_during_walking() {
                 n_slide += 1;
                 // Coulomb friction against the sliding direction, of size mu_slide times the normal
                 // force (now or over the last step: either discretization passes this bound)
-                assert!(
-                    cp.force[0] * v_start[j][0] <= 0.0,
-                    "friction {} along the sliding {}",
-                    cp.force[0],
-                    v_start[j][0]
-                );
+                assert!(cp.force[0] * v_start[j][0] <= 0.0, "friction {} along the sliding {}", cp.force[0], v_start[j][0]);
                 let bound = c.mu_slide * cp.force[1].max(before[s][p].force[1]);
-                assert!(
-                    cp.force[0].abs() <= bound * (1.0 + 1e-9),
-                    "|F_x| {} > {}",
-                    cp.force[0].abs(),
-                    bound
-                );
+                assert!(cp.force[0].abs() <= bound * (1.0 + 1e-9), "|F_x| {} > {}", cp.force[0].abs(), bound);
             }
         }
     }
-    assert!(
-        n_contact > 5000 && n_stick > 5000 && n_slide > 10 && n_open > 0,
-        "{} contact, {} stick, {} slide, {} stick->slide point-steps",
-        n_contact,
-        n_stick,
-        n_slide,
-        n_open
-    );
+    assert!(n_contact > 5000 && n_stick > 5000 && n_slide > 10 && n_open > 0, "{} contact, {} stick, {} slide, {} stick->slide point-steps", n_contact, n_stick, n_slide, n_open);
 }
 
 #[test]
@@ -462,13 +315,7 @@ fn sliding_friction_is_mu_slide_times_the_same_steps_normal_force() {
                 }
                 n += 1;
                 let expected = -vx.signum() * c.mu_slide * cp.force[1];
-                assert!(
-                    (cp.force[0] - expected).abs() <= 1e-9 * (1.0 + expected.abs()),
-                    "t {}: F_x {} vs -sgn(x') mu F_y {}",
-                    d.time,
-                    cp.force[0],
-                    expected
-                );
+                assert!((cp.force[0] - expected).abs() <= 1e-9 * (1.0 + expected.abs()), "t {}: F_x {} vs -sgn(x') mu F_y {}", d.time, cp.force[0], expected);
             }
         }
     }
@@ -493,20 +340,9 @@ fn no_friction_on_a_sliding_point_at_rest() {
     step(&m, &mut d);
     for (s, p) in POINTS {
         let f = d.contact[s][p].force;
-        assert!(
-            f[0].abs() < 1e-6 * f[1],
-            "point {} {}: F_x = {} at rest (F_y = {})",
-            s,
-            p,
-            f[0],
-            f[1]
-        );
+        assert!(f[0].abs() < 1e-6 * f[1], "point {} {}: F_x = {} at rest (F_y = {})", s, p, f[0], f[1]);
     }
-    assert!(
-        d.v[0].abs() < 1e-6,
-        "the block was pushed to {} m/s",
-        d.v[0]
-    );
+    assert!(d.v[0].abs() < 1e-6, "the block was pushed to {} m/s", d.v[0]);
 }
 
 #[test]
@@ -519,11 +355,7 @@ fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
     // to take the whole rise under a toe that had moved 1 mm into the face, and its damper the
     // rise rate slope * x': peaks of 1300-1900 BW at this place.
     let m0 = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
-    let sc = reflexgait_core::scenario::Scenario::from_text(
-        "s.toml",
-        "format = 1\n[[terrain.step]]\nx = 2.9\nheight = 0.05\n",
-    )
-    .unwrap();
+    let sc = reflexgait_core::scenario::Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 2.9\nheight = 0.05\n").unwrap();
     let m = sc.apply(&m0).unwrap();
     let c = m.contact.clone();
     let bw = m.body_weight();
@@ -539,12 +371,7 @@ fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
             let cp = &d.contact[s][p];
             peak = peak.max(cp.force[0].hypot(cp.force[1]));
             let delta = m.terrain.height(pos[0]) - pos[1];
-            let Some(f) = (delta > 0.0)
-                .then(|| m.terrain.face(pos[0], pos[1], delta))
-                .flatten()
-            else {
-                continue;
-            };
+            let Some(f) = (delta > 0.0).then(|| m.terrain.face(pos[0], pos[1], delta)).flatten() else { continue };
             if cp.force == [0.0, 0.0] {
                 continue;
             }
@@ -552,49 +379,22 @@ fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
             let v0 = before.contact[s][p].vel(&v_start);
             let rate = f.normal * (v0[1] / f.slope - vn[0]);
             let fn_ = c.stiffness_y * f.depth * (1.0 + rate / c.max_relax_speed_y);
-            assert!(
-                fn_ > 0.0 && (f.normal * cp.force[0] - fn_).abs() <= 1e-9 * fn_,
-                "t {}: F_x {} vs n F_n {}",
-                d.time,
-                cp.force[0],
-                f.normal * fn_
-            );
+            assert!(fn_ > 0.0 && (f.normal * cp.force[0] - fn_).abs() <= 1e-9 * fn_, "t {}: F_x {} vs n F_n {}", d.time, cp.force[0], f.normal * fn_);
             let was = &latches[s][p];
             if !was.sliding && was.face {
                 n_stuck += 1;
                 let dy = pos[1] - was.x0;
                 let fy = -c.stiffness_x * dy * (1.0 + dy.signum() * vn[1] / c.max_relax_speed_x);
-                assert!(
-                    (cp.force[1] - fy).abs() <= 1e-9 * fy.abs().max(1.0),
-                    "t {}: F_y {} vs {}",
-                    d.time,
-                    cp.force[1],
-                    fy
-                );
+                assert!((cp.force[1] - fy).abs() <= 1e-9 * fy.abs().max(1.0), "t {}: F_y {} vs {}", d.time, cp.force[1], fy);
                 assert_eq!(cp.sliding, cp.force[1].abs() > c.mu_stick * fn_);
             } else {
                 n_slid += 1;
-                assert!(
-                    cp.force[1] * v0[1] <= 0.0,
-                    "friction {} along the sliding {}",
-                    cp.force[1],
-                    v0[1]
-                );
-                assert!(
-                    cp.force[1].abs() <= c.mu_slide * fn_ * (1.0 + 1e-9),
-                    "friction {} above mu F_n {}",
-                    cp.force[1],
-                    c.mu_slide * fn_
-                );
+                assert!(cp.force[1] * v0[1] <= 0.0, "friction {} along the sliding {}", cp.force[1], v0[1]);
+                assert!(cp.force[1].abs() <= c.mu_slide * fn_ * (1.0 + 1e-9), "friction {} above mu F_n {}", cp.force[1], c.mu_slide * fn_);
             }
         }
     }
-    assert!(
-        n_stuck > 0 && n_slid > 0,
-        "the toe met the face sliding {} and stuck {} point-steps",
-        n_slid,
-        n_stuck
-    );
+    assert!(n_stuck > 0 && n_slid > 0, "the toe met the face sliding {} and stuck {} point-steps", n_slid, n_stuck);
     // the stub stops the swing foot and shank, some 5 kg, from about 2 m/s within 2-3 ms:
     // 11 BW on this ground, whose damper grows with the depth; the old law gave 1300-1900 BW
     assert!(peak < 15.0 * bw, "peak point force {} BW", peak / bw);

@@ -2,11 +2,9 @@
 //! and the paper gains (C.2), for hand-written sensory states held constant until every delay line
 //! has filled; plus delay lines, phase logic and the stimulation clamp.
 
-use reflexgait_core::controller::{
-    sensor, Compiled, Controller, ControllerData, ControllerSpec, LegGait,
-};
-use reflexgait_core::model::{Model, ModelSource};
+use reflexgait_core::controller::{sensor, Compiled, Controller, ControllerData, ControllerSpec, LegGait};
 use std::sync::Arc;
+use reflexgait_core::model::{Model, ModelSource};
 
 const SOL: usize = 0;
 const TA: usize = 1;
@@ -30,23 +28,13 @@ const FILL: usize = 60;
 
 fn model(ctrl: &str) -> Model {
     // the equations are checked with Table I's values as printed (k_bw = 1.2)
-    let set = if ctrl == "gh2010" {
-        "paper-literal"
-    } else {
-        "paper"
-    };
-    reflexgait_core::load(None, ctrl, Some(set), &[])
-        .expect("model loads")
-        .with_dt(0.0005)
-        .expect("0.5 ms divides the delays")
+    let set = if ctrl == "gh2010" { "paper-literal" } else { "paper" };
+    reflexgait_core::load(None, ctrl, Some(set), &[]).expect("model loads").with_dt(0.0005).expect("0.5 ms divides the delays")
 }
 
 fn ctrl(m: &Model) -> Ctl {
     assert_eq!(m.sim.dt, 0.0005, "delays in steps assume dt = 0.5 ms");
-    Ctl {
-        p: m.compiled.clone(),
-        mem: ControllerData::new(&m.compiled),
-    }
+    Ctl { p: m.compiled.clone(), mem: ControllerData::new(&m.compiled) }
 }
 
 /// A walk's controller memory with the Model's compiled controller it runs on, as `step` pairs them.
@@ -126,16 +114,7 @@ fn steps(cd: &mut Ctl, s: &S, n: usize) -> [[f64; 7]; 2] {
 
 fn assert_stim(got: &[f64; 7], want: &[f64; 7], what: &str) {
     for m in 0..7 {
-        assert!(
-            (got[m] - want[m]).abs() <= 1e-12,
-            "{}: muscle {} got {} want {}\n got  {:?}\n want {:?}",
-            what,
-            m,
-            got[m],
-            want[m],
-            got,
-            want
-        );
+        assert!((got[m] - want[m]).abs() <= 1e-12, "{}: muscle {} got {} want {}\n got  {:?}\n want {:?}", what, m, got[m], want[m], got, want);
     }
 }
 
@@ -155,14 +134,8 @@ type Hist<'a> = &'a dyn Fn(usize, usize) -> Option<f64>;
 
 fn pd_terms(d: Hist, side: usize, kp_share: f64) -> Option<(f64, f64)> {
     let o = side * sensor::PER_LEG;
-    match (
-        d(sensor::THETA, T_S),
-        d(sensor::THETA_DOT, T_S),
-        d(o + sensor::LOAD, T_S),
-    ) {
-        (Some(th), Some(thd), Some(load)) => {
-            Some((kp_share * 1.91 * (th - 0.105) + 0.25 * thd, 1.2 * load))
-        }
+    match (d(sensor::THETA, T_S), d(sensor::THETA_DOT, T_S), d(o + sensor::LOAD, T_S)) {
+        (Some(th), Some(thd), Some(load)) => Some((kp_share * 1.91 * (th - 0.105) + 0.25 * thd, 1.2 * load)),
         _ => None,
     }
 }
@@ -176,8 +149,7 @@ fn gh2010_oracle(d: Hist, side: usize, g: &LegGait) -> [f64; 7] {
     let mut s = [0.0; 7];
     if g.stance {
         s[SOL] = 0.01 + f(SOL, T_L).map_or(0.0, |x| 1.2 * x);
-        s[TA] = 0.01 + l(TA, T_L).map_or(0.0, |x| 1.1 * pos(x - 0.71))
-            - f(SOL, T_L).map_or(0.0, |x| 0.3 * x);
+        s[TA] = 0.01 + l(TA, T_L).map_or(0.0, |x| 1.1 * pos(x - 0.71)) - f(SOL, T_L).map_or(0.0, |x| 0.3 * x);
         s[GAS] = 0.01 + f(GAS, T_L).map_or(0.0, |x| 1.1 * x);
         let knee = match (d(o + sensor::KNEE_ANGLE, T_M), d(o + sensor::KNEE_VEL, T_M)) {
             (Some(p), Some(pd)) if p > 2.97 && pd > 0.0 => 2.0 * (p - 2.97),
@@ -185,8 +157,7 @@ fn gh2010_oracle(d: Hist, side: usize, g: &LegGait) -> [f64; 7] {
         };
         let contra = d(oc + sensor::LOAD, T_S).map_or(0.0, |x| 1.2 * x);
         s[VAS] = 0.09 + f(VAS, T_M).map_or(0.0, |x| 1.15 * x) - knee - contra * ds;
-        let (ham, hfl) =
-            pd_terms(d, side, 1.0).map_or((0.0, 0.0), |(u, lg)| (pos(u) * lg, pos(-u) * lg));
+        let (ham, hfl) = pd_terms(d, side, 1.0).map_or((0.0, 0.0), |(u, lg)| (pos(u) * lg, pos(-u) * lg));
         let glu = pd_terms(d, side, 0.68).map_or(0.0, |(u, lg)| pos(u) * lg);
         s[HAM] = 0.05 + ham;
         s[GLU] = 0.05 + glu - 0.25 * ds;
@@ -198,14 +169,8 @@ fn gh2010_oracle(d: Hist, side: usize, g: &LegGait) -> [f64; 7] {
         s[TA] = 0.01 + l(TA, T_L).map_or(0.0, |x| 1.1 * pos(x - 0.71));
         s[HAM] = 0.01 + f(HAM, T_S).map_or(0.0, |x| 0.65 * x);
         s[GLU] = 0.01 + f(GLU, T_S).map_or(0.0, |x| 0.4 * x);
-        let lean = if g.has_takeoff {
-            1.15 * (g.theta_takeoff - 0.105)
-        } else {
-            0.0
-        };
-        s[HFL] = 0.01 + l(HFL, T_S).map_or(0.0, |x| 0.35 * pos(x - 0.60))
-            - l(HAM, T_S).map_or(0.0, |x| 4.0 * pos(x - 0.85))
-            + lean;
+        let lean = if g.has_takeoff { 1.15 * (g.theta_takeoff - 0.105) } else { 0.0 };
+        s[HFL] = 0.01 + l(HFL, T_S).map_or(0.0, |x| 0.35 * pos(x - 0.60)) - l(HAM, T_S).map_or(0.0, |x| 4.0 * pos(x - 0.85)) + lean;
     }
     s.map(clamp)
 }
@@ -220,14 +185,8 @@ fn appendix_d_oracle(d: Hist, side: usize, g: &LegGait) -> [f64; 7] {
         s[TA] = 0.01 + l(TA, T_L).map_or(0.0, |x| 1.1 * (x - 0.71)); // X2: no SOL term; no positive part
         s[GAS] = 0.01 + f(GAS, T_L).map_or(0.0, |x| 1.1 * x);
         let gate = matches!((d(o + sensor::KNEE_ANGLE, T_M), d(o + sensor::KNEE_VEL, T_M)), (Some(p), Some(pd)) if p > 2.97 && pd > 0.0);
-        s[VAS] = 0.09
-            + if gate {
-                f(VAS, T_M).map_or(0.0, |x| 1.15 * x)
-            } else {
-                0.0
-            }; // X4
-        let (ham, hfl) =
-            pd_terms(d, side, 1.0).map_or((0.0, 0.0), |(u, lg)| (pos(u) * lg, pos(-u) * lg));
+        s[VAS] = 0.09 + if gate { f(VAS, T_M).map_or(0.0, |x| 1.15 * x) } else { 0.0 }; // X4
+        let (ham, hfl) = pd_terms(d, side, 1.0).map_or((0.0, 0.0), |(u, lg)| (pos(u) * lg, pos(-u) * lg));
         let glu = pd_terms(d, side, 0.68).map_or(0.0, |(u, lg)| pos(u) * lg);
         s[HAM] = 0.01 + ham; // X1
         s[GLU] = if g.trailing { -0.01 } else { 0.01 + glu }; // X5
@@ -240,8 +199,7 @@ fn appendix_d_oracle(d: Hist, side: usize, g: &LegGait) -> [f64; 7] {
         s[HAM] = 0.01 + f(HAM, T_S).map_or(0.0, |x| 0.65 * x);
         s[GLU] = 0.01 + f(GLU, T_S).map_or(0.0, |x| 0.4 * x);
         // X7: no k_lean; no positive parts
-        s[HFL] = 0.01 + l(HFL, T_S).map_or(0.0, |x| 0.35 * (x - 0.60))
-            - l(HAM, T_S).map_or(0.0, |x| 4.0 * (x - 0.85));
+        s[HFL] = 0.01 + l(HFL, T_S).map_or(0.0, |x| 0.35 * (x - 0.60)) - l(HAM, T_S).map_or(0.0, |x| 4.0 * (x - 0.85));
     }
     s.map(clamp)
 }
@@ -252,11 +210,7 @@ fn steady(s: &S) -> impl Fn(usize, usize) -> Option<f64> + '_ {
 }
 
 fn gait(stance: bool, trailing: bool) -> LegGait {
-    LegGait {
-        stance,
-        trailing,
-        ..LegGait::default()
-    }
+    LegGait { stance, trailing, ..LegGait::default() }
 }
 
 // ------------------------------------------------------------------ gh2010: stance and swing
@@ -272,25 +226,17 @@ fn gh2010_stance_every_muscle() {
     let u = 1.91 * (0.2 - 0.105) + 0.25 * 0.1;
     let u_glu = 0.68 * 1.91 * (0.2 - 0.105) + 0.25 * 0.1;
     let want: [f64; 7] = [
-        0.01 + 1.2 * 0.3,                      // SOL
-        0.01 + 1.1 * (0.9 - 0.71) - 0.3 * 0.3, // TA
-        0.01 + 1.1 * 0.2,                      // GAS
-        0.09 + 1.15 * 0.4,                     // VAS (knee 2.9 rad < phi_k_off)
-        0.05 + u * 1.2 * 0.8,                  // HAM
-        0.05 + u_glu * 1.2 * 0.8,              // GLU
-        0.05,                                  // HFL ([u]- = 0)
+        0.01 + 1.2 * 0.3,                          // SOL
+        0.01 + 1.1 * (0.9 - 0.71) - 0.3 * 0.3,     // TA
+        0.01 + 1.1 * 0.2,                          // GAS
+        0.09 + 1.15 * 0.4,                         // VAS (knee 2.9 rad < phi_k_off)
+        0.05 + u * 1.2 * 0.8,                      // HAM
+        0.05 + u_glu * 1.2 * 0.8,                  // GLU
+        0.05,                                      // HFL ([u]- = 0)
     ];
-    assert!(
-        (want[SOL] - 0.37).abs() < 1e-12
-            && (want[TA] - 0.129).abs() < 1e-12
-            && (want[VAS] - 0.55).abs() < 1e-12
-    );
+    assert!((want[SOL] - 0.37).abs() < 1e-12 && (want[TA] - 0.129).abs() < 1e-12 && (want[VAS] - 0.55).abs() < 1e-12);
     assert_stim(&st[L], &want, "gh2010 stance");
-    assert_stim(
-        &st[L],
-        &gh2010_oracle(&steady(&s), L, &gait(true, false)),
-        "gh2010 stance oracle",
-    );
+    assert_stim(&st[L], &gh2010_oracle(&steady(&s), L, &gait(true, false)), "gh2010 stance oracle");
 }
 
 #[test]
@@ -303,21 +249,17 @@ fn gh2010_swing_every_muscle() {
     // the right leg sees the same muscle signals as the left one, but swings: SOL, GAS and VAS
     // ignore their forces; no take-off yet, so no k_lean term
     let want = [
-        0.01,                                               // SOL
-        0.01 + 1.1 * (0.9 - 0.71),                          // TA
-        0.01,                                               // GAS
-        0.01,                                               // VAS
-        0.01 + 0.65 * 0.3,                                  // HAM
-        0.01 + 0.4 * 0.25,                                  // GLU
+        0.01,                                             // SOL
+        0.01 + 1.1 * (0.9 - 0.71),                        // TA
+        0.01,                                             // GAS
+        0.01,                                             // VAS
+        0.01 + 0.65 * 0.3,                                // HAM
+        0.01 + 0.4 * 0.25,                                // GLU
         0.01 + 0.35 * (0.9 - 0.60) - 4.0 * pos(0.8 - 0.85), // HFL
     ];
     assert!((want[HFL] - 0.115).abs() < 1e-12);
     assert_stim(&st[R], &want, "gh2010 swing");
-    assert_stim(
-        &st[R],
-        &gh2010_oracle(&steady(&s), R, &gait(false, false)),
-        "gh2010 swing oracle",
-    );
+    assert_stim(&st[R], &gh2010_oracle(&steady(&s), R, &gait(false, false)), "gh2010 swing oracle");
 }
 
 #[test]
@@ -364,26 +306,10 @@ fn gh2010_trailing_leg_double_support() {
     ];
     assert_stim(&st[L], &trailing, "trailing leg");
     // the leading leg keeps the single-support laws with its own load (0.3 BW)
-    let leading = [
-        0.37,
-        0.129,
-        0.23,
-        0.55,
-        0.05 + u * 1.2 * 0.3,
-        0.05 + u_glu * 1.2 * 0.3,
-        0.05,
-    ];
+    let leading = [0.37, 0.129, 0.23, 0.55, 0.05 + u * 1.2 * 0.3, 0.05 + u_glu * 1.2 * 0.3, 0.05];
     assert_stim(&st[R], &leading, "leading leg");
-    assert_stim(
-        &st[L],
-        &gh2010_oracle(&steady(&s), L, &gait(true, true)),
-        "trailing oracle",
-    );
-    assert_stim(
-        &st[R],
-        &gh2010_oracle(&steady(&s), R, &gait(true, false)),
-        "leading oracle",
-    );
+    assert_stim(&st[L], &gh2010_oracle(&steady(&s), L, &gait(true, true)), "trailing oracle");
+    assert_stim(&st[R], &gh2010_oracle(&steady(&s), R, &gait(true, false)), "leading oracle");
 }
 
 #[test]
@@ -394,11 +320,7 @@ fn gh2010_vas_knee_overextension() {
     set(&mut s, L, sensor::KNEE_ANGLE, 3.05);
     set(&mut s, L, sensor::KNEE_VEL, 0.5);
     let st = hold(&mut cd, &s, FILL);
-    assert!(
-        (st[L][VAS] - (0.09 + 1.15 * 0.4 - 2.0 * (3.05 - 2.97))).abs() < 1e-12,
-        "VAS {}",
-        st[L][VAS]
-    );
+    assert!((st[L][VAS] - (0.09 + 1.15 * 0.4 - 2.0 * (3.05 - 2.97))).abs() < 1e-12, "VAS {}", st[L][VAS]);
     // flexing (negative knee velocity): no overextension term
     set(&mut s, L, sensor::KNEE_VEL, -0.5);
     let st = hold(&mut cd, &s, FILL);
@@ -420,11 +342,7 @@ fn gh2010_hfl_stance_negative_part() {
     let st = hold(&mut cd, &s, FILL);
     let u = 1.91 * (0.0 - 0.105) + 0.25 * -0.1;
     assert!(u < 0.0);
-    assert!(
-        (st[L][HFL] - (0.05 + (-u) * 1.2 * 0.8)).abs() < 1e-12,
-        "HFL {}",
-        st[L][HFL]
-    );
+    assert!((st[L][HFL] - (0.05 + (-u) * 1.2 * 0.8)).abs() < 1e-12, "HFL {}", st[L][HFL]);
     assert!((st[L][HAM] - 0.05).abs() < 1e-12, "HAM {}", st[L][HAM]);
     assert!((st[L][GLU] - 0.05).abs() < 1e-12, "GLU {}", st[L][GLU]);
 }
@@ -442,15 +360,7 @@ fn gh2010_sol_inhibits_ta() {
     assert!((free - (0.01 + 1.1 * 0.29)).abs() < 1e-12);
     assert!((inhibited - (0.01 + 1.1 * 0.29 - 0.3 * 0.5)).abs() < 1e-12);
     // in swing there is no SOL term
-    let sw = hold(
-        &mut cd,
-        &{
-            let mut t = s;
-            set(&mut t, R, sensor::length(TA), 1.0);
-            t
-        },
-        FILL,
-    )[R][TA];
+    let sw = hold(&mut cd, &{ let mut t = s; set(&mut t, R, sensor::length(TA), 1.0); t }, FILL)[R][TA];
     assert!((sw - (0.01 + 1.1 * 0.29)).abs() < 1e-12);
 }
 
@@ -465,11 +375,7 @@ fn gh2010_ham_length_inhibits_hfl_in_swing() {
     assert!((a - (0.01 + 0.35 * 0.5)).abs() < 1e-12, "{}", a);
     set(&mut s, R, sensor::length(HAM), 0.88);
     let b = hold(&mut cd, &s, FILL)[R][HFL];
-    assert!(
-        (b - (0.01 + 0.35 * 0.5 - 4.0 * 0.03)).abs() < 1e-12,
-        "{}",
-        b
-    );
+    assert!((b - (0.01 + 0.35 * 0.5 - 4.0 * 0.03)).abs() < 1e-12, "{}", b);
     set(&mut s, R, sensor::length(HAM), 0.95); // inhibition larger than the excitation: clamp
     let c = hold(&mut cd, &s, FILL)[R][HFL];
     assert_eq!(c, 0.01);
@@ -490,20 +396,13 @@ fn gh2010_takeoff_lean_sampled_at_takeoff() {
     set(&mut s, L, sensor::CONTACT, 0.0);
     // pushes 0..19 without contact still read contact from 20 pushes earlier
     let st = steps(&mut cd, &s, STANCE_DELAY);
-    assert!(
-        cd.gait[L].stance,
-        "stance flag must still be on before the delay has passed"
-    );
+    assert!(cd.gait[L].stance, "stance flag must still be on before the delay has passed");
     assert!((st[L][SOL] - 0.37).abs() < 1e-12);
     let st = steps(&mut cd, &s, 1);
     assert!(!cd.gait[L].stance && cd.gait[L].has_takeoff);
     assert_eq!(cd.gait[L].theta_takeoff, 0.25);
     let lean = 1.15 * (0.25 - 0.105);
-    assert!(
-        (st[L][HFL] - (0.115 + lean)).abs() < 1e-12,
-        "HFL {}",
-        st[L][HFL]
-    );
+    assert!((st[L][HFL] - (0.115 + lean)).abs() < 1e-12, "HFL {}", st[L][HFL]);
     // held for the whole swing, whatever the trunk does afterwards
     s[sensor::THETA] = -0.3;
     let st = steps(&mut cd, &s, 100);
@@ -517,11 +416,7 @@ fn gh2010_takeoff_lean_sampled_at_takeoff() {
     set(&mut s2, L, sensor::CONTACT, 0.0);
     let st = steps(&mut cd2, &s2, STANCE_DELAY + 1);
     assert!(cd2.gait[L].has_takeoff);
-    assert!(
-        (st[L][HFL] - (0.115 + 1.15 * (0.05 - 0.105))).abs() < 1e-12,
-        "HFL {}",
-        st[L][HFL]
-    );
+    assert!((st[L][HFL] - (0.115 + 1.15 * (0.05 - 0.105))).abs() < 1e-12, "HFL {}", st[L][HFL]);
 }
 
 #[test]
@@ -537,12 +432,7 @@ fn gh2010_takeoff_theta_is_delayed_by_t_s() {
     let off_at = 100; // first push without left contact
     for n in 0..off_at + STANCE_DELAY + 5 {
         s[sensor::THETA] = theta(n);
-        set(
-            &mut s,
-            L,
-            sensor::CONTACT,
-            if n < off_at { 1.0 } else { 0.0 },
-        );
+        set(&mut s, L, sensor::CONTACT, if n < off_at { 1.0 } else { 0.0 });
         cd.step(&s, &mut stim);
         if n == off_at + STANCE_DELAY - 1 {
             assert!(cd.gait[L].stance);
@@ -580,7 +470,7 @@ fn appendix_d_single_support() {
         0.01 + 1.2 * 0.3,
         0.01 + 1.1 * (0.9 - 0.71), // X2: no SOL inhibition
         0.01 + 1.1 * 0.2,
-        0.09,                 // X4: knee 2.9 < phi_k_off, no force feedback
+        0.09, // X4: knee 2.9 < phi_k_off, no force feedback
         0.01 + u * 1.2 * 0.8, // X1
         0.01 + u_glu * 1.2 * 0.8,
         0.01,
@@ -596,16 +486,8 @@ fn appendix_d_single_support() {
         0.01 + 0.35 * (0.9 - 0.60) - 4.0 * (0.8 - 0.85), // no positive part: the HAM term adds
     ];
     assert_stim(&st[R], &swing, "appendix_d swing");
-    assert_stim(
-        &st[L],
-        &appendix_d_oracle(&steady(&s), L, &gait(true, false)),
-        "oracle stance",
-    );
-    assert_stim(
-        &st[R],
-        &appendix_d_oracle(&steady(&s), R, &gait(false, false)),
-        "oracle swing",
-    );
+    assert_stim(&st[L], &appendix_d_oracle(&steady(&s), L, &gait(true, false)), "oracle stance");
+    assert_stim(&st[R], &appendix_d_oracle(&steady(&s), R, &gait(false, false)), "oracle swing");
 }
 
 #[test]
@@ -616,26 +498,14 @@ fn appendix_d_knee_gated_vas() {
     set(&mut s, L, sensor::KNEE_ANGLE, 3.05);
     set(&mut s, L, sensor::KNEE_VEL, 0.5);
     let st = hold(&mut cd, &s, FILL);
-    assert!(
-        (st[L][VAS] - (0.09 + 1.15 * 0.4)).abs() < 1e-12,
-        "gate open: {}",
-        st[L][VAS]
-    );
+    assert!((st[L][VAS] - (0.09 + 1.15 * 0.4)).abs() < 1e-12, "gate open: {}", st[L][VAS]);
     set(&mut s, L, sensor::KNEE_VEL, -0.5);
     let st = hold(&mut cd, &s, FILL);
-    assert!(
-        (st[L][VAS] - 0.09).abs() < 1e-12,
-        "knee flexing: {}",
-        st[L][VAS]
-    );
+    assert!((st[L][VAS] - 0.09).abs() < 1e-12, "knee flexing: {}", st[L][VAS]);
     set(&mut s, L, sensor::KNEE_ANGLE, 2.9);
     set(&mut s, L, sensor::KNEE_VEL, 0.5);
     let st = hold(&mut cd, &s, FILL);
-    assert!(
-        (st[L][VAS] - 0.09).abs() < 1e-12,
-        "knee below offset: {}",
-        st[L][VAS]
-    );
+    assert!((st[L][VAS] - 0.09).abs() < 1e-12, "knee below offset: {}", st[L][VAS]);
 }
 
 #[test]
@@ -648,10 +518,7 @@ fn appendix_d_trailing_leg() {
     set(&mut s, R, sensor::CONTACT, 1.0);
     let st = steps(&mut cd, &s, FILL);
     assert!(cd.gait[L].trailing && !cd.gait[R].trailing);
-    assert_eq!(
-        st[L][GLU], 0.01,
-        "X5: trailing GLU = -S_MIN, clamped to S_MIN"
-    );
+    assert_eq!(st[L][GLU], 0.01, "X5: trailing GLU = -S_MIN, clamped to S_MIN");
     assert_eq!(st[L][HFL], 1.0, "X6: trailing HFL = S_MAX");
     // X4: no contralateral-load term on VAS
     assert!((st[L][VAS] - 0.09).abs() < 1e-12);
@@ -659,16 +526,8 @@ fn appendix_d_trailing_leg() {
     let u_glu = 0.68 * 1.91 * (0.4 - 0.105) + 0.25 * 0.1;
     assert!((st[R][GLU] - (0.01 + u_glu * 1.2 * 0.3)).abs() < 1e-12);
     assert_eq!(st[R][HFL], 0.01);
-    assert_stim(
-        &st[L],
-        &appendix_d_oracle(&steady(&s), L, &gait(true, true)),
-        "oracle trailing",
-    );
-    assert_stim(
-        &st[R],
-        &appendix_d_oracle(&steady(&s), R, &gait(true, false)),
-        "oracle leading",
-    );
+    assert_stim(&st[L], &appendix_d_oracle(&steady(&s), L, &gait(true, true)), "oracle trailing");
+    assert_stim(&st[R], &appendix_d_oracle(&steady(&s), R, &gait(true, false)), "oracle leading");
 }
 
 #[test]
@@ -695,11 +554,7 @@ fn appendix_d_length_terms_clamped_only_after_summation() {
     let m = model("appendix_d");
     let mut cd = ctrl(&m);
     let ad = hold(&mut cd, &s, FILL)[R][HFL];
-    assert!(
-        (ad - (0.01 + 0.35 * (0.5 - 0.6) - 4.0 * (0.8 - 0.85))).abs() < 1e-12,
-        "{}",
-        ad
-    );
+    assert!((ad - (0.01 + 0.35 * (0.5 - 0.6) - 4.0 * (0.8 - 0.85))).abs() < 1e-12, "{}", ad);
     assert!((ad - 0.175).abs() < 1e-12);
     // gh2010 keeps the brackets: both terms vanish
     let m = model("gh2010");
@@ -740,51 +595,17 @@ fn delay_lines_return_the_value_pushed_exactly_delay_steps_before() {
         for (ch, k) in chans {
             let got = cd.delayed(ch, k);
             if n < k {
-                assert_eq!(
-                    got,
-                    None,
-                    "channel {} delay {} after {} pushes",
-                    ch,
-                    k,
-                    n + 1
-                );
+                assert_eq!(got, None, "channel {} delay {} after {} pushes", ch, k, n + 1);
             } else {
-                assert_eq!(
-                    got,
-                    Some(ramp(n - k)),
-                    "channel {} delay {} after {} pushes",
-                    ch,
-                    k,
-                    n + 1
-                );
+                assert_eq!(got, Some(ramp(n - k)), "channel {} delay {} after {} pushes", ch, k, n + 1);
             }
         }
         // through a rule: stance SOL = S0 + G_SOL F(t - 20 ms), prestim until the line has filled
-        let want_sol = if n < T_L {
-            0.01
-        } else {
-            0.01 + 1.2 * ramp(n - T_L)
-        };
-        assert!(
-            (stim[L][SOL] - want_sol).abs() < 1e-12,
-            "step {}: SOL {} want {}",
-            n,
-            stim[L][SOL],
-            want_sol
-        );
+        let want_sol = if n < T_L { 0.01 } else { 0.01 + 1.2 * ramp(n - T_L) };
+        assert!((stim[L][SOL] - want_sol).abs() < 1e-12, "step {}: SOL {} want {}", n, stim[L][SOL], want_sol);
         // swing HAM = S0 + G_HAM F(t - 5 ms)
-        let want_ham = if n < T_S {
-            0.01
-        } else {
-            0.01 + 0.65 * ramp(n - T_S)
-        };
-        assert!(
-            (stim[R][HAM] - want_ham).abs() < 1e-12,
-            "step {}: HAM {} want {}",
-            n,
-            stim[R][HAM],
-            want_ham
-        );
+        let want_ham = if n < T_S { 0.01 } else { 0.01 + 0.65 * ramp(n - T_S) };
+        assert!((stim[R][HAM] - want_ham).abs() < 1e-12, "step {}: HAM {} want {}", n, stim[R][HAM], want_ham);
     }
     // no line with that delay
     assert_eq!(cd.delayed(sensor::force(SOL), 7), None);
@@ -801,23 +622,10 @@ fn before_lines_fill_stimulation_is_prestimulation() {
         cd.step(&s, &mut stim);
         // the t_s lines fill after 10 steps, t_m after 20, t_l after 40
         let d = |ch: usize, k: usize| if n >= k { Some(s[ch]) } else { None };
-        assert_stim(
-            &stim[L],
-            &gh2010_oracle(&d, L, &cd.gait[L]),
-            &format!("step {} left", n),
-        );
-        assert_stim(
-            &stim[R],
-            &gh2010_oracle(&d, R, &cd.gait[R]),
-            &format!("step {} right", n),
-        );
+        assert_stim(&stim[L], &gh2010_oracle(&d, L, &cd.gait[L]), &format!("step {} left", n));
+        assert_stim(&stim[R], &gh2010_oracle(&d, R, &cd.gait[R]), &format!("step {} right", n));
         if n < T_S {
-            assert_eq!(
-                stim[L],
-                [0.01, 0.01, 0.01, 0.09, 0.05, 0.05, 0.05],
-                "step {}",
-                n
-            );
+            assert_eq!(stim[L], [0.01, 0.01, 0.01, 0.09, 0.05, 0.05, 0.05], "step {}", n);
             assert_eq!(stim[R], [0.01; 7], "step {}", n);
         }
     }
@@ -833,10 +641,7 @@ fn stance_flag_line_starts_with_initial_contact() {
     let mut stim = [[0.0; 7]; 2];
     cd.step(&s, &mut stim);
     assert_eq!(cd.delayed(sensor::CONTACT, STANCE_DELAY), Some(1.0));
-    assert_eq!(
-        cd.delayed(sensor::PER_LEG + sensor::CONTACT, STANCE_DELAY),
-        Some(0.0)
-    );
+    assert_eq!(cd.delayed(sensor::PER_LEG + sensor::CONTACT, STANCE_DELAY), Some(0.0));
 }
 
 // ------------------------------------------------------------------ phase logic (C.4)
@@ -871,10 +676,7 @@ fn scripted_contact_sequence_gives_stance_swing_and_trailing() {
     // that), trailing = both in stance and in stance longer than the other, theta_TO = theta 5 ms
     // before the step at which the stance flag drops
     let init = contact(0);
-    let mut onset: [Option<usize>; 2] = [
-        if init[0] { Some(0) } else { None },
-        if init[1] { Some(0) } else { None },
-    ];
+    let mut onset: [Option<usize>; 2] = [if init[0] { Some(0) } else { None }, if init[1] { Some(0) } else { None }];
     let mut prev = init;
     let mut theta_to: [Option<f64>; 2] = [None, None];
     let mut stim = [[0.0; 7]; 2];
@@ -882,11 +684,7 @@ fn scripted_contact_sequence_gives_stance_swing_and_trailing() {
     for n in 0..600 {
         put(&mut s, n);
         cd.step(&s, &mut stim);
-        let st = if n >= STANCE_DELAY {
-            contact(n - STANCE_DELAY)
-        } else {
-            init
-        };
+        let st = if n >= STANCE_DELAY { contact(n - STANCE_DELAY) } else { init };
         for side in 0..2 {
             if st[side] && !prev[side] {
                 onset[side] = Some(n);
@@ -905,27 +703,13 @@ fn scripted_contact_sequence_gives_stance_swing_and_trailing() {
                 _ => false,
             };
             assert_eq!(g.trailing, trailing, "step {} side {} trailing", n, side);
-            assert_eq!(
-                g.has_takeoff,
-                theta_to[side].is_some(),
-                "step {} side {}",
-                n,
-                side
-            );
+            assert_eq!(g.has_takeoff, theta_to[side].is_some(), "step {} side {}", n, side);
             if let Some(t) = theta_to[side] {
                 assert_eq!(g.theta_takeoff, t, "step {} side {}", n, side);
             }
             if let Some(a) = onset[side] {
-                let want = if a == 0 && init[side] {
-                    n as u64 + 1
-                } else {
-                    (n - a) as u64 + 1
-                };
-                assert_eq!(
-                    g.stance_steps, want,
-                    "step {} side {} stance_steps",
-                    n, side
-                );
+                let want = if a == 0 && init[side] { n as u64 + 1 } else { (n - a) as u64 + 1 };
+                assert_eq!(g.stance_steps, want, "step {} side {} stance_steps", n, side);
             }
         }
         saw[0] |= cd.gait[L].trailing;
@@ -962,10 +746,7 @@ fn both_feet_down_at_start_neither_trails() {
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
     fn range(&mut self, lo: f64, hi: f64) -> f64 {
@@ -981,12 +762,7 @@ fn random_sensors(rng: &mut Lcg, s: &mut S) {
             set(s, side, sensor::force(mi), k * rng.range(-0.1, 1.6));
             set(s, side, sensor::length(mi), k * rng.range(0.2, 1.6));
         }
-        set(
-            s,
-            side,
-            sensor::KNEE_ANGLE,
-            rng.range(2.0, 3.3) * if wild { 10.0 } else { 1.0 },
-        );
+        set(s, side, sensor::KNEE_ANGLE, rng.range(2.0, 3.3) * if wild { 10.0 } else { 1.0 });
         set(s, side, sensor::KNEE_VEL, k * rng.range(-10.0, 10.0));
         set(s, side, sensor::LOAD, k * rng.range(0.0, 2.5));
         if rng.next() < 0.01 {
@@ -1016,27 +792,12 @@ fn random_run(ctrl_name: &str, oracle: fn(Hist, usize, &LegGait) -> [f64; 7], se
         for side in 0..2 {
             for mi in 0..7 {
                 let x = stim[side][mi];
-                assert!(
-                    (0.01..=1.0).contains(&x),
-                    "{} step {} side {} muscle {}: {}",
-                    ctrl_name,
-                    n,
-                    side,
-                    mi,
-                    x
-                );
+                assert!((0.01..=1.0).contains(&x), "{} step {} side {} muscle {}: {}", ctrl_name, n, side, mi, x);
                 extremes[0] |= x == 0.01;
                 extremes[1] |= x == 1.0;
             }
             let want = oracle(&d, side, &cd.gait[side]);
-            assert_stim(
-                &stim[side],
-                &want,
-                &format!(
-                    "{} step {} side {} gait {:?}",
-                    ctrl_name, n, side, cd.gait[side]
-                ),
-            );
+            assert_stim(&stim[side], &want, &format!("{} step {} side {} gait {:?}", ctrl_name, n, side, cd.gait[side]));
         }
     }
     assert_eq!(extremes, [true, true], "both clamps reached");
@@ -1056,23 +817,13 @@ fn appendix_d_random_sensors_match_the_equations_and_stay_in_range() {
 fn appendix_d_knee_gate_not_yielding_reading() {
     // the source the appendix was adapted from closes the VAS force feedback only while the knee
     // is inside the offset and flexes ([VdN] StimGeyerCtrl.cc)
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../controllers/appendix_d.toml"
-    ))
-    .unwrap();
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../controllers/appendix_d.toml")).unwrap();
     let gate = r#"knee_gate = "phi_k_off""#;
     assert_eq!(text.matches(gate).count(), 1);
-    let text = text.replace(
-        gate,
-        r#"knee_gate = "phi_k_off", knee_gate_reading = "not_yielding""#,
-    );
+    let text = text.replace(gate, r#"knee_gate = "phi_k_off", knee_gate_reading = "not_yielding""#);
     // the controller's defaults are the paper's values, as `model` loads them
     let spec = ControllerSpec::from_text("appendix_d.toml", &text).expect("parses");
-    let m = Model::load(&ModelSource::Builtin, Controller::from_spec(Arc::new(spec)))
-        .expect("loads")
-        .with_dt(0.0005)
-        .unwrap();
+    let m = Model::load(&ModelSource::Builtin, Controller::from_spec(Arc::new(spec))).expect("loads").with_dt(0.0005).unwrap();
     let mut cd = ctrl(&m);
     let mut s = base();
     let open = 0.09 + 1.15 * 0.4;

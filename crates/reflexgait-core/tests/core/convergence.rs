@@ -9,24 +9,10 @@ use reflexgait_core::stepcheck::{self, TOLERANCE};
 fn check(controller: &str, set: &str) {
     let m = load(None, controller, Some(set), &[]).unwrap();
     let c = stepcheck::check(&m).unwrap();
-    let rel = c.relative().unwrap_or_else(|| {
-        panic!(
-            "{}/{}: both must walk (default step {:?}, reference {:?})",
-            controller, set, c.at_dt, c.reference
-        )
-    });
+    let rel = c.relative().unwrap_or_else(|| panic!("{}/{}: both must walk (default step {:?}, reference {:?})", controller, set, c.at_dt, c.reference));
     let (a, b) = (c.at_dt.unwrap(), c.reference.unwrap());
     for (k, name) in ["speed", "cadence", "step length"].iter().enumerate() {
-        assert!(
-            rel[k].abs() < TOLERANCE,
-            "{}/{}: {} differs by {:.2} % from the 1/64 ms reference: {} vs {}",
-            controller,
-            set,
-            name,
-            100.0 * rel[k],
-            a[k],
-            b[k]
-        );
+        assert!(rel[k].abs() < TOLERANCE, "{}/{}: {} differs by {:.2} % from the 1/64 ms reference: {} vs {}", controller, set, name, 100.0 * rel[k], a[k], b[k]);
     }
     assert!(c.converged());
 }
@@ -38,14 +24,7 @@ fn paper_gains_converge_at_the_default_step() {
 
 #[test]
 fn every_shipped_walking_set_converges_at_the_default_step() {
-    for (c, s) in [
-        ("gh2010", "opt-1.3"),
-        ("gh2010", "opt-0.9"),
-        ("gh2010", "opt-1.7"),
-        ("gh2010", "robust"),
-        ("gh2010", "simulink2006"),
-        ("appendix_d", "opt-1.0"),
-    ] {
+    for (c, s) in [("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.7"), ("gh2010", "robust"), ("gh2010", "simulink2006"), ("appendix_d", "opt-1.0")] {
         check(c, s);
     }
 }
@@ -56,23 +35,11 @@ fn every_shipped_walking_set_converges_at_the_default_step() {
 /// off in speed over this window, and 0.3 / 0.7 / 0.5 % over 5-25 s, at 1/64 ms.
 #[test]
 fn fiber_substeps_are_consistent() {
-    let one = load(None, "gh2010", Some("paper"), &[])
-        .unwrap()
-        .with_dt(stepcheck::REFERENCE_DT)
-        .unwrap();
+    let one = load(None, "gh2010", Some("paper"), &[]).unwrap().with_dt(stepcheck::REFERENCE_DT).unwrap();
     let mut four = one.clone();
     four.sim.fiber_substeps = 4;
-    let (a, b) = (
-        stepcheck::gait_window(&one, (2.0, 8.0)).unwrap(),
-        stepcheck::gait_window(&four, (2.0, 8.0)).unwrap(),
-    );
+    let (a, b) = (stepcheck::gait_window(&one, (2.0, 8.0)).unwrap(), stepcheck::gait_window(&four, (2.0, 8.0)).unwrap());
     for k in 0..3 {
-        assert!(
-            ((b[k] - a[k]) / a[k]).abs() < 5e-4,
-            "measure {}: {} with four fiber sub-steps against {} with one",
-            k,
-            b[k],
-            a[k]
-        );
+        assert!(((b[k] - a[k]) / a[k]).abs() < 5e-4, "measure {}: {} with four fiber sub-steps against {} with one", k, b[k], a[k]);
     }
 }

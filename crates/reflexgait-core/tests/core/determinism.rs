@@ -5,11 +5,7 @@ use reflexgait_core::sim::Summary;
 use reflexgait_core::{load, rollout, step, Data, Model, RolloutOpts};
 
 fn opts(duration: f64, energy: bool) -> RolloutOpts {
-    RolloutOpts {
-        duration,
-        energy,
-        ..Default::default()
-    }
+    RolloutOpts { duration, energy, ..Default::default() }
 }
 
 /// Field-by-field equality, f64 fields by their bits (so NaN fields compare equal to themselves),
@@ -17,29 +13,13 @@ fn opts(duration: f64, energy: bool) -> RolloutOpts {
 fn assert_same(a: &Summary, b: &Summary, what: &str) {
     let f = |s: &Summary| {
         [
-            s.sim_time,
-            s.distance,
-            s.mean_speed,
-            s.step_length,
-            s.cadence,
-            s.stance_fraction,
-            s.stride_time,
-            s.metabolic_energy,
-            s.cost_of_transport,
-            s.limit_torque,
-            s.grf_excess,
-            s.trunk_excursion,
-            s.trunk_mean,
+            s.sim_time, s.distance, s.mean_speed, s.step_length, s.cadence, s.stance_fraction, s.stride_time,
+            s.metabolic_energy, s.cost_of_transport, s.limit_torque, s.grf_excess, s.trunk_excursion, s.trunk_mean,
         ]
         .map(f64::to_bits)
     };
     assert_eq!(f(a), f(b), "{}: f64 fields differ\n{:?}\n{:?}", what, a, b);
-    assert_eq!(
-        (a.walked, &a.fall_reason, a.steps, a.n_steps),
-        (b.walked, &b.fall_reason, b.steps, b.n_steps),
-        "{}",
-        what
-    );
+    assert_eq!((a.walked, &a.fall_reason, a.steps, a.n_steps), (b.walked, &b.fall_reason, b.steps, b.n_steps), "{}", what);
     assert_eq!(format!("{:?}", a), format!("{:?}", b), "{}", what);
     let nan_free = f(a).iter().all(|x| !f64::from_bits(*x).is_nan());
     if nan_free {
@@ -60,10 +40,7 @@ fn assert_same_data(a: &Data, b: &Data) {
         assert_eq!(bits(&a.stim[side]), bits(&b.stim[side]), "stimulation");
         for p in 0..2 {
             assert_eq!(a.contact[side][p].sliding, b.contact[side][p].sliding);
-            assert_eq!(
-                a.contact[side][p].x0.to_bits(),
-                b.contact[side][p].x0.to_bits()
-            );
+            assert_eq!(a.contact[side][p].x0.to_bits(), b.contact[side][p].x0.to_bits());
         }
         assert_eq!(a.ctrl.gait[side], b.ctrl.gait[side]);
     }
@@ -71,10 +48,7 @@ fn assert_same_data(a: &Data, b: &Data) {
     assert_eq!(a.time.to_bits(), b.time.to_bits());
     assert_eq!(a.events.len(), b.events.len());
     for (x, y) in a.events.iter().zip(&b.events) {
-        assert_eq!(
-            (x.side, x.touchdown, x.t.to_bits(), x.x_ankle.to_bits()),
-            (y.side, y.touchdown, y.t.to_bits(), y.x_ankle.to_bits())
-        );
+        assert_eq!((x.side, x.touchdown, x.t.to_bits(), x.x_ankle.to_bits()), (y.side, y.touchdown, y.t.to_bits(), y.x_ankle.to_bits()));
     }
 }
 
@@ -113,21 +87,12 @@ fn energy_bookkeeping_does_not_change_the_motion() {
 fn recording_does_not_change_the_motion() {
     let m = default_model();
     let a = rollout(&m, &opts(2.0, false));
-    let b = rollout(
-        &m,
-        &RolloutOpts {
-            record: true,
-            ..opts(2.0, false)
-        },
-    );
+    let b = rollout(&m, &RolloutOpts { record: true, ..opts(2.0, false) });
     assert_same(&a.summary, &b.summary, "recorded");
     assert_same_data(&a.data, &b.data);
     let t = b.trajectory.unwrap();
     let iq = t.names.iter().position(|n| n == "q_x_hip").unwrap();
-    assert_eq!(
-        t.columns[iq].last().unwrap().to_bits(),
-        b.data.q[0].to_bits()
-    );
+    assert_eq!(t.columns[iq].last().unwrap().to_bits(), b.data.q[0].to_bits());
 }
 
 #[test]
@@ -152,10 +117,7 @@ fn a_cloned_state_continues_identically() {
 }
 
 fn gsol_models() -> Vec<Model> {
-    [2.0, 2.1, 2.2, 2.3]
-        .iter()
-        .map(|g| load(None, "gh2010", Some("paper"), &[("G_SOL".to_string(), *g)]).unwrap())
-        .collect()
+    [2.0, 2.1, 2.2, 2.3].iter().map(|g| load(None, "gh2010", Some("paper"), &[("G_SOL".to_string(), *g)]).unwrap()).collect()
 }
 
 #[test]
@@ -173,11 +135,7 @@ fn batch_is_independent_of_thread_count() {
     }
     // the models really differ
     for i in 1..4 {
-        assert_ne!(
-            one[0].distance.to_bits(),
-            one[i].distance.to_bits(),
-            "G_SOL override had no effect"
-        );
+        assert_ne!(one[0].distance.to_bits(), one[i].distance.to_bits(), "G_SOL override had no effect");
     }
 }
 
@@ -194,11 +152,7 @@ fn evaluate_matches_rollout_batch() {
     }
     // a candidate out of bounds is rejected, naming the candidate and the parameter
     let e = batch::evaluate(&base, &names, &[vec![9.0]], &o, Some(1)).unwrap_err();
-    assert!(
-        e.to_string().contains("G_SOL") && e.to_string().contains("[0, 5]"),
-        "{}",
-        e
-    );
+    assert!(e.to_string().contains("G_SOL") && e.to_string().contains("[0, 5]"), "{}", e);
 }
 
 /// A walk whose Model gets new gains (the viewer's live sliders) walks as one built with them:
@@ -220,21 +174,13 @@ fn retune_is_a_rebuild_with_the_new_gains() {
     assert!(d.ctrl.fits(&m2.compiled), "a gain keeps the delay lines");
     walk(&m2, &mut d, &mut mt, 3.0);
     let native = rollout(&m2, &opts(3.0, false));
-    assert_same(
-        &summarize(&m2, &d, 3.0, &mt, false),
-        &native.summary,
-        "retuned at t = 0",
-    );
+    assert_same(&summarize(&m2, &d, 3.0, &mt, false), &native.summary, "retuned at t = 0");
     assert_eq!(bits(&d.q), bits(&native.data.q));
 
     let (mut d, mut mt) = (Data::new(&m1), Metrics::default());
     walk(&m1, &mut d, &mut mt, 1.0);
     let before = rollout(&m1, &opts(1.0, false));
-    assert_eq!(
-        bits(&d.q),
-        bits(&before.data.q),
-        "the walk up to the change is the old one"
-    );
+    assert_eq!(bits(&d.q), bits(&before.data.q), "the walk up to the change is the old one");
     assert!(d.ctrl.fits(&m2.compiled), "a gain keeps the delay lines");
     walk(&m2, &mut d, &mut mt, 3.0);
     let old = rollout(&m1, &opts(3.0, false));
@@ -247,15 +193,7 @@ fn retune_is_a_rebuild_with_the_new_gains() {
 fn recorded_metabolic_power_is_the_same_with_and_without_the_energy_integral() {
     let m = load(None, "gh2010", None, &[]).unwrap();
     let rec = |energy: bool| {
-        let o = rollout(
-            &m,
-            &RolloutOpts {
-                duration: 2.0,
-                record: true,
-                energy,
-                ..Default::default()
-            },
-        );
+        let o = rollout(&m, &RolloutOpts { duration: 2.0, record: true, energy, ..Default::default() });
         let t = o.trajectory.unwrap();
         let i = t.names.iter().position(|n| n == "metabolic_power").unwrap();
         t.columns[i].iter().map(|x| x.to_bits()).collect::<Vec<_>>()
@@ -271,12 +209,7 @@ fn recorded_metabolic_power_is_the_same_with_and_without_the_energy_integral() {
 fn a_streamed_recording_is_the_recording_in_chunks() {
     use reflexgait_core::sim::{rollout_streamed, Status};
     let m = load(None, "gh2010", None, &[]).unwrap();
-    let opts = RolloutOpts {
-        duration: 2.0,
-        record: true,
-        energy: true,
-        ..Default::default()
-    };
+    let opts = RolloutOpts { duration: 2.0, record: true, energy: true, ..Default::default() };
     let whole = rollout(&m, &opts);
     let mut cols: Vec<Vec<u64>> = Vec::new();
     let mut sizes = Vec::new();
@@ -291,10 +224,7 @@ fn a_streamed_recording_is_the_recording_in_chunks() {
         true
     });
     assert!(streamed.trajectory.is_none());
-    assert_eq!(
-        format!("{:?}", streamed.summary),
-        format!("{:?}", whole.summary)
-    );
+    assert_eq!(format!("{:?}", streamed.summary), format!("{:?}", whole.summary));
     let t = whole.trajectory.unwrap();
     for (a, b) in cols.iter().zip(&t.columns) {
         assert!(a.iter().copied().eq(b.iter().map(|x| x.to_bits())));

@@ -24,11 +24,7 @@ fn batch_survives_a_diverging_candidate() {
     let m = load(None, "gh2010", None, &[]).unwrap();
     let mut bad = m.clone();
     bad.init.forward_speed = f64::NAN; // a state that is non-finite from the first step
-    let out = reflexgait_core::batch::rollout_batch(
-        &[m.clone(), bad, m],
-        &reflexgait_core::RolloutOpts::new(2.0),
-        Some(2),
-    );
+    let out = reflexgait_core::batch::rollout_batch(&[m.clone(), bad, m], &reflexgait_core::RolloutOpts::new(2.0), Some(2));
     assert_eq!(out.len(), 3);
     assert!(out[0].walked && out[2].walked);
     assert_eq!(format!("{:?}", out[0]), format!("{:?}", out[2]));

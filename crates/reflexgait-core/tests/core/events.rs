@@ -9,19 +9,12 @@ use reflexgait_core::{energy, load, rollout, RolloutOpts};
 #[test]
 fn a_walks_events_are_the_ones_detect_finds_in_its_force() {
     // simulink2006 and appendix_d's opt-1.0 have stance-flag chatter: short contacts to debounce
-    for (controller, params) in [
-        ("gh2010", None),
-        ("gh2010", Some("simulink2006")),
-        ("appendix_d", None),
-    ] {
+    for (controller, params) in [("gh2010", None), ("gh2010", Some("simulink2006")), ("appendix_d", None)] {
         let m = load(None, controller, params, &[]).unwrap();
         let mut d = Data::new(&m);
         let n = (10.0 / m.sim.dt).round() as usize;
         d.reserve_events(10.0);
-        let (mut time, mut force) = (
-            Vec::with_capacity(n),
-            [Vec::with_capacity(n), Vec::with_capacity(n)],
-        );
+        let (mut time, mut force) = (Vec::with_capacity(n), [Vec::with_capacity(n), Vec::with_capacity(n)]);
         while time.len() < n && d.status == Status::Running {
             // what the step reads: the force each leg's contact points applied over the step before
             time.push(d.time);
@@ -32,31 +25,10 @@ fn a_walks_events_are_the_ones_detect_finds_in_its_force() {
         }
         assert_eq!(d.status, Status::Running, "{} {:?}", controller, params);
         for (side, f) in force.iter().enumerate() {
-            let (_, changes) = detect(
-                &time,
-                f,
-                Rule {
-                    threshold: 0.0,
-                    debounce: EVENT_DEBOUNCE,
-                },
-            );
-            let walked: Vec<(u64, bool)> = d
-                .events
-                .iter()
-                .filter(|e| e.side == side)
-                .map(|e| (e.t.to_bits(), e.touchdown))
-                .collect();
-            let found: Vec<(u64, bool)> = changes
-                .iter()
-                .map(|c| (time[c.index].to_bits(), c.touchdown))
-                .collect();
-            assert!(
-                walked.len() > 10,
-                "{} {:?}: {} events",
-                controller,
-                params,
-                walked.len()
-            );
+            let (_, changes) = detect(&time, f, Rule { threshold: 0.0, debounce: EVENT_DEBOUNCE });
+            let walked: Vec<(u64, bool)> = d.events.iter().filter(|e| e.side == side).map(|e| (e.t.to_bits(), e.touchdown)).collect();
+            let found: Vec<(u64, bool)> = changes.iter().map(|c| (time[c.index].to_bits(), c.touchdown)).collect();
+            assert!(walked.len() > 10, "{} {:?}: {} events", controller, params, walked.len());
             assert_eq!(walked, found, "{} {:?} side {}", controller, params, side);
         }
     }
@@ -65,23 +37,8 @@ fn a_walks_events_are_the_ones_detect_finds_in_its_force() {
 #[test]
 fn the_summarys_cost_of_transport_is_the_one_formula() {
     let m = load(None, "gh2010", None, &[]).unwrap();
-    let s = rollout(
-        &m,
-        &RolloutOpts {
-            duration: 5.0,
-            energy: true,
-            ..Default::default()
-        },
-    )
-    .summary;
-    let cot = energy::cost_of_transport(
-        s.metabolic_energy,
-        m.energy.basal_rate,
-        m.total_mass(),
-        m.gravity,
-        s.sim_time,
-        s.distance,
-    );
+    let s = rollout(&m, &RolloutOpts { duration: 5.0, energy: true, ..Default::default() }).summary;
+    let cot = energy::cost_of_transport(s.metabolic_energy, m.energy.basal_rate, m.total_mass(), m.gravity, s.sim_time, s.distance);
     assert!(cot > 0.1 && cot < 1.0, "{}", cot);
     assert_eq!(cot.to_bits(), s.cost_of_transport.to_bits());
 }

@@ -11,13 +11,7 @@ use reflexgait_core::{load, step, Data, Model};
 // Not here: `simulink2006`, whose heels bounce off the ground at a few heel strikes (6-8 ms with no
 // load, which the flag reports), and appendix_d `opt-1.0`, which lands flat-footed at 3 % of its
 // steps and flickers 3 times in 60 s (docs/validation.md).
-const SETS: [(&str, &str); 5] = [
-    ("gh2010", "paper"),
-    ("gh2010", "opt-1.3"),
-    ("gh2010", "opt-0.9"),
-    ("gh2010", "opt-1.7"),
-    ("gh2010", "robust"),
-];
+const SETS: [(&str, &str); 5] = [("gh2010", "paper"), ("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.7"), ("gh2010", "robust")];
 
 #[derive(Default, Debug)]
 struct Counts {
@@ -77,10 +71,7 @@ fn walk(m: &Model, duration: f64) -> (Counts, Data) {
                 phase_start[s] = d.time;
                 stance[s] = st;
             }
-            let now = [
-                d.contact[s][0].force[1] > 0.0,
-                d.contact[s][1].force[1] > 0.0,
-            ];
+            let now = [d.contact[s][0].force[1] > 0.0, d.contact[s][1].force[1] > 0.0];
             let was = loaded[s];
             if !was[0] && !was[1] && (now[0] || now[1]) {
                 out.touchdowns += 1;
@@ -106,23 +97,9 @@ fn no_dropped_compressive_point_and_no_stance_chatter_in_any_shipped_set() {
         let m = load(None, c, Some(set), &[]).unwrap();
         let (n, d) = walk(&m, 20.0);
         assert_eq!(d.status, Status::Running, "{}/{} must walk 20 s", c, set);
-        assert_eq!(
-            n.dropped_compressive, 0,
-            "{}/{}: penetrating points dropped while compressive: {:?}",
-            c, set, n
-        );
-        assert_eq!(
-            n.short_phases, 0,
-            "{}/{}: stance or swing phases shorter than 20 ms: {:?}",
-            c, set, n
-        );
-        assert!(
-            n.phases > 50,
-            "{}/{}: too few phases to judge: {:?}",
-            c,
-            set,
-            n
-        );
+        assert_eq!(n.dropped_compressive, 0, "{}/{}: penetrating points dropped while compressive: {:?}", c, set, n);
+        assert_eq!(n.short_phases, 0, "{}/{}: stance or swing phases shorter than 20 ms: {:?}", c, set, n);
+        assert!(n.phases > 50, "{}/{}: too few phases to judge: {:?}", c, set, n);
         // the summary's own count agrees with this one
         let sm = reflexgait_core::rollout(&m, &reflexgait_core::RolloutOpts::new(20.0)).summary;
         assert_eq!(sm.short_phases, n.short_phases, "{}/{}", c, set);
@@ -137,22 +114,8 @@ fn feet_roll_heel_to_toe() {
         let (n, _) = walk(&m, 20.0);
         assert!(n.touchdowns > 30, "{:?}", n);
         // every landing on the heel and every lift-off from the ball, bar the first steps
-        assert!(
-            n.heel_first + 2 >= n.touchdowns,
-            "{}/{}: heel strikes {} of {} landings",
-            c,
-            set,
-            n.heel_first,
-            n.touchdowns
-        );
-        assert!(
-            n.ball_last + 2 >= n.liftoffs,
-            "{}/{}: ball lift-offs {} of {}",
-            c,
-            set,
-            n.ball_last,
-            n.liftoffs
-        );
+        assert!(n.heel_first + 2 >= n.touchdowns, "{}/{}: heel strikes {} of {} landings", c, set, n.heel_first, n.touchdowns);
+        assert!(n.ball_last + 2 >= n.liftoffs, "{}/{}: ball lift-offs {} of {}", c, set, n.ball_last, n.liftoffs);
     }
 }
 
@@ -161,25 +124,12 @@ fn first_steps_sense_the_stance_foot() {
     // the stance foot starts loaded by its springs, so the flag holds through the first stance
     let m = load(None, "gh2010", Some("paper"), &[]).unwrap();
     let mut d = Data::new(&m);
-    assert!(
-        d.contact[0][0].force[1] > 0.0 && d.contact[0][1].force[1] > 0.0,
-        "start forces {:?}",
-        d.contact[0]
-    );
+    assert!(d.contact[0][0].force[1] > 0.0 && d.contact[0][1].force[1] > 0.0, "start forces {:?}", d.contact[0]);
     let total: f64 = d.contact[0].iter().map(|p| p.force[1]).sum();
-    assert!(
-        (total - m.body_weight()).abs() < 1e-6 * m.body_weight(),
-        "start load {} vs BW {}",
-        total,
-        m.body_weight()
-    );
+    assert!((total - m.body_weight()).abs() < 1e-6 * m.body_weight(), "start load {} vs BW {}", total, m.body_weight());
     assert!(d.ctrl.gait[0].stance);
     for _ in 0..(0.1 / m.sim.dt) as usize {
         step(&m, &mut d);
-        assert!(
-            d.ctrl.gait[0].stance,
-            "stance flag dropped at t = {}",
-            d.time
-        );
+        assert!(d.ctrl.gait[0].stance, "stance flag dropped at t = {}", d.time);
     }
 }

@@ -39,16 +39,8 @@ fn shared_constants_are_the_reference_values() {
 fn force_length_peak_width_and_floor() {
     let sh = model().muscle_shared;
     assert_eq!(force_length(1.0, &sh), 1.0);
-    assert!(
-        close(force_length(1.0 + sh.w, &sh), 0.05, 1e-12),
-        "f_L(1+w) = {}",
-        force_length(1.0 + sh.w, &sh)
-    );
-    assert!(
-        close(force_length(1.0 - sh.w, &sh), 0.05, 1e-12),
-        "f_L(1-w) = {}",
-        force_length(1.0 - sh.w, &sh)
-    );
+    assert!(close(force_length(1.0 + sh.w, &sh), 0.05, 1e-12), "f_L(1+w) = {}", force_length(1.0 + sh.w, &sh));
+    assert!(close(force_length(1.0 - sh.w, &sh), 0.05, 1e-12), "f_L(1-w) = {}", force_length(1.0 - sh.w, &sh));
     // symmetric about l_opt, and below 1 elsewhere
     for i in 1..50 {
         let d = i as f64 * 0.02;
@@ -69,13 +61,7 @@ fn series_elastic_force() {
     for mp in &m.muscles {
         let l_se = mp.l_slack * (1.0 + sh.eps_ref);
         let f = series_force(l_se, mp, sh);
-        assert!(
-            close(f, mp.f_max, 1e-9 * mp.f_max),
-            "{}: F_SE(eps_ref) = {} != F_max {}",
-            mp.name,
-            f,
-            mp.f_max
-        );
+        assert!(close(f, mp.f_max, 1e-9 * mp.f_max), "{}: F_SE(eps_ref) = {} != F_max {}", mp.name, f, mp.f_max);
         // quadratic in strain: half the strain gives a quarter of F_max
         let f2 = series_force(mp.l_slack * (1.0 + 0.5 * sh.eps_ref), mp, sh);
         assert!(close(f2, 0.25 * mp.f_max, 1e-9 * mp.f_max));
@@ -94,45 +80,21 @@ fn parallel_and_buffer_elasticity_ranges() {
         let lo = mp.l_opt;
         // PE: zero up to l_opt, positive beyond; F_max at l_opt (1 + eps_pe)
         for x in [0.1, 0.44, 0.5, 0.9, 1.0] {
-            assert_eq!(
-                parallel_force(x * lo, mp, sh),
-                0.0,
-                "{} PE at {}",
-                mp.name,
-                x
-            );
+            assert_eq!(parallel_force(x * lo, mp, sh), 0.0, "{} PE at {}", mp.name, x);
         }
         for x in [1.0001, 1.1, 1.5] {
-            assert!(
-                parallel_force(x * lo, mp, sh) > 0.0,
-                "{} PE at {}",
-                mp.name,
-                x
-            );
+            assert!(parallel_force(x * lo, mp, sh) > 0.0, "{} PE at {}", mp.name, x);
         }
-        assert!(close(
-            parallel_force(lo * (1.0 + sh.eps_pe), mp, sh),
-            mp.f_max,
-            1e-9 * mp.f_max
-        ));
+        assert!(close(parallel_force(lo * (1.0 + sh.eps_pe), mp, sh), mp.f_max, 1e-9 * mp.f_max));
         // BE: zero from (1 - w) l_opt up, positive below; F_max at l_min - eps_be l_opt
         let l_min = (1.0 - sh.w) * lo;
         for l in [l_min, 0.5 * lo, lo, 1.5 * lo] {
             assert_eq!(buffer_force(l, mp, sh), 0.0, "{} BE at {}", mp.name, l / lo);
         }
         for l in [l_min * 0.999, 0.3 * lo, 0.1 * lo] {
-            assert!(
-                buffer_force(l, mp, sh) > 0.0,
-                "{} BE at {}",
-                mp.name,
-                l / lo
-            );
+            assert!(buffer_force(l, mp, sh) > 0.0, "{} BE at {}", mp.name, l / lo);
         }
-        assert!(close(
-            buffer_force(l_min - sh.eps_be * lo, mp, sh),
-            mp.f_max,
-            1e-9 * mp.f_max
-        ));
+        assert!(close(buffer_force(l_min - sh.eps_be * lo, mp, sh), mp.f_max, 1e-9 * mp.f_max));
     }
 }
 
@@ -160,14 +122,8 @@ fn force_velocity_inverse_of_forward_both_branches() {
     assert!(close(inverse_force_velocity(0.0, &sh), -1.0, 1e-15));
     assert!(close(inverse_force_velocity(sh.n, &sh), 1.0, 1e-15));
     // clamps: below 0 acts as 0, above f_v_max as f_v_max
-    assert_eq!(
-        inverse_force_velocity(-3.0, &sh),
-        inverse_force_velocity(0.0, &sh)
-    );
-    assert_eq!(
-        inverse_force_velocity(7.0, &sh),
-        inverse_force_velocity(sh.f_v_max, &sh)
-    );
+    assert_eq!(inverse_force_velocity(-3.0, &sh), inverse_force_velocity(0.0, &sh));
+    assert_eq!(inverse_force_velocity(7.0, &sh), inverse_force_velocity(sh.f_v_max, &sh));
 }
 
 #[test]
@@ -220,21 +176,13 @@ fn muscle_geometry_is_the_reference_table() {
     let m = model();
     for (name, joint, r0, phi_max, phi_ref, rho, s) in table {
         let mp = &m.muscles[idx(name)];
-        let j = mp
-            .joints
-            .iter()
-            .find(|j| j.joint == joint)
-            .unwrap_or_else(|| panic!("{} does not cross joint {}", name, joint));
+        let j = mp.joints.iter().find(|j| j.joint == joint).unwrap_or_else(|| panic!("{} does not cross joint {}", name, joint));
         assert_eq!(j.r0, r0, "{} r0", name);
         assert_eq!(j.variable, phi_max.is_some(), "{} lever kind", name);
         if let Some(pm) = phi_max {
             assert!(close(j.phi_max, pm.to_radians(), 1e-12), "{} phi_max", name);
         }
-        assert!(
-            close(j.phi_ref, phi_ref.to_radians(), 1e-12),
-            "{} phi_ref",
-            name
-        );
+        assert!(close(j.phi_ref, phi_ref.to_radians(), 1e-12), "{} phi_ref", name);
         assert_eq!(j.rho, rho, "{} rho", name);
         assert_eq!(j.s, s, "{} s", name);
     }
@@ -276,11 +224,7 @@ fn length_change_consistent_with_torque() {
     // a muscle that increases phi gets shorter as phi increases
     let m = model();
     let h = 1e-6;
-    for pose in [
-        [90.0, 170.0, 170.0],
-        [75.0, 120.0, 150.0],
-        [115.0, 178.0, 200.0],
-    ] {
+    for pose in [[90.0, 170.0, 170.0], [75.0, 120.0, 150.0], [115.0, 178.0, 200.0]] {
         let phi: [f64; 3] = pose.map(|d: f64| d.to_radians());
         for mp in &m.muscles {
             let tau = torques(&m, &mp.name, &phi);
@@ -290,23 +234,8 @@ fn length_change_consistent_with_torque() {
                 p2[j.joint] += h;
                 let dl = (mtu_length(mp, &p2) - mtu_length(mp, &p1)) / (2.0 * h);
                 let t = tau[j.joint].unwrap();
-                assert!(
-                    dl * t < 0.0,
-                    "{} joint {} at {:?}: dl/dphi = {}, tau = {}",
-                    mp.name,
-                    j.joint,
-                    pose,
-                    dl,
-                    t
-                );
-                assert!(
-                    close(dl, -j.rho * t, 1e-7),
-                    "{} joint {}: dl/dphi = {} vs -rho tau/F = {}",
-                    mp.name,
-                    j.joint,
-                    dl,
-                    -j.rho * t
-                );
+                assert!(dl * t < 0.0, "{} joint {} at {:?}: dl/dphi = {}, tau = {}", mp.name, j.joint, pose, dl, t);
+                assert!(close(dl, -j.rho * t, 1e-7), "{} joint {}: dl/dphi = {} vs -rho tau/F = {}", mp.name, j.joint, dl, -j.rho * t);
             }
         }
     }
@@ -334,13 +263,7 @@ fn positive_joint_torque_increases_the_interior_angle() {
                 1 => rel[t + 1] - rel[t],
                 _ => rel[mechanics::HAT_DOF] - rel[t],
             };
-            assert!(
-                phi_dd > 0.0,
-                "side {} joint {}: phi'' = {}",
-                side,
-                j,
-                phi_dd
-            );
+            assert!(phi_dd > 0.0, "side {} joint {}: phi'' = {}", side, j, phi_dd);
         }
     }
 }
@@ -380,12 +303,7 @@ fn simulation_advances_activation_exactly() {
         for side in 0..2 {
             for mi in 0..7 {
                 let want = d.stim[side][mi] + (a0[side][mi] - d.stim[side][mi]) * decay;
-                assert!(
-                    close(d.act[side][mi], want, 1e-15),
-                    "side {} muscle {}",
-                    side,
-                    mi
-                );
+                assert!(close(d.act[side][mi], want, 1e-15), "side {} muscle {}", side, mi);
             }
         }
     }
@@ -403,36 +321,17 @@ fn equilibrium_fiber_length_has_unit_force_velocity() {
             let l_mtu = mtu_length(mp, &d.kin.phi[side]);
             assert_eq!(l_mtu, d.l_mtu[side][mi]);
             let l = d.l_ce[side][mi];
-            assert!(
-                l > 0.0 && l < l_mtu,
-                "{} side {}: l_ce = {}",
-                mp.name,
-                side,
-                l
-            );
+            assert!(l > 0.0 && l < l_mtu, "{} side {}: l_ce = {}", mp.name, side, l);
             let f_se = series_force(l_mtu - l, mp, sh);
             let f_be = buffer_force(l, mp, sh);
             let f_pe = parallel_force(l, mp, sh);
             let f_ce = a * mp.f_max * force_length(l / mp.l_opt, sh);
             let resid = f_se + f_be - f_ce - f_pe;
             let scale = f_se + f_be + f_ce + f_pe;
-            assert!(
-                resid.abs() <= 1e-9 * scale,
-                "{} side {}: residual {} of {}",
-                mp.name,
-                side,
-                resid,
-                scale
-            );
+            assert!(resid.abs() <= 1e-9 * scale, "{} side {}: residual {} of {}", mp.name, side, resid, scale);
             // equivalently f_V = 1, so the fiber starts at rest
             let ev = contraction(a, l, l_mtu, mp, sh);
-            assert!(
-                ev.v_ce.abs() <= 1e-9 * mp.v_max * mp.l_opt,
-                "{} side {}: v_ce = {}",
-                mp.name,
-                side,
-                ev.v_ce
-            );
+            assert!(ev.v_ce.abs() <= 1e-9 * mp.v_max * mp.l_opt, "{} side {}: v_ce = {}", mp.name, side, ev.v_ce);
             assert_eq!(ev.force, f_se);
         }
     }
@@ -442,33 +341,16 @@ fn equilibrium_fiber_length_has_unit_force_velocity() {
 fn equilibrium_fiber_length_over_poses_and_activations() {
     let m = model();
     let sh = &m.muscle_shared;
-    for pose in [
-        [80.0, 150.0, 160.0],
-        [100.0, 178.0, 200.0],
-        [70.0, 100.0, 120.0],
-    ] {
+    for pose in [[80.0, 150.0, 160.0], [100.0, 178.0, 200.0], [70.0, 100.0, 120.0]] {
         let phi: [f64; 3] = pose.map(|d: f64| d.to_radians());
         for mp in &m.muscles {
             let l_mtu = mtu_length(mp, &phi);
             for a in [0.01, 0.2, 1.0] {
                 let l = equilibrium_fiber_length(a, l_mtu, mp, sh);
                 let f_ce = a * mp.f_max * force_length(l / mp.l_opt, sh);
-                let resid = series_force(l_mtu - l, mp, sh) + buffer_force(l, mp, sh)
-                    - f_ce
-                    - parallel_force(l, mp, sh);
-                let scale = f_ce
-                    + series_force(l_mtu - l, mp, sh)
-                    + parallel_force(l, mp, sh)
-                    + buffer_force(l, mp, sh);
-                assert!(
-                    resid.abs() <= 1e-9 * scale,
-                    "{} at {:?}, A = {}: residual {} of {}",
-                    mp.name,
-                    pose,
-                    a,
-                    resid,
-                    scale
-                );
+                let resid = series_force(l_mtu - l, mp, sh) + buffer_force(l, mp, sh) - f_ce - parallel_force(l, mp, sh);
+                let scale = f_ce + series_force(l_mtu - l, mp, sh) + parallel_force(l, mp, sh) + buffer_force(l, mp, sh);
+                assert!(resid.abs() <= 1e-9 * scale, "{} at {:?}, A = {}: residual {} of {}", mp.name, pose, a, resid, scale);
             }
         }
     }
@@ -490,12 +372,7 @@ fn simulation_muscle_torque_is_minus_s_r_f() {
                 }
             }
             for j in 0..3 {
-                assert!(
-                    close(d.tau_muscle[side][j], want[j], 1e-9 * (1.0 + want[j].abs())),
-                    "side {} joint {}",
-                    side,
-                    j
-                );
+                assert!(close(d.tau_muscle[side][j], want[j], 1e-9 * (1.0 + want[j].abs())), "side {} joint {}", side, j);
             }
         }
     }
@@ -505,33 +382,15 @@ fn simulation_muscle_torque_is_minus_s_r_f() {
 fn fast_geometry_matches_the_reference_law() {
     // mtu_length_arms (sin/cos expanded, used by the simulation) against mtu_length and lever_arm
     let m = model();
-    for pose in [
-        [90.0, 170.0, 170.0],
-        [70.0, 100.0, 120.0],
-        [130.0, 185.0, 230.0],
-        [85.0, 175.0, 140.0],
-    ] {
+    for pose in [[90.0, 170.0, 170.0], [70.0, 100.0, 120.0], [130.0, 185.0, 230.0], [85.0, 175.0, 140.0]] {
         let phi: [f64; 3] = pose.map(|d: f64| d.to_radians());
         let sc = phi.map(|p| p.sin_cos());
         for mp in &m.muscles {
             let mut arms = [f64::NAN; 2];
             let l = mtu_length_arms(mp, &phi, &sc, &mut arms);
-            assert!(
-                close(l, mtu_length(mp, &phi), 1e-14),
-                "{} at {:?}: {} vs {}",
-                mp.name,
-                pose,
-                l,
-                mtu_length(mp, &phi)
-            );
+            assert!(close(l, mtu_length(mp, &phi), 1e-14), "{} at {:?}: {} vs {}", mp.name, pose, l, mtu_length(mp, &phi));
             for (i, j) in mp.joints.iter().enumerate() {
-                assert!(
-                    close(arms[i], lever_arm(j, phi[j.joint]), 1e-14),
-                    "{} joint {} at {:?}",
-                    mp.name,
-                    j.joint,
-                    pose
-                );
+                assert!(close(arms[i], lever_arm(j, phi[j.joint]), 1e-14), "{} joint {} at {:?}", mp.name, j.joint, pose);
             }
         }
     }
@@ -551,19 +410,9 @@ fn contraction_velocity_is_the_inverse_law_of_the_force_ratio() {
                     let l_mtu = l_ce + mp.l_slack * (0.98 + 0.1 * j as f64 / 40.0);
                     let ev = contraction(a, l_ce, l_mtu, mp, sh);
                     let num = series_force(l_mtu - l_ce, mp, sh) + buffer_force(l_ce, mp, sh);
-                    let den = a * mp.f_max * force_length(l_ce / mp.l_opt, sh)
-                        + parallel_force(l_ce, mp, sh);
+                    let den = a * mp.f_max * force_length(l_ce / mp.l_opt, sh) + parallel_force(l_ce, mp, sh);
                     let want = inverse_force_velocity(num / den, sh) * mp.v_max * mp.l_opt;
-                    assert!(
-                        close(ev.v_ce, want, 1e-12 * mp.v_max * mp.l_opt),
-                        "{} A {} l_ce {} l_mtu {}: {} vs {}",
-                        mp.name,
-                        a,
-                        l_ce,
-                        l_mtu,
-                        ev.v_ce,
-                        want
-                    );
+                    assert!(close(ev.v_ce, want, 1e-12 * mp.v_max * mp.l_opt), "{} A {} l_ce {} l_mtu {}: {} vs {}", mp.name, a, l_ce, l_mtu, ev.v_ce, want);
                     assert_eq!(ev.force, series_force(l_mtu - l_ce, mp, sh));
                     assert!(ev.v_ce.abs() <= mp.v_max * mp.l_opt * (1.0 + 1e-12));
                 }

@@ -5,23 +5,16 @@
 //! J^T diag(cx, cy) J, checked against that product built from the point's velocity map.
 
 use rand::{Rng, SeedableRng};
-use reflexgait_core::mechanics::{self, joint_map, Kinematics, LEG_DOF, NQ};
 use reflexgait_core::{load, Model};
+use reflexgait_core::mechanics::{self, joint_map, Kinematics, LEG_DOF, NQ};
 
 fn rel_err(a: &[f64; NQ], b: &[f64; NQ]) -> f64 {
     let scale = b.iter().fold(0.0f64, |s, x| s.max(x.abs()));
-    a.iter()
-        .zip(b)
-        .fold(0.0f64, |s, (x, y)| s.max((x - y).abs()))
-        / scale
+    a.iter().zip(b).fold(0.0f64, |s, (x, y)| s.max((x - y).abs())) / scale
 }
 
 /// A random configuration (every coordinate uniform in [-half, half]) at rest, and its kinematics.
-fn random_kinematics(
-    m: &Model,
-    rng: &mut rand_chacha::ChaCha8Rng,
-    half: f64,
-) -> ([f64; NQ], Kinematics) {
+fn random_kinematics(m: &Model, rng: &mut rand_chacha::ChaCha8Rng, half: f64) -> ([f64; NQ], Kinematics) {
     let mut q = [0.0; NQ];
     for x in q.iter_mut() {
         *x = rng.gen_range(-half..half);
@@ -42,11 +35,7 @@ fn random_step_matrix(rng: &mut rand_chacha::ChaCha8Rng) -> [[f64; NQ]; NQ] {
             if rng.gen_bool(0.6) {
                 // up to ~10 mm of penetration of the ground's damper, up to 10x its stiffness
                 let cy = rng.gen_range(0.0..3e4);
-                let cx = if rng.gen_bool(0.5) {
-                    rng.gen_range(0.0..3e3)
-                } else {
-                    0.0
-                };
+                let cx = if rng.gen_bool(0.5) { rng.gen_range(0.0..3e3) } else { 0.0 };
                 k.contact[side][p].add_damping(dt * cx, dt * cy, &mut a);
             }
         }
@@ -111,11 +100,7 @@ fn an_indefinite_matrix_is_reported() {
         let mut m = a;
         m[d][d] = -1.0 - i as f64;
         let mut b = [1.0; NQ];
-        assert!(
-            !mechanics::solve_arrow(&m, &mut b),
-            "negative pivot at {} not reported",
-            d
-        );
+        assert!(!mechanics::solve_arrow(&m, &mut b), "negative pivot at {} not reported", d);
     }
     a[0][0] = f64::NAN;
     let mut b = [1.0; NQ];
@@ -177,14 +162,7 @@ fn contact_damper_is_jt_c_j() {
                 for a in 0..NQ {
                     for b in 0..NQ {
                         let want = cx * jac[a][0] * jac[b][0] + cy * jac[a][1] * jac[b][1];
-                        assert!(
-                            (got[a][b] - want).abs() <= 1e-12 * (cx + cy),
-                            "[{}][{}]: {} vs {}",
-                            a,
-                            b,
-                            got[a][b],
-                            want
-                        );
+                        assert!((got[a][b] - want).abs() <= 1e-12 * (cx + cy), "[{}][{}]: {} vs {}", a, b, got[a][b], want);
                     }
                 }
             }

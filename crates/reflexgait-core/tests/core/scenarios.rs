@@ -1,19 +1,15 @@
 //! Scenarios: terrain features combine exactly, pushes act in their window, noise and extra delay
 //! are deterministic and change the run.
 
-use reflexgait_core::mechanics::{kinematics, Kinematics};
 use reflexgait_core::scenario::{combine, Scenario, TerrainFeatures, STEP_RAMP};
-use reflexgait_core::sim::rollout_scenario;
 use reflexgait_core::terrain::Terrain;
+use reflexgait_core::mechanics::{kinematics, Kinematics};
+use reflexgait_core::sim::rollout_scenario;
 use reflexgait_core::{load, RolloutOpts};
 
 #[test]
 fn step_slope_and_rough_ground_add_up() {
-    let f = TerrainFeatures {
-        steps: vec![(2.0, 0.05)],
-        slopes: vec![(4.0, 0.1)],
-        rough: vec![(6.0, 8.0, 0.02, 0.5, 3)],
-    };
+    let f = TerrainFeatures { steps: vec![(2.0, 0.05)], slopes: vec![(4.0, 0.1)], rough: vec![(6.0, 8.0, 0.02, 0.5, 3)] };
     let t = combine(&Terrain::flat(), &f).unwrap();
     assert_eq!(t.height(1.0), 0.0);
     assert!((t.height(2.0 - STEP_RAMP / 2.0) - 0.025).abs() < 1e-12);
@@ -48,12 +44,7 @@ fn scenario_files_are_checked() {
     assert_eq!(dist.push_at(3.1), [0.0, 0.0]);
     assert_eq!((dist.sensor_noise, dist.noise_seed), (0.01, 2));
     // applied, the model carries them: a walk on it needs nothing else of the scenario
-    assert_eq!(
-        &ok.apply(&load(None, "gh2010", None, &[]).unwrap())
-            .unwrap()
-            .disturbances,
-        dist
-    );
+    assert_eq!(&ok.apply(&load(None, "gh2010", None, &[]).unwrap()).unwrap().disturbances, dist);
     for (text, key) in [
         ("format = 1\n[[terrain.step]]\nx = 5.0\nheight = 3.0\n", "terrain.step[0].height"),
         ("format = 1\n[[push]]\ntime = 1.0\nduration = 0.0\nforce = 1.0\n", "push[0].duration"),
@@ -69,11 +60,7 @@ fn scenario_files_are_checked() {
 fn pushes_noise_and_delay_change_the_walk_deterministically() {
     let m = load(None, "gh2010", None, &[]).unwrap();
     let opts = RolloutOpts::new(8.0);
-    let run = |text: &str| {
-        rollout_scenario(&m, &opts, &Scenario::from_text("s.toml", text).unwrap())
-            .unwrap()
-            .summary
-    };
+    let run = |text: &str| rollout_scenario(&m, &opts, &Scenario::from_text("s.toml", text).unwrap()).unwrap().summary;
     let nominal = run("format = 1\n");
     assert!(nominal.walked);
     let fwd = run("format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\n");
@@ -82,67 +69,32 @@ fn pushes_noise_and_delay_change_the_walk_deterministically() {
     // slower) than without it, by a good share of impulse / body mass = 12 N s / 80 kg = 0.15 m/s
     let trunk_vx_at = |text: &str, t: f64| {
         let sc = Scenario::from_text("s.toml", text).unwrap();
-        let d = rollout_scenario(&m, &RolloutOpts::new(t), &sc)
-            .unwrap()
-            .data;
+        let d = rollout_scenario(&m, &RolloutOpts::new(t), &sc).unwrap().data;
         let mut k = Kinematics::default();
         kinematics(&m, &d.q, &d.v, &mut k);
         k.com[0].vel(&d.v)[0]
     };
     let v0 = trunk_vx_at("format = 1\n", 4.2);
-    let vf = trunk_vx_at(
-        "format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\n",
-        4.2,
-    );
-    let vb = trunk_vx_at(
-        "format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\ndirection_deg = 180.0\n",
-        4.2,
-    );
-    assert!(
-        vf - v0 > 0.05 && v0 - vb > 0.05,
-        "trunk speed at 4.2 s: nominal {}, pushed forward {}, backward {}",
-        v0,
-        vf,
-        vb
-    );
+    let vf = trunk_vx_at("format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\n", 4.2);
+    let vb = trunk_vx_at("format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\ndirection_deg = 180.0\n", 4.2);
+    assert!(vf - v0 > 0.05 && v0 - vb > 0.05, "trunk speed at 4.2 s: nominal {}, pushed forward {}, backward {}", v0, vf, vb);
     // and only in its window: before it, the walk is the nominal one, bit for bit
-    assert_eq!(
-        trunk_vx_at(
-            "format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\n",
-            3.9
-        )
-        .to_bits(),
-        trunk_vx_at("format = 1\n", 3.9).to_bits()
-    );
-    let huge = run(
-        "format = 1\n[[push]]\ntime = 4.0\nduration = 0.3\nforce = 3000.0\ndirection_deg = 180.0\n",
-    );
-    assert!(
-        !huge.walked,
-        "a 3 kN backward shove must topple the walker: {:?}",
-        huge
-    );
+    assert_eq!(trunk_vx_at("format = 1\n[[push]]\ntime = 4.0\nduration = 0.2\nforce = 60.0\n", 3.9).to_bits(), trunk_vx_at("format = 1\n", 3.9).to_bits());
+    let huge = run("format = 1\n[[push]]\ntime = 4.0\nduration = 0.3\nforce = 3000.0\ndirection_deg = 180.0\n");
+    assert!(!huge.walked, "a 3 kN backward shove must topple the walker: {:?}", huge);
     let noisy = "format = 1\n[sensor_noise]\nstd = 0.005\nseed = 9\n";
     assert_eq!(format!("{:?}", run(noisy)), format!("{:?}", run(noisy)));
     assert_ne!(run(noisy).distance, nominal.distance);
     let slow = run("format = 1\n[neural_delay]\nextra = 0.005\n");
     assert_ne!(slow.distance, nominal.distance);
-    let e = Scenario::from_text("s.toml", "format = 1\n[neural_delay]\nextra = 0.0003\n")
-        .unwrap()
-        .apply(&m)
-        .unwrap_err()
-        .to_string();
+    let e = Scenario::from_text("s.toml", "format = 1\n[neural_delay]\nextra = 0.0003\n").unwrap().apply(&m).unwrap_err().to_string();
     assert!(e.starts_with("s.toml: neural_delay.extra: must be a whole number of time steps of 0.000125 s, as the model's delays are, got 0.0003 s"), "{}", e);
 }
 
 #[test]
 fn a_step_down_is_felt_at_its_place() {
     let m = load(None, "gh2010", None, &[]).unwrap();
-    let sc = Scenario::from_text(
-        "s.toml",
-        "format = 1\n[[terrain.step]]\nx = 3.0\nheight = -0.03\n",
-    )
-    .unwrap();
+    let sc = Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 3.0\nheight = -0.03\n").unwrap();
     let mm = sc.apply(&m).unwrap();
     assert_eq!(mm.terrain.height(2.0), 0.0);
     assert!((mm.terrain.height(3.5) + 0.03).abs() < 1e-12);

@@ -5,26 +5,12 @@ use reflexgait_core::{load, rollout, RolloutOpts};
 #[test]
 fn default_parameters_walk_sixty_seconds() {
     let m = load(None, "gh2010", None, &[]).unwrap();
-    let s = rollout(
-        &m,
-        &RolloutOpts {
-            duration: 60.0,
-            record: false,
-            record_dt: 0.001,
-            energy: false,
-            cancel: None,
-        },
-    )
-    .summary;
+    let s = rollout(&m, &RolloutOpts { duration: 60.0, record: false, record_dt: 0.001, energy: false, cancel: None }).summary;
     assert!(s.walked, "{:?}", s);
     assert!(s.mean_speed > 0.9 && s.mean_speed < 1.5, "{:?}", s);
     // a human-like step: 0.5-0.9 m, and 50-70 % of the cycle in stance
     assert!(s.step_length > 0.5 && s.step_length < 0.9, "{:?}", s);
-    assert!(
-        s.stance_fraction > 0.5 && s.stance_fraction < 0.7,
-        "{:?}",
-        s
-    );
+    assert!(s.stance_fraction > 0.5 && s.stance_fraction < 0.7, "{:?}", s);
     assert!(s.steps as f64 > 60.0, "{:?}", s);
 }
 
@@ -45,42 +31,18 @@ fn paper_gains_walk_sixty_seconds_near_1_3_m_per_s() {
     // docs/paper-gains.md: Table I with k_bw in the HAT-weight units of Geyer's load sensor walks;
     // 1.345 m/s and 108.7 steps/min at a 1/64 ms step
     let m = load(None, "gh2010", Some("paper"), &[]).unwrap();
-    let s = rollout(
-        &m,
-        &RolloutOpts {
-            duration: 60.0,
-            record: false,
-            record_dt: 0.001,
-            energy: false,
-            cancel: None,
-        },
-    )
-    .summary;
+    let s = rollout(&m, &RolloutOpts { duration: 60.0, record: false, record_dt: 0.001, energy: false, cancel: None }).summary;
     assert!(s.walked, "{:?}", s);
     assert!((s.mean_speed - 1.3).abs() < 0.1, "{:?}", s);
     assert!(s.cadence > 101.0 && s.cadence < 119.0, "{:?}", s);
-    assert!(
-        s.stance_fraction > 0.55 && s.stance_fraction < 0.66,
-        "{:?}",
-        s
-    );
+    assert!(s.stance_fraction > 0.55 && s.stance_fraction < 0.66, "{:?}", s);
 }
 
 #[test]
 fn paper_literal_gains_fall_after_a_few_seconds() {
     // k_bw = 1.2 per body weight: the trunk drifts forward and the steps shorten until it falls
     let m = load(None, "gh2010", Some("paper-literal"), &[]).unwrap();
-    let s = rollout(
-        &m,
-        &RolloutOpts {
-            duration: 20.0,
-            record: false,
-            record_dt: 0.001,
-            energy: false,
-            cancel: None,
-        },
-    )
-    .summary;
+    let s = rollout(&m, &RolloutOpts { duration: 20.0, record: false, record_dt: 0.001, energy: false, cancel: None }).summary;
     assert!(!s.walked, "{:?}", s);
     assert!(s.sim_time > 1.5 && s.sim_time < 10.0, "{:?}", s);
 }
@@ -90,23 +52,11 @@ fn trajectory_memory_stays_bounded() {
     // a recorded 60 s run: channels x samples x 8 bytes must stay under 100 MB (96 channels x
     // 60001 samples x 8 bytes = 46 MB)
     let m = load(None, "gh2010", None, &[]).unwrap();
-    let o = rollout(
-        &m,
-        &RolloutOpts {
-            duration: 60.0,
-            record: true,
-            record_dt: 0.001,
-            energy: false,
-            cancel: None,
-        },
-    );
+    let o = rollout(&m, &RolloutOpts { duration: 60.0, record: true, record_dt: 0.001, energy: false, cancel: None });
     let t = o.trajectory.unwrap();
     let bytes: usize = t.columns.iter().map(|c| c.capacity() * 8).sum();
     assert!(bytes < 100_000_000, "{} bytes", bytes);
     // a sample every whole number of steps nearest to record_dt (8 steps of 0.125 ms)
     let every = (0.001 / m.sim.dt).round();
-    assert_eq!(
-        t.columns[0].len(),
-        (60.0 / (every * m.sim.dt)).round() as usize + 1
-    );
+    assert_eq!(t.columns[0].len(), (60.0 / (every * m.sim.dt)).round() as usize + 1);
 }
