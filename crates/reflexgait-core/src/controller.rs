@@ -247,6 +247,9 @@ pub struct GaitSpec {
     pub stance_off: f64,
     /// delay of the stance flag [s]
     pub stance_delay: f64,
+    /// a change of contact shorter than this does not reach the stance flag [s]; at most
+    /// `stance_delay`, whose delay line holds the samples that tell
+    pub stance_debounce: f64,
     /// delay of the trunk angle sampled at take-off [s]
     pub takeoff_delay: f64,
 }
@@ -325,7 +328,11 @@ impl ControllerSpec {
             stance_off,
             stance_delay: delay_of(&g, "stance_delay")?,
             takeoff_delay: delay_of(&g, "takeoff_delay")?,
+            stance_debounce: 0.0,
         };
+        // optional (0: every change counts), so controller files written before it still load
+        let stance_debounce = g.f64_or("stance_debounce", 0.0, Range::closed(0.0, gait.stance_delay))?;
+        let gait = GaitSpec { stance_debounce, ..gait };
         g.finish()?;
 
         // parameters
@@ -694,6 +701,8 @@ pub struct Compiled {
     ranges: [[[[TermRange; 7]; 2]; 2]; 2],
     terms: Vec<Term>,
     stance_line: [usize; 2],
+    // steps a contact change must last to reach the stance flag
+    stance_debounce: usize,
     takeoff_line: usize,
     s_min: f64,
     s_max: f64,
@@ -804,7 +813,10 @@ impl Compiled {
                 *tl = TermLine { sensor: l.sensor as u32, delay: l.delay as u32, steps: l.steps as u32, always: l.always };
             }
         }
-        Compiled { lines, depth, delays, ranges, terms, stance_line, takeoff_line, s_min: sp.s_min, s_max: sp.s_max }
+        // in steps of the walk: never more than the stance line's delay, whose ring rows hold the
+        // samples after the one it reads
+        let stance_debounce = ((sp.gait.stance_debounce / dt).round() as usize).min(lines[stance_line[0]].steps);
+        Compiled { lines, depth, delays, ranges, terms, stance_line, stance_debounce, takeoff_line, s_min: sp.s_min, s_max: sp.s_max }
     }
 }
 
@@ -840,6 +852,30 @@ impl ControllerData {
         }
         let row = if self.head >= l.steps { self.head - l.steps } else { self.head + p.depth - l.steps };
         Some(self.ring[row][l.sensor])
+    }
+
+    /// A leg's stance flag: its contact as the stance line reads it, delayed. A change reaches
+    /// the flag only if the contact keeps it for `stance_debounce` steps; those samples are
+    /// newer than the one read, so the delay line already holds them and a change that lasts is
+    /// dated where it began, as without the debounce. A heel that bounces off the ground for a
+    /// few milliseconds after it lands then does not end the stance it began.
+    #[inline]
+    fn stance_flag(&self, p: &Compiled, side: usize) -> bool {
+        let line = p.stance_line[side];
+        let on = self.read(p, line).unwrap_or(0.0) > 0.5;
+        let was = self.gait[side].stance;
+        if on == was || p.stance_debounce < 2 {
+            return on;
+        }
+        let l = &p.lines[line];
+        for j in 1..p.stance_debounce {
+            let back = l.steps - j;
+            let row = if self.head >= back { self.head - back } else { self.head + p.depth - back };
+            if (self.ring[row][l.sensor] > 0.5) != on {
+                return was;
+            }
+        }
+        on
     }
 
     /// The sensor row pushed last.
@@ -882,7 +918,7 @@ impl ControllerData {
         // phase logic (C.4)
         let theta_to = self.read(p, p.takeoff_line);
         for side in 0..2 {
-            let on = self.read(p, p.stance_line[side]).unwrap_or(0.0) > 0.5;
+            let on = self.stance_flag(p, side);
             let g = &mut self.gait[side];
             if on && !g.stance {
                 g.stance_steps = 0;

@@ -362,3 +362,16 @@ fn regex_free_replace(text: &str, key: &str, value: &str) -> String {
         .collect::<Vec<_>>()
         .join("\n")
 }
+
+#[test]
+fn a_stance_debounce_longer_than_the_stance_delay_is_refused() {
+    let s = Scratch::new("debounce");
+    let text = reflexgait_core::builtin::get("controllers/gh2010.toml").unwrap();
+    let bad = s.write("c.toml", &regex_free_replace(text, "stance_debounce", "0.02"));
+    let e = reflexgait_core::load(None, &bad, Some("paper"), &[]).unwrap_err();
+    check(&e, "c.toml", "gait.stance_debounce", &["[0, 0.01]", "0.02"]);
+    // without the key every change counts, as in controller files written before it
+    let old = s.write("old.toml", &text.lines().filter(|l| !l.starts_with("stance_debounce")).collect::<Vec<_>>().join("\n"));
+    let m = reflexgait_core::load(None, &old, Some("paper"), &[]).unwrap();
+    assert_eq!(m.controller.spec.gait.stance_debounce, 0.0);
+}

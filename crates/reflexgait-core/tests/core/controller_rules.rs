@@ -22,6 +22,8 @@ const T_L: usize = 40;
 const T_M: usize = 20;
 const T_S: usize = 10;
 const STANCE_DELAY: usize = 20;
+// [gait] stance_debounce = 10 ms at this step
+const STANCE_DEBOUNCE: usize = 20;
 
 /// Enough constant pushes to fill the longest delay line (20 ms = 40 steps) and the stance flag.
 const FILL: usize = 60;
@@ -658,9 +660,27 @@ fn scripted_contact_sequence_gives_stance_swing_and_trailing() {
             200..=299 => [false, true], // left lifts off
             300..=399 => [true, true],  // left lands: right trails
             400..=449 => [true, false], // right lifts off
-            450..=454 => [true, true],  // a 2.5 ms flicker of the right foot
+            450..=454 => [true, true],  // a 2.5 ms flicker of the right foot: debounced away
+            455..=499 => [true, false],
+            500..=523 => [true, true], // a 12 ms touch of the right foot: it lasts, and counts
             _ => [true, false],
         }
+    };
+    // the contact as the flag takes it, before the delay: a change counts from where it began
+    // if it lasts STANCE_DEBOUNCE pushes
+    let debounced = {
+        let mut eff = vec![contact(0)];
+        for k in 1..600 {
+            let mut e = eff[k - 1];
+            for side in 0..2 {
+                let c = contact(k)[side];
+                if c != e[side] && (0..STANCE_DEBOUNCE).all(|j| contact(k + j)[side] == c) {
+                    e[side] = c;
+                }
+            }
+            eff.push(e);
+        }
+        eff
     };
     let theta = |n: usize| 0.05 + 0.0001 * n as f64;
     let mut s = base();
@@ -684,7 +704,7 @@ fn scripted_contact_sequence_gives_stance_swing_and_trailing() {
     for n in 0..600 {
         put(&mut s, n);
         cd.step(&s, &mut stim);
-        let st = if n >= STANCE_DELAY { contact(n - STANCE_DELAY) } else { init };
+        let st = if n >= STANCE_DELAY { debounced[n - STANCE_DELAY] } else { init };
         for side in 0..2 {
             if st[side] && !prev[side] {
                 onset[side] = Some(n);
@@ -715,7 +735,8 @@ fn scripted_contact_sequence_gives_stance_swing_and_trailing() {
         saw[0] |= cd.gait[L].trailing;
         saw[1] |= cd.gait[R].trailing;
         saw[2] |= cd.gait[L].has_takeoff;
-        saw[3] |= n >= 470 && n < 475 && cd.gait[R].stance;
+        saw[3] |= (520..544).contains(&n) && cd.gait[R].stance;
+        assert!(!((470..475).contains(&n) && cd.gait[R].stance), "the 2.5 ms flicker reached the flag");
         // spot checks against the script
         match n {
             119 => assert!(!cd.gait[R].stance, "touchdown at 100 is seen at 120"),

@@ -8,10 +8,17 @@ use reflexgait_core::mechanics::{self, Kinematics};
 use reflexgait_core::sim::Status;
 use reflexgait_core::{load, step, Data, Model};
 
-// Not here: `simulink2006`, whose heels bounce off the ground at a few heel strikes (6-8 ms with no
-// load, which the flag reports), and appendix_d `opt-1.0`, which lands flat-footed at 3 % of its
-// steps and flickers 3 times in 60 s (docs/validation.md).
-const SETS: [(&str, &str); 5] = [("gh2010", "paper"), ("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.7"), ("gh2010", "robust")];
+// every shipped set; `simulink2006`'s heels bounce off the ground for 6-8 ms at a few heel
+// strikes, which the stance flag's debounce ([gait] stance_debounce) keeps in stance
+const SETS: [(&str, &str); 7] = [
+    ("gh2010", "paper"),
+    ("gh2010", "opt-1.3"),
+    ("gh2010", "opt-0.9"),
+    ("gh2010", "opt-1.7"),
+    ("gh2010", "robust"),
+    ("gh2010", "simulink2006"),
+    ("appendix_d", "opt-1.0"),
+];
 
 #[derive(Default, Debug)]
 struct Counts {
@@ -103,7 +110,9 @@ fn no_dropped_compressive_point_and_no_stance_chatter_in_any_shipped_set() {
         // the summary's own count agrees with this one
         let sm = reflexgait_core::rollout(&m, &reflexgait_core::RolloutOpts::new(20.0)).summary;
         assert_eq!(sm.short_phases, n.short_phases, "{}/{}", c, set);
-        assert_eq!(sm.heel_strike_fraction, 1.0, "{}/{}: {:?}", c, set, n);
+        // appendix_d's opt-1.0 lands flat-footed at 3 of its 42 touchdowns (docs/validation.md)
+        let heel_first = if c == "appendix_d" { 0.9 } else { 1.0 };
+        assert!(sm.heel_strike_fraction >= heel_first, "{}/{}: heel strikes {} {:?}", c, set, sm.heel_strike_fraction, n);
     }
 }
 
