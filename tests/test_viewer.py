@@ -89,6 +89,7 @@ def test_viewer_info_of_a_run_names_its_controller_and_ground(tmp_path: Path) ->
     reflexgait.simulate(duration=0.5, scenario=str(ROOT / "scenarios" / "step_up_5cm.toml")).save(run)
     info = view.viewer_info(run)
     assert info["mode"] == "replay" and info["controller"] == "gh2010"
+    assert info["outcome"] == {"walked": True, "fall_reason": None, "sim_time": 0.5}
     assert max(y for _, y in info["terrain"]) == pytest.approx(0.05)
     (run / "trajectory.csv").unlink()
     with pytest.raises(FileNotFoundError, match="trajectory.csv"):
@@ -304,7 +305,26 @@ def test_replay_of_a_saved_run(page, tmp_path: Path) -> None:  # type: ignore[no
         # the last frame is the run's last sample, drawn from its pose
         assert f[ix["time"]] == pytest.approx(3.0, abs=1e-3)
         assert "replay" in page.inner_text("#mode")
+        # the end is said, and play plays it again from the start
+        page.wait_for_timeout(100)
+        assert page.text_content("#status") == "replay ended: walked 3.0 s"
+        assert page.text_content("#play") == "play"
         page.screenshot(path=str(SHOTS / "replay.png"))
+        page.select_option("#speed", "1")
+        page.click("#play")
+        assert page.evaluate("window.reflexgait.state.playing") and page.text_content("#play") == "pause"
+        assert page.evaluate("window.reflexgait.state.replay.t") < 1.0
+        assert not page.errors, page.errors  # type: ignore[attr-defined]
+    # a run that fell says how and when at its end
+    fell = tmp_path / "fell"
+    reflexgait.simulate(params="paper-literal", duration=5.0).save(fell)
+    with view.ViewerServer(fell, port=0) as srv:
+        page.goto(srv.url + "?speed=max")
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.replay && !window.reflexgait.state.playing", timeout=30_000)
+        page.wait_for_timeout(100)
+        badge = page.text_content("#status")
+        assert re.fullmatch(r"replay ended: fell: (hip too low|trunk pitched over) at 3\.\d\d s", badge), badge
+        assert "fell" in (page.get_attribute("#status", "class") or "")
         assert not page.errors, page.errors  # type: ignore[attr-defined]
 
 
@@ -347,4 +367,27 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         page.set_input_files("#load", str(f))
         page.wait_for_function("() => document.getElementById('note').textContent === 'loaded mine.toml'")
         assert page.evaluate("JSON.parse(window.reflexgait.state.walker.params()).find(p => p.name === 'G_SOL').value") == 1.0
+        # a params file for the other controller switches to it
+        ad = tmp_path / "ad.toml"
+        ad.write_text("format = 1\ncontroller = \"appendix_d\"\n[values]\nG_SOL = 1.0\n")
+        page.set_input_files("#load", str(ad))
+        page.wait_for_function("() => document.getElementById('note').textContent === 'loaded ad.toml (controller appendix_d)'")
+        assert page.input_value("#controller") == "appendix_d"
+        page.select_option("#controller", "gh2010")
+        # a push needs numbers, and says so in words of its own
+        page.fill("#push-force", "")
+        page.click("#push")
+        assert page.text_content("#note") == "push: the force must be a number of newtons, from -10000 to 10000"
+        page.fill("#push-force", "250")
+        page.fill("#push-time", "")
+        page.click("#push")
+        assert page.text_content("#note") == "push: the duration must be a number of seconds, above 0 and at most 100"
+        # a fall is said in words, not by the core's identifier
+        page.select_option("#speed", "max")
+        page.select_option("#set", "paper-literal")
+        page.wait_for_function("() => window.reflexgait.state.walker.status() !== 'running'", timeout=60_000)
+        page.wait_for_timeout(200)
+        badge = page.text_content("#status")
+        assert badge.startswith("fell: ") and "_" not in badge, badge
+        assert "fell" in (page.get_attribute("#status", "class") or "")
         assert not page.errors, page.errors  # type: ignore[attr-defined]

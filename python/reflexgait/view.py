@@ -94,7 +94,14 @@ def viewer_info(run_dir: StrPath | None) -> dict[str, Any]:
         raise ValueError(f"{run / CONFIG_FILE}: no {exc} key (written by an older reflexgait); simulate the run again") from None
     except TypeError:
         raise ValueError(f"{run / CONFIG_FILE}: [run] and [terrain] must be tables; simulate the run again") from None
-    return {"mode": "replay", "run": run.name, "controller": controller, "params": params, "terrain": terrain}
+    info: dict[str, Any] = {"mode": "replay", "run": run.name, "controller": controller, "params": params, "terrain": terrain}
+    # how the run ended, for the replay's badge; a run without a readable summary replays without it
+    try:
+        sm = json.loads((run / SUMMARY_FILE).read_text(encoding="utf-8"))
+        info["outcome"] = {"walked": bool(sm["walked"]), "fall_reason": sm.get("fall_reason"), "sim_time": float(sm["sim_time"])}
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return info
 
 
 def humandata_bands(reference: StrPath | None = None) -> dict[str, Any]:

@@ -255,7 +255,9 @@ function setupLive() {
   $('controller').addEventListener('change', () => { fillSets(); newWalker(named()); });
   $('set').addEventListener('change', () => newWalker(named()));
   $('push').addEventListener('click', () => {
-    const f = parseFloat($('push-force').value), d = parseFloat($('push-time').value);
+    const f = Number($('push-force').value), d = Number($('push-time').value);
+    if ($('push-force').value.trim() === '' || !Number.isFinite(f)) { note('push: the force must be a number of newtons, from -10000 to 10000'); return; }
+    if ($('push-time').value.trim() === '' || !Number.isFinite(d)) { note('push: the duration must be a number of seconds, above 0 and at most 100'); return; }
     try {
       state.walker.push(f, 0, d);
     } catch (e) {
@@ -271,6 +273,7 @@ function setupLive() {
     try {
       if (k === 'flat') {
         state.walker.set_scenario('<terrain>', '');
+        $('scenario').value = '';
         restartView();
       } else if (k) {
         // the feature starts 1.5 m ahead of the hip; the walk goes on
@@ -302,7 +305,17 @@ function setupLive() {
     if (!file) return;
     const text = await file.text();
     $('load').value = '';
-    if (newWalker({ controller: $('controller').value, file: file.name, text })) note(`loaded ${file.name}`);
+    // a file for the other shipped controller switches to it (its `controller` key says which)
+    const named = /^\s*controller\s*=\s*"([^"]+)"/m.exec(text)?.[1];
+    const was = { controller: $('controller').value, set: $('set').value };
+    const ctrl = named && named in CAT.controllers ? named : was.controller;
+    if (ctrl !== was.controller) { $('controller').value = ctrl; fillSets(); }
+    if (newWalker({ controller: ctrl, file: file.name, text })) {
+      note(ctrl !== was.controller ? `loaded ${file.name} (controller ${ctrl})` : `loaded ${file.name}`);
+    } else if (ctrl !== was.controller) {
+      // refused: the selection shows the walk that goes on
+      $('controller').value = was.controller; fillSets(); $('set').value = was.set;
+    }
   });
   newWalker(named());
   if (wrong.length) note(`unknown ${wrong.join(', ')} in the address; showing ${$('controller').value} ${$('set').value}`);
@@ -382,7 +395,7 @@ function stepReplay(wall) {
     i++;
     if (i % 2 === 0) record(state.replayFrame(i));
   }
-  if (i + 1 >= rp.n) state.playing = false;
+  if (i + 1 >= rp.n) setPlaying(false);
   rp.i = i;
   state.frame = state.replayFrame(i);
 }
@@ -398,6 +411,31 @@ function cadence() {
   return c ? 120 / (c[c.length - 1].t - c[0].t) : null;
 }
 
+// a walk's end in words (the core's status identifiers are for files and scripts)
+const ENDED = {
+  hip_below_threshold: 'fell: hip too low', trunk_pitch_limit: 'fell: trunk pitched over',
+  diverged: 'diverged', interrupted: 'stopped',
+};
+
+function setPlaying(on) {
+  state.playing = on;
+  $('play').textContent = on ? 'pause' : 'play';
+}
+
+// what the header's badge says, and whether the walk ended without walking on
+function statusOf() {
+  if (state.replay) {
+    const rp = state.replay, o = viewer.outcome;
+    if (rp.i + 1 < rp.n) return [state.playing ? 'replay' : 'replay paused', false];
+    const fell = o && !o.walked;
+    const how = o ? (fell ? `: ${ENDED[o.fall_reason] || o.fall_reason} at ${o.sim_time.toFixed(2)} s` : `: walked ${o.sim_time.toFixed(1)} s`) : '';
+    return [`replay ended${how}`, !!fell];
+  }
+  const st = state.walker.status();
+  if (st === 'running') return [state.playing ? 'walking' : 'paused', false];
+  return [ENDED[st] || st, true];
+}
+
 function readout() {
   const f = state.frame, t = f[IX.time];
   const s = state.series;
@@ -407,9 +445,9 @@ function readout() {
   const travelled = f[IX.x_com] - (state.x0 ?? f[IX.x_com]);
   $('readout').textContent = `t ${t.toFixed(2)} s   speed ${mean === null ? '-' : mean.toFixed(2) + ' m/s'}   ${cad}   ` +
     `${travelled.toFixed(2)} m   ${state.rtf ? state.rtf.toFixed(0) + 'x real time' : ''}`;
-  const st = state.replay ? 'replay' : state.walker.status();
-  $('status').textContent = st === 'running' ? (state.playing ? 'walking' : 'paused') : st;
-  $('status').className = 'status' + (st !== 'running' && st !== 'replay' ? ' fell' : '');
+  const [text, ended] = statusOf();
+  $('status').textContent = text;
+  $('status').className = 'status' + (ended ? ' fell' : '');
 }
 
 function drawPlots() {
@@ -459,11 +497,12 @@ function ffMeter(now) {
 }
 
 $('play').addEventListener('click', () => {
-  state.playing = !state.playing;
-  $('play').textContent = state.playing ? 'pause' : 'play';
+  // an ended replay plays again from its start
+  if (state.replay && !state.playing && state.replay.i + 1 >= state.replay.n) $('reset').click();
+  else setPlaying(!state.playing);
 });
 $('reset').addEventListener('click', () => {
-  if (state.replay) { state.replay.i = 0; state.replay.t = state.replay.tr.time[0]; state.cycles.reset(); state.series = []; state.playing = true; }
+  if (state.replay) { state.replay.i = 0; state.replay.t = state.replay.tr.time[0]; state.cycles.reset(); state.series = []; setPlaying(true); }
   else restart();
 });
 $('speed').addEventListener('change', () => {

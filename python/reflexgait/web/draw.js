@@ -138,9 +138,10 @@ export class Scene {
       arrow(ctx, pt(base), pt(tip), s === 'r' ? '#1b7f3b' : '#7fb58f');
     }
     if (opts.push) {
-      const dir = Math.sign(opts.push);
+      // 0.1 m per 100 N, at least 0.1 m so a small push still shows, at most 1 m
+      const dir = Math.sign(opts.push), len = Math.min(1, Math.max(0.1, 0.001 * Math.abs(opts.push)));
       const a = add(hip, unit(sub(head, hip)), 0.35);
-      arrow(ctx, pt([a[0] - dir * 0.35, a[1]]), pt([a[0] - dir * 0.05, a[1]]), '#d33');
+      arrow(ctx, pt([a[0] - dir * (0.05 + len), a[1]]), pt([a[0] - dir * 0.05, a[1]]), '#d33');
     }
   }
 }

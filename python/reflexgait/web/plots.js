@@ -50,7 +50,15 @@ export function cyclePlot(canvas, title, key, unit, band, last, current, range) 
     ctx.beginPath(); ctx.moveTo(L, Y(v)); ctx.lineTo(L + w, Y(v)); ctx.stroke();
     ctx.fillText(String(+v.toFixed(2)), 2, Y(v) + 3);
   }
-  for (const p of [0, 50, 100]) ctx.fillText(`${p}%`, X(p) - 8, c.height - 4);
+  // the end labels inside the canvas: 0 % from the axis, 100 % up to the edge
+  for (const [p, align] of [[0, 'left'], [50, 'center'], [100, 'right']]) {
+    ctx.textAlign = align;
+    ctx.fillText(`${p}%`, X(p), c.height - 4);
+  }
+  ctx.textAlign = 'left';
+  // curves beyond the range (an impact's force, a fall's angles) stop at the plot's edge
+  ctx.save();
+  ctx.beginPath(); ctx.rect(L, T, w, h); ctx.clip();
   if (band) {
     ctx.beginPath();
     for (let i = 0; i <= 100; i++) ctx.lineTo(X(i), Y(band.mean[i] + band.sd[i]));
@@ -70,6 +78,7 @@ export function cyclePlot(canvas, title, key, unit, band, last, current, range) 
   const dur = last && last.length > 1 ? last[last.length - 1].t - last[0].t : null;
   curve(current, 'rgba(200,80,40,0.35)', 1.5, dur);
   curve(last, '#c84f28', 2, null);
+  ctx.restore();
 }
 
 function niceStep(span) {
