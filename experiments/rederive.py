@@ -94,6 +94,10 @@ def _phased() -> list[tuple[str, str]]:
 
 
 SCENARIOS["phased"] = _phased()
+# the robust set's walks, and a 5 cm step up met at three more points of the stride: a swing toe
+# that meets a step's face is stopped by it (docs/scenarios.md), so where the step meets the
+# stride decides whether the walker trips; onsets before the suite's, as in "phased"
+SCENARIOS["robust-set-phased"] = SCENARIOS["robust-set"] + [(f"<step up 5 cm at {x} m>", step_scenario(0.05, x)) for x in (3.0, 3.43, 3.87)]
 FALL = 1e4
 R_KEYS = {"r_hip": "hip_flexion", "r_knee": "knee_flexion", "r_ankle": "ankle_dorsiflexion", "r_grf": "grf_vertical"}
 R_TARGETS = {k: hd.FIDELITY_TARGETS[v] for k, v in R_KEYS.items()}
