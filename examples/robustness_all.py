@@ -24,11 +24,13 @@ different point of its stride. An earlier version of the suite used bisection al
 land on such an island: its step-down result for `robust` moved from 16.3 to 9.8 cm when the
 floating-point rounding of the solver changed. Only the first column is a tolerance.
 
-The `robust` set was re-derived by `experiments/rederive.py --scenarios robust-set` (see its
-`[provenance]`): human-likeness as for the former default, plus survival on 13 disturbed walks (rough ground
-+-2 cm with seeds 201-209, none of the suite's 1-10; steps of +-5 and +-8 cm; slopes of +-5 and
-+-8 %), each fall costing as much as an R 0.5 short of its target. The aim for it: single steps of
-+-5 cm, slopes of +-5 % and rough ground of +-2 cm in at least 90 % of seeds.
+The `robust` set was re-derived by `experiments/rederive.py --scenarios robust-set` and then
+`--scenarios robust-set-phased` (see its `[provenance]`): human-likeness as for the former default,
+plus survival on 20 disturbed walks (rough ground +-2 cm with seeds 201-209, none of the suite's
+1-10; steps of +-5 and +-8 cm, and the 5 cm step up at three more points of the stride, all before
+the suite's 5 m; slopes of +-5 and +-8 %), each fall costing as much as an R 0.5 short of its
+target. The aim for it: single steps of +-5 cm, slopes of +-5 % and rough ground of +-2 cm in at
+least 90 % of seeds (for steps and slopes, of the phase test's onsets).
 
 A single set's thresholds say little about its neighbourhood. Sets on the line between the former
 default (`experiments/candidates/opt-1.3-former.toml`) and `experiments/candidates/opt-1.3-stage4.toml` (their values interpolated at 0.4, 0.5 and 0.6 of
