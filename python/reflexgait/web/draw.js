@@ -66,8 +66,9 @@ export class Scene {
     const xs = x0, xe = x0 + c.width / scale;
     ctx.beginPath();
     ctx.moveTo(X(xs), c.height);
-    for (let x = xs; x <= xe + 0.02; x += 0.02) ctx.lineTo(X(x), Y(ground(x)));
-    ctx.lineTo(X(xe + 0.02), c.height);
+    // every 5 mm, under a pixel at this scale: a step's 1 mm face is drawn upright
+    for (let x = xs; x <= xe + 0.005; x += 0.005) ctx.lineTo(X(x), Y(ground(x)));
+    ctx.lineTo(X(xe + 0.005), c.height);
     ctx.closePath();
     ctx.fillStyle = '#d9d2c3';
     ctx.fill();
