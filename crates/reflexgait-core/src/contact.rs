@@ -4,7 +4,7 @@
 
 use crate::mechanics::{Chain, Kinematics, NQ};
 use crate::model::{ContactParams, Model};
-use crate::terrain::Face;
+use crate::terrain::{Face, Nearer};
 
 /// Stick-slip latch of one contact point.
 #[derive(Clone, Copy, Debug, Default)]
@@ -123,16 +123,10 @@ pub(crate) fn prepare(m: &Model, k: &Kinematics, v: &[f64; NQ], latches: &[[Cont
             // loaded foot alternated between full and zero force on successive steps.
             ps.pen = true;
             ps.on = true;
-            if let Some(f) = m.terrain.face(ps.pos[0], ps.pos[1], delta) {
-                face_law(c, &f, cp, ps, inv_vy, inv_vx);
-            } else {
-                // explicit part k δ + c_y h' ẋ; the -c_y ẏ part is implicit
-                let cy = c.stiffness_y * delta * inv_vy;
-                ps.f0[1] = c.stiffness_y * delta + cy * slope * ps.vel[0];
-                ps.damp[1] = cy;
-                ps.axis = 1;
-                ps.sgn = 1.0;
-                ps.tangent::<0>(c, cp, false, inv_vx);
+            match m.terrain.face(ps.pos[0], ps.pos[1], delta) {
+                Some(Nearer::Face(f)) => face_law(c, &f, cp, ps, inv_vy, inv_vx),
+                Some(Nearer::Foot { depth }) => ground_law(c, cp, ps, depth, 0.0, inv_vy, inv_vx),
+                None => ground_law(c, cp, ps, delta, slope, inv_vy, inv_vx),
             }
         }
         // leg load and contact as sensed: the forces applied over the last step (the explicit
@@ -166,6 +160,18 @@ pub(crate) fn latch(m: &Model, k: &Kinematics, v: &[f64; NQ], pts: &Points, latc
             }
         }
     }
+}
+
+/// A point below the ground at depth `delta` where it has slope `slope`: A.4's vertical law.
+#[inline(always)]
+fn ground_law(c: &ContactParams, cp: &ContactPoint, ps: &mut PointStep, delta: f64, slope: f64, inv_vy: f64, inv_vx: f64) {
+    // explicit part k δ + c_y h' ẋ; the -c_y ẏ part is implicit
+    let cy = c.stiffness_y * delta * inv_vy;
+    ps.f0[1] = c.stiffness_y * delta + cy * slope * ps.vel[0];
+    ps.damp[1] = cy;
+    ps.axis = 1;
+    ps.sgn = 1.0;
+    ps.tangent::<0>(c, cp, false, inv_vx);
 }
 
 /// A point nearer a face than the ground above: the normal law horizontally, at the depth

@@ -543,6 +543,11 @@ impl Controller {
                 return Err(ConfigError::new(&self.spec.file, k, format!("delay {} s is not a whole number of time steps of {} s", d + self.extra_delay, dt)));
             }
         }
+        // the debounce counts steps of the walk, without the extra delay
+        let n = self.spec.gait.stance_debounce / dt;
+        if (n - n.round()).abs() > 1e-6 {
+            return Err(ConfigError::new(&self.spec.file, "gait.stance_debounce", format!("{} s is not a whole number of time steps of {} s", self.spec.gait.stance_debounce, dt)));
+        }
         Ok(())
     }
 
@@ -855,7 +860,7 @@ impl ControllerData {
     }
 
     /// A leg's stance flag: its contact as the stance line reads it, delayed. A change reaches
-    /// the flag only if the contact keeps it for `stance_debounce` steps; those samples are
+    /// the flag only if the contact keeps it `stance_debounce` steps on; those samples are
     /// newer than the one read, so the delay line already holds them and a change that lasts is
     /// dated where it began, as without the debounce. A heel that bounces off the ground for a
     /// few milliseconds after it lands then does not end the stance it began.
@@ -864,11 +869,12 @@ impl ControllerData {
         let line = p.stance_line[side];
         let on = self.read(p, line).unwrap_or(0.0) > 0.5;
         let was = self.gait[side].stance;
-        if on == was || p.stance_debounce < 2 {
+        if on == was || p.stance_debounce == 0 {
             return on;
         }
+        // lasted as events.rs counts it: a sample at least the debounce after the first
         let l = &p.lines[line];
-        for j in 1..p.stance_debounce {
+        for j in 1..=p.stance_debounce {
             let back = l.steps - j;
             let row = if self.head >= back { self.head - back } else { self.head + p.depth - back };
             if (self.ring[row][l.sensor] > 0.5) != on {

@@ -18,6 +18,28 @@ pub struct Terrain {
 /// it reaches the ground above [-]: 45 degrees, far above any walkable grade or rough ground.
 pub const FACE_SLOPE: f64 = 1.0;
 
+/// What a point below the ground meets near a face, when that is nearer than the ground above it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Nearer {
+    /// the face: the point is within its height, and nearer to it horizontally
+    Face(Face),
+    /// the level at the face's foot: the point is below the foot, under the raised side, and
+    /// meets that level from below
+    Foot {
+        /// vertical penetration below that level [m]
+        depth: f64,
+    },
+}
+
+impl Nearer {
+    fn depth(&self) -> f64 {
+        match self {
+            Nearer::Face(f) => f.depth,
+            Nearer::Foot { depth } => *depth,
+        }
+    }
+}
+
 /// A face that a point below the ground is nearer to horizontally than to the ground above it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Face {
@@ -120,11 +142,13 @@ impl Terrain {
         (y0 + k * (x - x0), k)
     }
 
-    /// The face nearest to the point (x, y) horizontally, if one is nearer than `reach`, the
-    /// point's vertical penetration: a point under a face is pushed out the shortest way, as a
-    /// box's corner pushes, so a toe that meets a step's face is stopped, not lifted.
+    /// Near a face, what the point (x, y) below the ground meets, if that is nearer than
+    /// `reach`, the point's depth below the ground above it: a point within a face's height
+    /// is pushed out the shortest way, as a box's corner pushes, so a toe that meets a step's
+    /// face is stopped, not lifted; a point below the face's foot, under the raised side, is
+    /// held by the level it came from, not lifted by the whole step nor left to sink.
     #[inline]
-    pub fn face(&self, x: f64, y: f64, reach: f64) -> Option<Face> {
+    pub fn face(&self, x: f64, y: f64, reach: f64) -> Option<Nearer> {
         if !self.faces {
             return None;
         }
@@ -133,11 +157,11 @@ impl Terrain {
 
     // out of line: the walk on ground without faces keeps its code as it was
     #[inline(never)]
-    fn nearest_face(&self, x: f64, y: f64, reach: f64) -> Option<Face> {
+    fn nearest_face(&self, x: f64, y: f64, reach: f64) -> Option<Nearer> {
         let n = self.xs.len();
         // the segments that overlap [x - reach, x + reach]
         let mut i = self.xs.partition_point(|&xi| xi <= x - reach).max(1);
-        let mut best: Option<Face> = None;
+        let mut best: Option<Nearer> = None;
         while i < n && self.xs[i - 1] < x + reach {
             let (x0, x1, y0, y1) = (self.xs[i - 1], self.xs[i], self.ys[i - 1], self.ys[i]);
             i += 1;
@@ -146,12 +170,22 @@ impl Terrain {
                 continue;
             }
             let slope = rise / (x1 - x0);
-            // the face's x at the point's height, clamped to the face's span
-            let xf = x0 + (y.clamp(y0.min(y1), y0.max(y1)) - y0) / slope;
             let normal = if slope > 0.0 { -1.0 } else { 1.0 };
-            let depth = normal * (xf - x);
-            if depth >= 0.0 && depth < reach && best.is_none_or(|b| depth < b.depth) {
-                best = Some(Face { depth, normal, slope });
+            let (lo, foot) = if slope > 0.0 { (y0, x0) } else { (y1, x1) };
+            let near = if y > y0.max(y1) {
+                // above the face's top: another face or the ground above is the nearer
+                continue;
+            } else if y >= lo {
+                let depth = normal * (x0 + (y - y0) / slope - x);
+                Nearer::Face(Face { depth, normal, slope })
+            } else if normal * (foot - x) > 0.0 {
+                Nearer::Foot { depth: lo - y }
+            } else {
+                continue;
+            };
+            let d = near.depth();
+            if d > 0.0 && d < reach && best.is_none_or(|b| d < b.depth()) {
+                best = Some(near);
             }
         }
         best
@@ -182,13 +216,13 @@ mod tests {
         let t = steps();
         // 0.5 mm inside the step up, 2 cm above its foot: the face is 0.5 mm away (less the
         // face's own run at that height), the ground above 3 cm
-        let f = t.face(1.0005, 0.02, 0.05 - 0.02).unwrap();
+        let Some(Nearer::Face(f)) = t.face(1.0005, 0.02, 0.05 - 0.02) else { panic!("no face") };
         assert_eq!(f.normal, -1.0);
         let xf = 0.999 + 0.02 / 50.0;
         assert!((f.depth - (1.0005 - xf)).abs() < 1e-12, "{:?}", f);
         assert!((f.slope - 50.0).abs() < 1e-6);
         // the step down's face pushes forward
-        let f = t.face(1.9993, 0.03, 0.005).unwrap();
+        let Some(Nearer::Face(f)) = t.face(1.9993, 0.03, 0.005) else { panic!("no face") };
         assert_eq!(f.normal, 1.0);
         assert!(f.depth > 0.0 && f.depth < 0.002, "{:?}", f);
     }
@@ -205,5 +239,18 @@ mod tests {
         assert!(!slope.faces);
         assert_eq!(slope.face(1.0, 0.4, 0.2), None);
         assert!(!Terrain::flat().faces && steps().faces);
+    }
+
+    #[test]
+    fn a_point_below_a_faces_foot_meets_the_level_it_came_from() {
+        let t = steps();
+        // 3 mm below the lower level, 0.3 mm into the step up's run: held 3 mm deep by the lower
+        // level, not 5.3 cm by the top nor pushed back by the face
+        assert_eq!(t.face(0.9993, -0.003, t.height(0.9993) + 0.003), Some(Nearer::Foot { depth: 0.003 }));
+        // the same under the raised side of the step down, 0.2 mm before its foot
+        let d = t.face(1.9998, -0.003, t.height(1.9998) + 0.003);
+        assert!(matches!(d, Some(Nearer::Foot { depth }) if (depth - 0.003).abs() < 1e-15), "{:?}", d);
+        // before the step up's foot the lower level is the ground above: nothing nearer
+        assert_eq!(t.face(0.998, -0.003, 0.003), None);
     }
 }

@@ -371,7 +371,7 @@ fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
             let cp = &d.contact[s][p];
             peak = peak.max(cp.force[0].hypot(cp.force[1]));
             let delta = m.terrain.height(pos[0]) - pos[1];
-            let Some(f) = (delta > 0.0).then(|| m.terrain.face(pos[0], pos[1], delta)).flatten() else { continue };
+            let Some(reflexgait_core::terrain::Nearer::Face(f)) = (delta > 0.0).then(|| m.terrain.face(pos[0], pos[1], delta)).flatten() else { continue };
             if cp.force == [0.0, 0.0] {
                 continue;
             }
@@ -398,4 +398,44 @@ fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
     // the stub stops the swing foot and shank, some 5 kg, from about 2 m/s within 2-3 ms:
     // 11 BW on this ground, whose damper grows with the depth; the old law gave 1300-1900 BW
     assert!(peak < 15.0 * bw, "peak point force {} BW", peak / bw);
+}
+
+#[test]
+fn a_heel_that_lands_at_the_foot_of_a_step_is_held_by_the_level() {
+    // The default walk with a 5 cm step up where a heel lands 1.7 mm before the foot of its face
+    // and creeps into the face's 1 mm run while about 3 mm deep. Below the face's foot it meets
+    // the level it came from (A.4's vertical law at its depth below that level); taken as a
+    // face, it lost its support and sank 4.8 cm below the level.
+    let m0 = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
+    let sc = reflexgait_core::scenario::Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 3.6636\nheight = 0.05\n").unwrap();
+    let m = sc.apply(&m0).unwrap();
+    let c = m.contact.clone();
+    let mut d = Data::new(&m);
+    let (mut n_foot, mut deepest) = (0, 0.0f64);
+    while d.time < 5.0 && d.status == reflexgait_core::sim::Status::Running {
+        step(&m, &mut d);
+        for (s, p) in POINTS {
+            let ch = &d.kin.contact[s][p];
+            let pos = ch.pos(d.kin.hip);
+            let delta = m.terrain.height(pos[0]) - pos[1];
+            if delta <= 0.0 {
+                continue;
+            }
+            if let Some(reflexgait_core::terrain::Nearer::Foot { depth }) = m.terrain.face(pos[0], pos[1], delta) {
+                let cp = &d.contact[s][p];
+                if cp.force == [0.0, 0.0] {
+                    continue;
+                }
+                n_foot += 1;
+                deepest = deepest.max(depth);
+                let vn = ch.vel(&d.v);
+                let fy = c.stiffness_y * depth * (1.0 - vn[1] / c.max_relax_speed_y);
+                assert!((cp.force[1] - fy).abs() <= 1e-9 * fy.abs().max(1.0), "t {}: F_y {} vs {}", d.time, cp.force[1], fy);
+                assert!(!cp.face);
+            }
+        }
+    }
+    assert!(n_foot > 100, "the heel never stood at the foot of the face: {} point-steps", n_foot);
+    // as deep as a heel sinks into level ground under its share of the body weight
+    assert!(deepest < 0.006, "sank {} m below the level", deepest);
 }

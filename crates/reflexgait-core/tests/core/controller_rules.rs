@@ -663,18 +663,20 @@ fn scripted_contact_sequence_gives_stance_swing_and_trailing() {
             450..=454 => [true, true],  // a 2.5 ms flicker of the right foot: debounced away
             455..=499 => [true, false],
             500..=523 => [true, true], // a 12 ms touch of the right foot: it lasts, and counts
+            524..=544 => [true, false],
+            545..=564 => [true, true], // a touch of 20 pushes: it lasts 19, one short of the debounce
             _ => [true, false],
         }
     };
     // the contact as the flag takes it, before the delay: a change counts from where it began
-    // if it lasts STANCE_DEBOUNCE pushes
+    // if the contact still has it STANCE_DEBOUNCE pushes on
     let debounced = {
         let mut eff = vec![contact(0)];
         for k in 1..600 {
             let mut e = eff[k - 1];
             for side in 0..2 {
                 let c = contact(k)[side];
-                if c != e[side] && (0..STANCE_DEBOUNCE).all(|j| contact(k + j)[side] == c) {
+                if c != e[side] && (0..=STANCE_DEBOUNCE).all(|j| contact(k + j)[side] == c) {
                     e[side] = c;
                 }
             }
@@ -737,6 +739,7 @@ fn scripted_contact_sequence_gives_stance_swing_and_trailing() {
         saw[2] |= cd.gait[L].has_takeoff;
         saw[3] |= (520..544).contains(&n) && cd.gait[R].stance;
         assert!(!((470..475).contains(&n) && cd.gait[R].stance), "the 2.5 ms flicker reached the flag");
+        assert!(!((565..585).contains(&n) && cd.gait[R].stance), "the touch one push short of the debounce reached the flag");
         // spot checks against the script
         match n {
             119 => assert!(!cd.gait[R].stance, "touchdown at 100 is seen at 120"),
