@@ -62,7 +62,7 @@ impl PointStep {
         f
     }
 
-    /// The normal force at `vel` relative to its spring: 1 - (penetration rate) / v_max, and
+    /// The normal force at `vel` relative to its spring: 1 + (penetration rate) / v_max, and
     /// negative when the point would pull.
     #[inline]
     pub(crate) fn relative_normal(&self, vel: [f64; 2], max_relax_speed: f64) -> f64 {

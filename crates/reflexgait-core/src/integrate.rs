@@ -1,7 +1,8 @@
 //! The implicit step of the rigid body: (M + dt D) (v' - v) = dt (Q - D v), with the dampers of
 //! the contact points and joint limits in D. Which of those unilateral elements push is decided
 //! at v' by an active set, solved again until it settles; sliding friction couples a point's
-//! F_x to its implicit F_y through a low-rank term (Woodbury).
+//! tangential force to its implicit normal force (F_x to F_y on the ground, F_y to F_x on a
+//! step's face) through a low-rank term (Woodbury).
 
 use crate::contact::Points;
 use crate::limits::{self, Limits};
@@ -40,7 +41,7 @@ pub(crate) fn solve(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f6
             mechanics::mass_matrix(m, k, mm);
         }
         let mut rhs = rhs0;
-        // sliding points couple F_x to F_y: A + U V^T with one column pair per sliding point
+        // sliding points couple F_t to F_n: A + U V^T with one column pair per sliding point
         let mut su = [[0.0; NQ]; 4];
         let mut sv = [[0.0; NQ]; 4];
         let n_slide = assemble(m, k, v, pts, lims, mm, &mut rhs, &mut su, &mut sv);
@@ -140,7 +141,7 @@ fn revise(m: &Model, k: &Kinematics, v_new: &[f64; NQ], pts: &mut Points, lims: 
                 continue;
             }
             let vn = k.contact[side][p].vel(v_new);
-            // F_n / (k delta) = 1 - (penetration rate) / v_max
+            // F_n / (k delta) = 1 + (penetration rate) / v_max
             let rel = ps.relative_normal(vn, c.max_relax_speed_y);
             changed |= review(&mut ps.on, rel, (side, p, true), &mut worst, &mut worst_rel);
         }

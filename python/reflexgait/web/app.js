@@ -427,8 +427,9 @@ function statusOf() {
   if (state.replay) {
     const rp = state.replay, o = viewer.outcome;
     if (rp.i + 1 < rp.n) return [state.playing ? 'replay' : 'replay paused', false];
-    const fell = o && !o.walked;
-    const how = o ? (fell ? `: ${ENDED[o.fall_reason] || o.fall_reason} at ${o.sim_time.toFixed(2)} s` : `: walked ${o.sim_time.toFixed(1)} s`) : '';
+    // an interrupted run stopped; it did not fall
+    const fell = o && !o.walked && o.fall_reason !== 'interrupted';
+    const how = o ? (o.walked ? `: walked ${o.sim_time.toFixed(1)} s` : `: ${ENDED[o.fall_reason] || o.fall_reason} at ${o.sim_time.toFixed(2)} s`) : '';
     return [`replay ended${how}`, !!fell];
   }
   const st = state.walker.status();
