@@ -439,3 +439,53 @@ fn a_heel_that_lands_at_the_foot_of_a_step_is_held_by_the_level() {
     // as deep as a heel sinks into level ground under its share of the body weight
     assert!(deepest < 0.006, "sank {} m below the level", deepest);
 }
+
+#[test]
+fn every_step_solves_its_momentum_balance_with_the_forces_it_applies() {
+    // The implicit step must satisfy M (v' - v) = dt (Q(v) + sum J^T F + tau_muscle + tau_limit)
+    // with F each point's applied force and tau_limit the limits' torque, both at v', and Q the
+    // bias and gravity forces at v. Every force test above recomputes a force from v' with the
+    // law; this one checks that v' is the velocity those forces give, so a wrong coupling column
+    // of sliding friction (ground or face) in the solve shows here. The walk meets a step's face,
+    // where its toe slides and sticks along it.
+    let m0 = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
+    let sc = reflexgait_core::scenario::Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 2.9\nheight = 0.05\n").unwrap();
+    let m = sc.apply(&m0).unwrap();
+    let dt = m.sim.dt;
+    let mut d = Data::new(&m);
+    let (mut n_face_slide, mut n_ground_slide, mut worst) = (0, 0, 0.0f64);
+    while d.time < 3.0 && d.status == reflexgait_core::sim::Status::Running {
+        let (k0, v0, before) = (kin(&m, &d), d.v, d.contact);
+        step(&m, &mut d);
+        let mut mm = [[0.0; mechanics::NQ]; mechanics::NQ];
+        mechanics::mass_matrix(&m, &k0, &mut mm);
+        let mut q = [0.0; mechanics::NQ];
+        mechanics::bias_and_gravity(&m, &k0, &v0, &mut q);
+        mechanics::apply_joint_torques(&d.tau_muscle, &mut q);
+        mechanics::apply_joint_torques(&d.tau_limit, &mut q);
+        for (s, p) in POINTS {
+            let f = d.contact[s][p].force;
+            k0.contact[s][p].apply(f, &mut q);
+            if f != [0.0, 0.0] && before[s][p].sliding {
+                let vt = k0.contact[s][p].vel(&v0)[if d.contact[s][p].face { 1 } else { 0 }];
+                if vt != 0.0 {
+                    if d.contact[s][p].face {
+                        n_face_slide += 1;
+                    } else {
+                        n_ground_slide += 1;
+                    }
+                }
+            }
+        }
+        for i in 0..mechanics::NQ {
+            let inertia: f64 = (0..mechanics::NQ).map(|j| mm[i][j] * (d.v[j] - v0[j])).sum();
+            let scale: f64 = (0..mechanics::NQ).map(|j| (mm[i][j] * (d.v[j] - v0[j])).abs()).sum::<f64>() + dt * q[i].abs() + 1e-12;
+            let rel = (inertia - dt * q[i]).abs() / scale;
+            worst = worst.max(rel);
+            assert!(rel < 1e-8, "t {}: dof {} momentum residual {} of {}", d.time, i, inertia - dt * q[i], scale);
+        }
+    }
+    assert!(n_face_slide > 0 && n_ground_slide > 10, "sliding point-steps: face {}, ground {}", n_face_slide, n_ground_slide);
+    // the solve's rounding: 1.2e-11 at worst here; a wrong coupling column gives 5e-2
+    assert!(worst < 1e-8);
+}
