@@ -370,17 +370,12 @@ fn a_stance_debounce_longer_than_the_stance_delay_is_refused() {
     let bad = s.write("c.toml", &regex_free_replace(text, "stance_debounce", "0.02"));
     let e = reflexgait_core::load(None, &bad, Some("paper"), &[]).unwrap_err();
     check(&e, "c.toml", "gait.stance_debounce", &["[0, 0.01]", "0.02"]);
+    // it counts steps of the walk, so it must be a whole number of them
+    let off = s.write("off.toml", &regex_free_replace(text, "stance_debounce", "0.0051"));
+    let e = reflexgait_core::load(None, &off, Some("paper"), &[]).unwrap_err();
+    check(&e, "off.toml", "gait.stance_debounce", &["whole number of time steps", "0.0051"]);
     // without the key every change counts, as in controller files written before it
     let old = s.write("old.toml", &text.lines().filter(|l| !l.starts_with("stance_debounce")).collect::<Vec<_>>().join("\n"));
     let m = reflexgait_core::load(None, &old, Some("paper"), &[]).unwrap();
     assert_eq!(m.controller.spec.gait.stance_debounce, 0.0);
-}
-
-#[test]
-fn a_stance_debounce_off_the_step_grid_is_refused() {
-    let s = Scratch::new("debounce-grid");
-    let text = reflexgait_core::builtin::get("controllers/gh2010.toml").unwrap();
-    let bad = s.write("c.toml", &regex_free_replace(text, "stance_debounce", "0.0051"));
-    let e = reflexgait_core::load(None, &bad, Some("paper"), &[]).unwrap_err();
-    check(&e, "c.toml", "gait.stance_debounce", &["whole number of time steps", "0.0051"]);
 }

@@ -345,6 +345,13 @@ fn no_friction_on_a_sliding_point_at_rest() {
     assert!(d.v[0].abs() < 1e-6, "the block was pushed to {} m/s", d.v[0]);
 }
 
+/// The default model with a 5 cm step up at `x` [m].
+fn default_with_step_up(x: f64) -> Model {
+    let m0 = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
+    let sc = reflexgait_core::scenario::Scenario::from_text("s.toml", &format!("format = 1\n[[terrain.step]]\nx = {}\nheight = 0.05\n", x)).unwrap();
+    sc.apply(&m0).unwrap()
+}
+
 #[test]
 fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
     // The default walk with a 5 cm step up placed where a swing toe runs into its face. A point
@@ -354,9 +361,7 @@ fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
     // the stiction spring on an anchor y0, or sliding friction mu_sl F_n. The vertical law used
     // to take the whole rise under a toe that had moved 1 mm into the face, and its damper the
     // rise rate slope * x': peaks of 1300-1900 BW at this place.
-    let m0 = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
-    let sc = reflexgait_core::scenario::Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 2.9\nheight = 0.05\n").unwrap();
-    let m = sc.apply(&m0).unwrap();
+    let m = default_with_step_up(2.9);
     let c = m.contact.clone();
     let bw = m.body_weight();
     let mut d = Data::new(&m);
@@ -406,9 +411,7 @@ fn a_heel_that_lands_at_the_foot_of_a_step_is_held_by_the_level() {
     // and creeps into the face's 1 mm run while about 3 mm deep. Below the face's foot it meets
     // the level it came from (A.4's vertical law at its depth below that level); taken as a
     // face, it lost its support and sank 4.8 cm below the level.
-    let m0 = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
-    let sc = reflexgait_core::scenario::Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 3.6636\nheight = 0.05\n").unwrap();
-    let m = sc.apply(&m0).unwrap();
+    let m = default_with_step_up(3.6636);
     let c = m.contact.clone();
     let mut d = Data::new(&m);
     let (mut n_foot, mut deepest) = (0, 0.0f64);
@@ -448,9 +451,7 @@ fn every_step_solves_its_momentum_balance_with_the_forces_it_applies() {
     // law; this one checks that v' is the velocity those forces give, so a wrong coupling column
     // of sliding friction (ground or face) in the solve shows here. The walk meets a step's face,
     // where its toe slides and sticks along it.
-    let m0 = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
-    let sc = reflexgait_core::scenario::Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 2.9\nheight = 0.05\n").unwrap();
-    let m = sc.apply(&m0).unwrap();
+    let m = default_with_step_up(2.9);
     let dt = m.sim.dt;
     let mut d = Data::new(&m);
     let (mut n_face_slide, mut n_ground_slide, mut worst) = (0, 0, 0.0f64);
