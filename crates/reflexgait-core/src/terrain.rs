@@ -16,7 +16,14 @@ pub struct Terrain {
 
 /// Slope above which a segment is a face, met horizontally by a point that reaches it before
 /// it reaches the ground above [-]: 45 degrees, far above any walkable grade or rough ground.
+/// A segment written as 45 degrees is not one, whichever way its slope rounds (`is_face`).
 pub const FACE_SLOPE: f64 = 1.0;
+
+// steeper than FACE_SLOPE by more than the rounding of a slope computed from decimal points
+#[inline]
+fn is_face(rise: f64, run: f64) -> bool {
+    rise.abs() > FACE_SLOPE * run * (1.0 + 1e-9)
+}
 
 /// What a point below the ground meets near a face, when that is nearer than the ground above it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -72,7 +79,7 @@ impl Terrain {
                 return Err(ConfigError::new(file, format!("{}[{}]", key, i), "must be finite, with |y| <= 10 km"));
             }
         }
-        let faces = pts.windows(2).any(|w| (w[1].1 - w[0].1).abs() > FACE_SLOPE * (w[1].0 - w[0].0));
+        let faces = pts.windows(2).any(|w| is_face(w[1].1 - w[0].1, w[1].0 - w[0].0));
         Ok(Terrain { xs: pts.iter().map(|p| p.0).collect(), ys: pts.iter().map(|p| p.1).collect(), faces })
     }
 
@@ -104,7 +111,8 @@ impl Terrain {
         }
     }
 
-    /// From a CSV file with two columns x,y [m]; a non-numeric first line is a header.
+    /// From a CSV file with two columns x,y [m]; a first line of two cells, neither a number,
+    /// is a header (`x,y`); any other line that is not two numbers is an error.
     pub fn from_csv(path: &Path) -> Result<Terrain> {
         let disp = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| ConfigError::new(&disp, "", format!("cannot read: {}", e)))?;
@@ -116,9 +124,10 @@ impl Terrain {
             }
             let cols: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
             let parsed = if cols.len() == 2 { cols[0].parse::<f64>().ok().zip(cols[1].parse::<f64>().ok()) } else { None };
+            let header = i == 0 && cols.len() == 2 && cols.iter().all(|c| c.parse::<f64>().is_err());
             match parsed {
                 Some(p) => pts.push(p),
-                None if i == 0 => continue,
+                None if header => continue,
                 None => return Err(ConfigError::new(&disp, format!("line {}", i + 1), "must be two numbers x,y")),
             }
         }
@@ -166,7 +175,7 @@ impl Terrain {
             let (x0, x1, y0, y1) = (self.xs[i - 1], self.xs[i], self.ys[i - 1], self.ys[i]);
             i += 1;
             let rise = y1 - y0;
-            if rise.abs() <= FACE_SLOPE * (x1 - x0) {
+            if !is_face(rise, x1 - x0) {
                 continue;
             }
             let slope = rise / (x1 - x0);
@@ -239,6 +248,31 @@ mod tests {
         assert!(!slope.faces);
         assert_eq!(slope.face(1.0, 0.4, 0.2), None);
         assert!(!Terrain::flat().faces && steps().faces);
+        // 45 degrees written in decimals is no face, whichever way the slope rounds
+        for rise in [0.05, 0.1, 0.3] {
+            assert!(!Terrain::from_points("t", "points", &[(0.0, 0.0), (3.0, 0.0), (3.0 + rise, rise)]).unwrap().faces, "{}", rise);
+        }
+        assert!(Terrain::from_points("t", "points", &[(0.0, 0.0), (3.0, 0.0), (3.1, 0.1001)]).unwrap().faces);
+    }
+
+    #[test]
+    fn a_csv_profile_takes_a_header_of_names_and_refuses_any_other_stray_line() {
+        let dir = std::env::temp_dir().join(format!("reflexgait-terrain-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let read = |name: &str, text: &str| {
+            let p = dir.join(name);
+            std::fs::write(&p, text).unwrap();
+            Terrain::from_csv(&p)
+        };
+        assert_eq!(read("h.csv", "x,y\n0,0\n3,0.1\n").unwrap().points(), vec![(0.0, 0.0), (3.0, 0.1)]);
+        assert_eq!(read("n.csv", "0,0\n3,0.1\n").unwrap().points(), vec![(0.0, 0.0), (3.0, 0.1)]);
+        // a first line in the wrong format is a mistake, not a header
+        for (name, text) in [("semi.csv", "0;0.1\n3,0\n3.001,0.1\n"), ("one.csv", "0\n3\n"), ("half.csv", "x,0\n3,0\n")] {
+            let e = read(name, text).unwrap_err();
+            assert_eq!(e.key, "line 1", "{}: {}", name, e);
+            assert!(e.to_string().contains("must be two numbers x,y"), "{}", e);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
