@@ -323,16 +323,15 @@ impl ControllerSpec {
 
         let g = r.table("gait")?;
         let stance_off = g.f64("stance_off_load", Range::closed(0.0, 2.0))?;
+        let stance_delay = delay_of(&g, "stance_delay")?;
         let gait = GaitSpec {
             stance_on: g.f64("stance_on_load", Range::closed(stance_off, 2.0))?,
             stance_off,
-            stance_delay: delay_of(&g, "stance_delay")?,
+            stance_delay,
             takeoff_delay: delay_of(&g, "takeoff_delay")?,
-            stance_debounce: 0.0,
+            // optional (0: every change counts), so controller files written before it still load
+            stance_debounce: g.f64_or("stance_debounce", 0.0, Range::closed(0.0, stance_delay))?,
         };
-        // optional (0: every change counts), so controller files written before it still load
-        let stance_debounce = g.f64_or("stance_debounce", 0.0, Range::closed(0.0, gait.stance_delay))?;
-        let gait = GaitSpec { stance_debounce, ..gait };
         g.finish()?;
 
         // parameters

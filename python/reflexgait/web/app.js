@@ -347,13 +347,15 @@ async function setupReplay() {
   state.ground = x => {
     if (!pts.length) return 0;
     if (x <= pts[0][0]) return pts[0][1];
-    for (let i = 1; i < pts.length; i++) {
-      if (x <= pts[i][0]) {
-        const [x0, y0] = pts[i - 1], [x1, y1] = pts[i];
-        return y0 + (y1 - y0) * (x - x0) / (x1 - x0);
-      }
+    if (x >= pts[pts.length - 1][0]) return pts[pts.length - 1][1];
+    // the first point at or past x, by bisection: the scene asks for the ground every 5 mm
+    let lo = 1, hi = pts.length - 1;
+    while (lo < hi) {
+      const mid = (lo + hi) >> 1;
+      if (pts[mid][0] < x) lo = mid + 1; else hi = mid;
     }
-    return pts[pts.length - 1][1];
+    const [x0, y0] = pts[lo - 1], [x1, y1] = pts[lo];
+    return y0 + (y1 - y0) * (x - x0) / (x1 - x0);
   };
   const q = ['x_hip', 'y_hip', 'psi_hat', 'psi_thigh_l', 'psi_shank_l', 'psi_foot_l', 'psi_thigh_r', 'psi_shank_r', 'psi_foot_r'];
   const n = tr.time.length;
