@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -205,3 +208,21 @@ def test_save_round_trip(walk: SimResult, tmp_path: Path) -> None:
 def test_save_without_trajectory(tmp_path: Path) -> None:
     out = simulate(duration=0.2, record=False).save(tmp_path / "quick")
     assert {p.name for p in out.iterdir()} == {"summary.json", "config.resolved.toml"}
+
+
+def test_a_params_file_of_changes_warns_without_a_base(tmp_path: Path) -> None:
+    part = tmp_path / "part.toml"
+    part.write_text("format = 1\n[values]\nG_SOL = 1.3\n")
+    with pytest.warns(reflexgait.PartialSetWarning, match=r"part.toml: \[values\] sets 1 of the 22 free values.*base = \"opt-1.3\""):
+        paper_based = reflexgait.simulate(params=part, duration=1.0, record=False)
+    assert paper_based.summary == reflexgait.simulate(params="paper", overrides={"G_SOL": 1.3}, duration=1.0, record=False).summary
+    based = tmp_path / "based.toml"
+    based.write_text('format = 1\nbase = "opt-1.3"\n[values]\nG_SOL = 1.3\n')
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        on_default = reflexgait.simulate(params=based, duration=1.0, record=False)
+    assert on_default.summary == reflexgait.simulate(overrides={"G_SOL": 1.3}, duration=1.0, record=False).summary
+    # the CLI says it in one line
+    out = subprocess.run([sys.executable, "-m", "reflexgait", "simulate", "--params", str(part), "--duration", "0.5",
+                          "--out", str(tmp_path / "run")], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stderr.startswith("reflexgait: note: ") and out.stderr.count("\n") == 1, out.stderr

@@ -85,6 +85,20 @@ def test_best_params_file_is_accepted_by_simulate(tmp_path: Path) -> None:
     assert "[provenance]" in text and "seed = 7" in text
 
 
+def test_a_set_found_with_a_controller_file_runs_with_that_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the set records the name inside the file, which the core matches, and the file as provenance
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "myctrl.toml").write_text(_core.builtin_file("controllers/gh2010.toml"))
+    p = tmp_path / "exp.toml"
+    p.write_text(TINY.format(duration=2.0, popsize=4, gens=1).replace('name = "gh2010"', 'name = "myctrl.toml"'))
+    r = opt.optimize(opt.load_config(p), tmp_path / "o")
+    best = tmp_path / "o" / "best_params.toml"
+    text = best.read_text()
+    assert 'controller = "gh2010"' in text and 'controller_file = "myctrl.toml"' in text
+    s, _, _ = _core.simulate(None, "myctrl.toml", str(best), None, 2.0, False)
+    assert s["distance"] == r.best_summary["distance"]
+
+
 def test_staging_ranks_walkers_above_fallers_and_fallers_by_time() -> None:
     cfg = opt.config_from_dict({"format": 1, "objective": {"term": [{"kind": "speed", "target": 1.3, "weight": 1e6}]}})
     walker_bad_speed = {"walked": True, "fall_reason": None, "sim_time": 20.0, "distance": 1.0, "mean_speed": 0.05, "limit_torque": 0, "grf_excess": 0, "trunk_excursion": 0}

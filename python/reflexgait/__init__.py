@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from collections.abc import Mapping
 from importlib import metadata as _metadata
 from pathlib import Path
@@ -31,6 +32,7 @@ from reflexgait.io import short_repr as _short
 
 __all__ = [
     "ConfigError",
+    "PartialSetWarning",
     "SimResult",
     "simulate",
     "simulate_batch",
@@ -42,6 +44,11 @@ __all__ = [
     "default_params",
     "__version__",
 ]
+
+try:
+    import tomllib as _tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as _tomllib  # type: ignore[no-redef]
 
 try:
     __version__: str = _metadata.version("reflexgait")
@@ -181,6 +188,35 @@ def simulate(
     return SimResult(summary, trajectory if record else None, config)
 
 
+class PartialSetWarning(UserWarning):
+    """A parameter file sets only some free values and names no ``base``: the rest are the
+    controller file's own values (the paper's), not the default set's."""
+
+
+def _note_partial_set(path: str, controller: str) -> None:
+    """Warn when a hand-written set leaves free values to the controller file, which a user who
+    means "the default with these changes" would not expect (``base = "..."`` says which set)."""
+    try:
+        raw = _tomllib.loads(Path(path).read_text(encoding="utf-8-sig"))
+        decl = _core.controller_params(controller, None)
+    except (OSError, UnicodeDecodeError, ValueError, _tomllib.TOMLDecodeError):
+        return  # the core reports what is wrong with the file
+    values = raw.get("values")
+    if "base" in raw or not isinstance(values, dict):
+        return
+    free = [d["name"] for d in decl if d.get("free")]
+    missing = [n for n in free if n not in values]
+    if missing:
+        default = _core.default_params(controller) if controller in _core.builtin_controllers() else None
+        hint = f'; add base = "{default}" to start from the default set' if default else '; add base = "SET" to start from a set'
+        warnings.warn(
+            f"{path}: [values] sets {len(free) - len(missing)} of the {len(free)} free values; the other {len(missing)} "
+            f"({', '.join(missing[:4])}{', ...' if len(missing) > 4 else ''}) are the controller file's own (the paper's){hint}",
+            PartialSetWarning,
+            stacklevel=4,
+        )
+
+
 def _walk_args(
     controller: object, params: object, duration: object, model: object, overrides: object, dt: object, terrain: object, scenario: object
 ) -> tuple[Any, ...]:
@@ -224,6 +260,8 @@ def _walk_args(
         merged.update(_float_values("params", params, controller))
     elif params is not None:
         params_arg = _existing_file("params file", params) if _is_path(params) else str(params)
+        if _is_path(params):
+            _note_partial_set(params_arg, controller_arg)
     if overrides is not None:
         merged.update(_float_values("overrides", overrides, controller))
 

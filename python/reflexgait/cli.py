@@ -15,6 +15,7 @@ import platform
 import signal
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -807,6 +808,10 @@ def _fail(message: str, status: int = 2) -> int:
     return status
 
 
+def _show_note(message: Warning | str, category: type[Warning], filename: str, lineno: int, file: Any = None, line: str | None = None) -> None:
+    print(f"{PROG}: note: {message}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default: ``sys.argv[1:]``) and return the exit status."""
     parser = build_parser()
@@ -815,6 +820,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version and usage errors
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
 
+    # the library's warnings (a partial parameter set, say) as one line each, without the
+    # source line Python would print under them
+    warnings.showwarning = _show_note
     previous = signal.getsignal(signal.SIGTERM)
     try:
         # SIGTERM stops a run the way Ctrl-C does (the core checks for both within ~20 ms)

@@ -854,15 +854,32 @@ def params_toml(cfg: Config, result: Result, description: str | None = None) -> 
         "eval_duration_s": cfg.duration,
         "eval_mean_speed": round(float(s.get("mean_speed", float("nan"))), 4),
     }
+    controller = controller_name(cfg.controller)
+    if controller != cfg.controller:
+        provenance["controller_file"] = cfg.controller
     # initial-state values found together with the gains come last
     return _core.params_file(
-        cfg.controller,
+        controller,
         list(values.items()) + list(init.items()),
         run_dt(cfg),
         description or _describe(s),
         provenance,
         "Optimized with reflexgait optimize (CMA-ES); provenance below.",
     )
+
+
+def controller_name(controller: str) -> str:
+    """The name a parameter file records: a shipped controller's name, or the ``name`` inside a
+    controller file, which is what the core matches a set's ``controller`` against (a set
+    found with ``myctrl.toml`` runs with ``--controller myctrl.toml``)."""
+    if controller in _core.builtin_controllers():
+        return controller
+    try:
+        with open(controller, "rb") as fh:
+            name = tomllib.load(fh).get("name")
+    except (OSError, tomllib.TOMLDecodeError):
+        return controller
+    return name if isinstance(name, str) else controller
 
 
 def step_of(model: str | None, controller: str, params: str | None) -> float:

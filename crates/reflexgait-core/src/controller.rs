@@ -461,6 +461,10 @@ impl Controller {
     /// Apply a parameter file (`[values]` table) or a shipped set name. Returns the file's
     /// initial-state values (`init.*` keys), which belong to the model, not the controller.
     pub fn apply_params(&mut self, name_or_path: &str) -> Result<Vec<(String, f64)>> {
+        self.apply_params_at(name_or_path, 0)
+    }
+
+    fn apply_params_at(&mut self, name_or_path: &str, depth: usize) -> Result<Vec<(String, f64)>> {
         let builtin = format!("controllers/params/{}/{}.toml", self.spec.name, name_or_path);
         let (file, text) = if let Some(text) = crate::builtin::get(&builtin) {
             (builtin, text.to_string())
@@ -474,11 +478,15 @@ impl Controller {
                 format!("\"{}\" is neither a parameter set shipped for {} ({}) nor a readable file", name_or_path, self.spec.name, crate::builtin::params(&self.spec.name).join(", ")),
             ));
         };
-        self.apply_params_text(&file, &text)
+        self.apply_params_text_at(&file, &text, depth)
     }
 
     /// Apply parameter-file text; returns its `init.*` values.
     pub fn apply_params_text(&mut self, file: &str, text: &str) -> Result<Vec<(String, f64)>> {
+        self.apply_params_text_at(file, text, 0)
+    }
+
+    fn apply_params_text_at(&mut self, file: &str, text: &str, depth: usize) -> Result<Vec<(String, f64)>> {
         let t = parse(file, text)?;
         let r = Reader::new(file, &t);
         r.format_version()?;
@@ -487,6 +495,27 @@ impl Controller {
                 return Err(r.err("controller", format!("this set is for controller \"{}\", not \"{}\"", c, self.spec.name)));
             }
         }
+        // values the file leaves out come from `base` (a set of this controller or a file, relative
+        // to this one), else from the controller file itself: a short file of changes on top of
+        // a set, as overrides are on top of the default
+        let mut init = Vec::new();
+        if let Some(base) = r.str_opt("base")? {
+            if depth >= MAX_BASE_DEPTH {
+                return Err(r.err("base", format!("sets based on sets more than {} deep (a cycle?)", MAX_BASE_DEPTH)));
+            }
+            let shipped = crate::builtin::get(&format!("controllers/params/{}/{}.toml", self.spec.name, base)).is_some();
+            let path = match Path::new(file).parent() {
+                Some(dir) if !shipped && Path::new(base).is_relative() => dir.join(base).to_string_lossy().into_owned(),
+                _ => base.to_string(),
+            };
+            if !shipped && !Path::new(&path).is_file() {
+                return Err(r.err(
+                    "base",
+                    format!("\"{}\" is neither a parameter set shipped for {} ({}) nor a readable file", base, self.spec.name, crate::builtin::params(&self.spec.name).join(", ")),
+                ));
+            }
+            init = self.apply_params_at(&path, depth + 1)?;
+        }
         if r.get("dt").is_some() {
             self.params_dt = Some(r.f64("dt", Range::closed(crate::names::DT_MIN, crate::names::DT_MAX))?);
         }
@@ -494,7 +523,6 @@ impl Controller {
         let _ = r.str_opt("description")?;
         let _ = r.get("provenance");
         let v = r.table("values")?;
-        let mut init = Vec::new();
         for k in v.keys() {
             // a declared parameter is checked against its own bounds (a NaN once was told
             // [-1e6, 1e6] for G_SOL, whose range is [0, 5]); other keys are named by `set`
@@ -640,6 +668,9 @@ struct Line {
     // reads before the line has seen its delay (the stance flags, prefilled at reset)
     always: bool,
 }
+
+/// How deep a parameter file's `base` chain may go.
+const MAX_BASE_DEPTH: usize = 8;
 
 // Most numbers and signals one law reads (trunk_pd: five numbers, three signals). Powers of two:
 // a slot is read as `slot & (MAX - 1)`, which is the slot itself (parse checks the counts) and

@@ -379,3 +379,37 @@ fn a_stance_debounce_longer_than_the_stance_delay_is_refused() {
     let m = reflexgait_core::load(None, &old, Some("paper"), &[]).unwrap();
     assert_eq!(m.controller.spec.gait.stance_debounce, 0.0);
 }
+
+#[test]
+fn a_parameter_file_starts_from_its_base() {
+    use reflexgait_core::Controller;
+    let s = Scratch::new("params-base");
+    let values = |p: &str| {
+        let mut c = Controller::load("gh2010").unwrap();
+        c.apply_params(p).unwrap();
+        c.values
+    };
+    let (paper, opt13) = (values("paper"), values("opt-1.3"));
+    let i = Controller::load("gh2010").unwrap().spec.param_index("G_SOL").unwrap();
+    // without a base, the values left out are the controller file's own (the paper's)
+    let bare = values(&s.write("bare.toml", "format = 1\n[values]\nG_SOL = 1.3\n"));
+    let mut want = paper.clone();
+    want[i] = 1.3;
+    assert_eq!(bare, want);
+    // a shipped set as base, and a file as base, relative to the file that names it
+    let on_set = values(&s.write("on_set.toml", "format = 1\nbase = \"opt-1.3\"\n[values]\nG_SOL = 1.3\n"));
+    let mut want = opt13.clone();
+    want[i] = 1.3;
+    assert_eq!(on_set, want);
+    let on_file = values(&s.write("on_file.toml", "format = 1\nbase = \"on_set.toml\"\n[values]\n"));
+    assert_eq!(on_file, want);
+    // the same walk as the values given as overrides on top of the set
+    let m = reflexgait_core::load(None, "gh2010", Some(&s.path("on_set.toml").display().to_string()), &[]).unwrap();
+    let o = reflexgait_core::load(None, "gh2010", Some("opt-1.3"), &[("G_SOL".into(), 1.3)]).unwrap();
+    let opts = reflexgait_core::RolloutOpts::new(1.0);
+    assert_eq!(reflexgait_core::rollout(&m, &opts).summary.distance.to_bits(), reflexgait_core::rollout(&o, &opts).summary.distance.to_bits());
+    let e = reflexgait_core::load(None, "gh2010", Some(&s.write("missing.toml", "format = 1\nbase = \"nope.toml\"\n[values]\n")), &[]).unwrap_err();
+    check(&e, "missing.toml", "base", &["nope.toml", "opt-1.3", "readable file"]);
+    let e = reflexgait_core::load(None, "gh2010", Some(&s.write("cycle.toml", "format = 1\nbase = \"cycle.toml\"\n[values]\n")), &[]).unwrap_err();
+    check(&e, "cycle.toml", "base", &["8 deep"]);
+}
