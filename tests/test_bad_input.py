@@ -347,6 +347,7 @@ def _run_file(kind: str, text: str, tmp: Path) -> None:
 
 
 @pytest.mark.parametrize("kind", sorted(FILES))
+@pytest.mark.filterwarnings("ignore::reflexgait.PartialSetWarning")  # a set with a line cut out
 def test_fuzz_mutated_files_never_panic(kind: str, tmp_path_factory: pytest.TempPathFactory) -> None:
     tmp = tmp_path_factory.mktemp(kind)
     base = _base_text(kind)

@@ -18,7 +18,7 @@ def test_a_rerun_from_the_file_alone_is_bitwise_the_run(tmp_path: Path) -> None:
     sc.write_text('format = 1\n[[terrain.step]]\nx = 2.0\nheight = 0.02\n[[push]]\ntime = 1.0\nduration = 0.1\nforce = 90.0\n'
                   '[sensor_noise]\nstd = 0.002\nseed = 3\n')
     ref = tmp_path / "ref.toml"
-    ref.write_text('format = 1\ncontroller = "gh2010"\n[values]\nG_SOL = 1.25\n"init.left.knee_deg" = 172.5\n')
+    ref.write_text('format = 1\ncontroller = "gh2010"\nbase = "opt-1.3"\n[values]\nG_SOL = 1.25\n"init.left.knee_deg" = 172.5\n')
     a = reflexgait.simulate(params=ref, duration=2.5, scenario=sc, dt=0.0001, overrides={"init.forward_speed": 1.25})
     run = tmp_path / "run"
     a.save(run)

@@ -197,10 +197,11 @@ def _note_partial_set(path: str, controller: str) -> None:
     """Warn when a hand-written set leaves free values to the controller file, which a user who
     means "the default with these changes" would not expect (``base = "..."`` says which set)."""
     try:
+        _core.controller_params(controller, path)
         raw = _tomllib.loads(Path(path).read_text(encoding="utf-8-sig"))
         decl = _core.controller_params(controller, None)
     except (OSError, UnicodeDecodeError, ValueError, _tomllib.TOMLDecodeError):
-        return  # the core reports what is wrong with the file
+        return  # the core refuses the file, and says why
     values = raw.get("values")
     if "base" in raw or not isinstance(values, dict):
         return
