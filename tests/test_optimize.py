@@ -142,6 +142,8 @@ def test_resume_after_sigkill_reaches_the_uninterrupted_result(tmp_path: Path) -
     p = _run_cli(str(exp), "--out", str(out), "--quiet", env={**os.environ, opt.FAULT_ENV: "checkpoint:3"})
     assert p.wait(timeout=300) == -signal.SIGKILL
     assert len(_history(out)) == 3, "the run must be killed in the middle"
+    # a comment is no other experiment
+    exp.write_text("# resumed after a kill\n" + exp.read_text())
     assert _run_cli(str(exp), "--out", str(out), "--resume", "--quiet").wait(timeout=300) == 0
     a, b = _history(ref), _history(out)
     assert [(r["generation"], r["best"], r["mean"], r["sigma"]) for r in a] == [(r["generation"], r["best"], r["mean"], r["sigma"]) for r in b]
@@ -203,6 +205,15 @@ def test_bad_experiment_files_name_file_key_and_range(tmp_path: Path) -> None:
     p.write_text('format = 1\n[optimizer]\nfree = ["no_such_gain"]\n')
     with pytest.raises(_core.ConfigError, match="no_such_gain"):
         opt.make_space(opt.load_config(p))
+    p.write_text('format = 1\n[optimizer]\nfree = []\n')
+    with pytest.raises(_core.ConfigError, match=r"bad.toml: optimizer.free: nothing to optimize"):
+        opt.make_space(opt.load_config(p))
+    p.write_text('format = 1\n[optimizer]\nfree = ["G_SOL", "G_VAS", "G_SOL"]\n')
+    with pytest.raises(_core.ConfigError, match=r"bad.toml: optimizer.free: names G_SOL more than once"):
+        opt.load_config(p)
+    p.write_text('format = 1\n[optimizer]\nseed = 1.5\n')
+    with pytest.raises(_core.ConfigError, match=r"bad.toml: optimizer.seed: must be a whole number in \[1, 2147483647\], got 1.5"):
+        opt.load_config(p)
     p.write_text('format = 1\n[objective]\nbogus = 1\n')
     with pytest.raises(_core.ConfigError, match="objective.bogus: unknown key"):
         opt.load_config(p)

@@ -125,6 +125,20 @@ def _num(file: str, t: dict[str, Any], key: str, path: str, lo: float, hi: float
     return float(v)
 
 
+def _int(file: str, t: dict[str, Any], key: str, path: str, lo: float, hi: float, default: float) -> int:
+    v = float(_num(file, t, key, path, lo, hi, default))
+    if not v.is_integer():
+        raise _err(file, f"{path}{key}", f"must be a whole number in [{lo:.10g}, {hi:.10g}], got {_short(t[key])}")
+    return int(v)
+
+
+def _same_toml(a: object, b: str) -> bool:
+    try:
+        return isinstance(a, str) and tomllib.loads(a) == tomllib.loads(b)
+    except tomllib.TOMLDecodeError:
+        return False
+
+
 def _table(file: str, t: dict[str, Any], key: str, path: str) -> dict[str, Any]:
     v = t.get(key, {})
     if not isinstance(v, dict):
@@ -254,6 +268,9 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     free = z.get("free")
     if free is not None and (not isinstance(free, list) or not all(isinstance(x, str) for x in free)):
         raise _err(file, "optimizer.free", "must be a list of parameter names")
+    if free is not None and len(set(free)) != len(free):
+        twice = sorted({x for x in free if free.count(x) > 1})
+        raise _err(file, "optimizer.free", f"names {', '.join(twice)} more than once")
     extras = []
     for i, e in enumerate(_table_list(file, z, "extra", "optimizer.")):
         p = f"optimizer.extra[{i}]."
@@ -272,7 +289,7 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     backend = b.get("kind", "local")
     if backend not in ("local", "ray"):
         raise _err(file, "backend.kind", f"must be one of local, ray, got {backend!r}")
-    threads = int(_num(file, b, "threads", "backend.", 0, 1024, 0)) or None
+    threads = _int(file, b, "threads", "backend.", 0, 1024, 0) or None
     cfg = Config(
         file=file,
         controller=controller,
@@ -282,10 +299,10 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
         dt=dt,
         stage=stage,
         terms=terms,
-        popsize=int(_num(file, z, "popsize", "optimizer.", 4, 10000, 16)),
+        popsize=_int(file, z, "popsize", "optimizer.", 4, 10000, 16),
         sigma0=_num(file, z, "sigma0", "optimizer.", 1e-6, 10.0, 0.1),
-        max_generations=int(_num(file, z, "max_generations", "optimizer.", 1, 1e6, 100)),
-        seed=int(_num(file, z, "seed", "optimizer.", 1, 2**31 - 1, 1)),
+        max_generations=_int(file, z, "max_generations", "optimizer.", 1, 1e6, 100),
+        seed=_int(file, z, "seed", "optimizer.", 1, 2**31 - 1, 1),
         free=free,
         extras=extras,
         stop_walk_duration=_num(file, z, "stop_walk_duration", "optimizer.", 0.1, 3600.0) if "stop_walk_duration" in z else None,
@@ -405,6 +422,8 @@ def make_space(cfg: Config) -> Space:
         x0.append(min(max(v, e.min), e.max))
         lo.append(e.min)
         hi.append(e.max)
+    if not names:
+        raise _err(cfg.file, "optimizer.free", "nothing to optimize: name at least one free parameter, or give an [[optimizer.extra]]")
     x0a, loa, hia = (np.array(a, dtype=float) for a in (x0, lo, hi))
     # relative steps: sigma0 = 0.1 perturbs each value by about 10 %; zero-valued ones use 10 % of their range
     scale = np.where(np.abs(x0a) > 1e-9, np.abs(x0a), 0.1 * (hia - loa))
@@ -690,7 +709,8 @@ def _optimize(
     ck = out / CHECKPOINT if out is not None else None
     if resume and ck is not None and ck.exists():
         state = _read_checkpoint(ck)
-        if state.get("names") != space.names or state.get("config_text") != cfg.text:
+        # the same experiment is the same TOML data: a comment or a blank line may change
+        if state.get("names") != space.names or not _same_toml(state.get("config_text"), cfg.text):
             raise _err(cfg.file, "", f"{ck} belongs to a different experiment; remove it or use another --out")
     elif resume:
         emit({"event": "note", "message": f"nothing to resume: no {CHECKPOINT} in {out}; starting a new run"})
