@@ -144,6 +144,20 @@ impl<'a> Reader<'a> {
         }
     }
 
+    /// A random seed: a whole number in [0, 9e15] (exactly representable), or `default`.
+    pub fn seed_or(&self, key: &str, default: Option<u64>) -> Result<u64> {
+        let range = Range::closed(0.0, 9.0e15);
+        let x = match (self.get(key), default) {
+            (None, Some(d)) => return Ok(d),
+            (None, None) => self.f64(key, range)?,
+            (Some(v), _) => self.check_num(key, v, range)?,
+        };
+        if x.fract() != 0.0 {
+            return Err(self.err(key, format!("must be a whole number in [0, 9e15], got {}", x)));
+        }
+        Ok(x as u64)
+    }
+
     /// Check a value that must be a number.
     pub fn check_num(&self, key: &str, v: &Value, range: Range) -> Result<f64> {
         let x = match v {

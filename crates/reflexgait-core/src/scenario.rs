@@ -75,8 +75,8 @@ impl Scenario {
                 if (x1 - x0) / l > 1e6 {
                     return Err(it.err("segment", "gives more than a million segments"));
                 }
-                let seed = it.f64("seed", Range::closed(0.0, 9.0e15))?;
-                s.terrain.rough.push((x0, x1, a, l, seed as u64));
+                let seed = it.seed_or("seed", None)?;
+                s.terrain.rough.push((x0, x1, a, l, seed));
                 it.finish()?;
             }
             tr.finish()?;
@@ -97,7 +97,7 @@ impl Scenario {
         }
         if let Some(n) = r.table_opt("sensor_noise")? {
             s.disturbances.sensor_noise = n.f64("std", Range::closed(0.0, 10.0))?;
-            s.disturbances.noise_seed = n.f64_or("seed", 0.0, Range::closed(0.0, 9.0e15))? as u64;
+            s.disturbances.noise_seed = n.seed_or("seed", Some(0))?;
             n.finish()?;
         }
         if let Some(n) = r.table_opt("neural_delay")? {

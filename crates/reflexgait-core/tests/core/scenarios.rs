@@ -50,6 +50,8 @@ fn scenario_files_are_checked() {
         ("format = 1\n[[push]]\ntime = 1.0\nduration = 0.0\nforce = 1.0\n", "push[0].duration"),
         ("format = 1\n[wind]\nspeed = 1\n", "wind"),
         ("format = 1\n[[terrain.rough]]\nx_start = 5\nx_end = 4\namplitude = 0.01\nsegment = 0.5\nseed = 1\n", "terrain.rough[0].x_end"),
+        ("format = 1\n[[terrain.rough]]\nx_start = 4\nx_end = 5\namplitude = 0.01\nsegment = 0.5\nseed = 1.5\n", "terrain.rough[0].seed: must be a whole number"),
+        ("format = 1\n[sensor_noise]\nstd = 0.01\nseed = 0.5\n", "sensor_noise.seed: must be a whole number"),
     ] {
         let e = Scenario::from_text("s.toml", text).unwrap_err().to_string();
         assert!(e.contains("s.toml") && e.contains(key), "{}", e);
