@@ -101,6 +101,11 @@ def test_cli_batch_writes_a_row_per_input_row(tmp_path: Path) -> None:
         ("scenario\nnope.toml\n", "data row 1 (line 2), column scenario: no such file: "),
         ("params\nmy/set.toml\n", "data row 1 (line 2), column params: no such file: "),
         ("dt\n-1\n", "data row 1 (line 2): dt: must be a finite number > 0 [s], got -1.0"),
+        # a blank line is no row, but it is a line
+        ("G_SOL,G_VAS\n1.2,\n\n1.3,abc\n", "data row 2 (line 4), column G_VAS: not a number: 'abc'"),
+        ("G_SOL\n1.0\n\n9\n", "data row 2 (line 4): <overrides>: G_SOL: must be in [0, 5], got 9"),
+        # a byte-order mark is not part of the first name
+        ("\ufeffG_XX\n1\n", "data row 1 (line 2): <overrides>: G_XX: unknown parameter"),
     ],
 )
 def test_cli_batch_bad_rows_exit_2_naming_the_row(tmp_path: Path, text: str, message: str) -> None:

@@ -237,3 +237,16 @@ def test_help_has_example(tmp_path: Path, command: list[str]) -> None:
     proc = run_cli(*command, "--help", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "Example:" in proc.stdout
+
+
+def test_a_reader_that_goes_away_stops_the_command_with_sigpipes_status(tmp_path: Path) -> None:
+    # `reflexgait optimize X --json | head -1`: the run stops early, which is no success
+    exp = tmp_path / "exp.toml"
+    exp.write_text('format = 1\n[controller]\nparams = "paper"\n[simulation]\nduration = 1.0\n[[objective.term]]\nkind = "speed"\n'
+                   'target = 1.2\nweight = 1.0\n[optimizer]\npopsize = 4\nmax_generations = 50\nfree = ["G_SOL", "G_VAS"]\n')
+    with subprocess.Popen([sys.executable, "-m", "reflexgait", "optimize", str(exp), "--out", str(tmp_path / "o"), "--json"],
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE) as p:
+        assert p.stdout is not None and p.stdout.readline()
+        p.stdout.close()
+        assert p.wait(timeout=120) == 141
+        assert p.stderr is not None and "Traceback" not in p.stderr.read().decode()

@@ -85,6 +85,53 @@ def test_malformed_tables_are_rejected(tmp_path: Path) -> None:
         hd.load_normative(tmp_path / "missing.csv")
 
 
+def _sine_table(path: Path, n: int, extra: str = "", bom: bool = False) -> Path:
+    """A normative table of n points: x = sin over the cycle, with an SD column."""
+    pct = np.linspace(0.0, 100.0, n)
+    rows = [f"{p:g},{np.sin(2 * np.pi * p / 100):.17g},1{extra}" for p in pct]
+    path.write_text(("\ufeff" if bom else "") + "# made up\ngait_cycle_percent,x_deg,x_deg_sd" + ("," if extra else "") + extra.strip(",") + "\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    return path
+
+
+def test_tables_of_another_grid_are_resampled_and_spreadsheet_marks_are_read(tmp_path: Path) -> None:
+    t = hd.load_normative(_sine_table(tmp_path / "t51.csv", 51, bom=True))
+    assert len(t.percent) == 101 and np.array_equal(t.percent, np.linspace(0.0, 100.0, 101))
+    # linear between the 2 % points: exact at them, within the chord error between
+    x = np.sin(2 * np.pi * t.percent / 100)
+    assert np.max(np.abs(t.mean("x_deg")[::2] - x[::2])) < 1e-15 and np.max(np.abs(t.mean("x_deg") - x)) < 2.5e-3
+    assert np.array_equal(t.sd("x_deg"), np.ones(101))
+    onoff = tmp_path / "onoff.csv"
+    onoff.write_text("\ufeffmuscle_code,on1,off1\nSOLEUS,7,54\n", encoding="utf-8")
+    assert hd.load_onoff(onoff).bursts("SOLEUS")[0].on == 7.0
+
+
+def test_a_table_with_gaps_or_a_name_twice_is_refused(tmp_path: Path) -> None:
+    p = _sine_table(tmp_path / "t.csv", 101)
+    lines = p.read_text().splitlines()
+    lines[12] = lines[12].replace(lines[12].split(",")[1], "nan")
+    (tmp_path / "gap.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(ga.AnalysisError, match=r"gap.csv: data row 11, column 'x_deg': no value"):
+        hd.load_normative(tmp_path / "gap.csv")
+    (tmp_path / "twice.csv").write_text(p.read_text().replace("x_deg_sd", "x_deg", 1))
+    with pytest.raises(ga.AnalysisError, match=r"twice.csv: column 'x_deg' appears more than once"):
+        hd.load_normative(tmp_path / "twice.csv")
+    # a column with no values at all, as a spreadsheet's trailing comma leaves, is dropped
+    empty = hd.load_normative(_sine_table(tmp_path / "trail.csv", 101, extra=","))
+    assert set(empty.columns) == {"gait_cycle_percent", "x_deg", "x_deg_sd"}
+
+
+def test_a_human_data_folder_named_on_purpose_must_be_there(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from reflexgait.report import default_inputs
+
+    monkeypatch.setenv(hd.ENV_VAR, str(tmp_path / "nowhere"))
+    with pytest.raises(ga.AnalysisError, match=r"REFLEXGAIT_HUMANDATA names .*nowhere, which is not a directory"):
+        hd.default_humandata_dir()
+    monkeypatch.setenv(hd.ENV_VAR, str(tmp_path))
+    with pytest.raises(ga.AnalysisError, match=r"has no bovi2011_adult_natural.csv; give --reference FILE, or --no-reference"):
+        default_inputs()
+    assert default_inputs(use_reference=False).reference is None
+
+
 # --- on/off bursts
 
 

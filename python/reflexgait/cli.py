@@ -302,11 +302,13 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
     src = Path(args.rows)
     try:
-        with open(src, newline="", encoding="utf-8") as f:
+        # utf-8-sig: a spreadsheet's "CSV UTF-8" starts with a byte-order mark
+        with open(src, newline="", encoding="utf-8-sig") as f:
             # strict: an unclosed quote is an error, not a cell that runs to the end of the file
             reader = csv.DictReader(f, strict=True)
             header = list(reader.fieldnames or [])
-            raw = list(reader)
+            # the line each row ends on: blank lines are skipped, so it is not the row's index
+            raw = [(cells, reader.line_num) for cells in reader]
     except UnicodeDecodeError as exc:
         raise ValueError(f"{src}: not a UTF-8 text file ({exc.reason})") from None
     except csv.Error as exc:
@@ -316,8 +318,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if len(set(header)) != len(header) or any(not h.strip() for h in header):
         raise ValueError(f"{src}: the header must name every column once, got {header}")
     rows = []
-    for i, cells in enumerate(raw):
-        where = f"{src}: data row {i + 1} (line {i + 2})"
+    for i, (cells, line) in enumerate(raw):
+        where = f"{src}: data row {i + 1} (line {line})"
         if None in cells:
             raise ValueError(f"{where}: has more cells than the header has columns")
         if any(v is None for v in cells.values()):
@@ -361,13 +363,13 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         m = re.match(r"(?:<arguments>: )?<?rows?[\[ ](\d+)\]?>?\.?:? ?(.*)", str(exc), re.S)
         if m:
             i = int(m.group(1))
-            raise reflexgait.ConfigError(f"{src}: data row {i + 1} (line {i + 2}): {m.group(2)}") from None
+            raise reflexgait.ConfigError(f"{src}: data row {i + 1} (line {raw[i][1]}): {m.group(2)}") from None
         raise
     fields = list(table)
     with atomic_open(out, "w") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(header + fields)
-        for i, cells in enumerate(raw):
+        for i, (cells, _) in enumerate(raw):
             w.writerow([cells.get(h, "") for h in header] + [_csv_cell(table.summaries[i][k]) for k in fields])
     if not args.quiet:
         walked = int(table["walked"].sum()) if table.n_rows else 0
@@ -844,10 +846,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
-        # the reader went away (e.g. `| head`); silence the flush at exit
+        # the reader went away (e.g. `| head`) and the command stopped early: the status a shell
+        # gives a program that SIGPIPE ended (an optimization cut short is no success), and a
+        # silent flush at exit
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-        return 0
+        return 128 + signal.SIGPIPE
     except OSError as exc:
         return _fail(_os_message(exc), status=1)
     finally:

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from reflexgait.analysis import MUSCLES, AnalysisError, GaitAnalysis, fraction_within, pearson_r, rmse
+from reflexgait.analysis import MUSCLES, N_POINTS, AnalysisError, GaitAnalysis, fraction_within, pearson_r, rmse
 
 __all__ = [
     "NormativeData",
@@ -119,9 +119,12 @@ ONOFF_MIN_LENGTH = 3.0
 
 
 def default_humandata_dir() -> Path | None:
-    """The human data directory: ``$REFLEXGAIT_HUMANDATA`` if set, else
-    ``<source root>/../shared/humandata``; None if it does not exist."""
+    """The human data directory: ``$REFLEXGAIT_HUMANDATA`` if set (an AnalysisError if that is
+    not a directory), else ``<source root>/../shared/humandata``; None if it does not exist."""
     env = os.environ.get(ENV_VAR)
+    if env and not Path(env).is_dir():
+        # a folder named on purpose that is not there: no quiet fallback to another one
+        raise AnalysisError(f"${ENV_VAR} names {env}, which is not a directory")
     candidates = [Path(env)] if env else []
     candidates.append(Path(__file__).resolve().parents[2].parent / "shared" / "humandata")
     for c in candidates:
@@ -148,7 +151,8 @@ def _read_commented_csv(path: Path) -> tuple[list[str], list[str], list[list[str
     if path.is_dir():
         raise IsADirectoryError(f"reference file is a directory: {path}")
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        # utf-8-sig: a spreadsheet's "CSV UTF-8" starts with a byte-order mark
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
     except UnicodeDecodeError as exc:
         raise AnalysisError(f"{path}: not a UTF-8 text file ({exc.reason})") from None
     comments = [ln[1:].strip() for ln in lines if ln.startswith("#")]
@@ -209,17 +213,23 @@ class NormativeData:
 
 
 def load_normative(path: StrPath) -> NormativeData:
-    """Read a normative CSV (``#`` comments, header row, 101 rows 0..100 %).
+    """Read a normative CSV (``#`` comments, a header row, then one row per point of the cycle,
+    ``gait_cycle_percent`` running evenly from 0 to 100). A table on another even grid (51
+    points at 2 %, say) is resampled linearly to the analysis's 101 points. A column with no
+    values at all is dropped.
 
     Raises:
         FileNotFoundError: If the file does not exist.
-        AnalysisError: If the table is malformed (non-numeric cells, wrong row count,
-            ``gait_cycle_percent`` not 0..100).
+        AnalysisError: If the table is malformed (a name used twice, non-numeric or missing
+            cells in a column that has values, ``gait_cycle_percent`` not evenly 0..100).
     """
     p = Path(path)
     comments, header, rows = _read_commented_csv(p)
     if "gait_cycle_percent" not in header:
         raise AnalysisError(f"{p}: no gait_cycle_percent column")
+    twice = sorted({h for h in header if h and header.count(h) > 1})
+    if twice:
+        raise AnalysisError(f"{p}: column {twice[0]!r} appears more than once in the header")
     data = np.full((len(rows), len(header)), np.nan)
     for i, row in enumerate(rows):
         if len(row) != len(header):
@@ -231,10 +241,22 @@ def load_normative(path: StrPath) -> NormativeData:
                     data[i, j] = float(cell)
                 except ValueError:
                     raise AnalysisError(f"{p}: data row {i + 1}, column {header[j]!r}: not a number: {cell!r}") from None
-    cols = {h: data[:, j] for j, h in enumerate(header)}
-    pct = cols["gait_cycle_percent"]
+                if math.isinf(data[i, j]):
+                    raise AnalysisError(f"{p}: data row {i + 1}, column {header[j]!r}: not a finite number: {cell!r}")
+    cols = {}
+    for j, h in enumerate(header):
+        missing = np.flatnonzero(np.isnan(data[:, j]))
+        if len(missing) == len(rows):
+            continue
+        if len(missing):
+            raise AnalysisError(f"{p}: data row {missing[0] + 1}, column {h!r}: no value (a curve needs a value at every point)")
+        cols[h] = data[:, j]
+    pct = cols.get("gait_cycle_percent", np.array([]))
     if len(pct) < 3 or not np.allclose(pct, np.linspace(0.0, 100.0, len(pct))):
         raise AnalysisError(f"{p}: gait_cycle_percent must run evenly from 0 to 100")
+    if len(pct) != N_POINTS:
+        grid = np.linspace(0.0, 100.0, N_POINTS)
+        cols = {h: (grid if h == "gait_cycle_percent" else np.interp(grid, pct, v)) for h, v in cols.items()}
     return NormativeData(p, cols, comments)
 
 

@@ -19,7 +19,7 @@ from typing import IO, Any
 
 import reflexgait
 from reflexgait import humandata as hd
-from reflexgait.analysis import AnalysisOptions, GaitAnalysis, analyze, load_run
+from reflexgait.analysis import AnalysisError, AnalysisOptions, GaitAnalysis, analyze, load_run
 from reflexgait.io import atomic_write_bytes, atomic_write_text
 
 __all__ = ["Progress", "ReportInputs", "build_report", "render_html", "REPORT_FILE", "PLOTS_DIR"]
@@ -115,6 +115,9 @@ def default_inputs(
     not exist are skipped, given files that do not exist raise FileNotFoundError."""
     if not use_reference:
         return ReportInputs()
+    env = os.environ.get(hd.ENV_VAR)
+    if reference is None and env and hd.default_reference_file() is None:
+        raise AnalysisError(f"${hd.ENV_VAR} names {env}, which has no {hd.REFERENCE_FILE}; give --reference FILE, or --no-reference")
     ref_path = Path(reference) if reference is not None else hd.default_reference_file()
     onoff_path = Path(onoff) if onoff is not None else hd.default_onoff_file()
     par_path = Path(parameters) if parameters is not None else hd.default_parameters_file()
@@ -152,6 +155,9 @@ def analyze_run(run_dir: Any, options: AnalysisOptions | None = None, inputs: Re
     inputs = inputs if inputs is not None else default_inputs()
     comparison = hd.compare_kinematics(an, inputs.reference) if inputs.reference is not None else []
     emg = hd.compare_emg(an, inputs.reference, inputs.onoff) if (inputs.reference or inputs.onoff) else []
+    if inputs.reference is not None and not comparison and not any(r.get("emg_column") for r in emg):
+        wanted = [c for cs in (*hd.ANGLE_VARIABLES.values(), *hd.GRF_VARIABLES.values()) for c in cs] + [c for c in hd.EMG_COLUMNS.values() if c]
+        raise AnalysisError(f"{inputs.reference.path}: none of the columns the comparison reads ({', '.join(wanted[:6])}, ..., {wanted[-1]})")
     return RunAnalysis(an, inputs, comparison, emg)
 
 

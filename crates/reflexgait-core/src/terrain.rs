@@ -112,11 +112,14 @@ impl Terrain {
     }
 
     /// From a CSV file with two columns x,y [m]; a first line of two cells, neither a number,
-    /// is a header (`x,y`); any other line that is not two numbers is an error.
+    /// is a header (`x,y`); any other line that is not two numbers is an error. Blank lines and
+    /// `#` comments are skipped anywhere, and a byte-order mark (a spreadsheet's "CSV UTF-8").
     pub fn from_csv(path: &Path) -> Result<Terrain> {
         let disp = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| ConfigError::new(&disp, "", format!("cannot read: {}", e)))?;
+        let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
         let mut pts = Vec::new();
+        let mut first = true;
         for (i, line) in text.lines().enumerate() {
             let line = line.trim();
             if line.is_empty() || line.starts_with('#') {
@@ -124,7 +127,7 @@ impl Terrain {
             }
             let cols: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
             let parsed = if cols.len() == 2 { cols[0].parse::<f64>().ok().zip(cols[1].parse::<f64>().ok()) } else { None };
-            let header = i == 0 && cols.len() == 2 && cols.iter().all(|c| c.parse::<f64>().is_err());
+            let header = std::mem::take(&mut first) && cols.len() == 2 && cols.iter().all(|c| c.parse::<f64>().is_err());
             match parsed {
                 Some(p) => pts.push(p),
                 None if header => continue,
@@ -266,6 +269,12 @@ mod tests {
         };
         assert_eq!(read("h.csv", "x,y\n0,0\n3,0.1\n").unwrap().points(), vec![(0.0, 0.0), (3.0, 0.1)]);
         assert_eq!(read("n.csv", "0,0\n3,0.1\n").unwrap().points(), vec![(0.0, 0.0), (3.0, 0.1)]);
+        // a comment before the header, and a byte-order mark before either
+        assert_eq!(read("c.csv", "# surveyed 2026\n\nx,y\n0,0\n3,0.1\n").unwrap().points(), vec![(0.0, 0.0), (3.0, 0.1)]);
+        assert_eq!(read("b.csv", "\u{feff}x,y\n0,0\n3,0.1\n").unwrap().points(), vec![(0.0, 0.0), (3.0, 0.1)]);
+        assert_eq!(read("bn.csv", "\u{feff}0,0\n3,0.1\n").unwrap().points(), vec![(0.0, 0.0), (3.0, 0.1)]);
+        // a header only first: names after the data are a stray line
+        assert_eq!(read("late.csv", "0,0\nx,y\n3,0.1\n").unwrap_err().key, "line 2");
         // a first line in the wrong format is a mistake, not a header
         for (name, text) in [("semi.csv", "0;0.1\n3,0\n3.001,0.1\n"), ("one.csv", "0\n3\n"), ("half.csv", "x,0\n3,0\n")] {
             let e = read(name, text).unwrap_err();
