@@ -131,6 +131,10 @@ def _rows(run: Run, rate: float | None) -> np.ndarray:
         # decimation only: a higher rate would need samples the run never recorded
         raise AnalysisError(f"rate must be at most the run's recorded {fs:.6g} Hz, got {rate:g}")
     step = max(1, int(round(fs / rate)))
+    if abs(fs / step - rate) > 1e-6 * rate:
+        # a rate between two decimations would be another rate than asked for, said nowhere
+        lo, hi = fs / (int(fs / rate) + 1), fs / max(1, int(fs / rate))
+        raise AnalysisError(f"rate must be the run's recorded {fs:.6g} Hz divided by a whole number, got {rate:g}; the nearest are {hi:.6g} and {lo:.6g} Hz")
     return np.arange(0, len(t), step)
 
 
@@ -171,8 +175,8 @@ def export_run(source: Run | StrPath | Any, out_dir: StrPath | None = None, rate
     Args:
         source: A run folder, :class:`~reflexgait.analysis.Run` or SimResult.
         out_dir: Output folder (default: the run folder).
-        rate: Output sampling rate [Hz]; the trajectory is decimated to the nearest
-            integer step. None keeps every sample (1 kHz by default).
+        rate: Output sampling rate [Hz]: the recorded rate divided by a whole number (every
+            n-th sample; another rate is refused). None keeps every sample (1 kHz by default).
 
     Returns:
         The written files.
