@@ -70,6 +70,10 @@ fn finish_load(src: &ModelSource, c: Controller, params_file: &str, init: &[(Str
     for (k, v) in overrides {
         m.set_value("<overrides>", k, *v)?;
     }
+    // the model's own terrain (a model folder's) under the start, once the initial state is set
+    if let Some(msg) = sim::Data::start_problem(&m) {
+        return Err(ConfigError::new("<model>", "terrain", msg));
+    }
     Ok(m)
 }
 

@@ -119,6 +119,9 @@ impl Scenario {
     pub fn apply(&self, base: &Model) -> Result<Model> {
         let mut m = base.clone();
         m.terrain = combine(&base.terrain, &self.terrain)?;
+        if let Some(msg) = crate::sim::Data::start_problem(&m) {
+            return Err(ConfigError::new(&self.file, "terrain", msg));
+        }
         m.disturbances = self.disturbances.clone();
         if self.extra_delay > 0.0 {
             m.controller.extra_delay = self.extra_delay;

@@ -234,6 +234,34 @@ impl Data {
         }
     }
 
+    /// Why the initial state cannot start on this model's terrain, if it cannot: the stance foot
+    /// is set flat at the ground's height under its ankle (A.5 is a start on level ground), so
+    /// the ground under both its contact points must be that height, and the swing foot must be
+    /// above the ground. A feature under the start would otherwise hold a point tens of mm deep
+    /// from the first step.
+    pub fn start_problem(m: &Model) -> Option<String> {
+        let d = Data::new(m);
+        let (st, sw) = (m.init.stance_side, 1 - m.init.stance_side);
+        let ground = m.terrain.height(0.0);
+        let at = |side: usize, p: usize| d.kin.contact[side][p].pos(d.kin.hip);
+        let (heel, ball) = (at(st, 0)[0].min(at(st, 1)[0]), at(st, 0)[0].max(at(st, 1)[0]));
+        // the ground's extremes under the stance foot: at its two points and at any vertex between
+        let (lo, hi) = m.terrain.points().into_iter().filter(|&(x, _)| x > heel && x < ball).map(|(_, y)| y).chain([m.terrain.height(heel), m.terrain.height(ball)]).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| (lo.min(y), hi.max(y)));
+        if hi - ground > START_LEVEL_TOL || ground - lo > START_LEVEL_TOL {
+            return Some(format!(
+                "the walk starts with the stance foot flat on level ground from x = {:.3} to {:.3} m, where this ground runs from {:.1} to {:.1} mm around the {:.1} mm under the ankle; begin terrain features after x = {:.2} m",
+                heel, ball, 1e3 * lo, 1e3 * hi, 1e3 * ground, ball + 0.05
+            ));
+        }
+        for p in 0..2 {
+            let pos = at(sw, p);
+            if m.terrain.height(pos[0]) > pos[1] {
+                return Some(format!("the swing foot starts below this ground (at x = {:.3} m, {:.1} mm deep); begin terrain features after x = {:.2} m", pos[0], 1e3 * (m.terrain.height(pos[0]) - pos[1]), ball + 0.05));
+            }
+        }
+        None
+    }
+
     /// Reserve room for the gait events of a run of `duration` seconds, so stepping never allocates.
     pub fn reserve_events(&mut self, duration: f64) {
         self.events.reserve((duration * 8.0) as usize + 16);
@@ -244,6 +272,10 @@ impl Data {
         self.kin.com[0].pos(self.kin.hip)[0]
     }
 }
+
+/// How far the ground under the starting stance foot may depart from level [m]: a mm, small
+/// against the few mm the loaded foot starts sunk by.
+const START_LEVEL_TOL: f64 = 1e-3;
 
 /// Advance one accepted step of `m.sim.dt`. Sets `d.status` on a fall or divergence.
 pub fn step(m: &Model, d: &mut Data) {

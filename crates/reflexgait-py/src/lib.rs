@@ -100,6 +100,9 @@ fn load_model(model: Option<&str>, controller: &str, params: Option<&str>, overr
     }
     if let Some(t) = terrain {
         m.terrain = core::terrain::Terrain::from_csv(std::path::Path::new(t)).map_err(cfg_err)?;
+        if let Some(msg) = core::sim::Data::start_problem(&m) {
+            return Err(cfg_err(core::ConfigError::new(t, "points", msg)));
+        }
     }
     Ok(m)
 }

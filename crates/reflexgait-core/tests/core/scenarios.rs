@@ -101,3 +101,25 @@ fn a_step_down_is_felt_at_its_place() {
     assert_eq!(mm.terrain.height(2.0), 0.0);
     assert!((mm.terrain.height(3.5) + 0.03).abs() < 1e-12);
 }
+
+#[test]
+fn terrain_under_the_start_is_refused_naming_where_features_may_begin() {
+    let m = load(None, "gh2010", None, &[]).unwrap();
+    let apply = |text: &str| Scenario::from_text("s.toml", text).and_then(|s| s.apply(&m));
+    // a step under the stance foot's ball, a slope through the start and a dip under the heel
+    for text in [
+        "format = 1\n[[terrain.step]]\nx = 0.1\nheight = 0.05\n",
+        "format = 1\n[[terrain.slope]]\nx = 0.0\ngrade = 0.1\n",
+        "format = 1\n[[terrain.step]]\nx = 0.05\nheight = -0.03\n",
+    ] {
+        let e = apply(text).unwrap_err();
+        assert!(e.file == "s.toml" && e.key == "terrain" && e.msg.contains("stance foot flat on level ground") && e.msg.contains("begin terrain features after x = 0.2"), "{}", e);
+    }
+    // a swing foot held under a raised ground ahead
+    let e = apply("format = 1\n[[terrain.step]]\nx = 0.22\nheight = 0.3\n").unwrap_err();
+    assert!(e.msg.contains("swing foot starts below this ground"), "{}", e);
+    // a feature past the foot, and ground raised or lowered as a whole, start as they did
+    for text in ["format = 1\n[[terrain.step]]\nx = 0.25\nheight = 0.05\n", "format = 1\n[[terrain.slope]]\nx = 0.3\ngrade = -0.1\n"] {
+        assert!(apply(text).is_ok(), "{}", text);
+    }
+}
