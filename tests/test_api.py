@@ -226,3 +226,19 @@ def test_a_params_file_of_changes_warns_without_a_base(tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, "-m", "reflexgait", "simulate", "--params", str(part), "--duration", "0.5",
                           "--out", str(tmp_path / "run")], capture_output=True, text=True)
     assert out.returncode == 0 and out.stderr.startswith("reflexgait: note: ") and out.stderr.count("\n") == 1, out.stderr
+
+
+def test_an_edited_controller_that_kept_the_shipped_name_walks_with_its_own_values(tmp_path: Path) -> None:
+    shipped = reflexgait._core.builtin_file("controllers/gh2010.toml")
+    copy = tmp_path / "copy.toml"
+    copy.write_text(shipped)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        same = reflexgait.simulate(controller=copy, duration=1.0, record=False)
+    assert same.summary == reflexgait.simulate(duration=1.0, record=False).summary
+    edited = tmp_path / "edited.toml"
+    edited.write_text(shipped.replace("G_SOL    = { value = 1.2,", "G_SOL    = { value = 0.0,", 1))
+    assert edited.read_text() != shipped
+    with pytest.warns(reflexgait.OwnValuesWarning, match=r"edited.toml: a controller named gh2010 that is not the shipped one walks with its own \[params\] values, not the default set opt-1.3"):
+        own = reflexgait.simulate(controller=edited, duration=1.0, record=False)
+    assert own.summary == reflexgait.simulate(params="paper", overrides={"G_SOL": 0.0}, duration=1.0, record=False).summary

@@ -348,6 +348,7 @@ def _run_file(kind: str, text: str, tmp: Path) -> None:
 
 @pytest.mark.parametrize("kind", sorted(FILES))
 @pytest.mark.filterwarnings("ignore::reflexgait.PartialSetWarning")  # a set with a line cut out
+@pytest.mark.filterwarnings("ignore::reflexgait.OwnValuesWarning")  # a controller with a line changed
 def test_fuzz_mutated_files_never_panic(kind: str, tmp_path_factory: pytest.TempPathFactory) -> None:
     tmp = tmp_path_factory.mktemp(kind)
     base = _base_text(kind)

@@ -73,3 +73,32 @@ def test_savez_keeps_order_and_name(tmp_path: Path) -> None:
 def test_json_safe() -> None:
     value = {"a": np.float64(1.5), "b": float("nan"), "c": [np.int64(2), math.inf], "d": np.arange(2), "e": None}
     assert json_safe(value) == {"a": 1.5, "b": None, "c": [2, None], "d": [0, 1], "e": None}
+
+
+def test_a_run_folder_never_replaces_the_working_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from reflexgait.io import atomic_dir
+
+    (tmp_path / "keep.txt").write_text("mine")
+    (tmp_path / "sub").mkdir()
+    monkeypatch.chdir(tmp_path / "sub")
+    for out, what in ((".", "is the working directory;"), ("..", "is the working directory or above it;")):
+        with pytest.raises(FileExistsError, match=f"--out {out} {what} give a folder of its own"):
+            with atomic_dir(out, force=True):
+                pass
+    assert (tmp_path / "keep.txt").read_text() == "mine"
+
+
+def test_the_temporaries_of_a_killed_writer_are_removed_by_the_next(tmp_path: Path) -> None:
+    from reflexgait.io import atomic_dir
+
+    # a process id that is not running (the kernel's pid_max is far below it) and this one's
+    dead = tmp_path / ".run.999999999.0a1b2c3d.tmp"
+    live = tmp_path / f".run.{os.getpid()}.0a1b2c3d.tmp"
+    other = tmp_path / ".run.notes.txt"
+    for p in (dead, live):
+        p.mkdir()
+        (p / "trajectory.npz").write_bytes(b"x" * 100)
+    other.write_text("not a temporary")
+    with atomic_dir(tmp_path / "run") as t:
+        (t / "summary.json").write_text("{}")
+    assert not dead.exists() and live.exists() and other.exists() and (tmp_path / "run" / "summary.json").exists()

@@ -128,6 +128,11 @@ def test_export_writes_a_self_contained_site(tmp_path: Path) -> None:
     with pytest.raises(FileExistsError):
         view.export_site(tmp_path / "site")
     view.export_site(tmp_path / "site", force=True)
+    # the site replaces its folder whole: never the run it replays, nor a folder that holds it
+    for dest in (run, tmp_path):
+        with pytest.raises(FileExistsError, match="would replace the run .* it replays"):
+            view.export_site(dest, run, force=True)
+    assert (run / "trajectory.npz").is_file()
     # a configuration without the run's controller is an error, not the default controller's replay
     cfg = run / "config.resolved.toml"
     cfg.write_text(cfg.read_text().replace('controller = "gh2010"', ""))

@@ -32,6 +32,7 @@ from reflexgait.io import short_repr as _short
 
 __all__ = [
     "ConfigError",
+    "OwnValuesWarning",
     "PartialSetWarning",
     "SimResult",
     "simulate",
@@ -188,6 +189,29 @@ def simulate(
     return SimResult(summary, trajectory if record else None, config)
 
 
+class OwnValuesWarning(UserWarning):
+    """A controller file keeps a shipped controller's ``name`` but differs from it: without
+    ``params`` it walks with its own ``[params]`` values, not the shipped default set."""
+
+
+def _note_own_values(path: str) -> None:
+    try:
+        text = Path(path).read_text(encoding="utf-8-sig")
+        name = _tomllib.loads(text).get("name")
+    except (OSError, UnicodeDecodeError, _tomllib.TOMLDecodeError):
+        return  # the core refuses the file, and says why
+    if not isinstance(name, str) or name not in _core.builtin_controllers():
+        return
+    if text == _core.builtin_file(f"controllers/{name}.toml"):
+        return  # the shipped file itself: the default set, as by name
+    warnings.warn(
+        f"{path}: a controller named {name} that is not the shipped one walks with its own [params] values, "
+        f"not the default set {_core.default_params(name)}; give params=\"{_core.default_params(name)}\" (--params) for those",
+        OwnValuesWarning,
+        stacklevel=4,
+    )
+
+
 class PartialSetWarning(UserWarning):
     """A parameter file sets only some free values and names no ``base``: the rest are the
     controller file's own values (the paper's), not the default set's."""
@@ -248,6 +272,8 @@ def _walk_args(
     # controller: shipped name or file
     if _is_path(controller):
         controller_arg = _existing_file("controller file", controller)
+        if params is None or isinstance(params, Mapping):
+            _note_own_values(controller_arg)
     else:
         controller_arg = str(controller)
         known = _core.builtin_controllers()

@@ -9,6 +9,7 @@ complete new one, never a partial write, even if the process is killed mid-way.
 from __future__ import annotations
 
 import contextlib
+import glob
 import math
 import os
 import secrets
@@ -206,10 +207,40 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
         NotADirectoryError: If ``path`` exists and is not a folder.
     """
     dest = Path(path)
+    here = Path.cwd().resolve()
+    if dest.resolve() == here or dest.resolve() in here.parents:
+        # replacing the working directory (or one above it) whole would take everything in it
+        raise FileExistsError(f"{flag} {dest} is the working directory{' or above it' if dest.resolve() != here else ''}; give a folder of its own")
     if dest.exists() and not dest.is_dir():
         raise NotADirectoryError(f"{flag} {dest} is not a directory")
     if dest.is_dir() and any(dest.iterdir()) and not force:
         raise FileExistsError(f"{flag} {dest} already holds files; {hint or 'give --force to replace the folder whole, or choose another'}")
+
+
+def _remove_stale(dest: Path) -> None:
+    """Remove the hidden temporaries (``.NAME.PID.HEX.tmp`` and ``.old``) that a process killed
+    with SIGKILL left beside ``dest``: their names carry the process id, and only those of
+    processes no longer running go (a run still writing beside it keeps its own)."""
+    try:
+        siblings = list(dest.parent.glob(f".{glob.escape(dest.name)}.*.*"))
+    except OSError:
+        return
+    for p in siblings:
+        parts = p.name[len(dest.name) + 2 :].split(".")
+        if len(parts) != 3 or parts[2] not in ("tmp", "old") or not parts[0].isdigit():
+            continue
+        try:
+            os.kill(int(parts[0]), 0)
+            continue  # the process lives
+        except ProcessLookupError:
+            pass
+        except (PermissionError, OverflowError, OSError):
+            continue  # another user's, or not a process id: not ours to remove
+        if p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                p.unlink()
 
 
 def move_aside(path: StrPath) -> Path:
@@ -236,6 +267,7 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out", hint:
     """
     dest = Path(path)
     check_replaceable(dest, force=force, flag=flag, hint=hint)
+    _remove_stale(dest)
     tag = f"{os.getpid()}.{secrets.token_hex(4)}"
     tmp = dest.with_name(f".{dest.name}.{tag}.tmp")
     try:

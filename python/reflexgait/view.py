@@ -213,6 +213,11 @@ def export_site(out: StrPath, run_dir: StrPath | None = None, *, force: bool = F
     Raises:
         FileExistsError: If ``out`` holds files and ``force`` is false.
     """
+    if run_dir is not None:
+        o, r = Path(out).resolve(), Path(run_dir).resolve()
+        if o == r or o in r.parents:
+            # the site replaces its folder whole: the run it is to replay would go with it
+            raise FileExistsError(f"--export {out} would replace the run {run_dir} it replays; export the site into a folder of its own")
     root = web_root()
     info = viewer_info(run_dir)
     bands = humandata_bands(reference)

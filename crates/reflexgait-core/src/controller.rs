@@ -438,6 +438,12 @@ impl Controller {
         Ok(Controller::from_spec(Arc::new(spec)))
     }
 
+    /// Whether this is a shipped controller, word for word (loaded by name, or from a file that
+    /// is a verbatim copy of it).
+    pub fn is_shipped(&self) -> bool {
+        crate::builtin::get(&format!("controllers/{}.toml", self.spec.name)) == Some(self.spec.text.as_str())
+    }
+
     /// Defaults from the spec.
     pub fn from_spec(spec: Arc<ControllerSpec>) -> Controller {
         let values = spec.params.iter().map(|p| p.value).collect();

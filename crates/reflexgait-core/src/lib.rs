@@ -38,7 +38,7 @@ pub fn load(model_dir: Option<&str>, controller: &str, params: Option<&str>, ove
     let mut c = Controller::load(controller)?;
     let set = match params {
         Some(p) => Some(p.to_string()),
-        None => default_params(&c.spec.name),
+        None => default_set(&c),
     };
     let init = match set {
         Some(p) => c.apply_params(&p)?,
@@ -75,6 +75,17 @@ fn finish_load(src: &ModelSource, c: Controller, params_file: &str, init: &[(Str
         return Err(ConfigError::new("<model>", "terrain", msg));
     }
     Ok(m)
+}
+
+/// The set a walk with this controller takes when none is given: the shipped default for a
+/// shipped controller, and none (the file's own `[params]` values) for any other file, also a
+/// copy that kept the shipped `name`, whose edited values the default set would overwrite.
+pub fn default_set(c: &Controller) -> Option<String> {
+    if c.is_shipped() {
+        default_params(&c.spec.name)
+    } else {
+        None
+    }
 }
 
 /// The parameter set used when none is given, if the controller is a shipped one.

@@ -142,7 +142,7 @@ fn resolved_config(base: &Model, run: &Model, model: Option<&str>, params: Optio
     };
     let origin = core::resolved::Origin {
         model: model.unwrap_or("builtin:gh2010").to_string(),
-        params: params.map(String::from).or_else(|| core::default_params(&base.controller.spec.name)).unwrap_or_default(),
+        params: params.map(String::from).or_else(|| core::default_set(&base.controller)).unwrap_or_default(),
     };
     core::resolved::write(&src, base, run, scenario, duration, &origin).map_err(cfg_err)
 }
@@ -578,7 +578,7 @@ fn evaluate_scenarios<'py>(
 #[pyo3(signature = (controller, params=None))]
 fn controller_params<'py>(py: Python<'py>, controller: &str, params: Option<&str>) -> PyResult<Bound<'py, PyList>> {
     let mut c = core::Controller::load(controller).map_err(cfg_err)?;
-    let set = params.map(String::from).or_else(|| core::default_params(&c.spec.name));
+    let set = params.map(String::from).or_else(|| core::default_set(&c));
     if let Some(p) = set {
         c.apply_params(&p).map_err(cfg_err)?;
     }

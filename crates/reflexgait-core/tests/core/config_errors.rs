@@ -413,3 +413,22 @@ fn a_parameter_file_starts_from_its_base() {
     let e = reflexgait_core::load(None, "gh2010", Some(&s.write("cycle.toml", "format = 1\nbase = \"cycle.toml\"\n[values]\n")), &[]).unwrap_err();
     check(&e, "cycle.toml", "base", &["8 deep"]);
 }
+
+#[test]
+fn a_controller_file_walks_with_its_own_values_unless_it_is_the_shipped_one() {
+    let s = Scratch::new("own-values");
+    let shipped = reflexgait_core::builtin::get("controllers/gh2010.toml").unwrap();
+    let value = |ctrl: &str, params: Option<&str>| {
+        let m = reflexgait_core::load(None, ctrl, params, &[]).unwrap();
+        m.controller.values[m.controller.spec.param_index("G_VAS").unwrap()]
+    };
+    let (default, paper) = (value("gh2010", None), value("gh2010", Some("paper")));
+    assert_ne!(default, paper);
+    // a verbatim copy is the shipped controller: the default set, as by name
+    assert_eq!(value(&s.write("copy.toml", shipped), None), default);
+    // an edited copy that kept the name: its own values, the edit included, not the default set's
+    let edited = s.write("edited.toml", &shipped.replacen("# ", "#  ", 1));
+    assert_ne!(shipped, std::fs::read_to_string(&edited).unwrap());
+    assert_eq!(value(&edited, None), paper);
+    assert_eq!(value(&edited, Some("opt-1.3")), default);
+}
