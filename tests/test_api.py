@@ -242,3 +242,16 @@ def test_an_edited_controller_that_kept_the_shipped_name_walks_with_its_own_valu
     with pytest.warns(reflexgait.OwnValuesWarning, match=r"edited.toml: a controller named gh2010 that is not the shipped one walks with its own \[params\] values, not the default set opt-1.3"):
         own = reflexgait.simulate(controller=edited, duration=1.0, record=False)
     assert own.summary == reflexgait.simulate(params="paper", overrides={"G_SOL": 0.0}, duration=1.0, record=False).summary
+
+
+def test_save_replaces_a_run_folder_whole_and_only_with_force(tmp_path: Path) -> None:
+    out = tmp_path / "mix"
+    reflexgait.simulate(params="paper", duration=1.0).save(out)
+    (out / "report.html").write_text("an older run's report")
+    later = reflexgait.simulate(params="opt-0.9", duration=2.0, record=False)
+    with pytest.raises(FileExistsError, match=r"out_dir .*mix already holds files; give force=True"):
+        later.save(out)
+    assert json.loads((out / "summary.json").read_text())["sim_time"] == 1.0
+    later.save(out, force=True)
+    # nothing of the first run stays beside the second: no trajectory it never recorded, no report
+    assert sorted(p.name for p in out.iterdir()) == ["config.resolved.toml", "summary.json"]

@@ -102,10 +102,11 @@ class SimResult:
             f"distance={s.get('distance')!r}, samples={n})"
         )
 
-    def save(self, out_dir: StrPath) -> Path:
-        """Write the result to ``out_dir``, creating it if needed.
+    def save(self, out_dir: StrPath, *, force: bool = False) -> Path:
+        """Write the result to ``out_dir`` as a run folder, written whole (into a temporary
+        sibling that then takes its place), so no file of another run stays beside it.
 
-        Files (each written atomically, replacing any previous version):
+        Files:
 
         - ``summary.json``: :attr:`summary`; non-finite numbers become ``null``.
         - ``trajectory.csv``: a header row of channel names, then one row per sample (``%.9g``).
@@ -115,16 +116,22 @@ class SimResult:
         The two trajectory files are skipped when the run was not recorded.
 
         Args:
-            out_dir: Output directory.
+            out_dir: Output directory; created if needed.
+            force: Replace a folder that already holds files (an earlier run's, say).
 
         Returns:
             ``out_dir`` as a :class:`~pathlib.Path`.
 
         Raises:
+            FileExistsError: If ``out_dir`` holds files and ``force`` is false.
             OSError: If the directory or a file cannot be written.
         """
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+        with atomic_dir(out_dir, force=force, flag="out_dir", hint="give force=True to replace the folder whole, or choose another") as tmp:
+            self._write(tmp)
+        return Path(out_dir)
+
+    def _write(self, out: Path) -> None:
+        """The run's files into the folder ``out`` (a fresh one: the callers' atomic_dir)."""
 
         # summary and resolved config
         text = json.dumps(json_safe(self.summary), indent=2, allow_nan=False) + "\n"
@@ -135,7 +142,6 @@ class SimResult:
         if self.trajectory is not None:
             with TrajectoryWriter(out, TRAJECTORY_CSV, TRAJECTORY_NPZ) as w:
                 w.append(self.trajectory)
-        return out
 
 
 def simulate(
@@ -326,7 +332,7 @@ def simulate_to(
         with TrajectoryWriter(tmp, TRAJECTORY_CSV, TRAJECTORY_NPZ) as w:
             summary, config = _core.simulate_stream(*args[:5], w.append, *args[5:])
         result = SimResult(summary, None, config)
-        result.save(tmp)
+        result._write(tmp)
     return result
 
 

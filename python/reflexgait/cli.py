@@ -279,7 +279,7 @@ def _cmd_rerun(args: argparse.Namespace) -> int:
 def _save_run(result: reflexgait.SimResult, out: Path, args: argparse.Namespace) -> int:
     """Write the run folder whole, then print its summary (--json, --quiet)."""
     with atomic_dir(out, force=args.force) as tmp:
-        result.save(tmp)
+        result._write(tmp)
     return _print_run(result, out, args)
 
 

@@ -955,7 +955,7 @@ def write_outputs(cfg: Config, result: Result) -> None:
     atomic_write_text(out / BEST_PARAMS, params_toml(cfg, result))
     overrides = dict(result.best_x)
     sim = reflexgait.simulate(controller=cfg.controller, params=cfg.params, duration=cfg.duration, model=cfg.model, overrides=overrides, dt=cfg.dt)
-    sim.save(out / "best")
+    sim.save(out / "best", force=True)
     plot_convergence(out / HISTORY, out / "convergence.png")
 
 
