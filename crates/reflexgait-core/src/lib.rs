@@ -35,6 +35,13 @@ pub use sim::{rollout, step, Data, Outcome, RolloutOpts, Summary};
 
 /// Load a model with a controller, a parameter set and overrides, as the CLI does.
 pub fn load(model_dir: Option<&str>, controller: &str, params: Option<&str>, overrides: &[(String, f64)]) -> Result<Model> {
+    load_at(model_dir, controller, params, overrides, None)
+}
+
+/// [`load`] at the step `dt` if given, which wins over a parameter file's and the model's: only
+/// the step the walk takes must divide the delays (a model whose own step does not can still be
+/// walked at one that does).
+pub fn load_at(model_dir: Option<&str>, controller: &str, params: Option<&str>, overrides: &[(String, f64)], dt: Option<f64>) -> Result<Model> {
     let mut c = Controller::load(controller)?;
     let set = match params {
         Some(p) => Some(p.to_string()),
@@ -48,7 +55,14 @@ pub fn load(model_dir: Option<&str>, controller: &str, params: Option<&str>, ove
         None => ModelSource::Builtin,
         Some(d) => ModelSource::Dir(d.into()),
     };
-    finish_load(&src, c, params.unwrap_or("<params>"), &init, overrides)
+    let file = match (dt, params) {
+        (Some(_), _) => "<dt>",
+        (None, p) => p.unwrap_or("<params>"),
+    };
+    if dt.is_some() {
+        c.params_dt = dt;
+    }
+    finish_load(&src, c, file, &init, overrides)
 }
 
 /// [`load`] with the parameter set given as TOML text (a set exported by the web viewer, say);

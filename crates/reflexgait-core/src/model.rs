@@ -282,6 +282,10 @@ impl Model {
         let compiled = std::sync::Arc::new(crate::controller::Compiled::new(&controller, sim.dt));
         let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, compiled, energy, disturbances: Default::default() };
         let dt = m.sim.dt;
+        if m.controller.params_dt.is_some() {
+            // another step is taken (a parameter file's, or one given), and checked there
+            return Ok(m);
+        }
         m.controller.check_dt(dt).map_err(|mut e| {
             let file = match src {
                 ModelSource::Builtin => "models/gh2010/simulation.toml".to_string(),

@@ -94,10 +94,7 @@ fn load_model(model: Option<&str>, controller: &str, params: Option<&str>, overr
             ov.push((k, v));
         }
     }
-    let mut m = core::load(model, controller, params, &ov).map_err(cfg_err)?;
-    if let Some(dt) = dt {
-        m = m.with_dt(dt).map_err(cfg_err)?;
-    }
+    let mut m = core::load_at(model, controller, params, &ov, dt).map_err(cfg_err)?;
     if let Some(t) = terrain {
         m.terrain = core::terrain::Terrain::from_csv(std::path::Path::new(t)).map_err(cfg_err)?;
         if let Some(msg) = core::sim::Data::start_problem(&m) {

@@ -321,6 +321,13 @@ fn delay_not_a_whole_number_of_steps() {
     sm.edit("simulation.toml", "dt = 0.000125", "dt = 0.0007");
     let e = load_dir(sm.dir()).unwrap_err();
     check(&e, "controllers/gh2010.toml", "gait.stance_delay", &["whole number of time steps", "0.0007", "simulation.toml"]);
+    // only the step the walk takes must divide the delays: a step given, or a set's, rescues it
+    let dir = sm.dir().to_str().unwrap();
+    let at = reflexgait_core::load_at(Some(dir), "gh2010", Some("paper"), &[], Some(0.000125)).unwrap();
+    assert_eq!(at.sim.dt, 0.000125);
+    assert_eq!(reflexgait_core::load(Some(dir), "gh2010", Some("opt-1.3"), &[]).unwrap().sim.dt, 0.000125);
+    let e = reflexgait_core::load_at(Some(dir), "gh2010", Some("paper"), &[], Some(0.0003)).unwrap_err();
+    check(&e, "<dt>", "dt", &["whole number of time steps", "0.0003"]);
 }
 
 #[test]
