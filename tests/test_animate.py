@@ -91,6 +91,10 @@ def test_cli_animate(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixtur
         (["--start", "99"], "start"),
         (["--fps", "0"], "--fps"),
         (["--no-gif", "--no-mp4"], "nothing to write"),
+        (["--mp4", "out.gif"], "--mp4 out.gif: the name must end in .mp4"),
+        (["--mp4", "out", "--no-gif"], "--mp4 out: the name must end in .mp4"),
+        (["--gif", "out.mp4", "--no-mp4"], "--gif out.mp4: the name must end in .gif"),
+        (["--mp4", "a.mp4", "--gif", "a.mp4"], "the name must end in .gif"),
     ):
         code = cli.main(["animate", str(run_dir), *argv])
         err = capsys.readouterr().err

@@ -686,6 +686,11 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     run = load_run(args.run)
     mp4 = None if args.no_mp4 else Path(args.mp4) if args.mp4 else Path(args.run) / MP4_FILE
     gif = None if args.no_gif else Path(args.gif) if args.gif else Path(args.run) / GIF_FILE
+    # ffmpeg picks the container by the name's extension: anything else fails only after rendering
+    if mp4 is not None and mp4.suffix.lower() not in (".mp4", ".m4v", ".mov"):
+        raise ValueError(f"--mp4 {mp4}: the name must end in .mp4 (or .m4v, .mov)")
+    if gif is not None and gif.suffix.lower() != ".gif":
+        raise ValueError(f"--gif {gif}: the name must end in .gif")
     result = render_animation(
         run,
         mp4,
