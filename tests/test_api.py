@@ -149,6 +149,12 @@ def test_bad_duration(duration: float) -> None:
         simulate(duration=duration)
 
 
+@pytest.mark.parametrize("duration", [1e-9, 2e5])
+def test_a_duration_rerun_could_not_read_back_is_refused(duration: float) -> None:
+    with pytest.raises(ConfigError, match=rf"^<arguments>: duration: must be in \[1e-06, 100000\] s, got {duration:g}$"):
+        simulate(duration=duration)
+
+
 def test_bad_dt() -> None:
     with pytest.raises(ValueError, match="dt"):
         simulate(duration=0.1, dt=-1e-4)

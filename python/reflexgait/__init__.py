@@ -168,9 +168,9 @@ def simulate(
             set (see :func:`list_params`); the path of a params TOML file (a string
             containing ``/`` or ending in ``.toml``, or a path object); or a mapping
             parameter name -> value applied on top of the default set.
-        duration: Simulated time [s]; must be finite and > 0.
-        model: Model directory (holding ``model.toml`` and friends); None for the built-in
-            gh2010 model.
+        duration: Simulated time [s], in [1e-6, 1e5]; rounded to a whole number of steps.
+        model: Model directory (holding ``segments.toml``, ``muscles.toml`` and the other files
+            of ``models/gh2010``); None for the built-in gh2010 model.
         overrides: Parameter name -> value applied last, on top of ``params``.
         dt: Integration time step [s]; None for the model's default.
         record: Record the trajectory. With False only the summary is computed, which is
@@ -254,6 +254,9 @@ def _walk_args(
     """The checked arguments of a walk, in the order the core's simulate functions take them
     (model, controller, params, overrides, duration, then dt, terrain, scenario)."""
     duration = _positive_finite("duration", duration)
+    if not DURATION_MIN <= duration <= DURATION_MAX:
+        # the range a run's config.resolved.toml is read back with: every walk can be rerun
+        raise ConfigError(f"<arguments>: duration: must be in [{DURATION_MIN:g}, {DURATION_MAX:g}] s, got {duration:g}")
     dt = None if dt is None else _positive_finite("dt", dt)
     if params is not None and not isinstance(params, (str, os.PathLike, Mapping)):
         raise ConfigError(f"<arguments>: params: must be a set name, a file path or a mapping of values, got {_short(params)}")
@@ -419,6 +422,11 @@ def _existing_file(what: str, value: object) -> str:
     if path.is_dir():
         raise ConfigError(f"<arguments>: {what}: must be a file, got the directory {path}")
     return str(path)
+
+
+#: the range of a walk's duration [s], as `reflexgait rerun` reads it back (it is rounded to a
+#: whole number of steps)
+DURATION_MIN, DURATION_MAX = 1e-6, 1e5
 
 
 def _positive_finite(name: str, value: object) -> float:
