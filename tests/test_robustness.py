@@ -14,7 +14,7 @@ from reflexgait import robustness as rb
 
 # what a stand-in walk reports beside "walked": far enough past every disturbance
 REACHED = {"distance": 30.0, "mean_speed": 1.2}
-SMALL = dict(duration=8.0, at_x=3.0, at_t=3.0, grid_points=10, refine_steps=3, rough_levels=(0.01, 0.05), seeds=2, phases=2)
+SMALL = dict(duration=10.0, at_x=3.0, at_t=3.0, grid_points=10, refine_steps=3, rough_levels=(0.01, 0.05), seeds=2, phases=2)
 
 
 def test_scan_finds_the_boundary_below_the_first_fall(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -91,7 +91,7 @@ def test_suite_is_deterministic_and_sane() -> None:
 
 def test_cli_writes_tables_and_plot(tmp_path: Path) -> None:
     r = subprocess.run(
-        [sys.executable, "-m", "reflexgait", "robustness", "--params", "opt-1.3", "--duration", "10", "--seeds", "2", "--phases", "2", "--out", str(tmp_path), "--quiet"],
+        [sys.executable, "-m", "reflexgait", "robustness", "--params", "opt-1.3", "--duration", "12", "--seeds", "2", "--phases", "2", "--out", str(tmp_path), "--quiet"],
         capture_output=True,
         text=True,
         timeout=600,
@@ -124,16 +124,19 @@ def test_a_suite_that_ends_before_its_disturbances_is_refused(monkeypatch: pytes
     monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True, "distance": 6.0, "mean_speed": 0.6} for _ in scenarios])
     with pytest.raises(ValueError, match=r"covers 6.0 m, short of the suite's terrain at 5-6.3 m"):
         rb.run_suite(suite=rb.Suite(duration=10.0))
-    # each rule holds only for the disturbances a suite has: 4 s and 5 m suit terrain 1-2.3 m
-    # ahead with no pushes, and 8.5 s pushes with no terrain however far away it would be
+    # each rule holds only for the disturbances a suite has: 10 s and 9 m at 0.9 m/s suit terrain
+    # 1-2.3 m ahead with no pushes, and 8.5 s pushes with no terrain however far away it would be
     families = rb.Suite().families
     pushes, grounds = [f for f in families if f.by_time], [f for f in families if not f.by_time]
-    monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True, "distance": 5.0, "mean_speed": 0.9} for _ in scenarios])
+    steps = [f for f in grounds if not f.goes_on]
+    monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True, "distance": 9.0, "mean_speed": 0.9} for _ in scenarios])
     small = dict(rough_levels=(), grid_points=2, refine_steps=0, phases=1)
-    rb.run_suite(suite=rb.Suite(duration=4.0, at_x=1.0, families=grounds, **small))
+    rb.run_suite(suite=rb.Suite(duration=10.0, at_x=1.0, families=grounds, **small))
     rb.run_suite(suite=rb.Suite(duration=8.5, at_x=50.0, families=pushes, **small))
-    with pytest.raises(ValueError, match=r"short of the suite's terrain at 2-3.3 m"):
-        rb.run_suite(suite=rb.Suite(duration=4.0, at_x=2.0, families=grounds, **small))
+    # a step is left behind after 2 s (5 + 1.3 + 1.8 m), a slope must be walked on for 5 s (10.8 m)
+    rb.run_suite(suite=rb.Suite(duration=10.0, at_x=5.0, families=steps, **small))
+    with pytest.raises(ValueError, match=r"short of the suite's terrain at 5-6.3 m and 5 s of walking on it \(10.8 m\)"):
+        rb.run_suite(suite=rb.Suite(duration=10.0, at_x=5.0, families=grounds, **small))
     r = subprocess.run([sys.executable, "-m", "reflexgait", "robustness", "--duration", "3"], capture_output=True, text=True)
     assert r.returncode == 2 and "at least 8.25 s" in r.stderr and "Traceback" not in r.stderr
 

@@ -43,6 +43,8 @@ class Family:
     phase_span: float = 0.0
     # met at a time (a push, from Suite.at_t) rather than at a place (terrain, from Suite.at_x)
     by_time: bool = False
+    # ground that goes on past where it begins (a slope), so falls on it come late
+    goes_on: bool = False
 
 
 def step_scenario(height: float, x: float) -> str:
@@ -95,8 +97,8 @@ class Suite:
             self.families = [
                 Family("step up", "m", 0.20, lambda m, s, d: step_scenario(m, s.at_x + d), (0.03, 0.05), x),
                 Family("step down", "m", 0.20, lambda m, s, d: step_scenario(-m, s.at_x + d), (0.03, 0.05), x),
-                Family("uphill", "grade", 0.30, lambda m, s, d: slope_scenario(m, s.at_x + d), (0.02, 0.04), x),
-                Family("downhill", "grade", 0.30, lambda m, s, d: slope_scenario(-m, s.at_x + d), (0.03, 0.05), x),
+                Family("uphill", "grade", 0.30, lambda m, s, d: slope_scenario(m, s.at_x + d), (0.02, 0.04), x, goes_on=True),
+                Family("downhill", "grade", 0.30, lambda m, s, d: slope_scenario(-m, s.at_x + d), (0.03, 0.05), x, goes_on=True),
                 Family("forward push", "N", 800.0, lambda m, s, d: push_scenario(m, 0.0, s.at_t + d, s.push_duration), (100.0,), t, by_time=True),
                 Family("backward push", "N", 800.0, lambda m, s, d: push_scenario(m, 180.0, s.at_t + d, s.push_duration), (100.0,), t, by_time=True),
             ]
@@ -110,6 +112,12 @@ def _walks(controller: str, params: str | None, scenarios: list[tuple[str, str]]
 #: Walking the suite needs after its last disturbance, so that a fall it causes is seen [s]
 #: (most falls after a step or push come within two strides).
 AFTER_S = 2.0
+#: Walking on a slope or rough ground the suite needs beyond where it begins [s]: such ground
+#: goes on, and falls on it come late. Of 153 falls on slopes of -25 to +8 % met at five
+#: onsets (four shipped sets, 30 s walks), half came within 2.9 s of reaching the slope, 76 %
+#: within 5 s, 90 % within 10 s and the last after 20.8 s; the standard 20 s walk gives about
+#: 15 s on it, and the report says how long its walks were.
+GROUND_AFTER_S = 5.0
 
 
 def _params_label(result: dict[str, Any]) -> str:
@@ -149,12 +157,16 @@ def _check_reach(s: Suite, nominal: dict[str, Any]) -> None:
     """Refuse a suite whose undisturbed walk does not get past its terrain (steps, slopes, rough)."""
     if not _grounds(s) and not s.rough_levels:
         return
-    end = max([s.at_x + f.phase_span for f in _grounds(s)] + ([s.at_x] if s.rough_levels else []))
-    need = end + AFTER_S * float(nominal["mean_speed"])
+    v = float(nominal["mean_speed"])
+    # a step is crossed and left behind; slopes and rough ground go on
+    needs = [(s.at_x + f.phase_span, GROUND_AFTER_S if f.goes_on else AFTER_S) for f in _grounds(s)]
+    needs += [(s.at_x, GROUND_AFTER_S)] if s.rough_levels else []
+    end, after = max(needs, key=lambda e: e[0] + e[1] * v)
+    need = end + after * v
     if float(nominal["distance"]) < need:
         raise ValueError(
             f"duration {s.duration:g} s: the undisturbed walk covers {float(nominal['distance']):.1f} m, short of "
-            f"the suite's terrain at {s.at_x:g}-{end:g} m and {AFTER_S:g} s of walking beyond it "
+            f"the suite's terrain at {s.at_x:g}-{end:g} m and {after:g} s of walking on it "
             f"({need:.1f} m); give a longer duration"
         )
 
@@ -287,8 +299,13 @@ def run_suite(
 
 def to_markdown(result: dict[str, Any]) -> str:
     """The suite's tables as markdown."""
+    st = result.get("settings", {})
     lines = [
         f"Controller `{result['controller']}`, parameters `{_params_label(result)}`; nominal walk: {'yes' if result['nominal_walks'] else 'NO'}.",
+        "",
+        f"Walks of {st.get('duration', float('nan')):g} s: terrain from {st.get('at_x', float('nan')):g} m, pushes of "
+        f"{st.get('push_duration', float('nan')):g} s from {st.get('at_t', float('nan')):g} s; {st.get('phases', '?')} points of the stride; "
+        f"{st.get('seeds', '?')} seeds of rough ground. Survival is over the walk: on a slope, a longer walk can fall later.",
         "",
         "| family | survives every magnitude up to | largest survived | searched up to | resolution |",
         "|---|---|---|---|---|",
@@ -359,7 +376,7 @@ def plot(result: dict[str, Any], png: Path) -> None:
     b.set_xlabel("rough ground amplitude [cm]")
     b.set_ylabel("success rate [%]")
     b.set_ylim(-5, 105)
-    fig.suptitle(f"{result['controller']} / {_params_label(result)}")
+    fig.suptitle(f"{result['controller']} / {_params_label(result)}, {result.get('settings', {}).get('duration', float('nan')):g} s walks")
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
