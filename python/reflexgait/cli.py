@@ -657,6 +657,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     ra = analyze_run(args.run, _analysis_options(args), _report_inputs(args))
     an, comparison, emg, record = ra.analysis, ra.comparison, ra.emg, ra.record()
     out = Path(args.out) if args.out else Path(args.run) / ANALYSIS_FILE
+    out.parent.mkdir(parents=True, exist_ok=True)  # as report --out does
     atomic_write_text(out, json.dumps(json_safe(record), allow_nan=False) + "\n")
     if args.json:
         brief = {k: record[k] for k in ("run", "options", "metrics", "comparison", "emg", "reference")}

@@ -324,8 +324,13 @@ impl ControllerSpec {
         let g = r.table("gait")?;
         let stance_off = g.f64("stance_off_load", Range::closed(0.0, 2.0))?;
         let stance_delay = delay_of(&g, "stance_delay")?;
+        let stance_on = g.f64("stance_on_load", Range::closed(0.0, 2.0))?;
+        if stance_on < stance_off {
+            // the hysteresis needs on >= off; name both, since either may be the one changed
+            return Err(g.err("stance_on_load", format!("must be at least stance_off_load ({}), got {}", stance_off, stance_on)));
+        }
         let gait = GaitSpec {
-            stance_on: g.f64("stance_on_load", Range::closed(stance_off, 2.0))?,
+            stance_on,
             stance_off,
             stance_delay,
             takeoff_delay: delay_of(&g, "takeoff_delay")?,

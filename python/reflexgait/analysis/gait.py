@@ -204,7 +204,8 @@ def analyze(
         n_hs = sum(len(e.heel_strikes) for e in events.values())
         raise AnalysisError(
             f"no complete gait cycle after the {opts.transient:g} s transient "
-            f"(run of {float(t[-1]):g} s with {n_hs} heel strikes); try a shorter transient"
+            f"(run of {float(t[-1]):g} s with {n_hs} heel strikes); "
+            + ("try a shorter transient" if opts.transient > 0 else "a cycle needs two heel strikes of one foot and the toe-off between them: walk longer")
         )
 
     curves: dict[str, dict[str, np.ndarray]] = {}

@@ -439,3 +439,12 @@ fn a_controller_file_walks_with_its_own_values_unless_it_is_the_shipped_one() {
     assert_eq!(value(&edited, None), paper);
     assert_eq!(value(&edited, Some("opt-1.3")), default);
 }
+
+#[test]
+fn a_stance_hysteresis_upside_down_names_both_loads() {
+    let s = Scratch::new("hysteresis");
+    let text = reflexgait_core::builtin::get("controllers/gh2010.toml").unwrap();
+    let bad = s.write("c.toml", &regex_free_replace(text, "stance_off_load", "0.5"));
+    let e = reflexgait_core::load(None, &bad, Some("paper"), &[]).unwrap_err();
+    check(&e, "c.toml", "gait.stance_on_load", &["must be at least stance_off_load (0.5)"]);
+}
