@@ -320,6 +320,22 @@ def test_replay_of_a_saved_run(page, tmp_path: Path) -> None:  # type: ignore[no
         assert page.evaluate("window.reflexgait.state.playing") and page.text_content("#play") == "pause"
         assert page.evaluate("window.reflexgait.state.replay.t") < 1.0
         assert not page.errors, page.errors  # type: ignore[attr-defined]
+    # a run of the user's own model and controller replays with that body: its segments and weight
+    shutil.copytree(ROOT / "models" / "gh2010", tmp_path / "tall")
+    seg = tmp_path / "tall" / "segments.toml"
+    seg.write_text(seg.read_text().replace("length = 0.5         # knee to hip", "length = 0.55        # knee to hip", 1).replace("mass = 53.5", "mass = 60.0", 1))
+    ctl = tmp_path / "mine.toml"
+    ctl.write_text((ROOT / "controllers" / "gh2010.toml").read_text().replace('name = "gh2010"', 'name = "mine"', 1))
+    own = tmp_path / "own"
+    reflexgait.simulate(controller=ctl, model=tmp_path / "tall", duration=1.0).save(own)
+    with view.ViewerServer(own, port=0) as srv:
+        page.goto(srv.url + "?speed=max")
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.replay && !window.reflexgait.state.playing", timeout=30_000)
+        f = page.evaluate("Array.from(window.reflexgait.state.frame)")
+        thigh = math.hypot(f[ix["knee_l_x"]] - f[ix["hip_x"]], f[ix["knee_l_y"]] - f[ix["hip_y"]])
+        assert thigh == pytest.approx(0.55, abs=1e-12)
+        assert page.evaluate("window.reflexgait.state.bodyWeight") == pytest.approx(reflexgait._core.model_facts((own / "config.resolved.toml").read_text())["body_weight"], rel=1e-12)
+        assert not page.errors, page.errors  # type: ignore[attr-defined]
     # a run that fell says how and when at its end
     fell = tmp_path / "fell"
     reflexgait.simulate(params="paper-literal", duration=5.0).save(fell)
@@ -396,3 +412,20 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         assert badge.startswith("fell: ") and "_" not in badge, badge
         assert "fell" in (page.get_attribute("#status", "class") or "")
         assert not page.errors, page.errors  # type: ignore[attr-defined]
+
+
+def test_a_replay_of_a_broken_trajectory_is_refused_before_export(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    reflexgait.simulate(duration=0.5).save(run)
+    csv = run / "trajectory.csv"
+    text = csv.read_text()
+    csv.write_text(text[: len(text) // 2])
+    with pytest.raises(ValueError, match=r"trajectory.csv: not a trajectory table reflexgait wrote, or a truncated one"):
+        view.export_site(tmp_path / "site", run)
+    head, _, body = text.partition("\n")
+    cols = head.split(",")
+    j = cols.index("grf_y_l")
+    csv.write_text("\n".join(",".join(c for k, c in enumerate(line.split(",")) if k != j) for line in [head, *body.splitlines()]) + "\n")
+    with pytest.raises(ValueError, match=r"trajectory.csv: no channel grf_y_l; a replay draws every one of them"):
+        view.export_site(tmp_path / "site", run)
+    assert not (tmp_path / "site").exists()

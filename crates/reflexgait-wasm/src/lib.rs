@@ -105,6 +105,17 @@ impl Walker {
         Ok(Walker::of_model(reflexgait_core::load_params_text(controller, file, text).map_err(js_err)?))
     }
 
+    /// The walker of a run's `config.resolved.toml`: its controller, values and body, whatever
+    /// files they came from (a replay draws the run's own segments, and weighs its own body).
+    pub fn from_resolved(text: &str) -> Result<Walker, JsError> {
+        let r = reflexgait_core::resolved::load("config.resolved.toml", text).map_err(js_err)?;
+        let mut w = Walker::of_model(r.model);
+        w.model = r.scenario.apply(&w.base).map_err(js_err)?;
+        w.scenario = r.scenario;
+        w.reset();
+        Ok(w)
+    }
+
     fn of_model(base: Model) -> Walker {
         let data = Data::new(&base);
         Walker { model: base.clone(), base, scenario: Scenario::default(), data, metrics: Metrics::default(), energy: false }

@@ -340,8 +340,11 @@ async function setupReplay() {
   const r = await fetch('run/trajectory.csv');
   if (!r.ok) throw new Error(`run/trajectory.csv: ${r.status}`);
   const tr = parseCsv(await r.text());
-  // the run's body draws the poses; its ground comes from its resolved configuration
-  state.walker = new Walker(viewer.controller || 'gh2010', '');
+  // the run's body draws the poses, from its resolved configuration (a controller or model of
+  // the user's files included); so does its ground
+  const c = await fetch('run/config.resolved.toml');
+  if (!c.ok) throw new Error(`run/config.resolved.toml: ${c.status}`);
+  state.walker = Walker.from_resolved(await c.text());
   state.bodyWeight = state.walker.body_weight();
   const pts = viewer.terrain || [];
   state.ground = x => {
