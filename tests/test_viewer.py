@@ -414,6 +414,7 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         assert not page.errors, page.errors  # type: ignore[attr-defined]
 
 
+@pytest.mark.skipif(MISSING is not None and "web viewer" in str(MISSING), reason=str(MISSING))
 def test_a_replay_of_a_broken_trajectory_is_refused_before_export(tmp_path: Path) -> None:
     run = tmp_path / "run"
     reflexgait.simulate(duration=0.5).save(run)
