@@ -427,3 +427,9 @@ def test_a_terrain_profile_under_the_start_is_refused(tmp_path: Path) -> None:
              r"where this ground runs from 0.0 to 50.0 mm .*; begin terrain features after x = 0.21 m$", terrain=p, duration=0.1)
     p.write_text("x,y\n-1,0\n0.3,0\n0.301,0.05\n20,0.05\n")
     assert simulate(terrain=p, duration=0.1, record=False).summary["sim_time"] > 0
+
+
+def test_a_bad_value_is_named_by_the_argument_it_came_in() -> None:
+    _rejects(r"^<params>: G_SOL: must be in \[0, 5\], got 9$", params={"G_SOL": 9.0}, duration=0.01)
+    _rejects(r"^<params>: G_XX: unknown parameter of controller gh2010", params={"G_XX": 1.0}, duration=0.01)
+    _rejects(r"^<overrides>: G_SOL: must be in \[0, 5\], got 9$", params={"G_SOL": 1.0}, overrides={"G_SOL": 9.0}, duration=0.01)

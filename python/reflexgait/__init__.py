@@ -14,11 +14,13 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
+import re
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from importlib import metadata as _metadata
 from pathlib import Path
 from typing import Any
@@ -191,8 +193,22 @@ def simulate(
     if not isinstance(record, (bool, np.bool_)):
         raise ConfigError(f"<arguments>: record: must be True or False, got {_short(record)}")
     args = _walk_args(controller, params, duration, model, overrides, dt, terrain, scenario)
-    summary, trajectory, config = _core.simulate(*args[:5], bool(record), *args[5:])
+    with _named_as_given(params, overrides):
+        summary, trajectory, config = _core.simulate(*args[:5], bool(record), *args[5:])
     return SimResult(summary, trajectory if record else None, config)
+
+
+@contextlib.contextmanager
+def _named_as_given(params: object, overrides: object) -> Iterator[None]:
+    """The core gets a ``params`` mapping merged with ``overrides`` and names a bad value of
+    either ``<overrides>``: name the argument the user put it in."""
+    try:
+        yield
+    except ConfigError as exc:
+        m = re.match(r"<overrides>: ([^:]+):", str(exc))
+        if m and isinstance(params, Mapping) and m.group(1) in params and not (isinstance(overrides, Mapping) and m.group(1) in overrides):
+            raise ConfigError("<params>" + str(exc)[len("<overrides>"):]) from None
+        raise
 
 
 class OwnValuesWarning(UserWarning):
@@ -332,7 +348,7 @@ def simulate_to(
     """
     args = _walk_args(controller, params, duration, model, overrides, dt, terrain, scenario)
     with atomic_dir(out_dir, force=force, flag="out_dir", hint="give force=True to replace the folder whole, or choose another") as tmp:
-        with TrajectoryWriter(tmp, TRAJECTORY_CSV, TRAJECTORY_NPZ) as w:
+        with TrajectoryWriter(tmp, TRAJECTORY_CSV, TRAJECTORY_NPZ) as w, _named_as_given(params, overrides):
             summary, config = _core.simulate_stream(*args[:5], w.append, *args[5:])
         result = SimResult(summary, None, config)
         result._write(tmp)
