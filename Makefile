@@ -33,8 +33,15 @@ $(STAMP): Makefile
 		($(BIN)/pip install -U pip && $(BIN)/pip install $(DEPS))
 	touch $@
 
+# The extension is compiled for x86-64-v3 (AVX2, FMA, BMI2: any x86-64 CPU since about 2015) when
+# this machine has it: 1.18x on the user path (docs/performance.md) and bitwise the same walks,
+# since Rust fuses no multiply-add unasked and every operation is IEEE-rounded the same. A wheel
+# built by pip or maturin without these flags runs on any x86-64 CPU.
+V3_FEATURES := avx2 fma bmi1 bmi2 f16c movbe abm xsave
+CPU_FLAGS := $(shell for f in $(V3_FEATURES); do grep -qw $$f /proc/cpuinfo 2>/dev/null || exit 0; done; echo "-C target-cpu=x86-64-v3")
+
 build: $(STAMP) web ## compile the Rust core and install the package into .venv
-	VIRTUAL_ENV=$(CURDIR)/$(VENV) $(BIN)/maturin develop --release
+	RUSTFLAGS="$(CPU_FLAGS)" VIRTUAL_ENV=$(CURDIR)/$(VENV) $(BIN)/maturin develop --release
 
 $(WASM_BINDGEN):
 	cargo install wasm-bindgen-cli --version $(WASM_BINDGEN_VERSION) --root $(TOOLS)

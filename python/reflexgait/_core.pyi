@@ -8,6 +8,9 @@ import numpy.typing as npt
 class ConfigError(ValueError):
     """Rejected input; the message names the file, key path and allowed range."""
 
+def build_target() -> str:
+    """The instruction set the extension was compiled for ("x86-64-v3" or the baseline)."""
+
 def builtin_controllers() -> list[str]:
     """Names of the shipped controllers."""
 

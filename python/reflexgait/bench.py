@@ -34,6 +34,7 @@ def machine_info() -> dict[str, Any]:
         "cpu": _cpu_model(),
         "nproc": nproc,
         "cpu_count": os.cpu_count() or nproc,
+        "build_target": _core.build_target(),
     }
 
 
@@ -128,6 +129,7 @@ def format_bench(r: dict[str, Any], machine: dict[str, Any]) -> str:
         f"{'version':<10} reflexgait {machine['reflexgait']}, Python {machine['python']}",
         f"{'machine':<10} {machine['platform']}",
         f"{'cpu':<10} {machine['cpu']} ({machine['nproc']} usable of {machine['cpu_count']} logical CPUs)",
+        f"{'build':<10} compiled for {machine.get('build_target', 'unknown')}",
     ]
     dt_ms = 1e3 * float(r["single"]["dt"])
     sc = r.get("step_check")

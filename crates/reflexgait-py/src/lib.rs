@@ -594,6 +594,20 @@ fn controller_params<'py>(py: Python<'py>, controller: &str, params: Option<&str
     Ok(list)
 }
 
+/// The instruction set this extension was compiled for: "x86-64-v3" when `make build` found
+/// AVX2 and FMA on the machine (the walks are bitwise the same either way), else the target's
+/// baseline.
+#[pyfunction]
+fn build_target() -> &'static str {
+    if cfg!(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma", target_feature = "bmi2")) {
+        "x86-64-v3"
+    } else if cfg!(target_arch = "x86_64") {
+        "x86-64 (baseline)"
+    } else {
+        std::env::consts::ARCH
+    }
+}
+
 /// Time single walks of the default model; returns rtf_median, rtf_all, steps_per_s.
 #[pyfunction]
 fn bench_single<'py>(py: Python<'py>, duration: f64, repeats: usize) -> PyResult<Bound<'py, PyDict>> {
@@ -721,6 +735,7 @@ fn side_names(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigError", config_error_type(m.py()))?;
+    m.add_function(wrap_pyfunction!(build_target, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_controllers, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_params, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_file, m)?)?;
