@@ -74,12 +74,15 @@ def test_decimation_and_cli(run_dir: Path, tmp_path: Path, capsys: pytest.Captur
     err = capsys.readouterr().err
     assert code == 2 and "rate must be at most the run's recorded 1000 Hz, got 3000" in err and not (tmp_path / "hi").exists()
     # every n-th sample, or nothing: 700 Hz would have been 1000 Hz, 400 Hz 333 Hz
-    for rate, near in (("700", "1000 and 500 Hz"), ("400", "500 and 333.333 Hz")):
+    for rate, near in (("700", "1000 and 500 Hz"), ("400", "500 and 333.3333333 Hz")):
         code = cli.main(["export", str(run_dir), "--out", str(tmp_path / rate), "--rate", rate])
         err = capsys.readouterr().err
         assert code == 2 and f"divided by a whole number, got {rate}; the nearest are {near}" in err, err
         assert not (tmp_path / rate).exists()
-    assert cli.main(["export", str(run_dir), "--out", str(tmp_path / "third"), "--rate", "333.3333333333333"]) == 0
+    # the nearest rate as the message prints it is taken; one that gives a single sample is not
+    assert cli.main(["export", str(run_dir), "--out", str(tmp_path / "third"), "--rate", "333.3333333"]) == 0
+    assert cli.main(["export", str(run_dir), "--out", str(tmp_path / "none"), "--rate", "1e-300"]) == 2
+    assert "at least two samples" in capsys.readouterr().err
 
 
 def test_write_sto_rejects_bad_tables(tmp_path: Path) -> None:

@@ -99,6 +99,16 @@ def test_the_temporaries_of_a_killed_writer_are_removed_by_the_next(tmp_path: Pa
         p.mkdir()
         (p / "trajectory.npz").write_bytes(b"x" * 100)
     other.write_text("not a temporary")
+    backup = tmp_path / ".run.2024.backup.old"  # a user's, though its middle is a number
+    backup.mkdir()
+    # a folder moved aside by a writer that died before its replacement took its place is the
+    # only copy while the folder is missing: kept; once the folder is there again, it goes
+    only = tmp_path / ".run.999999999.deadbeef.old"
+    only.mkdir()
     with atomic_dir(tmp_path / "run") as t:
         (t / "summary.json").write_text("{}")
-    assert not dead.exists() and live.exists() and other.exists() and (tmp_path / "run" / "summary.json").exists()
+    assert not dead.exists() and live.exists() and other.exists() and backup.exists() and only.exists()
+    assert (tmp_path / "run" / "summary.json").exists()
+    with atomic_dir(tmp_path / "run", force=True) as t:
+        (t / "summary.json").write_text("{}")
+    assert not only.exists() and backup.exists()

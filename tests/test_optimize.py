@@ -88,15 +88,30 @@ def test_best_params_file_is_accepted_by_simulate(tmp_path: Path) -> None:
 def test_a_set_found_with_a_controller_file_runs_with_that_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # the set records the name inside the file, which the core matches, and the file as provenance
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "myctrl.toml").write_text(_core.builtin_file("controllers/gh2010.toml"))
+    (tmp_path / "myctrl.toml").write_text(_core.builtin_file("controllers/gh2010.toml").replace('name = "gh2010"', 'name = "mine"', 1))
     p = tmp_path / "exp.toml"
-    p.write_text(TINY.format(duration=2.0, popsize=4, gens=1).replace('name = "gh2010"', 'name = "myctrl.toml"'))
+    p.write_text(TINY.format(duration=2.0, popsize=4, gens=1).replace('name = "gh2010"', 'name = "myctrl.toml"').replace('params = "paper"\n', ""))
     r = opt.optimize(opt.load_config(p), tmp_path / "o")
     best = tmp_path / "o" / "best_params.toml"
     text = best.read_text()
-    assert 'controller = "gh2010"' in text and 'controller_file = "myctrl.toml"' in text
+    assert 'controller = "mine"' in text and 'controller_file = "myctrl.toml"' in text
     s, _, _ = _core.simulate(None, "myctrl.toml", str(best), None, 2.0, False)
     assert s["distance"] == r.best_summary["distance"]
+
+
+def test_resume_clears_what_a_kill_left_and_force_never_takes_the_working_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    cfg = _cfg(tmp_path, duration=1.0, popsize=4, gens=1)
+    out = tmp_path / "o"
+    opt.optimize(cfg, out)
+    # a kill while best/ was written leaves its hidden temporary folder beside it
+    (out / ".best.999999999.abcd1234.tmp").mkdir()
+    (out / ".best.999999999.abcd1234.tmp" / "summary.json").write_text("{}")
+    r = opt.optimize(cfg, out, resume=True, max_generations=2)
+    assert r.generations == 2 and not list(out.glob(".*.tmp"))
+    monkeypatch.chdir(out)
+    with pytest.raises(FileExistsError, match="is the working directory"):
+        opt.optimize(cfg, out, force=True)
+    assert (out / "checkpoint.pkl").is_file()
 
 
 def test_staging_ranks_walkers_above_fallers_and_fallers_by_time() -> None:

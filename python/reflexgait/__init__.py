@@ -165,11 +165,12 @@ def simulate(
     Args:
         controller: A shipped controller name (see :func:`list_controllers`) or the path
             of a controller TOML file.
-        params: Parameter values for the controller's free values. One of: None (the
-            controller's default set, see :func:`default_params`); the name of a shipped
-            set (see :func:`list_params`); the path of a params TOML file (a string
-            containing ``/`` or ending in ``.toml``, or a path object); or a mapping
-            parameter name -> value applied on top of the default set.
+        params: Parameter values for the controller's free values. One of: None (a shipped
+            controller's default set, see :func:`default_params`; a controller file's own
+            ``[params]`` values, unless it is a shipped controller word for word); the name
+            of a shipped set (see :func:`list_params`); the path of a params TOML file (a
+            string containing ``/`` or ending in ``.toml``, or a path object); or a mapping
+            parameter name -> value applied on top of what None gives.
         duration: Simulated time [s], in [1e-6, 1e5]; rounded to a whole number of steps.
         model: Model directory (holding ``segments.toml``, ``muscles.toml`` and the other files
             of ``models/gh2010``); None for the built-in gh2010 model.
@@ -244,13 +245,17 @@ def _note_partial_set(path: str, controller: str) -> None:
     means "the default with these changes" would not expect (``base = "..."`` says which set)."""
     try:
         _core.controller_params(controller, path)
-        raw = _tomllib.loads(Path(path).read_text(encoding="utf-8-sig"))
+        text = Path(path).read_text(encoding="utf-8-sig")
+        raw = _tomllib.loads(text)
         decl = _core.controller_params(controller, None)
     except (OSError, UnicodeDecodeError, ValueError, _tomllib.TOMLDecodeError):
         return  # the core refuses the file, and says why
     values = raw.get("values")
     if "base" in raw or not isinstance(values, dict):
         return
+    name = controller if controller in _core.builtin_controllers() else None
+    if name is not None and any(text == _core.builtin_file(f"controllers/params/{name}/{s}.toml") for s in _core.builtin_params(name)):
+        return  # a shipped set's file, built on the controller's values on purpose (simulink2006)
     free = [d["name"] for d in decl if d.get("free")]
     missing = [n for n in free if n not in values]
     if missing:

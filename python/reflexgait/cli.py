@@ -816,8 +816,15 @@ def _fail(message: str, status: int = 2) -> int:
     return status
 
 
+_SHOW_WARNING = warnings.showwarning
+
+
 def _show_note(message: Warning | str, category: type[Warning], filename: str, lineno: int, file: Any = None, line: str | None = None) -> None:
-    print(f"{PROG}: note: {message}", file=sys.stderr)
+    # the library's own notes as one line each; another library's warnings as Python shows them
+    if issubclass(category, (reflexgait.PartialSetWarning, reflexgait.OwnValuesWarning)):
+        print(f"{PROG}: note: {message}", file=sys.stderr)
+    else:
+        _SHOW_WARNING(message, category, filename, lineno, file, line)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -830,7 +837,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     # the library's warnings (a partial parameter set, say) as one line each, without the
     # source line Python would print under them
-    warnings.showwarning = _show_note
+    shown, warnings.showwarning = warnings.showwarning, _show_note
     previous = signal.getsignal(signal.SIGTERM)
     try:
         # SIGTERM stops a run the way Ctrl-C does (the core checks for both within ~20 ms)
@@ -857,10 +864,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         # silent flush at exit
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-        return 128 + signal.SIGPIPE
+        return 128 + getattr(signal, "SIGPIPE", 13)
     except OSError as exc:
         return _fail(_os_message(exc), status=1)
     finally:
+        warnings.showwarning = shown
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

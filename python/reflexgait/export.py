@@ -130,11 +130,14 @@ def _rows(run: Run, rate: float | None) -> np.ndarray:
     if rate > fs * (1.0 + 1e-6):
         # decimation only: a higher rate would need samples the run never recorded
         raise AnalysisError(f"rate must be at most the run's recorded {fs:.6g} Hz, got {rate:g}")
+    if fs / rate > len(t) - 1:
+        raise AnalysisError(f"rate must give at least two samples of the run's {float(t[-1] - t[0]):g} s (at least {fs / (len(t) - 1):.10g} Hz), got {rate:g}")
     step = max(1, int(round(fs / rate)))
-    if abs(fs / step - rate) > 1e-6 * rate:
-        # a rate between two decimations would be another rate than asked for, said nowhere
+    # a rate between two decimations would be another rate than asked for, said nowhere; the
+    # tolerance takes the nearest rates as the message prints them (10 digits)
+    if abs(fs / step - rate) > 1e-9 * rate:
         lo, hi = fs / (int(fs / rate) + 1), fs / max(1, int(fs / rate))
-        raise AnalysisError(f"rate must be the run's recorded {fs:.6g} Hz divided by a whole number, got {rate:g}; the nearest are {hi:.6g} and {lo:.6g} Hz")
+        raise AnalysisError(f"rate must be the run's recorded {fs:.10g} Hz divided by a whole number, got {rate:g}; the nearest are {hi:.10g} and {lo:.10g} Hz")
     return np.arange(0, len(t), step)
 
 

@@ -12,6 +12,7 @@ import contextlib
 import glob
 import math
 import os
+import re
 import secrets
 import shutil
 import tempfile
@@ -207,30 +208,44 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
         NotADirectoryError: If ``path`` exists and is not a folder.
     """
     dest = Path(path)
-    here = Path.cwd().resolve()
-    if dest.resolve() == here or dest.resolve() in here.parents:
-        # replacing the working directory (or one above it) whole would take everything in it
-        raise FileExistsError(f"{flag} {dest} is the working directory{' or above it' if dest.resolve() != here else ''}; give a folder of its own")
+    refuse_working_directory(dest, flag)
     if dest.exists() and not dest.is_dir():
         raise NotADirectoryError(f"{flag} {dest} is not a directory")
     if dest.is_dir() and any(dest.iterdir()) and not force:
         raise FileExistsError(f"{flag} {dest} already holds files; {hint or 'give --force to replace the folder whole, or choose another'}")
 
 
+def refuse_working_directory(dest: Path, flag: str = "--out") -> None:
+    """Refuse a folder to be replaced whole that is the working directory or holds it: it would
+    take everything in it (``--out . --force``)."""
+    try:
+        here = Path.cwd().resolve()
+    except FileNotFoundError:
+        return  # the working directory is gone: there is nothing of it to take
+    there = Path(os.path.abspath(dest)).resolve()
+    if there == here or there in here.parents:
+        raise FileExistsError(f"{flag} {dest} is the working directory{' or above it' if there != here else ''}; give a folder of its own")
+
+
 def _remove_stale(dest: Path) -> None:
     """Remove the hidden temporaries (``.NAME.PID.HEX.tmp`` and ``.old``) that a process killed
     with SIGKILL left beside ``dest``: their names carry the process id, and only those of
-    processes no longer running go (a run still writing beside it keeps its own)."""
+    processes no longer running on this machine go (a run still writing beside it keeps its
+    own). POSIX only: elsewhere ``os.kill(pid, 0)`` is no harmless probe."""
+    if os.name != "posix":
+        return
     try:
         siblings = list(dest.parent.glob(f".{glob.escape(dest.name)}.*.*"))
     except OSError:
         return
     for p in siblings:
-        parts = p.name[len(dest.name) + 2 :].split(".")
-        if len(parts) != 3 or parts[2] not in ("tmp", "old") or not parts[0].isdigit():
-            continue
+        m = re.fullmatch(r"([0-9]+)\.[0-9a-f]{8}\.(tmp|old)", p.name[len(dest.name) + 2 :])
+        if m is None:
+            continue  # not a name this module makes: a user's file
+        if m.group(2) == "old" and not dest.exists():
+            continue  # the only copy of the folder, moved aside by a writer that died: keep it
         try:
-            os.kill(int(parts[0]), 0)
+            os.kill(int(m.group(1)), 0)
             continue  # the process lives
         except ProcessLookupError:
             pass
@@ -281,7 +296,11 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out", hint:
         _fsync_dir(tmp)
         if dest.exists():
             old = move_aside(dest)
-            os.replace(tmp, dest)
+            try:
+                os.replace(tmp, dest)
+            except BaseException:
+                os.replace(old, dest)  # the folder that was there comes back
+                raise
             shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(tmp, dest)

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from reflexgait import _core
-from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, move_aside
+from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, move_aside, refuse_working_directory
 from reflexgait.io import short_repr as _short
 
 try:
@@ -663,6 +663,7 @@ def optimize(
         check_replaceable(out, hint=hint)
     if not any((out / f).exists() for f in (CHECKPOINT, "history.csv", "config.resolved.toml")) or Path(cfg.file).resolve().is_relative_to(out.resolve()):
         raise FileExistsError(f"--out {out} holds files but no optimization run (or this experiment's own file); --force replaces only a run: choose another folder")
+    refuse_working_directory(out)
     aside: Path | None = move_aside(out)
 
     def event(e: dict[str, Any]) -> None:
@@ -716,8 +717,12 @@ def _optimize(
         emit({"event": "note", "message": f"nothing to resume: no {CHECKPOINT} in {out}; starting a new run"})
     if out is not None:
         for tmp in out.glob(".*.tmp"):
-            # left by a write that a kill interrupted (atomic writes go through a hidden sibling)
-            tmp.unlink(missing_ok=True)
+            # left by a write that a kill interrupted (atomic writes go through a hidden sibling:
+            # a file, or a folder for best/); this run owns the folder, so none is another's
+            if tmp.is_dir():
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                tmp.unlink(missing_ok=True)
     if state is None:
         opts = cma.CMAOptions()
         opts.set({"seed": cfg.seed, "popsize": cfg.popsize, "bounds": space.bounds_u(), "verbose": -9, "verb_log": 0, "verb_disp": 0, "tolfun": 1e-11, "tolx": 1e-12})

@@ -446,7 +446,10 @@ impl Controller {
     /// Whether this is a shipped controller, word for word (loaded by name, or from a file that
     /// is a verbatim copy of it).
     pub fn is_shipped(&self) -> bool {
-        crate::builtin::get(&format!("controllers/{}.toml", self.spec.name)) == Some(self.spec.text.as_str())
+        // a copy saved with a byte-order mark or CRLF line ends (an editor's, a Windows checkout's)
+        // is the same text
+        let plain = |t: &str| t.strip_prefix('\u{feff}').unwrap_or(t).replace("\r\n", "\n");
+        crate::builtin::get(&format!("controllers/{}.toml", self.spec.name)).is_some_and(|b| plain(b) == plain(&self.spec.text))
     }
 
     /// Defaults from the spec.

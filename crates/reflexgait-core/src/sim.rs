@@ -253,10 +253,17 @@ impl Data {
                 heel, ball, 1e3 * lo, 1e3 * hi, 1e3 * ground, ball + 0.05
             ));
         }
+        // the swing foot may start below the level (an initial pose of the user's, whose foot
+        // the first step lifts, as on flat ground), but not inside ground raised above it
         for p in 0..2 {
             let pos = at(sw, p);
-            if m.terrain.height(pos[0]) > pos[1] {
-                return Some(format!("the swing foot starts below this ground (at x = {:.3} m, {:.1} mm deep); begin terrain features after x = {:.2} m", pos[0], 1e3 * (m.terrain.height(pos[0]) - pos[1]), ball + 0.05));
+            let h = m.terrain.height(pos[0]);
+            if h - ground > START_LEVEL_TOL && h > pos[1] {
+                let after = at(sw, 0)[0].max(at(sw, 1)[0]) + 0.05;
+                return Some(format!(
+                    "the swing foot starts inside this ground: at x = {:.3} m it rises to {:.1} mm, {:.1} mm above the foot's point there; begin raised terrain after x = {:.2} m",
+                    pos[0], 1e3 * h, 1e3 * (h - pos[1]), after
+                ));
             }
         }
         None

@@ -431,8 +431,10 @@ fn a_controller_file_walks_with_its_own_values_unless_it_is_the_shipped_one() {
     };
     let (default, paper) = (value("gh2010", None), value("gh2010", Some("paper")));
     assert_ne!(default, paper);
-    // a verbatim copy is the shipped controller: the default set, as by name
+    // a verbatim copy is the shipped controller: the default set, as by name; so is one saved
+    // with a byte-order mark and CRLF line ends
     assert_eq!(value(&s.write("copy.toml", shipped), None), default);
+    assert_eq!(value(&s.write("crlf.toml", &format!("\u{feff}{}", shipped.replace('\n', "\r\n"))), None), default);
     // an edited copy that kept the name: its own values, the edit included, not the default set's
     let edited = s.write("edited.toml", &shipped.replacen("# ", "#  ", 1));
     assert_ne!(shipped, std::fs::read_to_string(&edited).unwrap());

@@ -115,9 +115,16 @@ fn terrain_under_the_start_is_refused_naming_where_features_may_begin() {
         let e = apply(text).unwrap_err();
         assert!(e.file == "s.toml" && e.key == "terrain" && e.msg.contains("stance foot flat on level ground") && e.msg.contains("begin terrain features after x = 0.2"), "{}", e);
     }
-    // a swing foot held under a raised ground ahead
+    // a swing foot held under a raised ground ahead, and the place said where the foot is
     let e = apply("format = 1\n[[terrain.step]]\nx = 0.22\nheight = 0.3\n").unwrap_err();
-    assert!(e.msg.contains("swing foot starts below this ground"), "{}", e);
+    assert!(e.msg.contains("the swing foot starts inside this ground") && e.msg.contains("rises to 300.0 mm"), "{}", e);
+    let after: f64 = e.msg.rsplit("after x = ").next().unwrap().trim_end_matches(" m").parse().unwrap();
+    assert!(after > 0.22 && apply(&format!("format = 1\n[[terrain.step]]\nx = {}\nheight = 0.3\n", after)).is_ok(), "{}", e);
+    // an initial pose of the user's on flat ground starts as it always did, its swing foot below
+    // the level or not: the first step lifts it
+    for hip in [140.0, 165.0, 180.0] {
+        assert!(load(None, "gh2010", None, &[("init.right.hip_deg".into(), hip)]).is_ok(), "{}", hip);
+    }
     // a feature past the foot, and ground raised or lowered as a whole, start as they did
     for text in ["format = 1\n[[terrain.step]]\nx = 0.25\nheight = 0.05\n", "format = 1\n[[terrain.slope]]\nx = 0.3\ngrade = -0.1\n"] {
         assert!(apply(text).is_ok(), "{}", text);
