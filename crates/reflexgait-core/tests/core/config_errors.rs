@@ -370,17 +370,21 @@ fn regex_free_replace(text: &str, key: &str, value: &str) -> String {
         .join("\n")
 }
 
+/// The error of the shipped gh2010 controller with `key`'s value set to `value`, as file `name`.
+fn gait_key_err(s: &Scratch, name: &str, key: &str, value: &str) -> ConfigError {
+    let text = reflexgait_core::builtin::get("controllers/gh2010.toml").unwrap();
+    reflexgait_core::load(None, &s.write(name, &regex_free_replace(text, key, value)), Some("paper"), &[]).unwrap_err()
+}
+
 #[test]
 fn a_stance_debounce_longer_than_the_stance_delay_is_refused() {
     let s = Scratch::new("debounce");
     let text = reflexgait_core::builtin::get("controllers/gh2010.toml").unwrap();
-    let bad = s.write("c.toml", &regex_free_replace(text, "stance_debounce", "0.02"));
-    let e = reflexgait_core::load(None, &bad, Some("paper"), &[]).unwrap_err();
-    check(&e, "c.toml", "gait.stance_debounce", &["[0, 0.01]", "0.02"]);
+    check(&gait_key_err(&s, "c.toml", "stance_debounce", "0.02"), "c.toml", "gait.stance_debounce", &["[0, 0.01]", "0.02"]);
     // it counts steps of the walk, so it must be a whole number of them
-    let off = s.write("off.toml", &regex_free_replace(text, "stance_debounce", "0.0051"));
-    let e = reflexgait_core::load(None, &off, Some("paper"), &[]).unwrap_err();
-    check(&e, "off.toml", "gait.stance_debounce", &["whole number of time steps", "0.0051"]);
+    check(&gait_key_err(&s, "off.toml", "stance_debounce", "0.0051"), "off.toml", "gait.stance_debounce", &["whole number of time steps", "0.0051"]);
+    // an upside-down hysteresis names both loads, whichever was changed
+    check(&gait_key_err(&s, "h.toml", "stance_off_load", "0.5"), "h.toml", "gait.stance_on_load", &["must be at least stance_off_load (0.5)"]);
     // without the key every change counts, as in controller files written before it
     let old = s.write("old.toml", &text.lines().filter(|l| !l.starts_with("stance_debounce")).collect::<Vec<_>>().join("\n"));
     let m = reflexgait_core::load(None, &old, Some("paper"), &[]).unwrap();
@@ -440,13 +444,4 @@ fn a_controller_file_walks_with_its_own_values_unless_it_is_the_shipped_one() {
     assert_ne!(shipped, std::fs::read_to_string(&edited).unwrap());
     assert_eq!(value(&edited, None), paper);
     assert_eq!(value(&edited, Some("opt-1.3")), default);
-}
-
-#[test]
-fn a_stance_hysteresis_upside_down_names_both_loads() {
-    let s = Scratch::new("hysteresis");
-    let text = reflexgait_core::builtin::get("controllers/gh2010.toml").unwrap();
-    let bad = s.write("c.toml", &regex_free_replace(text, "stance_off_load", "0.5"));
-    let e = reflexgait_core::load(None, &bad, Some("paper"), &[]).unwrap_err();
-    check(&e, "c.toml", "gait.stance_on_load", &["must be at least stance_off_load (0.5)"]);
 }
