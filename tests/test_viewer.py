@@ -388,6 +388,8 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         page.set_input_files("#load", str(f))
         page.wait_for_function("() => document.getElementById('note').textContent === 'loaded mine.toml'")
         assert page.evaluate("JSON.parse(window.reflexgait.state.walker.params()).find(p => p.name === 'G_SOL').value") == 1.0
+        # the set picker names the file walking
+        assert page.input_value("#set") == "file:mine.toml"
         # a params file for the other controller switches to it
         ad = tmp_path / "ad.toml"
         ad.write_text("format = 1\ncontroller = \"appendix_d\"\n[values]\nG_SOL = 1.0\n")
@@ -411,7 +413,63 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         badge = page.text_content("#status")
         assert badge.startswith("fell: ") and "_" not in badge, badge
         assert "fell" in (page.get_attribute("#status", "class") or "")
+        # nothing pushes or builds under a walker that has fallen
+        page.click("#push")
+        assert page.text_content("#note") == f"push: the walk has ended ({badge}); reset first"
+        page.select_option("#terrain", "step:0.05")
+        assert page.text_content("#note") == f"terrain: the walk has ended ({badge}); reset first"
         assert not page.errors, page.errors  # type: ignore[attr-defined]
+    # speed and until of the address are checked as the controls are; a stop at until is said
+    with view.ViewerServer(port=0) as srv:
+        page.goto(srv.url + "?speed=abc&until=-1")
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.walker")
+        assert page.text_content("#note") == ("speed=abc in the address is not 0.1 to 50 or max; walking at 1x; "
+                                              "until=-1 in the address is not a time > 0 s; walking on")
+        page.goto(srv.url + "?speed=3&until=0.5")
+        page.wait_for_function("() => document.getElementById('status').textContent === 'stopped at until=0.5 s'", timeout=30_000)
+        assert page.input_value("#speed") == "3" and page.text_content("#note") == ""
+        assert not page.errors, page.errors  # type: ignore[attr-defined]
+
+
+@needs_browser
+def test_a_scenario_stays_across_sets_and_its_pushes_are_drawn(page) -> None:  # type: ignore[no-untyped-def]
+    with view.ViewerServer(port=0) as srv:
+        page.goto(srv.url + "?speed=max")
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.walker")
+        page.select_option("#scenario", "slope_down_5pct")
+        page.select_option("#set", "paper")
+        # the new set walks on the same slope
+        assert page.evaluate("window.reflexgait.state.walker.ground(20)") == pytest.approx(-0.75, abs=1e-12)
+        assert page.input_value("#scenario") == "slope_down_5pct"
+        # a scenario's push is drawn as the button's is: the force the walk felt
+        page.evaluate("window.reflexgait.state.until = 5.1")
+        page.select_option("#scenario", "push_forward")
+        wait_time(page, 5.1)
+        page.wait_for_timeout(200)
+        assert page.evaluate("window.reflexgait.state.frame[window.reflexgait.IX.push_x]") == 150.0
+        assert not page.errors, page.errors  # type: ignore[attr-defined]
+
+
+@needs_browser
+def test_a_narrow_window_puts_the_controls_below_the_stage(browser) -> None:  # type: ignore[no-untyped-def]
+    ctx = browser.new_context(viewport={"width": 800, "height": 900})
+    ctx.route("**/*", lambda route: route.continue_() if route.request.url.startswith("http://127.0.0.1") else route.abort())
+    pg = ctx.new_page()
+    try:
+        with view.ViewerServer(port=0) as srv:
+            pg.goto(srv.url)
+            pg.wait_for_function("() => window.reflexgait && window.reflexgait.state.firstFrameMs !== null", timeout=30_000)
+            controls, stage = pg.locator("#controls").bounding_box(), pg.locator("#scene").bounding_box()
+            # within the window's width, below the stage, and the stage scaled down to fit
+            assert controls["x"] >= 0 and controls["x"] + controls["width"] <= 800 and controls["y"] > stage["y"] + stage["height"]
+            assert stage["x"] + stage["width"] <= 800
+            assert pg.evaluate("document.documentElement.scrollWidth") <= 800
+            pg.click("#play", timeout=5_000)
+            # no plot stretched out of its drawing's shape by its row
+            shapes = pg.evaluate("Array.from(document.querySelectorAll('#plots canvas')).map(c => c.clientHeight / c.clientWidth - c.height / c.width)")
+            assert max(abs(x) for x in shapes) < 0.02, shapes
+    finally:
+        ctx.close()
 
 
 @pytest.mark.skipif(MISSING is not None and "web viewer" in str(MISSING), reason=str(MISSING))

@@ -65,6 +65,8 @@ fn names() -> Vec<String> {
     }
     n.push("theta_trunk".into());
     n.push("running".into());
+    // the push on the trunk during the step that ended [N] (button or scenario): the arrow drawn
+    n.push("push_x".into());
     n
 }
 
@@ -276,7 +278,14 @@ impl Walker {
         }
         out.push(sim::theta_trunk(&d.q));
         out.push(if d.status == Status::Running { 1.0 } else { 0.0 });
+        out.push(d.f_ext_hat[0]);
         out
+    }
+
+    /// The forward push on the trunk at time `t` [N] of this walk's pushes (a replay's, from its
+    /// scenario: the recording has no channel of it).
+    pub fn push_at(&self, t: f64) -> f64 {
+        self.model.disturbances.push_at(t)[0]
     }
 
     /// Body weight [N], for scaling ground forces.

@@ -34,7 +34,7 @@ const DEG = 180 / Math.PI;
 
 const state = {
   walker: null, controller: null, set: null, frame: null,
-  base: {}, pushFrom: 0, pushUntil: -1, pushForce: 0, lastTick: null,
+  base: {}, lastTick: null,
   intervals: [], firstFrameMs: null, series: [], cycles: new CycleRecorder(), replay: null,
 };
 // what the stepping needs to know goes to the worker as soon as it is set (also from a test or
@@ -134,8 +134,6 @@ function fromWorker(e) {
     if (m.error === null) ask.resolve(m.json); else ask.reject(new Error(m.error));
   } else if (m.op === 'error') {
     note(m.message);
-  } else if (m.op === 'pushed' && state.walker && m.epoch === state.walker.epoch) {
-    state.pushFrom = m.from; state.pushUntil = m.until;
   } else if (m.op === 'terrain' && state.walker && m.epoch === state.walker.epoch) {
     state.walker.copy.add_terrain(m.file, m.text); // the ground the page draws
     state.lastTerrain = { file: m.file, text: m.text, hip_x: state.frame[IX.hip_x] };
@@ -162,6 +160,16 @@ function newWalker(spec) {
   if (state.walker) state.walker.free();
   state.walker = w;
   note('');
+  // the scenario picked goes on with the new walk (a set compared on the same slope)
+  const sc = $('scenario').value;
+  if (sc) {
+    try {
+      w.set_scenario(`scenarios/${sc}.toml`, CAT.scenarios[sc]);
+    } catch (e) {
+      $('scenario').value = '';
+      note(`scenario ${sc} left: ${e.message || e}`);
+    }
+  }
   state.bodyWeight = w.body_weight();
   state.base = Object.fromEntries(JSON.parse(w.params()).map(p => [p.name, p.value]));
   buildSliders();
@@ -174,7 +182,6 @@ function restartView() {
   state.cycles.reset();
   state.series = [];
   state.frame = state.walker.frame();
-  state.pushUntil = -1;
   record(state.frame);
 }
 
@@ -253,8 +260,14 @@ function setupLive() {
   for (const s of Object.keys(CAT.scenarios)) $('scenario').add(new Option(s, s));
   const named = () => ({ controller: $('controller').value, set: $('set').value });
   $('controller').addEventListener('change', () => { fillSets(); newWalker(named()); });
-  $('set').addEventListener('change', () => newWalker(named()));
+  $('set').addEventListener('change', () => {
+    if ($('set').value.startsWith('file:')) return; // the file walking now
+    for (const o of [...$('set').options]) if (o.value.startsWith('file:')) o.remove();
+    newWalker(named());
+  });
+  const ended = () => state.walker.status() !== 'running' && `the walk has ended (${ENDED[state.walker.status()] || state.walker.status()}); reset first`;
   $('push').addEventListener('click', () => {
+    if (ended()) { note(`push: ${ended()}`); return; }
     const f = Number($('push-force').value), d = Number($('push-time').value);
     if ($('push-force').value.trim() === '' || !Number.isFinite(f)) { note('push: the force must be a number of newtons, from -10000 to 10000'); return; }
     if ($('push-time').value.trim() === '' || !Number.isFinite(d)) { note('push: the duration must be a number of seconds, above 0 and at most 100'); return; }
@@ -264,7 +277,6 @@ function setupLive() {
       note(String(e.message || e));
       return;
     }
-    state.pushForce = f; // drawn over the window the worker answers with
     note('');
   });
   $('terrain').addEventListener('change', () => {
@@ -275,6 +287,8 @@ function setupLive() {
         state.walker.set_scenario('<terrain>', '');
         $('scenario').value = '';
         restartView();
+      } else if (k && ended()) {
+        note(`terrain: ${ended()}`);
       } else if (k) {
         // the feature starts 1.5 m ahead of the hip; the walk goes on
         state.walker.add_terrain_ahead(k, 1.5);
@@ -296,7 +310,7 @@ function setupLive() {
     const blob = new Blob([state.walker.params_toml()], { type: 'application/toml' });
     const a = document.createElement('a');
     a.href = URL.createObjectURL(blob);
-    a.download = `${$('controller').value}-${$('set').value}-edited.toml`;
+    a.download = `${$('controller').value}-${$('set').value.replace(/^file:/, '').replace(/\.toml$/, '')}-edited.toml`;
     a.click();
     URL.revokeObjectURL(a.href);
   });
@@ -311,6 +325,9 @@ function setupLive() {
     const ctrl = named && named in CAT.controllers ? named : was.controller;
     if (ctrl !== was.controller) { $('controller').value = ctrl; fillSets(); }
     if (newWalker({ controller: ctrl, file: file.name, text })) {
+      // the set picker names the file now walking; picking a set again leaves it
+      for (const o of [...$('set').options]) if (o.value.startsWith('file:')) o.remove();
+      $('set').add(new Option(`file: ${file.name}`, `file:${file.name}`, false, true));
       note(ctrl !== was.controller ? `loaded ${file.name} (controller ${ctrl})` : `loaded ${file.name}`);
     } else if (ctrl !== was.controller) {
       // refused: the selection shows the walk that goes on
@@ -381,6 +398,7 @@ async function setupReplay() {
     }
     f[IX.theta_trunk] = tr.theta_trunk[i];
     f[IX.running] = 1;
+    f[IX.push_x] = state.walker.push_at(tr.time[i]);
     return f;
   };
   state.frame = state.replayFrame(0);
@@ -438,6 +456,7 @@ function statusOf() {
     return [`replay ended${how}`, !!fell];
   }
   const st = state.walker.status();
+  if (st === 'running' && state.until !== null && state.walker.time() >= state.until - 1e-9) return [`stopped at until=${state.until} s`, false];
   if (st === 'running') return [state.playing ? 'walking' : 'paused', false];
   return [ENDED[st] || st, true];
 }
@@ -476,9 +495,8 @@ function tick(now) {
   // a live walk steps in the worker; a replay here
   if (state.playing && state.replay) stepReplay(wall);
   state.rtf = !state.replay && state.speed === 'max' && state.ffWall ? state.ffSim / state.ffWall : null;
-  const t = state.frame[IX.time];
-  const push = !state.replay && t >= state.pushFrom && t < state.pushUntil ? state.pushForce : 0;
-  scene.draw(state.frame, IX, ground, { bodyWeight: state.bodyWeight, push });
+  // the push the walk felt, a scenario's as the button's (a replay's from its scenario)
+  scene.draw(state.frame, IX, ground, { bodyWeight: state.bodyWeight, push: state.frame[IX.push_x] });
   drawPlots();
   readout();
   if (state.firstFrameMs === null) state.firstFrameMs = performance.now();
@@ -515,15 +533,28 @@ $('speed').addEventListener('change', () => {
   const v = $('speed').value;
   state.speed = v === 'max' ? 'max' : parseFloat(v);
 });
+// the address's speed and until, checked as the controls would be: a bad one is said, not run
+const addressNotes = [];
 if (url.get('speed')) {
-  $('speed').value = url.get('speed');
-  state.speed = url.get('speed') === 'max' ? 'max' : parseFloat(url.get('speed'));
+  const v = url.get('speed'), x = Number(v);
+  if (v === 'max' || (Number.isFinite(x) && x >= 0.1 && x <= 50)) {
+    if (v !== 'max' && ![...$('speed').options].some(o => o.value === v)) $('speed').add(new Option(`${x}x`, v));
+    $('speed').value = v;
+    state.speed = v === 'max' ? 'max' : x;
+  } else {
+    addressNotes.push(`speed=${v} in the address is not 0.1 to 50 or max; walking at 1x`);
+  }
 }
-if (url.get('until')) state.until = parseFloat(url.get('until'));
+if (url.get('until')) {
+  const x = Number(url.get('until'));
+  if (Number.isFinite(x) && x > 0) state.until = x;
+  else addressNotes.push(`until=${url.get('until')} in the address is not a time > 0 s; walking on`);
+}
 
 try {
   if (viewer.mode === 'replay') await setupReplay(); else setupLive();
   if (!human.available) note(`human reference bands not shown: ${human.reason || 'no humandata.json'}`);
+  if (addressNotes.length) note(addressNotes.join('; '));
 } catch (e) {
   note(String(e.message || e));
 }
