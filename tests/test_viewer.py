@@ -386,13 +386,15 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         page.wait_for_function("() => document.getElementById('note').textContent.includes('G_SOL')")
         f.write_text("format = 1\ncontroller = \"gh2010\"\n[values]\nG_SOL = 1.0\n")
         page.set_input_files("#load", str(f))
-        page.wait_for_function("() => document.getElementById('note').textContent === 'loaded mine.toml'")
+        # a file of changes without a base gets the CLI's note on where the other values come from
+        page.wait_for_function("() => document.getElementById('note').textContent.startsWith('loaded mine.toml; note: mine.toml: [values] sets 1 of the 22 free values')")
+        assert page.text_content("#note").endswith('(the paper\'s); add base = "opt-1.3" to start from the default set')
         assert page.evaluate("JSON.parse(window.reflexgait.state.walker.params()).find(p => p.name === 'G_SOL').value") == 1.0
         # the set picker names the file walking
         assert page.input_value("#set") == "file:mine.toml"
         # a params file for the other controller switches to it
         ad = tmp_path / "ad.toml"
-        ad.write_text("format = 1\ncontroller = \"appendix_d\"\n[values]\nG_SOL = 1.0\n")
+        ad.write_text("format = 1\ncontroller = \"appendix_d\"\nbase = \"opt-1.0\"\n[values]\nG_SOL = 1.0\n")
         page.set_input_files("#load", str(ad))
         page.wait_for_function("() => document.getElementById('note').textContent === 'loaded ad.toml (controller appendix_d)'")
         assert page.input_value("#controller") == "appendix_d"
@@ -488,3 +490,18 @@ def test_a_replay_of_a_broken_trajectory_is_refused_before_export(tmp_path: Path
     with pytest.raises(ValueError, match=r"trajectory.csv: no channel grf_y_l; a replay draws every one of them"):
         view.export_site(tmp_path / "site", run)
     assert not (tmp_path / "site").exists()
+
+
+@needs_browser
+def test_why_the_bands_are_missing_stays_said(page, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.setenv("REFLEXGAIT_HUMANDATA", str(tmp_path))  # a folder without the reference table
+    with view.ViewerServer(port=0) as srv:
+        page.goto(srv.url)
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.walker")
+        said = f"human reference bands not shown: no bovi2011_adult_natural.csv in {tmp_path}"
+        assert page.text_content("#note") == said
+        # a slider moved and a reset clear their own messages, not this one
+        page.evaluate("() => { const r = document.getElementById('param-G_SOL'); r.value = 1.3; r.dispatchEvent(new Event('input')); }")
+        page.click("#reset")
+        assert page.text_content("#note") == said
+        assert not page.errors, page.errors  # type: ignore[attr-defined]

@@ -242,31 +242,14 @@ class PartialSetWarning(UserWarning):
 
 def _note_partial_set(path: str, controller: str) -> None:
     """Warn when a hand-written set leaves free values to the controller file, which a user who
-    means "the default with these changes" would not expect (``base = "..."`` says which set)."""
+    means "the default with these changes" would not expect (the core words it, for the CLI and
+    the web viewer alike)."""
     try:
-        _core.controller_params(controller, path)
-        text = Path(path).read_text(encoding="utf-8-sig")
-        raw = _tomllib.loads(text)
-        decl = _core.controller_params(controller, None)
-    except (OSError, UnicodeDecodeError, ValueError, _tomllib.TOMLDecodeError):
-        return  # the core refuses the file, and says why
-    values = raw.get("values")
-    if "base" in raw or not isinstance(values, dict):
-        return
-    name = controller if controller in _core.builtin_controllers() else None
-    if name is not None and any(text == _core.builtin_file(f"controllers/params/{name}/{s}.toml") for s in _core.builtin_params(name)):
-        return  # a shipped set's file, built on the controller's values on purpose (simulink2006)
-    free = [d["name"] for d in decl if d.get("free")]
-    missing = [n for n in free if n not in values]
-    if missing:
-        default = _core.default_params(controller) if controller in _core.builtin_controllers() else None
-        hint = f'; add base = "{default}" to start from the default set' if default else '; add base = "SET" to start from a set'
-        warnings.warn(
-            f"{path}: [values] sets {len(free) - len(missing)} of the {len(free)} free values; the other {len(missing)} "
-            f"({', '.join(missing[:4])}{', ...' if len(missing) > 4 else ''}) are the controller file's own (the paper's){hint}",
-            PartialSetWarning,
-            stacklevel=4,
-        )
+        msg = _core.partial_set_note(controller, path)
+    except ConfigError:
+        return  # the controller's own error comes when it is loaded
+    if msg:
+        warnings.warn(msg, PartialSetWarning, stacklevel=4)
 
 
 def _walk_args(

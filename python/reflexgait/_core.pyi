@@ -8,6 +8,9 @@ import numpy.typing as npt
 class ConfigError(ValueError):
     """Rejected input; the message names the file, key path and allowed range."""
 
+def partial_set_note(controller: str, file: str) -> str | None:
+    """Why a parameter file may not walk as meant: free values left to the controller file."""
+
 def build_target() -> str:
     """The instruction set the extension was compiled for ("x86-64-v3" or the baseline)."""
 

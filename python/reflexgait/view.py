@@ -125,7 +125,11 @@ def humandata_bands(reference: StrPath | None = None) -> dict[str, Any]:
     out: dict[str, Any] = {"clinical": {k: list(v) for k, v in CLINICAL_OFFSETS_DEG.items()}}
     path = Path(reference) if reference is not None else default_reference_file()
     if path is None:
-        return {**out, "available": False, "reason": "no human data folder ($REFLEXGAIT_HUMANDATA or ../shared/humandata)"}
+        from reflexgait.humandata import REFERENCE_FILE, default_humandata_dir
+
+        folder = default_humandata_dir()
+        why = f"no {REFERENCE_FILE} in {folder}" if folder is not None else "no human data folder ($REFLEXGAIT_HUMANDATA or ../shared/humandata)"
+        return {**out, "available": False, "reason": why}
     data = load_normative(path)
     bands = {}
     for name in BANDS:

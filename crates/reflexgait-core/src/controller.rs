@@ -495,6 +495,46 @@ impl Controller {
         self.apply_params_text_at(&file, &text, depth)
     }
 
+    /// Why a parameter file that this controller accepts may not walk as its writer meant: it
+    /// names no `base` and leaves free values out, which then are the controller file's own (the
+    /// paper's, for a shipped controller), not the default set's. None for a complete set, one
+    /// with a base, a shipped set's own file (built on the paper's values on purpose, as
+    /// `simulink2006` is) and a file this controller refuses (its error says more). The CLI,
+    /// `simulate` and the web viewer say it alike.
+    pub fn partial_set_note(&self, file: &str, text: &str) -> Option<String> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        self.clone().apply_params_text(file, text).ok()?;
+        let t: toml::Table = text.parse().ok()?;
+        let values = t.get("values")?.as_table()?;
+        if t.contains_key("base") {
+            return None;
+        }
+        let plain = |t: &str| t.replace("\r\n", "\n");
+        if crate::builtin::params(&self.spec.name).iter().any(|set| crate::builtin::get(&format!("controllers/params/{}/{}.toml", self.spec.name, set)).is_some_and(|b| plain(b) == plain(text))) {
+            return None;
+        }
+        let free: Vec<&str> = self.spec.params.iter().filter(|p| p.free).map(|p| p.name.as_str()).collect();
+        let missing: Vec<&str> = free.iter().copied().filter(|n| !values.contains_key(*n)).collect();
+        if missing.is_empty() {
+            return None;
+        }
+        let hint = match crate::default_set(&Controller::from_spec(self.spec.clone())) {
+            Some(d) => format!("; add base = \"{}\" to start from the default set", d),
+            None => "; add base = \"SET\" to start from a set".to_string(),
+        };
+        Some(format!(
+            "{}: [values] sets {} of the {} free values; the other {} ({}{}) are the controller file's own{}{}",
+            file,
+            free.len() - missing.len(),
+            free.len(),
+            missing.len(),
+            missing[..missing.len().min(4)].join(", "),
+            if missing.len() > 4 { ", ..." } else { "" },
+            if self.is_shipped() { " (the paper's)" } else { "" },
+            hint
+        ))
+    }
+
     /// Apply parameter-file text; returns its `init.*` values.
     pub fn apply_params_text(&mut self, file: &str, text: &str) -> Result<Vec<(String, f64)>> {
         self.apply_params_text_at(file, text, 0)

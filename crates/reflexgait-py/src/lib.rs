@@ -594,6 +594,15 @@ fn controller_params<'py>(py: Python<'py>, controller: &str, params: Option<&str
     Ok(list)
 }
 
+/// The note for a parameter file of `controller` that leaves free values to the controller file
+/// (`Controller::partial_set_note`), or None.
+#[pyfunction]
+fn partial_set_note(controller: &str, file: &str) -> PyResult<Option<String>> {
+    let c = core::Controller::load(controller).map_err(cfg_err)?;
+    let Ok(text) = std::fs::read_to_string(file) else { return Ok(None) };
+    Ok(c.partial_set_note(file, &text))
+}
+
 /// The instruction set this extension was compiled for: "x86-64-v3" when `make build` found
 /// AVX2 and FMA on the machine (the walks are bitwise the same either way), else the target's
 /// baseline.
@@ -736,6 +745,7 @@ fn side_names(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigError", config_error_type(m.py()))?;
     m.add_function(wrap_pyfunction!(build_target, m)?)?;
+    m.add_function(wrap_pyfunction!(partial_set_note, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_controllers, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_params, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_file, m)?)?;

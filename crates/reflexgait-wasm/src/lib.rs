@@ -102,6 +102,12 @@ impl Walker {
         Ok(Walker::of_model(base))
     }
 
+    /// Why params TOML text for `controller` may not walk as meant ("" if nothing): the note the
+    /// CLI prints for a file without a `base` that leaves free values out.
+    pub fn params_note(controller: &str, file: &str, text: &str) -> Result<String, JsError> {
+        Ok(reflexgait_core::Controller::load(controller).map_err(js_err)?.partial_set_note(file, text).unwrap_or_default())
+    }
+
     /// A walker for a params TOML text (an exported or saved set); `file` names it in errors.
     pub fn from_params_text(controller: &str, file: &str, text: &str) -> Result<Walker, JsError> {
         Ok(Walker::of_model(reflexgait_core::load_params_text(controller, file, text).map_err(js_err)?))

@@ -8,7 +8,9 @@ import { CycleRecorder, cyclePlot, seriesPlot } from './plots.js';
 
 const $ = id => document.getElementById(id);
 const url = new URLSearchParams(location.search);
-const note = msg => { $('note').textContent = msg; };
+// a message of the last action, and after it what holds for the whole page (no human bands)
+let lasting = '';
+const note = msg => { $('note').textContent = [msg, lasting].filter(Boolean).join('; '); };
 
 async function fetchJson(path, fallback) {
   try {
@@ -328,7 +330,9 @@ function setupLive() {
       // the set picker names the file now walking; picking a set again leaves it
       for (const o of [...$('set').options]) if (o.value.startsWith('file:')) o.remove();
       $('set').add(new Option(`file: ${file.name}`, `file:${file.name}`, false, true));
-      note(ctrl !== was.controller ? `loaded ${file.name} (controller ${ctrl})` : `loaded ${file.name}`);
+      // a file of changes without a base: the CLI's note, which says where the other values come from
+      const more = Walker.params_note(ctrl, file.name, text);
+      note((ctrl !== was.controller ? `loaded ${file.name} (controller ${ctrl})` : `loaded ${file.name}`) + (more ? `; note: ${more}` : ''));
     } else if (ctrl !== was.controller) {
       // refused: the selection shows the walk that goes on
       $('controller').value = was.controller; fillSets(); $('set').value = was.set;
@@ -553,8 +557,8 @@ if (url.get('until')) {
 
 try {
   if (viewer.mode === 'replay') await setupReplay(); else setupLive();
-  if (!human.available) note(`human reference bands not shown: ${human.reason || 'no humandata.json'}`);
-  if (addressNotes.length) note(addressNotes.join('; '));
+  if (!human.available) lasting = `human reference bands not shown: ${human.reason || 'no humandata.json'}`;
+  if (addressNotes.length || lasting) note([$('note').textContent, ...addressNotes].filter(Boolean).join('; '));
 } catch (e) {
   note(String(e.message || e));
 }
