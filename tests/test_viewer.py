@@ -274,6 +274,12 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
             return [document.getElementById('readout').textContent, r.state.frame[ix], x0, r.state.frame[r.IX.time]]; }""")
         metres = float(re.search(r"([0-9.]+) m ", shown).group(1))
         assert t > 45.0 and metres == pytest.approx(now - start, abs=0.01), (shown, now, start, t)
+        if page.evaluate("window.reflexgait.state.walker.status()") != "running":
+            # a walker that tripped over the step up takes no more terrain until a reset
+            page.select_option("#terrain", "step:-0.05")
+            assert page.text_content("#note").startswith("terrain: the walk has ended (fell: ")
+            page.click("#reset")
+            page.wait_for_timeout(300)
         hip = page.evaluate("window.reflexgait.state.frame[window.reflexgait.IX.hip_x]")
         page.select_option("#terrain", "step:-0.05")
         page.wait_for_function("() => window.reflexgait.state.lastTerrain.text.includes('height = -0.05')")
