@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def row(label: str, controller: str, params: str, overrides: dict[str, float], duration: float, dt: float | None) -> None:
-    s, _, _ = _core.simulate(None, controller, params, overrides, duration, False, None, dt)
+    s, _, _ = _core.simulate(None, controller, params, overrides, duration, False, dt)
     cad = f"{s['cadence']:.0f}" if s["walked"] else "-"
     print(f"| {label} | {'yes' if s['walked'] else 'no'} | {s['sim_time']:.2f} | {s['fall_reason'] or '-'} | "
           f"{s['mean_speed']:.2f} | {cad} |", flush=True)

@@ -45,7 +45,7 @@ from reflexgait import _core
 from reflexgait import humandata as hd
 from reflexgait.analysis import AnalysisOptions, analyze
 from reflexgait.io import atomic_write_text
-from reflexgait.optimize import step_of
+from reflexgait.optimize import controller_name, step_of
 from reflexgait.robustness import slope_scenario, step_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -221,8 +221,12 @@ def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, de
     vals = dict(base)
     vals.update(dict(zip(names, map(float, x))))
     free = {p["name"] for p in _core.controller_params(controller, start) if p["free"]}
+    # a controller file is recorded by the name inside it, which the core matches, and by path
+    name = controller_name(controller)
+    if name != controller:
+        prov = {**prov, "controller_file": controller}
     return _core.params_file(
-        controller,
+        name,
         [(k, vals[k]) for k in sorted(vals) if k in free],
         step_of(None, controller, start),
         desc,
@@ -231,7 +235,32 @@ def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, de
     )
 
 
-def main() -> None:
+#: the options a checkpoint belongs to: a resume with other values would go on with the old
+#: optimizer state under the new options' provenance (or put values under other names)
+RUN_OPTIONS = ("controller", "start", "speed", "duration", "robust", "scenarios", "reference", "emg_weight", "popsize", "sigma", "seed",
+               "cadence", "stance", "fall_weight", "speed_weight", "step_check", "transient_weight", "knee_weight", "speed_ramp", "free")
+
+
+def _band(text: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be two numbers LO,HI, got {text!r}") from None
+    if not lo < hi:
+        raise argparse.ArgumentTypeError(f"must be LO < HI, got {text!r}")
+    return lo, hi
+
+
+def main() -> int:
+    try:
+        return run()
+    except (reflexgait.ConfigError, ValueError, OSError) as exc:
+        # bad input is said in one line, as the reflexgait command says it
+        print(f"rederive.py: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def run() -> int:
     t_main = time.time()
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--controller", default="gh2010")
@@ -249,8 +278,8 @@ def main() -> None:
                     help="also stop after the generation that ends past this wall time of this process (a resumed run starts its clock again); docs/performance.md times a whole re-derivation with it")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--description", default="")
-    ap.add_argument("--cadence", default="103,117", help="cadence band [steps/min] (inside Bovi's natural mean +- 1 SD)")
-    ap.add_argument("--stance", default="0.60,0.65", help="stance band [fraction of the cycle]")
+    ap.add_argument("--cadence", type=_band, default="103,117", help="cadence band [steps/min] (inside Bovi's natural mean +- 1 SD)")
+    ap.add_argument("--stance", type=_band, default="0.60,0.65", help="stance band [fraction of the cycle]")
     ap.add_argument("--fall-weight", type=float, default=5.0, help="cost of each disturbed walk that falls")
     ap.add_argument("--speed-weight", type=float, default=50.0, help="cost per m/s outside the target speed +- 0.05")
     ap.add_argument("--step-check", action="store_true", help="walk each candidate at an eighth of the step too (the 1/64 ms reference of crates/reflexgait-core/tests/core/convergence.rs), and cost any difference beyond 0.3 %%")
@@ -260,7 +289,13 @@ def main() -> None:
     ap.add_argument("--free", help="search only these free parameters, comma separated (the rest keep the start's values)")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
-    a.out.mkdir(parents=True, exist_ok=True)
+    for key, low in (("duration", 0.0), ("speed", 0.0), ("sigma", 0.0)):
+        if not getattr(a, key) > low:
+            ap.error(f"--{key} must be > {low:g}, got {getattr(a, key)}")
+    if a.popsize < 2:
+        ap.error(f"--popsize must be at least 2, got {a.popsize}")
+    if a.out.exists() and not a.out.is_dir():
+        ap.error(f"--out {a.out} is a file, not a folder")
     decl = [p for p in _core.controller_params(a.controller, a.start) if p["free"]]
     if a.free:
         want = a.free.split(",")
@@ -273,14 +308,23 @@ def main() -> None:
     lo = np.array([p["min"] for p in decl])
     hi = np.array([p["max"] for p in decl])
     scale = np.maximum(np.abs(x0), 0.05)
-    pair = lambda t: tuple(float(v) for v in t.split(","))  # noqa: E731
     scen = a.scenarios or ("robust" if a.robust else "normal")
     sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS[scen],
-                pair(a.cadence), pair(a.stance), a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight, step_check=a.step_check,
+                a.cadence, a.stance, a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight, step_check=a.step_check,
                 transient_weight=a.transient_weight, knee_weight=a.knee_weight)
+    a.out.mkdir(parents=True, exist_ok=True)  # once the inputs are known to be good
+    options = {k: getattr(a, k) for k in RUN_OPTIONS}
     ck = a.out / "checkpoint.pkl"
     if ck.exists():
-        es, best, hist = pickle.loads(ck.read_bytes())
+        saved = pickle.loads(ck.read_bytes())
+        if not (isinstance(saved, tuple) and len(saved) == 4 and isinstance(saved[3], dict)):
+            raise ValueError(f"{ck} is not a checkpoint of this script's (one of `reflexgait optimize`, or an older one); choose another --out")
+        es, best, hist, was = saved
+        changed = sorted(k for k in RUN_OPTIONS if was.get(k) != options[k])
+        if changed:
+            raise ValueError(f"--out {a.out} holds a run with other options ({', '.join(f'--{k.replace(chr(95), chr(45))} {was.get(k)!r}, not {options[k]!r}' for k in changed)}); "
+                             "resume it with its own, or choose another --out")
+        print(f"resuming {a.out} at generation {es.countiter}", flush=True)
     else:
         es = cma.CMAEvolutionStrategy(np.zeros(len(names)), a.sigma,
                                       {"popsize": a.popsize, "seed": a.seed, "verbose": -9,
@@ -312,7 +356,7 @@ def main() -> None:
                 best = (costs[i], X[i], walks[i])
             hist.append({"gen": es.countiter, "target_speed": sc.speed, "best": best[0], "gen_best": costs[i], "walkers": sum(w["walked"] for w in walks)})
             ck_tmp = ck.with_suffix(".tmp")
-            ck_tmp.write_bytes(pickle.dumps((es, best, hist)))
+            ck_tmp.write_bytes(pickle.dumps((es, best, hist, options)))
             ck_tmp.replace(ck)
             b = best[2]
             print(f"gen {es.countiter:3d} tgt {sc.speed:.2f} best {best[0]:.3f} gen {costs[i]:.3f} walkers {hist[-1]['walkers']}/{len(X)} "
@@ -327,6 +371,7 @@ def main() -> None:
     atomic_write_text(a.out / "best_params.toml", params_toml(a.controller, a.start, names, best[1], a.description, prov))
     atomic_write_text(a.out / "best.json", json.dumps({k: v for k, v in best[2].items()}, indent=1, default=float))
     print(json.dumps(best[2], default=float), flush=True)
+    return 0
 
 
 if __name__ == "__main__":
