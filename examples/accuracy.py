@@ -1,4 +1,5 @@
-"""Discretization error of every shipped set against a fine reference (docs/integration.md).
+"""Discretization error of every shipped set against a fine reference, a finer look than the step
+check of docs/integration.md (which compares with 1/64 ms over 5-25 s).
 
 The convergence test compares the default step with a quarter of it. This script measures how far
 each step size is from a reference run at 1/32 ms, which is converged to well under 0.1 % (its
@@ -20,9 +21,11 @@ KEYS = ("mean_speed", "step_length", "stride_time")
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--duration", type=float, default=20.0)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated time of each walk [s], in (0, 1e5]")
     duration = ap.parse_args().duration
+    if not 0.0 < duration <= 1e5:
+        ap.error(f"--duration must be in (0, 1e5] s, got {duration:g}")
     head = " | ".join(f"{dt * 1000:g} ms" for dt in STEPS)
     print(f"| set | {head} |")
     print("|---|" + "---|" * len(STEPS))

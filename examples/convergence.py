@@ -1,6 +1,14 @@
-"""Gait measures of the default walk at dt and finer steps (the table in docs/integration.md)."""
+"""Gait measures of the default walk at steps from 1 ms down to the default 0.125 ms, in absolute
+values (docs/integration.md judges the step on the paper's gains, as deviations from 1/64 ms).
+
+    python examples/convergence.py
+"""
+
+import argparse
 
 from reflexgait import _core
+
+argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()  # --help, and no stray arguments
 
 print("| dt | mean speed [m/s] | step length [m] | stride time [s] |")
 print("|---|---|---|---|")

@@ -4,7 +4,11 @@ per-set table of docs/integration.md: speed / cadence / step length over 5-25 s 
     python examples/step_check_all.py
 """
 
+import argparse
+
 from reflexgait import _core
+
+argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()  # --help, and no stray arguments
 
 SETS = [("gh2010", "paper"), ("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.7"), ("gh2010", "robust"),
         ("gh2010", "simulink2006"), ("appendix_d", "opt-1.0")]

@@ -1,5 +1,10 @@
-"""Gait measures of every shipped set at the default step and at a quarter of it (docs/optimize.md)."""
+"""Gait measures of every shipped set at the default step and at a quarter of it: the check
+docs/optimize.md asks of a set before it ships.
 
+    python examples/step_sensitivity.py
+"""
+
+import argparse
 import sys
 
 from reflexgait import _core
@@ -8,6 +13,8 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # Python 3.10
     import tomli as tomllib
+
+argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()  # --help, and no stray arguments
 
 DT = tomllib.loads(_core.builtin_file("models/gh2010/simulation.toml"))["dt"]
 

@@ -277,6 +277,9 @@ def main() -> None:
                     help="other parameter sets for the summary table, comma separated, CONTROLLER:SET for another controller ('' for none)")
     ap.add_argument("--write", action="store_true", help="update the generated block of docs/validation.md")
     a = ap.parse_args()
+    if a.write and (a.run is not None or a.params is not None or a.duration != 60.0 or a.compare != ap.get_default("compare")):
+        # the generated block is the default walk's, 60 s, with every other set beside it
+        ap.error("--write writes the default 60 s walk's tables with every set's: give it without --run, --params, --duration or --compare")
     compare = [n for n in a.compare.split(",") if n]
     if a.run is not None:
         block = tables(load_run(a.run), None, a.transient, a.lowpass, compare)
@@ -289,4 +292,9 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except (reflexgait.ConfigError, ValueError, OSError) as exc:
+        # bad input in one line, as the reflexgait command says it
+        print(f"validate.py: error: {exc}", file=sys.stderr)
+        sys.exit(2)

@@ -60,6 +60,10 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--chromium", default="/usr/bin/chromium")
     args = ap.parse_args()
+    if args.repeats < 1:
+        ap.error(f"--repeats must be at least 1, got {args.repeats}")
+    if not Path(args.chromium).is_file():
+        ap.error(f"--chromium {args.chromium}: no such file (Debian's package: apt-get install chromium)")
     from playwright.sync_api import sync_playwright
 
     wasm = view.web_root() / "pkg" / "reflexgait_wasm_bg.wasm"

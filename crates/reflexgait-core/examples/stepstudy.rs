@@ -17,15 +17,23 @@ fn main() {
     if let Some(n) = std::env::var("FIBER_SUBSTEPS").ok().and_then(|s| s.parse().ok()) {
         m.sim.fiber_substeps = n;
     }
-    let ms = |s: &str| s.parse::<f64>().map(|x| x * 1e-3).unwrap_or_else(|_| panic!("not a step in ms: {}", s));
+    // bad input is said in one line and exits 2, before the long reference walk
+    let fail = |msg: String| -> ! {
+        eprintln!("stepstudy: {}", msg);
+        std::process::exit(2)
+    };
+    let ms = |s: &str| s.parse::<f64>().map(|x| x * 1e-3).unwrap_or_else(|_| fail(format!("not a step in ms: {}", s)));
+    let secs = |s: &String| s.parse::<f64>().unwrap_or_else(|_| fail(format!("not a time in s: {}", s)));
     let dts: Vec<f64> = a[3].split(',').map(ms).collect();
-    let window = (a.get(4).map_or(5.0, |s| s.parse().unwrap()), a.get(5).map_or(25.0, |s| s.parse().unwrap()));
+    let window = (a.get(4).map_or(5.0, secs), a.get(5).map_or(25.0, secs));
     let ref_dt = std::env::var("REF_DT_MS").map_or(REFERENCE_DT, |s| ms(&s));
-    let reference = gait_window(&m.with_dt(ref_dt).unwrap(), window);
+    let at = |dt: f64| m.with_dt(dt).unwrap_or_else(|e| fail(e.to_string()));
+    let models: Vec<_> = dts.iter().map(|&dt| (dt, at(dt))).collect();
+    let reference = gait_window(&at(ref_dt), window);
     println!("reference at {:.5} ms: {:?}", ref_dt * 1e3, reference);
-    for dt in dts {
+    for (dt, md) in models {
         let wall = std::time::Instant::now();
-        let g = gait_window(&m.with_dt(dt).unwrap(), window);
+        let g = gait_window(&md, window);
         let rate = window.1 / wall.elapsed().as_secs_f64();
         match (g, reference) {
             (Some(g), Some(r)) => {

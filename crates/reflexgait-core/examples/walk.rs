@@ -6,10 +6,19 @@ fn main() {
     let a: Vec<String> = std::env::args().collect();
     let ctrl = a.get(1).map(|s| s.as_str()).unwrap_or("gh2010");
     let params = a.get(2).map(|s| s.as_str());
-    let duration: f64 = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(10.0);
-    let mut m = reflexgait_core::load(None, ctrl, params, &[]).unwrap_or_else(|e| panic!("{}", e));
-    if let Some(dt) = a.get(4).and_then(|s| s.parse().ok()) {
-        m = m.with_dt(dt).unwrap();
+    // bad input is said in one line and exits 2, as the command line does
+    let fail = |msg: String| -> ! {
+        eprintln!("walk: {}", msg);
+        std::process::exit(2)
+    };
+    let duration: f64 = a.get(3).map_or(10.0, |s| s.parse().unwrap_or_else(|_| fail(format!("not a duration in s: {}", s))));
+    if !(duration > 0.0 && duration.is_finite()) {
+        fail(format!("the duration must be a time > 0 s, got {}", duration));
+    }
+    let mut m = reflexgait_core::load(None, ctrl, params, &[]).unwrap_or_else(|e| fail(e.to_string()));
+    if let Some(s) = a.get(4) {
+        let dt = s.parse().unwrap_or_else(|_| fail(format!("not a step in s: {}", s)));
+        m = m.with_dt(dt).unwrap_or_else(|e| fail(e.to_string()));
     }
     let user_path = std::env::var("WALK_USER_PATH").is_ok_and(|v| v == "1");
     let t0 = std::time::Instant::now();
