@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from reflexgait.io import atomic_write_text
 from reflexgait import _core
 from reflexgait import robustness as rb
 
@@ -57,7 +58,7 @@ def main() -> None:
         print(f"{c}/{p} done", flush=True)
     text = "\n".join(parts)
     if args.write:
-        (Path(__file__).resolve().parents[1] / "docs" / "robustness.md").write_text(text)
+        atomic_write_text(Path(__file__).resolve().parents[1] / "docs" / "robustness.md", text)
     else:
         print(text)
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 import reflexgait
+from reflexgait.io import atomic_write_text
 from reflexgait import humandata as hd
 from reflexgait.analysis import (
     SIDES,
@@ -262,7 +263,7 @@ def write_doc(block: str) -> None:
         raise SystemExit(f"{DOC}: the markers of the generated block are missing")
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
-    DOC.write_text(f"{head}{BEGIN}\n{block}{END}{tail}", encoding="utf-8")
+    atomic_write_text(DOC, f"{head}{BEGIN}\n{block}{END}{tail}")
     print(f"updated {DOC}", file=sys.stderr)
 
 
