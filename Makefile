@@ -41,7 +41,7 @@ V3_FEATURES := avx2 fma bmi1 bmi2 f16c movbe abm xsave
 CPU_FLAGS := $(shell for f in $(V3_FEATURES); do grep -qw $$f /proc/cpuinfo 2>/dev/null || exit 0; done; echo "-C target-cpu=x86-64-v3")
 
 build: $(STAMP) web ## compile the Rust core and install the package into .venv
-	RUSTFLAGS="$(CPU_FLAGS)" VIRTUAL_ENV=$(CURDIR)/$(VENV) $(BIN)/maturin develop --release
+	RUSTFLAGS="$$RUSTFLAGS $(CPU_FLAGS)" VIRTUAL_ENV=$(CURDIR)/$(VENV) $(BIN)/maturin develop --release
 
 $(WASM_BINDGEN):
 	cargo install wasm-bindgen-cli --version $(WASM_BINDGEN_VERSION) --root $(TOOLS)

@@ -278,9 +278,10 @@ def main() -> None:
                     help="other parameter sets for the summary table, comma separated, CONTROLLER:SET for another controller ('' for none)")
     ap.add_argument("--write", action="store_true", help="update the generated block of docs/validation.md")
     a = ap.parse_args()
-    if a.write and (a.run is not None or a.params is not None or a.duration != 60.0 or a.compare != ap.get_default("compare")):
+    own = {k: ap.get_default(k) for k in ("run", "params", "duration", "compare", "transient", "lowpass")}
+    if a.write and any(getattr(a, k) != v for k, v in own.items()):
         # the generated block is the default walk's, 60 s, with every other set beside it
-        ap.error("--write writes the default 60 s walk's tables with every set's: give it without --run, --params, --duration or --compare")
+        ap.error("--write writes the default 60 s walk's tables with every set's: give it with no other option")
     compare = [n for n in a.compare.split(",") if n]
     if a.run is not None:
         block = tables(load_run(a.run), None, a.transient, a.lowpass, compare)

@@ -235,10 +235,11 @@ def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, de
     )
 
 
-#: the options a checkpoint belongs to: a resume with other values would go on with the old
-#: optimizer state under the new options' provenance (or put values under other names)
-RUN_OPTIONS = ("controller", "start", "speed", "duration", "robust", "scenarios", "reference", "emg_weight", "popsize", "sigma", "seed",
-               "cadence", "stance", "fall_weight", "speed_weight", "step_check", "transient_weight", "knee_weight", "speed_ramp", "free")
+#: the options a checkpoint belongs to, besides what the run searches (the names, start values
+#: and bounds) and the disturbed walks it scores: a resume with other values would go on with the
+#: old optimizer state under the new options' provenance (or put values under other names)
+RUN_OPTIONS = ("speed", "duration", "emg_weight", "popsize", "sigma", "seed", "cadence", "stance", "fall_weight", "speed_weight",
+               "step_check", "transient_weight", "knee_weight", "speed_ramp")
 
 
 def _band(text: str) -> tuple[float, float]:
@@ -292,6 +293,9 @@ def run() -> int:
     for key, low in (("duration", 0.0), ("speed", 0.0), ("sigma", 0.0)):
         if not getattr(a, key) > low:
             ap.error(f"--{key} must be > {low:g}, got {getattr(a, key)}")
+    for key in ("emg_weight", "fall_weight", "speed_weight", "transient_weight", "knee_weight"):
+        if not math.isfinite(getattr(a, key)):
+            ap.error(f"--{key.replace('_', '-')} must be a finite number, got {getattr(a, key)}")
     if a.popsize < 2:
         ap.error(f"--popsize must be at least 2, got {a.popsize}")
     if a.out.exists() and not a.out.is_dir():
@@ -313,17 +317,28 @@ def run() -> int:
                 a.cadence, a.stance, a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight, step_check=a.step_check,
                 transient_weight=a.transient_weight, knee_weight=a.knee_weight)
     a.out.mkdir(parents=True, exist_ok=True)  # once the inputs are known to be good
+    # what the run uses: the values searched with their start and bounds (whatever file or name
+    # gave them), the disturbed walks scored, the reference read, and the scalar options
     options = {k: getattr(a, k) for k in RUN_OPTIONS}
+    options.update(controller=controller_name(a.controller), names=names, x0=x0.tolist(), lo=lo.tolist(), hi=hi.tolist(), scenarios=scen,
+                   reference=str(sc.ref.path.name) if getattr(sc, "ref", None) is not None else None)
     ck = a.out / "checkpoint.pkl"
     if ck.exists():
-        saved = pickle.loads(ck.read_bytes())
+        try:
+            saved = pickle.loads(ck.read_bytes())
+        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError) as exc:
+            raise ValueError(f"{ck}: not a readable checkpoint ({exc}); choose another --out") from None
+        if isinstance(saved, tuple) and len(saved) == 3:
+            # written before checkpoints carried their options: resumed, unchecked
+            print(f"warning: {ck} predates checked resumes; resuming without comparing its options", file=sys.stderr, flush=True)
+            saved = (*saved, dict(options))
         if not (isinstance(saved, tuple) and len(saved) == 4 and isinstance(saved[3], dict)):
-            raise ValueError(f"{ck} is not a checkpoint of this script's (one of `reflexgait optimize`, or an older one); choose another --out")
+            raise ValueError(f"{ck} is not a checkpoint of this script's (one of `reflexgait optimize`?); choose another --out")
         es, best, hist, was = saved
-        changed = sorted(k for k in RUN_OPTIONS if was.get(k) != options[k])
+        changed = sorted(k for k in options if was.get(k) != options[k])
         if changed:
-            raise ValueError(f"--out {a.out} holds a run with other options ({', '.join(f'--{k.replace(chr(95), chr(45))} {was.get(k)!r}, not {options[k]!r}' for k in changed)}); "
-                             "resume it with its own, or choose another --out")
+            said = ", ".join(f"{k}: {str(was.get(k))[:60]}, not {str(options[k])[:60]}" for k in changed)
+            raise ValueError(f"--out {a.out} holds a run with other options ({said}); resume it with its own, or choose another --out")
         print(f"resuming {a.out} at generation {es.countiter}", flush=True)
     else:
         es = cma.CMAEvolutionStrategy(np.zeros(len(names)), a.sigma,

@@ -26,6 +26,9 @@ fn main() {
     let secs = |s: &String| s.parse::<f64>().unwrap_or_else(|_| fail(format!("not a time in s: {}", s)));
     let dts: Vec<f64> = a[3].split(',').map(ms).collect();
     let window = (a.get(4).map_or(5.0, secs), a.get(5).map_or(25.0, secs));
+    if !(window.0 >= 0.0 && window.1 > window.0 && window.1 <= 1e5) {
+        fail(format!("the window must be 0 <= T0 < T1 <= 1e5 s, got {} to {}", window.0, window.1));
+    }
     let ref_dt = std::env::var("REF_DT_MS").map_or(REFERENCE_DT, |s| ms(&s));
     let at = |dt: f64| m.with_dt(dt).unwrap_or_else(|e| fail(e.to_string()));
     let models: Vec<_> = dts.iter().map(|&dt| (dt, at(dt))).collect();

@@ -503,14 +503,24 @@ impl Controller {
     /// `simulate` and the web viewer say it alike.
     pub fn partial_set_note(&self, file: &str, text: &str) -> Option<String> {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        self.clone().apply_params_text(file, text).ok()?;
+        // refused by the walk's load (its values, its step against the delays, its initial
+        // state): the error says more than a note
+        let mut c = self.clone();
+        let init = c.apply_params_text(file, text).ok()?;
+        let mut m = crate::Model::load(&crate::ModelSource::Builtin, c).ok()?;
+        if let Some(dt) = m.controller.params_dt {
+            m = m.with_dt(dt).ok()?;
+        }
+        for (k, v) in &init {
+            m.set_value(file, k, *v).ok()?;
+        }
         let t: toml::Table = text.parse().ok()?;
         let values = t.get("values")?.as_table()?;
         if t.contains_key("base") {
             return None;
         }
         let plain = |t: &str| t.replace("\r\n", "\n");
-        if crate::builtin::params(&self.spec.name).iter().any(|set| crate::builtin::get(&format!("controllers/params/{}/{}.toml", self.spec.name, set)).is_some_and(|b| plain(b) == plain(text))) {
+        if self.is_shipped() && crate::builtin::params(&self.spec.name).iter().any(|set| crate::builtin::get(&format!("controllers/params/{}/{}.toml", self.spec.name, set)).is_some_and(|b| plain(b) == plain(text))) {
             return None;
         }
         let free: Vec<&str> = self.spec.params.iter().filter(|p| p.free).map(|p| p.name.as_str()).collect();

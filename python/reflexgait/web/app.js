@@ -161,7 +161,7 @@ function newWalker(spec) {
   }
   if (state.walker) state.walker.free();
   state.walker = w;
-  note('');
+  state.dropped = '';
   // the scenario picked goes on with the new walk (a set compared on the same slope)
   const sc = $('scenario').value;
   if (sc) {
@@ -169,9 +169,10 @@ function newWalker(spec) {
       w.set_scenario(`scenarios/${sc}.toml`, CAT.scenarios[sc]);
     } catch (e) {
       $('scenario').value = '';
-      note(`scenario ${sc} left: ${e.message || e}`);
+      state.dropped = `scenario ${sc} left: ${e.message || e}`;
     }
   }
+  note(state.dropped);
   state.bodyWeight = w.body_weight();
   state.base = Object.fromEntries(JSON.parse(w.params()).map(p => [p.name, p.value]));
   buildSliders();
@@ -332,10 +333,12 @@ function setupLive() {
       $('set').add(new Option(`file: ${file.name}`, `file:${file.name}`, false, true));
       // a file of changes without a base: the CLI's note, which says where the other values come from
       const more = Walker.params_note(ctrl, file.name, text);
-      note((ctrl !== was.controller ? `loaded ${file.name} (controller ${ctrl})` : `loaded ${file.name}`) + (more ? `; note: ${more}` : ''));
+      note([ctrl !== was.controller ? `loaded ${file.name} (controller ${ctrl})` : `loaded ${file.name}`, more && `note: ${more}`, state.dropped].filter(Boolean).join('; '));
     } else if (ctrl !== was.controller) {
-      // refused: the selection shows the walk that goes on
-      $('controller').value = was.controller; fillSets(); $('set').value = was.set;
+      // refused: the selection shows the walk that goes on (a file of its own included)
+      $('controller').value = was.controller; fillSets();
+      if (was.set.startsWith('file:')) $('set').add(new Option(`file: ${was.set.slice(5)}`, was.set, false, true));
+      $('set').value = was.set;
     }
   });
   newWalker(named());
@@ -460,7 +463,8 @@ function statusOf() {
     return [`replay ended${how}`, !!fell];
   }
   const st = state.walker.status();
-  if (st === 'running' && state.until !== null && state.walker.time() >= state.until - 1e-9) return [`stopped at until=${state.until} s`, false];
+  // the worker stops within half a step of until, as it rounds it to the step
+  if (st === 'running' && state.until !== null && state.walker.time() >= state.until - 0.5 * state.walker.dt()) return [`stopped at until=${state.until} s`, false];
   if (st === 'running') return [state.playing ? 'walking' : 'paused', false];
   return [ENDED[st] || st, true];
 }

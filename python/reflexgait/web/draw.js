@@ -138,7 +138,8 @@ export class Scene {
       const tip = [cx + 0.25 * fx / bw, base[1] + 0.25 * fy / bw];
       arrow(ctx, pt(base), pt(tip), s === 'r' ? '#1b7f3b' : '#7fb58f');
     }
-    if (opts.push) {
+    // below a micronewton there is no push (a vertical one leaves about 1e-14 N forward)
+    if (Math.abs(opts.push || 0) > 1e-6) {
       // 0.1 m per 100 N, at least 0.1 m so a small push still shows, at most 1 m
       const dir = Math.sign(opts.push), len = Math.min(1, Math.max(0.1, 0.001 * Math.abs(opts.push)));
       const a = add(hip, unit(sub(head, hip)), 0.35);

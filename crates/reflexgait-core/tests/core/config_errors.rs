@@ -445,3 +445,24 @@ fn a_controller_file_walks_with_its_own_values_unless_it_is_the_shipped_one() {
     assert_eq!(value(&edited, None), paper);
     assert_eq!(value(&edited, Some("opt-1.3")), default);
 }
+
+#[test]
+fn a_partial_set_is_noted_only_where_it_walks_and_where_no_set_meant_it() {
+    use reflexgait_core::Controller;
+    let s = Scratch::new("partial-note");
+    let note = |ctrl: &str, name: &str, text: &str| Controller::load(ctrl).unwrap().partial_set_note(&s.write(name, text), text);
+    let part = "format = 1\n[values]\nG_SOL = 1.3\n";
+    let n = note("gh2010", "part.toml", part).unwrap();
+    assert!(n.contains("[values] sets 1 of the 22 free values") && n.contains("(the paper's)") && n.ends_with("add base = \"opt-1.3\" to start from the default set"), "{}", n);
+    // none with a base, for a complete set, or for a file the walk refuses (its step, its init)
+    assert_eq!(note("gh2010", "based.toml", "format = 1\nbase = \"opt-1.3\"\n[values]\nG_SOL = 1.3\n"), None);
+    assert_eq!(note("gh2010", "full.toml", reflexgait_core::builtin::get("controllers/params/gh2010/opt-1.3.toml").unwrap()), None);
+    assert_eq!(note("gh2010", "dt.toml", "format = 1\ndt = 0.0003\n[values]\nG_SOL = 1.3\n"), None);
+    assert_eq!(note("gh2010", "init.toml", "format = 1\n[values]\nG_SOL = 1.3\n\"init.bogus\" = 1.0\n"), None);
+    // a shipped set built on the paper's values on purpose, with the shipped controller only
+    let sim = reflexgait_core::builtin::get("controllers/params/gh2010/simulink2006.toml").unwrap();
+    assert_eq!(note("gh2010", "sim.toml", sim), None);
+    let edited = s.write("edited.toml", &reflexgait_core::builtin::get("controllers/gh2010.toml").unwrap().replacen("# ", "#  ", 1));
+    let n = note(&edited, "sim2.toml", sim).unwrap();
+    assert!(!n.contains("the paper's") && n.contains("controller file's own"), "{}", n);
+}
