@@ -170,3 +170,21 @@ def test_cli_bad_input(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixt
     assert_one_line_error(*run_main(capsys, "analyze", str(short))[::2], "config.resolved.toml", "model is unknown")
     shutil.copy(run_dir / "config.resolved.toml", short)
     assert_one_line_error(*run_main(capsys, "analyze", str(short))[::2], "grf_y_r")
+
+
+def test_a_fallen_walk_is_said_so_first(tmp_path: Path) -> None:
+    from reflexgait.analysis import AnalysisError, AnalysisOptions, analyze
+    from reflexgait.report import build_report
+
+    run = tmp_path / "fell"
+    reflexgait.simulate(params="paper-literal", duration=5.0).save(run)
+    # no steady cycle: the error says the walk fell, and when
+    with pytest.raises(AnalysisError, match=r"the walk fell at 3\.\d\d s \(hip_below_threshold\)\); try a shorter transient"):
+        analyze(run)
+    html = build_report(run, options=AnalysisOptions(transient=0.5)).read_text()
+    banner = re.search(r'<p class="fell"><b>This walk fell</b> at (3\.\d\d) s \(hip_below_threshold\)\. The (\d+) cycles analysed are the walk before the fall', html)
+    assert banner and html.index('class="fell"') < html.index("<h2>Gait metrics</h2>"), html[:2000]
+    # a walk that walked has no such banner
+    ok = tmp_path / "ok"
+    reflexgait.simulate(duration=8.0).save(ok)
+    assert 'class="fell"' not in build_report(ok).read_text()

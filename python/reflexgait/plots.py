@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import math
 import os
+import re
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -89,6 +90,9 @@ def _model_band(ax, an: GaitAnalysis, name: str, label: str = "model (mean ± SD
 
 def _ref_band(ax, ref: NormativeData, column: str, label: str) -> None:
     p, m, s = ref.percent, ref.mean(column), ref.sd(column)
+    shifted = re.search(r"_offset([0-9.]+)", column)
+    if shifted:  # a column with a protocol offset added back says so (Bovi's ankle, +20 deg)
+        label = f"{label} (+{shifted.group(1)}° offset)"
     if s is not None:
         ax.fill_between(p, m - s, m + s, color=BAND_COLOR, linewidth=0, label=f"{label} ± SD")
     ax.plot(p, m, color=REF_COLOR, linewidth=1.5, linestyle="--", label=f"{label} mean" if s is not None else label)

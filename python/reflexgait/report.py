@@ -288,7 +288,7 @@ def _delta(values: Sequence[float | None] | None) -> str:
 
 def _emg_table(rows: Sequence[Mapping[str, Any]]) -> str:
     header = ["muscle", "R vs EMG envelope", "model on", "EMG envelope on", "agreement", "on/off table (warped)",
-              "agreement", "onset Δ", "offset Δ"]
+              "agreement", "onset Δ (on/off table)", "offset Δ (on/off table)"]
     out = []
     for r in rows:
         out.append([
@@ -306,7 +306,8 @@ def _emg_table(rows: Sequence[Mapping[str, Any]]) -> str:
     return _table(header, out, "emg")
 
 
-CSS = """
+CSS = """p.fell { background: #fbe3e0; border: 1px solid #c43; padding: 6px 10px; }
+
 body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2em auto; max-width: 1200px;
        color: #222; line-height: 1.4; padding: 0 1em; }
 h1 { font-size: 1.6em; margin-bottom: 0.2em; } h2 { font-size: 1.25em; margin-top: 1.8em; border-bottom: 1px solid #ddd; }
@@ -361,6 +362,10 @@ def render_html(
         f"<h1>reflexgait report: {_esc(name)}</h1>",
         f'<p class="note">reflexgait {_esc(reflexgait.__version__)}, '
         f"generated {_esc(_dt.datetime.now().strftime('%Y-%m-%d %H:%M'))}</p>",
+        *([f'<p class="fell"><b>This walk fell</b> at {_fmt(summary.get("sim_time"), ".2f")} s '
+           f"({_esc(summary.get('fall_reason') or 'fall')}). The {an.n_cycles('l') + an.n_cycles('r')} cycles analysed are "
+           "the walk before the fall, not steady walking: their means, SDs, symmetry, cost and target flags "
+           "describe those cycles only.</p>"] if summary.get("walked") is False else []),
         _table(["", ""], info_rows, "info"),
         "<h2>Gait metrics</h2>",
         _metrics_table(an, inputs.parameters),
@@ -378,10 +383,11 @@ def render_html(
             '<p class="note">Model: mean over the steady cycles of both legs. R and RMSE against the reference '
             "mean, offset = mean(model − reference), and the fraction of the 101 points inside the reference "
             "mean ± SD. Angles: hip and knee flexion and ankle dorsiflexion positive (hip flexion = 180° − φ<sub>hip</sub>, "
-            "knee flexion = 180° − φ<sub>knee</sub>, dorsiflexion = 90° − φ<sub>ankle</sub>). The Bovi hip angle "
-            "reads about 20° more flexed than other data sets (33° at foot strike against Winter's 13°, from its pelvis "
-            "frame), and its published ankle angle carries a protocol offset of about −20° (the <code>_offset20</code> "
-            "column adds 20° back): RMSE, offset and the band fraction depend on these offsets, R does not.</p>",
+            "knee flexion = 180° − φ<sub>knee</sub>, dorsiflexion = 90° − φ<sub>ankle</sub>). The Bovi hip curve differs "
+            "from Winter's subject's more in range than in offset (42° against 29°, most of it near foot strike: 33° "
+            "against 13°; Bovi's angle is measured against the pelvis of a marker protocol), and its published ankle "
+            "angle carries a protocol offset of about −20° (the <code>_offset20</code> column, plotted, adds 20° back): "
+            "RMSE, offset and the band fraction depend on these, R does not.</p>",
         ]
     elif inputs.reference is None:
         parts.append("<h2>Human reference</h2><p>No reference data found: the comparison tables are omitted.</p>")

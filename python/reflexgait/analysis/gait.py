@@ -202,9 +202,11 @@ def analyze(
     }
     if sum(len(c) for c in cycles.values()) == 0:
         n_hs = sum(len(e.heel_strikes) for e in events.values())
+        sm = run.summary if isinstance(run.summary, Mapping) else {}
+        fell = f"; the walk fell at {float(sm['sim_time']):.2f} s ({sm.get('fall_reason')})" if sm.get("walked") is False and "sim_time" in sm else ""
         raise AnalysisError(
             f"no complete gait cycle after the {opts.transient:g} s transient "
-            f"(run of {float(t[-1]):g} s with {n_hs} heel strikes); "
+            f"(run of {float(t[-1]):g} s with {n_hs} heel strikes{fell}); "
             + ("try a shorter transient" if opts.transient > 0 else "a cycle needs two heel strikes of one foot and the toe-off between them: walk longer")
         )
 
