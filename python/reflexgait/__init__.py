@@ -49,11 +49,6 @@ __all__ = [
 ]
 
 try:
-    import tomllib as _tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as _tomllib  # type: ignore[no-redef]
-
-try:
     __version__: str = _metadata.version("reflexgait")
 except _metadata.PackageNotFoundError:  # running from a source tree without an install
     __version__ = "0.0.0+unknown"
@@ -218,21 +213,10 @@ class OwnValuesWarning(UserWarning):
 
 
 def _note_own_values(path: str) -> None:
-    try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-        name = _tomllib.loads(text).get("name")
-    except (OSError, UnicodeDecodeError, _tomllib.TOMLDecodeError):
-        return  # the core refuses the file, and says why
-    if not isinstance(name, str) or name not in _core.builtin_controllers():
-        return
-    if text == _core.builtin_file(f"controllers/{name}.toml"):
-        return  # the shipped file itself: the default set, as by name
-    warnings.warn(
-        f"{path}: a controller named {name} that is not the shipped one walks with its own [params] values, "
-        f"not the default set {_core.default_params(name)}; give params=\"{_core.default_params(name)}\" (--params) for those",
-        OwnValuesWarning,
-        stacklevel=4,
-    )
+    """Warn when an edited copy of a shipped controller walks with its own values (the core words it)."""
+    msg = _core.own_values_note(path)
+    if msg:
+        warnings.warn(msg, OwnValuesWarning, stacklevel=4)
 
 
 class PartialSetWarning(UserWarning):

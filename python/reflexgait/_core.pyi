@@ -11,6 +11,9 @@ class ConfigError(ValueError):
 def partial_set_note(controller: str, file: str) -> str | None:
     """Why a parameter file may not walk as meant: free values left to the controller file."""
 
+def own_values_note(controller: str) -> str | None:
+    """Why a controller file that kept a shipped name walks with its own values, or None."""
+
 def build_target() -> str:
     """The instruction set the extension was compiled for ("x86-64-v3" or the baseline)."""
 

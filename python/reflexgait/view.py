@@ -29,7 +29,7 @@ import webbrowser
 from pathlib import Path
 from typing import Any
 
-from reflexgait import CONFIG_FILE, SUMMARY_FILE, TRAJECTORY_CSV
+from reflexgait import CONFIG_FILE, SUMMARY_FILE, TRAJECTORY_CSV, _core
 from reflexgait.analysis import CLINICAL_OFFSETS_DEG
 from reflexgait.io import StrPath, atomic_dir
 
@@ -39,9 +39,6 @@ __all__ = ["PortError", "web_root", "viewer_info", "humandata_bands", "serve", "
 PAGE_FILES = ("index.html", "style.css", "app.js", "worker.js", "terrain.js", "draw.js", "plots.js", "pkg/reflexgait_wasm.js", "pkg/reflexgait_wasm_bg.wasm")
 #: Files of a run that a replay reads.
 RUN_FILES = (TRAJECTORY_CSV, SUMMARY_FILE, CONFIG_FILE)
-#: The generalized coordinates a replay poses the body from (web/app.js), and the muscles it colours.
-REPLAY_COORDINATES = ("x_hip", "y_hip", "psi_hat", "psi_thigh_l", "psi_shank_l", "psi_foot_l", "psi_thigh_r", "psi_shank_r", "psi_foot_r")
-MUSCLE_NAMES = ("sol", "ta", "gas", "vas", "ham", "glu", "hfl")
 #: The plots' bands: the angles and the vertical GRF, with the reference columns the analysis
 #: compares them with (reflexgait.humandata: the Bovi ankle with its protocol offset added back).
 BANDS = ("hip_flexion", "knee_flexion", "ankle_dorsiflexion", "grf_vertical")
@@ -102,8 +99,11 @@ def viewer_info(run_dir: StrPath | None) -> dict[str, Any]:
     from reflexgait.analysis.run import _read_trajectory_csv
 
     csv = _read_trajectory_csv(run / TRAJECTORY_CSV)  # the file the page reads, not the npz
-    wanted = ["time", "x_com", "qd_x_hip", "theta_trunk"] + [f"q_{k}" for k in REPLAY_COORDINATES]
-    wanted += [f"{c}_{s}" for s in "lr" for c in [f"act_{m}" for m in MUSCLE_NAMES] + ["grf_x", "grf_y", "stance", "phi_ankle", "phi_knee", "phi_hip"]]
+    from reflexgait.analysis import MUSCLES
+
+    # the pose (every generalized coordinate, as web/app.js reads them) and what is drawn on it
+    wanted = ["time", "x_com", "qd_x_hip", "theta_trunk"] + [f"q_{k}" for k in _core.coordinate_names()]
+    wanted += [f"{c}_{s}" for s in "lr" for c in [f"act_{m}" for m in MUSCLES] + ["grf_x", "grf_y", "stance", "phi_ankle", "phi_knee", "phi_hip"]]
     missing = [c for c in wanted if c not in csv]
     if missing:
         raise ValueError(f"{run / TRAJECTORY_CSV}: no channel {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}; a replay draws every one of them")

@@ -452,6 +452,21 @@ impl Controller {
         crate::builtin::get(&format!("controllers/{}.toml", self.spec.name)).is_some_and(|b| plain(b) == plain(&self.spec.text))
     }
 
+    /// Why this controller file may not walk as its writer meant, without `--params`: it keeps a
+    /// shipped controller's `name` but is not that file, so it walks with its own `[params]`
+    /// values, where the name alone would suggest the default set. None otherwise. `simulate`
+    /// and the CLI say it.
+    pub fn own_values_note(&self) -> Option<String> {
+        let default = crate::default_params(&self.spec.name)?;
+        if self.is_shipped() {
+            return None;
+        }
+        Some(format!(
+            "{}: a controller named {} that is not the shipped one walks with its own [params] values, not the default set {}; give params=\"{}\" (--params) for those",
+            self.spec.file, self.spec.name, default, default
+        ))
+    }
+
     /// Defaults from the spec.
     pub fn from_spec(spec: Arc<ControllerSpec>) -> Controller {
         let values = spec.params.iter().map(|p| p.value).collect();
@@ -528,7 +543,7 @@ impl Controller {
         if missing.is_empty() {
             return None;
         }
-        let hint = match crate::default_set(&Controller::from_spec(self.spec.clone())) {
+        let hint = match crate::default_set(self) {
             Some(d) => format!("; add base = \"{}\" to start from the default set", d),
             None => "; add base = \"SET\" to start from a set".to_string(),
         };

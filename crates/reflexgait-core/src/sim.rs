@@ -240,13 +240,15 @@ impl Data {
     /// above the ground. A feature under the start would otherwise hold a point tens of mm deep
     /// from the first step.
     pub fn start_problem(m: &Model) -> Option<String> {
+        if m.terrain.is_level() {
+            return None; // the common case, and every load passes here: no initial state needed
+        }
         let d = Data::new(m);
         let (st, sw) = (m.init.stance_side, 1 - m.init.stance_side);
         let ground = m.terrain.height(0.0);
         let at = |side: usize, p: usize| d.kin.contact[side][p].pos(d.kin.hip);
         let (heel, ball) = (at(st, 0)[0].min(at(st, 1)[0]), at(st, 0)[0].max(at(st, 1)[0]));
-        // the ground's extremes under the stance foot: at its two points and at any vertex between
-        let (lo, hi) = m.terrain.points().into_iter().filter(|&(x, _)| x > heel && x < ball).map(|(_, y)| y).chain([m.terrain.height(heel), m.terrain.height(ball)]).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| (lo.min(y), hi.max(y)));
+        let (lo, hi) = m.terrain.extremes(heel, ball);
         if hi - ground > START_LEVEL_TOL || ground - lo > START_LEVEL_TOL {
             return Some(format!(
                 "the walk starts with the stance foot flat on level ground from x = {:.3} to {:.3} m, where this ground runs from {:.1} to {:.1} mm around the {:.1} mm under the ankle; begin terrain features after x = {:.2} m",

@@ -208,6 +208,18 @@ impl Terrain {
         self.height_slope(x).0
     }
 
+    /// Whether the ground has one height everywhere (no feature to meet).
+    pub fn is_level(&self) -> bool {
+        self.ys.iter().all(|&y| y == self.ys[0])
+    }
+
+    /// The lowest and highest ground from `x0` to `x1` (at the two ends and at every vertex
+    /// between, the profile being linear in between).
+    pub fn extremes(&self, x0: f64, x1: f64) -> (f64, f64) {
+        let (i0, i1) = (self.xs.partition_point(|&x| x <= x0), self.xs.partition_point(|&x| x < x1));
+        self.ys[i0..i1.max(i0)].iter().chain([self.height(x0), self.height(x1)].iter()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &y| (lo.min(y), hi.max(y)))
+    }
+
     /// The profile points.
     pub fn points(&self) -> Vec<(f64, f64)> {
         self.xs.iter().copied().zip(self.ys.iter().copied()).collect()
@@ -237,6 +249,17 @@ mod tests {
         let Some(Nearer::Face(f)) = t.face(1.9993, 0.03, 0.005) else { panic!("no face") };
         assert_eq!(f.normal, 1.0);
         assert!(f.depth > 0.0 && f.depth < 0.002, "{:?}", f);
+    }
+
+    #[test]
+    fn the_extremes_between_two_places_count_the_vertices_between() {
+        let t = Terrain::from_points("t", "points", &[(0.0, 0.0), (1.0, 0.2), (2.0, -0.1), (3.0, 0.0)]).unwrap();
+        assert_eq!(t.extremes(0.5, 1.2), (0.1, 0.2)); // the peak at x = 1 between two slopes
+        assert_eq!(t.extremes(0.5, 2.5), (-0.1, 0.2));
+        assert_eq!(t.extremes(1.0, 1.0), (0.2, 0.2));
+        assert_eq!(t.extremes(-5.0, -4.0), (0.0, 0.0)); // before the first point the ground stays at its height
+        assert!(!t.is_level() && Terrain::flat().is_level());
+        assert!(Terrain::from_points("t", "points", &[(0.0, 0.3), (9.0, 0.3)]).unwrap().is_level());
     }
 
     #[test]

@@ -603,6 +603,13 @@ fn partial_set_note(controller: &str, file: &str) -> PyResult<Option<String>> {
     Ok(c.partial_set_note(file, &text))
 }
 
+/// The note for a controller file that kept a shipped controller's name but is not that file
+/// (`Controller::own_values_note`), or None; None also for a file the core refuses.
+#[pyfunction]
+fn own_values_note(controller: &str) -> Option<String> {
+    core::Controller::load(controller).ok()?.own_values_note()
+}
+
 /// The instruction set this extension was compiled for: "x86-64-v3" when `make build` found
 /// AVX2 and FMA on the machine (the walks are bitwise the same either way), else the target's
 /// baseline.
@@ -746,6 +753,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigError", config_error_type(m.py()))?;
     m.add_function(wrap_pyfunction!(build_target, m)?)?;
     m.add_function(wrap_pyfunction!(partial_set_note, m)?)?;
+    m.add_function(wrap_pyfunction!(own_values_note, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_controllers, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_params, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_file, m)?)?;

@@ -444,6 +444,11 @@ fn a_controller_file_walks_with_its_own_values_unless_it_is_the_shipped_one() {
     assert_ne!(shipped, std::fs::read_to_string(&edited).unwrap());
     assert_eq!(value(&edited, None), paper);
     assert_eq!(value(&edited, Some("opt-1.3")), default);
+    // which the note says for the edited copy only (a renamed file has no default set to miss)
+    let note = |f: &str| reflexgait_core::Controller::load(f).unwrap().own_values_note();
+    assert!(note(&edited).is_some_and(|n| n.contains("edited.toml: a controller named gh2010 that is not the shipped one") && n.contains("params=\"opt-1.3\"")));
+    assert_eq!((note("gh2010"), note(&s.path("copy.toml").display().to_string())), (None, None));
+    assert_eq!(note(&s.write("mine.toml", &shipped.replacen("name = \"gh2010\"", "name = \"mine\"", 1))), None);
 }
 
 #[test]
