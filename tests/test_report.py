@@ -65,19 +65,21 @@ def test_report_holds_metrics_tables_and_embedded_plots(run_dir: Path, tmp_path:
         assert needle in text, needle
     comparison = text[text.index('<table class="comparison">'):]
     comparison = comparison[: comparison.index("</table>")]
-    for label in ("hip flexion", "knee flexion", "ankle dorsiflexion", "vertical GRF", "fore-aft GRF"):
+    for label in ("hip flexion", "knee flexion", "ankle dorsiflexion", "vertical GRF", "fore-aft GRF",
+                  "hip moment (flexor +)", "knee moment (flexor +)", "ankle moment (dorsiflexor +)",
+                  "hip power", "knee power", "ankle power"):
         assert f"<td>{label}</td>" in comparison
     emg = text[text.index('<table class="emg">'):]
     for m in ("SOL", "TA", "GAS", "VAS", "HAM", "GLU", "HFL"):
         assert f"<td>{m}" in emg
-    # self-contained: five PNG data URIs, nothing fetched from elsewhere
+    # self-contained: seven PNG data URIs, nothing fetched from elsewhere
     images = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', text)
-    assert len(images) == 5
+    assert len(images) == 7
     for data in images:
         assert base64.b64decode(data)[:8] == b"\x89PNG\r\n\x1a\n"
     assert not re.search(r'(src|href)="(https?:|//)', text)
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == [
-        "grf.png", "joint_angles.png", "muscles.png", "speed.png", "trunk.png"]
+        "grf.png", "joint_angles.png", "joint_moments.png", "joint_powers.png", "muscles.png", "speed.png", "trunk.png"]
 
 
 def test_report_without_reference(run_dir: Path, tmp_path: Path) -> None:
@@ -86,7 +88,7 @@ def test_report_without_reference(run_dir: Path, tmp_path: Path) -> None:
     out = build_report(run_dir, tmp_path / "r.html", AnalysisOptions(transient=3.0), ReportInputs(), save_pngs=False)
     text = out.read_text(encoding="utf-8")
     assert "No reference data found" in text
-    assert '<table class="metrics">' in text and len(re.findall("data:image/png;base64,", text)) == 5
+    assert '<table class="metrics">' in text and len(re.findall("data:image/png;base64,", text)) == 7
     assert not (tmp_path / "plots").exists()
 
 
@@ -123,10 +125,12 @@ def test_cli_report_and_analyze(run_dir: Path, capsys: pytest.CaptureFixture[str
     record = json.loads(out)
     assert record["metrics"]["cycles"] >= 4
     assert {r["variable"] for r in record["comparison"]} == {
-        "hip_flexion", "knee_flexion", "ankle_dorsiflexion", "grf_vertical", "grf_foreaft"}
+        "hip_flexion", "knee_flexion", "ankle_dorsiflexion", "grf_vertical", "grf_foreaft",
+        "hip_moment", "knee_moment", "ankle_moment", "hip_power", "knee_power", "ankle_power"}
     assert [r["muscle"] for r in record["emg"]] == ["sol", "ta", "gas", "vas", "ham", "glu", "hfl"]
     stored = json.loads((run_dir / "analysis.json").read_text(encoding="utf-8"))
     assert len(stored["curves"]["knee_flexion"]["mean"]) == 101
+    assert len(stored["curves"]["ankle_moment"]["mean"]) == 101
 
     code, out, err = run_main(capsys, "analyze", str(run_dir), "--transient", "3", "--no-reference")
     assert code == 0 and "cadence" in out and "R hip" not in out

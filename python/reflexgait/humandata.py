@@ -4,7 +4,8 @@ The data are CSV files with ``#`` comment lines (source, license, sign conventio
 followed by one header row and 101 rows, ``gait_cycle_percent`` = 0..100 (0 = foot strike
 of the reference leg). Column conventions: angles in degrees, hip and knee flexion and
 ankle dorsiflexion positive; GRF of the reference foot in body weights, vertical up and
-fore-aft positive in the walking direction; EMG envelopes in 0..1, ``*_peaknorm`` the mean
+fore-aft positive in the walking direction; net internal joint moments in N m/kg, flexor and
+dorsiflexor positive; joint powers in W/kg, generation positive; EMG envelopes in 0..1, ``*_peaknorm`` the mean
 curve over its own maximum; ``<name>_sd`` one between-stride standard deviation.
 
 The data directory is found, in this order, from the ``REFLEXGAIT_HUMANDATA``
@@ -38,6 +39,9 @@ __all__ = [
     "Burst",
     "ANGLE_VARIABLES",
     "GRF_VARIABLES",
+    "MOMENT_VARIABLES",
+    "POWER_VARIABLES",
+    "COMPARED_VARIABLES",
     "EMG_COLUMNS",
     "ONOFF_CODES",
     "TARGETS",
@@ -75,6 +79,21 @@ GRF_VARIABLES: dict[str, tuple[str, ...]] = {
     "grf_vertical": ("grf_vertical_bw",),
     "grf_foreaft": ("grf_foreaft_bw",),
 }
+#: Net internal joint moments per kg of body mass, flexor and dorsiflexor positive (the
+#: reference files' sign; the model's are the muscles' and soft limits' torques).
+MOMENT_VARIABLES: dict[str, tuple[str, ...]] = {
+    "hip_moment": ("hip_moment_flexion_Nm_kg",),
+    "knee_moment": ("knee_moment_flexion_Nm_kg",),
+    "ankle_moment": ("ankle_moment_dorsiflexion_Nm_kg",),
+}
+#: Joint powers per kg of body mass, generation positive.
+POWER_VARIABLES: dict[str, tuple[str, ...]] = {
+    "hip_power": ("hip_power_W_kg",),
+    "knee_power": ("knee_power_W_kg",),
+    "ankle_power": ("ankle_power_W_kg",),
+}
+#: What :func:`compare_kinematics` compares by default, in the order of its rows.
+COMPARED_VARIABLES: dict[str, tuple[str, ...]] = {**ANGLE_VARIABLES, **GRF_VARIABLES, **MOMENT_VARIABLES, **POWER_VARIABLES}
 #: Model muscle -> EMG envelope column. HFL has no envelope (iliopsoas is not recorded).
 EMG_COLUMNS: dict[str, str | None] = {
     "sol": "emg_soleus",
@@ -107,6 +126,12 @@ LABELS: dict[str, tuple[str, str]] = {
     "ankle_dorsiflexion": ("ankle dorsiflexion", "deg"),
     "grf_vertical": ("vertical GRF", "BW"),
     "grf_foreaft": ("fore-aft GRF", "BW"),
+    "hip_moment": ("hip moment (flexor +)", "N m/kg"),
+    "knee_moment": ("knee moment (flexor +)", "N m/kg"),
+    "ankle_moment": ("ankle moment (dorsiflexor +)", "N m/kg"),
+    "hip_power": ("hip power", "W/kg"),
+    "knee_power": ("knee power", "W/kg"),
+    "ankle_power": ("ankle power", "W/kg"),
 }
 #: On/off threshold: a muscle is "on" where its curve exceeds this fraction of its range.
 ONOFF_THRESHOLD = 0.3
@@ -447,7 +472,7 @@ def compare_kinematics(
     any) and whether it is met. Variables the reference or the model lacks are skipped.
     """
     if variables is None:
-        variables = {**ANGLE_VARIABLES, **GRF_VARIABLES}
+        variables = COMPARED_VARIABLES
     rows: list[dict[str, Any]] = []
     for name, candidates in variables.items():
         col = ref.pick(candidates)

@@ -24,7 +24,9 @@ from reflexgait.humandata import (
     EMG_COLUMNS,
     GRF_VARIABLES,
     LABELS,
+    MOMENT_VARIABLES,
     ONOFF_CODES,
+    POWER_VARIABLES,
     NormativeData,
     OnOffTable,
     bursts_mask,
@@ -34,6 +36,8 @@ from reflexgait.io import atomic_write_bytes
 __all__ = [
     "fig_joint_angles",
     "fig_grf",
+    "fig_joint_moments",
+    "fig_joint_powers",
     "fig_muscles",
     "fig_trunk",
     "fig_speed",
@@ -158,6 +162,21 @@ def fig_grf(
 ) -> Figure:
     """Vertical and fore-aft GRF of the reference foot [BW] over the cycle."""
     return _variables_figure(an, ref, GRF_VARIABLES, "Ground reaction force (fore-aft positive forward)", comparison)
+
+
+def fig_joint_moments(
+    an: GaitAnalysis, ref: NormativeData | None = None, comparison: Mapping[str, Mapping[str, object]] | None = None
+) -> Figure:
+    """Net internal hip, knee and ankle moments [N m/kg] over the cycle, flexor and
+    dorsiflexor positive, against the reference's."""
+    return _variables_figure(an, ref, MOMENT_VARIABLES, "Joint moments (internal, flexor / dorsiflexor positive)", comparison)
+
+
+def fig_joint_powers(
+    an: GaitAnalysis, ref: NormativeData | None = None, comparison: Mapping[str, Mapping[str, object]] | None = None
+) -> Figure:
+    """Hip, knee and ankle power [W/kg] over the cycle, generation positive."""
+    return _variables_figure(an, ref, POWER_VARIABLES, "Joint powers (generation positive)", comparison)
 
 
 def fig_muscles(

@@ -156,7 +156,7 @@ def analyze_run(run_dir: Any, options: AnalysisOptions | None = None, inputs: Re
     comparison = hd.compare_kinematics(an, inputs.reference) if inputs.reference is not None else []
     emg = hd.compare_emg(an, inputs.reference, inputs.onoff) if (inputs.reference or inputs.onoff) else []
     if inputs.reference is not None and not comparison and not any(r.get("emg_column") for r in emg):
-        wanted = [c for cs in (*hd.ANGLE_VARIABLES.values(), *hd.GRF_VARIABLES.values()) for c in cs] + [c for c in hd.EMG_COLUMNS.values() if c]
+        wanted = [c for cs in hd.COMPARED_VARIABLES.values() for c in cs] + [c for c in hd.EMG_COLUMNS.values() if c]
         raise AnalysisError(f"{inputs.reference.path}: none of the columns the comparison reads ({', '.join(wanted[:6])}, ..., {wanted[-1]})")
     return RunAnalysis(an, inputs, comparison, emg)
 
@@ -378,7 +378,7 @@ def render_html(
     ]
     if comparison:
         parts += [
-            "<h2>Joint angles and GRF against the human reference</h2>",
+            "<h2>Joint angles, GRF, joint moments and powers against the human reference</h2>",
             _comparison_table(comparison),
             '<p class="note">Model: mean over the steady cycles of both legs. R and RMSE against the reference '
             "mean, offset = mean(model − reference), and the fraction of the 101 points inside the reference "
@@ -387,7 +387,10 @@ def render_html(
             "from Winter's subject's more in range than in offset (42° against 29°, most of it near foot strike: 33° "
             "against 13°; Bovi's angle is measured against the pelvis of a marker protocol), and its published ankle "
             "angle carries a protocol offset of about −20° (the <code>_offset20</code> column, plotted, adds 20° back): "
-            "RMSE, offset and the band fraction depend on these, R does not.</p>",
+            "RMSE, offset and the band fraction depend on these, R does not. Joint moments are the net internal "
+            "moments per kg of body mass, flexor and dorsiflexor positive: the model's are its muscles' and soft "
+            "joint limits' torques, the reference's come from inverse dynamics. Joint power = moment × angular "
+            "velocity per kg, positive where the joint generates energy.</p>",
         ]
     elif inputs.reference is None:
         parts.append("<h2>Human reference</h2><p>No reference data found: the comparison tables are omitted.</p>")
@@ -407,6 +410,8 @@ def render_html(
         "joint_angles": "Joint angles over the gait cycle (heel strike to heel strike); dotted lines: model "
         "(blue) and reference (grey) foot-off.",
         "grf": "Ground reaction force of the reference foot in body weights.",
+        "joint_moments": "Net internal joint moments per kg of body mass (flexor and dorsiflexor positive).",
+        "joint_powers": "Joint powers per kg of body mass (generation positive).",
         "muscles": "Muscle activation, with the EMG envelope scaled to the model's peak and the on/off table.",
         "trunk": "Trunk pitch over the gait cycle.",
         "speed": "Forward speed over the whole run.",
@@ -453,6 +458,8 @@ def build_report(
     makers = {
         "joint_angles": lambda: plots.fig_joint_angles(an, inputs.reference, by_var),
         "grf": lambda: plots.fig_grf(an, inputs.reference, by_var),
+        "joint_moments": lambda: plots.fig_joint_moments(an, inputs.reference, by_var),
+        "joint_powers": lambda: plots.fig_joint_powers(an, inputs.reference, by_var),
         "muscles": lambda: plots.fig_muscles(an, inputs.reference, inputs.onoff, emg_rows=by_muscle),
         "trunk": lambda: plots.fig_trunk(an),
         "speed": lambda: plots.fig_speed(an),

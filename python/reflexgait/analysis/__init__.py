@@ -34,7 +34,7 @@ Example:
 The package's modules, each with one job (every public name is also here):
 
 - ``run``: :class:`Run`, :func:`load_run`, :func:`as_run`, the body's constants (:func:`model_facts`) and whose model they are (:func:`model_config`);
-- ``signal``: :func:`lowpass`, :func:`debounce`, :func:`clinical_angles`, :func:`derived_channels`;
+- ``signal``: :func:`lowpass`, :func:`debounce`, :func:`clinical_angles`, :func:`derived_channels`, :func:`joint_rates`;
 - ``events``: :func:`detect_events`, :func:`gait_cycles`, :func:`normalize_cycles`;
 - ``compare``: :func:`pearson_r`, :func:`rmse`, :func:`fraction_within`, :func:`symmetry_index`, :func:`grf_peaks`;
 - ``energetics``: :func:`cost_of_transport`, :func:`basal_rate_of`;
@@ -83,6 +83,7 @@ from reflexgait.analysis.signal import (
     debounce,
     derived_channels,
     interior_angles,
+    joint_rates,
     lowpass,
 )
 
@@ -101,6 +102,7 @@ __all__ = [
     "cost_of_transport",
     "debounce",
     "derived_channels",
+    "joint_rates",
     "detect_events",
     "gait_cycles",
     "ground_height",

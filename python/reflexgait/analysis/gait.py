@@ -213,7 +213,7 @@ def analyze(
     curves: dict[str, dict[str, np.ndarray]] = {}
     derived: dict[str, dict[str, np.ndarray]] = {}
     for s in SIDES:
-        derived[s] = derived_channels(run, s, bw, opts.grf_lowpass_hz)
+        derived[s] = derived_channels(run, s, bw, opts.grf_lowpass_hz, mass)
         c: dict[str, np.ndarray] = {}
         for name, arr in {**derived[s], **run.trajectory}.items():
             c[name] = normalize_cycles(t, arr, cycles[s], opts.n_points)

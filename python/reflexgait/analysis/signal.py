@@ -21,6 +21,12 @@ DERIVED_UNITS: dict[str, str] = {
     "tau_hip": "N m",
     "tau_knee": "N m",
     "tau_ankle": "N m",
+    "hip_moment": "N m/kg",
+    "knee_moment": "N m/kg",
+    "ankle_moment": "N m/kg",
+    "hip_power": "W/kg",
+    "knee_power": "W/kg",
+    "ankle_power": "W/kg",
     **{f"stim_{m}": "" for m in MUSCLES},
     **{f"act_{m}": "" for m in MUSCLES},
     **{f"force_{m}": "N" for m in MUSCLES},
@@ -83,13 +89,43 @@ def clinical_angles(
     )
 
 
-def derived_channels(run: Run, side: str, body_weight: float, grf_lowpass_hz: float | None = None) -> dict[str, np.ndarray]:
+def joint_rates(run: Run, side: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Rates of the interior angles ``(phi_ankle, phi_knee, phi_hip)`` of leg ``side`` [rad/s].
+
+    From the recorded segment angular velocities (``qd_psi_*``) where the trajectory has
+    them: the interior angles are linear in the segment angles (:func:`interior_angles`), so
+    their rates are exact differences, ``phi_ankle' = psi_shank' - psi_foot'``, ``phi_knee' =
+    psi_shank' - psi_thigh'``, ``phi_hip' = psi_hat' - psi_thigh'``. Else the angle channels
+    are differentiated (central differences); None when neither is recorded.
+    """
+    tr = run.trajectory
+    names = ("hat", f"thigh_{side}", f"shank_{side}", f"foot_{side}")
+    if all(f"qd_psi_{n}" in tr for n in names):
+        h, th, sh, ft = (np.asarray(tr[f"qd_psi_{n}"], dtype=np.float64) for n in names)
+        return sh - ft, sh - th, h - th
+    phis = [f"phi_{j}_{side}" for j in ("ankle", "knee", "hip")]
+    if all(p in tr for p in phis) and len(run.time) > 1:
+        return tuple(np.gradient(np.asarray(tr[p], dtype=np.float64), run.time) for p in phis)  # type: ignore[return-value]
+    return None
+
+
+def derived_channels(
+    run: Run, side: str, body_weight: float, grf_lowpass_hz: float | None = None, mass: float | None = None
+) -> dict[str, np.ndarray]:
     """Side-neutral channels of leg ``side`` (``"l"`` or ``"r"``), see :data:`DERIVED_UNITS`.
 
     Joint angles in clinical degrees (:func:`clinical_angles`), ground reaction force of
     that foot in body weights (fore-aft positive forward, i.e. braking negative), trunk
     pitch [deg, forward lean positive], joint torques, and each muscle's stimulation,
     activation, force and fiber length. Channels the trajectory lacks are skipped.
+
+    With the body ``mass`` [kg], also the joint moments and powers as gait laboratories
+    report them, per kg of body mass: ``{hip,knee,ankle}_moment`` [N m/kg] is the net
+    internal moment at the joint (the muscles' torque and the soft joint limit's, the
+    ``tau_*`` channels), flexor and dorsiflexor positive as the clinical angles are, so
+    ``-tau / mass`` since a positive ``tau`` extends the interior angle; and
+    ``{hip,knee,ankle}_power`` [W/kg] is ``tau * phi' / mass`` (:func:`joint_rates`), positive
+    where the joint's moment generates energy.
     """
     if side not in SIDES:
         raise AnalysisError(f"side must be one of {', '.join(SIDES)}, got {side!r}")
@@ -111,6 +147,15 @@ def derived_channels(run: Run, side: str, body_weight: float, grf_lowpass_hz: fl
     for j in ("hip", "knee", "ankle"):
         if f"tau_{j}_{side}" in tr:
             out[f"tau_{j}"] = tr[f"tau_{j}_{side}"]
+    if mass is not None and all(f"tau_{j}_{side}" in tr for j in ("ankle", "knee", "hip")):
+        if not (math.isfinite(mass) and mass > 0):
+            raise AnalysisError(f"body mass must be a finite number > 0 [kg], got {mass!r}")
+        rates = joint_rates(run, side)
+        for j, rate in zip(("ankle", "knee", "hip"), rates if rates is not None else (None, None, None)):
+            tau = np.asarray(tr[f"tau_{j}_{side}"], dtype=np.float64)
+            out[f"{j}_moment"] = -tau / mass
+            if rate is not None:
+                out[f"{j}_power"] = tau * rate / mass
     for kind in ("stim", "act", "force", "lce"):
         for m in MUSCLES:
             key = f"{kind}_{m}_{side}"
