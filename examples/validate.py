@@ -111,11 +111,17 @@ def diagnostics(an: GaitAnalysis, ref: hd.NormativeData) -> list[str]:
     return rows
 
 
-def others(names: list[str], duration: float, transient: float, ref: hd.NormativeData) -> list[str]:
-    """One line per other parameter set: R of the four targeted variables, speed, cadence."""
+KINETICS = ("hip_moment", "knee_moment", "ankle_moment", "hip_power", "knee_power", "ankle_power")
+
+
+def others(names: list[str], duration: float, transient: float, ref: hd.NormativeData) -> tuple[list[str], list[str]]:
+    """One line per other parameter set: R of the four targeted variables, speed, cadence; and
+    a second table of R of its joint moments and powers."""
     rows = ["| parameter set | walks | speed [m/s] | cadence [steps/min] | stance [%] | R hip | R knee | R ankle | R vertical GRF "
             "| first GRF peak [BW] | transient at 50 Hz [BW] | phases < 20 ms |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    kin = ["| parameter set | R hip moment | R knee moment | R ankle moment | R hip power | R knee power | R ankle power |",
+           "|---|---|---|---|---|---|---|"]
     for entry in names:
         controller, name = entry.split(":", 1) if ":" in entry else ("gh2010", entry)
         try:
@@ -141,7 +147,8 @@ def others(names: list[str], duration: float, transient: float, ref: hd.Normativ
             f"{fmt(r.get('grf_vertical'))} | {fmt(m.get('grf_first_peak_bw'), '.2f')} | {fmt(m.get('impact_peak_50hz_bw'), '.2f')} | "
             f"{result.summary.get('short_phases')} |"
         )
-    return rows
+        kin.append(f"| {label} | " + " | ".join(fmt(r.get(v)) for v in KINETICS) + " |")
+    return rows, kin
 
 
 def tables(run: Run, duration: float | None, transient: float, lowpass: float, compare: list[str]) -> str:
@@ -219,7 +226,12 @@ def tables(run: Run, duration: float | None, transient: float, lowpass: float, c
         out.append("")
         out.append(f"Other shipped parameter sets, {duration:g} s each, same analysis:")
         out.append("")
-        out.extend(others(names, duration, transient, ref))
+        main, kin = others(names, duration, transient, ref)
+        out.extend(main)
+        out.append("")
+        out.append("Their joint moments and powers against the same reference (the sets that walk):")
+        out.append("")
+        out.extend(kin)
     return "\n".join(out) + "\n"
 
 
