@@ -655,7 +655,8 @@ impl Trajectory {
 
     /// Append the current sample. Kinematics and muscle forces are re-evaluated at the recorded
     /// state so every channel of a sample belongs to the same instant; stimulations are the ones
-    /// held over the step that ended here, and ground forces the ones applied during it.
+    /// held over the step that ended here, and ground forces and joint torques the ones applied
+    /// during it (so a joint's power, torque times the recorded joint velocity, is the step's work rate).
     pub fn record(&mut self, m: &Model, d: &Data, mt: &Metrics) {
         // only what a sample needs of the kinematics: the joint angles (linear in q) and the HAT's
         // x; and of the muscles their force, the tendon's (B.3)
