@@ -73,6 +73,9 @@ class Term:
     band: float = 0.0
     function: UserTerm | None = None
     name: str = ""
+    #: ``function`` as the file gives it, and the key path that errors name
+    spec: str = ""
+    key: str = ""
 
 
 @dataclass
@@ -189,11 +192,38 @@ def load_config(path: str | os.PathLike[str], user_terms: dict[str, UserTerm] | 
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise _err(file, "", f"invalid TOML: {e}") from None
-    return config_from_dict(raw, file=file, text=text, user_terms=user_terms)
+    return config_from_dict(raw, file=file, text=text, user_terms=user_terms, base_dir=Path(path).parent)
 
 
-def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = "", user_terms: dict[str, UserTerm] | None = None) -> Config:
-    """Check an experiment given as a dict (the parsed TOML)."""
+def _beside(base_dir: Path | None, value: str) -> str:
+    """A relative file path of an experiment, found beside the experiment file (as its scenarios
+    and a batch CSV's cells are), whatever the working directory; absolute paths and paths of an
+    experiment given as a dict stay as they are."""
+    if base_dir is None or Path(value).is_absolute():
+        return value
+    return str(base_dir / value)
+
+
+def _is_path(value: str) -> bool:
+    # the rule of reflexgait.simulate: a controller or params argument names a file, not a shipped
+    # name, when it has a folder in it or ends in .toml
+    return "/" in value or os.sep in value or value.endswith(".toml")
+
+
+def config_from_dict(
+    raw: dict[str, Any],
+    file: str = "<config>",
+    text: str = "",
+    user_terms: dict[str, UserTerm] | None = None,
+    base_dir: str | os.PathLike[str] | None = None,
+) -> Config:
+    """Check an experiment given as a dict (the parsed TOML).
+
+    Relative paths in it (a controller or params file, the model folder, scenarios, and the
+    modules of ``module:attr`` terms) are found in ``base_dir``, the experiment file's folder when
+    :func:`load_config` reads one; without it, in the working directory.
+    """
+    base = Path(base_dir) if base_dir is not None else None
     _check_keys(file, raw, ["format", "controller", "model", "simulation", "objective", "optimizer", "backend"], "")
     if raw.get("format") != 1:
         raise _err(file, "format", f"must be 1, got {raw.get('format')!r}")
@@ -202,9 +232,13 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     controller = c.get("name", "gh2010")
     if not isinstance(controller, str):
         raise _err(file, "controller.name", f"must be a controller name or file path (a string), got {_short(controller)}")
+    if _is_path(controller):
+        controller = _beside(base, controller)
     params = c.get("params")
     if params is not None and not isinstance(params, str):
         raise _err(file, "controller.params", f"must be a parameter set name or file path (a string), got {_short(params)}")
+    if params is not None and _is_path(params):
+        params = _beside(base, params)
     try:
         _core.controller_params(controller, params)
     except ConfigError as e:
@@ -218,6 +252,8 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     model = m.get("dir") or None
     if model is not None and not isinstance(model, str):
         raise _err(file, "model.dir", f"must be a model directory path (a string), got {_short(model)}")
+    if model is not None:
+        model = _beside(base, model)
     s = _table(file, raw, "simulation", "")
     _check_keys(file, s, ["duration", "dt", "also_dt"], "simulation.")
     duration = _num(file, s, "duration", "simulation.", 0.1, 3600.0, 20.0)
@@ -234,7 +270,7 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     if not isinstance(sc_list, list) or not all(isinstance(x, str) for x in sc_list):
         raise _err(file, "objective.scenarios", "must be a list of scenario file paths")
     for i, sp in enumerate(sc_list):
-        path = Path(sp) if Path(sp).is_absolute() else Path(file).parent / sp
+        path = Path(_beside(base, sp))
         try:
             scenarios.append((str(path), path.read_text()))
         except OSError as e:
@@ -249,7 +285,7 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
         kind = t.get("kind")
         if kind not in TERM_KINDS:
             raise _err(file, p + "kind", f"must be one of {', '.join(TERM_KINDS)}, got {kind!r}")
-        term = Term(kind=kind, weight=_num(file, t, "weight", p, 0.0, 1e6, 1.0), name=t.get("name", kind))
+        term = Term(kind=kind, weight=_num(file, t, "weight", p, 0.0, 1e6, 1.0), name=t.get("name", kind), key=f"{file}: {p}function")
         if kind == "speed":
             term.target = _num(file, t, "target", p, 0.0, 5.0)
             term.band = _num(file, t, "band", p, 0.0, 5.0, 0.0)
@@ -260,7 +296,8 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
             fn = t.get("function")
             if not isinstance(fn, str):
                 raise _err(file, p + "function", "must name a Python function (a registered name or module:attr)")
-            term.function = _resolve_function(file, p + "function", fn, user_terms or {})
+            term.function = _resolve_function(file, p + "function", fn, user_terms or {}, base)
+            term.spec = fn
         terms.append(term)
 
     z = _table(file, raw, "optimizer", "")
@@ -283,6 +320,8 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
         if not hi > lo:
             raise _err(file, p + "max", f"must be greater than min ({lo})")
         val = _num(file, e, "value", p, lo, hi) if "value" in e else None
+        if any(x.name == name for x in extras):
+            raise _err(file, p + "name", f"{name} is an extra already (optimizer.extra[{[x.name for x in extras].index(name)}])")
         extras.append(Extra(name, lo, hi, val))
     b = _table(file, raw, "backend", "")
     _check_keys(file, b, ["kind", "address", "threads"], "backend.")
@@ -320,18 +359,32 @@ def config_from_dict(raw: dict[str, Any], file: str = "<config>", text: str = ""
     return cfg
 
 
-def _resolve_function(file: str, key: str, spec: str, registry: dict[str, UserTerm]) -> UserTerm:
+def _resolve_function(file: str, key: str, spec: str, registry: dict[str, UserTerm], base: Path | None = None) -> UserTerm:
     if spec in registry:
-        return registry[spec]
-    if ":" in spec:
+        fn = registry[spec]
+    elif ":" in spec:
         import importlib
 
         mod, _, attr = spec.partition(":")
+        # the module is found beside the experiment file and in the working directory, whether the
+        # program was started as `reflexgait` or as `python -m reflexgait` (which alone puts the
+        # working directory on sys.path)
+        extra = [str(d) for d in (base, Path.cwd()) if d is not None and str(d) not in sys.path]
+        sys.path[:0] = extra
         try:
-            return getattr(importlib.import_module(mod), attr)  # type: ignore[no-any-return]
+            fn = getattr(importlib.import_module(mod), attr)
         except (ImportError, AttributeError) as e:
             raise _err(file, key, f"cannot import {spec!r}: {e}") from None
-    raise _err(file, key, f"unknown function {spec!r}; register it via user_terms or use module:attr")
+        except Exception as e:  # the module itself failed while it was imported
+            raise _err(file, key, f"importing {spec!r} failed: {type(e).__name__}: {_short(str(e), 160)}") from None
+        finally:
+            for d in extra:
+                sys.path.remove(d)
+    else:
+        raise _err(file, key, f"unknown function {spec!r}; register it via user_terms or use module:attr")
+    if not callable(fn):
+        raise _err(file, key, f"{spec!r} is not a function (a {type(fn).__name__}); it must take a candidate's summary dict and return a number")
+    return fn  # type: ignore[no-any-return]
 
 
 # --------------------------------------------------------------------------- objective
@@ -343,7 +396,11 @@ def cost(summary: dict[str, Any], cfg: Config) -> float:
         return DIVERGED_COST
     if not summary["walked"]:
         if cfg.stage == "distance":
-            frac = summary["distance"] / max(cfg.duration * 1.0, 1e-9)
+            # d / (d + D) rises with every metre walked and stays below 1, so a candidate that
+            # walks further always ranks above one that falls sooner, however far either goes
+            # (D, the distance of the walk at 1 m/s, only sets how fast the cost falls)
+            d = max(float(summary["distance"]), 0.0)
+            frac = d / (d + max(cfg.duration * 1.0, 1e-9))
         else:
             frac = summary["sim_time"] / cfg.duration
         return FALL_BASE + 1000.0 * (1.0 - min(max(frac, 0.0), 0.999999))
@@ -373,7 +430,13 @@ def term_value(t: Term, s: dict[str, Any]) -> float:
     if t.kind == "trunk_excursion":
         return s["trunk_excursion"]
     assert t.function is not None
-    return float(t.function(s))
+    try:
+        v = t.function(s)
+    except Exception as e:
+        raise ConfigError(f"{t.key}: {t.spec or t.name} raised {type(e).__name__}: {_short(str(e), 160)}") from None
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+        raise ConfigError(f"{t.key}: {t.spec or t.name} must return a number for the candidate's summary, returned {_short(v)}")
+    return float(v)
 
 
 # --------------------------------------------------------------------------- parameter space
@@ -413,7 +476,7 @@ def make_space(cfg: Config) -> Space:
         x0.append(d["value"])
         lo.append(d["min"])
         hi.append(d["max"])
-    init_defaults = _init_defaults(cfg)
+    init_defaults = _init_defaults(cfg) if any(e.value is None for e in cfg.extras) else {}
     for e in cfg.extras:
         names.append(e.name)
         v = e.value if e.value is not None else init_defaults.get(e.name)
@@ -430,17 +493,99 @@ def make_space(cfg: Config) -> Space:
     return Space(names, x0a, scale, loa, hia)
 
 
+def resolved_run(cfg: Config, with_dt: bool = True) -> dict[str, Any]:
+    """The configuration a walk of the experiment takes (its model, controller, start set and
+    step, resolved by the core), as the parsed TOML of its ``config.resolved.toml``; without
+    ``with_dt``, at the start set's or the model's step instead of the experiment's."""
+    _, _, text = _core.simulate(cfg.model, cfg.controller, cfg.params, None, 1e-3, False, cfg.dt if with_dt else None)
+    return tomllib.loads(text)
+
+
 def _init_defaults(cfg: Config) -> dict[str, float]:
-    # the shipped initial state (A.5); only consulted for extras without a value
+    # the initial state the start set and the model give (A.5 for the shipped ones); only
+    # consulted for extras without a value
+    st = resolved_run(cfg, with_dt=False)["model"]["initial_state"]
+    out = {"init.forward_speed": float(st["forward_speed"])}
+    for side in ("left", "right"):
+        for j in ("ankle", "knee", "hip"):
+            out[f"init.{side}.{j}_deg"] = float(st[side][f"{j}_deg"])
+    return out
+
+
+def _strip_candidate(msg: str) -> str:
+    # the core names a batch row as "<candidate k>" (or the step as "<dt>"); here the row is the
+    # experiment's own start, bounds or step, which the caller names
+    for prefix in ("<candidate 0>: ", "<candidate 1>: ", "<candidate 2>: ", "<dt>: "):
+        if msg.startswith(prefix):
+            return msg[len(prefix):]
+    return msg
+
+
+def check_config(cfg: Config, space: Space) -> None:
+    """What a first generation would find wrong, found before anything is written: the model, the
+    extras' bounds and start against the model's ranges, and every time step against the delays.
+    A 1 ms walk at the start, the lower and the upper bounds of every value runs each check the
+    core makes when it builds a walk."""
+    if len(space.names) == 1:
+        # pycma cannot start a one-dimensional search whose step reaches past a bound (its
+        # message is "not yet initialized (dimension needed)"); a wider step searches nothing more
+        width = float(space.bounds_u()[1][0] - space.bounds_u()[0][0])
+        if cfg.sigma0 > width / 4:
+            lo_, hi_ = float(space.lo[0]), float(space.hi[0])
+            raise _err(cfg.file, "optimizer.sigma0", f"must be at most {width / 4:.3g} with one free value: {space.names[0]} ranges over "
+                       f"[{lo_:g}, {hi_:g}], {width:.3g} steps of its start value {float(space.x0[0]):g}, and the first samples must fit "
+                       f"in it; got {cfg.sigma0:g}")
+    rows = [list(map(float, v)) for v in (space.x0, space.lo, space.hi)]
+
+    def walk(dt: float | None) -> None:
+        _core.evaluate_batch(cfg.model, cfg.controller, cfg.params, space.names, rows, 1e-3, False, 1, dt)
+
+    try:
+        walk(cfg.dt)
+    except ConfigError as e:
+        msg = _strip_candidate(str(e))
+        for i, x in enumerate(cfg.extras):
+            if msg.startswith(f"{x.name}:"):
+                raise _err(cfg.file, f"optimizer.extra[{i}]", f"[{x.min:g}, {x.max:g}]: {msg}") from None
+        if str(e).startswith("<dt>: ") and cfg.dt is not None:
+            raise _err(cfg.file, "simulation.dt", msg) from None
+        raise
+    if cfg.scenarios:
+        # each scenario file is read when a walk is built on it: the scenario's own error names it
+        _core.evaluate_scenarios(cfg.model, cfg.controller, cfg.params, space.names, rows[:1], list(cfg.scenarios), 1e-3, False, 1, cfg.dt)
+    for i, dt in enumerate(cfg.also_dt):
+        try:
+            walk(dt)
+        except ConfigError as e:
+            raise _err(cfg.file, f"simulation.also_dt[{i}]", _strip_candidate(str(e))) from None
+
+
+def _fingerprint(cfg: Config, space: Space) -> dict[str, Any]:
+    """What makes a run the same run: the experiment (its backend aside, which changes no
+    number), the values and bounds of the search space, and everything the walks read (the model,
+    controller and start set as the core resolved them, and the scenarios' text). A checkpoint
+    resumes only under the same fingerprint."""
+    raw = {k: v for k, v in cfg.raw.items() if k != "backend"}
+    run = resolved_run(cfg)
+    run.pop("run", None)  # the 1 ms probe's duration
     return {
-        "init.forward_speed": 1.3,
-        "init.left.ankle_deg": 85.0,
-        "init.left.knee_deg": 175.0,
-        "init.left.hip_deg": 175.0,
-        "init.right.ankle_deg": 90.0,
-        "init.right.knee_deg": 175.0,
-        "init.right.hip_deg": 140.0,
+        "experiment": raw,
+        "names": list(space.names),
+        "x0": [float(v) for v in space.x0],
+        "lo": [float(v) for v in space.lo],
+        "hi": [float(v) for v in space.hi],
+        "run": run,
+        "scenarios": [text for _, text in cfg.scenarios],
+        "also_dt": list(cfg.also_dt),
+        "terms": [t.spec for t in cfg.terms],
     }
+
+
+def _differs(a: dict[str, Any], b: dict[str, Any]) -> str:
+    what = {"experiment": "the experiment's values", "names": "the free values", "x0": "the start values",
+            "lo": "the lower bounds", "hi": "the upper bounds", "run": "the model, controller or start set",
+            "scenarios": "the scenarios", "also_dt": "the extra time steps", "terms": "the Python terms"}
+    return ", ".join(v for k, v in what.items() if a.get(k) != b.get(k)) or "the experiment"
 
 
 # --------------------------------------------------------------------------- evaluation backends
@@ -516,6 +661,10 @@ class RayBackend:
         self.cfg = cfg
         self._owns = False
         if not ray.is_initialized():
+            # ray.init installs handlers of its own for SIGINT and SIGTERM (a SIGTERM then ends the
+            # driver with status 15 and a stack dump); the program's own, which stop a run with one
+            # line and status 130 or 143, are put back
+            handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
             if address:
                 ray.init(address=address, log_to_driver=False)
             else:
@@ -523,6 +672,12 @@ class RayBackend:
                 self._watchdog = _reap_when_gone(os.getpid())
                 ray.init(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
             self._owns = True
+            for sig, h in handlers.items():
+                if h is not None and signal.getsignal(sig) is not h:
+                    try:
+                        signal.signal(sig, h)
+                    except ValueError:  # not the main thread: nothing was installed there either
+                        pass
 
         @ray.remote(num_cpus=1)
         def _chunk(cfg, names, rows, energy):  # type: ignore[no-untyped-def]
@@ -545,7 +700,12 @@ class RayBackend:
 
     def close(self) -> None:
         if self._owns:
-            self.ray.shutdown()
+            try:
+                self.ray.shutdown()
+            except Exception:  # noqa: BLE001
+                # a shutdown cut into by a signal can fail on Ray's closed pipes; the watchdog below
+                # takes what is left, and the error must not replace the one that stopped the run
+                pass
         wd = getattr(self, "_watchdog", None)
         if wd is not None:
             wd.kill()
@@ -697,23 +857,33 @@ def _optimize(
 ) -> Result:
     import cma
 
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
     space = make_space(cfg)
-    energy = any(t.kind == "energy" for t in cfg.terms)
     kind = backend or cfg.backend
-    be: LocalBackend | RayBackend = RayBackend(cfg, address or cfg.address) if kind == "ray" else LocalBackend(cfg)
-    limit = max_generations if max_generations is not None else cfg.max_generations
-    emit = callback or (lambda e: None)
-
+    if address is not None and kind != "ray":
+        raise _err("<arguments>", "address", "a Ray cluster's address needs the Ray backend (--backend ray)")
+    # everything that can refuse the experiment comes before its folder is made
+    check_config(cfg, space)
+    fingerprint = _fingerprint(cfg, space)
     state: dict[str, Any] | None = None
     ck = out / CHECKPOINT if out is not None else None
     if resume and ck is not None and ck.exists():
         state = _read_checkpoint(ck)
-        # the same experiment is the same TOML data: a comment or a blank line may change
-        if state.get("names") != space.names or not _same_toml(state.get("config_text"), cfg.text):
-            raise _err(cfg.file, "", f"{ck} belongs to a different experiment; remove it or use another --out")
-    elif resume:
+        old = state.get("fingerprint")
+        if old is None:
+            # a checkpoint of an earlier version: the same experiment is the same TOML data (a
+            # comment or a blank line may change)
+            if state.get("names") != space.names or not _same_toml(state.get("config_text"), cfg.text):
+                raise _err(cfg.file, "", f"{ck} belongs to a different experiment; remove it or use another --out")
+        elif old != fingerprint:
+            raise _err(cfg.file, "", f"{ck} belongs to a different experiment ({_differs(old, fingerprint)} changed since it was "
+                       "written); remove it or use another --out")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    energy = any(t.kind == "energy" for t in cfg.terms)
+    be: LocalBackend | RayBackend = RayBackend(cfg, address or cfg.address) if kind == "ray" else LocalBackend(cfg)
+    limit = max_generations if max_generations is not None else cfg.max_generations
+    emit = callback or (lambda e: None)
+    if resume and state is None:
         emit({"event": "note", "message": f"nothing to resume: no {CHECKPOINT} in {out}; starting a new run"})
     if out is not None:
         for tmp in out.glob(".*.tmp"):
@@ -726,7 +896,10 @@ def _optimize(
     if state is None:
         opts = cma.CMAOptions()
         opts.set({"seed": cfg.seed, "popsize": cfg.popsize, "bounds": space.bounds_u(), "verbose": -9, "verb_log": 0, "verb_disp": 0, "tolfun": 1e-11, "tolx": 1e-12})
-        es = cma.CMAEvolutionStrategy(np.zeros(len(space.names)), cfg.sigma0, opts)
+        try:
+            es = cma.CMAEvolutionStrategy(np.zeros(len(space.names)), cfg.sigma0, opts)
+        except ValueError as e:
+            raise _err(cfg.file, "optimizer", f"CMA-ES cannot start with these values and bounds (sigma0 {cfg.sigma0:g}): {e}") from None
         state = {
             "es": es,
             "rng": np.random.get_state(),
@@ -740,6 +913,7 @@ def _optimize(
             "history": [],
             "names": space.names,
             "config_text": cfg.text,
+            "fingerprint": fingerprint,
             "stopped": "",
         }
         if out is not None:
@@ -747,7 +921,13 @@ def _optimize(
     es = state["es"]
     # pycma samples from numpy's global generator: restore it so a resumed run draws what an
     # uninterrupted one would have drawn
-    np.random.set_state(state["rng"])
+    try:
+        if not hasattr(es, "ask") or not hasattr(es, "tell"):
+            raise TypeError(f"its strategy is a {type(es).__name__}")
+        np.random.set_state(state["rng"])
+    except (TypeError, ValueError) as e:
+        be.close()
+        raise _err(str(ck), "", f"not a usable checkpoint ({_short(str(e), 120)}); remove it to start over") from None
     emit({"event": "start", "generation": state["generation"], "parameters": len(space.names), "popsize": cfg.popsize, "backend": kind, "resumed": state["generation"] > 0})
 
     try:
@@ -874,14 +1054,15 @@ def params_toml(cfg: Config, result: Result, description: str | None = None) -> 
         "generations": result.generations,
         "evaluations": result.evaluations,
         "wall_time_s": round(result.wall_time, 1),
-        "start_params": cfg.params or "default",
+        # as the experiment names them (its paths are relative to it)
+        "start_params": cfg.raw.get("controller", {}).get("params") or cfg.params or "default",
         "best_cost": float(f"{result.best_cost:.6g}"),
         "eval_duration_s": cfg.duration,
         "eval_mean_speed": round(float(s.get("mean_speed", float("nan"))), 4),
     }
     controller = controller_name(cfg.controller)
     if controller != cfg.controller:
-        provenance["controller_file"] = cfg.controller
+        provenance["controller_file"] = cfg.raw.get("controller", {}).get("name") or cfg.controller
     # initial-state values found together with the gains come last
     return _core.params_file(
         controller,
@@ -924,30 +1105,47 @@ def _describe(s: dict[str, Any]) -> str:
     return f"optimized; {'walks' if s.get('walked') else 'falls'} at {s.get('mean_speed', 0):.2f} m/s in evaluation"
 
 
+def _toml_str(v: str) -> str:
+    return json.dumps(v)  # a TOML basic string is a JSON string for every path and name here
+
+
 def resolved_config_text(cfg: Config, space: Space) -> str:
-    """The experiment with every default filled in, as TOML."""
-    out = ["# Fully resolved experiment.", "format = 1", "", "[controller]", f'name = "{cfg.controller}"']
+    """The experiment with every default filled in and every path absolute, as TOML: the file
+    ``reflexgait optimize`` reads back to repeat the run (Python terms named through
+    ``user_terms`` need them again)."""
+    absolute = lambda v: str(Path(v).resolve()) if _is_path(v) else v  # noqa: E731
+    out = ["# Fully resolved experiment: every default filled in, every path absolute.", "format = 1", "", "[controller]",
+           f"name = {_toml_str(absolute(cfg.controller))}"]
     if cfg.params:
-        out.append(f'params = "{cfg.params}"')
-    out += ["", "[model]", f'dir = "{cfg.model or ""}"', "", "[simulation]", f"duration = {cfg.duration}"]
+        out.append(f"params = {_toml_str(absolute(cfg.params))}")
+    out += ["", "[model]", f"dir = {_toml_str(str(Path(cfg.model).resolve()) if cfg.model else '')}", "", "[simulation]",
+            f"duration = {cfg.duration!r}"]
     if cfg.dt:
-        out.append(f"dt = {cfg.dt}")
+        out.append(f"dt = {cfg.dt!r}")
+    if cfg.also_dt:
+        out.append("also_dt = [" + ", ".join(repr(v) for v in cfg.also_dt) + "]")
     out += ["", "[objective]", f'stage = "{cfg.stage}"']
     if cfg.scenarios:
-        out.append("scenarios = [" + ", ".join(json.dumps(p) for p, _ in cfg.scenarios) + "]")
+        out.append("scenarios = [" + ", ".join(_toml_str(str(Path(p).resolve())) for p, _ in cfg.scenarios) + "]")
     for t in cfg.terms:
-        out += ["", "[[objective.term]]", f'kind = "{t.kind}"', f"weight = {t.weight}"]
+        out += ["", "[[objective.term]]", f'kind = "{t.kind}"', f"weight = {t.weight!r}", f"name = {_toml_str(t.name)}"]
         if t.target is not None:
-            out += [f"target = {t.target}", f"band = {t.band}"]
-    out += ["", "[optimizer]", f"popsize = {cfg.popsize}", f"sigma0 = {cfg.sigma0}", f"max_generations = {cfg.max_generations}", f"seed = {cfg.seed}"]
+            out += [f"target = {t.target!r}", f"band = {t.band!r}"]
+        if t.kind == "python":
+            out.append(f"function = {_toml_str(t.spec)}")
+    out += ["", "[optimizer]", f"popsize = {cfg.popsize}", f"sigma0 = {cfg.sigma0!r}", f"max_generations = {cfg.max_generations}", f"seed = {cfg.seed}"]
     out.append("free = [" + ", ".join(f'"{n}"' for n in space.names if not n.startswith("init.")) + "]")
     if cfg.stop_walk_duration is not None:
-        out.append(f"stop_walk_duration = {cfg.stop_walk_duration}")
+        out.append(f"stop_walk_duration = {cfg.stop_walk_duration!r}")
     if cfg.stop_speed_tol is not None:
-        out.append(f"stop_speed_tol = {cfg.stop_speed_tol}")
+        out.append(f"stop_speed_tol = {cfg.stop_speed_tol!r}")
     for e in cfg.extras:
-        out += ["", "[[optimizer.extra]]", f'name = "{e.name}"', f"min = {e.min}", f"max = {e.max}"]
-    out += ["", "[backend]", f'kind = "{cfg.backend}"']
+        out += ["", "[[optimizer.extra]]", f'name = "{e.name}"', f"min = {e.min!r}", f"max = {e.max!r}"]
+        if e.value is not None:
+            out.append(f"value = {e.value!r}")
+    out += ["", "[backend]", f'kind = "{cfg.backend}"', f"threads = {cfg.threads or 0}"]
+    if cfg.address:
+        out.append(f"address = {_toml_str(cfg.address)}")
     return "\n".join(out) + "\n"
 
 
