@@ -90,6 +90,7 @@ def test_cli_batch_writes_a_row_per_input_row(tmp_path: Path) -> None:
     ("text", "message"),
     [
         ("G_SOL\nabc\n", "data row 1 (line 2), column G_SOL: not a number"),
+        ("G_SOL\n1_0\n", "data row 1 (line 2), column G_SOL: not a number: '1_0'"),
         ("G_SOL\n1.0\n9\n", "data row 2 (line 3): <overrides>: G_SOL: must be in [0, 5], got 9"),
         ("G_SOL,G_SOL\n1,1\n", "name every column once"),
         ("", "empty"),
@@ -160,3 +161,27 @@ def test_the_step_check_passes_at_the_default_step_and_fails_at_a_coarse_one() -
     assert ok["converged"] and ok["dt"] == 0.000125 and max(abs(x) for x in ok["relative"]) < 0.01
     coarse = _core.step_check(params="paper", dt=0.001)
     assert not coarse["converged"], coarse
+
+
+def test_cli_batch_takes_one_model_for_every_row(tmp_path: Path) -> None:
+    from reflexgait import _core
+
+    m = tmp_path / "heavy"
+    m.mkdir()
+    for f in ("segments", "muscles", "joints", "contact", "initial_state", "simulation", "energy"):
+        (m / f"{f}.toml").write_text(_core.builtin_file(f"models/gh2010/{f}.toml"))
+    seg = (m / "segments.toml").read_text()
+    (m / "segments.toml").write_text(seg.replace("mass = 1.25", "mass = 2.5", 1))
+    rows = tmp_path / "r.csv"
+    rows.write_text("G_SOL\n1.2\n")
+    p = cli("batch", str(rows), "--duration", "2", "--quiet", "--model", str(m), "--out", str(tmp_path / "heavy.csv"))
+    assert p.returncode == 0, p.stderr
+    p = cli("batch", str(rows), "--duration", "2", "--quiet", "--out", str(tmp_path / "plain.csv"))
+    assert p.returncode == 0, p.stderr
+    heavy, plain = (list(csv.DictReader((tmp_path / f).read_text().splitlines())) for f in ("heavy.csv", "plain.csv"))
+    assert heavy[0]["distance"] != plain[0]["distance"]
+    rows.write_text(f"model,G_SOL\n{m},1.2\n")
+    p = cli("batch", str(rows), "--duration", "2", "--quiet", "--force")
+    assert p.returncode == 2 and "column model: not a column of a batch" in p.stderr and "--model DIR" in p.stderr
+    with pytest.raises(ConfigError, match=r"rows\[0\]: model: not a key of a row"):
+        reflexgait.simulate_batch([{"model": str(m)}], duration=1.0)

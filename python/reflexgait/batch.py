@@ -81,6 +81,9 @@ def _row(i: int, row: object, controller: object, params: object, scenario: obje
     s = row.get("scenario", scenario)
     d = row.get("dt", dt)
     where = f"rows[{i}]"
+    if "model" in row:
+        raise ConfigError(f"<arguments>: {where}: model: not a key of a row (a row holds {', '.join(ROW_KEYS)} and parameter values); "
+                          "give model= for every row")
     if not isinstance(c, (str, os.PathLike)):
         raise ConfigError(f"<arguments>: {where}: controller: must be a controller name or file path, got {short_repr(c)}")
     c_arg = _existing_file("controller file", c) if _is_path(c) else str(c)

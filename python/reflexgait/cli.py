@@ -185,6 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("rows", metavar="ROWS.csv", help="rows to simulate")
     ca.add_out(p, "results CSV", "ROWS-results.csv beside ROWS.csv", metavar="FILE")
+    ca.add_model(p)
     ca.add_controller(p, rows=True)
     ca.add_params(p, rows=True)
     ca.add_duration(p, 10.0, "simulated time per row")
@@ -329,6 +330,10 @@ def _cmd_batch(args: argparse.Namespace) -> int:
             v = v.strip()
             if not v:
                 continue
+            if k == "model":
+                # one model for the whole batch: a row cannot carry its own
+                raise ValueError(f"{src}: column model: not a column of a batch (its columns: {', '.join(ROW_KEYS)} and parameter "
+                                 "values); give --model DIR for every row")
             if k in ROW_KEYS and k != "dt":
                 if k == "scenario" or _is_path(v):
                     # files named in the rows are found beside the CSV, as an experiment file's are
@@ -339,10 +344,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                     v = str(path)
                 row[k] = v
                 continue
-            try:
-                x = float(v)
-            except ValueError:
-                raise ValueError(f"{where}, column {k}: not a number: {v!r}") from None
+            x = ca.parse_number(v)
+            if x is None:
+                raise ValueError(f"{where}, column {k}: not a number: {v!r}")
             if not math.isfinite(x):
                 raise ValueError(f"{where}, column {k}: must be a finite number, got {v!r}")
             row[k] = x
@@ -357,7 +361,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if not out.parent.is_dir():
         raise FileNotFoundError(f"{named}: no folder {out.parent} to write it in")
     try:
-        table = simulate_batch(rows, controller=args.controller, params=args.params, duration=args.duration, threads=args.threads, progress=not args.quiet)
+        table = simulate_batch(rows, controller=args.controller, params=args.params, duration=args.duration, threads=args.threads,
+                               progress=not args.quiet, model=args.model)
     except reflexgait.ConfigError as exc:
         # the core counts rows from 0; a CSV's reader counts data rows from 1, after the header
         m = re.match(r"(?:<arguments>: )?<?rows?[\[ ](\d+)\]?>?\.?:? ?(.*)", str(exc), re.S)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from collections.abc import Callable
 
 from reflexgait import _core
@@ -18,11 +19,18 @@ from reflexgait import _core
 # --- value checks (argparse ``type=``)
 
 
+#: A number as a user types it: Python's float() also takes "1_0" (ten), which is a typo here.
+_NUMBER = re.compile(r"\s*[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\s*|\s*[+-]?(?:inf|infinity|nan)\s*", re.IGNORECASE)
+
+
+def parse_number(text: str) -> float | None:
+    """The number ``text`` spells in decimal or scientific notation, else None."""
+    return float(text) if _NUMBER.fullmatch(text) else None
+
+
 def _float(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        return math.nan
+    x = parse_number(text)
+    return math.nan if x is None else x
 
 
 def positive_seconds(text: str) -> float:
