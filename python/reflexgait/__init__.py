@@ -27,6 +27,11 @@ from typing import Any
 
 import numpy as np
 
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
 from reflexgait import _core
 from reflexgait._core import ConfigError
 from reflexgait.io import TrajectoryWriter, atomic_dir, atomic_write_text, json_safe
@@ -34,8 +39,10 @@ from reflexgait.io import short_repr as _short
 
 __all__ = [
     "ConfigError",
+    "NOTES",
     "OwnValuesWarning",
     "PartialSetWarning",
+    "StepWarning",
     "SimResult",
     "simulate",
     "simulate_batch",
@@ -170,7 +177,9 @@ def simulate(
         model: Model directory (holding ``segments.toml``, ``muscles.toml`` and the other files
             of ``models/gh2010``); None for the built-in gh2010 model.
         overrides: Parameter name -> value applied last, on top of ``params``.
-        dt: Integration time step [s]; None for the model's default.
+        dt: Integration time step [s]; None for the step the parameter set was found at
+            (its ``dt``), else the model's (a :class:`StepWarning` says when the set's step
+            replaces a model folder's own).
         record: Record the trajectory. With False only the summary is computed, which is
             faster, and :attr:`SimResult.trajectory` is None.
         terrain: A CSV ground profile (x,y in m) replacing the model's; None keeps it.
@@ -236,6 +245,30 @@ def _note_partial_set(path: str, controller: str) -> None:
         warnings.warn(msg, PartialSetWarning, stacklevel=4)
 
 
+class StepWarning(UserWarning):
+    """A model folder's own time step gives way to the step its parameter set was found at (the
+    set's ``dt``, which ``params`` brings along): say so, since the model file reads otherwise."""
+
+
+#: The library's notes: what a walk takes from where a user might not expect it.
+NOTES: tuple[type[Warning], ...] = (OwnValuesWarning, PartialSetWarning, StepWarning)
+
+
+def _note_step(model: str, controller: str, params: str | None) -> None:
+    """Warn when the parameter set's step replaces a step the model folder gives otherwise."""
+    try:
+        with open(Path(model) / "simulation.toml", "rb") as fh:
+            own = tomllib.load(fh).get("dt")
+        _, _, text = _core.simulate(model, controller, params, None, 1e-3, False, None)
+        taken = tomllib.loads(text)["run"]["dt"]
+    except (OSError, ValueError, ConfigError, KeyError, TypeError):
+        return  # the model's own error, if any, comes when the walk is built
+    if isinstance(own, (int, float)) and not isinstance(own, bool) and float(own) != float(taken):
+        warnings.warn(
+            f"the walk steps at {taken:g} s, the step its parameter set was found at, not the {float(own):g} s of "
+            f"{Path(model) / 'simulation.toml'}; give dt (--dt) to choose the step", StepWarning, stacklevel=4)
+
+
 def _walk_args(
     controller: object, params: object, duration: object, model: object, overrides: object, dt: object, terrain: object, scenario: object
 ) -> tuple[Any, ...]:
@@ -292,6 +325,8 @@ def _walk_args(
     scenario_arg = None if scenario is None else _existing_file("scenario file", scenario)
     if terrain is not None:
         terrain = _existing_file("terrain file", terrain)
+    if model_arg is not None and dt is None:
+        _note_step(model_arg, controller_arg, params_arg)
     return (model_arg, controller_arg, params_arg, merged or None, duration, dt, terrain, scenario_arg)
 
 

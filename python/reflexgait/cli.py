@@ -421,6 +421,8 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
         raise FileNotFoundError(f"controller file not found: {args.controller}")
     if args.params is not None and ("/" in args.params or args.params.endswith(".toml")) and not Path(args.params).is_file():
         raise FileNotFoundError(f"params file not found: {args.params}")
+    if reflexgait._is_path(args.controller) and args.params is None:
+        reflexgait._note_own_values(args.controller)  # as simulate says it
     out = Path(args.out) if args.out else _default_out_dir("robustness")
     check_replaceable(out, force=args.force)  # before the suite, not after it
     from reflexgait.report import Progress
@@ -824,10 +826,15 @@ def _fail(message: str, status: int = 2) -> int:
 _SHOW_WARNING = warnings.showwarning
 
 
+#: Set by main for a command given --quiet: "print nothing but errors" holds for the notes too.
+_QUIET = False
+
+
 def _show_note(message: Warning | str, category: type[Warning], filename: str, lineno: int, file: Any = None, line: str | None = None) -> None:
     # the library's own notes as one line each; another library's warnings as Python shows them
-    if issubclass(category, (reflexgait.PartialSetWarning, reflexgait.OwnValuesWarning)):
-        print(f"{PROG}: note: {message}", file=sys.stderr)
+    if issubclass(category, reflexgait.NOTES):
+        if not _QUIET:
+            print(f"{PROG}: note: {message}", file=sys.stderr)
     else:
         _SHOW_WARNING(message, category, filename, lineno, file, line)
 
@@ -842,6 +849,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     # the library's warnings (a partial parameter set, say) as one line each, without the
     # source line Python would print under them
+    global _QUIET
+    _QUIET = bool(getattr(args, "quiet", False))
     shown, warnings.showwarning = warnings.showwarning, _show_note
     previous = signal.getsignal(signal.SIGTERM)
     try:

@@ -138,7 +138,7 @@ def add_duration(p: argparse.ArgumentParser, default: float, what: str = "simula
 
 def add_dt(p: argparse.ArgumentParser) -> None:
     """``--dt S`` > 0."""
-    p.add_argument("--dt", metavar="S", type=positive_seconds, default=None, help="integration time step [s] (default: the model's)")
+    p.add_argument("--dt", metavar="S", type=positive_seconds, default=None, help="integration time step [s] (default: the step the parameter set was found at, else the model's)")
 
 
 def add_scenario(p: argparse.ArgumentParser) -> None:

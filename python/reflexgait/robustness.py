@@ -128,8 +128,8 @@ def _params_label(result: dict[str, Any]) -> str:
 
     try:
         return f"{default_params(result['controller'])} (default)"
-    except ConfigError:  # a controller file: its own default set has no shipped name
-        return "the controller's default"
+    except ConfigError:  # a controller file walks with its own [params] values
+        return "the controller file's own values"
 
 
 def _pushes(s: Suite) -> list[Family]:
@@ -279,6 +279,7 @@ def run_suite(
     return {
         "controller": controller,
         "params": params,
+        "model": model,
         "nominal_walks": bool(nominal["walked"]),
         "families": families,
         "phased": phased,
@@ -300,12 +301,14 @@ def run_suite(
 def to_markdown(result: dict[str, Any]) -> str:
     """The suite's tables as markdown."""
     st = result.get("settings", {})
+    model = f", model `{result['model']}`" if result.get("model") else ""
+    plural = lambda n, word: f"{n} {word}" + ("" if n == 1 else "s")  # noqa: E731
     lines = [
-        f"Controller `{result['controller']}`, parameters `{_params_label(result)}`; nominal walk: {'yes' if result['nominal_walks'] else 'NO'}.",
+        f"Controller `{result['controller']}`, parameters `{_params_label(result)}`{model}; nominal walk: {'yes' if result['nominal_walks'] else 'NO'}.",
         "",
         f"Walks of {st.get('duration', float('nan')):g} s: terrain from {st.get('at_x', float('nan')):g} m, pushes of "
-        f"{st.get('push_duration', float('nan')):g} s from {st.get('at_t', float('nan')):g} s; {st.get('phases', '?')} points of the stride; "
-        f"{st.get('seeds', '?')} seeds of rough ground. Survival is over the walk: on a slope, a longer walk can fall later.",
+        f"{st.get('push_duration', float('nan')):g} s from {st.get('at_t', float('nan')):g} s; {plural(st.get('phases', '?'), 'point')} of the stride; "
+        f"{plural(st.get('seeds', '?'), 'seed')} of rough ground. Survival is over the walk: on a slope, a longer walk can fall later.",
         "",
         "| family | survives every magnitude up to | largest survived | searched up to | resolution |",
         "|---|---|---|---|---|",
@@ -348,6 +351,10 @@ def to_csv(result: dict[str, Any]) -> str:
         w.writerow(["phased", f"{r['family']} {r['magnitude']:g}", f"{r['success_rate']:.6g}", "success_rate", "", r["successes"], r["phases"], ""])
     for r in result["rough"]:
         w.writerow(["rough", f"amplitude {r['amplitude']}", f"{r['success_rate']:.6g}", "success_rate", "", r["successes"], r["seeds"], ""])
+    # what was walked, so that the table read alone says which body and set it is of
+    w.writerow(["walked", "controller", result["controller"], "", "", "", "", ""])
+    w.writerow(["walked", "params", _params_label(result), "", "", "", "", ""])
+    w.writerow(["walked", "model", result.get("model") or "built-in gh2010", "", "", "", "", ""])
     return buf.getvalue()
 
 
