@@ -192,3 +192,18 @@ def test_a_fallen_walk_is_said_so_first(tmp_path: Path) -> None:
     ok = tmp_path / "ok"
     reflexgait.simulate(duration=8.0).save(ok)
     assert 'class="fell"' not in build_report(ok).read_text()
+
+
+def test_a_disturbed_walks_report_says_what_disturbed_it(tmp_path: Path) -> None:
+    from reflexgait.analysis import AnalysisOptions, load_run
+    from reflexgait.report import scenario_description
+
+    sc = tmp_path / "s.toml"
+    sc.write_text('format = 1\nname = "nudge"\n[[push]]\ntime = 2.0\nduration = 0.1\nforce = 40.0\n[neural_delay]\nextra = 0.005\n')
+    reflexgait.simulate(duration=6.0, scenario=sc).save(tmp_path / "run")
+    text = build_report(tmp_path / "run", tmp_path / "r.html", AnalysisOptions(transient=1.0), ReportInputs(), save_pngs=False).read_text()
+    said = "nudge: a 40.0 N push at 2.0 s (0 deg); 5 ms of extra neural delay"
+    assert f"<td>scenario</td><td>{said}</td>" in text and "This walk was disturbed" in text
+    assert scenario_description(load_run(tmp_path / "run").config) == said
+    reflexgait.simulate(duration=6.0).save(tmp_path / "plain")
+    assert scenario_description(load_run(tmp_path / "plain").config) is None

@@ -320,6 +320,49 @@ img { max-width: 100%; height: auto; display: block; margin: 0.6em 0 1.2em; }
 """
 
 
+def scenario_description(config: Mapping[str, Any]) -> str | None:
+    """What disturbed a run, in one line, from its ``config.resolved.toml``: the scenario's
+    terrain features, pushes, sensor noise and extra delay, and a model's own terrain that is
+    not level. None for an undisturbed walk on level ground."""
+    import tomllib
+
+    parts: list[str] = []
+    sc = config.get("scenario")
+    if isinstance(sc, Mapping) and isinstance(sc.get("text"), str):
+        try:
+            d = tomllib.loads(sc["text"])
+        except tomllib.TOMLDecodeError:
+            d = {}
+        name = d.get("name") or Path(str(sc.get("file", "scenario"))).name
+        items = []
+        terrain = d.get("terrain", {}) if isinstance(d.get("terrain"), Mapping) else {}
+        for kind, word in (("step", "step"), ("slope", "slope"), ("rough", "rough ground"), ("points", "profile")):
+            v = terrain.get(kind)
+            n = len(v) if isinstance(v, list) and kind != "points" else (1 if v else 0)
+            if n:
+                items.append(f"{n} {word}" + ("s" if n > 1 and kind in ("step", "slope") else ""))
+        pushes = d.get("push", [])
+        if isinstance(pushes, list) and pushes:
+            items.append(", ".join(f"a {p.get('force', '?')} N push at {p.get('time', '?')} s ({p.get('direction_deg', 0)} deg)"
+                                   for p in pushes if isinstance(p, Mapping)))
+        noise = d.get("sensor_noise")
+        if isinstance(noise, Mapping) and noise.get("std"):
+            items.append(f"sensor noise {noise['std']}")
+        delay = d.get("neural_delay")
+        if isinstance(delay, Mapping) and delay.get("extra"):
+            items.append(f"{1000 * float(delay['extra']):g} ms of extra neural delay")
+        parts.append(f"{name}: " + ("; ".join(items) if items else "no disturbance"))
+    # the ground walked on ([terrain]: the model's with the scenario's features), or with a
+    # scenario, the model's own part of it
+    ground = config.get("terrain") if not parts else (config.get("model", {}).get("contact", {}) if isinstance(config.get("model"), Mapping) else {}).get("terrain")
+    pts = ground.get("points") if isinstance(ground, Mapping) else None
+    if isinstance(pts, list) and len(pts) > 1 and any(isinstance(q, list) and len(q) == 2 and q[1] != pts[0][1] for q in pts):
+        ys = [float(q[1]) for q in pts if isinstance(q, list) and len(q) == 2]
+        what = "the model's own terrain" if parts else "terrain"
+        parts.append(f"{what}: {len(pts)} points, heights {min(ys):g} to {max(ys):g} m")
+    return "; ".join(parts) or None
+
+
 def render_html(
     an: GaitAnalysis,
     inputs: ReportInputs,
@@ -347,6 +390,9 @@ def render_html(
                         f"debounced over {1000 * o.debounce:g} ms; GRF "
                         + ("raw (as recorded)" if o.grf_lowpass_hz is None else f"low-passed at {o.grf_lowpass_hz:g} Hz"))],
     ]
+    disturbed = scenario_description(run.config)
+    if disturbed:
+        info_rows.insert(3, ["scenario", _esc(disturbed)])
     if inputs.reference is not None:
         info_rows.append(["reference band", _esc(inputs.reference.path)])
     if inputs.onoff is not None:
@@ -366,6 +412,9 @@ def render_html(
            f"({_esc(summary.get('fall_reason') or 'fall')}). The {an.n_cycles('l') + an.n_cycles('r')} cycles analysed are "
            "the walk before the fall, not steady walking: their means, SDs, symmetry, cost and target flags "
            "describe those cycles only.</p>"] if summary.get("walked") is False else []),
+        *([f'<p class="fell">This walk was disturbed ({_esc(disturbed)}). Its cycles are set against people walking on level '
+           "ground, undisturbed: read the comparison as how far the disturbance moved the gait, not as its fidelity.</p>"]
+          if disturbed else []),
         _table(["", ""], info_rows, "info"),
         "<h2>Gait metrics</h2>",
         _metrics_table(an, inputs.parameters),
