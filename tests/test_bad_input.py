@@ -433,3 +433,25 @@ def test_a_bad_value_is_named_by_the_argument_it_came_in() -> None:
     _rejects(r"^<params>: G_SOL: must be in \[0, 5\], got 9$", params={"G_SOL": 9.0}, duration=0.01)
     _rejects(r"^<params>: G_XX: unknown parameter of controller gh2010", params={"G_XX": 1.0}, duration=0.01)
     _rejects(r"^<overrides>: G_SOL: must be in \[0, 5\], got 9$", params={"G_SOL": 1.0}, overrides={"G_SOL": 9.0}, duration=0.01)
+
+
+def test_a_model_folders_own_terrain_under_the_start_names_its_file(tmp_path: Path) -> None:
+    import shutil
+
+    m = tmp_path / "m"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "gh2010", m)
+    contact = (m / "contact.toml").read_text()
+    assert "points = [[0.0, 0.0]]" in contact
+    (m / "contact.toml").write_text(contact.replace("points = [[0.0, 0.0]]", 'file = "p.csv"', 1))
+    (m / "p.csv").write_text("x,y\n0,0\n0.1,0.05\n")
+    _rejects(str(m / "contact.toml").replace(".", r"\.") + r": terrain: the walk starts with the stance foot flat", model=m, duration=0.1)
+
+
+def test_a_missing_key_next_to_a_misspelled_one_asks_about_it(tmp_path: Path) -> None:
+    import shutil
+
+    m = tmp_path / "m"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "gh2010", m)
+    seg = (m / "segments.toml").read_text()
+    (m / "segments.toml").write_text(seg.replace("\nmass = 1.25", "\nmas = 1.25", 1))
+    _rejects(r"segments\.toml: foot\.mass: missing required key; the table has \"mas\", is that it misspelled\?$", model=m, duration=0.1)

@@ -210,6 +210,9 @@ def _named_as_given(params: object, overrides: object) -> Iterator[None]:
     try:
         yield
     except ConfigError as exc:
+        if str(exc).startswith("<dt>: "):
+            # the core's name for a step it was given: here, the dt argument
+            raise ConfigError("<arguments>: " + str(exc)[len("<dt>: "):]) from None
         m = re.match(r"<overrides>: ([^:]+):", str(exc))
         if m and isinstance(params, Mapping) and m.group(1) in params and not (isinstance(overrides, Mapping) and m.group(1) in overrides):
             raise ConfigError("<params>" + str(exc)[len("<overrides>"):]) from None
@@ -296,7 +299,7 @@ def _walk_args(
         if not model_path.exists():
             raise FileNotFoundError(f"model directory not found: {model_path}")
         if not model_path.is_dir():
-            raise ConfigError(f"<arguments>: model: must be a directory, got the file {_short(model_path)}")
+            raise ConfigError(f"<arguments>: model: must be a directory, got the file {_short(str(model_path))}")
         model_arg = str(model_path)
 
     # controller: shipped name or file

@@ -289,8 +289,10 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out", hint:
         dest.parent.mkdir(parents=True, exist_ok=True)
         tmp.mkdir()
     except OSError as e:
-        # name the folder asked for, not the hidden temporary beside it
-        raise OSError(e.errno, f"cannot create the folder ({e.strerror})", str(dest)) from None
+        # name the folder asked for, not the hidden temporary beside it, and the file in its way
+        blocker = next((a for a in dest.parents if a.exists() and not a.is_dir()), None)
+        why = f"{blocker} is a file, not a folder" if blocker is not None else e.strerror
+        raise OSError(e.errno, f"cannot create the folder ({why})", str(dest)) from None
     try:
         yield tmp
         _fsync_dir(tmp)

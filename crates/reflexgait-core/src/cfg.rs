@@ -127,7 +127,15 @@ impl<'a> Reader<'a> {
     }
 
     fn require(&self, key: &str) -> Result<&'a Value> {
-        self.get(key).ok_or_else(|| self.err(key, "missing required key"))
+        self.get(key).ok_or_else(|| {
+            // a key the table does hold that is one slip of the keyboard from this one is most
+            // likely it, misspelled: say so, since finish() would only reach it after this error
+            let near: Vec<&str> = self.table.keys().map(String::as_str).filter(|k| *k != key && one_edit_apart(k, key)).collect();
+            match near.first() {
+                Some(k) => self.err(key, format!("missing required key; the table has \"{}\", is that it misspelled?", k)),
+                None => self.err(key, "missing required key"),
+            }
+        })
     }
 
     /// A required number in `range`.
@@ -147,6 +155,10 @@ impl<'a> Reader<'a> {
     /// A random seed: a whole number in [0, 9e15] (exactly representable), or `default`.
     pub fn seed_or(&self, key: &str, default: Option<u64>) -> Result<u64> {
         let range = Range::closed(0.0, 9.0e15);
+        if let Some(Value::Integer(i)) = self.get(key) {
+            // echoed as written: as a float, 9007199254740993 would read 9.007199254740992e15
+            return if (0..=9_000_000_000_000_000).contains(i) { Ok(*i as u64) } else { Err(self.err(key, format!("must be a whole number in [0, 9e15], got {}", i))) };
+        }
         let x = match (self.get(key), default) {
             (None, Some(d)) => return Ok(d),
             (None, None) => self.f64(key, range)?,
@@ -271,5 +283,42 @@ impl<'a> Reader<'a> {
             }
         }
         Ok(())
+    }
+}
+
+/// Whether `a` becomes `b` by one insertion, deletion, substitution or swap of neighbours
+/// (`mas` for `mass`, `heigth` for `height`). Written here: a distance of one is all a message
+/// needs, and no crate the core already depends on offers it.
+fn one_edit_apart(a: &str, b: &str) -> bool {
+    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    let (la, lb) = (a.len(), b.len());
+    if la.abs_diff(lb) > 1 {
+        return false;
+    }
+    let p = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    if la == lb {
+        if p == la {
+            return false;
+        }
+        // one substitution, or a swap of neighbours
+        a[p + 1..] == b[p + 1..] || (p + 1 < la && a[p] == b[p + 1] && a[p + 1] == b[p] && a[p + 2..] == b[p + 2..])
+    } else {
+        let (long, short) = if la > lb { (&a, &b) } else { (&b, &a) };
+        long[p + 1..] == short[p..]
+    }
+}
+
+#[cfg(test)]
+mod edit_tests {
+    use super::one_edit_apart;
+
+    #[test]
+    fn one_edit_apart_is_one_slip() {
+        for (a, b) in [("mas", "mass"), ("heigth", "height"), ("mass", "mas"), ("masa", "mass"), ("x_strat", "x_start")] {
+            assert!(one_edit_apart(a, b), "{} {}", a, b);
+        }
+        for (a, b) in [("mass", "mass"), ("ms", "mass"), ("length", "height"), ("a", "bcd")] {
+            assert!(!one_edit_apart(a, b), "{} {}", a, b);
+        }
     }
 }

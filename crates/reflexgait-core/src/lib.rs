@@ -86,7 +86,9 @@ fn finish_load(src: &ModelSource, c: Controller, params_file: &str, init: &[(Str
     }
     // the model's own terrain (a model folder's) under the start, once the initial state is set
     if let Some(msg) = sim::Data::start_problem(&m) {
-        return Err(ConfigError::new("<model>", "terrain", msg));
+        // the file that gives the model its terrain, as every other model error names its file
+        let file = src.read("contact.toml").map(|(f, _)| f).unwrap_or_else(|_| "<model>".into());
+        return Err(ConfigError::new(&file, "terrain", msg));
     }
     Ok(m)
 }

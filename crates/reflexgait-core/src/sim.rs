@@ -507,13 +507,13 @@ pub struct Summary {
     pub mean_speed: f64,
     /// touchdowns after the start
     pub steps: usize,
-    /// mean distance between the ankles at touchdown [m]
+    /// mean distance between the ankles at touchdown [m]; NaN without a step
     pub step_length: f64,
-    /// steps per minute
+    /// steps per minute; NaN with fewer than two steps
     pub cadence: f64,
-    /// mean stance time / stride time
+    /// mean stance time / stride time; NaN without a whole stride
     pub stance_fraction: f64,
-    /// mean stride time [s]
+    /// mean stride time [s]; NaN without a whole stride
     pub stride_time: f64,
     /// integration steps taken
     pub n_steps: u64,
@@ -542,8 +542,10 @@ pub fn summarize(m: &Model, d: &Data, duration: f64, mt: &Metrics, energy: bool)
     let ev = &d.events;
     let tds: Vec<&Event> = ev.iter().filter(|e| e.touchdown).collect();
     let steps = tds.len();
-    let step_length = if steps > 0 { tds.iter().map(|e| e.x_ankle - e.x_ankle_other).sum::<f64>() / steps as f64 } else { 0.0 };
-    let cadence = if steps >= 2 { (steps - 1) as f64 / (tds[steps - 1].t - tds[0].t) * 60.0 } else { 0.0 };
+    // a measure the walk gives no sample of is NaN (null in JSON), as the heel-strike fraction
+    // is: a 0 would read as a measured value (a stance of 0 % in a walk that took steps)
+    let step_length = if steps > 0 { tds.iter().map(|e| e.x_ankle - e.x_ankle_other).sum::<f64>() / steps as f64 } else { f64::NAN };
+    let cadence = if steps >= 2 { (steps - 1) as f64 / (tds[steps - 1].t - tds[0].t) * 60.0 } else { f64::NAN };
     // stride: touchdown to next touchdown of the same leg, with its lift-off between
     let (mut sf_sum, mut st_sum, mut n) = (0.0, 0.0, 0usize);
     for side in 0..2 {
@@ -568,8 +570,8 @@ pub fn summarize(m: &Model, d: &Data, duration: f64, mt: &Metrics, energy: bool)
         steps,
         step_length,
         cadence,
-        stance_fraction: if n > 0 { sf_sum / n as f64 } else { 0.0 },
-        stride_time: if n > 0 { st_sum / n as f64 } else { 0.0 },
+        stance_fraction: if n > 0 { sf_sum / n as f64 } else { f64::NAN },
+        stride_time: if n > 0 { st_sum / n as f64 } else { f64::NAN },
         n_steps: d.n_steps,
         metabolic_energy: if energy { mt.energy } else { f64::NAN },
         cost_of_transport: if energy && distance > 0.0 {

@@ -129,7 +129,22 @@ impl Terrain {
             let parsed = if cols.len() == 2 { cols[0].parse::<f64>().ok().zip(cols[1].parse::<f64>().ok()) } else { None };
             let header = std::mem::take(&mut first) && cols.len() == 2 && cols.iter().all(|c| c.parse::<f64>().is_err());
             match parsed {
-                Some(p) => pts.push(p),
+                Some((x, y)) => {
+                    // the ranges of a profile given as points in a TOML file, and the line named
+                    let at = format!("line {}", i + 1);
+                    if !(x.is_finite() && (-1e6..=1e6).contains(&x)) {
+                        return Err(ConfigError::new(&disp, at, format!("x must be in [-1000000, 1000000] m, got {}", cols[0])));
+                    }
+                    if !(y.is_finite() && (-100.0..=100.0).contains(&y)) {
+                        return Err(ConfigError::new(&disp, at, format!("y must be in [-100, 100] m, got {}", cols[1])));
+                    }
+                    if let Some(&(x0, _)) = pts.last() {
+                        if !(x > x0) {
+                            return Err(ConfigError::new(&disp, at, format!("x must increase strictly from line to line, got {} after {}", x, x0)));
+                        }
+                    }
+                    pts.push((x, y))
+                }
                 None if header => continue,
                 None => return Err(ConfigError::new(&disp, format!("line {}", i + 1), "must be two numbers x,y")),
             }
@@ -296,6 +311,11 @@ mod tests {
         assert_eq!(read("c.csv", "# surveyed 2026\n\nx,y\n0,0\n3,0.1\n").unwrap().points(), vec![(0.0, 0.0), (3.0, 0.1)]);
         assert_eq!(read("b.csv", "\u{feff}x,y\n0,0\n3,0.1\n").unwrap().points(), vec![(0.0, 0.0), (3.0, 0.1)]);
         assert_eq!(read("bn.csv", "\u{feff}0,0\n3,0.1\n").unwrap().points(), vec![(0.0, 0.0), (3.0, 0.1)]);
+        // the ranges of points given in a TOML file, with the line named
+        let e = read("y.csv", "x,y\n0,0\n50,0\n50.001,500\n").unwrap_err();
+        assert!(e.key == "line 4" && e.msg.contains("y must be in [-100, 100] m, got 500"), "{}: {}", e.key, e.msg);
+        let e = read("x.csv", "0,0\n3,0\n2,0\n").unwrap_err();
+        assert!(e.key == "line 3" && e.msg.contains("increase strictly"), "{}: {}", e.key, e.msg);
         // a header only first: names after the data are a stray line
         assert_eq!(read("late.csv", "0,0\nx,y\n3,0.1\n").unwrap_err().key, "line 2");
         // a first line in the wrong format is a mistake, not a header

@@ -234,7 +234,8 @@ def model_config(run: Run | None) -> str | None:
     if run is None:
         return None
     if run.path is not None and not run.config_text:
-        raise AnalysisError(f"{run.path / CONFIG_FILE}: not found; the run's model is unknown (simulate the run again)")
+        what = "empty" if (run.path / CONFIG_FILE).is_file() else "not found"
+        raise AnalysisError(f"{run.path / CONFIG_FILE}: {what}; the run's model is unknown (simulate the run again)")
     return run.config_text or None
 
 
