@@ -455,3 +455,32 @@ def test_a_missing_key_next_to_a_misspelled_one_asks_about_it(tmp_path: Path) ->
     seg = (m / "segments.toml").read_text()
     (m / "segments.toml").write_text(seg.replace("\nmass = 1.25", "\nmas = 1.25", 1))
     _rejects(r"segments\.toml: foot\.mass: missing required key; the table has \"mas\", is that it misspelled\?$", model=m, duration=0.1)
+
+
+@pytest.mark.parametrize(("file", "old", "new", "message"), [
+    ("muscles.toml",
+     '  { joint = "hip", lever = "constant", r0 = 0.08, phi_ref_deg = 155.0, rho = 0.7, increases_angle = true },\n]',
+     '  { joint = "hip", lever = "constant", r0 = 0.08, phi_ref_deg = 155.0, rho = 0.7, increases_angle = true },\n'
+     '  { joint = "ankle", lever = "constant", r0 = 0.05, phi_ref_deg = 90.0, rho = 0.7, increases_angle = true },\n]',
+     r"muscles\.toml: ham\.joints: must list one or two joints \(a muscle crosses at most two\), got 3$"),
+    ("muscles.toml",
+     '  { joint = "knee", lever = "variable", r0 = 0.05, phi_max_deg = 180.0, phi_ref_deg = 180.0, rho = 0.7, increases_angle = false },\n',
+     '  { joint = "hip", lever = "constant", r0 = 0.08, phi_ref_deg = 155.0, rho = 0.7, increases_angle = true },\n',
+     r"muscles\.toml: ham\.joints: lists the hip twice"),
+    ("contact.toml", "mu_slide = 0.8", "mu_slide = 1.5", r"contact\.toml: mu_slide: must be at most mu_stick \(0\.9\)"),
+])
+def test_a_model_the_muscle_and_contact_stages_cannot_take_is_refused(tmp_path: Path, file: str, old: str, new: str, message: str) -> None:
+    import shutil
+
+    m = tmp_path / "m"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "gh2010", m)
+    text = (m / file).read_text()
+    assert old in text
+    (m / file).write_text(text.replace(old, new, 1))
+    _rejects(message, model=m, duration=0.1)  # a configuration error, not a panic of the muscle stage
+
+
+def test_a_terrain_csv_without_a_point_says_so(tmp_path: Path) -> None:
+    p = tmp_path / "empty.csv"
+    p.write_text("x,y\n# nothing yet\n")
+    _rejects(r"empty\.csv: holds no point: give two numbers x,y a line$", terrain=p, duration=0.1)

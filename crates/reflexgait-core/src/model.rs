@@ -439,6 +439,10 @@ fn load_contact(src: &ModelSource) -> Result<(ContactParams, Terrain)> {
         mu_stick: r.f64("mu_stick", Range::non_negative(10.0))?,
         v_stick: r.f64("v_stick", Range::positive(10.0))?,
     };
+    if c.mu_slide > c.mu_stick {
+        // a sliding point would hold more than a sticking one may before it slips
+        return Err(r.err("mu_slide", format!("must be at most mu_stick ({}), the friction that holds a point before it slips; got {}", c.mu_stick, c.mu_slide)));
+    }
     let terrain = match r.table_opt("terrain")? {
         None => Terrain::flat(),
         Some(tr) => {
@@ -510,6 +514,14 @@ fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> 
         }
         if joints.is_empty() {
             return Err(m.err("joints", "must list at least one joint"));
+        }
+        // the muscle stage holds the lever arms of two joints (every muscle of the model crosses
+        // one or two), and a joint listed twice would pull on it twice
+        if joints.len() > 2 {
+            return Err(m.err("joints", format!("must list one or two joints (a muscle crosses at most two), got {}", joints.len())));
+        }
+        if joints.len() == 2 && joints[0].joint == joints[1].joint {
+            return Err(m.err("joints", format!("lists the {} twice; a muscle crosses each joint once", JOINT_NAMES[joints[0].joint])));
         }
         let _ = m.str_opt("source")?;
         let l_opt = m.f64("l_opt", Range::positive(2.0))?;

@@ -149,6 +149,9 @@ impl Terrain {
                 None => return Err(ConfigError::new(&disp, format!("line {}", i + 1), "must be two numbers x,y")),
             }
         }
+        if pts.is_empty() {
+            return Err(ConfigError::new(&disp, "", "holds no point: give two numbers x,y a line"));
+        }
         Terrain::from_points(&disp, "points", &pts)
     }
 
