@@ -115,8 +115,10 @@ class Scorer:
                  scenarios: list[tuple[str, str]], cadence: tuple[float, float] = (103.0, 117.0),
                  stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0,
                  reference: str | None = None, emg_weight: float = 0.3, speed_weight: float = 50.0,
-                 step_check: bool = False, transient_weight: float = 20.0, knee_weight: float = 0.5) -> None:
+                 step_check: bool = False, transient_weight: float = 20.0, knee_weight: float = 0.5,
+                 moment_weight: float = 0.0) -> None:
         self.speed_weight = speed_weight
+        self.moment_weight = moment_weight
         self.knee_weight = knee_weight
         self.transient_weight = transient_weight
         self.step_check = step_check
@@ -170,7 +172,8 @@ class Scorer:
         out["ball_off"] = r.summary["ball_off_fraction"]
         out.update(
             r_hip=rr.get("hip_flexion"), r_knee=rr.get("knee_flexion"), r_ankle=rr.get("ankle_dorsiflexion"),
-            r_grf=rr.get("grf_vertical"), cadence=m.get("cadence"), stance=m.get("stance_fraction"),
+            r_grf=rr.get("grf_vertical"), r_hip_moment=rr.get("hip_moment"), r_knee_moment=rr.get("knee_moment"),
+            r_ankle_moment=rr.get("ankle_moment"), cadence=m.get("cadence"), stance=m.get("stance_fraction"),
             peak1=m.get("grf_first_peak_bw"), impact_raw=m.get("impact_peak_bw"), impact50=m.get("impact_peak_50hz_bw"),
             knee_max_deg=math.degrees(knee_max),
         )
@@ -185,6 +188,11 @@ class Scorer:
             v = f(k)
             c += wt * (1.0 - v if math.isfinite(v) else 2.0)
             c += 60.0 * max(0.0, R_TARGETS[k] - v) if math.isfinite(v) else 60.0
+        # the joint moments against the reference's inverse dynamics (docs/validation.md: the
+        # default's knee moment R is 0.28 though its knee angle's is 0.99); off unless asked for
+        for k in ("r_hip_moment", "r_knee_moment", "r_ankle_moment"):
+            v = f(k)
+            c += self.moment_weight * (1.0 - v if math.isfinite(v) else 2.0)
         for m in EMG_MUSCLES:
             c += self.emg_weight * max(0.0, w.get("emg_err", {}).get(m, 50.0) - 8.0)
         c += 0.2 * band(f("cadence"), *self.cadence)
@@ -239,7 +247,9 @@ def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, de
 #: and bounds) and the disturbed walks it scores: a resume with other values would go on with the
 #: old optimizer state under the new options' provenance (or put values under other names)
 RUN_OPTIONS = ("speed", "duration", "emg_weight", "popsize", "sigma", "seed", "cadence", "stance", "fall_weight", "speed_weight",
-               "step_check", "transient_weight", "knee_weight", "speed_ramp")
+               "step_check", "transient_weight", "knee_weight", "speed_ramp", "moment_weight")
+#: Options added after checkpoints began to carry them, with the value such a checkpoint ran with.
+LATER_OPTIONS = {"moment_weight": 0.0}
 
 
 def _band(text: str) -> tuple[float, float]:
@@ -286,6 +296,8 @@ def run() -> int:
     ap.add_argument("--step-check", action="store_true", help="walk each candidate at an eighth of the step too (the 1/64 ms reference of crates/reflexgait-core/tests/core/convergence.rs), and cost any difference beyond 0.3 %%")
     ap.add_argument("--transient-weight", type=float, default=20.0, help="cost per BW of heel-strike transient (50 Hz) above 1.55 BW")
     ap.add_argument("--knee-weight", type=float, default=0.5, help="cost per deg of knee extension past 179 deg")
+    ap.add_argument("--moment-weight", type=float, default=0.0,
+                    help="cost per unit of 1 - R of each joint moment (hip, knee, ankle) against the reference (default 0: not scored)")
     ap.add_argument("--speed-ramp", type=int, default=0, help="generations over which the target speed moves from the start's to --speed")
     ap.add_argument("--free", help="search only these free parameters, comma separated (the rest keep the start's values)")
     ap.add_argument("--out", type=Path, required=True)
@@ -293,7 +305,7 @@ def run() -> int:
     for key, low in (("duration", 0.0), ("speed", 0.0), ("sigma", 0.0)):
         if not getattr(a, key) > low:
             ap.error(f"--{key} must be > {low:g}, got {getattr(a, key)}")
-    for key in ("emg_weight", "fall_weight", "speed_weight", "transient_weight", "knee_weight"):
+    for key in ("emg_weight", "fall_weight", "speed_weight", "transient_weight", "knee_weight", "moment_weight"):
         if not math.isfinite(getattr(a, key)):
             ap.error(f"--{key.replace('_', '-')} must be a finite number, got {getattr(a, key)}")
     if a.popsize < 2:
@@ -315,7 +327,7 @@ def run() -> int:
     scen = a.scenarios or ("robust" if a.robust else "normal")
     sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS[scen],
                 a.cadence, a.stance, a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight, step_check=a.step_check,
-                transient_weight=a.transient_weight, knee_weight=a.knee_weight)
+                transient_weight=a.transient_weight, knee_weight=a.knee_weight, moment_weight=a.moment_weight)
     a.out.mkdir(parents=True, exist_ok=True)  # once the inputs are known to be good
     # what the run uses: the values searched with their start and bounds (whatever file or name
     # gave them), the disturbed walks scored, the reference read, and the scalar options
@@ -335,6 +347,7 @@ def run() -> int:
         if not (isinstance(saved, tuple) and len(saved) == 4 and isinstance(saved[3], dict)):
             raise ValueError(f"{ck} is not a checkpoint of this script's (one of `reflexgait optimize`?); choose another --out")
         es, best, hist, was = saved
+        was = {**LATER_OPTIONS, **was}
         changed = sorted(k for k in options if was.get(k) != options[k])
         if changed:
             said = ", ".join(f"{k}: {str(was.get(k))[:60]}, not {str(options[k])[:60]}" for k in changed)
@@ -376,6 +389,7 @@ def run() -> int:
             b = best[2]
             print(f"gen {es.countiter:3d} tgt {sc.speed:.2f} best {best[0]:.3f} gen {costs[i]:.3f} walkers {hist[-1]['walkers']}/{len(X)} "
                   f"| v {b.get('speed', 0):.3f} cad {b.get('cadence', 0) or 0:.1f} R {b.get('r_hip')}/{b.get('r_knee')}/{b.get('r_ankle')}/{b.get('r_grf')} "
+                  f"moments {b.get('r_hip_moment')}/{b.get('r_knee_moment')}/{b.get('r_ankle_moment')} "
                   f"imp50 {b.get('impact50')} stepdev {b.get('step_dev')} emg {b.get('emg_err')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
     if a.speed_ramp > 0 and es.countiter < a.speed_ramp:
         print(f"warning: stopped during the speed ramp; the best set was scored against {sc.speed:.3f} m/s, not {a.speed}", file=sys.stderr, flush=True)

@@ -47,3 +47,17 @@ def test_minutes_stops_a_running_search(tmp_path: Path) -> None:
     # it was given (each takes about 0.1 s here, and the start's walks take under a second)
     params = _run(tmp_path / "short", "--generations", "200", "--minutes", "0.1")
     assert 1 <= params["provenance"]["generations"] < 200
+
+
+def test_the_moment_weight_costs_one_minus_r_of_each_joint_moment() -> None:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("rederive", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    assert spec.loader is not None
+    spec.loader.exec_module(mod)
+    w = {"walked": True, "r_hip": 0.95, "r_knee": 0.99, "r_ankle": 0.93, "r_grf": 0.97, "cadence": 110.0, "stance": 0.62,
+         "peak1": 1.1, "impact50": 1.4, "impact_raw": 2.0, "knee_max_deg": 178.0, "short_phases": 0, "heel_strike": 1.0,
+         "ball_off": 1.0, "speed": 1.2, "r_hip_moment": 0.8, "r_knee_moment": 0.3, "r_ankle_moment": 0.99}
+    costs = [mod.Scorer("gh2010", "opt-1.3", ["G_SOL"], 1.2, 3.0, [], moment_weight=k).cost(w, 0) for k in (0.0, 10.0)]
+    assert costs[1] - costs[0] == pytest.approx(10.0 * ((1 - 0.8) + (1 - 0.3) + (1 - 0.99)))
