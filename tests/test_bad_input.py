@@ -484,3 +484,17 @@ def test_a_terrain_csv_without_a_point_says_so(tmp_path: Path) -> None:
     p = tmp_path / "empty.csv"
     p.write_text("x,y\n# nothing yet\n")
     _rejects(r"empty\.csv: holds no point: give two numbers x,y a line$", terrain=p, duration=0.1)
+
+
+def test_a_missing_key_next_to_a_valid_sibling_is_not_called_a_misspelling(tmp_path: Path) -> None:
+    import shutil
+
+    m = tmp_path / "m"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "gh2010", m)
+    text = (m / "muscles.toml").read_text()
+    assert "[sol]\nf_max = " in text
+    (m / "muscles.toml").write_text(text.replace("[sol]\nf_max = ", "[sol]\nunused_f_max = ", 1))
+    # v_max is one letter from f_max and a key of its own
+    with pytest.raises(reflexgait.ConfigError) as e:
+        simulate(model=m, duration=0.1)
+    assert "sol.f_max: missing required key" in str(e.value) and "misspelled" not in str(e.value)

@@ -4,10 +4,10 @@ a resolved file that repeats the run, and errors found before the output folder 
 from __future__ import annotations
 
 import pickle
+import sys
 import textwrap
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from reflexgait import _core
@@ -104,7 +104,10 @@ def test_the_resolved_file_repeats_the_run(tmp_path: Path, monkeypatch: pytest.M
                  .replace("[optimizer]", '[objective]\nscenarios = ["sc/push.toml"]\n\n[optimizer]', 1))
     first = opt.optimize(opt.load_config(p), tmp_path / "o1")
     monkeypatch.chdir(tmp_path / "o1")
+    # as a new process would: the term's module is found again by the resolved file alone
+    monkeypatch.delitem(sys.modules, "terms_wide")
     again = opt.optimize(opt.load_config(tmp_path / "o1" / "config.resolved.toml"), tmp_path / "o2")
+    assert f'function = "{d / "terms_wide.py"}:wide"' in (tmp_path / "o1" / "config.resolved.toml").read_text()
     assert again.best_cost == first.best_cost and again.best_x == first.best_x
 
 
@@ -188,4 +191,41 @@ def test_a_ray_address_without_the_ray_backend_is_refused(tmp_path: Path) -> Non
     p = _write(tmp_path, params="paper", gens=1)
     with pytest.raises(opt.ConfigError, match="needs the Ray backend"):
         opt.optimize(opt.load_config(p), tmp_path / "o", address="127.0.0.1:6399")
-    assert np.isfinite(1.0)
+
+
+def test_a_resume_from_another_working_directory_is_the_same_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    d = tmp_path / "e"
+    p = _write(d, gens=1)
+    (d / "ctrl.toml").write_text(_core.builtin_file("controllers/gh2010.toml").replace('name = "gh2010"', 'name = "mine"', 1))
+    p.write_text(p.read_text().replace('name = "gh2010"', 'name = "ctrl.toml"', 1).replace('params = "start.toml"\n', ""))
+    monkeypatch.chdir(d)
+    opt.optimize(opt.load_config("exp.toml"), Path("o"))
+    monkeypatch.chdir(tmp_path)
+    assert opt.optimize(opt.load_config("e/exp.toml"), Path("e/o"), resume=True, max_generations=2).generations == 2
+
+
+def test_a_missing_measure_ranks_a_walker_last_and_does_not_stop_the_run() -> None:
+    cfg = opt.config_from_dict({"format": 1, "objective": {"term": [{"kind": "cadence", "target": 110.0, "weight": 1.0}]}})
+    s = {"walked": True, "fall_reason": None, "sim_time": 0.4, "distance": 0.5, "mean_speed": 1.2, "cadence": None}
+    assert opt.cost(s, cfg) == opt.FALL_BASE - 0.5
+
+
+def test_an_extra_without_a_value_reads_the_start_at_the_experiments_step(tmp_path: Path) -> None:
+    m = tmp_path / "m"
+    m.mkdir()
+    for f in ("segments", "muscles", "joints", "contact", "initial_state", "simulation", "energy"):
+        (m / f"{f}.toml").write_text(_core.builtin_file(f"models/gh2010/{f}.toml"))
+    (m / "simulation.toml").write_text((m / "simulation.toml").read_text().replace("dt = 0.000125", "dt = 0.0003", 1))
+    p = _write(tmp_path, params="paper", extra='[model]\ndir = "m"\n[[optimizer.extra]]\nname = "init.forward_speed"\nmin = 1.0\nmax = 1.5\n')
+    p.write_text(p.read_text().replace("duration = 2.0\n", "duration = 2.0\ndt = 0.0001\n"))
+    assert opt.make_space(opt.load_config(p)).x0[-1] == 1.3  # the model's A.5 start, at 0.1 ms
+
+
+def test_one_free_value_may_step_a_third_of_its_range(tmp_path: Path) -> None:
+    p = _write(tmp_path, params="paper", gens=1)
+    p.write_text(p.read_text().replace('free = ["G_SOL", "G_VAS"]', 'free = ["phi_k_off"]'))
+    cfg = opt.load_config(p)
+    space = opt.make_space(cfg)
+    width = space.bounds_u()[1][0] - space.bounds_u()[0][0]
+    cfg.sigma0 = 0.32 * width
+    assert opt.optimize(cfg, tmp_path / "o").generations == 1

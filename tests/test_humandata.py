@@ -191,6 +191,11 @@ def test_compare_kinematics_hand_computed(tmp_path: Path) -> None:
     assert r["rmse"] == pytest.approx(float(np.sqrt(np.mean((model - ref) ** 2))), abs=1e-9)
     assert r["offset"] == pytest.approx(float(np.mean(model - ref)), abs=1e-9)
     assert r["within_sd"] == pytest.approx(float(np.mean(np.abs(model - ref) <= 0.5)))
+    # the targets are the natural-speed adults' file's: another table has none
+    assert r["target_r"] is None and r["meets_target"] is None
+    natural = tmp_path / "bovi2011_adult_natural.csv"
+    natural.write_text((tmp_path / "ref.csv").read_text())
+    (r,) = hd.compare_kinematics(an, hd.load_normative(natural))
     assert r["target_r"] == 0.9 and r["meets_target"] is True
 
 

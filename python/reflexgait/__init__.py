@@ -257,13 +257,19 @@ class StepWarning(UserWarning):
 NOTES: tuple[type[Warning], ...] = (OwnValuesWarning, PartialSetWarning, StepWarning)
 
 
+def _resolved_config(model: str | None, controller: str, params: str | None, dt: float | None = None) -> dict[str, Any]:
+    """The configuration a walk with these inputs takes, as the core resolves it (the parsed TOML of
+    its ``config.resolved.toml``): a 1 ms walk, which builds and checks everything a walk reads."""
+    _, _, text = _core.simulate(model, controller, params, None, 1e-3, False, dt)
+    return tomllib.loads(text)
+
+
 def _note_step(model: str, controller: str, params: str | None) -> None:
     """Warn when the parameter set's step replaces a step the model folder gives otherwise."""
     try:
         with open(Path(model) / "simulation.toml", "rb") as fh:
             own = tomllib.load(fh).get("dt")
-        _, _, text = _core.simulate(model, controller, params, None, 1e-3, False, None)
-        taken = tomllib.loads(text)["run"]["dt"]
+        taken = _resolved_config(model, controller, params)["run"]["dt"]
     except (OSError, ValueError, ConfigError, KeyError, TypeError):
         return  # the model's own error, if any, comes when the walk is built
     if isinstance(own, (int, float)) and not isinstance(own, bool) and float(own) != float(taken):

@@ -368,7 +368,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         m = re.match(r"(?:<arguments>: )?<?rows?[\[ ](\d+)\]?>?\.?:? ?(.*)", str(exc), re.S)
         if m:
             i = int(m.group(1))
-            raise reflexgait.ConfigError(f"{src}: data row {i + 1} (line {raw[i][1]}): {m.group(2)}") from None
+            # the core's name for a row's step, "<dt>", is the row's dt column here
+            msg = m.group(2)[len("<dt>: "):] if m.group(2).startswith("<dt>: ") else m.group(2)
+            raise reflexgait.ConfigError(f"{src}: data row {i + 1} (line {raw[i][1]}): {msg}") from None
         raise
     fields = list(table)
     with atomic_open(out, "w") as f:
@@ -653,6 +655,9 @@ def _analysis_options(args: argparse.Namespace) -> Any:
 def _report_inputs(args: argparse.Namespace) -> Any:
     from reflexgait.report import default_inputs
 
+    if args.no_reference and (args.reference is not None or args.onoff is not None):
+        given = "--reference" if args.reference is not None else "--onoff"
+        raise ValueError(f"--no-reference skips the comparison that {given} names a file for: give one of them")
     return default_inputs(args.reference, args.onoff, use_reference=not args.no_reference)
 
 
@@ -670,7 +675,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         brief = {k: record[k] for k in ("run", "options", "metrics", "comparison", "emg", "reference")}
         print(json.dumps(json_safe(brief), allow_nan=False))
     elif not args.quiet:
-        print(_format_analysis(an.metrics, comparison, emg, out))
+        ref = ra.inputs.reference
+        print(_format_analysis(an.metrics, comparison, emg, out, None if ref is None else str(ref.path)))
     return 0
 
 
@@ -727,7 +733,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _format_analysis(metrics: dict[str, Any], comparison: list[dict[str, Any]], emg: list[dict[str, Any]], out: Path) -> str:
+def _format_analysis(metrics: dict[str, Any], comparison: list[dict[str, Any]], emg: list[dict[str, Any]], out: Path,
+                     reference: str | None = None) -> str:
     def num(value: Any, spec: str, scale: float = 1.0) -> str:
         if value is None or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
             return "-"
@@ -749,6 +756,8 @@ def _format_analysis(metrics: dict[str, Any], comparison: list[dict[str, Any]], 
         ("symmetry", "stride time SI " + num(metrics.get("symmetry", {}).get("stride_time_si_pct"), ".2f") + " %, "
                      "step length SI " + num(metrics.get("symmetry", {}).get("step_length_si_pct"), ".2f") + " %"),
     ]
+    if reference is not None and comparison:
+        rows.append(("reference", reference))
     for r in comparison:
         target = f", target {r['target_r']:.2f} {'met' if r['meets_target'] else 'NOT met'}" if r["target_r"] else ""
         rows.append((f"R {r['label']}", f"{num(r['r'], '.3f')} (RMSE {num(r['rmse'], '.3g')} {r['unit']}{target})"))

@@ -170,11 +170,11 @@ def default_onoff_file() -> Path | None:
     return d / ONOFF_FILE if d is not None and (d / ONOFF_FILE).is_file() else None
 
 
-def _read_commented_csv(path: Path) -> tuple[list[str], list[str], list[list[str]]]:
+def _read_commented_csv(path: Path, kind: str = "reference file") -> tuple[list[str], list[str], list[list[str]]]:
     if not path.exists():
-        raise FileNotFoundError(f"reference file not found: {path}")
+        raise FileNotFoundError(f"{kind} not found: {path}")
     if path.is_dir():
-        raise IsADirectoryError(f"reference file is a directory: {path}")
+        raise IsADirectoryError(f"{kind} is a directory: {path}")
     try:
         # utf-8-sig: a spreadsheet's "CSV UTF-8" starts with a byte-order mark
         lines = path.read_text(encoding="utf-8-sig").splitlines()
@@ -237,6 +237,10 @@ class NormativeData:
         return next((c for c in candidates if c in self.columns), None)
 
 
+#: The fewest points per cycle a reference table may have.
+MIN_POINTS = 11
+
+
 def load_normative(path: StrPath) -> NormativeData:
     """Read a normative CSV (``#`` comments, a header row, then one row per point of the cycle,
     ``gait_cycle_percent`` running evenly from 0 to 100). A table on another even grid (51
@@ -279,6 +283,13 @@ def load_normative(path: StrPath) -> NormativeData:
     pct = cols.get("gait_cycle_percent", np.array([]))
     if len(pct) < 3 or not np.allclose(pct, np.linspace(0.0, 100.0, len(pct))):
         raise AnalysisError(f"{p}: gait_cycle_percent must run evenly from 0 to 100")
+    if len(pct) < MIN_POINTS:
+        # a curve of a few points, interpolated to 101, would be compared as if it had been measured there
+        raise AnalysisError(f"{p}: {len(pct)} points per cycle; a reference needs at least {MIN_POINTS} (every 10 % of the cycle)")
+    for h, v in cols.items():
+        if h.endswith("_sd") and np.any(v < 0):
+            k = int(np.flatnonzero(v < 0)[0])
+            raise AnalysisError(f"{p}: data row {k + 1}, column {h!r}: a standard deviation must be >= 0, got {v[k]:g}")
     if len(pct) != N_POINTS:
         grid = np.linspace(0.0, 100.0, N_POINTS)
         cols = {h: (grid if h == "gait_cycle_percent" else np.interp(grid, pct, v)) for h, v in cols.items()}
@@ -342,7 +353,7 @@ def load_onoff(path: StrPath) -> OnOffTable:
     (default 56.21 %).
     """
     p = Path(path)
-    comments, header, rows = _read_commented_csv(p)
+    comments, header, rows = _read_commented_csv(p, "on/off table")
     if not header or header[0] != "muscle_code":
         raise AnalysisError(f"{p}: the first column must be muscle_code")
     table: dict[str, list[tuple[float, float]]] = {}
@@ -468,8 +479,9 @@ def compare_kinematics(
 
     For each variable: Pearson ``r``, ``rmse`` and mean ``offset`` (model minus
     reference) against the reference mean, ``within_sd`` (fraction of the 101 points
-    inside mean +- SD; None without SD), the reference column used, the target R (if
-    any) and whether it is met. Variables the reference or the model lacks are skipped.
+    inside mean +- SD; None without SD), the reference column used, the target R (for the
+    natural-speed adults' file, ``bovi2011_adult_natural.csv``; None for any other) and
+    whether it is met. Variables the reference or the model lacks are skipped.
     """
     if variables is None:
         variables = COMPARED_VARIABLES
@@ -484,7 +496,8 @@ def compare_kinematics(
             raise AnalysisError(f"{ref.path.name} has {len(mean)} points per cycle, the analysis {len(model)}")
         sd = ref.sd(col)
         r = pearson_r(model, mean)
-        target = TARGETS.get(name)
+        # the targets are set against the natural-speed adults' curves, not against any table
+        target = TARGETS.get(name) if ref.path.name == REFERENCE_FILE else None
         label, unit = LABELS.get(name, (name, ""))
         rows.append({
             "variable": name,
@@ -575,6 +588,19 @@ def emg_rows_json(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
 #: Gait-parameter table file name and the rows used for the natural-speed adults.
 PARAMETERS_FILE = "gait_parameters.csv"
 PARAMETERS_SOURCE = "Bovi2011_adult_Natural"
+#: The table's rows that go with each reference curve file of the human data folder: a report
+#: sets a walk's cadence and stance beside those of the people whose curves it is compared with.
+PARAMETERS_SOURCES: dict[str, str] = {
+    "bovi2011_adult_natural.csv": "Bovi2011_adult_Natural",
+    "bovi2011_adult_M.csv": "Bovi2011_adult_M",
+    "winter2009_appendixA_subject.csv": "Winter2009_AppA_subject",
+}
+
+
+def parameters_source_for(reference: StrPath) -> str | None:
+    """The gait-parameter rows of the people behind ``reference`` (by its file name), or None
+    for a table the human data folder does not describe."""
+    return PARAMETERS_SOURCES.get(Path(reference).name)
 #: Mean body height of the Bovi adults [m], to turn their speed in body heights/s into m/s.
 BOVI_MEAN_HEIGHT = 1.71
 
@@ -599,6 +625,10 @@ PARAMETER_MAP: dict[str, tuple[str, float]] = {
 }
 
 
+#: Where a source gives a metric under another name (Winter's speed in m/s, not body heights/s).
+PARAMETER_ALTERNATIVES: dict[str, tuple[str, float]] = {"speed": ("Gait speed [m/s]", 1.0)}
+
+
 def default_parameters_file() -> Path | None:
     """``gait_parameters.csv`` in :func:`default_humandata_dir`, or None."""
     d = default_humandata_dir()
@@ -609,7 +639,7 @@ def load_gait_parameters(path: StrPath, source: str = PARAMETERS_SOURCE) -> dict
     """Human reference values for analysis metrics, from a ``source,parameter,mean,sd,...``
     table: metric name (see :data:`PARAMETER_MAP`) -> ``(mean, sd)`` in the metric's unit."""
     p = Path(path)
-    _, header, rows = _read_commented_csv(p)
+    _, header, rows = _read_commented_csv(p, "gait-parameter table")
     try:
         i_src, i_par, i_mean, i_sd = (header.index(k) for k in ("source", "parameter", "mean", "sd"))
     except ValueError:
@@ -626,6 +656,8 @@ def load_gait_parameters(path: StrPath, source: str = PARAMETERS_SOURCE) -> dict
         table[row[i_par].strip()] = (mean, sd)
     out: dict[str, tuple[float, float | None]] = {}
     for metric, (param, factor) in PARAMETER_MAP.items():
+        if param not in table and metric in PARAMETER_ALTERNATIVES:
+            param, factor = PARAMETER_ALTERNATIVES[metric]
         if param in table:
             mean, sd = table[param]
             out[metric] = (mean * factor, None if sd is None else sd * factor)

@@ -73,9 +73,11 @@ class Term:
     band: float = 0.0
     function: UserTerm | None = None
     name: str = ""
-    #: ``function`` as the file gives it, and the key path that errors name
+    #: ``function`` as the file gives it, the key path that errors name, and the absolute path of
+    #: the module file a ``module:attr`` term came from
     spec: str = ""
     key: str = ""
+    source: str = ""
 
 
 @dataclass
@@ -205,9 +207,9 @@ def _beside(base_dir: Path | None, value: str) -> str:
 
 
 def _is_path(value: str) -> bool:
-    # the rule of reflexgait.simulate: a controller or params argument names a file, not a shipped
-    # name, when it has a folder in it or ends in .toml
-    return "/" in value or os.sep in value or value.endswith(".toml")
+    from reflexgait import _is_path as is_path  # the rule of reflexgait.simulate
+
+    return is_path(value)
 
 
 def config_from_dict(
@@ -298,6 +300,10 @@ def config_from_dict(
                 raise _err(file, p + "function", "must name a Python function (a registered name or module:attr)")
             term.function = _resolve_function(file, p + "function", fn, user_terms or {}, base)
             term.spec = fn
+            if ":" in fn and fn not in (user_terms or {}):
+                mod = fn.rpartition(":")[0]
+                src = Path(_beside(base, mod)) if mod.endswith(".py") else getattr(sys.modules.get(mod), "__file__", None)
+                term.source = str(Path(src).resolve()) if src else ""
         terms.append(term)
 
     z = _table(file, raw, "optimizer", "")
@@ -365,14 +371,27 @@ def _resolve_function(file: str, key: str, spec: str, registry: dict[str, UserTe
     elif ":" in spec:
         import importlib
 
-        mod, _, attr = spec.partition(":")
+        mod, _, attr = spec.rpartition(":")
         # the module is found beside the experiment file and in the working directory, whether the
         # program was started as `reflexgait` or as `python -m reflexgait` (which alone puts the
-        # working directory on sys.path)
+        # working directory on sys.path); or it is a file, `path/to/terms.py:attr`, which is how
+        # config.resolved.toml names it so that the run repeats from anywhere
         extra = [str(d) for d in (base, Path.cwd()) if d is not None and str(d) not in sys.path]
         sys.path[:0] = extra
         try:
-            fn = getattr(importlib.import_module(mod), attr)
+            if mod.endswith(".py"):
+                import importlib.util
+
+                path = Path(_beside(base, mod))
+                if not path.is_file():
+                    raise ImportError(f"no file {path}")
+                ms = importlib.util.spec_from_file_location(path.stem, path)
+                assert ms is not None and ms.loader is not None
+                module = importlib.util.module_from_spec(ms)
+                ms.loader.exec_module(module)
+                fn = getattr(module, attr)
+            else:
+                fn = getattr(importlib.import_module(mod), attr)
         except (ImportError, AttributeError) as e:
             raise _err(file, key, f"cannot import {spec!r}: {e}") from None
         except Exception as e:  # the module itself failed while it was imported
@@ -412,14 +431,21 @@ def cost(summary: dict[str, Any], cfg: Config) -> float:
     return min(max(total, 0.0), WALK_CAP)
 
 
+def _measure(s: dict[str, Any], key: str) -> float:
+    # a measure the walk gave no sample of is None (the cadence of a walk with one step): an
+    # infinite term, which ranks the candidate below every walker that has it
+    v = s.get(key)
+    return float(v) if v is not None and math.isfinite(float(v)) else math.inf
+
+
 def term_value(t: Term, s: dict[str, Any]) -> float:
     """Unweighted value of one term for a walker."""
     if t.kind == "speed":
         assert t.target is not None
-        return max(0.0, abs(s["mean_speed"] - t.target) - t.band)
+        return max(0.0, abs(_measure(s, "mean_speed") - t.target) - t.band)
     if t.kind == "cadence":
         assert t.target is not None
-        return max(0.0, abs(s["cadence"] - t.target) - t.band)
+        return max(0.0, abs(_measure(s, "cadence") - t.target) - t.band)
     if t.kind == "energy":
         c = s.get("cost_of_transport")
         return float("inf") if c is None else float(c)
@@ -434,8 +460,9 @@ def term_value(t: Term, s: dict[str, Any]) -> float:
         v = t.function(s)
     except Exception as e:
         raise ConfigError(f"{t.key}: {t.spec or t.name} raised {type(e).__name__}: {_short(str(e), 160)}") from None
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-        raise ConfigError(f"{t.key}: {t.spec or t.name} must return a number for the candidate's summary, returned {_short(v)}")
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or math.isnan(v):
+        raise ConfigError(f"{t.key}: {t.spec or t.name} must return a number for the candidate's summary, returned {_short(v)}"
+                          " (a measure the walk has no sample of is None in the summary)")
     return float(v)
 
 
@@ -493,18 +520,23 @@ def make_space(cfg: Config) -> Space:
     return Space(names, x0a, scale, loa, hia)
 
 
-def resolved_run(cfg: Config, with_dt: bool = True) -> dict[str, Any]:
+def resolved_run(cfg: Config) -> dict[str, Any]:
     """The configuration a walk of the experiment takes (its model, controller, start set and
-    step, resolved by the core), as the parsed TOML of its ``config.resolved.toml``; without
-    ``with_dt``, at the start set's or the model's step instead of the experiment's."""
-    _, _, text = _core.simulate(cfg.model, cfg.controller, cfg.params, None, 1e-3, False, cfg.dt if with_dt else None)
-    return tomllib.loads(text)
+    step, resolved by the core), as the parsed TOML of its ``config.resolved.toml``."""
+    from reflexgait import _resolved_config
+
+    try:
+        return _resolved_config(cfg.model, cfg.controller, cfg.params, cfg.dt)
+    except ConfigError as e:
+        if str(e).startswith("<dt>: ") and cfg.dt is not None:
+            raise _err(cfg.file, "simulation.dt", _strip_candidate(str(e))) from None
+        raise
 
 
 def _init_defaults(cfg: Config) -> dict[str, float]:
     # the initial state the start set and the model give (A.5 for the shipped ones); only
     # consulted for extras without a value
-    st = resolved_run(cfg, with_dt=False)["model"]["initial_state"]
+    st = resolved_run(cfg)["model"]["initial_state"]
     out = {"init.forward_speed": float(st["forward_speed"])}
     for side in ("left", "right"):
         for j in ("ankle", "knee", "hip"):
@@ -515,7 +547,7 @@ def _init_defaults(cfg: Config) -> dict[str, float]:
 def _strip_candidate(msg: str) -> str:
     # the core names a batch row as "<candidate k>" (or the step as "<dt>"); here the row is the
     # experiment's own start, bounds or step, which the caller names
-    for prefix in ("<candidate 0>: ", "<candidate 1>: ", "<candidate 2>: ", "<dt>: "):
+    for prefix in ("<candidate 0>: ", "<candidate 1>: ", "<candidate 2>: ", "<dt>: dt: ", "<dt>: "):
         if msg.startswith(prefix):
             return msg[len(prefix):]
     return msg
@@ -527,12 +559,12 @@ def check_config(cfg: Config, space: Space) -> None:
     A 1 ms walk at the start, the lower and the upper bounds of every value runs each check the
     core makes when it builds a walk."""
     if len(space.names) == 1:
-        # pycma cannot start a one-dimensional search whose step reaches past a bound (its
-        # message is "not yet initialized (dimension needed)"); a wider step searches nothing more
+        # a first step wider than a third of the range puts most first samples on a bound (pycma
+        # warns of it), and searches nothing more
         width = float(space.bounds_u()[1][0] - space.bounds_u()[0][0])
-        if cfg.sigma0 > width / 4:
+        if cfg.sigma0 > 0.33 * width:
             lo_, hi_ = float(space.lo[0]), float(space.hi[0])
-            raise _err(cfg.file, "optimizer.sigma0", f"must be at most {width / 4:.3g} with one free value: {space.names[0]} ranges over "
+            raise _err(cfg.file, "optimizer.sigma0", f"must be at most {0.33 * width:.3g} with one free value: {space.names[0]} ranges over "
                        f"[{lo_:g}, {hi_:g}], {width:.3g} steps of its start value {float(space.x0[0]):g}, and the first samples must fit "
                        f"in it; got {cfg.sigma0:g}")
     rows = [list(map(float, v)) for v in (space.x0, space.lo, space.hi)]
@@ -568,6 +600,9 @@ def _fingerprint(cfg: Config, space: Space) -> dict[str, Any]:
     raw = {k: v for k, v in cfg.raw.items() if k != "backend"}
     run = resolved_run(cfg)
     run.pop("run", None)  # the 1 ms probe's duration
+    # where the controller file was found depends on the working directory; its text is compared
+    if isinstance(run.get("controller"), dict):
+        run["controller"].pop("file", None)
     return {
         "experiment": raw,
         "names": list(space.names),
@@ -874,13 +909,14 @@ def _optimize(
             # comment or a blank line may change)
             if state.get("names") != space.names or not _same_toml(state.get("config_text"), cfg.text):
                 raise _err(cfg.file, "", f"{ck} belongs to a different experiment; remove it or use another --out")
+            state["fingerprint"] = fingerprint  # checked from the next resume on
         elif old != fingerprint:
             raise _err(cfg.file, "", f"{ck} belongs to a different experiment ({_differs(old, fingerprint)} changed since it was "
                        "written); remove it or use another --out")
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
     energy = any(t.kind == "energy" for t in cfg.terms)
     be: LocalBackend | RayBackend = RayBackend(cfg, address or cfg.address) if kind == "ray" else LocalBackend(cfg)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
     limit = max_generations if max_generations is not None else cfg.max_generations
     emit = callback or (lambda e: None)
     if resume and state is None:
@@ -896,9 +932,15 @@ def _optimize(
     if state is None:
         opts = cma.CMAOptions()
         opts.set({"seed": cfg.seed, "popsize": cfg.popsize, "bounds": space.bounds_u(), "verbose": -9, "verb_log": 0, "verb_disp": 0, "tolfun": 1e-11, "tolx": 1e-12})
+        if len(space.names) == 1:
+            # pycma caps a bounded search's step at a third of the range, and in one dimension that
+            # cap fails ("not yet initialized (dimension needed)") whenever the step reaches it,
+            # at the start or in any later generation; the bounds alone keep the samples in range
+            opts.set({"maxstd": np.inf})
         try:
             es = cma.CMAEvolutionStrategy(np.zeros(len(space.names)), cfg.sigma0, opts)
         except ValueError as e:
+            be.close()
             raise _err(cfg.file, "optimizer", f"CMA-ES cannot start with these values and bounds (sigma0 {cfg.sigma0:g}): {e}") from None
         state = {
             "es": es,
@@ -1090,8 +1132,9 @@ def controller_name(controller: str) -> str:
 
 def step_of(model: str | None, controller: str, params: str | None) -> float:
     """The time step a walk with these inputs takes: the parameter set's, else the model's."""
-    _, _, text = _core.simulate(model, controller, params, None, 1e-3, False, None)
-    return float(tomllib.loads(text)["run"]["dt"])
+    from reflexgait import _resolved_config
+
+    return float(_resolved_config(model, controller, params)["run"]["dt"])
 
 
 def run_dt(cfg: Config) -> float:
@@ -1103,6 +1146,12 @@ def _describe(s: dict[str, Any]) -> str:
     if not s:
         return "optimized"
     return f"optimized; {'walks' if s.get('walked') else 'falls'} at {s.get('mean_speed', 0):.2f} m/s in evaluation"
+
+
+def _function_spec(t: Term) -> str:
+    """A Python term as its module's file and the attribute (`/abs/terms.py:f`), which loads from
+    anywhere; a name registered through user_terms, or a module without a file, as given."""
+    return f"{t.source}:{t.spec.rpartition(':')[2]}" if t.source else t.spec
 
 
 def _toml_str(v: str) -> str:
@@ -1132,7 +1181,7 @@ def resolved_config_text(cfg: Config, space: Space) -> str:
         if t.target is not None:
             out += [f"target = {t.target!r}", f"band = {t.band!r}"]
         if t.kind == "python":
-            out.append(f"function = {_toml_str(t.spec)}")
+            out.append(f"function = {_toml_str(_function_spec(t))}")
     out += ["", "[optimizer]", f"popsize = {cfg.popsize}", f"sigma0 = {cfg.sigma0!r}", f"max_generations = {cfg.max_generations}", f"seed = {cfg.seed}"]
     out.append("free = [" + ", ".join(f'"{n}"' for n in space.names if not n.startswith("init.")) + "]")
     if cfg.stop_walk_duration is not None:

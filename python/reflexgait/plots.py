@@ -145,6 +145,11 @@ def _variables_figure(
         _finish_cycle_axes(ax, f"{label} [{unit}]")
     if names:
         axes[0].legend(fontsize=7, loc="best")
+        # a panel whose reference is labelled otherwise (an offset added back) shows its own
+        first = axes[0].get_legend_handles_labels()[1]
+        for ax in axes[1:]:
+            if ax.get_legend_handles_labels()[1] != first:
+                ax.legend(fontsize=7, loc="best")
     fig.suptitle(title, fontsize=11)
     return fig
 
@@ -297,14 +302,19 @@ def all_figures(
     comparison: Mapping[str, Mapping[str, object]] | None = None,
     emg_rows: Mapping[str, Mapping[str, object]] | None = None,
 ) -> dict[str, Figure]:
-    """All report figures by file stem: ``joint_angles``, ``grf``, ``muscles``, ``trunk``, ``speed``."""
-    return {
-        "joint_angles": fig_joint_angles(an, ref, comparison),
-        "grf": fig_grf(an, ref, comparison),
-        "muscles": fig_muscles(an, ref, onoff, emg_rows=emg_rows),
-        "trunk": fig_trunk(an),
-        "speed": fig_speed(an),
-    }
+    """All report figures by file stem: ``joint_angles``, ``grf``, ``joint_moments`` and
+    ``joint_powers`` (where the run has joint torques), ``muscles``, ``trunk``, ``speed``."""
+    figs = {"joint_angles": fig_joint_angles(an, ref, comparison), "grf": fig_grf(an, ref, comparison)}
+    if has_kinetics(an):
+        figs["joint_moments"] = fig_joint_moments(an, ref, comparison)
+        figs["joint_powers"] = fig_joint_powers(an, ref, comparison)
+    figs.update(muscles=fig_muscles(an, ref, onoff, emg_rows=emg_rows), trunk=fig_trunk(an), speed=fig_speed(an))
+    return figs
+
+
+def has_kinetics(an: GaitAnalysis) -> bool:
+    """Whether the run has joint moments to draw (an older or trimmed record may lack the torques)."""
+    return any(an.has(n) for n in MOMENT_VARIABLES)
 
 
 def save_figures(figures: Mapping[str, Figure], out_dir: StrPath) -> dict[str, Path]:

@@ -102,6 +102,8 @@ class ReportInputs:
     onoff: hd.OnOffTable | None = None
     parameters: dict[str, tuple[float, float | None]] | None = None
     parameters_path: Path | None = None
+    #: the rows of the gait-parameter table used (those of the reference's people)
+    parameters_source: str | None = None
 
 
 def default_inputs(
@@ -121,11 +123,15 @@ def default_inputs(
     ref_path = Path(reference) if reference is not None else hd.default_reference_file()
     onoff_path = Path(onoff) if onoff is not None else hd.default_onoff_file()
     par_path = Path(parameters) if parameters is not None else hd.default_parameters_file()
+    # the spatio-temporal values of the people whose curves the walk is compared with; a table
+    # of the user's own has none in the folder's table (the Bovi adults' would be another group's)
+    source = hd.parameters_source_for(ref_path) if ref_path is not None else hd.PARAMETERS_SOURCE
     return ReportInputs(
         reference=hd.load_normative(ref_path) if ref_path is not None else None,
         onoff=hd.load_onoff(onoff_path) if onoff_path is not None else None,
-        parameters=hd.load_gait_parameters(par_path) if par_path is not None else None,
-        parameters_path=par_path,
+        parameters=hd.load_gait_parameters(par_path, source) if par_path is not None and source is not None else None,
+        parameters_path=par_path if source is not None else None,
+        parameters_source=source,
     )
 
 
@@ -324,7 +330,10 @@ def scenario_description(config: Mapping[str, Any]) -> str | None:
     """What disturbed a run, in one line, from its ``config.resolved.toml``: the scenario's
     terrain features, pushes, sensor noise and extra delay, and a model's own terrain that is
     not level. None for an undisturbed walk on level ground."""
-    import tomllib
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
 
     parts: list[str] = []
     sc = config.get("scenario")
@@ -363,6 +372,12 @@ def scenario_description(config: Mapping[str, Any]) -> str | None:
     return "; ".join(parts) or None
 
 
+_BOVI_NOTE = ("The Bovi hip curve differs from Winter's subject's more in range than in offset (42° against 29°, most "
+              "of it near foot strike: 33° against 13°; Bovi's angle is measured against the pelvis of a marker protocol). ")
+_OFFSET_NOTE = ("The reference's ankle angle carries a protocol offset (the <code>_offset</code> column compared and plotted "
+                "adds it back, about 20° for Bovi's). ")
+
+
 def render_html(
     an: GaitAnalysis,
     inputs: ReportInputs,
@@ -398,7 +413,9 @@ def render_html(
     if inputs.onoff is not None:
         info_rows.append(["EMG on/off table", _esc(inputs.onoff.path)])
     if inputs.parameters_path is not None and inputs.parameters:
-        info_rows.append(["reference gait parameters", _esc(f"{inputs.parameters_path} ({hd.PARAMETERS_SOURCE})")])
+        info_rows.append(["reference gait parameters", _esc(f"{inputs.parameters_path} ({inputs.parameters_source})")])
+    elif inputs.reference is not None:
+        info_rows.append(["reference gait parameters", _esc(f"none: the human data folder's table has no rows for {inputs.reference.path.name}")])
 
     parts = [
         "<!DOCTYPE html>",
@@ -432,11 +449,10 @@ def render_html(
             '<p class="note">Model: mean over the steady cycles of both legs. R and RMSE against the reference '
             "mean, offset = mean(model − reference), and the fraction of the 101 points inside the reference "
             "mean ± SD. Angles: hip and knee flexion and ankle dorsiflexion positive (hip flexion = 180° − φ<sub>hip</sub>, "
-            "knee flexion = 180° − φ<sub>knee</sub>, dorsiflexion = 90° − φ<sub>ankle</sub>). The Bovi hip curve differs "
-            "from Winter's subject's more in range than in offset (42° against 29°, most of it near foot strike: 33° "
-            "against 13°; Bovi's angle is measured against the pelvis of a marker protocol), and its published ankle "
-            "angle carries a protocol offset of about −20° (the <code>_offset20</code> column, plotted, adds 20° back): "
-            "RMSE, offset and the band fraction depend on these, R does not. Joint moments are the net internal "
+            "knee flexion = 180° − φ<sub>knee</sub>, dorsiflexion = 90° − φ<sub>ankle</sub>). "
+            + (_BOVI_NOTE if inputs.reference is not None and inputs.reference.name.startswith("bovi2011") else "")
+            + (_OFFSET_NOTE if any(str(r.get("reference_column", "")).find("_offset") >= 0 for r in comparison) else "")
+            + "RMSE, offset and the band fraction depend on such offsets, R does not. Joint moments are the net internal "
             "moments per kg of body mass, flexor and dorsiflexor positive: the model's are its muscles' and soft "
             "joint limits' torques, the reference's come from inverse dynamics. Joint power = moment × angular "
             "velocity per kg, positive where the joint generates energy.</p>",
@@ -498,26 +514,32 @@ def build_report(
 
     prog = progress or Progress("report", enabled=False)
     # everything that can reject the input comes before the first progress line, so that an
-    # error is the only thing printed
+    # error is the only thing printed: the place to write to as well as the run
+    out_path = Path(out) if out is not None else Path(run_dir) / REPORT_FILE
+    if out_path.is_dir():
+        raise IsADirectoryError(f"{out_path} is a folder; --out names the report's HTML file (its plots go in plots/ beside it)")
+    blocker = next((a for a in out_path.parents if a.exists() and not a.is_dir()), None)
+    if blocker is not None:
+        raise NotADirectoryError(f"cannot write {out_path}: {blocker} is a file, not a folder")
     ra = analyze_run(run_dir, options, inputs)
     an, inputs, comparison, emg = ra.analysis, ra.inputs, ra.comparison, ra.emg
     prog.update(0.3)
     by_var = {r["variable"]: r for r in comparison}
     by_muscle = {r["muscle"]: r for r in emg}
-    makers = {
+    makers: dict[str, Any] = {
         "joint_angles": lambda: plots.fig_joint_angles(an, inputs.reference, by_var),
         "grf": lambda: plots.fig_grf(an, inputs.reference, by_var),
-        "joint_moments": lambda: plots.fig_joint_moments(an, inputs.reference, by_var),
-        "joint_powers": lambda: plots.fig_joint_powers(an, inputs.reference, by_var),
-        "muscles": lambda: plots.fig_muscles(an, inputs.reference, inputs.onoff, emg_rows=by_muscle),
-        "trunk": lambda: plots.fig_trunk(an),
-        "speed": lambda: plots.fig_speed(an),
     }
+    if plots.has_kinetics(an):  # a record without joint torques gets no empty figures
+        makers["joint_moments"] = lambda: plots.fig_joint_moments(an, inputs.reference, by_var)
+        makers["joint_powers"] = lambda: plots.fig_joint_powers(an, inputs.reference, by_var)
+    makers["muscles"] = lambda: plots.fig_muscles(an, inputs.reference, inputs.onoff, emg_rows=by_muscle)
+    makers["trunk"] = lambda: plots.fig_trunk(an)
+    makers["speed"] = lambda: plots.fig_speed(an)
     images: dict[str, bytes] = {}
     for i, (key, make) in enumerate(makers.items()):
         images[key] = plots.png_bytes(make())
         prog.update(0.3 + 0.6 * (i + 1) / len(makers))
-    out_path = Path(out) if out is not None else Path(run_dir) / REPORT_FILE
     out_path.parent.mkdir(parents=True, exist_ok=True)
     if save_pngs:
         (out_path.parent / PLOTS_DIR).mkdir(exist_ok=True)

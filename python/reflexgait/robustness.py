@@ -341,7 +341,8 @@ def _fmt(v: float, unit: str, digits: int = 1) -> str:
 
 
 def to_csv(result: dict[str, Any]) -> str:
-    """One row per family and per rough level."""
+    """One row per family, per phase-test magnitude and per rough level, then three ``walked`` rows
+    naming the controller, the parameters and the model (their ``value`` a name, not a number)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["kind", "name", "value", "unit", "searched_up_to", "successes", "seeds", "largest_survived"])

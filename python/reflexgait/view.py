@@ -24,10 +24,14 @@ import json
 import os
 import shutil
 import threading
-import tomllib
 import webbrowser
 from pathlib import Path
 from typing import Any
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
 
 from reflexgait import CONFIG_FILE, SUMMARY_FILE, TRAJECTORY_CSV, _core
 from reflexgait.analysis import CLINICAL_OFFSETS_DEG

@@ -128,9 +128,17 @@ impl<'a> Reader<'a> {
 
     fn require(&self, key: &str) -> Result<&'a Value> {
         self.get(key).ok_or_else(|| {
-            // a key the table does hold that is one slip of the keyboard from this one is most
-            // likely it, misspelled: say so, since finish() would only reach it after this error
-            let near: Vec<&str> = self.table.keys().map(String::as_str).filter(|k| *k != key && one_edit_apart(k, key)).collect();
+            // a key the table holds that is one slip of the keyboard from this one, and that the
+            // same table of the shipped model does not take, is most likely it, misspelled: say
+            // so, since finish() would only reach it after this error. (Sibling keys are often one
+            // edit apart, f_max and v_max, so only a key known to be foreign is suggested.)
+            let valid = shipped_keys(self.file, &self.path);
+            let near: Vec<&str> = self
+                .table
+                .keys()
+                .map(String::as_str)
+                .filter(|k| *k != key && one_edit_apart(k, key) && valid.as_ref().is_some_and(|v| !v.iter().any(|x| x == k)))
+                .collect();
             match near.first() {
                 Some(k) => self.err(key, format!("missing required key; the table has \"{}\", is that it misspelled?", k)),
                 None => self.err(key, "missing required key"),
@@ -284,6 +292,22 @@ impl<'a> Reader<'a> {
         }
         Ok(())
     }
+}
+
+/// The keys of the table at `path` in the shipped model file of the same name as `file` (a model
+/// folder's `segments.toml`, or a resolved configuration's `[model.segments]`); None for any
+/// other file, or a table the shipped file does not have.
+fn shipped_keys(file: &str, path: &str) -> Option<Vec<String>> {
+    let name = match file.rfind("[model.") {
+        Some(i) => format!("{}.toml", file[i + 7..].trim_end_matches(']')),
+        None => file.rsplit(['/', '\\']).next()?.to_string(),
+    };
+    let root: Table = crate::builtin::get(&format!("models/gh2010/{}", name))?.parse().ok()?;
+    let mut t = &root;
+    for part in path.split('.').filter(|p| !p.is_empty()) {
+        t = t.get(part)?.as_table()?;
+    }
+    Some(t.keys().cloned().collect())
 }
 
 /// Whether `a` becomes `b` by one insertion, deletion, substitution or swap of neighbours

@@ -39,7 +39,10 @@ class AnalysisOptions:
             than this fraction (None keeps all).
         grf_lowpass_hz: Low-pass cutoff [Hz] applied to the GRF before normalization
             (:func:`lowpass`); None uses the raw force as recorded (1 kHz by default).
-        body_weight: Body weight [N]; None for the model's mass times gravity.
+        body_weight: Body weight [N]; None for the body mass times the model's gravity.
+        body_mass: Body mass [kg] the joint moments, powers and cost of transport are per; None
+            for ``body_weight`` over the model's gravity where a body weight is given, else the
+            run's model's mass (a mapping of arrays carries no model: the built-in 80 kg).
     """
 
     transient: float = 5.0
@@ -49,6 +52,7 @@ class AnalysisOptions:
     max_cycle_deviation: float | None = 0.5
     grf_lowpass_hz: float | None = None
     body_weight: float | None = None
+    body_mass: float | None = None
 
     def validate(self) -> None:
         """Raise :class:`AnalysisError` for out-of-range values."""
@@ -62,6 +66,8 @@ class AnalysisOptions:
             raise AnalysisError(f"n_points must be >= 3, got {self.n_points!r}")
         if self.body_weight is not None and not (math.isfinite(self.body_weight) and self.body_weight > 0):
             raise AnalysisError(f"body weight must be a finite number > 0 [N], got {self.body_weight!r}")
+        if self.body_mass is not None and not (math.isfinite(self.body_mass) and self.body_mass > 0):
+            raise AnalysisError(f"body mass must be a finite number > 0 [kg], got {self.body_mass!r}")
 
 
 @dataclass
@@ -162,8 +168,9 @@ def analyze(
 
     Args:
         source: A run folder, :class:`Run`, :class:`~reflexgait.SimResult` or mapping of
-            channel arrays (needs ``time``, ``grf_y_l``, ``grf_y_r``; uses the others
-            when present).
+            channel arrays (needs ``time``, ``grf_y_l``, ``grf_y_r`` and ``q_x_hip`` or
+            ``x_com``; uses the others when present; it carries no model, so give
+            ``body_mass`` for another body than the built-in 80 kg).
         options: :class:`AnalysisOptions`; keyword arguments override its fields, e.g.
             ``analyze(run, transient=3.0)``.
         energy_model: Optional function trajectory -> metabolic power [W] per sample for
@@ -192,8 +199,16 @@ def analyze(
     opts.validate()
     run = as_run(source)
     t = run.time
-    mass = body_mass_of(run)
-    bw = float(opts.body_weight) if opts.body_weight is not None else mass * model_facts(run)["gravity"]
+    # one body throughout: a mass given, or the one a given weight implies, scales the moments and
+    # the cost of transport as the weight scales the ground forces
+    g = model_facts(run)["gravity"]
+    if opts.body_mass is not None:
+        mass = float(opts.body_mass)
+    elif opts.body_weight is not None:
+        mass = float(opts.body_weight) / g
+    else:
+        mass = body_mass_of(run)
+    bw = float(opts.body_weight) if opts.body_weight is not None else mass * g
 
     events = {s: detect_events(t, run.channel(f"grf_y_{s}"), opts.threshold * bw, opts.debounce, side=s) for s in SIDES}
     cycles = {

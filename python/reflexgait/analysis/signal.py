@@ -89,14 +89,15 @@ def clinical_angles(
     )
 
 
-def joint_rates(run: Run, side: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def joint_rates(run: Run, side: str) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None] | None:
     """Rates of the interior angles ``(phi_ankle, phi_knee, phi_hip)`` of leg ``side`` [rad/s].
 
     From the recorded segment angular velocities (``qd_psi_*``) where the trajectory has
     them: the interior angles are linear in the segment angles (:func:`interior_angles`), so
     their rates are exact differences, ``phi_ankle' = psi_shank' - psi_foot'``, ``phi_knee' =
     psi_shank' - psi_thigh'``, ``phi_hip' = psi_hat' - psi_thigh'``. Else the angle channels
-    are differentiated (central differences); None when neither is recorded.
+    are differentiated (central differences), a joint without its angle getting None; None when
+    neither is recorded.
     """
     tr = run.trajectory
     names = ("hat", f"thigh_{side}", f"shank_{side}", f"foot_{side}")
@@ -104,8 +105,9 @@ def joint_rates(run: Run, side: str) -> tuple[np.ndarray, np.ndarray, np.ndarray
         h, th, sh, ft = (np.asarray(tr[f"qd_psi_{n}"], dtype=np.float64) for n in names)
         return sh - ft, sh - th, h - th
     phis = [f"phi_{j}_{side}" for j in ("ankle", "knee", "hip")]
-    if all(p in tr for p in phis) and len(run.time) > 1:
-        return tuple(np.gradient(np.asarray(tr[p], dtype=np.float64), run.time) for p in phis)  # type: ignore[return-value]
+    if any(p in tr for p in phis) and len(run.time) > 1:
+        # a joint whose angle is not recorded has no rate (None in its place)
+        return tuple(np.gradient(np.asarray(tr[p], dtype=np.float64), run.time) if p in tr else None for p in phis)  # type: ignore[return-value]
     return None
 
 
@@ -147,11 +149,13 @@ def derived_channels(
     for j in ("hip", "knee", "ankle"):
         if f"tau_{j}_{side}" in tr:
             out[f"tau_{j}"] = tr[f"tau_{j}_{side}"]
-    if mass is not None and all(f"tau_{j}_{side}" in tr for j in ("ankle", "knee", "hip")):
+    if mass is not None and any(f"tau_{j}_{side}" in tr for j in ("ankle", "knee", "hip")):
         if not (math.isfinite(mass) and mass > 0):
             raise AnalysisError(f"body mass must be a finite number > 0 [kg], got {mass!r}")
         rates = joint_rates(run, side)
         for j, rate in zip(("ankle", "knee", "hip"), rates if rates is not None else (None, None, None)):
+            if f"tau_{j}_{side}" not in tr:
+                continue
             tau = np.asarray(tr[f"tau_{j}_{side}"], dtype=np.float64)
             out[f"{j}_moment"] = -tau / mass
             if rate is not None:
