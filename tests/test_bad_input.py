@@ -22,6 +22,8 @@ import reflexgait
 from reflexgait import ConfigError, simulate
 from reflexgait import optimize as opt
 
+from modelcopy import edited_model
+
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINE = 700  # every message is capped (core: 300 characters per part)
 
@@ -436,24 +438,13 @@ def test_a_bad_value_is_named_by_the_argument_it_came_in() -> None:
 
 
 def test_a_model_folders_own_terrain_under_the_start_names_its_file(tmp_path: Path) -> None:
-    import shutil
-
-    m = tmp_path / "m"
-    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "gh2010", m)
-    contact = (m / "contact.toml").read_text()
-    assert "points = [[0.0, 0.0]]" in contact
-    (m / "contact.toml").write_text(contact.replace("points = [[0.0, 0.0]]", 'file = "p.csv"', 1))
+    m = edited_model(tmp_path / "m", {"contact.toml": ("points = [[0.0, 0.0]]", 'file = "p.csv"')})
     (m / "p.csv").write_text("x,y\n0,0\n0.1,0.05\n")
     _rejects(str(m / "contact.toml").replace(".", r"\.") + r": terrain: the walk starts with the stance foot flat", model=m, duration=0.1)
 
 
 def test_a_missing_key_next_to_a_misspelled_one_asks_about_it(tmp_path: Path) -> None:
-    import shutil
-
-    m = tmp_path / "m"
-    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "gh2010", m)
-    seg = (m / "segments.toml").read_text()
-    (m / "segments.toml").write_text(seg.replace("\nmass = 1.25", "\nmas = 1.25", 1))
+    m = edited_model(tmp_path / "m", {"segments.toml": ("\nmass = 1.25", "\nmas = 1.25")})
     _rejects(r"segments\.toml: foot\.mass: missing required key; the table has \"mas\", is that it misspelled\?$", model=m, duration=0.1)
 
 
@@ -470,13 +461,7 @@ def test_a_missing_key_next_to_a_misspelled_one_asks_about_it(tmp_path: Path) ->
     ("contact.toml", "mu_slide = 0.8", "mu_slide = 1.5", r"contact\.toml: mu_slide: must be at most mu_stick \(0\.9\)"),
 ])
 def test_a_model_the_muscle_and_contact_stages_cannot_take_is_refused(tmp_path: Path, file: str, old: str, new: str, message: str) -> None:
-    import shutil
-
-    m = tmp_path / "m"
-    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "gh2010", m)
-    text = (m / file).read_text()
-    assert old in text
-    (m / file).write_text(text.replace(old, new, 1))
+    m = edited_model(tmp_path / "m", {file: (old, new)})
     _rejects(message, model=m, duration=0.1)  # a configuration error, not a panic of the muscle stage
 
 
@@ -487,13 +472,7 @@ def test_a_terrain_csv_without_a_point_says_so(tmp_path: Path) -> None:
 
 
 def test_a_missing_key_next_to_a_valid_sibling_is_not_called_a_misspelling(tmp_path: Path) -> None:
-    import shutil
-
-    m = tmp_path / "m"
-    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "gh2010", m)
-    text = (m / "muscles.toml").read_text()
-    assert "[sol]\nf_max = " in text
-    (m / "muscles.toml").write_text(text.replace("[sol]\nf_max = ", "[sol]\nunused_f_max = ", 1))
+    m = edited_model(tmp_path / "m", {"muscles.toml": ("[sol]\nf_max = ", "[sol]\nunused_f_max = ")})
     # v_max is one letter from f_max and a key of its own
     with pytest.raises(reflexgait.ConfigError) as e:
         simulate(model=m, duration=0.1)

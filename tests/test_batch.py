@@ -164,14 +164,9 @@ def test_the_step_check_passes_at_the_default_step_and_fails_at_a_coarse_one() -
 
 
 def test_cli_batch_takes_one_model_for_every_row(tmp_path: Path) -> None:
-    from reflexgait import _core
+    from modelcopy import edited_model
 
-    m = tmp_path / "heavy"
-    m.mkdir()
-    for f in ("segments", "muscles", "joints", "contact", "initial_state", "simulation", "energy"):
-        (m / f"{f}.toml").write_text(_core.builtin_file(f"models/gh2010/{f}.toml"))
-    seg = (m / "segments.toml").read_text()
-    (m / "segments.toml").write_text(seg.replace("mass = 1.25", "mass = 2.5", 1))
+    m = edited_model(tmp_path / "heavy", {"segments.toml": ("mass = 1.25", "mass = 2.5")})
     rows = tmp_path / "r.csv"
     rows.write_text("G_SOL\n1.2\n")
     p = cli("batch", str(rows), "--duration", "2", "--quiet", "--model", str(m), "--out", str(tmp_path / "heavy.csv"))

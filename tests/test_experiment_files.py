@@ -13,6 +13,8 @@ import pytest
 from reflexgait import _core
 from reflexgait import optimize as opt
 
+from modelcopy import edited_model
+
 BASE = """
 format = 1
 [controller]
@@ -45,9 +47,7 @@ def _write(d: Path, gens: int = 2, params: str = "start.toml", extra: str = "", 
 
 def test_paths_are_found_beside_the_experiment_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     p = _write(tmp_path / "sub")
-    (tmp_path / "sub" / "m").mkdir()
-    for f in ("segments", "muscles", "joints", "contact", "initial_state", "simulation", "energy"):
-        (tmp_path / "sub" / "m" / f"{f}.toml").write_text(_core.builtin_file(f"models/gh2010/{f}.toml"))
+    edited_model(tmp_path / "sub" / "m")
     p.write_text(p.read_text() + '[model]\ndir = "m"\n')
     monkeypatch.chdir(tmp_path)  # not the experiment's folder
     cfg = opt.load_config(p)
@@ -211,11 +211,7 @@ def test_a_missing_measure_ranks_a_walker_last_and_does_not_stop_the_run() -> No
 
 
 def test_an_extra_without_a_value_reads_the_start_at_the_experiments_step(tmp_path: Path) -> None:
-    m = tmp_path / "m"
-    m.mkdir()
-    for f in ("segments", "muscles", "joints", "contact", "initial_state", "simulation", "energy"):
-        (m / f"{f}.toml").write_text(_core.builtin_file(f"models/gh2010/{f}.toml"))
-    (m / "simulation.toml").write_text((m / "simulation.toml").read_text().replace("dt = 0.000125", "dt = 0.0003", 1))
+    edited_model(tmp_path / "m", {"simulation.toml": ("dt = 0.000125", "dt = 0.0003")})
     p = _write(tmp_path, params="paper", extra='[model]\ndir = "m"\n[[optimizer.extra]]\nname = "init.forward_speed"\nmin = 1.0\nmax = 1.5\n')
     p.write_text(p.read_text().replace("duration = 2.0\n", "duration = 2.0\ndt = 0.0001\n"))
     assert opt.make_space(opt.load_config(p)).x0[-1] == 1.3  # the model's A.5 start, at 0.1 ms

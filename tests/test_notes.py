@@ -13,17 +13,10 @@ import pytest
 import reflexgait
 from reflexgait import _core
 
-FILES = ("segments", "muscles", "joints", "contact", "initial_state", "simulation", "energy")
-
+from modelcopy import edited_model
 
 def _model(d: Path, dt: str) -> Path:
-    d.mkdir()
-    for f in FILES:
-        (d / f"{f}.toml").write_text(_core.builtin_file(f"models/gh2010/{f}.toml"))
-    sim = (d / "simulation.toml").read_text()
-    assert "dt = 0.000125" in sim
-    (d / "simulation.toml").write_text(sim.replace("dt = 0.000125", f"dt = {dt}", 1))
-    return d
+    return edited_model(d, {"simulation.toml": ("dt = 0.000125", f"dt = {dt}")})
 
 
 def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
