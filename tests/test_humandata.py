@@ -41,7 +41,16 @@ def test_bovi_table_and_conventions() -> None:
     assert ref.pick(hd.ANGLE_VARIABLES["ankle_dorsiflexion"]) == "ankle_dorsiflexion_offset20_deg"
     from reflexgait.plots import reference_foot_off
 
-    assert reference_foot_off(ref) == pytest.approx(63.2, abs=2.0)  # Bovi: ipsilateral foot off 63.2 %
+    # from the GRF curve alone, 2-3 % late (the mean of many strides ends with the latest); the
+    # report gives the table its people's mean foot-off, 63.2 %
+    assert reference_foot_off(ref) == pytest.approx(65.0, abs=0.5)
+    from reflexgait.report import default_inputs
+
+    inputs = default_inputs(BOVI, None, PARAMS)
+    assert inputs.parameters_source == "Bovi2011_adult_Natural"
+    assert reference_foot_off(inputs.reference) == pytest.approx(63.2, abs=0.05)
+    winter = default_inputs(HUMANDATA / "winter2009_appendixA_subject.csv", None, PARAMS)
+    assert winter.parameters_source == "Winter2009_AppA_subject" and winter.parameters["speed"][0] == pytest.approx(1.416)
 
 
 @needs_data

@@ -202,6 +202,9 @@ class NormativeData:
     path: Path
     columns: dict[str, np.ndarray]
     comments: list[str] = field(default_factory=list)
+    #: the people's mean foot-off [% cycle] from their gait parameters, where known: the mean GRF
+    #: curve of many strides falls to zero later than its strides' mean foot-off
+    foot_off_pct: float | None = None
 
     @property
     def name(self) -> str:

@@ -77,8 +77,12 @@ def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
 
 
 def reference_foot_off(ref: NormativeData) -> float | None:
-    """Foot-off of a reference table [% cycle]: where its vertical GRF first falls below
-    1 % BW after 10 %; None without a vertical GRF column."""
+    """Foot-off of a reference table [% cycle]: its people's mean foot-off where their gait
+    parameters give it (``ref.foot_off_pct``), else where its vertical GRF first falls below
+    1 % BW after 10 % (2-3 % later for Bovi's: 65 against 63.2 %, since strides that end later
+    hold the mean curve up); None without either."""
+    if ref.foot_off_pct is not None:
+        return ref.foot_off_pct
     if not ref.has("grf_vertical_bw"):
         return None
     g, pct = ref.mean("grf_vertical_bw"), ref.percent

@@ -126,10 +126,14 @@ def default_inputs(
     # the spatio-temporal values of the people whose curves the walk is compared with; a table
     # of the user's own has none in the folder's table (the Bovi adults' would be another group's)
     source = hd.parameters_source_for(ref_path) if ref_path is not None else hd.PARAMETERS_SOURCE
+    ref = hd.load_normative(ref_path) if ref_path is not None else None
+    params = hd.load_gait_parameters(par_path, source) if par_path is not None and source is not None else None
+    if ref is not None and params and "foot_off_pct" in params:
+        ref.foot_off_pct = params["foot_off_pct"][0]
     return ReportInputs(
-        reference=hd.load_normative(ref_path) if ref_path is not None else None,
+        reference=ref,
         onoff=hd.load_onoff(onoff_path) if onoff_path is not None else None,
-        parameters=hd.load_gait_parameters(par_path, source) if par_path is not None and source is not None else None,
+        parameters=params,
         parameters_path=par_path if source is not None else None,
         parameters_source=source,
     )
