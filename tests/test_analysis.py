@@ -379,14 +379,9 @@ def test_a_corrupt_or_truncated_trajectory_is_named_without_numpys_advice(tmp_pa
 
 
 def test_model_facts_come_from_the_runs_own_model(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    import re
-    import shutil
+    from modelcopy import edited_model
 
-    model = tmp_path / "heavy"
-    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "gh2010", model)
-    seg = model / "segments.toml"
-    text = seg.read_text()
-    seg.write_text(re.sub(r"(\[hat\][^\[]*?mass\s*=\s*)53\.5", r"\g<1>60.0", text, count=1, flags=re.S))
+    model = edited_model(tmp_path / "heavy", {"segments.toml": ("mass = 53.5", "mass = 60.0")})
     result = reflexgait.simulate(duration=0.3, model=model)
     result.save(tmp_path / "run")
     run = ga.load_run(tmp_path / "run")

@@ -53,10 +53,7 @@ def test_a_recording_over_the_memory_budget_is_refused_with_its_estimate() -> No
 
 def test_nan_in_the_muscles_ends_the_run_as_diverged(tmp_path: Path) -> None:
     # gravity 1e-320 is denormal: the body state stays finite while the muscle chain makes NaN
-    model = tmp_path / "m"
-    shutil.copytree(ROOT / "models" / "gh2010", model)
-    seg = model / "segments.toml"
-    seg.write_text(seg.read_text().replace("gravity = 9.81", "gravity = 1e-320"))
+    model = edited_model(tmp_path / "m", {"segments.toml": ("gravity = 9.81", "gravity = 1e-320")})
     r = simulate(model=model, duration=1.0)
     assert r.summary["walked"] is False and r.summary["fall_reason"] == "diverged"
     traj = r.trajectory

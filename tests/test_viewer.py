@@ -11,7 +11,6 @@ import json
 import re
 import math
 import os
-import shutil
 import socket
 import subprocess
 import sys
@@ -327,9 +326,10 @@ def test_replay_of_a_saved_run(page, tmp_path: Path) -> None:  # type: ignore[no
         assert page.evaluate("window.reflexgait.state.replay.t") < 1.0
         assert not page.errors, page.errors  # type: ignore[attr-defined]
     # a run of the user's own model and controller replays with that body: its segments and weight
-    shutil.copytree(ROOT / "models" / "gh2010", tmp_path / "tall")
-    seg = tmp_path / "tall" / "segments.toml"
-    seg.write_text(seg.read_text().replace("length = 0.5         # knee to hip", "length = 0.55        # knee to hip", 1).replace("mass = 53.5", "mass = 60.0", 1))
+    from modelcopy import edited_model
+
+    edited_model(tmp_path / "tall", {"segments.toml": [("length = 0.5         # knee to hip", "length = 0.55        # knee to hip"),
+                                                       ("mass = 53.5", "mass = 60.0")]})
     ctl = tmp_path / "mine.toml"
     ctl.write_text((ROOT / "controllers" / "gh2010.toml").read_text().replace('name = "gh2010"', 'name = "mine"', 1))
     own = tmp_path / "own"

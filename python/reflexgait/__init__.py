@@ -27,10 +27,7 @@ from typing import Any
 
 import numpy as np
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
+from reflexgait._toml import tomllib
 
 from reflexgait import _core
 from reflexgait._core import ConfigError

@@ -253,7 +253,8 @@ def load_normative(path: StrPath) -> NormativeData:
     Raises:
         FileNotFoundError: If the file does not exist.
         AnalysisError: If the table is malformed (a name used twice, non-numeric or missing
-            cells in a column that has values, ``gait_cycle_percent`` not evenly 0..100).
+            cells in a column that has values, ``gait_cycle_percent`` not evenly 0..100 or of
+            fewer than :data:`MIN_POINTS` points, a negative SD).
     """
     p = Path(path)
     comments, header, rows = _read_commented_csv(p)
@@ -599,11 +600,6 @@ PARAMETERS_SOURCES: dict[str, str] = {
     "winter2009_appendixA_subject.csv": "Winter2009_AppA_subject",
 }
 
-
-def parameters_source_for(reference: StrPath) -> str | None:
-    """The gait-parameter rows of the people behind ``reference`` (by its file name), or None
-    for a table the human data folder does not describe."""
-    return PARAMETERS_SOURCES.get(Path(reference).name)
 #: Mean body height of the Bovi adults [m], to turn their speed in body heights/s into m/s.
 BOVI_MEAN_HEIGHT = 1.71
 
@@ -626,6 +622,12 @@ PARAMETER_MAP: dict[str, tuple[str, float]] = {
     "grf_braking_peak_bw": ("Peak braking force [BW]", 1.0),
     "grf_propulsion_peak_bw": ("Peak propulsive force [BW]", 1.0),
 }
+
+
+def parameters_source_for(reference: StrPath) -> str | None:
+    """The gait-parameter rows of the people behind ``reference`` (by its file name), or None
+    for a table the human data folder does not describe."""
+    return PARAMETERS_SOURCES.get(Path(reference).name)
 
 
 #: Where a source gives a metric under another name (Winter's speed in m/s, not body heights/s).

@@ -29,17 +29,13 @@ phi_ankle = pi/2 - psi_foot + psi_shank).
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+from reflexgait._toml import tomllib
 
 __all__ = [
     "default_model_dir",

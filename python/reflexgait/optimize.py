@@ -36,10 +36,7 @@ from reflexgait import _core
 from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, move_aside, refuse_working_directory
 from reflexgait.io import short_repr as _short
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
+from reflexgait._toml import tomllib
 
 ConfigError = _core.ConfigError
 
@@ -300,7 +297,8 @@ def config_from_dict(
                 raise _err(file, p + "function", "must name a Python function (a registered name or module:attr)")
             term.function = _resolve_function(file, p + "function", fn, user_terms or {}, base)
             term.spec = fn
-            if ":" in fn and fn not in (user_terms or {}):
+            # a module of a package (pkg.terms) is named as given: run alone, its relative imports break
+            if ":" in fn and fn not in (user_terms or {}) and "." not in fn.rpartition(":")[0].removesuffix(".py"):
                 mod = fn.rpartition(":")[0]
                 src = Path(_beside(base, mod)) if mod.endswith(".py") else getattr(sys.modules.get(mod), "__file__", None)
                 term.source = str(Path(src).resolve()) if src else ""
@@ -385,6 +383,10 @@ def _resolve_function(file: str, key: str, spec: str, registry: dict[str, UserTe
                 path = Path(_beside(base, mod))
                 if not path.is_file():
                     raise ImportError(f"no file {path}")
+                # its own folder too, for what it imports from beside it
+                if str(path.parent) not in sys.path:
+                    sys.path.insert(0, str(path.parent))
+                    extra.append(str(path.parent))
                 ms = importlib.util.spec_from_file_location(path.stem, path)
                 assert ms is not None and ms.loader is not None
                 module = importlib.util.module_from_spec(ms)
@@ -425,6 +427,8 @@ def cost(summary: dict[str, Any], cfg: Config) -> float:
         return FALL_BASE + 1000.0 * (1.0 - min(max(frac, 0.0), 0.999999))
     total = 0.0
     for t in cfg.terms:
+        if t.weight == 0.0:
+            continue  # switched off: its value, even a missing one (0 x inf), counts nothing
         total += t.weight * term_value(t, summary)
     if not math.isfinite(total):
         return FALL_BASE - 0.5

@@ -309,16 +309,17 @@ def all_figures(
     """All report figures by file stem: ``joint_angles``, ``grf``, ``joint_moments`` and
     ``joint_powers`` (where the run has joint torques), ``muscles``, ``trunk``, ``speed``."""
     figs = {"joint_angles": fig_joint_angles(an, ref, comparison), "grf": fig_grf(an, ref, comparison)}
-    if has_kinetics(an):
+    # an older or trimmed record may lack the torques (or the rates): no empty figures
+    if any(an.has(n) for n in MOMENT_VARIABLES):
         figs["joint_moments"] = fig_joint_moments(an, ref, comparison)
+    if any(an.has(n) for n in POWER_VARIABLES):
         figs["joint_powers"] = fig_joint_powers(an, ref, comparison)
     figs.update(muscles=fig_muscles(an, ref, onoff, emg_rows=emg_rows), trunk=fig_trunk(an), speed=fig_speed(an))
     return figs
 
 
-def has_kinetics(an: GaitAnalysis) -> bool:
-    """Whether the run has joint moments to draw (an older or trimmed record may lack the torques)."""
-    return any(an.has(n) for n in MOMENT_VARIABLES)
+#: Every figure :func:`all_figures` can make, by file stem.
+FIGURES = ("joint_angles", "grf", "joint_moments", "joint_powers", "muscles", "trunk", "speed")
 
 
 def save_figures(figures: Mapping[str, Figure], out_dir: StrPath) -> dict[str, Path]:

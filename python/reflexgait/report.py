@@ -103,7 +103,7 @@ class ReportInputs:
     parameters: dict[str, tuple[float, float | None]] | None = None
     parameters_path: Path | None = None
     #: the rows of the gait-parameter table used (those of the reference's people)
-    parameters_source: str | None = None
+    parameters_source: str | None = hd.PARAMETERS_SOURCE
 
 
 def default_inputs(
@@ -111,10 +111,15 @@ def default_inputs(
     onoff: StrPath | None = None,
     parameters: StrPath | None = None,
     use_reference: bool = True,
+    parameters_source: str | None = None,
 ) -> ReportInputs:
     """Load the given reference files, or the defaults from the human data directory
     (:func:`reflexgait.humandata.default_humandata_dir`) where not given; defaults that do
-    not exist are skipped, given files that do not exist raise FileNotFoundError."""
+    not exist are skipped, given files that do not exist raise FileNotFoundError.
+
+    The gait parameters are the rows ``parameters_source`` of the table: by default those of
+    the people behind the reference (:func:`reflexgait.humandata.parameters_source_for`), and
+    none for a reference table the human data folder does not describe."""
     if not use_reference:
         return ReportInputs()
     env = os.environ.get(hd.ENV_VAR)
@@ -125,7 +130,12 @@ def default_inputs(
     par_path = Path(parameters) if parameters is not None else hd.default_parameters_file()
     # the spatio-temporal values of the people whose curves the walk is compared with; a table
     # of the user's own has none in the folder's table (the Bovi adults' would be another group's)
-    source = hd.parameters_source_for(ref_path) if ref_path is not None else hd.PARAMETERS_SOURCE
+    if parameters is not None and not par_path.is_file():  # type: ignore[union-attr]
+        raise FileNotFoundError(f"gait-parameter table not found: {par_path}")
+    if parameters_source is not None:
+        source: str | None = parameters_source
+    else:
+        source = hd.parameters_source_for(ref_path) if ref_path is not None else hd.PARAMETERS_SOURCE
     ref = hd.load_normative(ref_path) if ref_path is not None else None
     params = hd.load_gait_parameters(par_path, source) if par_path is not None and source is not None else None
     if ref is not None and params and "foot_off_pct" in params:
@@ -334,10 +344,7 @@ def scenario_description(config: Mapping[str, Any]) -> str | None:
     """What disturbed a run, in one line, from its ``config.resolved.toml``: the scenario's
     terrain features, pushes, sensor noise and extra delay, and a model's own terrain that is
     not level. None for an undisturbed walk on level ground."""
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
+    from reflexgait._toml import tomllib
 
     parts: list[str] = []
     sc = config.get("scenario")
@@ -417,9 +424,11 @@ def render_html(
     if inputs.onoff is not None:
         info_rows.append(["EMG on/off table", _esc(inputs.onoff.path)])
     if inputs.parameters_path is not None and inputs.parameters:
-        info_rows.append(["reference gait parameters", _esc(f"{inputs.parameters_path} ({inputs.parameters_source})")])
+        info_rows.append(["reference gait parameters", _esc(f"{inputs.parameters_path} ({inputs.parameters_source or 'rows given'})")])
     elif inputs.reference is not None:
-        info_rows.append(["reference gait parameters", _esc(f"none: the human data folder's table has no rows for {inputs.reference.path.name}")])
+        why = (f"no gait-parameter table ({hd.PARAMETERS_FILE}) found" if hd.default_parameters_file() is None and inputs.parameters_path is None
+               else f"the table has no rows for {inputs.reference.path.name}")
+        info_rows.append(["reference gait parameters", _esc(f"none: {why}")])
 
     parts = [
         "<!DOCTYPE html>",
@@ -525,30 +534,26 @@ def build_report(
     blocker = next((a for a in out_path.parents if a.exists() and not a.is_dir()), None)
     if blocker is not None:
         raise NotADirectoryError(f"cannot write {out_path}: {blocker} is a file, not a folder")
+    if save_pngs and (out_path.parent / PLOTS_DIR).exists() and not (out_path.parent / PLOTS_DIR).is_dir():
+        raise NotADirectoryError(f"cannot write the plots beside {out_path}: {out_path.parent / PLOTS_DIR} is a file, not a folder")
     ra = analyze_run(run_dir, options, inputs)
     an, inputs, comparison, emg = ra.analysis, ra.inputs, ra.comparison, ra.emg
     prog.update(0.3)
     by_var = {r["variable"]: r for r in comparison}
     by_muscle = {r["muscle"]: r for r in emg}
-    makers: dict[str, Any] = {
-        "joint_angles": lambda: plots.fig_joint_angles(an, inputs.reference, by_var),
-        "grf": lambda: plots.fig_grf(an, inputs.reference, by_var),
-    }
-    if plots.has_kinetics(an):  # a record without joint torques gets no empty figures
-        makers["joint_moments"] = lambda: plots.fig_joint_moments(an, inputs.reference, by_var)
-        makers["joint_powers"] = lambda: plots.fig_joint_powers(an, inputs.reference, by_var)
-    makers["muscles"] = lambda: plots.fig_muscles(an, inputs.reference, inputs.onoff, emg_rows=by_muscle)
-    makers["trunk"] = lambda: plots.fig_trunk(an)
-    makers["speed"] = lambda: plots.fig_speed(an)
+    figures = plots.all_figures(an, inputs.reference, inputs.onoff, by_var, by_muscle)
     images: dict[str, bytes] = {}
-    for i, (key, make) in enumerate(makers.items()):
-        images[key] = plots.png_bytes(make())
-        prog.update(0.3 + 0.6 * (i + 1) / len(makers))
+    for i, (key, fig) in enumerate(figures.items()):
+        images[key] = plots.png_bytes(fig)
+        prog.update(0.3 + 0.6 * (i + 1) / len(figures))
     out_path.parent.mkdir(parents=True, exist_ok=True)
     if save_pngs:
         (out_path.parent / PLOTS_DIR).mkdir(exist_ok=True)
         for key, png in images.items():
             atomic_write_bytes(out_path.parent / PLOTS_DIR / f"{key}.png", png)
+        for key in plots.FIGURES:
+            if key not in images:  # an earlier report's figure this run has none of
+                (out_path.parent / PLOTS_DIR / f"{key}.png").unlink(missing_ok=True)
     atomic_write_text(out_path, render_html(an, inputs, comparison, emg, images))
     prog.done()
     return out_path

@@ -28,10 +28,7 @@ import webbrowser
 from pathlib import Path
 from typing import Any
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
+from reflexgait._toml import tomllib
 
 from reflexgait import CONFIG_FILE, SUMMARY_FILE, TRAJECTORY_CSV, _core
 from reflexgait.analysis import CLINICAL_OFFSETS_DEG

@@ -294,20 +294,45 @@ impl<'a> Reader<'a> {
     }
 }
 
-/// The keys of the table at `path` in the shipped model file of the same name as `file` (a model
-/// folder's `segments.toml`, or a resolved configuration's `[model.segments]`); None for any
-/// other file, or a table the shipped file does not have.
+/// The keys a table at `path` of `file` may take, as the shipped files of its kind hold them: the
+/// shipped model file of the same name (a model folder's `segments.toml`, or a resolved
+/// configuration's `[model.segments]`), else the shipped controllers and scenarios together (a
+/// controller or scenario file of one's own). A table in an array (`sol.joints[0]`) takes the keys
+/// of every table of the shipped array. None where no shipped file has such a table.
 fn shipped_keys(file: &str, path: &str) -> Option<Vec<String>> {
+    const MODEL_FILES: [&str; 7] = ["segments", "muscles", "joints", "contact", "initial_state", "simulation", "energy"];
     let name = match file.rfind("[model.") {
-        Some(i) => format!("{}.toml", file[i + 7..].trim_end_matches(']')),
-        None => file.rsplit(['/', '\\']).next()?.to_string(),
+        Some(i) if file.ends_with(']') => file[i + 7..file.len() - 1].to_string(),
+        _ => file.rsplit(['/', '\\']).next()?.trim_end_matches(".toml").to_string(),
     };
-    let root: Table = crate::builtin::get(&format!("models/gh2010/{}", name))?.parse().ok()?;
-    let mut t = &root;
-    for part in path.split('.').filter(|p| !p.is_empty()) {
-        t = t.get(part)?.as_table()?;
+    let sources: Vec<String> = if MODEL_FILES.contains(&name.as_str()) {
+        vec![format!("models/gh2010/{}.toml", name)]
+    } else {
+        ["controllers/gh2010.toml", "controllers/appendix_d.toml", "scenarios/combined.toml"].iter().map(|s| s.to_string()).collect()
+    };
+    let mut keys: Vec<String> = Vec::new();
+    let mut found = false;
+    for src in sources {
+        let Some(root) = crate::builtin::get(&src).and_then(|t| t.parse::<Table>().ok()) else { continue };
+        let mut tables = vec![root];
+        for part in path.split('.').filter(|p| !p.is_empty()) {
+            let part = part.split('[').next().unwrap_or(part);
+            tables = tables
+                .iter()
+                .filter_map(|t| t.get(part))
+                .flat_map(|v| match v {
+                    Value::Table(t) => vec![t.clone()],
+                    Value::Array(a) => a.iter().filter_map(|x| x.as_table().cloned()).collect(),
+                    _ => vec![],
+                })
+                .collect();
+        }
+        for t in &tables {
+            found = true;
+            keys.extend(t.keys().cloned());
+        }
     }
-    Some(t.keys().cloned().collect())
+    found.then_some(keys)
 }
 
 /// Whether `a` becomes `b` by one insertion, deletion, substitution or swap of neighbours
@@ -334,7 +359,17 @@ fn one_edit_apart(a: &str, b: &str) -> bool {
 
 #[cfg(test)]
 mod edit_tests {
-    use super::one_edit_apart;
+    use super::{one_edit_apart, shipped_keys};
+
+    #[test]
+    fn shipped_keys_are_those_of_the_same_table_of_the_shipped_files() {
+        let has = |file: &str, path: &str, key: &str| shipped_keys(file, path).is_some_and(|k| k.iter().any(|x| x == key));
+        assert!(has("/m/segments.toml", "foot", "mass") && has("C:\\m\\segments.toml", "foot", "mass"));
+        assert!(has("run/config.resolved.toml [model.segments]", "foot", "mass"));
+        assert!(has("/m/muscles.toml", "sol.joints[0]", "phi_ref_deg") && has("/m/muscles.toml", "sol", "v_max"));
+        assert!(has("/c/mine.toml", "limits", "s_min"));
+        assert!(shipped_keys("/m/segments.toml", "nowhere").is_none());
+    }
 
     #[test]
     fn one_edit_apart_is_one_slip() {

@@ -41,8 +41,10 @@ class AnalysisOptions:
             (:func:`lowpass`); None uses the raw force as recorded (1 kHz by default).
         body_weight: Body weight [N]; None for the body mass times the model's gravity.
         body_mass: Body mass [kg] the joint moments, powers and cost of transport are per; None
-            for ``body_weight`` over the model's gravity where a body weight is given, else the
-            run's model's mass (a mapping of arrays carries no model: the built-in 80 kg).
+            for ``body_weight`` over the model's gravity where a body weight is given (the
+            moments and powers; the cost of transport stays per the run's model's mass, whose
+            muscles' power it divides), else the run's model's mass (a mapping of arrays carries
+            no model: the built-in 80 kg).
     """
 
     transient: float = 5.0
@@ -142,6 +144,7 @@ class GaitAnalysis:
                 "max_cycle_deviation": self.options.max_cycle_deviation,
                 "grf_lowpass_hz": self.options.grf_lowpass_hz,
                 "body_weight_n": self.body_weight,
+                "body_mass_kg": self.options.body_mass,
             },
             "metrics": self.metrics,
             "events": {
@@ -238,7 +241,9 @@ def analyze(
 
     per_cycle = {s: _per_cycle_measures(run, events, cycles, s, bw) for s in SIDES}
     an = GaitAnalysis(run, opts, bw, events, cycles, curves, per_cycle, {})
-    an.metrics = _metrics(an, mass, energy_model)
+    # the muscles' power is the run's model's: the cost of transport is per its mass, unless one
+    # is given for the whole analysis (a weight alone rescales the forces and the moments)
+    an.metrics = _metrics(an, mass, energy_model, float(opts.body_mass) if opts.body_mass is not None else body_mass_of(run))
     return an
 
 
@@ -339,7 +344,7 @@ def _side_metrics(an: GaitAnalysis, side: str) -> dict[str, Any]:
     return m
 
 
-def _metrics(an: GaitAnalysis, mass: float, energy_model: EnergyModel | None) -> dict[str, Any]:
+def _metrics(an: GaitAnalysis, mass: float, energy_model: EnergyModel | None, energy_mass: float | None = None) -> dict[str, Any]:
     run = an.run
     t = run.time
     all_cycles = np.concatenate([an.cycles[s] for s in SIDES if len(an.cycles[s])], axis=0)
@@ -364,7 +369,7 @@ def _metrics(an: GaitAnalysis, mass: float, energy_model: EnergyModel | None) ->
         peaks = grf_peaks(an.mean("grf_vertical"), fa, m["foot_off_pct"], skip)
         m.update({f"grf_{k}": v for k, v in peaks.items()})
 
-    cot = cost_of_transport(run, (w0, w1), speed, mass, energy_model)
+    cot = cost_of_transport(run, (w0, w1), speed, mass if energy_mass is None else energy_mass, energy_model)
     m["cost_of_transport"] = cot["cot"]
     m["cost_of_transport_j_per_kg_m"] = cot["cot_j_per_kg_m"]
     m["cost_of_transport_muscles"] = cot["cot_muscles"]
