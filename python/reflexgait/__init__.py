@@ -197,6 +197,7 @@ def simulate(
     args = _walk_args(controller, params, duration, model, overrides, dt, terrain, scenario)
     with _named_as_given(params, overrides):
         summary, trajectory, config = _core.simulate(*args[:5], bool(record), *args[5:])
+    _note_step(args, config)
     return SimResult(summary, trajectory if record else None, config)
 
 
@@ -261,18 +262,23 @@ def _resolved_config(model: str | None, controller: str, params: str | None, dt:
     return tomllib.loads(text)
 
 
-def _note_step(model: str, controller: str, params: str | None) -> None:
-    """Warn when the parameter set's step replaces a step the model folder gives otherwise."""
+def _note_step(args: tuple[Any, ...], config: str) -> None:
+    """Warn when the parameter set's step replaced a step the model folder gives otherwise: the
+    walk's own resolved configuration says which step it took (``args`` as :func:`_walk_args`
+    returns them)."""
+    model, dt = args[0], args[5]
+    if model is None or dt is not None:
+        return  # the built-in model's step is the shipped sets', or the step was chosen
     try:
         with open(Path(model) / "simulation.toml", "rb") as fh:
             own = tomllib.load(fh).get("dt")
-        taken = _resolved_config(model, controller, params)["run"]["dt"]
-    except (OSError, ValueError, ConfigError, KeyError, TypeError):
-        return  # the model's own error, if any, comes when the walk is built
+        taken = tomllib.loads(config)["run"]["dt"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return
     if isinstance(own, (int, float)) and not isinstance(own, bool) and float(own) != float(taken):
         warnings.warn(
             f"the walk steps at {taken:g} s, the step its parameter set was found at, not the {float(own):g} s of "
-            f"{Path(model) / 'simulation.toml'}; give dt (--dt) to choose the step", StepWarning, stacklevel=4)
+            f"{Path(model) / 'simulation.toml'}; give dt (--dt) to choose the step", StepWarning, stacklevel=3)
 
 
 def _walk_args(
@@ -331,8 +337,6 @@ def _walk_args(
     scenario_arg = None if scenario is None else _existing_file("scenario file", scenario)
     if terrain is not None:
         terrain = _existing_file("terrain file", terrain)
-    if model_arg is not None and dt is None:
-        _note_step(model_arg, controller_arg, params_arg)
     return (model_arg, controller_arg, params_arg, merged or None, duration, dt, terrain, scenario_arg)
 
 
@@ -363,6 +367,7 @@ def simulate_to(
     with atomic_dir(out_dir, force=force, flag="out_dir", hint="give force=True to replace the folder whole, or choose another") as tmp:
         with TrajectoryWriter(tmp, TRAJECTORY_CSV, TRAJECTORY_NPZ) as w, _named_as_given(params, overrides):
             summary, config = _core.simulate_stream(*args[:5], w.append, *args[5:])
+        _note_step(args, config)
         result = SimResult(summary, None, config)
         result._write(tmp)
     return result

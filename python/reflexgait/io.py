@@ -267,6 +267,11 @@ def move_aside(path: StrPath) -> Path:
     return old
 
 
+def file_in_the_way(path: str | os.PathLike[str]) -> Path | None:
+    """The nearest of ``path``'s parent folders that is a file (so ``path`` cannot be made), or None."""
+    return next((a for a in Path(path).parents if a.exists() and not a.is_dir()), None)
+
+
 @contextlib.contextmanager
 def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out", hint: str = "") -> Iterator[Path]:
     """A temporary sibling folder that becomes ``path`` when the block exits without error.
@@ -290,7 +295,7 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out", hint:
         tmp.mkdir()
     except OSError as e:
         # name the folder asked for, not the hidden temporary beside it, and the file in its way
-        blocker = next((a for a in dest.parents if a.exists() and not a.is_dir()), None)
+        blocker = file_in_the_way(dest)
         why = f"{blocker} is a file, not a folder" if blocker is not None else e.strerror
         raise OSError(e.errno, f"cannot create the folder ({why})", str(dest)) from None
     try:

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from reflexgait import _core
+from reflexgait import _is_path  # the rule of reflexgait.simulate: a file, not a shipped name
 from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, move_aside, refuse_working_directory
 from reflexgait.io import short_repr as _short
 
@@ -203,12 +204,6 @@ def _beside(base_dir: Path | None, value: str) -> str:
     return str(base_dir / value)
 
 
-def _is_path(value: str) -> bool:
-    from reflexgait import _is_path as is_path  # the rule of reflexgait.simulate
-
-    return is_path(value)
-
-
 def config_from_dict(
     raw: dict[str, Any],
     file: str = "<config>",
@@ -295,13 +290,8 @@ def config_from_dict(
             fn = t.get("function")
             if not isinstance(fn, str):
                 raise _err(file, p + "function", "must name a Python function (a registered name or module:attr)")
-            term.function = _resolve_function(file, p + "function", fn, user_terms or {}, base)
+            term.function, term.source = _resolve_function(file, p + "function", fn, user_terms or {}, base)
             term.spec = fn
-            # a module of a package (pkg.terms) is named as given: run alone, its relative imports break
-            if ":" in fn and fn not in (user_terms or {}) and "." not in fn.rpartition(":")[0].removesuffix(".py"):
-                mod = fn.rpartition(":")[0]
-                src = Path(_beside(base, mod)) if mod.endswith(".py") else getattr(sys.modules.get(mod), "__file__", None)
-                term.source = str(Path(src).resolve()) if src else ""
         terms.append(term)
 
     z = _table(file, raw, "optimizer", "")
@@ -363,7 +353,10 @@ def config_from_dict(
     return cfg
 
 
-def _resolve_function(file: str, key: str, spec: str, registry: dict[str, UserTerm], base: Path | None = None) -> UserTerm:
+def _resolve_function(file: str, key: str, spec: str, registry: dict[str, UserTerm], base: Path | None = None) -> tuple[UserTerm, str]:
+    """The function a term names, and the absolute path of the module file it came from ("" for a
+    registered name, or a module of a package, which run alone would lose its relative imports)."""
+    source = ""
     if spec in registry:
         fn = registry[spec]
     elif ":" in spec:
@@ -392,8 +385,12 @@ def _resolve_function(file: str, key: str, spec: str, registry: dict[str, UserTe
                 module = importlib.util.module_from_spec(ms)
                 ms.loader.exec_module(module)
                 fn = getattr(module, attr)
+                source = str(path.resolve())
             else:
-                fn = getattr(importlib.import_module(mod), attr)
+                module = importlib.import_module(mod)
+                fn = getattr(module, attr)
+                if "." not in mod and getattr(module, "__file__", None):
+                    source = str(Path(module.__file__).resolve())
         except (ImportError, AttributeError) as e:
             raise _err(file, key, f"cannot import {spec!r}: {e}") from None
         except Exception as e:  # the module itself failed while it was imported
@@ -405,7 +402,7 @@ def _resolve_function(file: str, key: str, spec: str, registry: dict[str, UserTe
         raise _err(file, key, f"unknown function {spec!r}; register it via user_terms or use module:attr")
     if not callable(fn):
         raise _err(file, key, f"{spec!r} is not a function (a {type(fn).__name__}); it must take a candidate's summary dict and return a number")
-    return fn  # type: ignore[no-any-return]
+    return fn, source  # type: ignore[return-value]
 
 
 # --------------------------------------------------------------------------- objective

@@ -20,7 +20,7 @@ from typing import IO, Any
 import reflexgait
 from reflexgait import humandata as hd
 from reflexgait.analysis import AnalysisError, AnalysisOptions, GaitAnalysis, analyze, load_run
-from reflexgait.io import atomic_write_bytes, atomic_write_text
+from reflexgait.io import atomic_write_bytes, atomic_write_text, file_in_the_way
 
 __all__ = ["Progress", "ReportInputs", "build_report", "render_html", "REPORT_FILE", "PLOTS_DIR"]
 
@@ -531,7 +531,7 @@ def build_report(
     out_path = Path(out) if out is not None else Path(run_dir) / REPORT_FILE
     if out_path.is_dir():
         raise IsADirectoryError(f"{out_path} is a folder; --out names the report's HTML file (its plots go in plots/ beside it)")
-    blocker = next((a for a in out_path.parents if a.exists() and not a.is_dir()), None)
+    blocker = file_in_the_way(out_path)
     if blocker is not None:
         raise NotADirectoryError(f"cannot write {out_path}: {blocker} is a file, not a folder")
     if save_pngs and (out_path.parent / PLOTS_DIR).exists() and not (out_path.parent / PLOTS_DIR).is_dir():
