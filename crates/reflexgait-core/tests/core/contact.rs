@@ -345,23 +345,24 @@ fn no_friction_on_a_sliding_point_at_rest() {
     assert!(d.v[0].abs() < 1e-6, "the block was pushed to {} m/s", d.v[0]);
 }
 
-/// The default model with a 5 cm step up at `x` [m].
-fn default_with_step_up(x: f64) -> Model {
-    let m0 = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
+/// The paper's gains with a 5 cm step up at `x` [m]. A fixed set, so that the places below stay
+/// where their footfalls are when a re-derived default moves its own.
+fn paper_with_step_up(x: f64) -> Model {
+    let m0 = paper();
     let sc = reflexgait_core::scenario::Scenario::from_text("s.toml", &format!("format = 1\n[[terrain.step]]\nx = {}\nheight = 0.05\n", x)).unwrap();
     sc.apply(&m0).unwrap()
 }
 
 #[test]
 fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
-    // The default walk with a 5 cm step up placed where a swing toe runs into its face. A point
+    // The paper's walk with a 5 cm step up placed where a swing toe runs into its face. A point
     // nearer a face than the ground above it gets the normal law horizontally, at its depth into
     // the face: F_n = k_y d (1 + d'/v_y,max) with d' = n (y'/slope - x'), the face's motion
     // y'/slope taken at the step's start. Along the face it gets A.4's friction turned with it:
     // the stiction spring on an anchor y0, or sliding friction mu_sl F_n. The vertical law used
     // to take the whole rise under a toe that had moved 1 mm into the face, and its damper the
     // rise rate slope * x': peaks of 1300-1900 BW at this place.
-    let m = default_with_step_up(2.9);
+    let m = paper_with_step_up(2.9);
     let c = m.contact.clone();
     let bw = m.body_weight();
     let mut d = Data::new(&m);
@@ -401,17 +402,17 @@ fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
     }
     assert!(n_stuck > 0 && n_slid > 0, "the toe met the face sliding {} and stuck {} point-steps", n_slid, n_stuck);
     // the stub stops the swing foot and shank, some 5 kg, from about 2 m/s within 2-3 ms:
-    // 11 BW on this ground, whose damper grows with the depth; the old law gave 1300-1900 BW
+    // 12 BW on this ground, whose damper grows with the depth; the old law gave 1300-1900 BW
     assert!(peak < 15.0 * bw, "peak point force {} BW", peak / bw);
 }
 
 #[test]
 fn a_heel_that_lands_at_the_foot_of_a_step_is_held_by_the_level() {
-    // The default walk with a 5 cm step up where a heel lands 1.7 mm before the foot of its face
-    // and creeps into the face's 1 mm run while about 3 mm deep. Below the face's foot it meets
+    // The paper's walk with a 5 cm step up where a heel lands just before the foot of its face and
+    // stands there about 5 mm deep (anywhere from x = 3.88 to 3.96 m), within the face's 1 mm run. Below the face's foot it meets
     // the level it came from (A.4's vertical law at its depth below that level); taken as a
     // face, it lost its support and sank 4.8 cm below the level.
-    let m = default_with_step_up(3.6636);
+    let m = paper_with_step_up(3.92);
     let c = m.contact.clone();
     let mut d = Data::new(&m);
     let (mut n_foot, mut deepest) = (0, 0.0f64);
@@ -451,7 +452,7 @@ fn every_step_solves_its_momentum_balance_with_the_forces_it_applies() {
     // law; this one checks that v' is the velocity those forces give, so a wrong coupling column
     // of sliding friction (ground or face) in the solve shows here. The walk meets a step's face,
     // where its toe slides and sticks along it.
-    let m = default_with_step_up(2.9);
+    let m = paper_with_step_up(2.9);
     let dt = m.sim.dt;
     let mut d = Data::new(&m);
     let (mut n_face_slide, mut n_ground_slide, mut worst) = (0, 0, 0.0f64);
@@ -490,3 +491,4 @@ fn every_step_solves_its_momentum_balance_with_the_forces_it_applies() {
     // the solve's rounding: 1.2e-11 at worst here; a wrong coupling column gives 5e-2
     assert!(worst < 1e-8);
 }
+
