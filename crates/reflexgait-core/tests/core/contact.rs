@@ -409,9 +409,9 @@ fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
 #[test]
 fn a_heel_that_lands_at_the_foot_of_a_step_is_held_by_the_level() {
     // The paper's walk with a 5 cm step up where a heel lands just before the foot of its face and
-    // stands there about 5 mm deep (anywhere from x = 3.88 to 3.96 m), within the face's 1 mm run. Below the face's foot it meets
-    // the level it came from (A.4's vertical law at its depth below that level); taken as a
-    // face, it lost its support and sank 4.8 cm below the level.
+    // stands there about 5 mm deep, within the face's 1 mm run (anywhere from x = 3.88 to 3.96 m).
+    // Below the face's foot it meets the level it came from (A.4's vertical law at its depth below
+    // that level); taken as a face, it lost its support and sank 4.8 cm below the level.
     let m = paper_with_step_up(3.92);
     let c = m.contact.clone();
     let mut d = Data::new(&m);
