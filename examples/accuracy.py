@@ -2,9 +2,9 @@
 check of docs/integration.md (which compares with 1/64 ms over 5-25 s).
 
 The convergence test compares the default step with a quarter of it. This script measures how far
-each step size is from a reference run at 1/32 ms, which is converged to well under 0.1 % (its
-measures move by less than that between 1/16 and 1/32 ms for the default set). 20 s walks from
-the A.5 state; errors in per cent of the reference.
+each step size is from a reference run at 1/32 ms, which is converged to about 0.2 % (for the
+default set its measures move by +0.21 % in speed, +0.22 % in step length and -0.03 % in cadence
+between 1/16 and 1/32 ms). 20 s walks from the A.5 state; errors in per cent of the reference.
 
 Usage: python examples/accuracy.py [--duration 20]
 """

@@ -26,7 +26,7 @@ land on such an island: its step-down result for `robust` moved from 16.3 to 9.8
 floating-point rounding of the solver changed. Only the first column is a tolerance.
 
 The `robust` set was re-derived by `experiments/rederive.py --scenarios robust-set` and then
-`--scenarios robust-set-phased` (see its `[provenance]`): human-likeness as for the former default,
+`--scenarios robust-set-phased` (see its `[provenance]`): human-likeness as for an earlier default,
 plus survival on 20 disturbed walks (rough ground +-2 cm with seeds 201-209, none of the suite's
 1-10; steps of +-5 and +-8 cm, and the 5 cm step up at three more points of the stride, all before
 the suite's 5 m; slopes of +-5 and +-8 %), each fall costing as much as an R 0.5 short of its

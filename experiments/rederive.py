@@ -195,7 +195,7 @@ class Scorer:
             c += wt * (1.0 - v if math.isfinite(v) else 2.0)
             c += 60.0 * max(0.0, R_TARGETS[k] - v) if math.isfinite(v) else 60.0
         # the joint moments against the reference's inverse dynamics (docs/validation.md: the
-        # default's knee moment R is 0.28 though its knee angle's is 0.99); off unless asked for
+        # former default's knee moment R was 0.28 though its knee angle's was 0.99); off unless asked for
         for k in ("r_hip_moment", "r_knee_moment", "r_ankle_moment"):
             v = f(k)
             c += self.moment_weight * (1.0 - v if math.isfinite(v) else 2.0)

@@ -21,8 +21,8 @@ pytestmark = pytest.mark.skipif(REF is None, reason="no human data folder")
 
 # set -> (minimum R for hip, knee, ankle, vertical GRF)
 R_MIN = {
-    # measured over this test's 30 s: 0.945 / 0.993 / 0.930 / 0.971 (targets 0.97 / 0.97 / 0.92 / 0.95)
-    ("gh2010", None): {"hip_flexion": 0.93, "knee_flexion": 0.97, "ankle_dorsiflexion": 0.92, "grf_vertical": 0.95},
+    # measured over this test's 30 s: 0.961 / 0.994 / 0.960 / 0.975 (targets 0.97 / 0.97 / 0.92 / 0.95)
+    ("gh2010", None): {"hip_flexion": 0.95, "knee_flexion": 0.97, "ankle_dorsiflexion": 0.92, "grf_vertical": 0.95},
 }
 
 
@@ -47,13 +47,14 @@ def test_gait_measures_lie_in_the_physiological_bands(walk) -> None:  # type: ig
     assert 101.0 <= m["cadence"] <= 119.0, (key, m["cadence"])  # Bovi natural speed, mean +- 1 SD
     assert 0.59 <= m["stance_fraction"] <= 0.66, (key, m["stance_fraction"])
     assert 1.0 <= m["grf_first_peak_bw"] <= 1.35, (key, m["grf_first_peak_bw"])
-    # as a force plate reads it (50 Hz zero-lag Butterworth, -3 dB at 50 Hz); target 1.6: 1.55 over
-    # 60 s and over the 30 s of this test
+    # as a force plate reads it (50 Hz zero-lag Butterworth, -3 dB at 50 Hz); target 1.6: 1.52 over
+    # 60 s, 1.53 over the 30 s of this test
     assert m["impact_peak_50hz_bw"] <= 1.60, (key, m["impact_peak_50hz_bw"])
     assert m["impact_peak_bw"] <= 3.0, (key, m["impact_peak_bw"])
     knee_max = max(float(r.trajectory[f"phi_knee_{s}"].max()) for s in "lr")
     # no hyperextension beyond the first degree of the soft limit at 180 deg, which the knee
-    # touches at the end of swing (opt-1.3: 179.7 deg, the set before it 180.9; the defect-era sets reached 185)
+    # touches at the end of swing (opt-1.3: 179.8 deg, the two sets before it 179.7 and 180.9; the
+    # defect-era sets reached 185)
     assert math.degrees(knee_max) <= 182.0, (key, math.degrees(knee_max))
     # every landing on the heel, and no stance-flag chatter
     assert r.summary["short_phases"] == 0 and r.summary["heel_strike_fraction"] == 1.0, r.summary

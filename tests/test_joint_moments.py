@@ -88,15 +88,17 @@ def test_a_recorded_walks_rates_match_its_angles() -> None:
 
 @pytest.mark.skipif(hd.default_reference_file() is None, reason="no human data folder")
 def test_the_default_walks_moments_and_powers_against_bovi() -> None:
-    # measured over this 20 s walk: R moment hip 0.838, knee 0.289, ankle 0.993; power hip 0.753,
-    # knee 0.284, ankle 0.898 (docs/validation.md has the 60 s figures and why the knee differs).
-    # The bounds guard what was reached: the sign and the push-off of the ankle above all.
+    # measured over this 20 s walk: R moment hip 0.870, knee 0.630, ankle 0.989; power hip 0.775,
+    # knee 0.515, ankle 0.970 (docs/validation.md has the 60 s figures; the default's last stages
+    # scored the moments, and the former default had knee 0.289). The bounds guard what was
+    # reached: the sign and the push-off of the ankle above all, and the knee's loading response.
     r = reflexgait.simulate(duration=20.0)
     an = analyze(r, transient=5.0)
     rows = {row["variable"]: row for row in hd.compare_kinematics(an, hd.load_normative(hd.default_reference_file()))}
     assert rows["ankle_moment"]["r"] >= 0.97
-    assert rows["ankle_power"]["r"] >= 0.85
-    assert rows["hip_moment"]["r"] >= 0.75
+    assert rows["ankle_power"]["r"] >= 0.93
+    assert rows["hip_moment"]["r"] >= 0.82
+    assert rows["knee_moment"]["r"] >= 0.55
     assert rows["ankle_moment"]["unit"] == "N m/kg" and rows["ankle_power"]["unit"] == "W/kg"
     p = an.percent
     ankle_m, ankle_p = an.mean("ankle_moment"), an.mean("ankle_power")
@@ -106,3 +108,7 @@ def test_the_default_walks_moments_and_powers_against_bovi() -> None:
     # and the push-off burst of ankle power (A2) generates energy just before foot-off
     k = int(np.argmax(ankle_p))
     assert 45.0 <= p[k] <= 62.0 and 2.0 <= ankle_p[k] <= 5.0
+    # the knee's extensor moment of the loading response (Bovi: -0.42 N m/kg at 14 %; here -0.32 at 11 %)
+    knee_m = an.mean("knee_moment")
+    k = int(np.argmin(knee_m[p <= 25.0]))
+    assert 5.0 <= p[k] <= 20.0 and knee_m[k] <= -0.2
