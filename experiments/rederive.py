@@ -122,8 +122,9 @@ class Scorer:
                  stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0,
                  reference: str | None = None, emg_weight: float = 0.3, speed_weight: float = 50.0,
                  step_check: bool = False, transient_weight: float = 20.0, knee_weight: float = 0.5,
-                 moment_weight: float = 0.0) -> None:
+                 moment_weight: float = 0.0, hip_weight: float = 10.0) -> None:
         self.speed_weight = speed_weight
+        self.hip_weight = hip_weight
         self.moment_weight = moment_weight
         self.knee_weight = knee_weight
         self.transient_weight = transient_weight
@@ -190,7 +191,7 @@ class Scorer:
             return FALL + 1000.0 * (1.0 - min(w["sim_time"] / self.duration, 1.0))
         f = lambda k: float(w[k]) if w.get(k) is not None and math.isfinite(float(w[k])) else float("nan")
         c = 0.0
-        for k, wt in (("r_hip", 10.0), ("r_knee", 10.0), ("r_ankle", 10.0), ("r_grf", 10.0)):
+        for k, wt in (("r_hip", self.hip_weight), ("r_knee", 10.0), ("r_ankle", 10.0), ("r_grf", 10.0)):
             v = f(k)
             c += wt * (1.0 - v if math.isfinite(v) else 2.0)
             c += 60.0 * max(0.0, R_TARGETS[k] - v) if math.isfinite(v) else 60.0
@@ -253,9 +254,9 @@ def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, de
 #: and bounds) and the disturbed walks it scores: a resume with other values would go on with the
 #: old optimizer state under the new options' provenance (or put values under other names)
 RUN_OPTIONS = ("speed", "duration", "emg_weight", "popsize", "sigma", "seed", "cadence", "stance", "fall_weight", "speed_weight",
-               "step_check", "transient_weight", "knee_weight", "speed_ramp", "moment_weight")
+               "step_check", "transient_weight", "knee_weight", "speed_ramp", "moment_weight", "hip_weight")
 #: Options added after checkpoints began to carry them, with the value such a checkpoint ran with.
-LATER_OPTIONS = {"moment_weight": 0.0}
+LATER_OPTIONS = {"moment_weight": 0.0, "hip_weight": 10.0}
 
 
 def _band(text: str) -> tuple[float, float]:
@@ -304,6 +305,8 @@ def run() -> int:
     ap.add_argument("--knee-weight", type=float, default=0.5, help="cost per deg of knee extension past 179 deg")
     ap.add_argument("--moment-weight", type=float, default=0.0,
                     help="cost per unit of 1 - R of each joint moment (hip, knee, ankle) against the reference (default 0: not scored)")
+    ap.add_argument("--hip-weight", type=float, default=10.0,
+                    help="cost per unit of 1 - R of the hip angle (the knee's, ankle's and GRF's is 10); the hip's target R is the one a set most often misses")
     ap.add_argument("--speed-ramp", type=int, default=0, help="generations over which the target speed moves from the start's to --speed")
     ap.add_argument("--free", help="search only these free parameters, comma separated (the rest keep the start's values)")
     ap.add_argument("--out", type=Path, required=True)
@@ -311,7 +314,7 @@ def run() -> int:
     for key, low in (("duration", 0.0), ("speed", 0.0), ("sigma", 0.0)):
         if not getattr(a, key) > low:
             ap.error(f"--{key} must be > {low:g}, got {getattr(a, key)}")
-    for key in ("emg_weight", "fall_weight", "speed_weight", "transient_weight", "knee_weight", "moment_weight"):
+    for key in ("emg_weight", "fall_weight", "speed_weight", "transient_weight", "knee_weight", "moment_weight", "hip_weight"):
         if not math.isfinite(getattr(a, key)):
             ap.error(f"--{key.replace('_', '-')} must be a finite number, got {getattr(a, key)}")
     if a.popsize < 2:
@@ -333,7 +336,8 @@ def run() -> int:
     scen = a.scenarios or ("robust" if a.robust else "normal")
     sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS[scen],
                 a.cadence, a.stance, a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight, step_check=a.step_check,
-                transient_weight=a.transient_weight, knee_weight=a.knee_weight, moment_weight=a.moment_weight)
+                transient_weight=a.transient_weight, knee_weight=a.knee_weight, moment_weight=a.moment_weight,
+                hip_weight=a.hip_weight)
     a.out.mkdir(parents=True, exist_ok=True)  # once the inputs are known to be good
     # what the run uses: the values searched with their start and bounds (whatever file or name
     # gave them), the disturbed walks scored, the reference read, and the scalar options
