@@ -22,7 +22,8 @@ A candidate that falls ranks below every walker, earlier falls lower.
 
 Usage (from the repository root, in the project's environment):
     python experiments/rederive.py --start paper --speed 1.3 --out runs/rederive13 [--robust]
-The best set is written to OUT/best_params.toml; history and checkpoints to OUT/.
+The best set so far is written to OUT/best_params.toml whenever it improves (so a run stopped
+before its end keeps it); the checkpoint to OUT/, from which the same command resumes.
 Needs the human data folder ($REFLEXGAIT_HUMANDATA or ../shared/humandata).
 """
 
@@ -375,6 +376,16 @@ def run() -> int:
     if v_start is None:
         v_start = float(sc.walk(x0).get("speed") or a.speed)
         hist.insert(0, {"gen": 0, "start_speed": v_start})
+    def write_best() -> None:
+        prov = {"script": "experiments/rederive.py", "start_params": a.start, "speed_target": a.speed, "scenarios": scen, "reference": a.reference or "bovi2011_adult_natural.csv",
+                "seed": a.seed, "popsize": a.popsize, "generations": es.countiter, "eval_duration_s": a.duration,
+                "best_cost": round(float(best[0]), 6), "speed_ramp_generations": a.speed_ramp,
+                "command": "python " + " ".join(sys.argv)}
+        atomic_write_text(a.out / "best_params.toml", params_toml(a.controller, a.start, names, best[1], a.description, prov))
+        atomic_write_text(a.out / "best.json", json.dumps({k: v for k, v in best[2].items()}, indent=1, default=float))
+
+    if best is not None:
+        write_best()  # the start (or the resumed run's best) until a generation beats it
     t0 = time.time()
     with ThreadPoolExecutor(2) as pool:
         while es.countiter < a.generations and (a.minutes is None or time.time() - t_main < 60.0 * a.minutes):
@@ -390,12 +401,16 @@ def run() -> int:
             costs, walks = sc.evaluate(X, pool)
             es.tell(U, costs)
             i = int(np.argmin(costs))
-            if best is None or costs[i] < best[0]:
+            improved = best is None or costs[i] < best[0]
+            if improved:
                 best = (costs[i], X[i], walks[i])
             hist.append({"gen": es.countiter, "target_speed": sc.speed, "best": best[0], "gen_best": costs[i], "walkers": sum(w["walked"] for w in walks)})
             ck_tmp = ck.with_suffix(".tmp")
             ck_tmp.write_bytes(pickle.dumps((es, best, hist, options)))
             ck_tmp.replace(ck)
+            if improved:
+                # the best so far is on disk at once: a run stopped before its end keeps it
+                write_best()
             b = best[2]
             print(f"gen {es.countiter:3d} tgt {sc.speed:.2f} best {best[0]:.3f} gen {costs[i]:.3f} walkers {hist[-1]['walkers']}/{len(X)} "
                   f"| v {b.get('speed', 0):.3f} cad {b.get('cadence', 0) or 0:.1f} R {b.get('r_hip')}/{b.get('r_knee')}/{b.get('r_ankle')}/{b.get('r_grf')} "
@@ -403,12 +418,7 @@ def run() -> int:
                   f"imp50 {b.get('impact50')} stepdev {b.get('step_dev')} emg {b.get('emg_err')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
     if a.speed_ramp > 0 and es.countiter < a.speed_ramp:
         print(f"warning: stopped during the speed ramp; the best set was scored against {sc.speed:.3f} m/s, not {a.speed}", file=sys.stderr, flush=True)
-    prov = {"script": "experiments/rederive.py", "start_params": a.start, "speed_target": a.speed, "scenarios": scen, "reference": a.reference or "bovi2011_adult_natural.csv",
-            "seed": a.seed, "popsize": a.popsize, "generations": es.countiter, "eval_duration_s": a.duration,
-            "best_cost": round(float(best[0]), 6), "speed_ramp_generations": a.speed_ramp,
-            "command": "python " + " ".join(sys.argv)}
-    atomic_write_text(a.out / "best_params.toml", params_toml(a.controller, a.start, names, best[1], a.description, prov))
-    atomic_write_text(a.out / "best.json", json.dumps({k: v for k, v in best[2].items()}, indent=1, default=float))
+    write_best()
     print(json.dumps(best[2], default=float), flush=True)
     return 0
 

@@ -61,3 +61,29 @@ def test_the_moment_weight_costs_one_minus_r_of_each_joint_moment() -> None:
          "ball_off": 1.0, "speed": 1.2, "r_hip_moment": 0.8, "r_knee_moment": 0.3, "r_ankle_moment": 0.99}
     costs = [mod.Scorer("gh2010", "opt-1.3", ["G_SOL"], 1.2, 3.0, [], moment_weight=k).cost(w, 0) for k in (0.0, 10.0)]
     assert costs[1] - costs[0] == pytest.approx(10.0 * ((1 - 0.8) + (1 - 0.3) + (1 - 0.99)))
+
+
+def test_a_stopped_search_keeps_its_best_set(tmp_path: Path) -> None:
+    # killed mid-run (SIGKILL: no handler runs), the best set so far is already on disk, and it
+    # loads; the checkpoint resumes the same command
+    import signal
+    import time
+
+    out = tmp_path / "killed"
+    cmd = [sys.executable, str(SCRIPT), "--start", "paper", "--speed", "1.3", "--duration", "3",
+           "--popsize", "4", "--seed", "3", "--generations", "100000", "--out", str(out)]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120.0
+        while not (out / "checkpoint.pkl").exists() and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.1)
+        time.sleep(0.5)
+        assert p.poll() is None, p.communicate()[1][-2000:]
+    finally:
+        p.send_signal(signal.SIGKILL)
+        p.communicate()
+    params = tomllib.loads((out / "best_params.toml").read_text())
+    # the start until a generation beats it, then that generation's best
+    assert isinstance(params["provenance"]["generations"], int) and (out / "best.json").exists()
+    r = reflexgait.simulate(params=str(out / "best_params.toml"), duration=1.0, record=False)
+    assert r.summary["sim_time"] > 0.5
