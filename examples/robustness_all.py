@@ -33,7 +33,7 @@ the suite's 5 m; slopes of +-5 and +-8 %), each fall costing as much as an R 0.5
 target. The aim for it: single steps of +-5 cm, slopes of +-5 % and rough ground of +-2 cm in at
 least 90 % of seeds (for steps and slopes, of the phase test's onsets).
 
-A single set's thresholds say little about its neighbourhood. Sets on the line between the former
+A single set's thresholds say little about its neighbourhood. Sets on the line between an earlier
 default (`experiments/candidates/opt-1.3-former.toml`) and `experiments/candidates/opt-1.3-stage4.toml` (their values interpolated at 0.4, 0.5 and 0.6 of
 the way) walk alike, with R against Bovi within 0.005 of each other and transients of 1.56-1.59 BW,
 yet they survive steps up to 1.8, 5.8 and 1.2 cm and backward pushes up to 82, 208 and 82 N: where

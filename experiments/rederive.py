@@ -98,13 +98,14 @@ SCENARIOS["phased"] = _phased()
 # the robust set's walks, and a 5 cm step up met at three more points of the stride: a swing toe
 # that meets a step's face is stopped by it (docs/scenarios.md), so where the step meets the
 # stride decides whether the walker trips; onsets before the suite's, as in "phased"
-# "phased" and rough ground of +-1 cm and +-2 cm on seeds none of the suite's (1-10) or of the
-# other sets: a set scored on two rough grounds can trade the gentle ones away
+SCENARIOS["robust-set-phased"] = SCENARIOS["robust-set"] + [(f"<step up 5 cm at {x} m>", step_scenario(0.05, x)) for x in (3.0, 3.43, 3.87)]
+# "phased" and rough ground of +-1 cm (seeds 301-304) and +-2 cm (210, 211), seeds none of the
+# suite's (1-10) or of the other sets (201-209): a set scored on two rough grounds of +-2 cm can
+# trade the gentle ones away
 SCENARIOS["phased-rough"] = SCENARIOS["phased"] + [
     (f"<rough {a * 100:g} cm seed {seed}>", rough_scenario(a, seed, 3.0, 60.0, 0.5))
-    for a, seeds in ((0.01, (301, 302, 303, 304)), (0.02, (203, 204))) for seed in seeds
+    for a, seeds in ((0.01, (301, 302, 303, 304)), (0.02, (210, 211))) for seed in seeds
 ]
-SCENARIOS["robust-set-phased"] = SCENARIOS["robust-set"] + [(f"<step up 5 cm at {x} m>", step_scenario(0.05, x)) for x in (3.0, 3.43, 3.87)]
 FALL = 1e4
 R_KEYS = {"r_hip": "hip_flexion", "r_knee": "knee_flexion", "r_ankle": "ankle_dorsiflexion", "r_grf": "grf_vertical"}
 R_TARGETS = {k: hd.FIDELITY_TARGETS[v] for k, v in R_KEYS.items()}

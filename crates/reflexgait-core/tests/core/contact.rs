@@ -361,7 +361,7 @@ fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
     // y'/slope taken at the step's start. Along the face it gets A.4's friction turned with it:
     // the stiction spring on an anchor y0, or sliding friction mu_sl F_n. The vertical law used
     // to take the whole rise under a toe that had moved 1 mm into the face, and its damper the
-    // rise rate slope * x': peaks of 1300-1900 BW at this place.
+    // rise rate slope * x': peaks of 1300-1900 BW where the default of that time met a face.
     let m = paper_with_step_up(2.9);
     let c = m.contact.clone();
     let bw = m.body_weight();
@@ -402,7 +402,7 @@ fn a_toe_that_meets_a_step_face_is_stopped_not_lifted() {
     }
     assert!(n_stuck > 0 && n_slid > 0, "the toe met the face sliding {} and stuck {} point-steps", n_slid, n_stuck);
     // the stub stops the swing foot and shank, some 5 kg, from about 2 m/s within 2-3 ms:
-    // 12 BW on this ground, whose damper grows with the depth; the old law gave 1300-1900 BW
+    // 12 BW on this ground, whose damper grows with the depth; the old law gave 1300-1900 BW (above)
     assert!(peak < 15.0 * bw, "peak point force {} BW", peak / bw);
 }
 
@@ -411,7 +411,7 @@ fn a_heel_that_lands_at_the_foot_of_a_step_is_held_by_the_level() {
     // The paper's walk with a 5 cm step up where a heel lands just before the foot of its face and
     // stands there about 5 mm deep, within the face's 1 mm run (anywhere from x = 3.88 to 3.96 m).
     // Below the face's foot it meets the level it came from (A.4's vertical law at its depth below
-    // that level); taken as a face, it lost its support and sank 4.8 cm below the level.
+    // that level); taken as a face, it lost its support (the default of that time sank 4.8 cm).
     let m = paper_with_step_up(3.92);
     let c = m.contact.clone();
     let mut d = Data::new(&m);
@@ -491,4 +491,3 @@ fn every_step_solves_its_momentum_balance_with_the_forces_it_applies() {
     // the solve's rounding: 1.2e-11 at worst here; a wrong coupling column gives 5e-2
     assert!(worst < 1e-8);
 }
-
