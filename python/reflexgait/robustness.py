@@ -148,8 +148,8 @@ def _check_duration(s: Suite) -> None:
     need = s.at_t + span + s.push_duration + AFTER_S
     if s.duration < need:
         raise ValueError(
-            f"duration {s.duration:g} s: the suite pushes at {s.at_t:g}-{s.at_t + span:g} s and needs "
-            f"{AFTER_S:g} s of walking after that; give at least {need:g} s (default {Suite.duration:g})"
+            f"duration {s.duration:g} s: the suite's pushes of {s.push_duration:g} s start at {s.at_t:g}-{s.at_t + span:g} s, "
+            f"and the walk needs {AFTER_S:g} s after the last ends; give at least {need:g} s (default {Suite.duration:g})"
         )
 
 
