@@ -250,3 +250,33 @@ def test_a_reader_that_goes_away_stops_the_command_with_sigpipes_status(tmp_path
         p.stdout.close()
         assert p.wait(timeout=120) == 141
         assert p.stderr is not None and "Traceback" not in p.stderr.read().decode()
+
+
+def test_a_params_file_names_its_controller(tmp_path: Path) -> None:
+    # a set exported for appendix_d (the viewer's export writes controller = "appendix_d") runs as
+    # appendix_d without --controller; a --controller that disagrees is still refused
+    import reflexgait
+
+    f = tmp_path / "ad.toml"
+    f.write_text('format = 1\ncontroller = "appendix_d"\nbase = "opt-1.0"\n[values]\nG_SOL = 1.0\n')
+    out = tmp_path / "run"
+    proc = run_cli("simulate", "--params", str(f), "--duration", "0.5", "--out", str(out), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    ours = reflexgait.simulate(params=str(f), duration=0.5, record=False)
+    named = reflexgait.simulate(controller="appendix_d", params=str(f), duration=0.5, record=False)
+    assert ours.config == named.config and ours.config == (out / "config.resolved.toml").read_text()
+    assert_usage_error(run_cli("simulate", "--controller", "gh2010", "--params", str(f), "--duration", "0.5", cwd=tmp_path), "appendix_d")
+
+
+def test_view_export_says_what_the_site_lacks(tmp_path: Path) -> None:
+    # without human data the export works and says so in one note; the site's page does not show
+    # this machine's paths; --port belongs to serving, not to an export
+    env_dir = tmp_path / "nothing"
+    env_dir.mkdir()  # a human data folder without the reference table
+    proc = subprocess.run([sys.executable, "-m", "reflexgait", "view", "--export", str(tmp_path / "site")], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300, env={**__import__("os").environ, "REFLEXGAIT_HUMANDATA": str(env_dir)})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.count("reflexgait: note: the site has no human reference bands") == 1, proc.stderr
+    bands = json.loads((tmp_path / "site" / "humandata.json").read_text())
+    assert bands["available"] is False and str(env_dir) not in bands["reason"]
+    assert_usage_error(run_cli("view", "--export", str(tmp_path / "site2"), "--port", "9999", cwd=tmp_path), "--port")

@@ -40,6 +40,7 @@ __all__ = [
     "OwnValuesWarning",
     "PartialSetWarning",
     "StepWarning",
+    "ExportWarning",
     "SimResult",
     "simulate",
     "simulate_batch",
@@ -146,7 +147,7 @@ class SimResult:
 
 
 def simulate(
-    controller: str = "gh2010",
+    controller: str | None = None,
     params: str | os.PathLike[str] | Mapping[str, float] | None = None,
     duration: float = 10.0,
     model: StrPath | None = None,
@@ -163,7 +164,8 @@ def simulate(
 
     Args:
         controller: A shipped controller name (see :func:`list_controllers`) or the path
-            of a controller TOML file.
+            of a controller TOML file. None: the shipped controller a params file names in its
+            ``controller`` key, else ``gh2010``.
         params: Parameter values for the controller's free values. One of: None (a shipped
             controller's default set, see :func:`default_params`; a controller file's own
             ``[params]`` values, unless it is a shipped controller word for word); the name
@@ -251,8 +253,13 @@ class StepWarning(UserWarning):
     set's ``dt``, which ``params`` brings along): say so, since the model file reads otherwise."""
 
 
-#: The library's notes: what a walk takes from where a user might not expect it.
-NOTES: tuple[type[Warning], ...] = (OwnValuesWarning, PartialSetWarning, StepWarning)
+class ExportWarning(UserWarning):
+    """A static site is written without something the page would show (the human reference
+    bands, when no human data folder is found)."""
+
+
+#: The library's notes: what a walk (or an export) takes from where a user might not expect it.
+NOTES: tuple[type[Warning], ...] = (OwnValuesWarning, PartialSetWarning, StepWarning, ExportWarning)
 
 
 def _resolved_config(model: str | None, controller: str, params: str | None, dt: float | None = None) -> dict[str, Any]:
@@ -286,6 +293,7 @@ def _walk_args(
 ) -> tuple[Any, ...]:
     """The checked arguments of a walk, in the order the core's simulate functions take them
     (model, controller, params, overrides, duration, then dt, terrain, scenario)."""
+    controller = _controller_of(controller, params)
     duration = _positive_finite("duration", duration)
     if not DURATION_MIN <= duration <= DURATION_MAX:
         # the range a run's config.resolved.toml is read back with: every walk can be rerun
@@ -342,7 +350,7 @@ def _walk_args(
 
 def simulate_to(
     out_dir: StrPath,
-    controller: str = "gh2010",
+    controller: str | None = None,
     params: str | os.PathLike[str] | Mapping[str, float] | None = None,
     duration: float = 10.0,
     model: StrPath | None = None,
@@ -438,6 +446,22 @@ def _known_controller(controller: object) -> str:
 
 
 # --- helpers
+
+
+def _controller_of(controller: object, params: object) -> object:
+    """``controller``, or for None the shipped controller that a params file names (its
+    ``controller`` key), else ``gh2010``: a set exported for appendix_d runs as appendix_d
+    without saying so twice. A file that cannot be read is left for the loader to report."""
+    if controller is not None:
+        return controller
+    if _is_path(params):
+        try:
+            named = tomllib.loads(Path(params).read_text(encoding="utf-8")).get("controller")  # type: ignore[arg-type]
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            named = None
+        if isinstance(named, str) and named in _core.builtin_controllers():
+            return named
+    return "gh2010"
 
 
 def _is_path(value: object) -> bool:

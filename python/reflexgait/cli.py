@@ -620,7 +620,7 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         formatter_class=fmt,
     )
     p.add_argument("run", metavar="RUN", nargs="?", default=None, help="run folder to replay (default: the live walker)")
-    p.add_argument("--port", type=ca.int_at_least(0), default=8765, metavar="N", help="port on 127.0.0.1 (default: 8765; 0 picks a free one)")
+    p.add_argument("--port", type=ca.int_at_least(0), default=None, metavar="N", help="port on 127.0.0.1 (default: 8765; 0 picks a free one)")
     p.add_argument("--no-open", action="store_true", help="do not open a browser")
     p.add_argument("--export", metavar="DIR", default=None, help="write a self-contained static site into DIR and exit")
     ca.add_force(p, "--export")
@@ -632,10 +632,12 @@ def _cmd_view(args: argparse.Namespace) -> int:
     from reflexgait.view import PortError, export_site, serve
 
     if args.export is not None:
+        if args.port is not None or args.no_open:
+            return _fail("--port and --no-open are for serving the page; --export writes files and serves nothing")
         print(export_site(args.export, args.run, force=args.force, reference=args.reference))
         return 0
     try:
-        serve(args.run, args.port, open_browser=not args.no_open, reference=args.reference)
+        serve(args.run, 8765 if args.port is None else args.port, open_browser=not args.no_open, reference=args.reference)
     except PortError as exc:
         return _fail(exc.strerror or str(exc))  # the user's choice of --port, like any bad option
     return 0
@@ -855,6 +857,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version and usage errors
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    if "controller" in vars(args) and args.controller is None:
+        args.controller = reflexgait._controller_of(None, getattr(args, "params", None))
 
     # the library's warnings (a partial parameter set, say) as one line each, without the
     # source line Python would print under them

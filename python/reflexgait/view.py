@@ -239,6 +239,14 @@ def export_site(out: StrPath, run_dir: StrPath | None = None, *, force: bool = F
     root = web_root()
     info = viewer_info(run_dir)
     bands = humandata_bands(reference)
+    if not bands["available"]:
+        import warnings
+
+        from reflexgait import ExportWarning
+
+        warnings.warn(f"the site has no human reference bands in its plots: {bands.get('reason', 'none in the reference')}", ExportWarning, stacklevel=2)
+        # the published page says so without this machine's paths
+        bands["reason"] = "no human reference data was found when this site was exported"
     with atomic_dir(out, force=force, flag="--export") as tmp:
         for f in PAGE_FILES:
             (tmp / f).parent.mkdir(parents=True, exist_ok=True)
