@@ -256,6 +256,11 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
         page.wait_for_timeout(3000)
         rtf = page.evaluate("window.reflexgait.state.rtf")
         assert rtf is not None and rtf > 10.0, rtf
+        # the camera keeps up with the walker at this speed (a smoothed one trailed it by metres)
+        lag = page.evaluate("""() => new Promise(done => { const s = window.reflexgait.scene; let n = 0, worst = 0;
+            const tick = () => { worst = Math.max(worst, Math.abs(s.camX - s.lastHipX)); if (++n < 20) requestAnimationFrame(tick); else done(worst); };
+            requestAnimationFrame(tick); })""")
+        assert lag < 0.3, lag
         # terrain ahead, and the walk goes on: placed 1.5 m before the hip as the worker has it
         # when the command arrives, so at "fastest" it is still ahead when the page hears of it
         page.select_option("#terrain", "step:0.05")

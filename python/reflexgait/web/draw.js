@@ -54,7 +54,12 @@ export class Scene {
       this.camX = hipX;
       this.camY = groundY;
     }
-    this.camX += 0.2 * (hipX - this.camX);
+    // at fast-forward the hip moves metres between frames, and the smoothing would leave the
+    // camera metres behind it (about 7 m at 80x, with the walker at the picture's edge): it
+    // follows the hip exactly once the hip moves more than 5 cm a frame (3 m/s at 60 frames/s)
+    const moved = this.lastHipX === undefined ? 0 : Math.abs(hipX - this.lastHipX);
+    this.lastHipX = hipX;
+    this.camX += (moved > 0.05 ? 1 : 0.2) * (hipX - this.camX);
     this.camY += 0.1 * (groundY - this.camY);
     const x0 = this.camX - 0.45 * c.width / scale;
     const y0 = this.camY - 0.2;
