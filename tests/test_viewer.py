@@ -516,3 +516,23 @@ def test_why_the_bands_are_missing_stays_said(page, tmp_path: Path, monkeypatch:
         page.click("#reset")
         assert page.text_content("#note") == said
         assert not page.errors, page.errors  # type: ignore[attr-defined]
+
+
+@needs_browser
+def test_a_value_typed_beside_its_slider_is_the_value_used(page) -> None:  # type: ignore[no-untyped-def]
+    # the slider's grid is a thousandth of the range; the box beside it takes any value in the
+    # bounds exactly (k_p = 2.5, not the grid's 2.502), and refuses one outside them
+    with view.ViewerServer(port=0) as srv:
+        page.goto(srv.url)
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.firstFrameMs !== null", timeout=30_000)
+        page.fill("#value-k_p", "2.5")
+        page.dispatch_event("#value-k_p", "change")
+        got = page.evaluate("JSON.parse(window.reflexgait.state.walker.params()).find(p => p.name === 'k_p').value")
+        assert got == 2.5
+        assert float(page.locator("#param-k_p").input_value()) == pytest.approx(2.5, abs=0.01)
+        assert "k_p = 2.5\n" in page.evaluate("window.reflexgait.state.walker.params_toml()")
+        page.fill("#value-k_p", "1e6")
+        page.dispatch_event("#value-k_p", "change")
+        assert "k_p" in page.locator("#note").text_content()
+        assert page.evaluate("JSON.parse(window.reflexgait.state.walker.params()).find(p => p.name === 'k_p').value") == 2.5
+        assert not page.errors, page.errors  # type: ignore[attr-defined]

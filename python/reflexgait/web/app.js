@@ -215,19 +215,38 @@ function buildSliders() {
       r.type = 'range'; r.min = p.min; r.max = p.max; r.step = (p.max - p.min) / 1000; r.value = p.value;
       r.id = `param-${p.name}`; r.dataset.param = p.name;
       name.htmlFor = r.id;
-      const val = document.createElement('span');
-      val.textContent = (+p.value).toPrecision(3);
-      r.addEventListener('input', () => {
-        // the set's own value lies between two grid points: within half a step is the set's value
-        const base = state.base[p.name], v = Math.abs(parseFloat(r.value) - base) < r.step / 2 ? base : parseFloat(r.value);
+      // the value itself, to read and to type: the slider moves on a grid of a thousandth of the
+      // range, so a round value (k_p = 2.5) is typed here, and what the box shows is what the walk
+      // and the exported TOML use
+      const val = document.createElement('input');
+      val.type = 'number'; val.step = 'any'; val.min = p.min; val.max = p.max;
+      val.id = `value-${p.name}`; val.title = `${p.name} in [${p.min}, ${p.max}]`;
+      val.value = String(+(+p.value).toPrecision(4));
+      const use = (v, shown) => {
+        const base = state.base[p.name];
         try {
           state.walker.set_param(p.name, v);
           note('');
-          val.textContent = v.toPrecision(3);
+          val.value = shown;
           val.className = v !== base ? 'changed' : '';
+          return true;
         } catch (e) {
           note(String(e.message || e));
+          return false;
         }
+      };
+      r.addEventListener('input', () => {
+        // the set's own value lies between two grid points: within half a step is the set's value
+        const base = state.base[p.name], v = Math.abs(parseFloat(r.value) - base) < r.step / 2 ? base : parseFloat(r.value);
+        use(v, String(+v.toPrecision(4)));
+      });
+      val.addEventListener('change', () => {
+        const v = Number(val.value);
+        if (val.value.trim() === '' || !Number.isFinite(v)) {
+          note(`${p.name}: not a number: ${JSON.stringify(val.value)} (allowed: ${p.min} to ${p.max})`);
+          return;
+        }
+        if (use(v, val.value)) r.value = v;
       });
       row.append(name, r, val);
       fs.appendChild(row);
