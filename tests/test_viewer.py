@@ -100,8 +100,10 @@ def test_cli_view_bad_input_exits_2_with_a_message(tmp_path: Path) -> None:
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
     assert "nope: no such run folder" in p.stderr and "Traceback" not in p.stderr
-    p = subprocess.run([sys.executable, "-m", "reflexgait", "view", "--port", "-1", "--no-open"], capture_output=True, text=True, timeout=60)
-    assert p.returncode == 2 and "--port" in p.stderr and "Traceback" not in p.stderr
+    for bad in ("-1", "65536"):
+        # one wording for either side of the range
+        p = subprocess.run([sys.executable, "-m", "reflexgait", "view", "--port", bad, "--no-open"], capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2 and "--port: must be an integer in [0, 65535]" in p.stderr and "Traceback" not in p.stderr, p.stderr
     # a port another server holds: the user's choice, so status 2 like any bad option
     with socket.socket() as busy:
         busy.bind(("127.0.0.1", 0))

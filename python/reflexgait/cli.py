@@ -620,7 +620,7 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         formatter_class=fmt,
     )
     p.add_argument("run", metavar="RUN", nargs="?", default=None, help="run folder to replay (default: the live walker)")
-    p.add_argument("--port", type=ca.int_at_least(0), default=None, metavar="N", help="port on 127.0.0.1 (default: 8765; 0 picks a free one)")
+    p.add_argument("--port", type=ca.int_at_least(0, 65535), default=None, metavar="N", help="port on 127.0.0.1 (default: 8765; 0 picks a free one)")
     p.add_argument("--no-open", action="store_true", help="do not open a browser")
     p.add_argument("--export", metavar="DIR", default=None, help="write a self-contained static site into DIR and exit")
     ca.add_force(p, "--export")
