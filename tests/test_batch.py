@@ -180,3 +180,15 @@ def test_cli_batch_takes_one_model_for_every_row(tmp_path: Path) -> None:
     assert p.returncode == 2 and "column model: not a column of a batch" in p.stderr and "--model DIR" in p.stderr
     with pytest.raises(ConfigError, match=r"rows\[0\]: model: not a key of a row"):
         reflexgait.simulate_batch([{"model": str(m)}], duration=1.0)
+
+
+def test_a_row_takes_the_controller_its_params_file_names(tmp_path: Path) -> None:
+    # as simulate does: a row (or the batch's default params) naming an appendix_d set file runs
+    # under appendix_d, and bitwise as simulate runs it; a row whose own params name a gh2010 set
+    # beside it runs under gh2010
+    f = tmp_path / "ad.toml"
+    f.write_text('\ufeffformat = 1\ncontroller = "appendix_d"\nbase = "opt-1.0"\n[values]\nG_SOL = 1.0\n')  # with a byte-order mark
+    table = reflexgait.simulate_batch([{"params": str(f)}, {"params": "opt-1.3"}, {}], params=str(f), duration=0.5)
+    alone = reflexgait.simulate(params=str(f), duration=0.5, record=False).summary
+    assert table.summaries[0] == alone and table.summaries[2] == alone
+    assert table.summaries[1] == reflexgait.simulate(params="opt-1.3", duration=0.5, record=False).summary

@@ -266,6 +266,11 @@ def test_a_params_file_names_its_controller(tmp_path: Path) -> None:
     named = reflexgait.simulate(controller="appendix_d", params=str(f), duration=0.5, record=False)
     assert ours.config == named.config and ours.config == (out / "config.resolved.toml").read_text()
     assert_usage_error(run_cli("simulate", "--controller", "gh2010", "--params", str(f), "--duration", "0.5", cwd=tmp_path), "appendix_d")
+    # a set tuned on an edited controller file that kept the shipped name needs that file: it is
+    # not run on the shipped controller without a word
+    tuned = tmp_path / "tuned.toml"
+    tuned.write_text(f.read_text() + '[provenance]\ncontroller_file = "mine.toml"\n')
+    assert_usage_error(run_cli("simulate", "--params", str(tuned), "--duration", "0.5", cwd=tmp_path), "appendix_d")
 
 
 def test_view_export_says_what_the_site_lacks(tmp_path: Path) -> None:

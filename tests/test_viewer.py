@@ -119,6 +119,7 @@ def test_cli_view_bad_input_exits_2_with_a_message(tmp_path: Path) -> None:
 
 
 @pytest.mark.skipif(MISSING is not None and "web viewer" in str(MISSING), reason=str(MISSING))
+@pytest.mark.filterwarnings("ignore::reflexgait.ExportWarning")  # a machine without human data: the note is the CLI's to show
 def test_export_writes_a_self_contained_site(tmp_path: Path) -> None:
     run = tmp_path / "run"
     reflexgait.simulate(duration=0.5).save(run)
@@ -258,11 +259,12 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
         page.wait_for_timeout(3000)
         rtf = page.evaluate("window.reflexgait.state.rtf")
         assert rtf is not None and rtf > 10.0, rtf
-        # the camera keeps up with the walker at this speed (a smoothed one trailed it by metres)
+        # the camera keeps up with the walker at this speed (a smoothed one trailed it by metres;
+        # its lag is capped at 0.3 m)
         lag = page.evaluate("""() => new Promise(done => { const s = window.reflexgait.scene; let n = 0, worst = 0;
             const tick = () => { worst = Math.max(worst, Math.abs(s.camX - s.lastHipX)); if (++n < 20) requestAnimationFrame(tick); else done(worst); };
             requestAnimationFrame(tick); })""")
-        assert lag < 0.3, lag
+        assert lag <= 0.3 + 1e-9, lag
         # terrain ahead, and the walk goes on: placed 1.5 m before the hip as the worker has it
         # when the command arrives, so at "fastest" it is still ahead when the page hears of it
         page.select_option("#terrain", "step:0.05")
@@ -363,6 +365,7 @@ def test_replay_of_a_saved_run(page, tmp_path: Path) -> None:  # type: ignore[no
 
 
 @needs_browser
+@pytest.mark.filterwarnings("ignore::reflexgait.ExportWarning")  # a machine without human data: the note is the CLI's to show
 def test_an_exported_site_runs_from_a_plain_static_server(page, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     import functools
     import http.server
@@ -536,5 +539,7 @@ def test_a_value_typed_beside_its_slider_is_the_value_used(page) -> None:  # typ
         page.fill("#value-k_p", "1e6")
         page.dispatch_event("#value-k_p", "change")
         assert "k_p" in page.locator("#note").text_content()
+        # refused, the box goes back to the value the walk goes on with
+        assert page.locator("#value-k_p").input_value() == "2.5"
         assert page.evaluate("JSON.parse(window.reflexgait.state.walker.params()).find(p => p.name === 'k_p').value") == 2.5
         assert not page.errors, page.errors  # type: ignore[attr-defined]

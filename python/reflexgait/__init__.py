@@ -451,15 +451,21 @@ def _known_controller(controller: object) -> str:
 def _controller_of(controller: object, params: object) -> object:
     """``controller``, or for None the shipped controller that a params file names (its
     ``controller`` key), else ``gh2010``: a set exported for appendix_d runs as appendix_d
-    without saying so twice. A file that cannot be read is left for the loader to report."""
+    without saying so twice. Not a set tuned on a controller file (its ``[provenance]`` names
+    ``controller_file``): that one needs its file, and the loader says so. A file that cannot be
+    read is left for the loader to report; ``base`` is not followed."""
     if controller is not None:
         return controller
     if _is_path(params):
         try:
-            named = tomllib.loads(Path(params).read_text(encoding="utf-8")).get("controller")  # type: ignore[arg-type]
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-            named = None
-        if isinstance(named, str) and named in _core.builtin_controllers():
+            # utf-8-sig: the core reads a file with a byte-order mark, so this does too
+            data = tomllib.loads(Path(params).read_text(encoding="utf-8-sig"))  # type: ignore[arg-type]
+        except (OSError, ValueError, UnicodeDecodeError):  # TOMLDecodeError is a ValueError
+            data = {}
+        named = data.get("controller")
+        prov = data.get("provenance")
+        tuned_on_file = isinstance(prov, dict) and "controller_file" in prov
+        if isinstance(named, str) and named in _core.builtin_controllers() and not tuned_on_file:
             return named
     return "gh2010"
 

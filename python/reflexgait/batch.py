@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from reflexgait import ConfigError, _core, _existing_file, _float_values, _is_path, _positive_finite
+from reflexgait import ConfigError, _controller_of, _core, _existing_file, _float_values, _is_path, _positive_finite
 from reflexgait.io import short_repr
 
 __all__ = ["simulate_batch", "BatchResult", "ROW_KEYS"]
@@ -76,8 +76,9 @@ class BatchResult(Mapping[str, np.ndarray]):
 def _row(i: int, row: object, controller: object, params: object, scenario: object, dt: object) -> tuple[str, str | None, list[tuple[str, float]], str | None, float | None]:
     if not isinstance(row, Mapping):
         raise ConfigError(f"<arguments>: rows[{i}]: must be a mapping of parameter values (and controller, params, scenario, dt), got {short_repr(row)}")
-    c = row.get("controller", controller)
     p = row.get("params", params)
+    # as simulate: without a controller, the shipped one the row's params file names
+    c = _controller_of(row.get("controller", controller), p)
     s = row.get("scenario", scenario)
     d = row.get("dt", dt)
     where = f"rows[{i}]"
@@ -108,7 +109,7 @@ def _row(i: int, row: object, controller: object, params: object, scenario: obje
 def simulate_batch(
     rows: Sequence[Mapping[str, Any]],
     *,
-    controller: str = "gh2010",
+    controller: str | None = None,
     params: str | os.PathLike[str] | Mapping[str, float] | None = None,
     duration: float = 10.0,
     scenario: str | os.PathLike[str] | None = None,
@@ -128,7 +129,9 @@ def simulate_batch(
 
     Args:
         rows: One mapping per simulation (see the module docstring).
-        controller, params, scenario, dt: Defaults for rows that do not give their own.
+        controller, params, scenario, dt: Defaults for rows that do not give their own. A row
+            without a controller takes, as :func:`reflexgait.simulate` does, the shipped
+            controller its params file names, else gh2010.
         duration: Simulated time of each row [s].
         model: Model directory for every row (None: the built-in model).
         threads: Worker threads (None: all cores). Results do not depend on it.

@@ -857,7 +857,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version and usage errors
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
-    if "controller" in vars(args) and args.controller is None:
+    if "controller" in vars(args) and args.controller is None and args.func is not _cmd_batch:
+        # batch resolves it per row, from each row's own params (simulate_batch)
         args.controller = reflexgait._controller_of(None, getattr(args, "params", None))
 
     # the library's warnings (a partial parameter set, say) as one line each, without the

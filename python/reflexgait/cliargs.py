@@ -113,7 +113,7 @@ def add_controller(p: argparse.ArgumentParser, *, files: bool = True, rows: bool
         metavar="NAME|FILE" if files else "NAME",
         # with --params FILE, None becomes the controller the file names (reflexgait._controller_of)
         default=None if files else "gh2010",
-        help=(_FOR_ROWS if rows else "") + what + (" (default: the one a --params file names, else gh2010)" if files else " (default: gh2010)"),
+        help=(_FOR_ROWS if rows else "") + what + (" (default: the shipped controller a --params file names, else gh2010)" if files else " (default: gh2010)"),
     )
 
 

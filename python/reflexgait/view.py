@@ -239,14 +239,12 @@ def export_site(out: StrPath, run_dir: StrPath | None = None, *, force: bool = F
     root = web_root()
     info = viewer_info(run_dir)
     bands = humandata_bands(reference)
+    lacking = None
     if not bands["available"]:
-        import warnings
-
-        from reflexgait import ExportWarning
-
-        warnings.warn(f"the site has no human reference bands in its plots: {bands.get('reason', 'none in the reference')}", ExportWarning, stacklevel=2)
+        lacking = bands.get("reason") or f"{bands.get('source', 'the reference')} has none of the plots' columns with an SD"
         # the published page says so without this machine's paths
-        bands["reason"] = "no human reference data was found when this site was exported"
+        bands["reason"] = ("no human reference data was found when this site was exported" if "reason" in bands
+                           else f"{bands.get('source', 'the reference')} has none of the plots' columns with an SD")
     with atomic_dir(out, force=force, flag="--export") as tmp:
         for f in PAGE_FILES:
             (tmp / f).parent.mkdir(parents=True, exist_ok=True)
@@ -258,4 +256,10 @@ def export_site(out: StrPath, run_dir: StrPath | None = None, *, force: bool = F
             for f in RUN_FILES:
                 if (Path(run_dir) / f).is_file():
                     shutil.copyfile(Path(run_dir) / f, tmp / "run" / f)
+    if lacking is not None:
+        import warnings
+
+        from reflexgait import ExportWarning
+
+        warnings.warn(f"the site has no human reference bands in its plots: {lacking}", ExportWarning, stacklevel=2)
     return Path(os.fspath(out))

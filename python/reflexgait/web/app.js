@@ -219,9 +219,10 @@ function buildSliders() {
       // range, so a round value (k_p = 2.5) is typed here, and what the box shows is what the walk
       // and the exported TOML use
       const val = document.createElement('input');
-      val.type = 'number'; val.step = 'any'; val.min = p.min; val.max = p.max;
+      // step: the spinner and the arrow keys move by the slider's step; `any` would be 1
+      val.type = 'number'; val.step = r.step; val.min = p.min; val.max = p.max;
       val.id = `value-${p.name}`; val.title = `${p.name} in [${p.min}, ${p.max}]`;
-      val.value = String(+(+p.value).toPrecision(4));
+      val.value = String(+p.value);
       const use = (v, shown) => {
         const base = state.base[p.name];
         try {
@@ -238,15 +239,17 @@ function buildSliders() {
       r.addEventListener('input', () => {
         // the set's own value lies between two grid points: within half a step is the set's value
         const base = state.base[p.name], v = Math.abs(parseFloat(r.value) - base) < r.step / 2 ? base : parseFloat(r.value);
-        use(v, String(+v.toPrecision(4)));
+        use(v, String(v));
       });
       val.addEventListener('change', () => {
-        const v = Number(val.value);
-        if (val.value.trim() === '' || !Number.isFinite(v)) {
-          note(`${p.name}: not a number: ${JSON.stringify(val.value)} (allowed: ${p.min} to ${p.max})`);
+        const v = Number(val.value), now = String(JSON.parse(state.walker.params()).find(q => q.name === p.name).value);
+        if (val.validity.badInput || val.value.trim() === '' || !Number.isFinite(v)) {
+          note(`${p.name}: ${val.validity.badInput ? 'not a number' : 'no value'} (allowed: ${p.min} to ${p.max})`);
+          val.value = now;  // the box shows the value the walk goes on with
           return;
         }
         if (use(v, val.value)) r.value = v;
+        else val.value = now;
       });
       row.append(name, r, val);
       fs.appendChild(row);

@@ -54,12 +54,13 @@ export class Scene {
       this.camX = hipX;
       this.camY = groundY;
     }
-    // at fast-forward the hip moves metres between frames, and the smoothing would leave the
-    // camera metres behind it (about 7 m at 80x, with the walker at the picture's edge): it
-    // follows the hip exactly once the hip moves more than 5 cm a frame (3 m/s at 60 frames/s)
-    const moved = this.lastHipX === undefined ? 0 : Math.abs(hipX - this.lastHipX);
+    // at fast-forward the hip moves metres between frames, and the smoothing alone would leave
+    // the camera metres behind it (about 7 m at 80x, the walker at the picture's edge): the lag
+    // is capped at 0.3 m, which a walk at 1x (about 8 cm behind) never reaches; a cap, not a
+    // switch, so the camera does not jump where the speed crosses a threshold
     this.lastHipX = hipX;
-    this.camX += (moved > 0.05 ? 1 : 0.2) * (hipX - this.camX);
+    this.camX += 0.2 * (hipX - this.camX);
+    this.camX = Math.min(Math.max(this.camX, hipX - 0.3), hipX + 0.3);
     this.camY += 0.1 * (groundY - this.camY);
     const x0 = this.camX - 0.45 * c.width / scale;
     const y0 = this.camY - 0.2;
