@@ -216,19 +216,21 @@ function buildSliders() {
       r.id = `param-${p.name}`; r.dataset.param = p.name;
       name.htmlFor = r.id;
       // the value itself, to read and to type: the slider moves on a grid of a thousandth of the
-      // range, so a round value (k_p = 2.5) is typed here, and what the box shows is what the walk
-      // and the exported TOML use
+      // range, so a round value (k_p = 2.5) is typed here and used as typed. The box shows six
+      // significant figures, which tell every grid point apart; its tooltip has the whole value
+      // the walk and the exported TOML use (an optimized set's have 17)
       const val = document.createElement('input');
       // step: the spinner and the arrow keys move by the slider's step; `any` would be 1
       val.type = 'number'; val.step = r.step; val.min = p.min; val.max = p.max;
-      val.id = `value-${p.name}`; val.title = `${p.name} in [${p.min}, ${p.max}]`;
-      val.value = String(+p.value);
+      val.id = `value-${p.name}`;
+      const show = v => { val.value = String(+(+v).toPrecision(6)); val.title = `${p.name} = ${+v} (bounds ${p.min} to ${p.max})`; };
+      show(p.value);
       const use = (v, shown) => {
         const base = state.base[p.name];
         try {
           state.walker.set_param(p.name, v);
           note('');
-          val.value = shown;
+          if (shown === null) show(v); else { val.value = shown; val.title = `${p.name} = ${v} (bounds ${p.min} to ${p.max})`; }
           val.className = v !== base ? 'changed' : '';
           return true;
         } catch (e) {
@@ -239,17 +241,17 @@ function buildSliders() {
       r.addEventListener('input', () => {
         // the set's own value lies between two grid points: within half a step is the set's value
         const base = state.base[p.name], v = Math.abs(parseFloat(r.value) - base) < r.step / 2 ? base : parseFloat(r.value);
-        use(v, String(v));
+        use(v, null);
       });
       val.addEventListener('change', () => {
-        const v = Number(val.value), now = String(JSON.parse(state.walker.params()).find(q => q.name === p.name).value);
+        const v = Number(val.value), now = JSON.parse(state.walker.params()).find(q => q.name === p.name).value;
         if (val.validity.badInput || val.value.trim() === '' || !Number.isFinite(v)) {
           note(`${p.name}: ${val.validity.badInput ? 'not a number' : 'no value'} (allowed: ${p.min} to ${p.max})`);
-          val.value = now;  // the box shows the value the walk goes on with
+          show(now);  // the box shows the value the walk goes on with
           return;
         }
         if (use(v, val.value)) r.value = v;
-        else val.value = now;
+        else show(now);
       });
       row.append(name, r, val);
       fs.appendChild(row);
