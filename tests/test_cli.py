@@ -285,3 +285,14 @@ def test_view_export_says_what_the_site_lacks(tmp_path: Path) -> None:
     bands = json.loads((tmp_path / "site" / "humandata.json").read_text())
     assert bands["available"] is False and str(env_dir) not in bands["reason"]
     assert_usage_error(run_cli("view", "--export", str(tmp_path / "site2"), "--port", "9999", cwd=tmp_path), "--port")
+
+
+def test_robustness_takes_the_controller_its_params_file_names(tmp_path: Path) -> None:
+    # the suite, like simulate, runs an appendix_d set file under appendix_d without --controller
+    from reflexgait import robustness as rb
+
+    f = tmp_path / "ad.toml"
+    f.write_text('format = 1\ncontroller = "appendix_d"\nbase = "opt-1.0"\n[values]\nG_SOL = 4.4\n')  # near opt-1.0's 4.398
+    suite = rb.Suite(duration=14.0, grid_points=2, refine_steps=0, rough_levels=(0.01,), seeds=1, phases=1)
+    result = rb.run_suite(None, str(f), suite)
+    assert result["controller"] == "appendix_d" and result["nominal_walks"]

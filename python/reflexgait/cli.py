@@ -419,6 +419,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 def _cmd_robustness(args: argparse.Namespace) -> int:
     from reflexgait import robustness as rb
 
+    args.controller = reflexgait._controller_of(args.controller, args.params)  # as run_suite resolves it
     if args.controller not in _core.builtin_controllers() and not Path(args.controller).is_file():
         raise FileNotFoundError(f"controller file not found: {args.controller}")
     if args.params is not None and ("/" in args.params or args.params.endswith(".toml")) and not Path(args.params).is_file():
@@ -857,9 +858,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version and usage errors
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
-    if "controller" in vars(args) and args.controller is None and args.func is not _cmd_batch:
-        # batch resolves it per row, from each row's own params (simulate_batch)
-        args.controller = reflexgait._controller_of(None, getattr(args, "params", None))
 
     # the library's warnings (a partial parameter set, say) as one line each, without the
     # source line Python would print under them

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from reflexgait import _core
+from reflexgait import _controller_of, _core
 from reflexgait.io import atomic_write_bytes, atomic_write_text
 
 
@@ -172,7 +172,7 @@ def _check_reach(s: Suite, nominal: dict[str, Any]) -> None:
 
 
 def run_suite(
-    controller: str = "gh2010",
+    controller: str | None = None,
     params: str | None = None,
     suite: Suite | None = None,
     model: str | None = None,
@@ -180,6 +180,8 @@ def run_suite(
     progress: Callable[[float], None] | None = None,
 ) -> dict[str, Any]:
     """Run the standard suite. ``progress`` is called with the fraction of its walks done (0..1).
+    ``controller`` None: as :func:`reflexgait.simulate`, the shipped controller a params file
+    names, else gh2010.
 
     Returns:
         ``{"families": [{"family", "unit", "max_survived" (every magnitude up to it survived),
@@ -187,6 +189,7 @@ def run_suite(
         "resolution"}],
         "rough": [{"amplitude", "success_rate", "successes", "seeds"}], "settings": {...}}``.
     """
+    controller = str(_controller_of(controller, params))
     s = suite or Suite()
     n = s.grid_points
     # walks at most: the nominal one, the grid, one per family and refinement round, the phase

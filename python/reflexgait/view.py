@@ -243,8 +243,7 @@ def export_site(out: StrPath, run_dir: StrPath | None = None, *, force: bool = F
     if not bands["available"]:
         lacking = bands.get("reason") or f"{bands.get('source', 'the reference')} has none of the plots' columns with an SD"
         # the published page says so without this machine's paths
-        bands["reason"] = ("no human reference data was found when this site was exported" if "reason" in bands
-                           else f"{bands.get('source', 'the reference')} has none of the plots' columns with an SD")
+        bands["reason"] = "no human reference data was found when this site was exported" if "reason" in bands else lacking
     with atomic_dir(out, force=force, flag="--export") as tmp:
         for f in PAGE_FILES:
             (tmp / f).parent.mkdir(parents=True, exist_ok=True)
