@@ -8,6 +8,7 @@
 use crate::cfg::{parse, Range, Reader};
 use crate::error::{ConfigError, Result};
 use crate::names::MUSCLE_NAMES;
+use crate::math::at_least;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -1113,7 +1114,7 @@ impl ControllerData {
             Law::Length { length, gain, offset, positive } => match get(length) {
                 Some(l) => {
                     let d = l - v(offset);
-                    v(gain) * if positive { d.max(0.0) } else { d }
+                    v(gain) * if positive { at_least(d, 0.0) } else { d }
                 }
                 None => 0.0,
             },
@@ -1125,7 +1126,7 @@ impl ControllerData {
             Law::TrunkPd { theta, theta_dot, load, kp, kp_share, kd, theta_ref, load_gain, positive } => match (get(theta), get(theta_dot), get(load)) {
                 (Some(th), Some(td), Some(l)) => {
                     let u = (v(kp) * v(kp_share)) * (th - v(theta_ref)) + v(kd) * td;
-                    let part = if positive { u.max(0.0) } else { (-u).max(0.0) };
+                    let part = if positive { at_least(u, 0.0) } else { at_least(-u, 0.0) };
                     part * v(load_gain) * l
                 }
                 _ => 0.0,

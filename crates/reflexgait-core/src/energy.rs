@@ -5,6 +5,7 @@
 use crate::cfg::{parse, Range, Reader};
 use crate::error::Result;
 use crate::names::MUSCLE_NAMES;
+use crate::math::at_least;
 
 /// Energy model parameters.
 #[derive(Clone, Debug)]
@@ -80,7 +81,7 @@ pub fn muscle_power(p: &EnergyParams, l_opt: f64, v_max: f64, mass: f64, st: f64
     let s = p.aerobic_scale;
     // effective activation: the excitation while it exceeds the activation, else the mean
     let a = if stim > act { stim } else { 0.5 * (stim + act) };
-    let a = a.max(0.0);
+    let a = at_least(a, 0.0);
     // activation-maintenance heat [W/kg]
     let mut h_am = (128.0 * ft + 25.0) * crate::math::pow(a, 0.6) * s;
     // shortening-lengthening heat [W/kg], velocity in l_opt/s
@@ -99,11 +100,11 @@ pub fn muscle_power(p: &EnergyParams, l_opt: f64, v_max: f64, mass: f64, st: f64
         h_am *= 0.4 + 0.6 * f_iso;
         h_sl *= f_iso;
     }
-    let heat = (h_am + h_sl).max(p.min_heat_rate);
+    let heat = at_least(h_am + h_sl, p.min_heat_rate);
     // CE work rate [W/kg]: shortening is positive work
     let mut w = -f_ce * v_ce / mass;
     if !p.negative_work {
-        w = w.max(0.0);
+        w = at_least(w, 0.0);
     }
     mass * (heat + w)
 }

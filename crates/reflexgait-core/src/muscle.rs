@@ -7,7 +7,7 @@ use crate::model::{MuscleParams, MuscleShared};
 #[inline]
 pub fn force_length(l_ce_norm: f64, sh: &MuscleShared) -> f64 {
     let x = ((l_ce_norm - 1.0) * sh.inv[0]).abs();
-    crate::math::exp(sh.c * x * x * x).max(sh.f_l_min)
+    crate::math::at_least(crate::math::exp(sh.c * x * x * x), sh.f_l_min)
 }
 
 /// Series elastic force F_SE = F_max (eps/eps_ref)^2 for eps > 0 [N].
@@ -235,12 +235,12 @@ pub(crate) fn advance_states(
             if n > 1 {
                 let (l0, l1) = (l_mtu[side][mi], mtu_length(mp, &phi_end[side]));
                 for j in 1..n {
-                    l = l.max(1e-3 * mp.l_opt);
+                    l = crate::math::at_least(l, 1e-3 * mp.l_opt);
                     let lm = l0 + (l1 - l0) * (j as f64 / n as f64);
                     l += h_ce * contraction(act[side][mi], l, lm, mp, &m.muscle_shared).v_ce;
                 }
             }
-            l_ce[side][mi] = l.max(1e-3 * m.muscles[mi].l_opt);
+            l_ce[side][mi] = crate::math::at_least(l, 1e-3 * m.muscles[mi].l_opt);
         }
     }
 }

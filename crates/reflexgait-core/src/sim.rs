@@ -25,6 +25,7 @@ use crate::mechanics::{self, Kinematics, LEG_DOF, NQ};
 use crate::{integrate, limits, sensors};
 use crate::model::{Model, MUSCLE_NAMES, SIDES};
 use crate::muscle;
+use crate::math::{at_least, at_most};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// Why a run ended early.
@@ -450,15 +451,15 @@ impl Metrics {
                 self.limit_torque += dt * d.tau_limit[side][j].abs();
             }
             let fy = d.contact[side][0].force[1] + d.contact[side][1].force[1];
-            self.grf_excess += dt * ((fy - 1.5 * bw) / bw).max(0.0);
+            self.grf_excess += dt * at_least((fy - 1.5 * bw) / bw, 0.0);
         }
         let th = theta_trunk(&d.q);
         if self.n == 0 {
             self.trunk_min = th;
             self.trunk_max = th;
         }
-        self.trunk_min = self.trunk_min.min(th);
-        self.trunk_max = self.trunk_max.max(th);
+        self.trunk_min = at_most(th, self.trunk_min);
+        self.trunk_max = at_least(th, self.trunk_max);
         self.trunk_sum += th;
         // gait-state quality: what a user should see when a set chatters or lands flat-footed
         for side in 0..2 {
