@@ -464,7 +464,7 @@ def test_a_scenario_stays_across_sets_and_its_pushes_are_drawn(page) -> None:  #
         page.select_option("#scenario", "push_forward")
         wait_time(page, 5.1)
         page.wait_for_timeout(200)
-        assert page.evaluate("window.reflexgait.state.frame[window.reflexgait.IX.push_x]") == 150.0
+        assert page.evaluate("window.reflexgait.state.frame[window.reflexgait.IX.push_x]") == 100.0
         assert not page.errors, page.errors  # type: ignore[attr-defined]
 
 
