@@ -102,6 +102,8 @@ def test_directories_and_unknown_names(tmp_path: Path) -> None:
         ('controller = 5\n', "controller"),
         ('[model]\ndir = 5\n', "model.dir"),
         ('[optimizer]\nextra = [1]\n', "optimizer.extra\\[0\\]"),
+        ('[[optimizer.extra]]\nname = "init.foo"\nmin = 0.8\nmax = 1.8\n',
+         "optimizer.extra\\[0\\].name: must be an initial-state value: init.forward_speed or init.<left\\|right>.<ankle\\|knee\\|hip>_deg, got 'init.foo'"),
         ('[objective]\nterm = [1]\n', "objective.term\\[0\\]"),
         ('[objective]\nterm = "speed"\n', "objective.term: must be an array of tables"),
         ('[backend]\naddress = 7\n', "backend.address"),
@@ -236,6 +238,18 @@ def test_the_cli_gives_one_line_and_exit_2_for_a_tiny_step() -> None:
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and r.stderr.strip().count("\n") == 0 and "dt" in r.stderr
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--duration", "1e9"], "reflexgait: error: --duration: must be in [1e-06, 100000] s, got 1e+09"),
+    (["--duration=1e9"], "reflexgait: error: --duration: must be in [1e-06, 100000] s, got 1e+09"),
+    (["--dt", "1"], "reflexgait: error: --dt: must be in [1e-6, 0.01] s, got 1"),
+    (["--params", "nosuch"], 'reflexgait: error: --params: "nosuch" is neither a parameter set shipped for gh2010'),
+    (["--controller", "nosuch"], "reflexgait: error: --controller: unknown controller 'nosuch'"),
+])
+def test_the_cli_names_the_option_a_refused_value_came_in(args: list[str], message: str) -> None:
+    r = subprocess.run([sys.executable, "-m", "reflexgait", "simulate", *args], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and r.stderr.startswith(message) and r.stderr.count("\n") == 1, r.stderr
 
 
 # --- fuzzing

@@ -94,6 +94,8 @@ def test_cli_batch_writes_a_row_per_input_row(tmp_path: Path) -> None:
         ("G_SOL\n1.0\n9\n", "data row 2 (line 3): <overrides>: G_SOL: must be in [0, 5], got 9"),
         ("G_SOL,G_SOL\n1,1\n", "name every column once"),
         ("", "empty"),
+        ("G_SOL\n", "no data rows under the header"),
+        ("G_SOL\n\n", "no data rows under the header"),
         ("G_SOL\n1,2\n", "more cells than the header"),
         ("G_XX\n1\n", "data row 1 (line 2): <overrides>: G_XX: unknown parameter"),
         ("G_SOL,G_VAS\n1.0,1.0\n1.1\n", "data row 2 (line 3): has fewer cells than the header has columns (2)"),
@@ -134,6 +136,10 @@ def test_cli_batch_finds_row_files_beside_the_csv_and_keeps_an_existing_result(t
     # refused before any walk: a folder as --out; a CSV in a missing folder is named as the CSV
     p = cli("batch", str(rows), "--out", str(tmp_path), "--force", "--quiet")
     assert p.returncode == 2 and f"--out {tmp_path} is a folder" in p.stderr and ".tmp" not in p.stderr
+    # nor the rows file itself, even with --force
+    before = rows.read_text()
+    p = cli("batch", str(rows), "--out", str(rows), "--force", "--quiet")
+    assert p.returncode == 2 and "is the rows file itself" in p.stderr and rows.read_text() == before, p.stderr
     p = cli("batch", str(tmp_path / "nodir" / "rows.csv"), "--quiet")
     assert p.returncode == 2 and "nodir/rows.csv: No such file" in p.stderr and "--out" not in p.stderr, p.stderr
     # a path written for the working directory is pointed out, not silently taken

@@ -92,6 +92,11 @@ def test_bad_time_values(tmp_path: Path, flag: str, value: str) -> None:
         (["batch", "rows.csv", "--threads", "two"], "--threads", ">= 1"),
         (["analyze", "RUN", "--debounce", "-0.1"], "--debounce", ">= 0 [s]"),
         (["report", "RUN", "--threshold", "1"], "--threshold", "between 0 and 1"),
+        # counts and rates that no study needs so large, which would run for days or write a
+        # video that says 0 frames/s
+        (["robustness", "--phases", "1000000"], "--phases", "in [1, 100]"),
+        (["robustness", "--seeds", "5000"], "--seeds", "in [1, 1000]"),
+        (["animate", "RUN", "--fps", "10000"], "--fps", "in (0, 240]"),
     ],
 )
 def test_shared_options_reject_bad_values_alike(capsys: pytest.CaptureFixture[str], argv: list[str], flag: str, allowed: str) -> None:

@@ -63,8 +63,14 @@ def test_a_resume_after_an_input_file_changed_is_refused(tmp_path: Path) -> None
     out = tmp_path / "o"
     opt.optimize(opt.load_config(p), out)
     (tmp_path / "start.toml").write_text(START.format(g_sol=0.9))
-    with pytest.raises(opt.ConfigError, match="different experiment .*the start values.*the model, controller or start set"):
+    # named down to the value that changed
+    with pytest.raises(opt.ConfigError, match=r"different experiment \(the start values \(G_SOL\), the model, controller or start set \(.*G_SOL.*\)"):
         opt.optimize(opt.load_config(p), out, resume=True, max_generations=2)
+    (tmp_path / "start.toml").write_text(START.format(g_sol=1.2))
+    p.write_text(p.read_text().replace("popsize = ", "popsize = 1", 1))
+    with pytest.raises(opt.ConfigError, match=r"different experiment \(the experiment's values \(optimizer.popsize\) changed since it was written\)"):
+        opt.optimize(opt.load_config(p), out, resume=True, max_generations=2)
+    p.write_text(p.read_text().replace("popsize = 1", "popsize = ", 1))
     # a backend setting changes no number: a resume goes on
     (tmp_path / "start.toml").write_text(START.format(g_sol=1.2))
     p.write_text(p.read_text() + "[backend]\nthreads = 1\n")
@@ -155,7 +161,7 @@ def test_an_extra_twice_is_refused(tmp_path: Path) -> None:
 @pytest.mark.parametrize(("edit", "message"), [
     (lambda t: t + '[[optimizer.extra]]\nname = "init.forward_speed"\nmin = 0.5\nmax = 9.0\n',
      r"optimizer.extra\[0\]: \[0.5, 9\]: init.forward_speed: must be in"),
-    (lambda t: t + '[[optimizer.extra]]\nname = "init.bogus"\nmin = 0.5\nmax = 1.0\nvalue = 0.7\n', r"optimizer.extra\[0\]: .*init.bogus"),
+    (lambda t: t + '[[optimizer.extra]]\nname = "init.bogus"\nmin = 0.5\nmax = 1.0\nvalue = 0.7\n', r"optimizer.extra\[0\]\.name: .*init.bogus"),
     (lambda t: t.replace("duration = 2.0\n", "duration = 2.0\ndt = 0.0003\n"), r"simulation.dt: .*must divide every delay"),
     (lambda t: t.replace("duration = 2.0\n", "duration = 2.0\nalso_dt = [0.0003]\n"), r"simulation.also_dt\[0\]: .*must divide"),
     (lambda t: t.replace("[optimizer]", '[objective]\nscenarios = ["bad.toml"]\n\n[optimizer]', 1), r"bad.toml: push\[0\].time: missing"),

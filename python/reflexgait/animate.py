@@ -24,7 +24,7 @@ from reflexgait import _core
 from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, ground_height, model_config, model_facts
 
 __all__ = ["AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
-           "MP4_FILE", "GIF_FILE"]
+           "MP4_FILE", "GIF_FILE", "FPS_MAX"]
 
 StrPath = str | os.PathLike[str]
 
@@ -34,6 +34,9 @@ GIF_FILE = "animation.gif"
 GRF_SCALE = 0.4
 #: Colormap of the muscle activation.
 CMAP = "plasma"
+#: The most video frames per second: ffmpeg's MP4 muxer writes a frame rate of 0 above a few
+#: hundred, and a GIF counts its delays in 10 ms.
+FPS_MAX = 240.0
 
 
 def frame_times(t_first: float, t_last: float, fps: float, speed: float, start: float, duration: float | None) -> np.ndarray:
@@ -47,6 +50,8 @@ def frame_times(t_first: float, t_last: float, fps: float, speed: float, start: 
     for name, v in (("fps", fps), ("speed", speed)):
         if not (math.isfinite(v) and v > 0.0):
             raise AnalysisError(f"{name} must be a finite number > 0, got {v!r}")
+    if fps > FPS_MAX:
+        raise AnalysisError(f"fps must be at most {FPS_MAX:g}, got {fps!r}")
     if not (math.isfinite(start) and t_first <= start < t_last):
         raise AnalysisError(f"start must lie in [{t_first:g}, {t_last:g}) s (the run), got {start!r}")
     if duration is not None and not (math.isfinite(duration) and duration > 0.0):

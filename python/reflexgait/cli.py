@@ -12,6 +12,7 @@ import json
 import math
 import os
 import platform
+import re
 import signal
 import sys
 import time
@@ -234,8 +235,8 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_params(p)
     ca.add_model(p)
     ca.add_duration(p, 20.0, "simulated time per scenario")
-    p.add_argument("--seeds", type=ca.int_at_least(1), default=10, metavar="N", help="rough-ground seeds per level (default: 10)")
-    p.add_argument("--phases", type=ca.int_at_least(1), default=12, metavar="N", help="points of the stride at which each magnitude of the phase test is met (default: 12)")
+    p.add_argument("--seeds", type=ca.int_at_least(1, 1000), default=10, metavar="N", help="rough-ground seeds per level (default: 10)")
+    p.add_argument("--phases", type=ca.int_at_least(1, 100), default=12, metavar="N", help="points of the stride at which each magnitude of the phase test is met (default: 12)")
     ca.add_out(p, "output directory", "runs/robustness-<time>")
     ca.add_force(p)
     ca.add_quiet(p, progress=True)
@@ -294,7 +295,6 @@ def _print_run(result: reflexgait.SimResult, out: Path, args: argparse.Namespace
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     import csv
-    import re
 
     from reflexgait.batch import ROW_KEYS, simulate_batch
     from reflexgait.io import atomic_open
@@ -351,11 +351,15 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                 raise ValueError(f"{where}, column {k}: must be a finite number, got {v!r}")
             row[k] = x
         rows.append(row)
+    if not rows:
+        raise ValueError(f"{src}: no data rows under the header; give one row of values per walk")
     # the results file, checked before the walks rather than after them
     out = Path(args.out) if args.out else src.with_name(f"{src.stem}-results.csv")
     named = f"--out {out}" if args.out else f"the results file {out}"
     if out.is_dir():
         raise IsADirectoryError(f"{named} is a folder; --out names a CSV file")
+    if out.exists() and out.samefile(src):
+        raise ValueError(f"{named} is the rows file itself; --out names another file, which the results go to")
     if out.exists() and not args.force:
         raise FileExistsError(f"{named} exists; give --force to replace it, or choose another --out")
     if not out.parent.is_dir():
@@ -567,7 +571,9 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         formatter_class=fmt,
     )
     ca.add_run(p)
-    p.add_argument("--fps", metavar="N", type=ca.positive_number(""), default=25.0, help="video frames per second (default: 25)")
+    from reflexgait.animate import FPS_MAX
+
+    p.add_argument("--fps", metavar="N", type=ca.positive_at_most(FPS_MAX), default=25.0, help=f"video frames per second, at most {FPS_MAX:g} (default: 25)")
     p.add_argument(
         "--speed",
         metavar="X",
@@ -830,6 +836,19 @@ def _os_message(exc: OSError) -> str:
     return str(exc)
 
 
+def _as_option(message: str, argv: Sequence[str] | None) -> str:
+    """The API's ``<arguments>: duration: ...`` as ``--duration: ...`` where the command has that
+    option: on the command line the argument was given by its option."""
+    m = re.match(r"<(?:arguments|params)>: (\w+): ", message)
+    if m is None:
+        return message
+    option = "--" + m.group(1).replace("_", "-")
+    given = sys.argv[1:] if argv is None else list(argv)
+    if any(a == option or a.startswith(option + "=") for a in given):
+        return option + ": " + message[m.end():]
+    return message
+
+
 def _fail(message: str, status: int = 2) -> int:
     print(f"{PROG}: error: {_one_line(message)}", file=sys.stderr)
     return status
@@ -876,7 +895,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: terminated", file=sys.stderr)
         return 143
     except reflexgait.ConfigError as exc:
-        return _fail(str(exc))
+        return _fail(_as_option(str(exc), argv))
     except (FileNotFoundError, NotADirectoryError, IsADirectoryError, FileExistsError) as exc:
         return _fail(_os_message(exc))
     except ValueError as exc:

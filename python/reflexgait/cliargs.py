@@ -61,6 +61,18 @@ def positive_number(unit: str = "") -> Callable[[str], float]:
     return parse
 
 
+def positive_at_most(high: float, unit: str = "") -> Callable[[str], float]:
+    """A number in (0, ``high``]; ``unit`` (e.g. ``" [Hz]"``) is named in the message."""
+
+    def parse(text: str) -> float:
+        x = _float(text)
+        if not (0.0 < x <= high):
+            raise argparse.ArgumentTypeError(f"must be a number in (0, {high:g}]{unit}, got {text!r}")
+        return x
+
+    return parse
+
+
 def int_at_least(low: int, high: int | None = None) -> Callable[[str], int]:
     """An integer >= ``low`` (and <= ``high``, if given)."""
     allowed = f"an integer >= {low}" if high is None else f"an integer in [{low}, {high}]"

@@ -307,8 +307,9 @@ def config_from_dict(
         p = f"optimizer.extra[{i}]."
         _check_keys(file, e, ["name", "min", "max", "value"], p)
         name = e.get("name")
-        if not isinstance(name, str) or not name.startswith("init."):
-            raise _err(file, p + "name", "must be an initial-state value such as init.forward_speed")
+        if not isinstance(name, str) or name not in INIT_EXTRAS:
+            got = f", got {name!r}" if isinstance(name, str) else ""
+            raise _err(file, p + "name", f"must be an initial-state value: init.forward_speed or init.<left|right>.<ankle|knee|hip>_deg{got}")
         lo = _num(file, e, "min", p, -1e3, 1e3)
         hi = _num(file, e, "max", p, -1e3, 1e3)
         if not hi > lo:
@@ -534,13 +535,18 @@ def resolved_run(cfg: Config) -> dict[str, Any]:
         raise
 
 
+_SIDES, _JOINTS = ("left", "right"), ("ankle", "knee", "hip")
+#: The initial-state values an [[optimizer.extra]] may free (the core's `init.` overrides).
+INIT_EXTRAS = ("init.forward_speed", *(f"init.{s}.{j}_deg" for s in _SIDES for j in _JOINTS))
+
+
 def _init_defaults(cfg: Config) -> dict[str, float]:
     # the initial state the start set and the model give (A.5 for the shipped ones); only
     # consulted for extras without a value
     st = resolved_run(cfg)["model"]["initial_state"]
     out = {"init.forward_speed": float(st["forward_speed"])}
-    for side in ("left", "right"):
-        for j in ("ankle", "knee", "hip"):
+    for side in _SIDES:
+        for j in _JOINTS:
             out[f"init.{side}.{j}_deg"] = float(st[side][f"{j}_deg"])
     return out
 
@@ -621,7 +627,29 @@ def _differs(a: dict[str, Any], b: dict[str, Any]) -> str:
     what = {"experiment": "the experiment's values", "names": "the free values", "x0": "the start values",
             "lo": "the lower bounds", "hi": "the upper bounds", "run": "the model, controller or start set",
             "scenarios": "the scenarios", "also_dt": "the extra time steps", "terms": "the Python terms"}
-    return ", ".join(v for k, v in what.items() if a.get(k) != b.get(k)) or "the experiment"
+    parts = []
+    for k, v in what.items():
+        if a.get(k) == b.get(k):
+            continue
+        if k in ("x0", "lo", "hi") and a.get("names") == b.get("names"):
+            paths = [n for n, x, y in zip(b["names"], a.get(k, []), b[k]) if x != y]
+        else:
+            paths = _diff_paths(a.get(k), b.get(k), "")
+        shown = ", ".join(paths[:3]) + (f" and {len(paths) - 3} more" if len(paths) > 3 else "")
+        parts.append(f"{v} ({shown})" if shown else v)
+    return ", ".join(parts) or "the experiment"
+
+
+def _diff_paths(a: Any, b: Any, at: str) -> list[str]:
+    # the key paths where two fingerprints differ, as a TOML file would name them
+    if isinstance(a, dict) and isinstance(b, dict):
+        out: list[str] = []
+        for k in sorted(set(a) | set(b), key=str):
+            out += _diff_paths(a.get(k), b.get(k), f"{at}.{k}" if at else str(k))
+        return out
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return [p for i, (x, y) in enumerate(zip(a, b)) for p in _diff_paths(x, y, f"{at}[{i}]")]
+    return [] if a == b else [at] if at else []
 
 
 # --------------------------------------------------------------------------- evaluation backends
