@@ -99,3 +99,20 @@ def test_cli_animate(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixtur
         code = cli.main(["animate", str(run_dir), *argv])
         err = capsys.readouterr().err
         assert code == 2 and len(err.strip().splitlines()) == 1 and needle in err, err
+
+
+@pytest.mark.parametrize(("fps", "frames", "ms"), [(25.0, 10, 40), (100.0, 5, 20), (240.0, 2, 20)])
+def test_a_gif_keeps_at_most_50_frames_a_second_at_the_same_speed(tmp_path: Path, fps: float, frames: int, ms: int) -> None:
+    from PIL import Image
+
+    from reflexgait.animate import _GifWriter
+
+    w = _GifWriter(tmp_path / "a.gif", fps)
+    for k in range(10):
+        frame = np.zeros((10, 10, 3), dtype=np.uint8)
+        frame[k, :] = 255  # each frame its own, or the GIF would merge them
+        w.append_data(frame)
+    w.close()
+    with Image.open(tmp_path / "a.gif") as im:
+        assert im.n_frames == frames
+        assert im.info["duration"] == ms

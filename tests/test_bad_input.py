@@ -246,6 +246,9 @@ def test_the_cli_gives_one_line_and_exit_2_for_a_tiny_step() -> None:
     (["--dt", "1"], "reflexgait: error: --dt: must be in [1e-6, 0.01] s, got 1"),
     (["--params", "nosuch"], 'reflexgait: error: --params: "nosuch" is neither a parameter set shipped for gh2010'),
     (["--controller", "nosuch"], "reflexgait: error: --controller: unknown controller 'nosuch'"),
+    # as argparse takes an abbreviation, so does the name
+    (["--dur", "1e9"], "reflexgait: error: --duration: must be in [1e-06, 100000] s"),
+    (["--params", str(Path(__file__).parent)], "reflexgait: error: --params: must be a file, got the directory"),
 ])
 def test_the_cli_names_the_option_a_refused_value_came_in(args: list[str], message: str) -> None:
     r = subprocess.run([sys.executable, "-m", "reflexgait", "simulate", *args], capture_output=True, text=True, timeout=60)

@@ -120,6 +120,21 @@ def test_cli_batch_bad_rows_exit_2_naming_the_row(tmp_path: Path, text: str, mes
     assert not (tmp_path / "rows-results.csv").exists()
 
 
+@pytest.mark.parametrize(("option", "message"), [
+    (["--params", "nosuch"], '--params: "nosuch" is neither a parameter set shipped for gh2010'),
+    (["--controller", "nosuch"], '--controller: "nosuch" is neither a shipped controller'),
+])
+def test_cli_batch_blames_a_bad_default_on_its_option_not_the_rows(tmp_path: Path, option: list[str], message: str) -> None:
+    rows = tmp_path / "rows.csv"
+    rows.write_text("G_SOL\n1.2\n")
+    p = cli("batch", str(rows), *option, "--quiet")
+    assert p.returncode == 2 and p.stderr.startswith(f"reflexgait: error: {message}"), p.stderr
+    # a row's own value is the row's
+    rows.write_text("params\nnosuch\n")
+    p = cli("batch", str(rows), "--params", "opt-1.3", "--quiet")
+    assert p.returncode == 2 and "data row 1 (line 2)" in p.stderr, p.stderr
+
+
 def test_cli_batch_finds_row_files_beside_the_csv_and_keeps_an_existing_result(tmp_path: Path) -> None:
     (tmp_path / "study").mkdir()
     (tmp_path / "study" / "up.toml").write_text(Path(STEP).read_text())
@@ -138,8 +153,9 @@ def test_cli_batch_finds_row_files_beside_the_csv_and_keeps_an_existing_result(t
     assert p.returncode == 2 and f"--out {tmp_path} is a folder" in p.stderr and ".tmp" not in p.stderr
     # nor the rows file itself, even with --force
     before = rows.read_text()
-    p = cli("batch", str(rows), "--out", str(rows), "--force", "--quiet")
-    assert p.returncode == 2 and "is the rows file itself" in p.stderr and rows.read_text() == before, p.stderr
+    for spelled in (str(rows), str(rows.parent / "." / rows.name)):
+        p = cli("batch", str(rows), "--out", spelled, "--force", "--quiet")
+        assert p.returncode == 2 and "is the rows file itself" in p.stderr and rows.read_text() == before, p.stderr
     p = cli("batch", str(tmp_path / "nodir" / "rows.csv"), "--quiet")
     assert p.returncode == 2 and "nodir/rows.csv: No such file" in p.stderr and "--out" not in p.stderr, p.stderr
     # a path written for the working directory is pointed out, not silently taken

@@ -34,9 +34,11 @@ GIF_FILE = "animation.gif"
 GRF_SCALE = 0.4
 #: Colormap of the muscle activation.
 CMAP = "plasma"
-#: The most video frames per second: ffmpeg's MP4 muxer writes a frame rate of 0 above a few
-#: hundred, and a GIF counts its delays in 10 ms.
+#: The most video frames per second: far above it ffmpeg's MP4 muxer writes a frame rate of 0.
 FPS_MAX = 240.0
+#: The most frames per second a GIF keeps: it counts delays in 10 ms, and players show a frame
+#: of less than 20 ms for about 100 ms, so a faster GIF would play in slow motion.
+GIF_FPS_MAX = 50.0
 
 
 def frame_times(t_first: float, t_last: float, fps: float, speed: float, start: float, duration: float | None) -> np.ndarray:
@@ -265,14 +267,20 @@ class _GifWriter:
 
     def __init__(self, path: Path, fps: float, cmap_name: str = CMAP) -> None:
         self.path = path
-        self.duration_ms = 1000.0 / fps
+        # above GIF_FPS_MAX every k-th frame, each shown k times as long: the same speed
+        self.keep = max(1, math.ceil(fps / GIF_FPS_MAX - 1e-9))
+        self.duration_ms = 1000.0 * self.keep / fps
         self.cmap_name = cmap_name
         self.frames: list[Any] = []
         self.palette: Any = None
+        self.seen = 0
 
     def append_data(self, frame: np.ndarray) -> None:
         from PIL import Image
 
+        self.seen += 1
+        if (self.seen - 1) % self.keep:
+            return
         if self.palette is None:
             from matplotlib import colormaps
 

@@ -374,6 +374,11 @@ def _cmd_batch(args: argparse.Namespace) -> int:
             i = int(m.group(1))
             # the core's name for a row's step, "<dt>", is the row's dt column here
             msg = m.group(2)[len("<dt>: "):] if m.group(2).startswith("<dt>: ") else m.group(2)
+            # a row without its own set or controller took the option's: the option was wrong
+            for name in ("params", "controller"):
+                own = re.match(rf"<(?:arguments|{name})>: {name}: ", msg)
+                if own and getattr(args, name) is not None and not raw[i][0].get(name, "").strip():
+                    raise reflexgait.ConfigError(f"--{name}: {msg[own.end():]}") from None
             raise reflexgait.ConfigError(f"{src}: data row {i + 1} (line {raw[i][1]}): {msg}") from None
         raise
     fields = list(table)
@@ -571,9 +576,10 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
         formatter_class=fmt,
     )
     ca.add_run(p)
-    from reflexgait.animate import FPS_MAX
+    from reflexgait.animate import FPS_MAX, GIF_FPS_MAX
 
-    p.add_argument("--fps", metavar="N", type=ca.positive_at_most(FPS_MAX), default=25.0, help=f"video frames per second, at most {FPS_MAX:g} (default: 25)")
+    p.add_argument("--fps", metavar="N", type=ca.positive_at_most(FPS_MAX), default=25.0,
+                   help=f"video frames per second, at most {FPS_MAX:g}; the GIF keeps at most {GIF_FPS_MAX:g} of them, at the same speed (default: 25)")
     p.add_argument(
         "--speed",
         metavar="X",
@@ -837,14 +843,16 @@ def _os_message(exc: OSError) -> str:
 
 
 def _as_option(message: str, argv: Sequence[str] | None) -> str:
-    """The API's ``<arguments>: duration: ...`` as ``--duration: ...`` where the command has that
-    option: on the command line the argument was given by its option."""
-    m = re.match(r"<(?:arguments|params)>: (\w+): ", message)
+    """The API's ``<arguments>: duration: ...`` as ``--duration: ...`` where the user gave that
+    option: on the command line the value came in by it (spelled whole or, as argparse allows,
+    abbreviated: ``--dur``)."""
+    m = re.match(r"<(?:arguments|params)>: (\w+)(?: file)?: ", message)
     if m is None:
         return message
     option = "--" + m.group(1).replace("_", "-")
     given = sys.argv[1:] if argv is None else list(argv)
-    if any(a == option or a.startswith(option + "=") for a in given):
+    flags = [a.split("=", 1)[0] for a in given if a.startswith("--") and len(a) > 2]
+    if any(option.startswith(f) for f in flags):
         return option + ": " + message[m.end():]
     return message
 

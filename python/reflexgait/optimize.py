@@ -628,11 +628,19 @@ def _differs(a: dict[str, Any], b: dict[str, Any]) -> str:
             "lo": "the lower bounds", "hi": "the upper bounds", "run": "the model, controller or start set",
             "scenarios": "the scenarios", "also_dt": "the extra time steps", "terms": "the Python terms"}
     parts = []
+    same_names = a.get("names") == b.get("names")
     for k, v in what.items():
         if a.get(k) == b.get(k):
             continue
-        if k in ("x0", "lo", "hi") and a.get("names") == b.get("names"):
-            paths = [n for n, x, y in zip(b["names"], a.get(k, []), b[k]) if x != y]
+        if k == "names":
+            old, new = list(a.get(k) or []), list(b.get(k) or [])
+            paths = [f"+{n}" for n in new if n not in old] + [f"-{n}" for n in old if n not in new]
+            paths = paths or ["their order"]
+        elif k in ("x0", "lo", "hi"):
+            # by name where the names are the same; else the names say it
+            paths = [n for n, x, y in zip(b["names"], a.get(k) or [], b.get(k) or []) if x != y] if same_names else []
+        elif k in ("scenarios", "also_dt"):
+            paths = []  # a list of texts or steps: which entry moved says little
         else:
             paths = _diff_paths(a.get(k), b.get(k), "")
         shown = ", ".join(paths[:3]) + (f" and {len(paths) - 3} more" if len(paths) > 3 else "")

@@ -4,7 +4,7 @@
 //! native and WebAssembly runs bitwise identical (tests/wasm_parity in the Python suite).
 //!
 //! `f64::max` and `f64::min` compile to calls of `fmax` and `fmin` on wasm32, where no instruction
-//! has their NaN rule, and V8 does not inline those calls (7 % of a walk's time in Node). The step
+//! has their NaN rule, and V8 does not inline those calls (a 1.08x faster walk in Node without). The step
 //! bounds its values by [`at_least`] and [`at_most`]: there a compare and a select, natively
 //! `f64::max` and `f64::min` themselves (the select took 4 % more instructions per step on
 //! x86-64). Both give the same result for a bound that is not NaN, but where x and the bound are

@@ -104,11 +104,13 @@ fn load_model(model: Option<&str>, controller: &str, params: Option<&str>, overr
     Ok(m)
 }
 
+// the range of `reflexgait.simulate` (DURATION_MIN, DURATION_MAX), so that every command refuses
+// the same durations in the same words
 fn check_duration(duration: f64) -> PyResult<()> {
-    if duration.is_finite() && duration > 0.0 && duration <= 1e5 {
+    if duration.is_finite() && (1e-6..=1e5).contains(&duration) {
         Ok(())
     } else {
-        Err(ConfigError::new_err(format!("<arguments>: duration: must be in (0, 100000] s, got {}", duration)))
+        Err(ConfigError::new_err(format!("<arguments>: duration: must be in [1e-06, 100000] s, got {}", duration)))
     }
 }
 
