@@ -638,7 +638,7 @@ def _differs(a: dict[str, Any], b: dict[str, Any]) -> str:
             paths = paths or ["their order"]
         elif k in ("x0", "lo", "hi"):
             # by name where the names are the same; else the names say it
-            paths = [n for n, x, y in zip(b["names"], a.get(k) or [], b.get(k) or []) if x != y] if same_names else []
+            paths = [n for n, x, y in zip(b.get("names") or [], a.get(k) or [], b.get(k) or []) if x != y] if same_names else []
         elif k in ("scenarios", "also_dt"):
             paths = []  # a list of texts or steps: which entry moved says little
         else:
