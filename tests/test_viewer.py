@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 import reflexgait
-from reflexgait import view
+from reflexgait import _core, view
 
 # one worker drives the browser (pytest -n): one Chromium, started once for the module
 pytestmark = pytest.mark.xdist_group("browser")
@@ -183,6 +183,24 @@ def summary(pg, duration: float) -> dict:  # type: ignore[no-untyped-def]
     s = json.loads(pg.evaluate(f"window.reflexgait.summary({duration})"))
     # JSON has no NaN: the core writes null where simulate() gives None
     return s
+
+
+@needs_browser
+def test_every_shipped_set_walks_bitwise_the_same_in_the_browser(page) -> None:  # type: ignore[no-untyped-def]
+    # the step's bounds are a select in WebAssembly and f64::max natively (math.rs): every set,
+    # energy on, agrees in every field of its summary
+    sets = [(c, p) for c in _core.builtin_controllers() for p in _core.builtin_params(c)]
+    assert len(sets) >= 9, sets
+    with view.ViewerServer(port=0) as srv:
+        page.goto(srv.url)
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.Walker")
+        web = page.evaluate("""(sets) => sets.map(([c, p]) => {
+            const w = new window.reflexgait.Walker(c, p); w.set_energy(true); w.run_until(10.0);
+            const s = w.summary(10.0); w.free(); return s; })""", sets)
+    assert len(web) == len(sets)
+    for (c, p), text in zip(sets, web):
+        nat = reflexgait.simulate(c, params=p, duration=10.0, record=False).summary
+        assert not same(nat, json.loads(text)), (c, p, same(nat, json.loads(text)))
 
 
 @needs_browser
