@@ -374,11 +374,11 @@ def _cmd_batch(args: argparse.Namespace) -> int:
             i = int(m.group(1))
             # the core's name for a row's step, "<dt>", is the row's dt column here
             msg = m.group(2)[len("<dt>: "):] if m.group(2).startswith("<dt>: ") else m.group(2)
-            # a row without its own set or controller took the option's: the option was wrong
-            for name in ("params", "controller"):
-                own = re.match(rf"<(?:arguments|{name})>: {name}: ", msg)
-                if own and getattr(args, name) is not None and not raw[i][0].get(name, "").strip():
-                    raise reflexgait.ConfigError(f"--{name}: {msg[own.end():]}") from None
+            # a row without its own set or controller took the option's: the option was wrong, and
+            # main names it as it names every option's refused value (_as_option)
+            own = re.match(r"<\w+>: (params|controller): ", msg)
+            if own and getattr(args, own.group(1)) is not None and not raw[i][0].get(own.group(1), "").strip():
+                raise reflexgait.ConfigError(msg) from None
             raise reflexgait.ConfigError(f"{src}: data row {i + 1} (line {raw[i][1]}): {msg}") from None
         raise
     fields = list(table)
@@ -846,7 +846,7 @@ def _as_option(message: str, argv: Sequence[str] | None) -> str:
     """The API's ``<arguments>: duration: ...`` as ``--duration: ...`` where the user gave that
     option: on the command line the value came in by it (spelled whole or, as argparse allows,
     abbreviated: ``--dur``)."""
-    m = re.match(r"<(?:arguments|params)>: (\w+)(?: file)?: ", message)
+    m = re.match(r"<(?:arguments|params|controller)>: (\w+)(?: file)?: ", message)
     if m is None:
         return message
     option = "--" + m.group(1).replace("_", "-")
