@@ -31,7 +31,9 @@ plus survival on 20 disturbed walks (rough ground +-2 cm with seeds 201-209, non
 1-10; steps of +-5 and +-8 cm, and the 5 cm step up at three more points of the stride, all before
 the suite's 5 m; slopes of +-5 and +-8 %), each fall costing as much as an R 0.5 short of its
 target. The aim for it: single steps of +-5 cm, slopes of +-5 % and rough ground of +-2 cm in at
-least 90 % of seeds (for steps and slopes, of the phase test's onsets).
+least 90 % of seeds (for steps and slopes, of the phase test's onsets). The phase test walks
+uphill at 4 %, not 5 %; `robust` survives 5 % uphill at all 12 of its onsets too, and
+tests/test_robustness.py checks every aim.
 
 A single set's thresholds say little about its neighbourhood. Sets on the line between an earlier
 default (`experiments/candidates/opt-1.3-former.toml`) and `experiments/candidates/opt-1.3-stage4.toml` (their values interpolated at 0.4, 0.5 and 0.6 of

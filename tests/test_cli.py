@@ -108,6 +108,16 @@ def test_shared_options_reject_bad_values_alike(capsys: pytest.CaptureFixture[st
     assert f"argument {flag}: must be " in lines[0] and allowed in lines[0], lines[0]
 
 
+def test_robustness_names_a_too_short_duration_by_its_option(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    from reflexgait import cli
+
+    assert cli.main(["robustness", "--duration", "5", "--out", str(tmp_path / "rb")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("reflexgait: error: --duration 5 s: the suite's pushes"), lines
+    assert "give at least 8.25 s" in lines[0], lines[0]
+    assert not (tmp_path / "rb").exists()
+
+
 def test_shared_options_read_the_same_in_every_subcommand() -> None:
     import argparse
 

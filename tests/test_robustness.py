@@ -3,6 +3,7 @@ islands above it, runs are deterministic, files are written."""
 
 from __future__ import annotations
 
+import math
 import re
 import subprocess
 import sys
@@ -87,6 +88,25 @@ def test_suite_is_deterministic_and_sane() -> None:
     assert 0.0 < fam["step down"] and 0.0 < fam["forward push"]
     assert a["rough"][0]["success_rate"] >= a["rough"][1]["success_rate"]
     assert len(a["phased"]) == 10 and all(x["phases"] == 2 for x in a["phased"])
+
+
+def test_the_robust_set_keeps_its_aims() -> None:
+    # the aims of the robust set (docs/robustness.md): single steps of +-5 cm and slopes of +-5 %
+    # at 90 % or more of the suite's 12 onsets over a stride, and rough ground of +-2 cm in 90 % or
+    # more of its 10 seeds; the suite's own walks (20 s, terrain from 5 m). Uphill 5 % is not one
+    # of the phase test's magnitudes (4 % is), so it is walked here
+    s = rb.Suite()
+    fam = {f.name: f for f in s.families}
+    cases = [("step up", 0.05), ("step down", 0.05), ("uphill", 0.05), ("downhill", 0.05)]
+    scen = [(f"{n} {i}", fam[n].make(m, s, fam[n].phase_span * i / s.phases)) for n, m in cases for i in range(s.phases)]
+    x1 = s.at_x + 2.0 * s.duration
+    scen += [(f"rough {seed}", rb.rough_scenario(0.02, seed, s.at_x, x1, s.rough_segment)) for seed in range(1, s.seeds + 1)]
+    res = rb._walks("gh2010", "robust", scen, s, None, None)
+    k = s.phases
+    survived = {n: sum(r["walked"] for r in res[i * k : (i + 1) * k]) for i, (n, _) in enumerate(cases)}
+    survived["rough 2 cm"] = sum(r["walked"] for r in res[len(cases) * k :])
+    need = {n: math.ceil(0.9 * k) for n, _ in cases} | {"rough 2 cm": math.ceil(0.9 * s.seeds)}
+    assert all(survived[n] >= need[n] for n in need), (survived, need)
 
 
 def test_cli_writes_tables_and_plot(tmp_path: Path) -> None:

@@ -441,7 +441,13 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 
     suite = rb.Suite(duration=args.duration, seeds=args.seeds, phases=args.phases)
     bar = Progress("robustness", enabled=not (args.quiet or args.json))
-    result = rb.run_suite(args.controller, args.params, suite, model=args.model, progress=bar.update)
+    try:
+        result = rb.run_suite(args.controller, args.params, suite, model=args.model, progress=bar.update)
+    except ValueError as exc:
+        # the suite names its own field; here the value came in by the option
+        if str(exc).startswith("duration "):
+            raise ValueError(f"--{exc}") from None
+        raise
     bar.done()
     with atomic_dir(out, force=args.force) as tmp:
         rb.write(result, tmp)
