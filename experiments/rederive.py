@@ -124,7 +124,8 @@ class Scorer:
                  stance: tuple[float, float] = (0.60, 0.65), fall_weight: float = 5.0, transient: float = 4.0,
                  reference: str | None = None, emg_weight: float = 0.3, speed_weight: float = 50.0,
                  step_check: bool = False, transient_weight: float = 20.0, knee_weight: float = 0.5,
-                 moment_weight: float = 0.0, hip_weight: float = 10.0) -> None:
+                 moment_weight: float = 0.0, hip_weight: float = 10.0, also_reference: str | None = None,
+                 also_weight: float = 10.0) -> None:
         self.speed_weight = speed_weight
         self.hip_weight = hip_weight
         self.moment_weight = moment_weight
@@ -142,6 +143,10 @@ class Scorer:
         if reference is not None:
             ref_path = ref_path.parent / reference
         self.ref = hd.load_normative(ref_path)
+        # a second data set scored beside the first: a set fitted to one data set's conventions
+        # (Bovi's hip against the pelvis of a marker protocol) can lose another's
+        self.ref2 = hd.load_normative(ref_path.parent / also_reference) if also_reference else None
+        self.also_weight = also_weight
         onoff = hd.default_onoff_file()
         self.onoff = hd.load_onoff(onoff) if onoff is not None else None
         self.emg_weight = emg_weight
@@ -176,6 +181,9 @@ class Scorer:
                     errs = [abs(v) if v is not None else 50.0 for v in row["onoff_onset"] + row["onoff_offset"]]
                     emg[row["muscle"].upper()] = max(errs) if errs else 50.0
         out["emg_err"] = emg
+        if self.ref2 is not None:
+            r2 = {row["variable"]: row["r"] for row in hd.compare_kinematics(an, self.ref2)}
+            out.update({f"{k}_also": r2.get(v) for k, v in R_KEYS.items()})
         out["short_phases"] = int(r.summary["short_phases"])
         out["heel_strike"] = r.summary["heel_strike_fraction"]
         out["ball_off"] = r.summary["ball_off_fraction"]
@@ -202,6 +210,10 @@ class Scorer:
         for k in ("r_hip_moment", "r_knee_moment", "r_ankle_moment"):
             v = f(k)
             c += self.moment_weight * (1.0 - v if math.isfinite(v) else 2.0)
+        if self.ref2 is not None:
+            for k in R_KEYS:
+                v = f(f"{k}_also")
+                c += self.also_weight * (1.0 - v if math.isfinite(v) else 2.0)
         for m in EMG_MUSCLES:
             c += self.emg_weight * max(0.0, w.get("emg_err", {}).get(m, 50.0) - 8.0)
         c += 0.2 * band(f("cadence"), *self.cadence)
@@ -256,9 +268,10 @@ def params_toml(controller: str, start: str, names: list[str], x: np.ndarray, de
 #: and bounds) and the disturbed walks it scores: a resume with other values would go on with the
 #: old optimizer state under the new options' provenance (or put values under other names)
 RUN_OPTIONS = ("speed", "duration", "emg_weight", "popsize", "sigma", "seed", "cadence", "stance", "fall_weight", "speed_weight",
-               "step_check", "transient_weight", "knee_weight", "speed_ramp", "moment_weight", "hip_weight")
+               "step_check", "transient_weight", "knee_weight", "speed_ramp", "moment_weight", "hip_weight", "also_reference",
+               "also_weight")
 #: Options added after checkpoints began to carry them, with the value such a checkpoint ran with.
-LATER_OPTIONS = {"moment_weight": 0.0, "hip_weight": 10.0}
+LATER_OPTIONS = {"moment_weight": 0.0, "hip_weight": 10.0, "also_reference": None, "also_weight": 10.0}
 
 
 def _band(text: str) -> tuple[float, float]:
@@ -309,6 +322,8 @@ def run() -> int:
                     help="cost per unit of 1 - R of each joint moment (hip, knee, ankle) against the reference (default 0: not scored)")
     ap.add_argument("--hip-weight", type=float, default=10.0,
                     help="cost per unit of 1 - R of the hip angle (the knee's, ankle's and GRF's is 10); the hip's target R is the one a set most often misses")
+    ap.add_argument("--also-reference", help="a second normative data file in the human data folder whose hip, knee, ankle and vertical GRF R are scored too (1 - R each, --also-weight), without targets")
+    ap.add_argument("--also-weight", type=float, default=10.0, help="cost per unit of 1 - R against --also-reference")
     ap.add_argument("--speed-ramp", type=int, default=0, help="generations over which the target speed moves from the start's to --speed")
     ap.add_argument("--free", help="search only these free parameters, comma separated (the rest keep the start's values)")
     ap.add_argument("--out", type=Path, required=True)
@@ -316,7 +331,7 @@ def run() -> int:
     for key, low in (("duration", 0.0), ("speed", 0.0), ("sigma", 0.0)):
         if not getattr(a, key) > low:
             ap.error(f"--{key} must be > {low:g}, got {getattr(a, key)}")
-    for key in ("emg_weight", "fall_weight", "speed_weight", "transient_weight", "knee_weight", "moment_weight", "hip_weight"):
+    for key in ("emg_weight", "fall_weight", "speed_weight", "transient_weight", "knee_weight", "moment_weight", "hip_weight", "also_weight"):
         if not math.isfinite(getattr(a, key)):
             ap.error(f"--{key.replace('_', '-')} must be a finite number, got {getattr(a, key)}")
     if a.popsize < 2:
@@ -339,7 +354,7 @@ def run() -> int:
     sc = Scorer(a.controller, a.start, names, a.speed, a.duration, SCENARIOS[scen],
                 a.cadence, a.stance, a.fall_weight, reference=a.reference, emg_weight=a.emg_weight, speed_weight=a.speed_weight, step_check=a.step_check,
                 transient_weight=a.transient_weight, knee_weight=a.knee_weight, moment_weight=a.moment_weight,
-                hip_weight=a.hip_weight)
+                hip_weight=a.hip_weight, also_reference=a.also_reference, also_weight=a.also_weight)
     a.out.mkdir(parents=True, exist_ok=True)  # once the inputs are known to be good
     # what the run uses: the values searched with their start and bounds (whatever file or name
     # gave them), the disturbed walks scored, the reference read, and the scalar options
@@ -379,6 +394,7 @@ def run() -> int:
         hist.insert(0, {"gen": 0, "start_speed": v_start})
     def write_best() -> None:
         prov = {"script": "experiments/rederive.py", "start_params": a.start, "speed_target": a.speed, "scenarios": scen, "reference": a.reference or "bovi2011_adult_natural.csv",
+                **({"also_reference": a.also_reference} if a.also_reference else {}),
                 "seed": a.seed, "popsize": a.popsize, "generations": es.countiter, "eval_duration_s": a.duration,
                 "best_cost": round(float(best[0]), 6), "speed_ramp_generations": a.speed_ramp,
                 "command": "python " + " ".join(sys.argv)}
@@ -416,7 +432,8 @@ def run() -> int:
             print(f"gen {es.countiter:3d} tgt {sc.speed:.2f} best {best[0]:.3f} gen {costs[i]:.3f} walkers {hist[-1]['walkers']}/{len(X)} "
                   f"| v {b.get('speed', 0):.3f} cad {b.get('cadence', 0) or 0:.1f} R {b.get('r_hip')}/{b.get('r_knee')}/{b.get('r_ankle')}/{b.get('r_grf')} "
                   f"moments {b.get('r_hip_moment')}/{b.get('r_knee_moment')}/{b.get('r_ankle_moment')} "
-                  f"imp50 {b.get('impact50')} stepdev {b.get('step_dev')} emg {b.get('emg_err')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
+                  + (f"R also {b.get('r_hip_also')}/{b.get('r_knee_also')}/{b.get('r_ankle_also')}/{b.get('r_grf_also')} " if sc.ref2 is not None else "")
+                  + f"imp50 {b.get('impact50')} stepdev {b.get('step_dev')} emg {b.get('emg_err')} falls {b.get('disturbed_falls')} [{time.time() - t0:.0f} s]", flush=True)
     if a.speed_ramp > 0 and es.countiter < a.speed_ramp:
         print(f"warning: stopped during the speed ramp; the best set was scored against {sc.speed:.3f} m/s, not {a.speed}", file=sys.stderr, flush=True)
     write_best()

@@ -63,6 +63,23 @@ def test_the_moment_weight_costs_one_minus_r_of_each_joint_moment() -> None:
     assert costs[1] - costs[0] == pytest.approx(10.0 * ((1 - 0.8) + (1 - 0.3) + (1 - 0.99)))
 
 
+def test_a_second_reference_costs_one_minus_r_against_it() -> None:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("rederive", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    assert spec.loader is not None
+    spec.loader.exec_module(mod)
+    w = {"walked": True, "r_hip": 0.95, "r_knee": 0.99, "r_ankle": 0.93, "r_grf": 0.97, "cadence": 110.0, "stance": 0.62,
+         "peak1": 1.1, "impact50": 1.4, "impact_raw": 2.0, "knee_max_deg": 178.0, "short_phases": 0, "heel_strike": 1.0,
+         "ball_off": 1.0, "speed": 1.2, "r_hip_also": 0.97, "r_knee_also": 0.96, "r_ankle_also": 0.9, "r_grf_also": 0.98}
+    one = mod.Scorer("gh2010", "opt-1.3", ["G_SOL"], 1.2, 3.0, []).cost(w, 0)
+    two = mod.Scorer("gh2010", "opt-1.3", ["G_SOL"], 1.2, 3.0, [], also_reference="winter2009_appendixA_subject.csv", also_weight=5.0)
+    assert two.ref2 is not None and two.cost(w, 0) - one == pytest.approx(5.0 * (0.03 + 0.04 + 0.1 + 0.02))
+    # a walk it cannot compare costs as an R of -1
+    assert two.cost({**w, "r_knee_also": None}, 0) - one == pytest.approx(5.0 * (0.03 + 2.0 + 0.1 + 0.02))
+
+
 def test_a_stopped_search_keeps_its_best_set(tmp_path: Path) -> None:
     # killed mid-run (SIGKILL: no handler runs), the best set so far is already on disk, and it
     # loads; the checkpoint resumes the same command
