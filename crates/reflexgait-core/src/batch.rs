@@ -79,7 +79,10 @@ pub fn evaluate_scenarios(
             tasks.push(sc.apply(&m)?);
         }
     }
+    if scenarios.is_empty() {
+        // one empty list per row (chunks of an empty batch would give no rows at all)
+        return Ok(vec![Vec::new(); rows.len()]);
+    }
     let flat = rollout_batch(&tasks, opts, threads);
-    let k = scenarios.len().max(1);
-    Ok(flat.chunks(k).map(|c| c.to_vec()).collect())
+    Ok(flat.chunks(scenarios.len()).map(<[Summary]>::to_vec).collect())
 }

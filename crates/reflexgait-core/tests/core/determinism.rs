@@ -155,6 +155,23 @@ fn evaluate_matches_rollout_batch() {
     assert!(e.to_string().contains("G_SOL") && e.to_string().contains("[0, 5]"), "{}", e);
 }
 
+#[test]
+fn evaluate_scenarios_gives_each_row_its_list_even_with_no_scenarios() {
+    let base = load(None, "gh2010", Some("paper"), &[]).unwrap();
+    let names = vec!["G_SOL".to_string()];
+    let rows = vec![vec![2.0], vec![2.1]];
+    let o = opts(0.5, false);
+    let none = batch::evaluate_scenarios(&base, &names, &rows, &[], &o, Some(1)).unwrap();
+    assert_eq!(none.len(), 2);
+    assert!(none.iter().all(Vec::is_empty));
+    // the rows are still checked
+    let e = batch::evaluate_scenarios(&base, &names, &[vec![9.0]], &[], &o, Some(1)).unwrap_err();
+    assert!(e.to_string().contains("G_SOL"), "{}", e);
+    let flat = reflexgait_core::scenario::Scenario::from_text("flat.toml", "format = 1\nname = \"flat\"\n").unwrap();
+    let one = batch::evaluate_scenarios(&base, &names, &rows, &[flat.clone(), flat], &o, Some(2)).unwrap();
+    assert_eq!(one.iter().map(Vec::len).collect::<Vec<_>>(), vec![2, 2]);
+}
+
 /// A walk whose Model gets new gains (the viewer's live sliders) walks as one built with them:
 /// the controller memory holds no compiled terms, so a change at the start changes nothing but
 /// the gains, and one mid-walk keeps the memory (the walk before the change is the old walk's,
