@@ -10,7 +10,7 @@ from reflexgait import _core
 
 argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()  # --help, and no stray arguments
 
-SETS = [("gh2010", "paper"), ("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.7"), ("gh2010", "robust"),
+SETS = [("gh2010", "paper"), ("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.4"), ("gh2010", "opt-1.7"), ("gh2010", "robust"),
         ("gh2010", "simulink2006"), ("appendix_d", "opt-1.0")]
 
 print("| set | deviation |")

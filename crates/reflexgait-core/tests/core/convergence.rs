@@ -24,7 +24,7 @@ fn paper_gains_converge_at_the_default_step() {
 
 #[test]
 fn every_shipped_walking_set_converges_at_the_default_step() {
-    for (c, s) in [("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.7"), ("gh2010", "robust"), ("gh2010", "simulink2006"), ("appendix_d", "opt-1.0")] {
+    for (c, s) in [("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.4"), ("gh2010", "opt-1.7"), ("gh2010", "robust"), ("gh2010", "simulink2006"), ("appendix_d", "opt-1.0")] {
         check(c, s);
     }
 }

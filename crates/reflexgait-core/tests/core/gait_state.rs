@@ -10,10 +10,11 @@ use reflexgait_core::{load, step, Data, Model};
 
 // every shipped set; `simulink2006`'s heels bounce off the ground for 6-8 ms at a few heel
 // strikes, which the stance flag's debounce ([gait] stance_debounce) keeps in stance
-const SETS: [(&str, &str); 7] = [
+const SETS: [(&str, &str); 8] = [
     ("gh2010", "paper"),
     ("gh2010", "opt-1.3"),
     ("gh2010", "opt-0.9"),
+    ("gh2010", "opt-1.4"),
     ("gh2010", "opt-1.7"),
     ("gh2010", "robust"),
     ("gh2010", "simulink2006"),
