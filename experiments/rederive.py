@@ -12,7 +12,9 @@ Each candidate walks `--duration` seconds at the model's default step (recorded,
   vertical GRF 0.95) costs extra, so that no one curve is traded away for the others; each
   stance or swing phase shorter than 20 ms (a bouncing heel: it lowers the measured transient)
   and each landing not on the heel or lift-off not from the ball costs extra; with --step-check,
-  so does any difference between the walk at the model's step and at an eighth of it;
+  so does any difference between the walk at the model's step and at an eighth of it; with
+  --moment-weight, 1 - R of the hip, knee and ankle moments; with --also-reference, 1 - R of the
+  four curves against a second data set too (no targets there);
 - the target speed (with a band);
 - robustness: each disturbed walk that falls adds a fixed penalty.
 
@@ -323,7 +325,7 @@ def run() -> int:
     ap.add_argument("--hip-weight", type=float, default=10.0,
                     help="cost per unit of 1 - R of the hip angle (the knee's, ankle's and GRF's is 10); the hip's target R is the one a set most often misses")
     ap.add_argument("--also-reference", help="a second normative data file in the human data folder whose hip, knee, ankle and vertical GRF R are scored too (1 - R each, --also-weight), without targets")
-    ap.add_argument("--also-weight", type=float, default=10.0, help="cost per unit of 1 - R against --also-reference")
+    ap.add_argument("--also-weight", type=float, default=None, help="cost per unit of 1 - R against --also-reference (default 10)")
     ap.add_argument("--speed-ramp", type=int, default=0, help="generations over which the target speed moves from the start's to --speed")
     ap.add_argument("--free", help="search only these free parameters, comma separated (the rest keep the start's values)")
     ap.add_argument("--out", type=Path, required=True)
@@ -331,6 +333,9 @@ def run() -> int:
     for key, low in (("duration", 0.0), ("speed", 0.0), ("sigma", 0.0)):
         if not getattr(a, key) > low:
             ap.error(f"--{key} must be > {low:g}, got {getattr(a, key)}")
+    if a.also_weight is not None and not a.also_reference:
+        ap.error("--also-weight weights the R against --also-reference: give that too")
+    a.also_weight = 10.0 if a.also_weight is None else a.also_weight
     for key in ("emg_weight", "fall_weight", "speed_weight", "transient_weight", "knee_weight", "moment_weight", "hip_weight", "also_weight"):
         if not math.isfinite(getattr(a, key)):
             ap.error(f"--{key.replace('_', '-')} must be a finite number, got {getattr(a, key)}")
@@ -360,7 +365,8 @@ def run() -> int:
     # gave them), the disturbed walks scored, the reference read, and the scalar options
     options = {k: getattr(a, k) for k in RUN_OPTIONS}
     options.update(controller=controller_name(a.controller), names=names, x0=x0.tolist(), lo=lo.tolist(), hi=hi.tolist(), scenarios=scen,
-                   reference=str(sc.ref.path.name) if getattr(sc, "ref", None) is not None else None)
+                   reference=str(sc.ref.path.name) if getattr(sc, "ref", None) is not None else None,
+                   also_reference=sc.ref2.path.name if sc.ref2 is not None else None)
     ck = a.out / "checkpoint.pkl"
     if ck.exists():
         try:

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import tomllib
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -49,35 +50,47 @@ def test_minutes_stops_a_running_search(tmp_path: Path) -> None:
     assert 1 <= params["provenance"]["generations"] < 200
 
 
-def test_the_moment_weight_costs_one_minus_r_of_each_joint_moment() -> None:
+def _module() -> ModuleType:
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("rederive", SCRIPT)
     mod = importlib.util.module_from_spec(spec)
     assert spec.loader is not None
     spec.loader.exec_module(mod)
-    w = {"walked": True, "r_hip": 0.95, "r_knee": 0.99, "r_ankle": 0.93, "r_grf": 0.97, "cadence": 110.0, "stance": 0.62,
-         "peak1": 1.1, "impact50": 1.4, "impact_raw": 2.0, "knee_max_deg": 178.0, "short_phases": 0, "heel_strike": 1.0,
-         "ball_off": 1.0, "speed": 1.2, "r_hip_moment": 0.8, "r_knee_moment": 0.3, "r_ankle_moment": 0.99}
+    return mod
+
+
+# a scored walk inside every band, with the R of the four curves against the reference
+WALK = {"walked": True, "r_hip": 0.95, "r_knee": 0.99, "r_ankle": 0.93, "r_grf": 0.97, "cadence": 110.0, "stance": 0.62,
+        "peak1": 1.1, "impact50": 1.4, "impact_raw": 2.0, "knee_max_deg": 178.0, "short_phases": 0, "heel_strike": 1.0,
+        "ball_off": 1.0, "speed": 1.2}
+
+
+def test_the_moment_weight_costs_one_minus_r_of_each_joint_moment() -> None:
+    mod = _module()
+    w = {**WALK, "r_hip_moment": 0.8, "r_knee_moment": 0.3, "r_ankle_moment": 0.99}
     costs = [mod.Scorer("gh2010", "opt-1.3", ["G_SOL"], 1.2, 3.0, [], moment_weight=k).cost(w, 0) for k in (0.0, 10.0)]
     assert costs[1] - costs[0] == pytest.approx(10.0 * ((1 - 0.8) + (1 - 0.3) + (1 - 0.99)))
 
 
 def test_a_second_reference_costs_one_minus_r_against_it() -> None:
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("rederive", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    assert spec.loader is not None
-    spec.loader.exec_module(mod)
-    w = {"walked": True, "r_hip": 0.95, "r_knee": 0.99, "r_ankle": 0.93, "r_grf": 0.97, "cadence": 110.0, "stance": 0.62,
-         "peak1": 1.1, "impact50": 1.4, "impact_raw": 2.0, "knee_max_deg": 178.0, "short_phases": 0, "heel_strike": 1.0,
-         "ball_off": 1.0, "speed": 1.2, "r_hip_also": 0.97, "r_knee_also": 0.96, "r_ankle_also": 0.9, "r_grf_also": 0.98}
+    mod = _module()
+    w = {**WALK, "r_hip_also": 0.97, "r_knee_also": 0.96, "r_ankle_also": 0.9, "r_grf_also": 0.98}
     one = mod.Scorer("gh2010", "opt-1.3", ["G_SOL"], 1.2, 3.0, []).cost(w, 0)
     two = mod.Scorer("gh2010", "opt-1.3", ["G_SOL"], 1.2, 3.0, [], also_reference="winter2009_appendixA_subject.csv", also_weight=5.0)
     assert two.ref2 is not None and two.cost(w, 0) - one == pytest.approx(5.0 * (0.03 + 0.04 + 0.1 + 0.02))
     # a walk it cannot compare costs as an R of -1
     assert two.cost({**w, "r_knee_also": None}, 0) - one == pytest.approx(5.0 * (0.03 + 2.0 + 0.1 + 0.02))
+
+    # and a walk reads the second data set's R as the analysis of the same walk gives them
+    from reflexgait.analysis import AnalysisOptions, analyze
+
+    sc = mod.Scorer("gh2010", "opt-1.3", ["G_SOL"], 1.2, 10.0, [], also_reference="winter2009_appendixA_subject.csv")
+    got = sc.walk([1.3])
+    r = reflexgait.simulate("gh2010", params="opt-1.3", duration=10.0, overrides={"G_SOL": 1.3})
+    rows = {x["variable"]: x["r"] for x in hd.compare_kinematics(analyze(r, AnalysisOptions(transient=sc.transient)), sc.ref2)}
+    assert {k: got[f"{k}_also"] for k in mod.R_KEYS} == {k: rows[v] for k, v in mod.R_KEYS.items()}
+    assert all(0.5 < got[f"{k}_also"] <= 1.0 for k in mod.R_KEYS), got
 
 
 def test_a_stopped_search_keeps_its_best_set(tmp_path: Path) -> None:
