@@ -80,6 +80,21 @@ def test_muscles_are_colored_by_activation(run_dir: Path) -> None:
     assert counts[0] == 0 and counts[1] > 50
 
 
+def test_the_head_is_drawn_inside_the_hat(run_dir: Path) -> None:
+    # the HAT's top end is the top of the head: the drawn head touches it from below
+    from reflexgait import animate
+
+    run = load_run(run_dir)
+    scene = animate._Scene(run, 400, 226, (float(run.channel("q_x_hip").min()), float(run.channel("q_x_hip").max())))
+    i = len(run.time) // 2
+    scene.draw(i)
+    hip, top = np.asarray(scene.points["hip"][i]), np.asarray(scene.points["head"][i])
+    centre = np.asarray(scene.head.center)
+    assert np.hypot(*(top - centre)) == pytest.approx(animate.HEAD_RADIUS, abs=1e-9)
+    assert np.hypot(*(centre - hip)) == pytest.approx(np.hypot(*(top - hip)) - animate.HEAD_RADIUS, abs=1e-9)
+    assert np.allclose(np.asarray(scene.trunk.get_xydata())[-1], centre)
+
+
 def test_cli_animate(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code = cli.main(["animate", str(run_dir), "--fps", "5", "--duration", "0.6", "--no-gif",
                      "--mp4", str(tmp_path / "c.mp4"), "--quiet"])

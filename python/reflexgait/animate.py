@@ -32,6 +32,9 @@ MP4_FILE = "animation.mp4"
 GIF_FILE = "animation.gif"
 #: Length of a GRF arrow of one body weight [m].
 GRF_SCALE = 0.4
+#: Radius of the drawn head [m]. The HAT's top end is the top of the head (its 0.8 m reach the
+#: height of a person), so the head is drawn inside it, below that end.
+HEAD_RADIUS = 0.1
 #: Colormap of the muscle activation.
 CMAP = "plasma"
 #: The most video frames per second: far above it ffmpeg's MP4 muxer writes a frame rate of 0.
@@ -129,6 +132,7 @@ class _Scene:
         from matplotlib.collections import LineCollection
         from matplotlib.colors import Normalize
         from matplotlib.figure import Figure
+        from matplotlib.patches import Circle
 
         self.run = run
         self.bw = model_facts(run)["body_weight"]
@@ -169,7 +173,8 @@ class _Scene:
             (gh,) = ax.plot([], [], marker="o", color="#2ca02c", markersize=3, zorder=6)
             self.grf[side] = (g, gh)
         (self.trunk,) = ax.plot([], [], color="0.1", linewidth=6, solid_capstyle="round", zorder=3)
-        (self.head,) = ax.plot([], [], marker="o", color="0.1", markersize=12, zorder=3)
+        self.head = Circle((0.0, 0.0), HEAD_RADIUS, color="0.1", zorder=3)
+        ax.add_patch(self.head)
         self.stamp = ax.text(0.015, 0.97, "", transform=ax.transAxes, ha="left", va="top", fontsize=11,
                              family="monospace", zorder=10)
         self.overlay = self._render_overlay(width, height, dpi, Normalize)
@@ -210,8 +215,10 @@ class _Scene:
             else:
                 line.set_data([], [])
                 head.set_data([], [])
-        self.trunk.set_data(*np.array([p["hip"], p["head"]]).T)
-        self.head.set_data([p["head"][0]], [p["head"][1]])
+        hip, top = np.asarray(p["hip"]), np.asarray(p["head"])
+        centre = top - HEAD_RADIUS * (top - hip) / max(float(np.hypot(*(top - hip))), 1e-9)
+        self.trunk.set_data(*np.array([hip, centre]).T)
+        self.head.set_center((float(centre[0]), float(centre[1])))
         xc = q["q_x_hip"]
         yg = float(ground_height(self.terrain, xc))
         self.ax.set_xlim(xc - 0.5 * self.view_w, xc + 0.5 * self.view_w)

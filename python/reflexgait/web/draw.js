@@ -126,9 +126,10 @@ export class Scene {
       });
     };
     drawLeg('l', true);
-    seg(hip, head, 0.16, '#6d7c88');
+    // the HAT's top end is the top of the head: the head lies inside it
+    const hd = add(head, unit(sub(head, hip)), -0.1);
+    seg(hip, hd, 0.16, '#6d7c88');
     ctx.beginPath();
-    const hd = add(head, unit(sub(head, hip)), 0.1);
     ctx.arc(...pt(hd), 0.1 * scale, 0, 2 * Math.PI);
     ctx.fillStyle = '#6d7c88';
     ctx.fill();
