@@ -4,9 +4,11 @@ Each candidate walks `--duration` seconds at the model's default step (recorded,
 `reflexgait analyze`) and on a few disturbed grounds (survival only). Walkers are scored on:
 
 - human-likeness against the normative data (Bovi et al. 2011, natural speed): 1 - R of hip, knee
-  and ankle angles and of the vertical GRF; cadence outside 101-119 steps/min; stance outside
-  59-66 % of the cycle; a first vertical GRF peak outside 1.0-1.35 BW; a heel-strike transient
-  above 1.6 BW low-passed at 50 Hz or above 3 BW raw; knee hyperextension past 180 deg; the
+  and ankle angles and of the vertical GRF; and, each band a little inside its target of
+  docs/validation.md so that the best set meets the target: cadence outside 103-117 steps/min
+  (--cadence; target 101-119); stance outside 60-65 % of the cycle (--stance; 59-66 %); a first
+  vertical GRF peak outside 1.05-1.3 BW (1.0-1.35); a heel-strike transient above 1.55 BW
+  low-passed at 50 Hz (1.6) or above 2.9 BW raw (3); knee extension past 179 deg; the
   onsets and offsets of SOL, GAS, TA, VAS and GLU more than 8 % of the cycle from the EMG on/off
   table (warped to the model's foot-off); each R below its target (hip and knee 0.97, ankle 0.92,
   vertical GRF 0.95) costs extra, so that no one curve is traded away for the others; each

@@ -32,8 +32,8 @@ MP4_FILE = "animation.mp4"
 GIF_FILE = "animation.gif"
 #: Length of a GRF arrow of one body weight [m].
 GRF_SCALE = 0.4
-#: Radius of the drawn head [m]. The HAT's top end is the top of the head (its 0.8 m reach the
-#: height of a person), so the head is drawn inside it, below that end.
+#: Radius of the drawn head [m]. The HAT's top end is the top of the head (the hip's height and
+#: the HAT's 0.8 m make a person's, about 1.8 m), so the head is drawn inside it, below that end.
 HEAD_RADIUS = 0.1
 #: Colormap of the muscle activation.
 CMAP = "plasma"
