@@ -113,7 +113,7 @@ def test_robustness_names_a_too_short_duration_by_its_option(capsys: pytest.Capt
 
     assert cli.main(["robustness", "--duration", "5", "--out", str(tmp_path / "rb")]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("reflexgait: error: --duration 5 s: the suite's pushes"), lines
+    assert len(lines) == 1 and lines[0].startswith("reflexgait: error: --duration: 5 s: the suite's pushes"), lines
     assert "give at least 8.25 s" in lines[0], lines[0]
     assert not (tmp_path / "rb").exists()
 

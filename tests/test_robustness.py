@@ -98,9 +98,7 @@ def test_the_robust_set_keeps_its_aims() -> None:
     s = rb.Suite()
     fam = {f.name: f for f in s.families}
     cases = [("step up", 0.05), ("step down", 0.05), ("uphill", 0.05), ("downhill", 0.05)]
-    scen = [(f"{n} {i}", fam[n].make(m, s, fam[n].phase_span * i / s.phases)) for n, m in cases for i in range(s.phases)]
-    x1 = s.at_x + 2.0 * s.duration
-    scen += [(f"rough {seed}", rb.rough_scenario(0.02, seed, s.at_x, x1, s.rough_segment)) for seed in range(1, s.seeds + 1)]
+    scen = [w for n, m in cases for w in rb.phase_test_walks(s, fam[n], m)] + rb.rough_ground_walks(s, 0.02)
     res = rb._walks("gh2010", "robust", scen, s, None, None)
     k = s.phases
     survived = {n: sum(r["walked"] for r in res[i * k : (i + 1) * k]) for i, (n, _) in enumerate(cases)}
@@ -139,7 +137,7 @@ def test_simulate_scenario_cli_and_bad_scenario(tmp_path: Path) -> None:
 
 def test_a_suite_that_ends_before_its_disturbances_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
     # pushes at 5-6 s: a 3 s walk meets none of them, and "survived 800 N" would be meaningless
-    with pytest.raises(ValueError, match=r"duration 3 s: .* at least 8.25 s"):
+    with pytest.raises(ValueError, match=r"duration: 3 s: .* at least 8.25 s"):
         rb.run_suite(suite=rb.Suite(duration=3.0))
     # long enough in time, but the walk does not get past the terrain (5-6.3 m ahead)
     monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True, "distance": 6.0, "mean_speed": 0.6} for _ in scenarios])

@@ -441,13 +441,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 
     suite = rb.Suite(duration=args.duration, seeds=args.seeds, phases=args.phases)
     bar = Progress("robustness", enabled=not (args.quiet or args.json))
-    try:
-        result = rb.run_suite(args.controller, args.params, suite, model=args.model, progress=bar.update)
-    except ValueError as exc:
-        # the suite names its own field; here the value came in by the option
-        if str(exc).startswith("duration "):
-            raise ValueError(f"--{exc}") from None
-        raise
+    result = rb.run_suite(args.controller, args.params, suite, model=args.model, progress=bar.update)
     bar.done()
     with atomic_dir(out, force=args.force) as tmp:
         rb.write(result, tmp)
@@ -849,10 +843,11 @@ def _os_message(exc: OSError) -> str:
 
 
 def _as_option(message: str, argv: Sequence[str] | None) -> str:
-    """The API's ``<arguments>: duration: ...`` as ``--duration: ...`` where the user gave that
+    """The API's ``<arguments>: duration: ...`` (or ``<suite>: ...``, the robustness suite's
+    settings) as ``--duration: ...`` where the user gave that
     option: on the command line the value came in by it (spelled whole or, as argparse allows,
     abbreviated: ``--dur``)."""
-    m = re.match(r"<(?:arguments|params|controller)>: (\w+)(?: file)?: ", message)
+    m = re.match(r"<(?:arguments|params|controller|suite)>: (\w+)(?: file)?: ", message)
     if m is None:
         return message
     option = "--" + m.group(1).replace("_", "-")
@@ -913,7 +908,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (FileNotFoundError, NotADirectoryError, IsADirectoryError, FileExistsError) as exc:
         return _fail(_os_message(exc))
     except ValueError as exc:
-        return _fail(str(exc))
+        return _fail(_as_option(str(exc), argv))
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130

@@ -140,6 +140,17 @@ def _grounds(s: Suite) -> list[Family]:
     return [f for f in s.families if not f.by_time]
 
 
+def phase_test_walks(s: Suite, f: Family, magnitude: float) -> list[tuple[str, str]]:
+    """The phase test's walks of one family and magnitude: met at ``s.phases`` points of a stride."""
+    return [(f.name, f.make(magnitude, s, f.phase_span * i / s.phases)) for i in range(s.phases)]
+
+
+def rough_ground_walks(s: Suite, amplitude: float) -> list[tuple[str, str]]:
+    """The suite's rough-ground walks of one amplitude, seeds 1 to ``s.seeds``."""
+    x1 = s.at_x + 2.0 * s.duration  # beyond where the walker can get
+    return [(f"rough {amplitude} {seed}", rough_scenario(amplitude, seed, s.at_x, x1, s.rough_segment)) for seed in range(1, s.seeds + 1)]
+
+
 def _check_duration(s: Suite) -> None:
     """Refuse a suite whose walks end before its pushes (the CLI's --duration)."""
     if not _pushes(s):
@@ -148,7 +159,7 @@ def _check_duration(s: Suite) -> None:
     need = s.at_t + span + s.push_duration + AFTER_S
     if s.duration < need:
         raise ValueError(
-            f"duration {s.duration:g} s: the suite's pushes of {s.push_duration:g} s start at {s.at_t:g}-{s.at_t + span:g} s, "
+            f"<suite>: duration: {s.duration:g} s: the suite's pushes of {s.push_duration:g} s start at {s.at_t:g}-{s.at_t + span:g} s, "
             f"and the walk needs {AFTER_S:g} s after the last ends; give at least {need:g} s (default {Suite.duration:g})"
         )
 
@@ -165,7 +176,7 @@ def _check_reach(s: Suite, nominal: dict[str, Any]) -> None:
     need = end + after * v
     if float(nominal["distance"]) < need:
         raise ValueError(
-            f"duration {s.duration:g} s: the undisturbed walk covers {float(nominal['distance']):.1f} m, short of "
+            f"<suite>: duration: {s.duration:g} s: the undisturbed walk covers {float(nominal['distance']):.1f} m, short of "
             f"the suite's terrain at {s.at_x:g}-{end:g} m and {after:g} s of walking on it "
             f"({need:.1f} m); give a longer duration"
         )
@@ -261,7 +272,7 @@ def run_suite(
     # near neighbours can differ by a factor of four), so each magnitude is also walked at
     # `phases` onsets spread over one stride, and the count survived reported
     cases = [(f, mag) for f in s.families for mag in f.phase_magnitudes]
-    scen = [(f.name, f.make(mag, s, f.phase_span * i / s.phases)) for f, mag in cases for i in range(s.phases)]
+    scen = [w for f, mag in cases for w in phase_test_walks(s, f, mag)]
     res = walks(scen) if nominal["walked"] else [{"walked": False}] * len(scen)
     phased = []
     for k, (f, mag) in enumerate(cases):
@@ -269,8 +280,7 @@ def run_suite(
         phased.append({"family": f.name, "unit": f.unit, "magnitude": mag, "successes": ok, "phases": s.phases, "success_rate": ok / s.phases})
 
     # rough ground: every level x seed in one batch
-    x1 = s.at_x + 2.0 * s.duration  # beyond where the walker can get
-    scen = [(f"rough {a} {seed}", rough_scenario(a, seed, s.at_x, x1, s.rough_segment)) for a in s.rough_levels for seed in range(1, s.seeds + 1)]
+    scen = [w for a in s.rough_levels for w in rough_ground_walks(s, a)]
     res = walks(scen) if nominal["walked"] else [{"walked": False}] * len(scen)
     rough = []
     for i, a in enumerate(s.rough_levels):
