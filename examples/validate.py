@@ -44,9 +44,11 @@ END = "<!-- END validate.py -->"
 
 METRICS = [
     ("speed", "speed [m/s]", 1.0, ".2f"),
+    ("speed_per_height", "speed per body height [1/s]", 1.0, ".3f"),
     ("cadence", "cadence [steps/min]", 1.0, ".1f"),
     ("stride_time", "stride time [s]", 1.0, ".3f"),
     ("stride_length", "stride length [m]", 1.0, ".3f"),
+    ("stride_length_per_height", "stride length per body height", 1.0, ".3f"),
     ("step_length", "step length [m]", 1.0, ".3f"),
     ("stance_fraction", "stance [% cycle]", 100.0, ".1f"),
     ("double_support_fraction", "double support, total [% cycle]", 100.0, ".1f"),
@@ -118,8 +120,8 @@ def others(names: list[str], duration: float, transient: float, ref: hd.Normativ
     """One line per other parameter set: R of the four targeted variables, speed, cadence; and
     a second table of R of its joint moments and powers."""
     rows = ["| parameter set | walks | speed [m/s] | cadence [steps/min] | stance [%] | R hip | R knee | R ankle | R vertical GRF "
-            "| first GRF peak [BW] | transient at 50 Hz [BW] | phases < 20 ms |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "| R vertical GRF over stance | first GRF peak [BW] | transient at 50 Hz [BW] | phases < 20 ms |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     kin = ["| parameter set | R hip moment | R knee moment | R ankle moment | R hip power | R knee power | R ankle power |",
            "|---|---|---|---|---|---|---|"]
     for entry in names:
@@ -132,19 +134,21 @@ def others(names: list[str], duration: float, transient: float, ref: hd.Normativ
         walked = bool(result.summary.get("walked"))
         label = f"`{name}`" if controller == "gh2010" else f"`{controller}` `{name}`"
         if not walked:
-            rows.append(f"| {label} | no, falls at {result.summary['sim_time']:.1f} s | – | – | – | – | – | – | – | – | – | – |")
+            rows.append(f"| {label} | no, falls at {result.summary['sim_time']:.1f} s | – | – | – | – | – | – | – | – | – | – | – |")
             continue
         try:
             an = analyze(result, AnalysisOptions(transient=transient))
         except ValueError:
-            rows.append(f"| {label} | yes | – | – | – | – | – | – | – | – | – | – |")
+            rows.append(f"| {label} | yes | – | – | – | – | – | – | – | – | – | – | – |")
             continue
-        r = {row["variable"]: row["r"] for row in hd.compare_kinematics(an, ref)}
+        cmp = hd.compare_kinematics(an, ref)
+        r = {row["variable"]: row["r"] for row in cmp}
+        r_stance = next((row["r_stance"] for row in cmp if row["variable"] == "grf_vertical"), None)
         m = an.metrics
         rows.append(
             f"| {label} | yes | {fmt(m['speed'], '.2f')} | {fmt(m['cadence'], '.1f')} | {fmt(100 * m['stance_fraction'], '.1f')} | "
             f"{fmt(r.get('hip_flexion'))} | {fmt(r.get('knee_flexion'))} | {fmt(r.get('ankle_dorsiflexion'))} | "
-            f"{fmt(r.get('grf_vertical'))} | {fmt(m.get('grf_first_peak_bw'), '.2f')} | {fmt(m.get('impact_peak_50hz_bw'), '.2f')} | "
+            f"{fmt(r.get('grf_vertical'))} | {fmt(r_stance)} | {fmt(m.get('grf_first_peak_bw'), '.2f')} | {fmt(m.get('impact_peak_50hz_bw'), '.2f')} | "
             f"{result.summary.get('short_phases')} |"
         )
         kin.append(f"| {label} | " + " | ".join(fmt(r.get(v)) for v in KINETICS) + " |")
@@ -177,9 +181,9 @@ def tables(run: Run, duration: float | None, transient: float, lowpass: float, c
         "self-selected speed)."
     )
     out.append("")
-    out.append("| variable | R | target | met | RMSE | mean offset | inside mean ± SD | range model / reference | R with GRF low-passed at "
-               f"{lowpass:g} Hz |")
-    out.append("|---|---|---|---|---|---|---|---|---|")
+    out.append("| variable | R | target | met | RMSE | mean offset | inside mean ± SD | range model / reference | R over stance "
+               f"| R with GRF low-passed at {lowpass:g} Hz |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|")
     for r in cmp_rows:
         target = fmt(r["target_r"], ".2f") if r["target_r"] is not None else "–"
         met = "–" if r["meets_target"] is None else ("**yes**" if r["meets_target"] else "**no**")
@@ -187,7 +191,8 @@ def tables(run: Run, duration: float | None, transient: float, lowpass: float, c
         out.append(
             f"| {r['label']} | {fmt(r['r'])} | {target} | {met} | {fmt(r['rmse'], '.2f')} {r['unit']} | "
             f"{fmt(r['offset'], '+.2f')} {r['unit']} | {fmt(None if r['within_sd'] is None else 100 * r['within_sd'], '.0f')} % | "
-            f"{fmt(r['model_range'], '.2f')} / {fmt(r['reference_range'], '.2f')} {r['unit']} | {fr} |"
+            f"{fmt(r['model_range'], '.2f')} / {fmt(r['reference_range'], '.2f')} {r['unit']} | "
+            f"{fmt(r['r_stance']) if r['r_stance'] is not None else ''} | {fr} |"
         )
     out.append("")
     out.append("| gait measure | model | human (Bovi natural, mean ± SD) |")
@@ -235,7 +240,7 @@ def tables(run: Run, duration: float | None, transient: float, lowpass: float, c
     return "\n".join(out) + "\n"
 
 
-# the default set's targets of the fidelity work (docs/paper-gains.md), beside the R targets
+# the default set's validation targets (docs/validation.md), beside the R targets
 # (hd.FIDELITY_TARGETS, stricter than the model's acceptance bounds)
 FIDELITY_BANDS = [
     ("cadence", "cadence 101-119 steps/min", 101.0, 119.0, 1.0, ".1f"),
@@ -249,7 +254,7 @@ FIDELITY_EMG = ("SOL", "GAS", "TA", "VAS", "GLU")
 
 def fidelity_targets(cmp_rows: list[dict], m: dict, emg: list[dict]) -> list[str]:
     yes = lambda ok: "**yes**" if ok else "**no**"  # noqa: E731
-    out = ["| target of the fidelity work | model | met |", "|---|---|---|"]
+    out = ["| validation target | model | met |", "|---|---|---|"]
     for r in cmp_rows:
         t = hd.FIDELITY_TARGETS.get(r["variable"])
         if t is not None:

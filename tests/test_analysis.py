@@ -400,3 +400,35 @@ def test_model_facts_come_from_the_runs_own_model(tmp_path) -> None:  # type: ig
         ga.model_facts(ga.load_run(tmp_path / "run"))
     with pytest.raises(ga.AnalysisError, match=r"not valid TOML"):
         ga.as_run(reflexgait.SimResult(result.summary, result.trajectory, "[run\n"))
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        ({"transient": "1"}, r"transient must be a finite number >= 0 \[s\], got '1'"),
+        ({"n_points": 50.5}, r"n_points must be an integer >= 3, got 50.5"),
+        ({"max_cycle_deviation": -1.0}, r"max_cycle_deviation must be a fraction > 0"),
+        ({"grf_lowpass_hz": math.nan}, r"grf_lowpass_hz must be a frequency > 0"),
+        ({"threshold": True}, r"contact threshold must be a number in \(0, 1\)"),
+    ],
+)
+def test_analysis_options_of_the_wrong_type_or_range_are_named(kw: dict, message: str) -> None:
+    with pytest.raises(ga.AnalysisError, match=message):
+        ga.AnalysisOptions(**kw).validate()
+
+
+def test_no_human_data_folder_is_said_so_not_a_type_error() -> None:
+    from reflexgait import humandata as hd
+
+    for load in (hd.load_normative, hd.load_onoff, hd.load_gait_parameters):
+        with pytest.raises(ga.AnalysisError, match=r"no human data folder found: set \$REFLEXGAIT_HUMANDATA"):
+            load(None)
+
+
+def test_speed_and_stride_per_body_height_are_at_the_models_own_size() -> None:
+    m = ga.analyze(synthetic_walk(), transient=1.0).metrics
+    facts = ga.model_facts()
+    h = facts["shank_length"] + facts["thigh_length"] + facts["hat_length"]
+    assert m["body_height"] == ga.body_height(facts) == pytest.approx(1.8)
+    assert m["speed_per_height"] == pytest.approx(m["speed"] / h)
+    assert m["stride_length_per_height"] == pytest.approx(m["stride_length"] / h)

@@ -214,3 +214,24 @@ def test_a_row_takes_the_controller_its_params_file_names(tmp_path: Path) -> Non
     alone = reflexgait.simulate(params=str(f), duration=0.5, record=False).summary
     assert table.summaries[0] == alone and table.summaries[2] == alone
     assert table.summaries[1] == reflexgait.simulate(params="opt-1.3", duration=0.5, record=False).summary
+
+
+@pytest.mark.parametrize(
+    "kw, error, message",
+    [
+        ({"threads": 2000}, ConfigError, r"threads: must be an integer in \[1, 1024\]"),
+        ({"threads": 0}, ConfigError, r"threads: must be an integer in \[1, 1024\]"),
+        ({"progress": "no"}, ConfigError, r"progress: must be True or False, got 'no'"),
+        ({"model": 3}, ConfigError, r"model: must be a path, got 3"),
+        ({"model": "/no/such/model"}, FileNotFoundError, r"model directory not found"),
+    ],
+)
+def test_batch_arguments_are_checked_as_simulate_checks_them(kw: dict, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        reflexgait.simulate_batch([{}], duration=0.1, **kw)
+
+
+def test_a_numpy_thread_count_is_a_thread_count() -> None:
+    a = reflexgait.simulate_batch([{}], duration=0.2, threads=np.int64(2))
+    b = reflexgait.simulate_batch([{}], duration=0.2, threads=2)
+    assert a["distance"].tobytes() == b["distance"].tobytes()

@@ -77,6 +77,26 @@ def test_gait_parameters() -> None:
     assert p["stance_fraction"][0] == pytest.approx(0.626410)
     assert p["speed"][0] == pytest.approx(71.3580 * 1.71 / 100)
     assert p["grf_first_peak_bw"][0] == pytest.approx(1.0756)
+    # per body height as the table gives them, for a model of another size
+    assert p["speed_per_height"] == pytest.approx((0.713580, 0.102335))
+    assert p["stride_length_per_height"][0] == pytest.approx(0.777393)
+
+
+def test_grf_r_over_stance_compares_shape_not_the_swing_zeros() -> None:
+    # two stance phases of the same shape, one ending at 60 % and one at 65 % of the cycle
+    pct = np.arange(101.0)
+
+    def curve(end: float) -> np.ndarray:
+        s = pct / end
+        return np.where(s < 1.0, np.sin(np.pi * np.clip(s, 0, 1)) * (1.0 + 0.3 * np.sin(2 * np.pi * s)), 0.0)
+
+    a, b = curve(60.0), curve(65.0)
+    assert ga.stance_end(a) == 60 and ga.stance_end(b) == 65
+    assert ga.stance_pearson_r(a, b, 60, 65) > 0.9999
+    assert ga.pearson_r(a, b) < 0.99
+    # a shape that differs over stance is seen however many zeros both share
+    c = np.where(pct < 60, np.sin(np.pi * pct / 60) ** 4, 0.0)
+    assert ga.stance_pearson_r(a, c, 60, 60) < ga.pearson_r(a, c)
 
 
 def test_malformed_tables_are_rejected(tmp_path: Path) -> None:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+import reflexgait
 from reflexgait import robustness as rb
 
 # what a stand-in walk reports beside "walked": far enough past every disturbance
@@ -165,3 +166,29 @@ def test_cli_refuses_an_existing_folder_without_force(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "reflexgait", "robustness", "--out", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 2 and "already holds files; give --force" in r.stderr
     assert (tmp_path / "keep.txt").read_text() == "a run"
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        ({"grid_points": 0}, r"<suite>: grid_points: must be an integer >= 1, got 0"),
+        ({"phases": 0}, r"<suite>: phases: must be an integer >= 1, got 0"),
+        ({"seeds": 2.5}, r"<suite>: seeds: must be an integer >= 1, got 2.5"),
+        ({"refine_steps": -1}, r"<suite>: refine_steps: must be an integer >= 0"),
+        ({"duration": math.nan}, r"<suite>: duration: must be a finite number > 0"),
+        ({"at_x": -1.0}, r"<suite>: at_x: must be a finite number >= 0"),
+        ({"rough_levels": (0.01, -0.02)}, r"<suite>: rough_levels: must be amplitudes > 0"),
+    ],
+)
+def test_a_suite_out_of_range_is_refused_before_any_walk(kw: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        rb.Suite(**kw)
+
+
+def test_an_empty_family_list_means_no_families_and_run_suite_checks_its_arguments() -> None:
+    assert rb.Suite(families=[]).families == []
+    assert len(rb.Suite().families) == 6
+    with pytest.raises(reflexgait.ConfigError, match=r"params: must be a set name or a params file path"):
+        rb.run_suite(params={"G_SOL": 1.0})  # type: ignore[arg-type]
+    with pytest.raises(reflexgait.ConfigError, match=r"threads: must be an integer in \[1, 1024\]"):
+        rb.run_suite(threads=0)

@@ -71,7 +71,9 @@ class SimResult:
     """Outcome of one simulated walk.
 
     Attributes:
-        summary: Scalar gait measures: ``walked`` (bool), ``fall_reason`` (str or None),
+        summary: Scalar gait measures: ``walked`` (bool), ``fall_reason`` (None while
+            walking; ``hip_below_threshold``, ``trunk_pitch_limit``, ``airborne`` (no foot on
+            the ground for 1 s), ``diverged`` or ``interrupted``),
             ``sim_time`` [s], ``distance`` [m], ``mean_speed`` [m/s], ``steps``,
             ``step_length`` [m], ``cadence``, ``stance_fraction``, and possibly more.
         trajectory: Channel name -> 1-D float64 array of shape ``(n_samples,)``, in the
@@ -309,15 +311,7 @@ def _walk_args(
         if value is not None and not isinstance(value, (str, os.PathLike)):
             raise ConfigError(f"<arguments>: {what}: must be a path, got {_short(value)}")
 
-    # model directory
-    model_arg: str | None = None
-    if model is not None:
-        model_path = Path(model)
-        if not model_path.exists():
-            raise FileNotFoundError(f"model directory not found: {model_path}")
-        if not model_path.is_dir():
-            raise ConfigError(f"<arguments>: model: must be a directory, got the file {_short(str(model_path))}")
-        model_arg = str(model_path)
+    model_arg = _model_dir_arg(model)
 
     # controller: shipped name or file
     if _is_path(controller):
@@ -409,7 +403,7 @@ def rerun(run: StrPath, *, record: bool = True) -> SimResult:
 
 
 def list_controllers() -> list[str]:
-    """Names of the shipped controllers, e.g. ``["appendix_d", "gh2010"]``."""
+    """Names of the shipped controllers, the default first: ``["gh2010", "appendix_d"]``."""
     return list(_core.builtin_controllers())
 
 
@@ -493,6 +487,33 @@ def _existing_file(what: str, value: object) -> str:
 DURATION_MIN, DURATION_MAX = 1e-6, 1e5
 
 
+def _model_dir_arg(model: object) -> str | None:
+    """A model directory argument, checked: None for the built-in model."""
+    if model is None:
+        return None
+    if not isinstance(model, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: model: must be a path, got {_short(model)}")
+    path = Path(model)
+    if not path.exists():
+        raise FileNotFoundError(f"model directory not found: {path}")
+    if not path.is_dir():
+        raise ConfigError(f"<arguments>: model: must be a directory, got the file {_short(str(path))}")
+    return str(path)
+
+
+#: the most worker threads a batch takes (an experiment file's `backend.threads` has the same bound)
+THREADS_MAX = 1024
+
+
+def _threads_arg(value: object) -> int | None:
+    """A ``threads`` argument, checked: None (all cores) or an integer in [1, THREADS_MAX]."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= THREADS_MAX:
+        raise ConfigError(f"<arguments>: threads: must be an integer in [1, {THREADS_MAX}] or None (all cores), got {_short(value)}")
+    return int(value)
+
+
 def _positive_finite(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ConfigError(f"<arguments>: {name}: must be a finite number > 0 [s], got {_short(value)}")
@@ -514,8 +535,8 @@ def _text_arg(name: str, value: object) -> str:
 def _float_values(what: str, values: Mapping[str, Any], controller: object = None) -> dict[str, float]:
     out: dict[str, float] = {}
     for key, value in values.items():
-        if not isinstance(key, str):
-            raise ConfigError(f"<{what}>: parameter names must be strings, got {_short(key)}")
+        if not isinstance(key, str) or not key:
+            raise ConfigError(f"<{what}>: parameter names must be non-empty strings, got {_short(key)}")
         x = math.nan
         if not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating)):
             try:
@@ -538,7 +559,8 @@ def _bounds_of(controller: object, name: str) -> str:
     except (ConfigError, OSError):
         return ""  # the controller's own error comes when it is loaded
     d = decl.get(name)
-    return f" in [{d['min']:g}, {d['max']:g}]" if d is not None else ""
+    # a fixed value's bounds are infinite: it need only be finite
+    return f" in [{d['min']:g}, {d['max']:g}]" if d is not None and math.isfinite(d["min"]) and math.isfinite(d["max"]) else ""
 
 
 # after the helpers it uses are defined

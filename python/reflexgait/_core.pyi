@@ -5,7 +5,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-class ConfigError(ValueError):
+class ConfigError(ValueError, TypeError):
     """Rejected input; the message names the file, key path and allowed range."""
 
 def partial_set_note(controller: str, file: str) -> str | None:

@@ -22,6 +22,7 @@ import numpy as np
 
 from reflexgait import _core
 from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, ground_height, model_config, model_facts
+from reflexgait.io import is_real
 
 __all__ = ["AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
            "MP4_FILE", "GIF_FILE", "FPS_MAX"]
@@ -53,13 +54,13 @@ def frame_times(t_first: float, t_last: float, fps: float, speed: float, start: 
         AnalysisError: If a value is out of range or ``start`` lies outside the run.
     """
     for name, v in (("fps", fps), ("speed", speed)):
-        if not (math.isfinite(v) and v > 0.0):
+        if not (is_real(v) and math.isfinite(v) and v > 0.0):
             raise AnalysisError(f"{name} must be a finite number > 0, got {v!r}")
     if fps > FPS_MAX:
         raise AnalysisError(f"fps must be at most {FPS_MAX:g}, got {fps!r}")
-    if not (math.isfinite(start) and t_first <= start < t_last):
+    if not (is_real(start) and math.isfinite(start) and t_first <= start < t_last):
         raise AnalysisError(f"start must lie in [{t_first:g}, {t_last:g}) s (the run), got {start!r}")
-    if duration is not None and not (math.isfinite(duration) and duration > 0.0):
+    if duration is not None and not (is_real(duration) and math.isfinite(duration) and duration > 0.0):
         raise AnalysisError(f"duration must be a finite number > 0 [s], got {duration!r}")
     span = t_last - start if duration is None else min(duration, t_last - start)
     n = max(1, int(round(span * fps / speed + 1e-9)))
@@ -364,7 +365,7 @@ def render_animation(
     run = as_run(source)
     if mp4 is None and gif is None:
         raise AnalysisError("nothing to write: give an MP4 or a GIF file")
-    if width < 16 or height < 16 or width % 2 or height % 2:
+    if not all(is_real(v) and v == int(v) for v in (width, height)) or width < 16 or height < 16 or width % 2 or height % 2:
         raise AnalysisError(f"frame size must be even and at least 16 x 16 pixels, got {width} x {height}")
     if int(gif_scale) < 1:
         raise AnalysisError(f"gif_scale must be an integer >= 1, got {gif_scale!r}")

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from reflexgait import ConfigError, _controller_of, _core, _existing_file, _float_values, _is_path, _positive_finite
+from reflexgait import ConfigError, _controller_of, _core, _existing_file, _float_values, _is_path, _model_dir_arg, _positive_finite, _threads_arg
 from reflexgait.io import short_repr
 
 __all__ = ["simulate_batch", "BatchResult", "ROW_KEYS"]
@@ -134,7 +134,7 @@ def simulate_batch(
             controller its params file names, else gh2010.
         duration: Simulated time of each row [s].
         model: Model directory for every row (None: the built-in model).
-        threads: Worker threads (None: all cores). Results do not depend on it.
+        threads: Worker threads, 1 to 1024 (None: all cores). Results do not depend on it.
         progress: Show a progress bar (tqdm) on stderr; the batch then runs in chunks.
 
     Raises:
@@ -145,9 +145,10 @@ def simulate_batch(
     if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence):
         raise ConfigError(f"<arguments>: rows: must be a sequence of mappings, got {short_repr(rows)}")
     duration = _positive_finite("duration", duration)
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
-        raise ConfigError(f"<arguments>: threads: must be an integer >= 1, got {short_repr(threads)}")
-    model_arg = None if model is None else os.fspath(model)
+    threads = _threads_arg(threads)
+    if not isinstance(progress, bool):
+        raise ConfigError(f"<arguments>: progress: must be True or False, got {short_repr(progress)}")
+    model_arg = _model_dir_arg(model)
     spec = [_row(i, r, controller, params, scenario, dt) for i, r in enumerate(rows)]
     if not spec:
         return BatchResult([])

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, clinical_angles
-from reflexgait.io import atomic_open
+from reflexgait.io import atomic_open, is_real
 
 __all__ = ["OSIM_MUSCLES", "write_sto", "read_sto", "coordinates_table", "muscle_tables", "export_run"]
 
@@ -124,7 +124,7 @@ def _rows(run: Run, rate: float | None) -> np.ndarray:
     t = run.time
     if rate is None:
         return np.arange(len(t))
-    if not (np.isfinite(rate) and rate > 0.0):
+    if not (is_real(rate) and np.isfinite(rate) and rate > 0.0):
         raise AnalysisError(f"rate must be a finite number > 0 [Hz], got {rate!r}")
     fs = 1.0 / float(np.median(np.diff(t)))
     if rate > fs * (1.0 + 1e-6):

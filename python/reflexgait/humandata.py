@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from reflexgait.analysis import MUSCLES, N_POINTS, AnalysisError, GaitAnalysis, fraction_within, pearson_r, rmse
+from reflexgait.analysis import MUSCLES, N_POINTS, AnalysisError, GaitAnalysis, fraction_within, pearson_r, rmse, stance_end, stance_pearson_r
 
 __all__ = [
     "NormativeData",
@@ -116,7 +116,7 @@ ONOFF_CODES: dict[str, str] = {
 }
 #: Target correlations of the default walk against the natural-speed adult band.
 TARGETS: dict[str, float] = {"hip_flexion": 0.9, "knee_flexion": 0.85, "ankle_dorsiflexion": 0.7, "grf_vertical": 0.85}
-#: Stricter R targets of the fidelity work for the default set (docs/validation.md); examples/validate.py
+#: Stricter R targets of the default set's validation (docs/validation.md); examples/validate.py
 #: reports them and experiments/rederive.py scores against them.
 FIDELITY_TARGETS: dict[str, float] = {"hip_flexion": 0.97, "knee_flexion": 0.97, "ankle_dorsiflexion": 0.92, "grf_vertical": 0.95}
 #: Labels and units for tables and plots.
@@ -244,7 +244,18 @@ class NormativeData:
 MIN_POINTS = 11
 
 
-def load_normative(path: StrPath) -> NormativeData:
+def _data_path(path: StrPath | None, what: str) -> Path:
+    """``path`` as a Path; None, the default file's lookup where no human data folder is found,
+    is refused with where the data are looked for."""
+    if path is None:
+        raise AnalysisError(
+            f"no {what} given, and no human data folder found: set ${ENV_VAR} to the folder, "
+            f"or place it at <source root>/../shared/humandata"
+        )
+    return Path(path)
+
+
+def load_normative(path: StrPath | None) -> NormativeData:
     """Read a normative CSV (``#`` comments, a header row, then one row per point of the cycle,
     ``gait_cycle_percent`` running evenly from 0 to 100). A table on another even grid (51
     points at 2 %, say) is resampled linearly to the analysis's 101 points. A column with no
@@ -254,9 +265,10 @@ def load_normative(path: StrPath) -> NormativeData:
         FileNotFoundError: If the file does not exist.
         AnalysisError: If the table is malformed (a name used twice, non-numeric or missing
             cells in a column that has values, ``gait_cycle_percent`` not evenly 0..100 or of
-            fewer than :data:`MIN_POINTS` points, a negative SD).
+            fewer than :data:`MIN_POINTS` points, a negative SD), or if ``path`` is None (as
+            :func:`default_reference_file` gives where no human data folder is found).
     """
-    p = Path(path)
+    p = _data_path(path, "normative table")
     comments, header, rows = _read_commented_csv(p)
     if "gait_cycle_percent" not in header:
         raise AnalysisError(f"{p}: no gait_cycle_percent column")
@@ -350,13 +362,13 @@ def warp_onoff(pct: float, stance_from: float, stance_to: float) -> float:
     return stance_to + (pct - stance_from) * (100.0 - stance_to) / (100.0 - stance_from)
 
 
-def load_onoff(path: StrPath) -> OnOffTable:
+def load_onoff(path: StrPath | None) -> OnOffTable:
     """Read an EMG on/off table: ``muscle_code,on1,off1,on2,off2,...`` in % cycle.
 
     The reference stance phase is read from a comment ``stance phase of NN.NN %``
     (default 56.21 %).
     """
-    p = Path(path)
+    p = _data_path(path, "on/off table")
     comments, header, rows = _read_commented_csv(p, "on/off table")
     if not header or header[0] != "muscle_code":
         raise AnalysisError(f"{p}: the first column must be muscle_code")
@@ -485,10 +497,15 @@ def compare_kinematics(
     reference) against the reference mean, ``within_sd`` (fraction of the 101 points
     inside mean +- SD; None without SD), the reference column used, the target R (for the
     natural-speed adults' file, ``bovi2011_adult_natural.csv``; None for any other) and
-    whether it is met. Variables the reference or the model lacks are skipped.
+    whether it is met. Variables the reference or the model lacks are skipped. For the GRF,
+    ``r_stance`` is R over each curve's own stance (:func:`stance_pearson_r`; None for the
+    angles, or without both vertical curves).
     """
     if variables is None:
         variables = COMPARED_VARIABLES
+    # where each mean vertical GRF's stance ends, for the GRF's R over stance
+    v_col = ref.pick(COMPARED_VARIABLES["grf_vertical"])
+    ends = (stance_end(an.mean("grf_vertical")), stance_end(ref.mean(v_col))) if v_col is not None and an.has("grf_vertical") else None
     rows: list[dict[str, Any]] = []
     for name, candidates in variables.items():
         col = ref.pick(candidates)
@@ -509,6 +526,7 @@ def compare_kinematics(
             "unit": unit,
             "reference_column": col,
             "r": r,
+            "r_stance": stance_pearson_r(model, mean, *ends) if ends is not None and name.startswith("grf") else None,
             "rmse": rmse(model, mean),
             "offset": float(np.mean(model - mean)),
             "within_sd": fraction_within(model, mean, sd) if sd is not None else None,
@@ -606,6 +624,8 @@ BOVI_MEAN_HEIGHT = 1.71
 #: Analysis metric -> (parameter name in the table, factor to the metric's unit).
 PARAMETER_MAP: dict[str, tuple[str, float]] = {
     "speed": ("Gait speed / BH [%BH / s]", BOVI_MEAN_HEIGHT / 100.0),
+    "speed_per_height": ("Gait speed / BH [%BH / s]", 0.01),
+    "stride_length_per_height": ("Stride length / BH [%BH]", 0.01),
     "cadence": ("Cadence [steps / min]", 1.0),
     "stride_length": ("Stride length [m]", 1.0),
     "step_length": ("Step length [m]", 1.0),
@@ -640,10 +660,10 @@ def default_parameters_file() -> Path | None:
     return d / PARAMETERS_FILE if d is not None and (d / PARAMETERS_FILE).is_file() else None
 
 
-def load_gait_parameters(path: StrPath, source: str = PARAMETERS_SOURCE) -> dict[str, tuple[float, float | None]]:
+def load_gait_parameters(path: StrPath | None, source: str = PARAMETERS_SOURCE) -> dict[str, tuple[float, float | None]]:
     """Human reference values for analysis metrics, from a ``source,parameter,mean,sd,...``
     table: metric name (see :data:`PARAMETER_MAP`) -> ``(mean, sd)`` in the metric's unit."""
-    p = Path(path)
+    p = _data_path(path, "gait-parameter table")
     _, header, rows = _read_commented_csv(p, "gait-parameter table")
     try:
         i_src, i_par, i_mean, i_sd = (header.index(k) for k in ("source", "parameter", "mean", "sd"))

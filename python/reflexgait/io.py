@@ -317,6 +317,12 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out", hint:
         raise
 
 
+def is_real(value: object) -> bool:
+    """Whether ``value`` is a real number: an int, float or numpy scalar, not a bool (a string
+    "1" is not: a type error said in the option's own words beats one from deep inside numpy)."""
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+
+
 def short_repr(value: object, limit: int = 80) -> str:
     """``repr(value)`` cut to ``limit`` characters: error messages must stay one readable line."""
     r = repr(value)

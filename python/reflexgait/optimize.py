@@ -833,7 +833,10 @@ def _reap_when_gone(parent: int) -> Any:
 
 @dataclass
 class Result:
-    """Outcome of an optimization."""
+    """Outcome of an optimization. ``best_summary`` is the best candidate's summary as it was
+    scored: without the metabolic model unless the objective has an energy term (its
+    ``metabolic_energy`` and ``cost_of_transport`` then None); ``best/summary.json`` is of the
+    best's walk re-run as ``simulate`` runs it, energy on."""
 
     best_x: dict[str, float]
     best_cost: float

@@ -212,9 +212,11 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], cls: str = "") 
 # metric key, label, unit, format, scale for display
 METRIC_ROWS: list[tuple[str, str, str, str, float]] = [
     ("speed", "speed", "m/s", ".3f", 1.0),
+    ("speed_per_height", "speed per body height", "1/s", ".3f", 1.0),
     ("stride_time", "stride time", "s", ".3f", 1.0),
     ("cadence", "cadence", "steps/min", ".1f", 1.0),
     ("stride_length", "stride length", "m", ".3f", 1.0),
+    ("stride_length_per_height", "stride length per body height", "", ".3f", 1.0),
     ("step_length", "step length", "m", ".3f", 1.0),
     ("stance_fraction", "stance", "% cycle", ".1f", 100.0),
     ("double_support_fraction", "double support (both)", "% cycle", ".1f", 100.0),
@@ -279,7 +281,7 @@ def _symmetry_table(an: GaitAnalysis) -> str:
 
 
 def _comparison_table(rows: Sequence[Mapping[str, Any]]) -> str:
-    header = ["variable", "R", "target R", "met", "RMSE", "mean offset", "inside mean ± SD",
+    header = ["variable", "R", "target R", "met", "R over stance", "RMSE", "mean offset", "inside mean ± SD",
               "range model / reference", "reference column"]
     out = []
     for r in rows:
@@ -291,6 +293,7 @@ def _comparison_table(rows: Sequence[Mapping[str, Any]]) -> str:
             _fmt(r["r"], ".3f"),
             _fmt(r["target_r"], ".2f") if r["target_r"] is not None else "–",
             met_html,
+            _fmt(r.get("r_stance"), ".3f"),
             _fmt(r["rmse"], ".3f", unit),
             _fmt(r["offset"], "+.3f", unit),
             _fmt(None if r["within_sd"] is None else 100.0 * r["within_sd"], ".0f", "%"),

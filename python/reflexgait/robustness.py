@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from reflexgait import _controller_of, _core
-from reflexgait.io import atomic_write_bytes, atomic_write_text
+from reflexgait import ConfigError, _controller_of, _core, _threads_arg
+from reflexgait.io import atomic_write_bytes, atomic_write_text, short_repr
 
 
 @dataclass(frozen=True)
@@ -88,10 +88,21 @@ class Suite:
     seeds: int = 10
     # the phase test: each of a family's `phase_magnitudes` met at this many points of the stride
     phases: int = 12
-    families: list[Family] = field(default_factory=list)
+    # None: the six standard families; an empty list: none (rough ground and the nominal walk only)
+    families: list[Family] | None = None
 
     def __post_init__(self) -> None:
-        if not self.families:
+        for key in ("duration", "at_x", "at_t", "push_duration", "rough_segment"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and (v > 0 or (v == 0 and key in ("at_x", "at_t")))):
+                raise ValueError(f"<suite>: {key}: must be a finite number {'>= 0' if key in ('at_x', 'at_t') else '> 0'}, got {v!r}")
+        for key, least in (("grid_points", 1), ("refine_steps", 0), ("seeds", 1), ("phases", 1)):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < least:
+                raise ValueError(f"<suite>: {key}: must be an integer >= {least}, got {v!r}")
+        if not all(not isinstance(a, bool) and isinstance(a, (int, float)) and math.isfinite(a) and a > 0 for a in self.rough_levels):
+            raise ValueError(f"<suite>: rough_levels: must be amplitudes > 0 [m], got {list(self.rough_levels)!r}")
+        if self.families is None:
             # a stride is about 1.3 m and 1.05 s at 1.2 m/s and 115 steps/min (Bovi's natural adults)
             x, t = 1.3, 1.05
             self.families = [
@@ -195,12 +206,24 @@ def run_suite(
     names, else gh2010.
 
     Returns:
-        ``{"families": [{"family", "unit", "max_survived" (every magnitude up to it survived),
+        ``{"controller", "params", "model" (as walked), "nominal_walks" (bool: without it the
+        rest counts as fallen),
+        "families": [{"family", "unit", "max_survived" (every magnitude up to it survived),
         "first_fall", "largest_survived" (anywhere on the grid), "searched_up_to", "grid_step",
         "resolution"}],
+        "phased": [{"family", "unit", "magnitude", "successes", "phases", "success_rate"}],
         "rough": [{"amplitude", "success_rate", "successes", "seeds"}], "settings": {...}}``.
+
+    Raises:
+        ConfigError: For a ``params`` that is not a set name or file, or a ``threads`` not in
+            [1, 1024].
+        ValueError: For a suite whose walks end before its disturbances or whose undisturbed
+            walk does not reach its terrain.
     """
+    if params is not None and not isinstance(params, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: params: must be a set name or a params file path, got {short_repr(params)}")
     controller = str(_controller_of(controller, params))
+    threads = _threads_arg(threads)
     s = suite or Suite()
     n = s.grid_points
     # walks at most: the nominal one, the grid, one per family and refinement round, the phase

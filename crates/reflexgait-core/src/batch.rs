@@ -11,7 +11,12 @@ use rayon::prelude::*;
 #[cfg(feature = "parallel")]
 fn in_pool<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> T {
     match threads {
-        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build().expect("thread pool").install(f),
+        Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build() {
+            Ok(pool) => pool.install(f),
+            // threads the system will not give (its limits): the global pool gives the same results,
+            // since no result depends on the thread count
+            Err(_) => f(),
+        },
         None => f(),
     }
 }

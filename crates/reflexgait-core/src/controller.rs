@@ -5,7 +5,7 @@
 //! Adding a kind of term touches three places: its `Law` variant, its arm in `parse_law`, and
 //! its arm in `ControllerData::eval` (docs/controller.md has a worked example).
 
-use crate::cfg::{parse, Range, Reader};
+use crate::cfg::{fmt_num, parse, Range, Reader};
 use crate::error::{ConfigError, Result};
 use crate::names::MUSCLE_NAMES;
 use crate::math::at_least;
@@ -481,8 +481,8 @@ impl Controller {
         })?;
         let p = &self.spec.params[i];
         if !value.is_finite() || value < p.min || value > p.max {
-            let range = if p.free { format!("[{}, {}]", p.min, p.max) } else { "a finite number".into() };
-            return Err(ConfigError::new(file, name, format!("must be in {}, got {}", range, value)));
+            let rule = if p.free { format!("be in [{}, {}]", fmt_num(p.min), fmt_num(p.max)) } else { "be a finite number".into() };
+            return Err(ConfigError::new(file, name, format!("must {}, got {}", rule, fmt_num(value))));
         }
         self.values[i] = value;
         Ok(())

@@ -308,7 +308,7 @@ impl Model {
             }
             if rest == "forward_speed" {
                 if value.abs() > 5.0 {
-                    return Err(bad(format!("must be in [-5, 5] m/s, got {}", value)));
+                    return Err(bad(format!("must be in [-5, 5] m/s, got {}", crate::cfg::fmt_num(value))));
                 }
                 self.init.forward_speed = value;
                 return Ok(());
@@ -320,7 +320,7 @@ impl Model {
                 (2, Some(s), Some(j)) => {
                     let (lo, hi) = [(30.0, 180.0), (30.0, 190.0), (60.0, 260.0)][j];
                     if value < lo || value > hi {
-                        return Err(bad(format!("must be in [{}, {}] deg, got {}", lo, hi, value)));
+                        return Err(bad(format!("must be in [{}, {}] deg, got {}", lo, hi, crate::cfg::fmt_num(value))));
                     }
                     self.init.angles[s][j] = value.to_radians();
                     self.init.angles_deg[s][j] = value;

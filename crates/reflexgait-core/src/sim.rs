@@ -37,6 +37,8 @@ pub enum Status {
     HipTooLow,
     /// fell: trunk pitch beyond the limit
     TrunkPitch,
+    /// no foot on the ground for longer than [`FLIGHT_MAX`]: thrown, not walking
+    Airborne,
     /// the state became non-finite or the mass matrix lost definiteness
     Diverged,
     /// stopped from outside through [`RolloutOpts::cancel`]
@@ -50,6 +52,7 @@ impl Status {
             Status::Running => None,
             Status::HipTooLow => Some("hip_below_threshold"),
             Status::TrunkPitch => Some("trunk_pitch_limit"),
+            Status::Airborne => Some("airborne"),
             Status::Diverged => Some("diverged"),
             Status::Interrupted => Some("interrupted"),
         }
@@ -98,6 +101,8 @@ pub struct Data {
     pub foot_on: [bool; 2],
     /// run status
     pub status: Status,
+    /// the last time a foot was on the ground, as the stance sensor reports it [s]
+    pub t_on_ground: f64,
     /// gait events so far
     pub events: Vec<Event>,
     ev: [EventLeg; 2],
@@ -140,6 +145,7 @@ impl Data {
             ctrl: ControllerData::new(&m.compiled),
             foot_on: [false; 2],
             status: Status::Running,
+            t_on_ground: 0.0,
             events: Vec::with_capacity(256),
             ev: [EventLeg::default(); 2],
             x_com0: 0.0,
@@ -330,6 +336,9 @@ pub fn step(m: &Model, d: &mut Data) {
     d.n_steps += 1;
     // time from the step count, so long runs do not accumulate rounding
     d.time = d.n_steps as f64 * dt;
+    if d.foot_on[0] || d.foot_on[1] {
+        d.t_on_ground = d.time;
+    }
     d.status = termination(m, d);
 }
 
@@ -342,6 +351,11 @@ fn all_finite(xs: &[f64]) -> bool {
     let carry = xs.iter().fold(0u64, |acc, x| acc | (x.to_bits() & EXP).wrapping_add(1 << 52));
     carry >> 63 == 0
 }
+
+/// The longest time with no foot on the ground that a walk survives [s]. Walking has no flight
+/// phase, and running's lasts about 0.1 s; a body that stays up for a second was thrown (a
+/// scenario's push), and its distance is not walked.
+pub const FLIGHT_MAX: f64 = 1.0;
 
 /// Whether the walk goes on after this step: a fall, or a non-finite value anywhere.
 #[inline]
@@ -362,6 +376,8 @@ fn termination(m: &Model, d: &Data) -> Status {
         Status::HipTooLow
     } else if theta_trunk(&d.q).abs() > m.sim.trunk_pitch_max {
         Status::TrunkPitch
+    } else if d.time - d.t_on_ground > FLIGHT_MAX {
+        Status::Airborne
     } else {
         d.status.clone()
     }

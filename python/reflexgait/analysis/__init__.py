@@ -33,17 +33,17 @@ Example:
 
 The package's modules, each with one job (every public name is also here):
 
-- ``run``: :class:`Run`, :func:`load_run`, :func:`as_run`, the body's constants (:func:`model_facts`) and whose model they are (:func:`model_config`);
+- ``run``: :class:`Run`, :func:`load_run`, :func:`as_run`, the body's constants (:func:`model_facts`, :func:`body_height`) and whose model they are (:func:`model_config`);
 - ``signal``: :func:`lowpass`, :func:`debounce`, :func:`clinical_angles`, :func:`derived_channels`, :func:`joint_rates`;
 - ``events``: :func:`detect_events`, :func:`gait_cycles`, :func:`normalize_cycles`;
-- ``compare``: :func:`pearson_r`, :func:`rmse`, :func:`fraction_within`, :func:`symmetry_index`, :func:`grf_peaks`;
+- ``compare``: :func:`pearson_r`, :func:`stance_pearson_r` (over stance, with :func:`stance_end`), :func:`rmse`, :func:`fraction_within`, :func:`symmetry_index`, :func:`grf_peaks`;
 - ``energetics``: :func:`cost_of_transport`, :func:`basal_rate_of`;
 - ``gait``: :func:`analyze` (options, per-cycle measures, metrics), :class:`GaitAnalysis`, :func:`save_analysis`.
 """
 
 from __future__ import annotations
 
-from reflexgait.analysis.compare import fraction_within, grf_peaks, pearson_r, rmse, symmetry_index
+from reflexgait.analysis.compare import fraction_within, grf_peaks, pearson_r, rmse, stance_end, stance_pearson_r, symmetry_index
 from reflexgait.analysis.energetics import EnergyModel, basal_rate_of, cost_of_transport
 from reflexgait.analysis.events import EVENT_DEBOUNCE, N_POINTS, Events, detect_events, gait_cycles, normalize_cycles
 from reflexgait.analysis.gait import (
@@ -70,6 +70,7 @@ from reflexgait.analysis.run import (
     Run,
     StrPath,
     as_run,
+    body_height,
     body_mass_of,
     ground_height,
     load_run,
@@ -95,6 +96,7 @@ __all__ = [
     "Run",
     "analyze",
     "basal_rate_of",
+    "body_height",
     "body_mass_of",
     "model_config",
     "model_facts",
@@ -111,6 +113,8 @@ __all__ = [
     "lowpass",
     "normalize_cycles",
     "pearson_r",
+    "stance_end",
+    "stance_pearson_r",
     "rmse",
     "fraction_within",
     "grf_peaks",

@@ -17,6 +17,30 @@ def pearson_r(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.dot(da, db) / den) if den > 0.0 else math.nan
 
 
+#: A mean vertical GRF curve's stance ends where it falls below this [BW] after its peak: the
+#: contact threshold the gait events use.
+STANCE_END_BW = 0.01
+
+
+def stance_end(vertical: np.ndarray) -> int:
+    """Index of the point where a mean vertical GRF curve's stance ends (see :data:`STANCE_END_BW`)."""
+    v = np.asarray(vertical, dtype=np.float64)
+    k = int(np.argmax(v))
+    below = np.nonzero(v[k:] < STANCE_END_BW)[0]
+    return k + int(below[0]) if len(below) else len(v) - 1
+
+
+def stance_pearson_r(a: np.ndarray, b: np.ndarray, end_a: int, end_b: int) -> float:
+    """Pearson R of two curves over their own stance phases (points 0..``end_a`` and
+    0..``end_b``), each resampled to as many points over its stance. Over the whole cycle the
+    zeros of swing, which every GRF curve shares, lift R; over stance only its shape counts."""
+    n = len(a)
+    s = np.linspace(0.0, 1.0, n)
+    ra = np.interp(s * end_a, np.arange(end_a + 1), np.asarray(a, dtype=np.float64)[: end_a + 1])
+    rb = np.interp(s * end_b, np.arange(end_b + 1), np.asarray(b, dtype=np.float64)[: end_b + 1])
+    return pearson_r(ra, rb)
+
+
 def rmse(a: np.ndarray, b: np.ndarray) -> float:
     """Root mean square difference of two curves."""
     d = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)

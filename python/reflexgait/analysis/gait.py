@@ -15,9 +15,9 @@ import numpy as np
 from reflexgait.analysis.compare import grf_peaks, pearson_r, rmse, symmetry_index
 from reflexgait.analysis.energetics import EnergyModel, cost_of_transport
 from reflexgait.analysis.events import EVENT_DEBOUNCE, N_POINTS, Events, _covered, _overlap, detect_events, gait_cycles, normalize_cycles
-from reflexgait.analysis.run import SIDES, AnalysisError, Run, StrPath, as_run, body_mass_of, model_facts
+from reflexgait.analysis.run import SIDES, AnalysisError, Run, StrPath, as_run, body_height, body_mass_of, model_facts
 from reflexgait.analysis.signal import DERIVED_UNITS, derived_channels, lowpass
-from reflexgait.io import json_safe
+from reflexgait.io import is_real, json_safe
 
 #: The heel-strike impact window [s]: ``impact_peak_bw`` is the largest raw vertical GRF in
 #: it, and the first GRF peak is searched after it.
@@ -57,19 +57,25 @@ class AnalysisOptions:
     body_mass: float | None = None
 
     def validate(self) -> None:
-        """Raise :class:`AnalysisError` for out-of-range values."""
-        if not (math.isfinite(self.transient) and self.transient >= 0.0):
-            raise AnalysisError(f"transient must be a finite number >= 0 [s], got {self.transient!r}")
-        if not (math.isfinite(self.threshold) and 0.0 < self.threshold < 1.0):
-            raise AnalysisError(f"contact threshold must lie in (0, 1) body weights, got {self.threshold!r}")
-        if not (math.isfinite(self.debounce) and 0.0 <= self.debounce <= 1.0):
-            raise AnalysisError(f"debounce must lie in [0, 1] s, got {self.debounce!r}")
-        if int(self.n_points) < 3:
-            raise AnalysisError(f"n_points must be >= 3, got {self.n_points!r}")
-        if self.body_weight is not None and not (math.isfinite(self.body_weight) and self.body_weight > 0):
-            raise AnalysisError(f"body weight must be a finite number > 0 [N], got {self.body_weight!r}")
-        if self.body_mass is not None and not (math.isfinite(self.body_mass) and self.body_mass > 0):
-            raise AnalysisError(f"body mass must be a finite number > 0 [kg], got {self.body_mass!r}")
+        """Raise :class:`AnalysisError` for values of the wrong type or out of range."""
+        _check(self.transient, "transient", "a finite number >= 0 [s]", lambda x: x >= 0.0)
+        _check(self.threshold, "contact threshold", "a number in (0, 1) body weights", lambda x: 0.0 < x < 1.0)
+        _check(self.debounce, "debounce", "a number in [0, 1] s", lambda x: 0.0 <= x <= 1.0)
+        if isinstance(self.n_points, bool) or not isinstance(self.n_points, (int, np.integer)) or self.n_points < 3:
+            raise AnalysisError(f"n_points must be an integer >= 3, got {self.n_points!r}")
+        for value, name, rule in (
+            (self.max_cycle_deviation, "max_cycle_deviation", "a fraction > 0 of the median cycle or None"),
+            (self.grf_lowpass_hz, "grf_lowpass_hz", "a frequency > 0 [Hz] or None"),
+            (self.body_weight, "body weight", "a finite number > 0 [N]"),
+            (self.body_mass, "body mass", "a finite number > 0 [kg]"),
+        ):
+            if value is not None:
+                _check(value, name, rule, lambda x: x > 0.0)
+
+
+def _check(value: object, name: str, rule: str, ok: Any) -> None:
+    if not is_real(value) or not math.isfinite(value) or not ok(float(value)):
+        raise AnalysisError(f"{name} must be {rule}, got {value!r}")
 
 
 @dataclass
@@ -109,6 +115,8 @@ class GaitAnalysis:
         """Number of normalized cycles of ``side``."""
         if side == "both":
             return sum(len(self.cycles[s]) for s in SIDES)
+        if side not in SIDES:
+            raise AnalysisError(f"side must be one of {', '.join(SIDES)} or 'both', got {side!r}")
         return len(self.cycles[side])
 
     def has(self, name: str, side: str = "both") -> bool:
@@ -183,7 +191,8 @@ def analyze(
     Returns:
         The :class:`GaitAnalysis`. ``metrics`` holds (means over the steady cycles, both
         legs pooled unless noted): ``speed`` [m/s], ``stride_time`` [s],
-        ``stride_length`` and ``step_length`` [m], ``cadence`` [steps/min],
+        ``stride_length`` and ``step_length`` [m], ``cadence`` [steps/min], the model's
+        ``body_height`` [m] with ``speed_per_height`` [1/s] and ``stride_length_per_height``,
         ``stance_fraction``, ``double_support_fraction`` (both periods),
         ``first_double_support_fraction``, event timings in % cycle, vertical GRF peaks
         and fore-aft peaks [BW], ``impact_peak_bw``, the cost of transport, per-side
@@ -363,6 +372,12 @@ def _metrics(an: GaitAnalysis, mass: float, energy_model: EnergyModel | None, en
         "speed": speed,
     }
     _add_cycle_means(m, pooled)
+    # the people's speed and stride per body height, as Bovi's table gives them: a model of
+    # another size than theirs is compared at its own scale
+    h = body_height(model_facts(run))
+    m["body_height"] = h
+    m["speed_per_height"] = speed / h
+    m["stride_length_per_height"] = m["stride_length"] / h
     if an.has("grf_vertical"):
         fa = an.mean("grf_foreaft") if an.has("grf_foreaft") else None
         skip = 100.0 * IMPACT_WINDOW / m["stride_time"]

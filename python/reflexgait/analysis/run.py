@@ -260,6 +260,12 @@ def model_facts(run: Run | None = None) -> dict[str, float]:
     return dict(facts)
 
 
+def body_height(facts: dict[str, float]) -> float:
+    """Standing height of the model [m]: shank, thigh and HAT, whose top end is the top of the
+    head; the ankle lies on the line of the sole, so it adds nothing (1.8 m for gh2010's body)."""
+    return facts["shank_length"] + facts["thigh_length"] + facts["hat_length"]
+
+
 def body_mass_of(run: Run) -> float:
     """Total body mass [kg] of the run's model (:func:`model_facts`)."""
     return model_facts(run)["total_mass"]

@@ -468,7 +468,7 @@ function cadence() {
 // a walk's end in words (the core's status identifiers are for files and scripts)
 const ENDED = {
   hip_below_threshold: 'fell: hip too low', trunk_pitch_limit: 'fell: trunk pitched over',
-  diverged: 'diverged', interrupted: 'stopped',
+  airborne: 'thrown: no foot on the ground for 1 s', diverged: 'diverged', interrupted: 'stopped',
 };
 
 function setPlaying(on) {

@@ -130,3 +130,16 @@ fn terrain_under_the_start_is_refused_naming_where_features_may_begin() {
         assert!(apply(text).is_ok(), "{}", text);
     }
 }
+
+#[test]
+fn a_walker_thrown_off_the_ground_has_not_walked() {
+    // 10 kN up for 1 s: the body flies, and no distance it covers is walked
+    let m = load(None, "gh2010", None, &[]).unwrap();
+    let sc = Scenario::from_text("s.toml", "format = 1\n[[push]]\ntime = 0.3\nduration = 1.0\nforce = 10000.0\ndirection_deg = 90.0\n").unwrap();
+    let out = rollout_scenario(&m, &RolloutOpts::new(3.0), &sc).unwrap();
+    assert!(!out.summary.walked, "{:?}", out.summary);
+    assert_eq!(out.summary.fall_reason.as_deref(), Some("airborne"));
+    // it ends one flight limit after the feet left the ground, not before
+    let off = out.data.t_on_ground;
+    assert!(off > 0.3 && (out.summary.sim_time - off - reflexgait_core::sim::FLIGHT_MAX).abs() < 2.0 * m.sim.dt, "{} {}", off, out.summary.sim_time);
+}
