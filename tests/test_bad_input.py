@@ -255,6 +255,51 @@ def test_the_cli_names_the_option_a_refused_value_came_in(args: list[str], messa
     assert r.returncode == 2 and r.stderr.startswith(message) and r.stderr.count("\n") == 1, r.stderr
 
 
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("cli") / "run"
+    simulate(duration=7.0).save(out)
+    return out
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["bench", "--threads", "100000"], "reflexgait: error: argument --threads: must be an integer in [1, 1024], got '100000'"),
+    (["animate", "{run}", "--no-mp4", "--mp4", "{tmp}/a.mp4"], "reflexgait: error: --no-mp4 writes no MP4 and --mp4 names one"),
+    (["export", "{run}", "--out", "{tmp}/afile"], "reflexgait: error: {tmp}/afile: a file is there, not a folder"),
+    (["export", "{run}", "--out", "{tmp}/afile/sub"], "reflexgait: error: {tmp}/afile/sub: {tmp}/afile is a file, not a folder"),
+    (["simulate", "--duration", "0.1", "--out", "{tmp}/notes", "--force"],
+     "reflexgait: error: --out {tmp}/notes holds files that no reflexgait command wrote"),
+    (["simulate", "--duration", "0.1", "--out", "{tmp}/afile/run"], "reflexgait: error: --out {tmp}/afile/run: {tmp}/afile is a file, not a folder"),
+    (["analyze", "{run}", "--transient", "1", "--debounce", "100"], "reflexgait: error: --debounce: debounce must be a number in [0, 1] s"),
+    (["robustness", "--controller", "nosuch"], "reflexgait: error: --controller: unknown controller 'nosuch'"),
+])
+def test_the_cli_refuses_before_the_work_naming_what_is_wrong(args: list[str], message: str, short_run: Path, tmp_path: Path) -> None:
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "thesis.tex").write_text("mine")
+    fill = lambda a: a.format(run=short_run, tmp=tmp_path)  # noqa: E731
+    r = subprocess.run([sys.executable, "-m", "reflexgait", *map(fill, args)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.startswith(fill(message)) and r.stderr.count("\n") == 1, r.stderr
+    # a folder of the user's own is never emptied
+    assert (tmp_path / "notes" / "thesis.tex").read_text() == "mine"
+
+
+def test_an_unwritable_output_is_refused_before_the_walks(tmp_path: Path) -> None:
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    # an immutable folder refuses root too, where permission bits do not
+    if subprocess.run(["chattr", "+i", str(ro)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not available here")
+    try:
+        rows = tmp_path / "rows.csv"
+        rows.write_text("G_SOL\n1.2\n")
+        for args in (["batch", str(rows), "--out", f"{ro}/x.csv"], ["simulate", "--duration", "0.1", "--out", f"{ro}/run"]):
+            r = subprocess.run([sys.executable, "-m", "reflexgait", *args], capture_output=True, text=True, timeout=60)
+            assert r.returncode == 2 and "cannot write there" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    finally:
+        subprocess.run(["chattr", "-i", str(ro)])
+
+
 # --- fuzzing
 
 VALUES = st.one_of(

@@ -74,7 +74,8 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 
 def test_cli_batch_writes_a_row_per_input_row(tmp_path: Path) -> None:
     rows = tmp_path / "sweep.csv"
-    rows.write_text(f"G_SOL,params,scenario\n1.3,,\n,paper,\n,,{STEP}\n")
+    # a header's names are read as its cells are, without the spaces around them
+    rows.write_text(f"G_SOL , params,scenario\n1.3,,\n,paper,\n,,{STEP}\n")
     p = cli("batch", str(rows), "--duration", "3", "--quiet")
     assert p.returncode == 0, p.stderr
     with open(tmp_path / "sweep-results.csv", newline="") as f:

@@ -22,7 +22,7 @@ import numpy as np
 
 from reflexgait import _core
 from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, ground_height, model_config, model_facts
-from reflexgait.io import is_real
+from reflexgait.io import is_real, make_dir
 
 __all__ = ["AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
            "MP4_FILE", "GIF_FILE", "FPS_MAX"]
@@ -377,14 +377,14 @@ def render_animation(
     try:
         if mp4 is not None:
             dst = Path(mp4)
-            dst.parent.mkdir(parents=True, exist_ok=True)
+            make_dir(dst.parent)
             tmp = _tmp_path(dst)
             outs.append((tmp, dst))
             writers.append((iio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264", quality=7,
                                            pixelformat="yuv420p", macro_block_size=2, ffmpeg_log_level="error"), 1))
         if gif is not None:
             dst = Path(gif)
-            dst.parent.mkdir(parents=True, exist_ok=True)
+            make_dir(dst.parent)
             tmp = _tmp_path(dst)
             outs.append((tmp, dst))
             writers.append((_GifWriter(tmp, fps), int(gif_scale)))

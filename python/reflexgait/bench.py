@@ -63,6 +63,7 @@ def time_user_path(duration: float, repeats: int, record: bool = True) -> dict[s
 
 def run_bench(duration: float, repeats: int, batch: int, threads: int | None, check_step: bool = True, progress: bool = False) -> dict[str, Any]:
     """Every measure of ``reflexgait bench``, as one record."""
+    threads = reflexgait._threads_arg(threads)
     # a line before each measurement, not a tqdm bar: a bar redraws (and tqdm's monitor thread
     # wakes) while the walks are being timed
     def say(msg: str) -> None:

@@ -24,7 +24,7 @@ from typing import Any, NoReturn
 import reflexgait
 from reflexgait import _core
 from reflexgait import cliargs as ca
-from reflexgait.io import atomic_dir, check_replaceable, json_safe
+from reflexgait.io import atomic_dir, check_replaceable, check_writable, json_safe, make_dir
 
 PROG = "reflexgait"
 
@@ -307,7 +307,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         with open(src, newline="", encoding="utf-8-sig") as f:
             # strict: an unclosed quote is an error, not a cell that runs to the end of the file
             reader = csv.DictReader(f, strict=True)
-            header = list(reader.fieldnames or [])
+            # names as the cells are read, without the spaces around them
+            header = [h.strip() for h in reader.fieldnames or []]
+            reader.fieldnames = header
             # the line each row ends on: blank lines are skipped, so it is not the row's index
             raw = [(cells, reader.line_num) for cells in reader]
     except UnicodeDecodeError as exc:
@@ -364,6 +366,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         raise FileExistsError(f"{named} exists; give --force to replace it, or choose another --out")
     if not out.parent.is_dir():
         raise FileNotFoundError(f"{named}: no folder {out.parent} to write it in")
+    check_writable(out, "--out" if args.out else "the results file")
     try:
         table = simulate_batch(rows, controller=args.controller, params=args.params, duration=args.duration, threads=args.threads,
                                progress=not args.quiet, model=args.model)
@@ -429,10 +432,14 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     from reflexgait import robustness as rb
 
     args.controller = reflexgait._controller_of(args.controller, args.params)  # as run_suite resolves it
-    if args.controller not in _core.builtin_controllers() and not Path(args.controller).is_file():
-        raise FileNotFoundError(f"controller file not found: {args.controller}")
-    if args.params is not None and ("/" in args.params or args.params.endswith(".toml")) and not Path(args.params).is_file():
-        raise FileNotFoundError(f"params file not found: {args.params}")
+    # the names and files checked as simulate checks them, before the suite's first walk
+    if reflexgait._is_path(args.controller):
+        reflexgait._existing_file("controller file", args.controller)
+    elif args.controller not in _core.builtin_controllers():
+        raise reflexgait.ConfigError(f"<arguments>: controller: unknown controller {args.controller!r}; shipped controllers: "
+                                     f"{', '.join(_core.builtin_controllers())}, or a controller TOML path")
+    if args.params is not None and reflexgait._is_path(args.params):
+        reflexgait._existing_file("params file", args.params)
     if reflexgait._is_path(args.controller) and args.params is None:
         reflexgait._note_own_values(args.controller)  # as simulate says it
     out = Path(args.out) if args.out else _default_out_dir("robustness")
@@ -684,7 +691,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     ra = analyze_run(args.run, _analysis_options(args), _report_inputs(args))
     an, comparison, emg, record = ra.analysis, ra.comparison, ra.emg, ra.record()
     out = Path(args.out) if args.out else Path(args.run) / ANALYSIS_FILE
-    out.parent.mkdir(parents=True, exist_ok=True)  # as report --out does
+    make_dir(out.parent)  # as report --out does
     atomic_write_text(out, json.dumps(json_safe(record), allow_nan=False) + "\n")
     if args.json:
         brief = {k: record[k] for k in ("run", "options", "metrics", "comparison", "emg", "reference")}
@@ -712,6 +719,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
     if args.no_mp4 and args.no_gif:
         raise ValueError("--no-mp4 and --no-gif leave nothing to write")
+    for kind in ("mp4", "gif"):
+        if getattr(args, f"no_{kind}") and getattr(args, kind):
+            raise ValueError(f"--no-{kind} writes no {kind.upper()} and --{kind} names one: give one of them")
     run = load_run(args.run)
     mp4 = None if args.no_mp4 else Path(args.mp4) if args.mp4 else Path(args.run) / MP4_FILE
     gif = None if args.no_gif else Path(args.gif) if args.gif else Path(args.run) / GIF_FILE
@@ -720,6 +730,10 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         raise ValueError(f"--mp4 {mp4}: the name must end in .mp4 (or .m4v, .mov)")
     if gif is not None and gif.suffix.lower() != ".gif":
         raise ValueError(f"--gif {gif}: the name must end in .gif")
+    # a place that cannot be written is said before the frames are drawn, not by ffmpeg after them
+    for path, flag in ((mp4, "--mp4"), (gif, "--gif")):
+        if path is not None:
+            check_writable(path, flag)
     result = render_animation(
         run,
         mp4,
@@ -847,15 +861,23 @@ def _as_option(message: str, argv: Sequence[str] | None) -> str:
     settings) as ``--duration: ...`` where the user gave that
     option: on the command line the value came in by it (spelled whole or, as argparse allows,
     abbreviated: ``--dur``)."""
-    m = re.match(r"<(?:arguments|params|controller|suite)>: (\w+)(?: file)?: ", message)
-    if m is None:
-        return message
-    option = "--" + m.group(1).replace("_", "-")
     given = sys.argv[1:] if argv is None else list(argv)
     flags = [a.split("=", 1)[0] for a in given if a.startswith("--") and len(a) > 2]
+    m = re.match(r"<(?:arguments|params|controller|suite)>: (\w+)(?: file)?: ", message)
+    if m is None:
+        # the analysis's options say their own names in words
+        option = next((o for words, o in ANALYSIS_OPTION_WORDS if message.startswith(words)), None)
+        return f"{option}: {message}" if option is not None and any(option.startswith(f) for f in flags) else message
+    option = "--" + m.group(1).replace("_", "-")
     if any(option.startswith(f) for f in flags):
         return option + ": " + message[m.end():]
     return message
+
+
+#: How the analysis words a refused option (AnalysisOptions.validate, analysis.lowpass), and the
+#: command line's option for it.
+ANALYSIS_OPTION_WORDS = (("transient must", "--transient"), ("contact threshold must", "--threshold"),
+                         ("debounce must", "--debounce"), ("low-pass cutoff must", "--grf-lowpass"))
 
 
 def _fail(message: str, status: int = 2) -> int:
@@ -905,7 +927,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 143
     except reflexgait.ConfigError as exc:
         return _fail(_as_option(str(exc), argv))
-    except (FileNotFoundError, NotADirectoryError, IsADirectoryError, FileExistsError) as exc:
+    except (FileNotFoundError, NotADirectoryError, IsADirectoryError, FileExistsError, PermissionError) as exc:
+        # a path the user named that is not there, in the way, or not to be written: bad input
         return _fail(_os_message(exc))
     except ValueError as exc:
         return _fail(_as_option(str(exc), argv))

@@ -161,8 +161,11 @@ def add_scenario(p: argparse.ArgumentParser) -> None:
 
 
 def add_threads(p: argparse.ArgumentParser) -> None:
-    """``--threads T`` >= 1."""
-    p.add_argument("--threads", metavar="T", type=int_at_least(1), default=None, help="worker threads (default: all available cores)")
+    """``--threads T`` in [1, THREADS_MAX]."""
+    from reflexgait import THREADS_MAX
+
+    p.add_argument("--threads", metavar="T", type=int_at_least(1, THREADS_MAX), default=None,
+                   help=f"worker threads, 1 to {THREADS_MAX} (default: all available cores)")
 
 
 # --- a run folder and what is written

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, clinical_angles
-from reflexgait.io import atomic_open, is_real
+from reflexgait.io import atomic_open, is_real, make_dir
 
 __all__ = ["OSIM_MUSCLES", "write_sto", "read_sto", "coordinates_table", "muscle_tables", "export_run"]
 
@@ -193,7 +193,7 @@ def export_run(source: Run | StrPath | Any, out_dir: StrPath | None = None, rate
         out = Path(out_dir)
     coords = coordinates_table(run, rate)
     states, controls = muscle_tables(run, rate)
-    out.mkdir(parents=True, exist_ok=True)
+    make_dir(out)
     files: list[tuple[str, dict[str, np.ndarray], bool]] = [
         ("coordinates", coords, True),
         ("muscle_states", states, False),

@@ -9,6 +9,7 @@ complete new one, never a partial write, even if the process is killed mid-way.
 from __future__ import annotations
 
 import contextlib
+import errno
 import glob
 import math
 import os
@@ -197,22 +198,51 @@ def atomic_savez(path: StrPath, arrays: Mapping[str, np.ndarray], *, compressed:
         save(f, **dict(arrays))
 
 
+#: Files that only a reflexgait command writes (a run, an optimization, the robustness suite, an
+#: exported viewer): ``force`` replaces a folder that holds one of them, never another folder.
+OUTPUT_MARKERS = ("summary.json", "config.resolved.toml", "checkpoint.pkl", "history.csv", "robustness.csv", "viewer.json")
+
+
 def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out", hint: str = "") -> None:
-    """Refuse a run folder :func:`atomic_dir` would not replace (callers check before long work).
+    """Refuse a run folder :func:`atomic_dir` would not replace, or could not write (callers
+    check before long work).
 
     ``flag`` is the option that named the folder, ``hint`` what the message suggests instead of
     the default "give --force to replace the folder whole, or choose another".
 
     Raises:
-        FileExistsError: If ``path`` holds files and ``force`` is false.
+        FileExistsError: If ``path`` holds files and ``force`` is false, or holds files of
+            which none is a reflexgait output (:data:`OUTPUT_MARKERS`).
         NotADirectoryError: If ``path`` exists and is not a folder.
+        PermissionError: If the system will not let a folder be made there.
     """
     dest = Path(path)
     refuse_working_directory(dest, flag)
     if dest.exists() and not dest.is_dir():
         raise NotADirectoryError(f"{flag} {dest} is not a directory")
-    if dest.is_dir() and any(dest.iterdir()) and not force:
-        raise FileExistsError(f"{flag} {dest} already holds files; {hint or 'give --force to replace the folder whole, or choose another'}")
+    if dest.is_dir() and any(dest.iterdir()):
+        if not force:
+            raise FileExistsError(f"{flag} {dest} already holds files; {hint or 'give --force to replace the folder whole, or choose another'}")
+        if not any((dest / f).exists() for f in OUTPUT_MARKERS):
+            raise FileExistsError(f"{flag} {dest} holds files that no reflexgait command wrote (none of {', '.join(OUTPUT_MARKERS)}); "
+                                  "force replaces only an output folder: choose another")
+    check_writable(dest, flag)
+
+
+def check_writable(dest: Path, flag: str = "--out") -> None:
+    """Refuse, before the work, a place the system will not let ``dest`` be written: a hidden
+    folder is made and removed in the nearest folder on the way to it (permission bits do not
+    tell: an immutable folder or a read-only file system refuses root too)."""
+    base = Path(os.path.abspath(dest)).parent
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise NotADirectoryError(errno.ENOTDIR, f"{base} is a file, not a folder", f"{flag} {dest}")
+    try:
+        probe = tempfile.mkdtemp(prefix=f".{dest.name}.probe.", dir=base)
+    except OSError as e:
+        raise PermissionError(e.errno, f"cannot write there ({e.strerror})", f"{flag} {dest}") from None
+    os.rmdir(probe)
 
 
 def refuse_working_directory(dest: Path, flag: str = "--out") -> None:
@@ -270,6 +300,19 @@ def move_aside(path: StrPath) -> Path:
 def file_in_the_way(path: str | os.PathLike[str]) -> Path | None:
     """The nearest of ``path``'s parent folders that is a file (so ``path`` cannot be made), or None."""
     return next((a for a in Path(path).parents if a.exists() and not a.is_dir()), None)
+
+
+def make_dir(path: str | os.PathLike[str]) -> Path:
+    """``path`` made as a folder, with its parents (``mkdir -p``); a file where a folder must be is
+    named, where ``mkdir`` says only "File exists"."""
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        if p.exists() and not p.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, "a file is there, not a folder", str(p)) from None
+        raise NotADirectoryError(errno.ENOTDIR, f"{file_in_the_way(p)} is a file, not a folder", str(p)) from None
+    return p
 
 
 @contextlib.contextmanager

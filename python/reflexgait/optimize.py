@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import logging
 import math
 import os
 import pickle
@@ -34,7 +35,7 @@ import numpy as np
 
 from reflexgait import _core
 from reflexgait import _is_path  # the rule of reflexgait.simulate: a file, not a shipped name
-from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, move_aside, refuse_working_directory
+from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, make_dir, move_aside, refuse_working_directory
 from reflexgait.io import short_repr as _short
 
 from reflexgait._toml import tomllib
@@ -255,7 +256,7 @@ def config_from_dict(
     also = s.get("also_dt", [])
     if not isinstance(also, list):
         raise _err(file, "simulation.also_dt", "must be a list of time steps [s]")
-    also_dt = [_num(file, {"x": v}, "x", f"simulation.also_dt[{i}]", 1e-6, 0.01) for i, v in enumerate(also)]
+    also_dt = [_num(file, {f"[{i}]": v}, f"[{i}]", "simulation.also_dt", 1e-6, 0.01) for i, v in enumerate(also)]
 
     o = _table(file, raw, "objective", "")
     _check_keys(file, o, ["stage", "term", "scenarios"], "objective.")
@@ -737,12 +738,15 @@ class RayBackend:
             # driver with status 15 and a stack dump); the program's own, which stop a run with one
             # line and status 130 or 143, are put back
             handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+            # Ray's own INFO lines ("Started a local Ray instance") are not the run's to print: the
+            # run says what it does itself, and --quiet means quiet
             if address:
-                ray.init(address=address, log_to_driver=False)
+                ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
             else:
                 # started first, so that it sees every process Ray starts
                 self._watchdog = _reap_when_gone(os.getpid())
-                ray.init(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
+                ray.init(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False,
+                         logging_level=logging.WARNING)
             self._owns = True
             for sig, h in handlers.items():
                 if h is not None and signal.getsignal(sig) is not h:
@@ -956,7 +960,7 @@ def _optimize(
     energy = any(t.kind == "energy" for t in cfg.terms)
     be: LocalBackend | RayBackend = RayBackend(cfg, address or cfg.address) if kind == "ray" else LocalBackend(cfg)
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
+        make_dir(out)
     limit = max_generations if max_generations is not None else cfg.max_generations
     emit = callback or (lambda e: None)
     if resume and state is None:

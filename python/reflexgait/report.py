@@ -20,7 +20,7 @@ from typing import IO, Any
 import reflexgait
 from reflexgait import humandata as hd
 from reflexgait.analysis import AnalysisError, AnalysisOptions, GaitAnalysis, analyze, load_run
-from reflexgait.io import atomic_write_bytes, atomic_write_text, file_in_the_way
+from reflexgait.io import atomic_write_bytes, atomic_write_text, file_in_the_way, make_dir
 
 __all__ = ["Progress", "ReportInputs", "build_report", "render_html", "REPORT_FILE", "PLOTS_DIR"]
 
@@ -549,7 +549,7 @@ def build_report(
     for i, (key, fig) in enumerate(figures.items()):
         images[key] = plots.png_bytes(fig)
         prog.update(0.3 + 0.6 * (i + 1) / len(figures))
-    out_path.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(out_path.parent)
     if save_pngs:
         (out_path.parent / PLOTS_DIR).mkdir(exist_ok=True)
         for key, png in images.items():

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from reflexgait import ConfigError, _controller_of, _core, _threads_arg
-from reflexgait.io import atomic_write_bytes, atomic_write_text, short_repr
+from reflexgait.io import atomic_write_bytes, atomic_write_text, make_dir, short_repr
 
 
 @dataclass(frozen=True)
@@ -185,11 +185,14 @@ def _check_reach(s: Suite, nominal: dict[str, Any]) -> None:
     needs += [(s.at_x, GROUND_AFTER_S)] if s.rough_levels else []
     end, after = max(needs, key=lambda e: e[0] + e[1] * v)
     need = end + after * v
-    if float(nominal["distance"]) < need:
+    covered = float(nominal["distance"])
+    if covered < need:
+        # the walk goes on at its mean speed: the rest of the way takes (need - covered) / v more
+        more = math.ceil(s.duration + (need - covered) / v) if v > 0 else None
         raise ValueError(
-            f"<suite>: duration: {s.duration:g} s: the undisturbed walk covers {float(nominal['distance']):.1f} m, short of "
+            f"<suite>: duration: {s.duration:g} s: the undisturbed walk covers {covered:.1f} m, short of "
             f"the suite's terrain at {s.at_x:g}-{end:g} m and {after:g} s of walking on it "
-            f"({need:.1f} m); give a longer duration"
+            f"({need:.1f} m); give a longer duration{f' (about {more} s at its speed)' if more else ''}"
         )
 
 
@@ -431,7 +434,7 @@ def plot(result: dict[str, Any], png: Path) -> None:
 def write(result: dict[str, Any], out: str | os.PathLike[str]) -> Path:
     """robustness.csv, robustness.md and robustness.png into ``out``."""
     d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
+    make_dir(d)
     atomic_write_text(d / "robustness.csv", to_csv(result))
     atomic_write_text(d / "robustness.md", to_markdown(result))
     plot(result, d / "robustness.png")
