@@ -88,8 +88,8 @@ def test_bad_time_values(tmp_path: Path, flag: str, value: str) -> None:
         (["batch", "rows.csv", "--duration", "nan"], "--duration", "> 0 [s]"),
         (["robustness", "--duration", "-3"], "--duration", "> 0 [s]"),
         (["animate", "RUN", "--duration", "inf"], "--duration", "> 0 [s]"),
-        (["bench", "--threads", "0"], "--threads", ">= 1"),
-        (["batch", "rows.csv", "--threads", "two"], "--threads", ">= 1"),
+        (["bench", "--threads", "0"], "--threads", "in [1, 1024]"),
+        (["batch", "rows.csv", "--threads", "two"], "--threads", "in [1, 1024]"),
         (["analyze", "RUN", "--debounce", "-0.1"], "--debounce", ">= 0 [s]"),
         (["report", "RUN", "--threshold", "1"], "--threshold", "between 0 and 1"),
         # counts and rates that no study needs so large, which would run for days or write a
@@ -151,7 +151,8 @@ def test_shared_options_read_the_same_in_every_subcommand() -> None:
 def test_an_out_folder_that_cannot_be_made_is_named_not_its_temporary(tmp_path: Path) -> None:
     (tmp_path / "a_file").write_text("")
     proc = run_cli("simulate", "--duration", "0.1", "--out", "a_file/run", cwd=tmp_path)
-    assert proc.returncode != 0 and "a_file/run: cannot create the folder" in proc.stderr and ".tmp" not in proc.stderr, proc.stderr
+    # said before the walk, naming the file in the way
+    assert proc.returncode == 2 and "--out a_file/run: a_file is a file, not a folder" in proc.stderr and ".tmp" not in proc.stderr, proc.stderr
     proc = run_cli("simulate", "--duration", "0.1", "--params", str(tmp_path), cwd=tmp_path)
     assert_usage_error(proc, f"must be a file, got the directory {tmp_path}")
 

@@ -233,11 +233,10 @@ def check_writable(dest: Path, flag: str = "--out") -> None:
     """Refuse, before the work, a place the system will not let ``dest`` be written: a hidden
     folder is made and removed in the nearest folder on the way to it (permission bits do not
     tell: an immutable folder or a read-only file system refuses root too)."""
-    base = Path(os.path.abspath(dest)).parent
-    while not base.exists() and base != base.parent:
-        base = base.parent
-    if not base.is_dir():
-        raise NotADirectoryError(errno.ENOTDIR, f"{base} is a file, not a folder", f"{flag} {dest}")
+    blocker = file_in_the_way(dest)
+    if blocker is not None:
+        raise NotADirectoryError(errno.ENOTDIR, f"{blocker} is a file, not a folder", f"{flag} {dest}")
+    base = next((a for a in dest.parents if a.is_dir()), Path("."))
     try:
         probe = tempfile.mkdtemp(prefix=f".{dest.name}.probe.", dir=base)
     except OSError as e:
