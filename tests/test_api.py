@@ -222,6 +222,9 @@ def test_a_params_file_of_changes_warns_without_a_base(tmp_path: Path) -> None:
     with pytest.warns(reflexgait.PartialSetWarning, match=r"part.toml: \[values\] sets 1 of the 22 free values.*base = \"opt-1.3\""):
         paper_based = reflexgait.simulate(params=part, duration=1.0, record=False)
     assert paper_based.summary == reflexgait.simulate(params="paper", overrides={"G_SOL": 1.3}, duration=1.0, record=False).summary
+    # a batch row with the same file says the same
+    with pytest.warns(reflexgait.PartialSetWarning, match=r"part.toml: \[values\] sets 1 of the 22 free values"):
+        reflexgait.simulate_batch([{"params": str(part)}], duration=0.1)
     based = tmp_path / "based.toml"
     based.write_text('format = 1\nbase = "opt-1.3"\n[values]\nG_SOL = 1.3\n')
     with warnings.catch_warnings():

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from reflexgait import ConfigError, _controller_of, _core, _existing_file, _float_values, _is_path, _model_dir_arg, _positive_finite, _threads_arg
+from reflexgait import (ConfigError, _controller_of, _core, _existing_file, _float_values, _is_path, _model_dir_arg, _note_own_values,
+                        _note_partial_set, _positive_finite, _threads_arg)
 from reflexgait.io import short_repr
 
 __all__ = ["simulate_batch", "BatchResult", "ROW_KEYS"]
@@ -88,6 +89,10 @@ def _row(i: int, row: object, controller: object, params: object, scenario: obje
     if not isinstance(c, (str, os.PathLike)):
         raise ConfigError(f"<arguments>: {where}: controller: must be a controller name or file path, got {short_repr(c)}")
     c_arg = _existing_file("controller file", c) if _is_path(c) else str(c)
+    # the notes simulate gives for the same files (each said once: the warning filter keeps one
+    # of the same words)
+    if _is_path(c) and (p is None or isinstance(p, Mapping)):
+        _note_own_values(c_arg)
     base: dict[str, float] = {}
     if isinstance(p, Mapping):
         base = _float_values(f"{where}.params", p, c_arg)
@@ -96,6 +101,8 @@ def _row(i: int, row: object, controller: object, params: object, scenario: obje
         p_arg = None
     elif isinstance(p, (str, os.PathLike)):
         p_arg = _existing_file("params file", p) if _is_path(p) else str(p)
+        if _is_path(p):
+            _note_partial_set(p_arg, c_arg)
     else:
         raise ConfigError(f"<arguments>: {where}: params: must be a set name, a file path or a mapping, got {short_repr(p)}")
     if s is not None and not isinstance(s, (str, os.PathLike)):
