@@ -110,6 +110,13 @@ SCENARIOS["phased-rough"] = SCENARIOS["phased"] + [
     (f"<rough {a * 100:g} cm seed {seed}>", rough_scenario(a, seed, 3.0, 60.0, 0.5))
     for a, seeds in ((0.01, (301, 302, 303, 304)), (0.02, (210, 211))) for seed in seeds
 ]
+# "phased-rough" and gentle uneven ground of other grains: +-1 cm with heights every 0.25 m and
+# every 1 m, and +-1.5 cm every 0.5 m (seeds 311-316, none of another set's): a sidewalk's
+# undulation, which a set scored on one grain of rough ground can still fall on
+SCENARIOS["phased-gentle"] = SCENARIOS["phased-rough"] + [
+    (f"<rough {a * 100:g} cm every {seg:g} m seed {seed}>", rough_scenario(a, seed, 3.0, 60.0, seg))
+    for a, seg, seeds in ((0.01, 0.25, (311, 312)), (0.01, 1.0, (313, 314)), (0.015, 0.5, (315, 316))) for seed in seeds
+]
 FALL = 1e4
 R_KEYS = {"r_hip": "hip_flexion", "r_knee": "knee_flexion", "r_ankle": "ankle_dorsiflexion", "r_grf": "grf_vertical"}
 R_TARGETS = {k: hd.FIDELITY_TARGETS[v] for k, v in R_KEYS.items()}

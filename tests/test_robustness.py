@@ -119,9 +119,10 @@ def test_cli_writes_tables_and_plot(tmp_path: Path) -> None:
     for f in ("robustness.csv", "robustness.md", "robustness.png"):
         assert (tmp_path / f).stat().st_size > 0
     rows = (tmp_path / "robustness.csv").read_text().splitlines()
-    assert rows[0].startswith("kind,name,value") and len(rows) == 1 + 6 + 10 + 4 + 3
-    assert rows[-3:] == ["walked,controller,gh2010,,,,,", "walked,params,opt-1.3,,,,,", "walked,model,built-in gh2010,,,,,"]
-    assert sum(r.startswith("phased,") for r in rows) == 10 and rows[7].startswith("phased,step up 0.03,") and rows[7].endswith(",2,")
+    assert rows[0].startswith("kind,name,value") and len(rows) == 1 + 6 + 10 + 4 + 5
+    assert rows[-5:] == ["walked,duration,12,s,,,,", "walked,nominal_walks,yes,,,,,", "walked,controller,gh2010,,,,,",
+                         "walked,params,opt-1.3,,,,,", "walked,model,built-in gh2010,,,,,"]
+    assert sum(r.startswith("phased,") for r in rows) == 10 and rows[7].startswith("phased,step up 0.03 m,") and rows[7].endswith(",2,")
     bad = subprocess.run([sys.executable, "-m", "reflexgait", "robustness", "--params", "nope.toml"], capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
 

@@ -838,7 +838,7 @@ def _reap_when_gone(parent: int) -> Any:
 @dataclass
 class Result:
     """Outcome of an optimization. ``best_summary`` is the best candidate's summary as it was
-    scored: without the metabolic model unless the objective has an energy term (its
+    scored: without the metabolic model unless the objective has an energy or a Python term (its
     ``metabolic_energy`` and ``cost_of_transport`` then None); ``best/summary.json`` is of the
     best's walk re-run as ``simulate`` runs it, energy on."""
 
@@ -894,8 +894,20 @@ def optimize(
     if resume and force:
         raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
     out = Path(out_dir) if out_dir is not None else None
-    if out is None or resume or not (out.is_dir() and any(out.iterdir())):
+    if out is None or resume:
         return _optimize(cfg, out, resume, callback, backend, address, max_generations)
+    if not (out.is_dir() and any(out.iterdir())):
+        existed = out.is_dir()
+        try:
+            return _optimize(cfg, out, resume, callback, backend, address, max_generations)
+        except BaseException:
+            # a run that stops before its first checkpoint (a Python term that raises, Ctrl-C)
+            # leaves nothing to resume, and no folder that would refuse the same command again
+            if not (out / CHECKPOINT).exists():
+                shutil.rmtree(out, ignore_errors=True)
+                if existed:
+                    out.mkdir(exist_ok=True)
+            raise
     if not force:
         # an optimization writes into its folder as it goes: a run there would be overwritten piecemeal
         hint = f"give {'--resume to continue it, ' if (out / CHECKPOINT).is_file() else ''}--force to replace it, or choose another"
@@ -957,7 +969,9 @@ def _optimize(
         elif old != fingerprint:
             raise _err(cfg.file, "", f"{ck} belongs to a different experiment ({_differs(old, fingerprint)} changed since it was "
                        "written); remove it or use another --out")
-    energy = any(t.kind == "energy" for t in cfg.terms)
+    # the metabolic model costs about an eighth of a walk: it runs where a term may read it (a
+    # Python term gets the whole summary, cost of transport included)
+    energy = any(t.kind in ("energy", "python") for t in cfg.terms)
     be: LocalBackend | RayBackend = RayBackend(cfg, address or cfg.address) if kind == "ray" else LocalBackend(cfg)
     if out is not None:
         make_dir(out)
@@ -1268,7 +1282,10 @@ def plot_convergence(history_csv: Path, png: Path) -> None:
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
     ax.semilogy(g, [max(float(r["best"]), 1e-6) for r in rows], label="best")
     ax.semilogy(g, [max(float(r["mean"]), 1e-6) for r in rows], label="mean", alpha=0.6)
-    ax.axhline(FALL_BASE, color="grey", lw=0.8, ls="--", label="falls above")
+    # a walk that falls costs at least this; a candidate's cost is the mean over its walks (the
+    # nominal one, scenarios, also_dt), so one that falls in some of them can lie below
+    ax.axhline(FALL_BASE, color="grey", lw=0.8, ls="--", label="a walk that falls costs above")
+    ax.xaxis.get_major_locator().set_params(integer=True)
     ax.set_xlabel("generation")
     ax.set_ylabel("cost")
     ax.legend()

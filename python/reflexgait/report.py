@@ -212,11 +212,11 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], cls: str = "") 
 # metric key, label, unit, format, scale for display
 METRIC_ROWS: list[tuple[str, str, str, str, float]] = [
     ("speed", "speed", "m/s", ".3f", 1.0),
-    ("speed_per_height", "speed per body height", "1/s", ".3f", 1.0),
+    ("speed_per_height", "speed per body height", "body heights/s", ".3f", 1.0),
     ("stride_time", "stride time", "s", ".3f", 1.0),
     ("cadence", "cadence", "steps/min", ".1f", 1.0),
     ("stride_length", "stride length", "m", ".3f", 1.0),
-    ("stride_length_per_height", "stride length per body height", "", ".3f", 1.0),
+    ("stride_length_per_height", "stride length per body height", "body heights", ".3f", 1.0),
     ("step_length", "step length", "m", ".3f", 1.0),
     ("stance_fraction", "stance", "% cycle", ".1f", 100.0),
     ("double_support_fraction", "double support (both)", "% cycle", ".1f", 100.0),
@@ -448,7 +448,7 @@ def render_html(
         *([f'<p class="fell">This walk was disturbed ({_esc(disturbed)}). Its cycles are set against people walking on level '
            "ground, undisturbed: read the comparison as how far the disturbance moved the gait, not as its fidelity.</p>"]
           if disturbed else []),
-        _table(["", ""], info_rows, "info"),
+        _table(["run", ""], info_rows, "info"),
         "<h2>Gait metrics</h2>",
         _metrics_table(an, inputs.parameters),
         '<p class="note">Stride and step length are the forward travel of the hip over a stride and over the '

@@ -380,18 +380,23 @@ def _fmt(v: float, unit: str, digits: int = 1) -> str:
 
 
 def to_csv(result: dict[str, Any]) -> str:
-    """One row per family, per phase-test magnitude and per rough level, then three ``walked`` rows
-    naming the controller, the parameters and the model (their ``value`` a name, not a number)."""
+    """One row per family, per phase-test magnitude and per rough level (``walks``: the walks a
+    success rate is of, points of the stride or seeds), then ``walked`` rows with the walks'
+    duration, whether the undisturbed walk walked, and the controller, parameters and model
+    (their ``value`` a name, not a number)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["kind", "name", "value", "unit", "searched_up_to", "successes", "seeds", "largest_survived"])
+    w.writerow(["kind", "name", "value", "unit", "searched_up_to", "successes", "walks", "largest_survived"])
     for f in result["families"]:
         w.writerow(["family", f["family"], f"{f['max_survived']:.6g}", f["unit"], f["searched_up_to"], "", "", f"{f['largest_survived']:.6g}"])
     for r in result.get("phased", []):
-        w.writerow(["phased", f"{r['family']} {r['magnitude']:g}", f"{r['success_rate']:.6g}", "success_rate", "", r["successes"], r["phases"], ""])
+        w.writerow(["phased", f"{r['family']} {r['magnitude']:g} {r['unit']}", f"{r['success_rate']:.6g}", "success_rate", "", r["successes"], r["phases"], ""])
     for r in result["rough"]:
-        w.writerow(["rough", f"amplitude {r['amplitude']}", f"{r['success_rate']:.6g}", "success_rate", "", r["successes"], r["seeds"], ""])
+        w.writerow(["rough", f"amplitude {r['amplitude']:g} m", f"{r['success_rate']:.6g}", "success_rate", "", r["successes"], r["seeds"], ""])
     # what was walked, so that the table read alone says which body and set it is of
+    st = result.get("settings", {})
+    w.writerow(["walked", "duration", f"{st['duration']:g}" if "duration" in st else "", "s", "", "", "", ""])
+    w.writerow(["walked", "nominal_walks", "yes" if result["nominal_walks"] else "no", "", "", "", "", ""])
     w.writerow(["walked", "controller", result["controller"], "", "", "", "", ""])
     w.writerow(["walked", "params", _params_label(result), "", "", "", "", ""])
     w.writerow(["walked", "model", result.get("model") or "built-in gh2010", "", "", "", "", ""])
@@ -412,7 +417,8 @@ def plot(result: dict[str, Any], png: Path) -> None:
     a.barh([f["family"] for f in fam], vals, color="tab:blue", label="survives every magnitude up to")
     big = [0.0 if math.isnan(f["largest_survived"]) else f["largest_survived"] / f["searched_up_to"] for f in fam]
     a.plot(big, range(len(fam)), "k|", markersize=14, label="largest survived")
-    a.legend(loc="lower right", fontsize=7)
+    # above the bars, where no bar or marker is
+    a.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, fontsize=7, frameon=False)
     for i, f in enumerate(fam):
         a.text(vals[i] + 0.01, i, _fmt(f["max_survived"], f["unit"]) if not math.isnan(f["max_survived"]) else "-", va="center", fontsize=8)
     a.set_xlim(0, 1.25)
