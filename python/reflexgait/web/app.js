@@ -86,6 +86,8 @@ class LiveWalker {
     if (spec.energy) this.copy.set_energy(true);
     this.t = 0; this.st = 'running'; this.td = [];
     this.epoch = ++LiveWalker.epoch;
+    // the ground's own epoch: a reset keeps the terrain added to it, a scenario replaces it
+    this.groundEpoch = this.epoch;
     toWorker({ op: 'new', epoch: this.epoch, ...spec });
   }
   restarted(m) {
@@ -120,7 +122,11 @@ class LiveWalker {
   // report can be metres behind); the worker answers with the TOML it placed ('terrain')
   // (the presets are fixed values of the page, so there is nothing to check here first)
   add_terrain_ahead(kind, ahead) { toWorker({ op: 'add_terrain_ahead', kind, ahead }); }
-  set_scenario(file, text) { this.copy.set_scenario(file, text); this.restarted({ op: 'set_scenario', file, text }); }
+  set_scenario(file, text) {
+    this.copy.set_scenario(file, text);
+    this.restarted({ op: 'set_scenario', file, text });
+    this.groundEpoch = this.epoch;
+  }
   reset() { this.copy.reset(); this.restarted({ op: 'reset' }); }
   free() { this.copy.free(); }
 }
@@ -136,7 +142,8 @@ function fromWorker(e) {
     if (m.error === null) ask.resolve(m.json); else ask.reject(new Error(m.error));
   } else if (m.op === 'error') {
     note(m.message);
-  } else if (m.op === 'terrain' && state.walker && m.epoch === state.walker.epoch) {
+  } else if (m.op === 'terrain' && state.walker && m.epoch >= state.walker.groundEpoch) {
+    // placed on the ground the walk has now: a reset since keeps it, so its answer still counts
     state.walker.copy.add_terrain(m.file, m.text); // the ground the page draws
     state.lastTerrain = { file: m.file, text: m.text, hip_x: state.frame[IX.hip_x] };
   } else if (m.op === 'failed') {
@@ -239,9 +246,11 @@ function buildSliders() {
         }
       };
       r.addEventListener('input', () => {
-        // the set's own value lies between two grid points: within half a step is the set's value
-        const base = state.base[p.name], v = Math.abs(parseFloat(r.value) - base) < r.step / 2 ? base : parseFloat(r.value);
-        use(v, null);
+        // the set's own value lies between two grid points: within half a step is the set's value;
+        // and the grid's ends are the bounds themselves (min + 1000 steps can miss max by an ulp)
+        const near = (a, b) => Math.abs(a - b) < r.step / 2;
+        const x = parseFloat(r.value), base = state.base[p.name];
+        use(near(x, base) ? base : near(x, p.max) ? p.max : near(x, p.min) ? p.min : x, null);
       });
       val.addEventListener('change', () => {
         const v = Number(val.value), now = JSON.parse(state.walker.params()).find(q => q.name === p.name).value;
@@ -501,19 +510,21 @@ function readout() {
   const cad = c === null ? '' : `${c.toFixed(1)} steps/min`;
   const travelled = f[IX.x_com] - (state.x0 ?? f[IX.x_com]);
   $('readout').textContent = `t ${t.toFixed(2)} s   speed ${mean === null ? '-' : mean.toFixed(2) + ' m/s'}   ${cad}   ` +
-    `${travelled.toFixed(2)} m   ${state.rtf ? state.rtf.toFixed(0) + 'x real time' : ''}`;
+    `distance ${travelled.toFixed(2)} m   ${state.rtf ? state.rtf.toFixed(0) + 'x real time' : ''}`;
   const [text, ended] = statusOf();
   $('status').textContent = text;
   $('status').className = 'status' + (ended ? ' fell' : '');
+  // a walk that fell steps no more: the button offers to play it again
+  if (ended && !state.replay) $('play').textContent = 'play';
 }
 
 function drawPlots() {
   const b = human.available ? human.bands : {};
   const { last, current } = state.cycles;
   cyclePlot($('plot-hip'), 'hip flexion (right)', 'hip_flexion', 'deg', b.hip_flexion, last, current, [-30, 50]);
-  cyclePlot($('plot-knee'), 'knee flexion', 'knee_flexion', 'deg', b.knee_flexion, last, current, [-10, 80]);
-  cyclePlot($('plot-ankle'), 'ankle dorsiflexion', 'ankle_dorsiflexion', 'deg', b.ankle_dorsiflexion, last, current, [-35, 30]);
-  cyclePlot($('plot-grf'), 'vertical GRF', 'grf', 'BW', b.grf_vertical, last, current, [0, 2]);
+  cyclePlot($('plot-knee'), 'knee flexion (right)', 'knee_flexion', 'deg', b.knee_flexion, last, current, [-10, 80]);
+  cyclePlot($('plot-ankle'), 'ankle dorsiflexion (right)', 'ankle_dorsiflexion', 'deg', b.ankle_dorsiflexion, last, current, [-35, 30]);
+  cyclePlot($('plot-grf'), 'vertical GRF (right)', 'grf', 'BW', b.grf_vertical, last, current, [0, 2]);
   seriesPlot($('plot-speed'), 'speed of the trunk', 'm/s, last 20 s', state.series,
     [['v', 'rgba(40,90,160,0.35)', 1], ['mean', '#285aa0', 2]], [0, 2.5]);
   seriesPlot($('plot-cadence'), 'cadence', 'steps/min, last 20 s', state.series, [['cad', '#285aa0', 2]], [60, 140]);
@@ -553,8 +564,9 @@ function ffMeter(now) {
 }
 
 $('play').addEventListener('click', () => {
-  // an ended replay plays again from its start
+  // an ended replay plays again from its start, and so does a live walk that fell
   if (state.replay && !state.playing && state.replay.i + 1 >= state.replay.n) $('reset').click();
+  else if (!state.replay && state.walker && state.walker.status() !== 'running') { setPlaying(true); $('reset').click(); }
   else setPlaying(!state.playing);
 });
 $('reset').addEventListener('click', () => {

@@ -62,6 +62,9 @@ export class Scene {
     this.camX += 0.2 * (hipX - this.camX);
     this.camX = Math.min(Math.max(this.camX, hipX - 0.3), hipX + 0.3);
     this.camY += 0.1 * (groundY - this.camY);
+    // and so up and down: on a slope at fast-forward the ground moves a metre between frames,
+    // and the picture keeps 0.2 m below it (at 1x on a 5 % slope the lag is about 1 cm)
+    this.camY = Math.min(Math.max(this.camY, groundY - 0.15), groundY + 0.15);
     const x0 = this.camX - 0.45 * c.width / scale;
     const y0 = this.camY - 0.2;
     const X = x => (x - x0) * scale, Y = y => c.height - (y - y0) * scale;
