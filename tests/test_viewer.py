@@ -560,4 +560,13 @@ def test_a_value_typed_beside_its_slider_is_the_value_used(page) -> None:  # typ
         # refused, the box goes back to the value the walk goes on with
         assert page.locator("#value-k_p").input_value() == "2.5"
         assert page.evaluate("JSON.parse(window.reflexgait.state.walker.params()).find(p => p.name === 'k_p').value") == 2.5
+        # a slider at its end is the bound itself, not min + 1000 steps, which can miss it by an ulp
+        ends = page.evaluate("""() => JSON.parse(window.reflexgait.state.walker.params()).filter(p => p.free).map(p => {
+            const r = document.getElementById('param-' + p.name);
+            r.value = r.max; r.dispatchEvent(new Event('input'));
+            const hi = JSON.parse(window.reflexgait.state.walker.params()).find(q => q.name === p.name).value;
+            r.value = r.min; r.dispatchEvent(new Event('input'));
+            const lo = JSON.parse(window.reflexgait.state.walker.params()).find(q => q.name === p.name).value;
+            return [p.name, hi === p.max && lo === p.min]; })""")
+        assert ends and all(ok for _, ok in ends), [n for n, ok in ends if not ok]
         assert not page.errors, page.errors  # type: ignore[attr-defined]
