@@ -6,11 +6,55 @@ Usage: python examples/robustness_all.py [--write]
 from __future__ import annotations
 
 import argparse
+import math
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import numpy as np
+
+import reflexgait
 from reflexgait.io import atomic_write_text
 from reflexgait import _core
 from reflexgait import robustness as rb
+
+#: Undulating ground: sine waves of these amplitudes [m] and wavelengths [m] from 2 m on, each
+#: walked for UNDULATION_S (a terrain profile, which no scenario file or suite family draws).
+UNDULATIONS = [(a, lam) for a in (0.005, 0.01, 0.02) for lam in (0.5, 1.0, 2.0)]
+UNDULATION_S = 30.0
+
+
+def _undulation_profile(folder: Path, amplitude: float, wavelength: float) -> str:
+    x = np.arange(-2.0, 2.0 + 1.8 * UNDULATION_S + 5.0, 0.02)
+    y = np.where(x < 2.0, 0.0, amplitude * np.sin(2.0 * math.pi * np.maximum(x - 2.0, 0.0) / wavelength))
+    path = folder / f"sine_{amplitude:g}_{wavelength:g}.csv"
+    np.savetxt(path, np.c_[x, y], delimiter=",", header="x,y", comments="")
+    return str(path)
+
+
+def _undulating_walk(job: tuple[str, str, str]) -> str:
+    c, p, terrain = job
+    s = reflexgait.simulate(c, params=p, terrain=terrain, duration=UNDULATION_S, record=False).summary
+    return "walks" if s["walked"] else f"falls at {s['sim_time']:.1f} s"
+
+
+def undulating_ground(sets: list[tuple[str, str]]) -> str:
+    """A table of every set on undulating ground: walks, or when it falls."""
+    with tempfile.TemporaryDirectory() as tmp:
+        profiles = [_undulation_profile(Path(tmp), a, lam) for a, lam in UNDULATIONS]
+        with ProcessPoolExecutor(2) as ex:
+            cells = list(ex.map(_undulating_walk, [(c, p, t) for c, p in sets for t in profiles]))
+    head = "| set | " + " | ".join(f"+-{a * 100:g} cm, {lam:g} m" for a, lam in UNDULATIONS) + " |"
+    rows = [head, "|---" * (len(UNDULATIONS) + 1) + "|"]
+    for i, (c, p) in enumerate(sets):
+        rows.append(f"| {c} / {p} | " + " | ".join(cells[i * len(UNDULATIONS) : (i + 1) * len(UNDULATIONS)]) + " |")
+    return (
+        "## Undulating ground\n\n"
+        f"Ground that rises and falls as a sine wave from 2 m on (amplitude, wavelength), {UNDULATION_S:g} s walks: "
+        "smooth where the suite's rough ground is a polyline of random heights, and walked from its "
+        "start rather than met after 5 m. No set was scored on ground like this.\n\n"
+        + "\n".join(rows) + "\n"
+    )
 
 HEAD = """# Robustness of the shipped parameter sets
 
@@ -58,6 +102,7 @@ def main() -> None:
         r = rb.run_suite(c, p)
         parts.append(f"## {c} / {p}\n\n" + rb.to_markdown(r))
         print(f"{c}/{p} done", flush=True)
+    parts.append(undulating_ground(sets))
     text = "\n".join(parts)
     if args.write:
         atomic_write_text(Path(__file__).resolve().parents[1] / "docs" / "robustness.md", text)
