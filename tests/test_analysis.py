@@ -405,11 +405,11 @@ def test_model_facts_come_from_the_runs_own_model(tmp_path) -> None:  # type: ig
 @pytest.mark.parametrize(
     "kw, message",
     [
-        ({"transient": "1"}, r"transient must be a finite number >= 0 \[s\], got '1'"),
-        ({"n_points": 50.5}, r"n_points must be an integer >= 3, got 50.5"),
-        ({"max_cycle_deviation": -1.0}, r"max_cycle_deviation must be a fraction > 0"),
-        ({"grf_lowpass_hz": math.nan}, r"grf_lowpass_hz must be a frequency > 0"),
-        ({"threshold": True}, r"contact threshold must be a number in \(0, 1\)"),
+        ({"transient": "1"}, r"^<options>: transient: must be a finite number >= 0 \[s\], got '1'$"),
+        ({"n_points": 50.5}, r"^<options>: n_points: must be an integer >= 3, got 50.5$"),
+        ({"max_cycle_deviation": -1.0}, r"^<options>: max_cycle_deviation: must be a fraction > 0"),
+        ({"grf_lowpass_hz": math.nan}, r"^<options>: grf_lowpass_hz: must be a frequency > 0"),
+        ({"threshold": True}, r"^<options>: threshold: must be a number in \(0, 1\)"),
     ],
 )
 def test_analysis_options_of_the_wrong_type_or_range_are_named(kw: dict, message: str) -> None:

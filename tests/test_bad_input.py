@@ -270,7 +270,7 @@ def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (["simulate", "--duration", "0.1", "--out", "{tmp}/notes", "--force"],
      "reflexgait: error: --out {tmp}/notes holds files that no reflexgait command wrote"),
     (["simulate", "--duration", "0.1", "--out", "{tmp}/afile/run"], "reflexgait: error: --out {tmp}/afile/run: {tmp}/afile is a file, not a folder"),
-    (["analyze", "{run}", "--transient", "1", "--debounce", "100"], "reflexgait: error: --debounce: debounce must be a number in [0, 1] s"),
+    (["analyze", "{run}", "--transient", "1", "--debounce", "100"], "reflexgait: error: --debounce: must be a number in [0, 1] s"),
     (["robustness", "--controller", "nosuch"], "reflexgait: error: --controller: unknown controller 'nosuch'"),
 ])
 def test_the_cli_refuses_before_the_work_naming_what_is_wrong(args: list[str], message: str, short_run: Path, tmp_path: Path) -> None:

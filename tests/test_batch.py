@@ -232,7 +232,8 @@ def test_batch_arguments_are_checked_as_simulate_checks_them(kw: dict, error: ty
         reflexgait.simulate_batch([{}], duration=0.1, **kw)
 
 
-def test_a_numpy_thread_count_is_a_thread_count() -> None:
-    a = reflexgait.simulate_batch([{}], duration=0.2, threads=np.int64(2))
-    b = reflexgait.simulate_batch([{}], duration=0.2, threads=2)
-    assert a["distance"].tobytes() == b["distance"].tobytes()
+def test_a_numpy_thread_count_is_taken_as_that_count() -> None:
+    # (results do not depend on the count, so the walk cannot tell: the checked value does)
+    n = reflexgait._threads_arg(np.int64(2))
+    assert n == 2 and type(n) is int
+    assert reflexgait.simulate_batch([{}], duration=0.2, threads=np.int64(2)).n_rows == 1

@@ -91,7 +91,7 @@ def test_grf_r_over_stance_compares_shape_not_the_swing_zeros() -> None:
         return np.where(s < 1.0, np.sin(np.pi * np.clip(s, 0, 1)) * (1.0 + 0.3 * np.sin(2 * np.pi * s)), 0.0)
 
     a, b = curve(60.0), curve(65.0)
-    assert ga.stance_end(a) == 60 and ga.stance_end(b) == 65
+    assert ga.stance_end(a, 0.01) == 60 and ga.stance_end(b, 0.01) == 65
     assert ga.stance_pearson_r(a, b, 60, 65) > 0.9999
     assert ga.pearson_r(a, b) < 0.99
     # a shape that differs over stance is seen however many zeros both share

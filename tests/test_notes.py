@@ -53,7 +53,9 @@ def test_robustness_names_the_model_and_an_edited_controllers_own_values(tmp_pat
     r = cli("robustness", "--controller", str(ctrl), "--duration", "9", "--out", str(tmp_path / "rob"))
     assert r.returncode == 2 and r.stderr.startswith(f"reflexgait: note: {ctrl}: a controller named gh2010 that is not the shipped one")
     suite = rb.Suite(duration=13.0, grid_points=2, refine_steps=0, seeds=1, phases=1, rough_levels=(0.01,))
-    res = rb.run_suite(str(ctrl), None, suite, model=str(m))
+    # and from Python, as simulate gives it
+    with pytest.warns(reflexgait.OwnValuesWarning, match="a controller named gh2010 that is not the shipped one"):
+        res = rb.run_suite(str(ctrl), None, suite, model=str(m))
     md = rb.to_markdown(res)
     assert md.startswith(f"Controller `{ctrl}`, parameters `the controller file's own values`, model `{m}`;")
     assert "1 point of the stride; 1 seed of rough ground" in md

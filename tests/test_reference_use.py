@@ -40,7 +40,7 @@ def test_a_mapping_of_arrays_is_per_the_body_given(walk) -> None:  # type: ignor
     # a weight implies its mass: the moments and the ground forces are of one body
     by_weight = analyze(arrays, transient=3.0, body_weight=100.0 * 9.81)
     np.testing.assert_allclose(by_weight.mean("ankle_moment"), analyze(arrays, transient=3.0, body_weight=981.0, body_mass=100.0).mean("ankle_moment"))
-    with pytest.raises(AnalysisError, match="body mass must be a finite number > 0"):
+    with pytest.raises(AnalysisError, match="<options>: body_mass: must be a finite number > 0"):
         analyze(arrays, transient=3.0, body_mass=-1.0)
 
 

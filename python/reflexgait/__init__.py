@@ -31,7 +31,7 @@ from reflexgait._toml import tomllib
 
 from reflexgait import _core
 from reflexgait._core import ConfigError
-from reflexgait.io import TrajectoryWriter, atomic_dir, atomic_write_text, json_safe
+from reflexgait.io import TrajectoryWriter, atomic_dir, atomic_write_text, is_real, json_safe
 from reflexgait.io import short_repr as _short
 
 __all__ = [
@@ -226,11 +226,11 @@ class OwnValuesWarning(UserWarning):
     ``params`` it walks with its own ``[params]`` values, not the shipped default set."""
 
 
-def _note_own_values(path: str) -> None:
+def _note_own_values(path: str, stacklevel: int = 4) -> None:
     """Warn when an edited copy of a shipped controller walks with its own values (the core words it)."""
     msg = _core.own_values_note(path)
     if msg:
-        warnings.warn(msg, OwnValuesWarning, stacklevel=4)
+        warnings.warn(msg, OwnValuesWarning, stacklevel=stacklevel)
 
 
 class PartialSetWarning(UserWarning):
@@ -305,24 +305,13 @@ def _walk_args(
         raise ConfigError(f"<arguments>: params: must be a set name, a file path or a mapping of values, got {_short(params)}")
     if overrides is not None and not isinstance(overrides, Mapping):
         raise ConfigError(f"<arguments>: overrides: must be a mapping of parameter name to value, got {_short(overrides)}")
-    if not isinstance(controller, (str, os.PathLike)):
-        raise ConfigError(f"<arguments>: controller: must be a controller name or file path, got {_short(controller)}")
     for what, value in (("model", model), ("terrain", terrain), ("scenario", scenario)):
         if value is not None and not isinstance(value, (str, os.PathLike)):
             raise ConfigError(f"<arguments>: {what}: must be a path, got {_short(value)}")
 
     model_arg = _model_dir_arg(model)
 
-    # controller: shipped name or file
-    if _is_path(controller):
-        controller_arg = _existing_file("controller file", controller)
-        if params is None or isinstance(params, Mapping):
-            _note_own_values(controller_arg)
-    else:
-        controller_arg = str(controller)
-        known = _core.builtin_controllers()
-        if controller_arg not in known:
-            raise ConfigError(f"<arguments>: controller: unknown controller {_short(controller_arg)}; shipped controllers: {', '.join(known)}, or a controller TOML path")
+    controller_arg = _controller_arg(controller, params)
 
     # params: default set, shipped set, file or mapping of values
     merged: dict[str, float] = {}
@@ -431,12 +420,27 @@ def default_params(controller: str = "gh2010") -> str:
     return str(_core.default_params(_known_controller(controller)))
 
 
-def _known_controller(controller: object) -> str:
-    name = _text_arg("controller", controller)
+def _known_controller(controller: object, where: str = "controller", or_file: bool = False) -> str:
+    name = _text_arg(where, controller)
     known = _core.builtin_controllers()
     if name not in known:
-        raise ConfigError(f"<arguments>: controller: unknown controller {_short(name)}; shipped controllers: {', '.join(known)}")
+        raise ConfigError(f"<arguments>: {where}: unknown controller {_short(name)}; shipped controllers: {', '.join(known)}"
+                          + (", or a controller TOML path" if or_file else ""))
     return name
+
+
+def _controller_arg(controller: object, params: object, where: str = "controller") -> str:
+    """A walk's controller, checked as every walk takes it (simulate, a batch row, the robustness
+    suite): a shipped name, or a controller file that exists, with the note of an edited copy of a
+    shipped one that walks with its own values (no params, or only some given as values)."""
+    if not isinstance(controller, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: {where}: must be a controller name or file path, got {_short(controller)}")
+    if not _is_path(controller):
+        return _known_controller(str(controller), where, or_file=True)
+    path = _existing_file("controller file", controller)
+    if params is None or isinstance(params, Mapping):
+        _note_own_values(path, stacklevel=5)  # the caller's caller: simulate's, a batch's, a suite's
+    return path
 
 
 # --- helpers
@@ -509,13 +513,13 @@ def _threads_arg(value: object) -> int | None:
     """A ``threads`` argument, checked: None (all cores) or an integer in [1, THREADS_MAX]."""
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= THREADS_MAX:
+    if not (is_real(value) and isinstance(value, (int, np.integer)) and 1 <= value <= THREADS_MAX):
         raise ConfigError(f"<arguments>: threads: must be an integer in [1, {THREADS_MAX}] or None (all cores), got {_short(value)}")
     return int(value)
 
 
 def _positive_finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_real(value):
         raise ConfigError(f"<arguments>: {name}: must be a finite number > 0 [s], got {_short(value)}")
     try:
         x = float(value)
@@ -538,7 +542,7 @@ def _float_values(what: str, values: Mapping[str, Any], controller: object = Non
         if not isinstance(key, str) or not key:
             raise ConfigError(f"<{what}>: parameter names must be non-empty strings, got {_short(key)}")
         x = math.nan
-        if not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating)):
+        if is_real(value):
             try:
                 x = float(value)
             except OverflowError:

@@ -365,7 +365,7 @@ def render_animation(
     run = as_run(source)
     if mp4 is None and gif is None:
         raise AnalysisError("nothing to write: give an MP4 or a GIF file")
-    if not all(is_real(v) and v == int(v) for v in (width, height)) or width < 16 or height < 16 or width % 2 or height % 2:
+    if not all(is_real(v) and math.isfinite(v) and v == int(v) for v in (width, height)) or width < 16 or height < 16 or width % 2 or height % 2:
         raise AnalysisError(f"frame size must be even and at least 16 x 16 pixels, got {width} x {height}")
     if int(gif_scale) < 1:
         raise AnalysisError(f"gif_scale must be an integer >= 1, got {gif_scale!r}")

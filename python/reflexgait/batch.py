@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from reflexgait import (ConfigError, _controller_of, _core, _existing_file, _float_values, _is_path, _model_dir_arg, _note_own_values,
+from reflexgait import (ConfigError, _controller_arg, _controller_of, _core, _existing_file, _float_values, _is_path, _model_dir_arg,
                         _note_partial_set, _positive_finite, _threads_arg)
 from reflexgait.io import short_repr
 
@@ -88,11 +88,9 @@ def _row(i: int, row: object, controller: object, params: object, scenario: obje
                           "give model= for every row")
     if not isinstance(c, (str, os.PathLike)):
         raise ConfigError(f"<arguments>: {where}: controller: must be a controller name or file path, got {short_repr(c)}")
-    c_arg = _existing_file("controller file", c) if _is_path(c) else str(c)
-    # the notes simulate gives for the same files (each said once: the warning filter keeps one
-    # of the same words)
-    if _is_path(c) and (p is None or isinstance(p, Mapping)):
-        _note_own_values(c_arg)
+    # a file checked, with the note simulate gives for it (said once: the warning filter keeps one
+    # of the same words); a shipped name is the core's to check, which names the row or the option
+    c_arg = _controller_arg(c, p) if _is_path(c) else str(c)
     base: dict[str, float] = {}
     if isinstance(p, Mapping):
         base = _float_values(f"{where}.params", p, c_arg)

@@ -431,17 +431,6 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 def _cmd_robustness(args: argparse.Namespace) -> int:
     from reflexgait import robustness as rb
 
-    args.controller = reflexgait._controller_of(args.controller, args.params)  # as run_suite resolves it
-    # the names and files checked as simulate checks them, before the suite's first walk
-    if reflexgait._is_path(args.controller):
-        reflexgait._existing_file("controller file", args.controller)
-    elif args.controller not in _core.builtin_controllers():
-        raise reflexgait.ConfigError(f"<arguments>: controller: unknown controller {args.controller!r}; shipped controllers: "
-                                     f"{', '.join(_core.builtin_controllers())}, or a controller TOML path")
-    if args.params is not None and reflexgait._is_path(args.params):
-        reflexgait._existing_file("params file", args.params)
-    if reflexgait._is_path(args.controller) and args.params is None:
-        reflexgait._note_own_values(args.controller)  # as simulate says it
     out = Path(args.out) if args.out else _default_out_dir("robustness")
     check_replaceable(out, force=args.force)  # before the suite, not after it
     from reflexgait.report import Progress
@@ -863,21 +852,17 @@ def _as_option(message: str, argv: Sequence[str] | None) -> str:
     abbreviated: ``--dur``)."""
     given = sys.argv[1:] if argv is None else list(argv)
     flags = [a.split("=", 1)[0] for a in given if a.startswith("--") and len(a) > 2]
-    m = re.match(r"<(?:arguments|params|controller|suite)>: (\w+)(?: file)?: ", message)
+    m = re.match(r"<(?:arguments|params|controller|suite|options)>: (\w+)(?: file)?: ", message)
     if m is None:
-        # the analysis's options say their own names in words
-        option = next((o for words, o in ANALYSIS_OPTION_WORDS if message.startswith(words)), None)
-        return f"{option}: {message}" if option is not None and any(option.startswith(f) for f in flags) else message
-    option = "--" + m.group(1).replace("_", "-")
+        return message
+    option = ANALYSIS_FLAGS.get(m.group(1), "--" + m.group(1).replace("_", "-"))
     if any(option.startswith(f) for f in flags):
         return option + ": " + message[m.end():]
     return message
 
 
-#: How the analysis words a refused option (AnalysisOptions.validate, analysis.lowpass), and the
-#: command line's option for it.
-ANALYSIS_OPTION_WORDS = (("transient must", "--transient"), ("contact threshold must", "--threshold"),
-                         ("debounce must", "--debounce"), ("low-pass cutoff must", "--grf-lowpass"))
+#: An analysis option (``<options>: name:``, AnalysisOptions) whose flag is not its name.
+ANALYSIS_FLAGS = {"grf_lowpass_hz": "--grf-lowpass"}
 
 
 def _fail(message: str, status: int = 2) -> int:

@@ -505,7 +505,8 @@ def compare_kinematics(
         variables = COMPARED_VARIABLES
     # where each mean vertical GRF's stance ends, for the GRF's R over stance
     v_col = ref.pick(COMPARED_VARIABLES["grf_vertical"])
-    ends = (stance_end(an.mean("grf_vertical")), stance_end(ref.mean(v_col))) if v_col is not None and an.has("grf_vertical") else None
+    th = an.options.threshold
+    ends = (stance_end(an.mean("grf_vertical"), th), stance_end(ref.mean(v_col), th)) if v_col is not None and an.has("grf_vertical") else None
     rows: list[dict[str, Any]] = []
     for name, candidates in variables.items():
         col = ref.pick(candidates)

@@ -240,7 +240,9 @@ def check_writable(dest: Path, flag: str = "--out") -> None:
     try:
         probe = tempfile.mkdtemp(prefix=f".{dest.name}.probe.", dir=base)
     except OSError as e:
-        raise PermissionError(e.errno, f"cannot write there ({e.strerror})", f"{flag} {dest}") from None
+        # a refusal to write is the user's path; another fault (a full disk) is the system's
+        kind = PermissionError if e.errno in (errno.EACCES, errno.EPERM, errno.EROFS) else OSError
+        raise kind(e.errno, f"cannot write there ({e.strerror})", f"{flag} {dest}") from None
     os.rmdir(probe)
 
 
@@ -310,7 +312,10 @@ def make_dir(path: str | os.PathLike[str]) -> Path:
     except (FileExistsError, NotADirectoryError):
         if p.exists() and not p.is_dir():
             raise NotADirectoryError(errno.ENOTDIR, "a file is there, not a folder", str(p)) from None
-        raise NotADirectoryError(errno.ENOTDIR, f"{file_in_the_way(p)} is a file, not a folder", str(p)) from None
+        blocker = file_in_the_way(p)
+        if blocker is None:  # not a file: a dangling link, say, which mkdir words well enough
+            raise
+        raise NotADirectoryError(errno.ENOTDIR, f"{blocker} is a file, not a folder", str(p)) from None
     return p
 
 
@@ -333,13 +338,13 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out", hint:
     tag = f"{os.getpid()}.{secrets.token_hex(4)}"
     tmp = dest.with_name(f".{dest.name}.{tag}.tmp")
     try:
-        dest.parent.mkdir(parents=True, exist_ok=True)
+        make_dir(dest.parent)
         tmp.mkdir()
+    except NotADirectoryError:
+        raise
     except OSError as e:
-        # name the folder asked for, not the hidden temporary beside it, and the file in its way
-        blocker = file_in_the_way(dest)
-        why = f"{blocker} is a file, not a folder" if blocker is not None else e.strerror
-        raise OSError(e.errno, f"cannot create the folder ({why})", str(dest)) from None
+        # name the folder asked for, not the hidden temporary beside it
+        raise OSError(e.errno, f"cannot create the folder ({e.strerror})", str(dest)) from None
     try:
         yield tmp
         _fsync_dir(tmp)

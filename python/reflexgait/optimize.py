@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from reflexgait import _core
+from reflexgait import THREADS_MAX, _core
 from reflexgait import _is_path  # the rule of reflexgait.simulate: a file, not a shipped name
 from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, make_dir, move_aside, refuse_working_directory
 from reflexgait.io import short_repr as _short
@@ -324,7 +324,7 @@ def config_from_dict(
     backend = b.get("kind", "local")
     if backend not in ("local", "ray"):
         raise _err(file, "backend.kind", f"must be one of local, ray, got {backend!r}")
-    threads = _int(file, b, "threads", "backend.", 0, 1024, 0) or None
+    threads = _int(file, b, "threads", "backend.", 0, THREADS_MAX, 0) or None
     cfg = Config(
         file=file,
         controller=controller,
@@ -838,9 +838,9 @@ def _reap_when_gone(parent: int) -> Any:
 @dataclass
 class Result:
     """Outcome of an optimization. ``best_summary`` is the best candidate's summary as it was
-    scored: without the metabolic model unless the objective has an energy or a Python term (its
-    ``metabolic_energy`` and ``cost_of_transport`` then None); ``best/summary.json`` is of the
-    best's walk re-run as ``simulate`` runs it, energy on."""
+    scored; its ``metabolic_energy`` and ``cost_of_transport`` are None unless the objective has
+    an energy or a Python term (the metabolic model runs only for those). ``best/summary.json`` is
+    of the best's walk re-run as ``simulate`` runs it, energy on."""
 
     best_x: dict[str, float]
     best_cost: float
@@ -897,16 +897,18 @@ def optimize(
     if out is None or resume:
         return _optimize(cfg, out, resume, callback, backend, address, max_generations)
     if not (out.is_dir() and any(out.iterdir())):
-        existed = out.is_dir()
+        existed = out.exists()
         try:
             return _optimize(cfg, out, resume, callback, backend, address, max_generations)
         except BaseException:
             # a run that stops before its first checkpoint (a Python term that raises, Ctrl-C)
-            # leaves nothing to resume, and no folder that would refuse the same command again
-            if not (out / CHECKPOINT).exists():
-                shutil.rmtree(out, ignore_errors=True)
-                if existed:
-                    out.mkdir(exist_ok=True)
+            # leaves nothing to resume, and no folder that would refuse the same command again:
+            # what it wrote goes, and the folder too if it made it (an empty one given stays)
+            if out.is_dir() and not (out / CHECKPOINT).exists():
+                for p in out.iterdir():
+                    shutil.rmtree(p, ignore_errors=True) if p.is_dir() and not p.is_symlink() else p.unlink(missing_ok=True)
+                if not existed:
+                    out.rmdir()
             raise
     if not force:
         # an optimization writes into its folder as it goes: a run there would be overwritten piecemeal

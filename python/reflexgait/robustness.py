@@ -17,14 +17,15 @@ from __future__ import annotations
 import csv
 import io
 import math
+import numbers
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from reflexgait import ConfigError, _controller_of, _core, _threads_arg
-from reflexgait.io import atomic_write_bytes, atomic_write_text, make_dir, short_repr
+from reflexgait import ConfigError, _controller_arg, _controller_of, _core, _existing_file, _is_path, _threads_arg
+from reflexgait.io import atomic_write_bytes, atomic_write_text, is_real, make_dir, short_repr
 
 
 @dataclass(frozen=True)
@@ -94,14 +95,14 @@ class Suite:
     def __post_init__(self) -> None:
         for key in ("duration", "at_x", "at_t", "push_duration", "rough_segment"):
             v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and (v > 0 or (v == 0 and key in ("at_x", "at_t")))):
-                raise ValueError(f"<suite>: {key}: must be a finite number {'>= 0' if key in ('at_x', 'at_t') else '> 0'}, got {v!r}")
+            if not (is_real(v) and math.isfinite(v) and (v > 0 or (v == 0 and key in ("at_x", "at_t")))):
+                raise ConfigError(f"<suite>: {key}: must be a finite number {'>= 0' if key in ('at_x', 'at_t') else '> 0'}, got {v!r}")
         for key, least in (("grid_points", 1), ("refine_steps", 0), ("seeds", 1), ("phases", 1)):
             v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, int) or v < least:
-                raise ValueError(f"<suite>: {key}: must be an integer >= {least}, got {v!r}")
-        if not all(not isinstance(a, bool) and isinstance(a, (int, float)) and math.isfinite(a) and a > 0 for a in self.rough_levels):
-            raise ValueError(f"<suite>: rough_levels: must be amplitudes > 0 [m], got {list(self.rough_levels)!r}")
+            if not (is_real(v) and isinstance(v, numbers.Integral) and v >= least):
+                raise ConfigError(f"<suite>: {key}: must be an integer >= {least}, got {v!r}")
+        if not all(is_real(a) and math.isfinite(a) and a > 0 for a in self.rough_levels):
+            raise ConfigError(f"<suite>: rough_levels: must be amplitudes > 0 [m], got {list(self.rough_levels)!r}")
         if self.families is None:
             # a stride is about 1.3 m and 1.05 s at 1.2 m/s and 115 steps/min (Bovi's natural adults)
             x, t = 1.3, 1.05
@@ -225,7 +226,10 @@ def run_suite(
     """
     if params is not None and not isinstance(params, (str, os.PathLike)):
         raise ConfigError(f"<arguments>: params: must be a set name or a params file path, got {short_repr(params)}")
-    controller = str(_controller_of(controller, params))
+    # the names and files checked as simulate checks them, before the first walk
+    controller = _controller_arg(_controller_of(controller, params), params)
+    if params is not None and _is_path(params):
+        _existing_file("params file", params)
     threads = _threads_arg(threads)
     s = suite or Suite()
     n = s.grid_points

@@ -17,16 +17,13 @@ def pearson_r(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.dot(da, db) / den) if den > 0.0 else math.nan
 
 
-#: A mean vertical GRF curve's stance ends where it falls below this [BW] after its peak: the
-#: contact threshold the gait events use.
-STANCE_END_BW = 0.01
-
-
-def stance_end(vertical: np.ndarray) -> int:
-    """Index of the point where a mean vertical GRF curve's stance ends (see :data:`STANCE_END_BW`)."""
+def stance_end(vertical: np.ndarray, threshold: float) -> int:
+    """Index of the point where a mean vertical GRF curve [BW] ends its stance: where it falls
+    below ``threshold`` [BW] after its peak (the analysis's contact threshold, with which its
+    events were found)."""
     v = np.asarray(vertical, dtype=np.float64)
     k = int(np.argmax(v))
-    below = np.nonzero(v[k:] < STANCE_END_BW)[0]
+    below = np.nonzero(v[k:] < threshold)[0]
     return k + int(below[0]) if len(below) else len(v) - 1
 
 

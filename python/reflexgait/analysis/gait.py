@@ -57,17 +57,18 @@ class AnalysisOptions:
     body_mass: float | None = None
 
     def validate(self) -> None:
-        """Raise :class:`AnalysisError` for values of the wrong type or out of range."""
+        """Raise :class:`AnalysisError` for values of the wrong type or out of range; the message
+        names the option as ``<options>: name: ...`` (the command line says its flag)."""
         _check(self.transient, "transient", "a finite number >= 0 [s]", lambda x: x >= 0.0)
-        _check(self.threshold, "contact threshold", "a number in (0, 1) body weights", lambda x: 0.0 < x < 1.0)
+        _check(self.threshold, "threshold", "a number in (0, 1) body weights", lambda x: 0.0 < x < 1.0)
         _check(self.debounce, "debounce", "a number in [0, 1] s", lambda x: 0.0 <= x <= 1.0)
-        if isinstance(self.n_points, bool) or not isinstance(self.n_points, (int, np.integer)) or self.n_points < 3:
-            raise AnalysisError(f"n_points must be an integer >= 3, got {self.n_points!r}")
+        if not (is_real(self.n_points) and isinstance(self.n_points, (int, np.integer)) and self.n_points >= 3):
+            raise AnalysisError(f"<options>: n_points: must be an integer >= 3, got {self.n_points!r}")
         for value, name, rule in (
             (self.max_cycle_deviation, "max_cycle_deviation", "a fraction > 0 of the median cycle or None"),
             (self.grf_lowpass_hz, "grf_lowpass_hz", "a frequency > 0 [Hz] or None"),
-            (self.body_weight, "body weight", "a finite number > 0 [N]"),
-            (self.body_mass, "body mass", "a finite number > 0 [kg]"),
+            (self.body_weight, "body_weight", "a finite number > 0 [N]"),
+            (self.body_mass, "body_mass", "a finite number > 0 [kg]"),
         ):
             if value is not None:
                 _check(value, name, rule, lambda x: x > 0.0)
@@ -75,7 +76,7 @@ class AnalysisOptions:
 
 def _check(value: object, name: str, rule: str, ok: Any) -> None:
     if not is_real(value) or not math.isfinite(value) or not ok(float(value)):
-        raise AnalysisError(f"{name} must be {rule}, got {value!r}")
+        raise AnalysisError(f"<options>: {name}: must be {rule}, got {value!r}")
 
 
 @dataclass
@@ -237,6 +238,9 @@ def analyze(
             + ("try a shorter transient" if opts.transient > 0 else "a cycle needs two heel strikes of one foot and the toe-off between them: walk longer")
         )
 
+    fs = 1.0 / float(np.median(np.diff(t)))
+    if opts.grf_lowpass_hz is not None and opts.grf_lowpass_hz >= fs / 2.0:
+        raise AnalysisError(f"<options>: grf_lowpass_hz: must be below half the run's recorded {fs:g} Hz, got {opts.grf_lowpass_hz!r}")
     curves: dict[str, dict[str, np.ndarray]] = {}
     derived: dict[str, dict[str, np.ndarray]] = {}
     for s in SIDES:

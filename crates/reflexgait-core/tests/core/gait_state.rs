@@ -112,7 +112,7 @@ fn no_dropped_compressive_point_and_no_stance_chatter_in_any_shipped_set() {
         let sm = reflexgait_core::rollout(&m, &reflexgait_core::RolloutOpts::new(20.0)).summary;
         assert_eq!(sm.short_phases, n.short_phases, "{}/{}", c, set);
         // appendix_d's opt-1.0 lands flat-footed at 3 of its 42 touchdowns in 20 s and lifts the
-        // whole foot at 11 (docs/validation.md); a gh2010 set leaves from the ball but at a step or two
+        // whole foot at 11 (docs/paper-gains.md); a gh2010 set leaves from the ball but at a step or two
         let (heel_first, ball_last) = if c == "appendix_d" { (0.9, 0.7) } else { (1.0, 0.9) };
         assert!(sm.heel_strike_fraction >= heel_first, "{}/{}: heel strikes {} {:?}", c, set, sm.heel_strike_fraction, n);
         assert!(sm.ball_off_fraction >= ball_last, "{}/{}: ball lift-offs {} {:?}", c, set, sm.ball_off_fraction, n);
