@@ -226,7 +226,7 @@ class OwnValuesWarning(UserWarning):
     ``params`` it walks with its own ``[params]`` values, not the shipped default set."""
 
 
-def _note_own_values(path: str, stacklevel: int = 4) -> None:
+def _note_own_values(path: str, stacklevel: int) -> None:
     """Warn when an edited copy of a shipped controller walks with its own values (the core words it)."""
     msg = _core.own_values_note(path)
     if msg:
@@ -311,7 +311,7 @@ def _walk_args(
 
     model_arg = _model_dir_arg(model)
 
-    controller_arg = _controller_arg(controller, params)
+    controller_arg = _controller_arg(controller, params, stacklevel=3)  # user -> simulate -> _walk_args -> here
 
     # params: default set, shipped set, file or mapping of values
     merged: dict[str, float] = {}
@@ -420,26 +420,27 @@ def default_params(controller: str = "gh2010") -> str:
     return str(_core.default_params(_known_controller(controller)))
 
 
-def _known_controller(controller: object, where: str = "controller", or_file: bool = False) -> str:
-    name = _text_arg(where, controller)
+def _known_controller(controller: object, or_file: bool = False) -> str:
+    name = _text_arg("controller", controller)
     known = _core.builtin_controllers()
     if name not in known:
-        raise ConfigError(f"<arguments>: {where}: unknown controller {_short(name)}; shipped controllers: {', '.join(known)}"
+        raise ConfigError(f"<arguments>: controller: unknown controller {_short(name)}; shipped controllers: {', '.join(known)}"
                           + (", or a controller TOML path" if or_file else ""))
     return name
 
 
-def _controller_arg(controller: object, params: object, where: str = "controller") -> str:
-    """A walk's controller, checked as every walk takes it (simulate, a batch row, the robustness
-    suite): a shipped name, or a controller file that exists, with the note of an edited copy of a
-    shipped one that walks with its own values (no params, or only some given as values)."""
+def _controller_arg(controller: object, params: object, stacklevel: int) -> str:
+    """A walk's controller, checked as every walk takes it (simulate, the robustness suite): a
+    shipped name, or a controller file that exists, with the note of an edited copy of a shipped
+    one that walks with its own values (no params, or only some given as values), warned at
+    ``stacklevel`` as seen from here (the user's call)."""
     if not isinstance(controller, (str, os.PathLike)):
-        raise ConfigError(f"<arguments>: {where}: must be a controller name or file path, got {_short(controller)}")
+        raise ConfigError(f"<arguments>: controller: must be a controller name or file path, got {_short(controller)}")
     if not _is_path(controller):
-        return _known_controller(str(controller), where, or_file=True)
+        return _known_controller(str(controller), or_file=True)
     path = _existing_file("controller file", controller)
     if params is None or isinstance(params, Mapping):
-        _note_own_values(path, stacklevel=5)  # the caller's caller: simulate's, a batch's, a suite's
+        _note_own_values(path, stacklevel + 2)  # past _note_own_values and this function
     return path
 
 

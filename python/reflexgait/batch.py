@@ -89,8 +89,9 @@ def _row(i: int, row: object, controller: object, params: object, scenario: obje
     if not isinstance(c, (str, os.PathLike)):
         raise ConfigError(f"<arguments>: {where}: controller: must be a controller name or file path, got {short_repr(c)}")
     # a file checked, with the note simulate gives for it (said once: the warning filter keeps one
-    # of the same words); a shipped name is the core's to check, which names the row or the option
-    c_arg = _controller_arg(c, p) if _is_path(c) else str(c)
+    # of the same words; user -> simulate_batch -> _row -> here); a shipped name is the core's to
+    # check, which names the row or the option
+    c_arg = _controller_arg(c, p, stacklevel=3) if _is_path(c) else str(c)
     base: dict[str, float] = {}
     if isinstance(p, Mapping):
         base = _float_values(f"{where}.params", p, c_arg)
@@ -154,7 +155,11 @@ def simulate_batch(
     if not isinstance(progress, bool):
         raise ConfigError(f"<arguments>: progress: must be True or False, got {short_repr(progress)}")
     model_arg = _model_dir_arg(model)
-    spec = [_row(i, r, controller, params, scenario, dt) for i, r in enumerate(rows)]
+    # a loop, not a comprehension: a row's notes point at the caller's line, and a comprehension
+    # is a frame of its own before Python 3.12
+    spec = []
+    for i, r in enumerate(rows):
+        spec.append(_row(i, r, controller, params, scenario, dt))
     if not spec:
         return BatchResult([])
     if not progress:

@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 import reflexgait
-from reflexgait import _core
 from reflexgait import cliargs as ca
 from reflexgait.io import atomic_dir, check_replaceable, check_writable, json_safe, make_dir
 

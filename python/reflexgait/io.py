@@ -240,7 +240,8 @@ def check_writable(dest: Path, flag: str = "--out") -> None:
     try:
         probe = tempfile.mkdtemp(prefix=f".{dest.name}.probe.", dir=base)
     except OSError as e:
-        # a refusal to write is the user's path; another fault (a full disk) is the system's
+        # a refusal to write is the user's path; another fault (a full disk) is the system's.
+        # OSError(errno, ...) is already a PermissionError for EACCES and EPERM; EROFS is not
         kind = PermissionError if e.errno in (errno.EACCES, errno.EPERM, errno.EROFS) else OSError
         raise kind(e.errno, f"cannot write there ({e.strerror})", f"{flag} {dest}") from None
     os.rmdir(probe)

@@ -15,6 +15,7 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -905,10 +906,15 @@ def optimize(
             # leaves nothing to resume, and no folder that would refuse the same command again:
             # what it wrote goes, and the folder too if it made it (an empty one given stays)
             if out.is_dir() and not (out / CHECKPOINT).exists():
-                for p in out.iterdir():
-                    shutil.rmtree(p, ignore_errors=True) if p.is_dir() and not p.is_symlink() else p.unlink(missing_ok=True)
-                if not existed:
-                    out.rmdir()
+                # best effort: the error or interrupt that stopped the run is the one to report
+                with contextlib.suppress(OSError):
+                    for p in out.iterdir():
+                        if p.is_dir() and not p.is_symlink():
+                            shutil.rmtree(p, ignore_errors=True)
+                        else:
+                            p.unlink(missing_ok=True)
+                    if not existed:
+                        out.rmdir()
             raise
     if not force:
         # an optimization writes into its folder as it goes: a run there would be overwritten piecemeal

@@ -219,15 +219,16 @@ def run_suite(
         "rough": [{"amplitude", "success_rate", "successes", "seeds"}], "settings": {...}}``.
 
     Raises:
-        ConfigError: For a ``params`` that is not a set name or file, or a ``threads`` not in
-            [1, 1024].
+        ConfigError: For an unknown controller, a ``params`` that is not a set name or file, or
+            a ``threads`` not in [1, 1024].
+        FileNotFoundError: For a controller or params file that is not there.
         ValueError: For a suite whose walks end before its disturbances or whose undisturbed
             walk does not reach its terrain.
     """
     if params is not None and not isinstance(params, (str, os.PathLike)):
         raise ConfigError(f"<arguments>: params: must be a set name or a params file path, got {short_repr(params)}")
     # the names and files checked as simulate checks them, before the first walk
-    controller = _controller_arg(_controller_of(controller, params), params)
+    controller = _controller_arg(_controller_of(controller, params), params, stacklevel=2)  # user -> run_suite -> here
     if params is not None and _is_path(params):
         _existing_file("params file", params)
     threads = _threads_arg(threads)

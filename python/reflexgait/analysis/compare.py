@@ -17,7 +17,7 @@ def pearson_r(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.dot(da, db) / den) if den > 0.0 else math.nan
 
 
-def stance_end(vertical: np.ndarray, threshold: float) -> int:
+def stance_end(vertical: np.ndarray, threshold: float = 0.01) -> int:
     """Index of the point where a mean vertical GRF curve [BW] ends its stance: where it falls
     below ``threshold`` [BW] after its peak (the analysis's contact threshold, with which its
     events were found)."""
