@@ -283,6 +283,17 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
             const tick = () => { worst = Math.max(worst, Math.abs(s.camX - s.lastHipX)); if (++n < 20) requestAnimationFrame(tick); else done(worst); };
             requestAnimationFrame(tick); })""")
         assert lag <= 0.3 + 1e-9, lag
+        # the distance in the readout is from the walk's start, though the plots keep only the last
+        # 40 s: walked past them on flat ground, however fast this machine steps (paused to read it)
+        page.wait_for_function("() => window.reflexgait.state.walker.time() > 45", timeout=180_000)
+        page.click("#play")
+        page.wait_for_timeout(300)
+        shown, now, start, t = page.evaluate("""() => { const r = window.reflexgait, ix = r.IX.x_com;
+            const w = new r.Walker('gh2010', ''); const x0 = w.frame()[ix]; w.free();
+            return [document.getElementById('readout').textContent, r.state.frame[ix], x0, r.state.frame[r.IX.time]]; }""")
+        metres = float(re.search(r"distance ([0-9.]+) m ", shown).group(1))
+        assert t > 45.0 and metres == pytest.approx(now - start, abs=0.01), (shown, now, start, t)
+        page.click("#play")
         # terrain ahead, and the walk goes on: placed 1.5 m before the hip as the worker has it
         # when the command arrives, so at "fastest" it is still ahead when the page hears of it
         page.select_option("#terrain", "step:0.05")
@@ -294,12 +305,6 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
         # paused, the page's frame is the worker's: the step lies exactly 1.5 m ahead of it
         page.click("#play")
         page.wait_for_timeout(300)
-        # the distance in the readout is from the walk's start, though the plots keep only the last 40 s
-        shown, now, start, t = page.evaluate("""() => { const r = window.reflexgait, ix = r.IX.x_com;
-            const w = new r.Walker('gh2010', ''); const x0 = w.frame()[ix]; w.free();
-            return [document.getElementById('readout').textContent, r.state.frame[ix], x0, r.state.frame[r.IX.time]]; }""")
-        metres = float(re.search(r"([0-9.]+) m ", shown).group(1))
-        assert t > 45.0 and metres == pytest.approx(now - start, abs=0.01), (shown, now, start, t)
         if page.evaluate("window.reflexgait.state.walker.status()") != "running":
             # a walker that tripped over the step up takes no more terrain until a reset
             page.select_option("#terrain", "step:-0.05")
