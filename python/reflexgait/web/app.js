@@ -346,7 +346,10 @@ function setupLive() {
     const blob = new Blob([state.walker.params_toml()], { type: 'application/toml' });
     const a = document.createElement('a');
     a.href = URL.createObjectURL(blob);
-    a.download = `${$('controller').value}-${$('set').value.replace(/^file:/, '').replace(/\.toml$/, '')}-edited.toml`;
+    // "-edited" only where a value differs from the set's, and once (a loaded export keeps its name)
+    const edited = JSON.parse(state.walker.params()).some(p => p.value !== state.base[p.name]);
+    const stem = $('set').value.replace(/^file:/, '').replace(/\.toml$/, '').replace(/-edited$/, '');
+    a.download = `${$('controller').value}-${stem}${edited ? '-edited' : ''}.toml`;
     a.click();
     URL.revokeObjectURL(a.href);
   });
@@ -514,8 +517,10 @@ function readout() {
   const [text, ended] = statusOf();
   $('status').textContent = text;
   $('status').className = 'status' + (ended ? ' fell' : '');
-  // a walk that fell steps no more: the button offers to play it again
-  if (ended && !state.replay) $('play').textContent = 'play';
+  // a walk that ended steps no more: the button says so, and says pause again once a reset or
+  // another set walks on (playing is kept, so that they do)
+  const label = state.playing && !(ended && !state.replay) ? 'pause' : 'play';
+  if ($('play').textContent !== label) $('play').textContent = label;
 }
 
 function drawPlots() {
@@ -564,10 +569,14 @@ function ffMeter(now) {
 }
 
 $('play').addEventListener('click', () => {
-  // an ended replay plays again from its start, and so does a live walk that fell
+  // an ended replay plays again from its start; on a live walk that ended the click still pauses
+  // or plays what a reset or another set starts (a click meant as pause, as the walk ends, must
+  // not start one), and the note says how to walk again
   if (state.replay && !state.playing && state.replay.i + 1 >= state.replay.n) $('reset').click();
-  else if (!state.replay && state.walker && state.walker.status() !== 'running') { setPlaying(true); $('reset').click(); }
-  else setPlaying(!state.playing);
+  else {
+    setPlaying(!state.playing);
+    if (!state.replay && state.walker && state.walker.status() !== 'running') note(`the walk has ended (${ENDED[state.walker.status()] || state.walker.status()}); reset to walk again`);
+  }
 });
 $('reset').addEventListener('click', () => {
   if (state.replay) { state.replay.i = 0; state.replay.t = state.replay.tr.time[0]; state.cycles.reset(); state.series = []; setPlaying(true); }
