@@ -505,6 +505,13 @@ function statusOf() {
   return [ENDED[st] || st, true];
 }
 
+// the speed reached at "fastest", and at a set speed the machine cannot keep up with
+function rate() {
+  if (!state.rtf) return '';
+  if (state.speed === 'max') return `${state.rtf.toFixed(0)}x real time`;
+  return state.rtf < 0.9 * state.speed ? `${state.rtf.toFixed(0)}x real time (behind the ${state.speed}x asked)` : '';
+}
+
 function readout() {
   const f = state.frame, t = f[IX.time];
   const s = state.series;
@@ -513,7 +520,7 @@ function readout() {
   const cad = c === null ? '' : `${c.toFixed(1)} steps/min`;
   const travelled = f[IX.x_com] - (state.x0 ?? f[IX.x_com]);
   $('readout').textContent = `t ${t.toFixed(2)} s   speed ${mean === null ? '-' : mean.toFixed(2) + ' m/s'}   ${cad}   ` +
-    `distance ${travelled.toFixed(2)} m   ${state.rtf ? state.rtf.toFixed(0) + 'x real time' : ''}`;
+    `distance ${travelled.toFixed(2)} m   ${rate()}`;
   const [text, ended] = statusOf();
   $('status').textContent = text;
   $('status').className = 'status' + (ended ? ' fell' : '');
@@ -542,7 +549,7 @@ function tick(now) {
   state.lastTick = now;
   // a live walk steps in the worker; a replay here
   if (state.playing && state.replay) stepReplay(wall);
-  state.rtf = !state.replay && state.speed === 'max' && state.ffWall ? state.ffSim / state.ffWall : null;
+  state.rtf = !state.replay && (state.speed === 'max' || state.speed >= 10) && state.ffWall ? state.ffSim / state.ffWall : null;
   // the push the walk felt, a scenario's as the button's (a replay's from its scenario)
   scene.draw(state.frame, IX, ground, { bodyWeight: state.bodyWeight, push: state.frame[IX.push_x] });
   drawPlots();
@@ -555,7 +562,7 @@ function tick(now) {
 let ffLast = null;
 function ffMeter(now) {
   const going = state.until === null || state.walker.time() < state.until - 1e-9;
-  if (state.speed === 'max' && state.playing && !state.replay && state.walker.status() === 'running' && going) {
+  if ((state.speed === 'max' || state.speed >= 10) && state.playing && !state.replay && state.walker.status() === 'running' && going) {
     if (ffLast) {
       state.ffSim = 0.9 * (state.ffSim || 0) + 0.1 * (state.walker.time() - ffLast.t);
       state.ffWall = 0.9 * (state.ffWall || 0) + 0.1 * (now - ffLast.now) / 1000;
