@@ -396,7 +396,7 @@ function parseCsv(text) {
 
 async function setupReplay() {
   for (const id of ['live-only-1', 'live-only-2', 'live-only-3', 'live-only-4']) $(id).style.display = 'none';
-  $('mode').textContent = `replay of ${viewer.run}`;
+  $('mode').textContent = `replay of ${viewer.run}` + (viewer.controller ? ` (${viewer.controller}, ${viewer.params || 'its default set'})` : '');
   const r = await fetch('run/trajectory.csv');
   if (!r.ok) throw new Error(`run/trajectory.csv: ${r.status}`);
   const tr = parseCsv(await r.text());
@@ -428,7 +428,8 @@ async function setupReplay() {
     const pose = state.walker.pose_points(Float64Array.from(q.map(k => tr[`q_${k}`][i])));
     f[IX.time] = tr.time[i];
     f[IX.x_com] = tr.x_com[i];
-    f[IX.v_com] = tr.qd_x_hip[i];
+    // the trunk's speed, as the live walk gives it: the recording has its x, not its rate
+    f[IX.v_com] = i > 0 ? (tr.x_com[i] - tr.x_com[i - 1]) / (tr.time[i] - tr.time[i - 1]) : tr.qd_x_hip[0];
     pose.forEach((v, k) => { f[IX.hip_x + k] = v; });
     for (const s of ['l', 'r']) {
       for (const m of ['sol', 'ta', 'gas', 'vas', 'ham', 'glu', 'hfl']) f[IX[`act_${m}_${s}`]] = tr[`act_${m}_${s}`][i];
