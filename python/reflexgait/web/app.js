@@ -301,7 +301,6 @@ function setupLive() {
     for (const o of [...$('set').options]) if (o.value.startsWith('file:')) o.remove();
     newWalker(named());
   });
-  const ended = () => state.walker.status() !== 'running' && `the walk has ended (${ENDED[state.walker.status()] || state.walker.status()}); reset first`;
   $('push').addEventListener('click', () => {
     if (ended()) { note(`push: ${ended()}`); return; }
     const f = Number($('push-force').value), d = Number($('push-time').value);
@@ -478,6 +477,14 @@ function cadence() {
   return c ? 120 / (c[c.length - 1].t - c[0].t) : null;
 }
 
+// why a live walk takes no more commands, or false while it walks
+function ended() {
+  return state.walker.status() !== 'running' && `the walk has ended (${ENDED[state.walker.status()] || state.walker.status()}); reset first`;
+}
+
+// the speed is measured at "fastest" and at set speeds from 10x (where a machine may not keep up)
+const metered = () => state.speed === 'max' || state.speed >= 10;
+
 // a walk's end in words (the core's status identifiers are for files and scripts)
 const ENDED = {
   hip_below_threshold: 'fell: hip too low', trunk_pitch_limit: 'fell: trunk pitched over',
@@ -550,7 +557,7 @@ function tick(now) {
   state.lastTick = now;
   // a live walk steps in the worker; a replay here
   if (state.playing && state.replay) stepReplay(wall);
-  state.rtf = !state.replay && (state.speed === 'max' || state.speed >= 10) && state.ffWall ? state.ffSim / state.ffWall : null;
+  state.rtf = !state.replay && metered() && state.ffWall ? state.ffSim / state.ffWall : null;
   // the push the walk felt, a scenario's as the button's (a replay's from its scenario)
   scene.draw(state.frame, IX, ground, { bodyWeight: state.bodyWeight, push: state.frame[IX.push_x] });
   drawPlots();
@@ -563,7 +570,7 @@ function tick(now) {
 let ffLast = null;
 function ffMeter(now) {
   const going = state.until === null || state.walker.time() < state.until - 1e-9;
-  if ((state.speed === 'max' || state.speed >= 10) && state.playing && !state.replay && state.walker.status() === 'running' && going) {
+  if (metered() && state.playing && !state.replay && state.walker.status() === 'running' && going) {
     if (ffLast) {
       state.ffSim = 0.9 * (state.ffSim || 0) + 0.1 * (state.walker.time() - ffLast.t);
       state.ffWall = 0.9 * (state.ffWall || 0) + 0.1 * (now - ffLast.now) / 1000;
@@ -583,7 +590,7 @@ $('play').addEventListener('click', () => {
   if (state.replay && !state.playing && state.replay.i + 1 >= state.replay.n) $('reset').click();
   else {
     setPlaying(!state.playing);
-    if (!state.replay && state.walker && state.walker.status() !== 'running') note(`the walk has ended (${ENDED[state.walker.status()] || state.walker.status()}); reset to walk again`);
+    if (!state.replay && state.walker && ended()) note(ended());
   }
 });
 $('reset').addEventListener('click', () => {
