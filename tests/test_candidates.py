@@ -3,9 +3,11 @@ rename of a free parameter or a controller term would leave them unusable withou
 
 from __future__ import annotations
 
+import itertools
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import reflexgait
@@ -13,7 +15,10 @@ import reflexgait
 ROOT = Path(__file__).resolve().parents[1]
 DIR = ROOT / "experiments" / "candidates"
 # candidates for a controller variant kept beside them rather than a shipped controller
-CONTROLLER_OF = {"appendix_d-1.05-not-yielding.toml": DIR / "appendix_d-not-yielding.toml"}
+CONTROLLER_OF = {
+    "appendix_d-1.05-not-yielding.toml": DIR / "appendix_d-not-yielding.toml",
+    "gh2010-prestim-sol.toml": DIR / "gh2010-stance-prestim.toml",
+}
 
 
 def _params_files() -> list[Path]:
@@ -30,12 +35,43 @@ def _rules(path: Path) -> list[str]:
     return [line for line in path.read_text().splitlines() if not line.lstrip().startswith("#")]
 
 
-def test_the_controller_variant_is_the_shipped_rules_but_one_option() -> None:
-    # a copy of the shipped rules would drift from them unnoticed: it may differ only in the
-    # reading of the VAS knee gate
+def test_the_controller_variants_are_the_shipped_rules_but_one_option() -> None:
+    # a copy of the shipped rules would drift from them unnoticed: the appendix_d variant may
+    # differ only in the reading of the VAS knee gate, the gh2010 one only in SOL's and GAS's
+    # stance prestimulations (two declarations and the constant term of two rules)
     variant = [line.replace(', knee_gate_reading = "not_yielding"', "") for line in _rules(DIR / "appendix_d-not-yielding.toml")]
     assert variant == _rules(ROOT / "controllers" / "appendix_d.toml")
     assert sum('knee_gate_reading = "not_yielding"' in line for line in _rules(DIR / "appendix_d-not-yielding.toml")) == 1
+    pre = _rules(DIR / "gh2010-stance-prestim.toml")
+    declared = [line for line in pre if line.startswith(("S0_SOL ", "S0_GAS "))]
+    assert len(declared) == 2
+    kept = [line.replace('"S0_SOL" }', '"S0" }').replace('"S0_GAS" }', '"S0" }') for line in pre if line not in declared]
+    shipped = _rules(ROOT / "controllers" / "gh2010.toml")
+    assert kept == [line.replace('name = "gh2010"', 'name = "gh2010-stance-prestim"') for line in shipped]
+    assert sum('"S0_SOL" }' in line or '"S0_GAS" }' in line for line in pre) == 2
+
+
+def test_the_gh2010_variant_at_the_papers_prestimulation_walks_as_the_shipped_controller(tmp_path: Path) -> None:
+    # with S0_SOL = S0_GAS = S0 (0.01) the variant is the shipped controller, bitwise; a value of
+    # its own moves SOL's onset (experiments/candidates/README.md), so the knob is live
+    values = tomllib.loads((ROOT / "controllers" / "params" / "gh2010" / "opt-1.3.toml").read_text())["values"]
+    lines = ['format = 1', 'controller = "gh2010-stance-prestim"', "dt = 0.000125", "[values]"]
+    lines += [f"{k} = {v!r}" for k, v in values.items()] + ["S0_SOL = 0.01", "S0_GAS = 0.01"]
+    (tmp_path / "set.toml").write_text("\n".join(lines) + "\n")
+    ctrl = str(DIR / "gh2010-stance-prestim.toml")
+    shipped = reflexgait.simulate(duration=3.0)
+    same = reflexgait.simulate(ctrl, params=str(tmp_path / "set.toml"), duration=3.0)
+    assert all(np.array_equal(shipped.trajectory[k], same.trajectory[k]) for k in shipped.trajectory)
+    # a stance stimulation is at least the muscle's own prestimulation (its force term is >= 0), a
+    # swing one the shared S0; the shipped controller's stance values lie between the two early in
+    # stance
+    own = {"sol": 0.025, "gas": 0.015}
+    moved = reflexgait.simulate(ctrl, params=str(tmp_path / "set.toml"), duration=3.0,
+                                overrides={f"S0_{m.upper()}": v for m, v in own.items()})
+    for (m, s0), side in itertools.product(own.items(), "lr"):
+        s_moved, s_shipped = moved.trajectory[f"stim_{m}_{side}"], shipped.trajectory[f"stim_{m}_{side}"]
+        assert np.all((s_moved == 0.01) | (s_moved >= s0)) and np.any(s_moved > 0.01), (m, side)
+        assert np.any((s_shipped > 0.01) & (s_shipped < s0)), (m, side)
 
 
 @pytest.mark.parametrize("path", _params_files(), ids=lambda p: p.stem)
