@@ -35,7 +35,7 @@ def _rules(path: Path) -> list[str]:
     return [line for line in path.read_text().splitlines() if not line.lstrip().startswith("#")]
 
 
-def test_the_controller_variants_are_the_shipped_rules_but_one_option() -> None:
+def test_the_controller_variants_are_the_shipped_rules_but_their_one_change() -> None:
     # a copy of the shipped rules would drift from them unnoticed: the appendix_d variant may
     # differ only in the reading of the VAS knee gate, the gh2010 one only in SOL's and GAS's
     # stance prestimulations (two declarations and the constant term of two rules)
@@ -52,8 +52,8 @@ def test_the_controller_variants_are_the_shipped_rules_but_one_option() -> None:
 
 
 def test_the_gh2010_variant_at_the_papers_prestimulation_walks_as_the_shipped_controller(tmp_path: Path) -> None:
-    # with S0_SOL = S0_GAS = S0 (0.01) the variant is the shipped controller, bitwise; a value of
-    # its own moves SOL's onset (experiments/candidates/README.md), so the knob is live
+    # with S0_SOL = S0_GAS = S0 (0.01) the variant is the shipped controller, bitwise; with values
+    # of their own, the two prestimulations reach the stance laws they are named for
     values = tomllib.loads((ROOT / "controllers" / "params" / "gh2010" / "opt-1.3.toml").read_text())["values"]
     lines = ['format = 1', 'controller = "gh2010-stance-prestim"', "dt = 0.000125", "[values]"]
     lines += [f"{k} = {v!r}" for k, v in values.items()] + ["S0_SOL = 0.01", "S0_GAS = 0.01"]
