@@ -282,6 +282,22 @@ def test_a_params_file_names_its_controller(tmp_path: Path) -> None:
     tuned = tmp_path / "tuned.toml"
     tuned.write_text(f.read_text() + '[provenance]\ncontroller_file = "mine.toml"\n')
     assert_usage_error(run_cli("simulate", "--params", str(tuned), "--duration", "0.5", cwd=tmp_path), "appendix_d")
+    # the same for a set naming the default controller, which would otherwise walk under the
+    # shipped rules and not the edited ones it was tuned on; with its file it walks
+    mine = tmp_path / "mine.toml"
+    mine.write_text(reflexgait._core.builtin_file("controllers/gh2010.toml").replace('delay = "t_l" }', 'delay = "t_m" }', 1))
+    tuned_gh = tmp_path / "tuned_gh.toml"
+    tuned_gh.write_text('format = 1\ncontroller = "gh2010"\nbase = "opt-1.3"\n[values]\nG_SOL = 1.2\n[provenance]\ncontroller_file = "mine.toml"\n')
+    refused = run_cli("simulate", "--params", str(tuned_gh), "--duration", "0.5", cwd=tmp_path)
+    assert_usage_error(refused, "mine.toml")
+    assert "tuned_gh.toml: provenance: controller_file:" in refused.stderr and "--controller" in refused.stderr
+    with pytest.raises(reflexgait.ConfigError, match="tuned on the controller file 'mine.toml'"):
+        reflexgait.simulate(params=str(tuned_gh), duration=0.5)
+    with pytest.raises(reflexgait.ConfigError, match=r"^<arguments>: rows\[1\]: .*tuned_gh.toml: provenance: controller_file"):
+        reflexgait.simulate_batch([{}, {"params": str(tuned_gh)}], duration=0.5)
+    edited = reflexgait.simulate(controller=str(mine), params=str(tuned_gh), duration=0.5, record=False)
+    shipped = reflexgait.simulate(controller="gh2010", params=str(tuned_gh), duration=0.5, record=False)
+    assert edited.summary["distance"] != shipped.summary["distance"]
 
 
 def test_view_export_says_what_the_site_lacks(tmp_path: Path) -> None:

@@ -450,9 +450,10 @@ def _controller_arg(controller: object, params: object, stacklevel: int) -> str:
 def _controller_of(controller: object, params: object) -> object:
     """``controller``, or for None the shipped controller that a params file names (its
     ``controller`` key), else ``gh2010``: a set exported for appendix_d runs as appendix_d
-    without saying so twice. Not a set tuned on a controller file (its ``[provenance]`` names
-    ``controller_file``): that one needs its file, and the loader says so. A file that cannot be
-    read is left for the loader to report; ``base`` is not followed."""
+    without saying so twice. A set tuned on a controller file (its ``[provenance]`` names
+    ``controller_file``) is refused: it needs that file, and an edited copy that kept a shipped
+    name would otherwise walk, unannounced, under the shipped rules. A file that cannot be read
+    is left for the loader to report; ``base`` is not followed."""
     if controller is not None:
         return controller
     if _is_path(params):
@@ -463,8 +464,10 @@ def _controller_of(controller: object, params: object) -> object:
             data = {}
         named = data.get("controller")
         prov = data.get("provenance")
-        tuned_on_file = isinstance(prov, dict) and "controller_file" in prov
-        if isinstance(named, str) and named in _core.builtin_controllers() and not tuned_on_file:
+        if isinstance(prov, dict) and "controller_file" in prov:
+            raise ConfigError(f"{params}: provenance: controller_file: this set for controller {named!r} was tuned on the controller file "
+                              f"{prov['controller_file']!r}; give that file as its controller (--controller FILE, or controller= in Python)")
+        if isinstance(named, str) and named in _core.builtin_controllers():
             return named
     return "gh2010"
 

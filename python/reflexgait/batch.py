@@ -81,7 +81,10 @@ def _row(i: int, row: object, controller: object, params: object, scenario: obje
     where = f"<arguments>: rows[{i}]"
     p = row.get("params", params)
     # as simulate: without a controller, the shipped one the row's params file names
-    c = _controller_of(row.get("controller", controller), p)
+    try:
+        c = _controller_of(row.get("controller", controller), p)
+    except ConfigError as e:
+        raise ConfigError(f"{where}: {e}") from None
     s = row.get("scenario", scenario)
     d = row.get("dt", dt)
     for key in ("model", "terrain"):
