@@ -672,12 +672,13 @@ def _report_inputs(args: argparse.Namespace) -> Any:
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from reflexgait.analysis import ANALYSIS_FILE
-    from reflexgait.io import atomic_write_text
+    from reflexgait.io import atomic_write_text, check_own_file
     from reflexgait.report import analyze_run
 
+    out = Path(args.out) if args.out else Path(args.run) / ANALYSIS_FILE
+    check_own_file(out, "analysis", "--out" if args.out else "")
     ra = analyze_run(args.run, _analysis_options(args), _report_inputs(args))
     an, comparison, emg, record = ra.analysis, ra.comparison, ra.emg, ra.record()
-    out = Path(args.out) if args.out else Path(args.run) / ANALYSIS_FILE
     make_dir(out.parent)  # as report --out does
     atomic_write_text(out, json.dumps(json_safe(record), allow_nan=False) + "\n")
     if args.json:

@@ -229,6 +229,33 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
     check_writable(dest, flag)
 
 
+#: How the first bytes of a file that a reflexgait command wrote begin, by kind: an existing
+#: file is replaced only if it is one of them (:func:`check_own_file`).
+OWN_FILE_HEADS = {
+    "analysis": (b'{"run": ',),
+    "report": (b"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>reflexgait report: ",),
+}
+
+
+def check_own_file(path: StrPath, kind: str, flag: str = "--out") -> None:
+    """Refuse to replace a file that is not an earlier output of the same kind (``analysis``,
+    ``report``): a mistyped ``--out`` must not overwrite a run's trajectory or a script.
+    ``flag`` is the option that named the file ("" for a default place).
+
+    Raises:
+        FileExistsError: If ``path`` is a file that does not begin as such an output does.
+    """
+    dest = Path(path)
+    if not dest.is_file():
+        return
+    heads = OWN_FILE_HEADS[kind]
+    with open(dest, "rb") as f:
+        head = f.read(max(len(h) for h in heads))
+    if not any(head.startswith(h) for h in heads):
+        raise FileExistsError(f"{flag + ' ' if flag else ''}{dest}: the file is there and is not an earlier {kind} a reflexgait command wrote; "
+                              "choose another name, or remove it first")
+
+
 def check_writable(dest: Path, flag: str = "--out") -> None:
     """Refuse, before the work, a place the system will not let ``dest`` be written: a hidden
     folder is made and removed in the nearest folder on the way to it (permission bits do not

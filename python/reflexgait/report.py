@@ -20,7 +20,7 @@ from typing import IO, Any
 import reflexgait
 from reflexgait import humandata as hd
 from reflexgait.analysis import AnalysisError, AnalysisOptions, GaitAnalysis, analyze, load_run
-from reflexgait.io import atomic_write_bytes, atomic_write_text, file_in_the_way, make_dir
+from reflexgait.io import atomic_write_bytes, atomic_write_text, check_own_file, file_in_the_way, make_dir
 
 __all__ = ["Progress", "ReportInputs", "build_report", "render_html", "REPORT_FILE", "PLOTS_DIR"]
 
@@ -517,7 +517,8 @@ def build_report(
 
     Args:
         run_dir: A run folder (see :func:`reflexgait.analysis.load_run`).
-        out: Output file (default ``run_dir/report.html``).
+        out: Output file (default ``run_dir/report.html``). A file there is replaced only if
+            it is an earlier report.
         options: Analysis options.
         inputs: Reference data (default: :func:`default_inputs`).
         progress: Optional progress display.
@@ -525,6 +526,10 @@ def build_report(
 
     Returns:
         The path of the report.
+
+    Raises:
+        FileExistsError: If ``out`` is a file that no report wrote (a mistyped name must not
+            overwrite a run's trajectory or a script).
     """
     from reflexgait import plots  # matplotlib is imported only when a report is made
 
@@ -537,6 +542,7 @@ def build_report(
     blocker = file_in_the_way(out_path)
     if blocker is not None:
         raise NotADirectoryError(f"cannot write {out_path}: {blocker} is a file, not a folder")
+    check_own_file(out_path, "report", "--out" if out is not None else "")
     if save_pngs and (out_path.parent / PLOTS_DIR).exists() and not (out_path.parent / PLOTS_DIR).is_dir():
         raise NotADirectoryError(f"cannot write the plots beside {out_path}: {out_path.parent / PLOTS_DIR} is a file, not a folder")
     ra = analyze_run(run_dir, options, inputs)
