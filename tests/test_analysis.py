@@ -406,9 +406,13 @@ def test_model_facts_come_from_the_runs_own_model(tmp_path) -> None:  # type: ig
     "kw, message",
     [
         ({"transient": "1"}, r"^<options>: transient: must be a finite number >= 0 \[s\], got '1'$"),
-        ({"n_points": 50.5}, r"^<options>: n_points: must be an integer >= 3, got 50.5$"),
+        ({"n_points": 50.5}, r"^<options>: n_points: must be an integer in \[3, 1001\], got 50.5$"),
+        # an upper bound: 10^7 points took the whole memory of the machine
+        ({"n_points": 1002}, r"^<options>: n_points: must be an integer in \[3, 1001\], got 1002$"),
+        # below about 1e-6 Hz the filter's design is singular (numpy's LinAlgError reached the user)
+        ({"grf_lowpass_hz": 1e-8}, r"^<options>: grf_lowpass_hz: must be a frequency >= 0.1 \[Hz\] or None, got 1e-08$"),
         ({"max_cycle_deviation": -1.0}, r"^<options>: max_cycle_deviation: must be a fraction > 0"),
-        ({"grf_lowpass_hz": math.nan}, r"^<options>: grf_lowpass_hz: must be a frequency > 0"),
+        ({"grf_lowpass_hz": math.nan}, r"^<options>: grf_lowpass_hz: must be a frequency >= 0.1 \[Hz\]"),
         ({"threshold": True}, r"^<options>: threshold: must be a number in \(0, 1\)"),
     ],
 )

@@ -302,3 +302,23 @@ def test_save_replaces_a_run_folder_whole_and_only_with_force(tmp_path: Path) ->
     later.save(out, force=True)
     # nothing of the first run stays beside the second: no trajectory it never recorded, no report
     assert sorted(p.name for p in out.iterdir()) == ["config.resolved.toml", "summary.json"]
+
+
+@pytest.mark.parametrize("value", ["no", "false", 0, 1, None])
+def test_force_and_resume_take_true_or_false_only(value: object, tmp_path: Path) -> None:
+    # a truthy string must not replace a run the user meant to keep (nor resume one)
+    from reflexgait import optimize as opt
+
+    out = tmp_path / "kept"
+    reflexgait.simulate_to(out, duration=0.2)
+    kept = (out / "summary.json").read_text()
+    short = reflexgait.simulate(duration=0.1, record=False)
+    for call in (lambda: short.save(out, force=value), lambda: reflexgait.simulate_to(out, duration=0.1, force=value)):
+        with pytest.raises(ConfigError, match=r"^<arguments>: force: must be True or False, got "):
+            call()
+    assert (out / "summary.json").read_text() == kept
+    cfg = opt.config_from_dict({"format": 1, "simulation": {"duration": 0.2}, "optimizer": {"popsize": 4, "max_generations": 1}})
+    for key in ("resume", "force"):
+        with pytest.raises(ConfigError, match=rf"^<arguments>: {key}: must be True or False, got "):
+            opt.optimize(cfg, out, **{key: value})
+    assert (out / "summary.json").read_text() == kept

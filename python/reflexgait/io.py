@@ -24,6 +24,8 @@ from typing import IO, Any
 
 import numpy as np
 
+from reflexgait._core import ConfigError
+
 __all__ = ["TrajectoryWriter", "atomic_open", "atomic_write_text", "atomic_write_bytes", "atomic_savez", "atomic_dir", "check_replaceable", "json_safe", "short_repr"]
 
 StrPath = str | os.PathLike[str]
@@ -203,6 +205,14 @@ def atomic_savez(path: StrPath, arrays: Mapping[str, np.ndarray], *, compressed:
 OUTPUT_MARKERS = ("summary.json", "config.resolved.toml", "checkpoint.pkl", "history.csv", "robustness.csv", "viewer.json")
 
 
+def flag_arg(name: str, value: object) -> bool:
+    """A True/False argument of the API, checked: a string such as "no" is truthy, and for
+    ``force`` that would replace a run the user meant to keep."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigError(f"<arguments>: {name}: must be True or False, got {short_repr(value)}")
+    return bool(value)
+
+
 def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out", hint: str = "") -> None:
     """Refuse a run folder :func:`atomic_dir` would not replace, or could not write (callers
     check before long work).
@@ -216,6 +226,7 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
         NotADirectoryError: If ``path`` exists and is not a folder.
         PermissionError: If the system will not let a folder be made there.
     """
+    force = flag_arg("force", force)
     dest = Path(path)
     refuse_working_directory(dest, flag)
     if dest.exists() and not dest.is_dir():

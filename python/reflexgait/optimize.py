@@ -36,7 +36,7 @@ import numpy as np
 
 from reflexgait import THREADS_MAX, _core
 from reflexgait import _is_path  # the rule of reflexgait.simulate: a file, not a shipped name
-from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, make_dir, move_aside, refuse_working_directory
+from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, flag_arg, make_dir, move_aside, refuse_working_directory
 from reflexgait.io import short_repr as _short
 
 from reflexgait._toml import tomllib
@@ -892,6 +892,7 @@ def optimize(
         FileExistsError: If ``out_dir`` holds files and neither ``resume`` nor ``force`` is
             given, or ``force`` is given for a folder that holds no optimization run.
     """
+    resume, force = flag_arg("resume", resume), flag_arg("force", force)
     if resume and force:
         raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
     out = Path(out_dir) if out_dir is not None else None

@@ -22,6 +22,15 @@ from reflexgait.io import is_real, json_safe
 #: The heel-strike impact window [s]: ``impact_peak_bw`` is the largest raw vertical GRF in
 #: it, and the first GRF peak is searched after it.
 IMPACT_WINDOW = 0.05
+#: The most samples per normalized cycle: a cycle of about 1.1 s holds about 1100 recorded samples
+#: at 1 kHz, so more resolve nothing, and each point costs every channel of every cycle (10^7
+#: took the whole memory of a 24 GB machine).
+N_POINTS_MAX = 1001
+
+#: The lowest GRF low-pass cutoff [Hz]: a 0.1 Hz filter already averages over about nine
+#: strides, and below about 1e-6 Hz the filter's design is singular.
+LOWPASS_MIN_HZ = 0.1
+
 #: Low-pass cutoff of ``impact_peak_50hz_bw``, the transient as a force plate reads it [Hz].
 IMPACT_LOWPASS_HZ = 50.0
 
@@ -62,16 +71,16 @@ class AnalysisOptions:
         _check(self.transient, "transient", "a finite number >= 0 [s]", lambda x: x >= 0.0)
         _check(self.threshold, "threshold", "a number in (0, 1) body weights", lambda x: 0.0 < x < 1.0)
         _check(self.debounce, "debounce", "a number in [0, 1] s", lambda x: 0.0 <= x <= 1.0)
-        if not (is_real(self.n_points) and isinstance(self.n_points, (int, np.integer)) and self.n_points >= 3):
-            raise AnalysisError(f"<options>: n_points: must be an integer >= 3, got {self.n_points!r}")
-        for value, name, rule in (
-            (self.max_cycle_deviation, "max_cycle_deviation", "a fraction > 0 of the median cycle or None"),
-            (self.grf_lowpass_hz, "grf_lowpass_hz", "a frequency > 0 [Hz] or None"),
-            (self.body_weight, "body_weight", "a finite number > 0 [N]"),
-            (self.body_mass, "body_mass", "a finite number > 0 [kg]"),
+        if not (is_real(self.n_points) and isinstance(self.n_points, (int, np.integer)) and 3 <= self.n_points <= N_POINTS_MAX):
+            raise AnalysisError(f"<options>: n_points: must be an integer in [3, {N_POINTS_MAX}], got {self.n_points!r}")
+        for value, name, rule, low in (
+            (self.max_cycle_deviation, "max_cycle_deviation", "a fraction > 0 of the median cycle or None", 0.0),
+            (self.grf_lowpass_hz, "grf_lowpass_hz", f"a frequency >= {LOWPASS_MIN_HZ:g} [Hz] or None", LOWPASS_MIN_HZ),
+            (self.body_weight, "body_weight", "a finite number > 0 [N]", 0.0),
+            (self.body_mass, "body_mass", "a finite number > 0 [kg]", 0.0),
         ):
             if value is not None:
-                _check(value, name, rule, lambda x: x > 0.0)
+                _check(value, name, rule, lambda x, low=low: x >= low if low > 0.0 else x > 0.0)
 
 
 def _check(value: object, name: str, rule: str, ok: Any) -> None:
