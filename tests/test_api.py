@@ -322,3 +322,25 @@ def test_force_and_resume_take_true_or_false_only(value: object, tmp_path: Path)
         with pytest.raises(ConfigError, match=rf"^<arguments>: {key}: must be True or False, got "):
             opt.optimize(cfg, out, **{key: value})
     assert (out / "summary.json").read_text() == kept
+
+
+def test_the_api_names_an_argument_of_the_wrong_type(tmp_path: Path) -> None:
+    # each raised a bare TypeError or AttributeError from deep inside
+    from reflexgait import optimize as opt
+    from reflexgait.analysis import AnalysisError, analyze, load_run
+
+    run = reflexgait.simulate(duration=0.2).save(tmp_path / "run")
+    cases = [
+        (lambda: reflexgait.simulate_to(5, duration=0.1), ConfigError, r"^<arguments>: out_dir: must be a folder path, got 5$"),
+        (lambda: load_run(5), AnalysisError, r"^<arguments>: path: must be a run folder path, got 5$"),
+        (lambda: analyze(run, options={"transient": 1.0}), AnalysisError, r"^<arguments>: options: must be AnalysisOptions or None"),
+        (lambda: analyze(run, energy_model=5), AnalysisError, r"^<arguments>: energy_model: must be a function"),
+        (lambda: opt.optimize("exp.toml", tmp_path / "o"), ConfigError, r"^<arguments>: cfg: must be an experiment"),
+        (lambda: opt.optimize(opt.config_from_dict({"format": 1}), 5), ConfigError, r"^<arguments>: out_dir: must be a folder path or None, got 5$"),
+        (lambda: opt.load_config(5), ConfigError, r"^<arguments>: path: must be an experiment file path, got 5$"),
+        (lambda: opt.load_config(tmp_path / "none.toml"), FileNotFoundError, r"^experiment file not found: .*none.toml$"),
+    ]
+    for call, kind, message in cases:
+        with pytest.raises(kind, match=message):
+            call()
+    assert not (tmp_path / "o").exists()

@@ -227,6 +227,8 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
         PermissionError: If the system will not let a folder be made there.
     """
     force = flag_arg("force", force)
+    if not isinstance(path, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: {flag}: must be a folder path, got {short_repr(path)}")
     dest = Path(path)
     refuse_working_directory(dest, flag)
     if dest.exists() and not dest.is_dir():
@@ -371,8 +373,8 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out", hint:
         FileExistsError: If ``path`` holds files and ``force`` is false.
         NotADirectoryError: If ``path`` exists and is not a folder.
     """
+    check_replaceable(path, force=force, flag=flag, hint=hint)
     dest = Path(path)
-    check_replaceable(dest, force=force, flag=flag, hint=hint)
     _remove_stale(dest)
     tag = f"{os.getpid()}.{secrets.token_hex(4)}"
     tmp = dest.with_name(f".{dest.name}.{tag}.tmp")

@@ -184,8 +184,13 @@ def load_config(path: str | os.PathLike[str], user_terms: dict[str, UserTerm] | 
 
     Raises:
         ConfigError: naming the file, the key and the allowed range.
+        FileNotFoundError: If there is no such file.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: path: must be an experiment file path, got {_short(path)}")
     file = str(path)
+    if not Path(path).is_file() and not Path(path).is_dir():
+        raise FileNotFoundError(f"experiment file not found: {file}")
     try:
         text = Path(path).read_text()
     except OSError as e:
@@ -892,6 +897,10 @@ def optimize(
         FileExistsError: If ``out_dir`` holds files and neither ``resume`` nor ``force`` is
             given, or ``force`` is given for a folder that holds no optimization run.
     """
+    if not isinstance(cfg, Config):
+        raise ConfigError(f"<arguments>: cfg: must be an experiment as load_config or config_from_dict return it, got {_short(cfg)}")
+    if out_dir is not None and not isinstance(out_dir, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: out_dir: must be a folder path or None, got {_short(out_dir)}")
     resume, force = flag_arg("resume", resume), flag_arg("force", force)
     if resume and force:
         raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")

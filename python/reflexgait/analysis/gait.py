@@ -17,7 +17,7 @@ from reflexgait.analysis.energetics import EnergyModel, cost_of_transport
 from reflexgait.analysis.events import EVENT_DEBOUNCE, N_POINTS, Events, _covered, _overlap, detect_events, gait_cycles, normalize_cycles
 from reflexgait.analysis.run import SIDES, AnalysisError, Run, StrPath, as_run, body_height, body_mass_of, model_facts
 from reflexgait.analysis.signal import DERIVED_UNITS, derived_channels, lowpass
-from reflexgait.io import is_real, json_safe
+from reflexgait.io import is_real, json_safe, short_repr
 
 #: The heel-strike impact window [s]: ``impact_peak_bw`` is the largest raw vertical GRF in
 #: it, and the first GRF peak is searched after it.
@@ -212,6 +212,10 @@ def analyze(
         AnalysisError: If required channels are missing, an option is out of range or no
             complete steady-state cycle is found.
     """
+    if options is not None and not isinstance(options, AnalysisOptions):
+        raise AnalysisError(f"<arguments>: options: must be AnalysisOptions or None (or give the options as keywords), got {short_repr(options)}")
+    if energy_model is not None and not callable(energy_model):
+        raise AnalysisError(f"<arguments>: energy_model: must be a function of the trajectory or None, got {short_repr(energy_model)}")
     opts = options or AnalysisOptions()
     if kwargs:
         unknown = set(kwargs) - set(AnalysisOptions.__dataclass_fields__)

@@ -19,6 +19,7 @@ import numpy as np
 
 from reflexgait import _core
 from reflexgait._toml import tomllib
+from reflexgait.io import short_repr
 
 StrPath = str | os.PathLike[str]
 
@@ -117,8 +118,10 @@ def load_run(path: StrPath) -> Run:
     Raises:
         FileNotFoundError: If the folder or its trajectory does not exist.
         NotADirectoryError: If ``path`` is not a directory.
-        AnalysisError: If a file cannot be parsed.
+        AnalysisError: If a file cannot be parsed, or ``path`` is no path.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise AnalysisError(f"<arguments>: path: must be a run folder path, got {short_repr(path)}")
     run_dir = Path(path)
     if not run_dir.exists():
         raise FileNotFoundError(f"run folder not found: {run_dir}")
