@@ -158,6 +158,9 @@ def test_cli_bad_input(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixt
     assert_one_line_error(*run_main(capsys, "analyze", str(run_dir), "--threshold", "2")[::2], "--threshold")
     assert_one_line_error(*run_main(capsys, "analyze", str(run_dir), "--transient", "100")[::2], "no complete gait cycle")
     assert_one_line_error(*run_main(capsys, "report", str(run_dir), "--transient", "100")[::2], "no complete gait cycle")
+    # a debounce that drops every contact is named as the cause, not only the transient
+    assert_one_line_error(*run_main(capsys, "analyze", str(run_dir), "--debounce", "1", "--no-reference")[::2],
+                          "0 heel strikes", "a shorter debounce (1 s drops")
     assert_one_line_error(*run_main(capsys, "report", str(run_dir), "--reference", str(tmp_path / "ref.csv"))[::2],
                           "ref.csv")
     bad = tmp_path / "bad.csv"

@@ -245,10 +245,13 @@ def analyze(
         n_hs = sum(len(e.heel_strikes) for e in events.values())
         sm = run.summary if isinstance(run.summary, Mapping) else {}
         fell = f"; the walk fell at {float(sm['sim_time']):.2f} s ({sm.get('fall_reason')})" if sm.get("walked") is False and "sim_time" in sm else ""
+        # a debounce longer than the default drops contacts and flights shorter than it: a
+        # stance or swing phase lasts a few tenths of a second
+        tries = [w for w, on in (("a shorter transient", opts.transient > 0), (f"a shorter debounce ({opts.debounce:g} s drops every contact or flight shorter than that)", opts.debounce > EVENT_DEBOUNCE)) if on]
         raise AnalysisError(
             f"no complete gait cycle after the {opts.transient:g} s transient "
             f"(run of {float(t[-1]):g} s with {n_hs} heel strikes{fell}); "
-            + ("try a shorter transient" if opts.transient > 0 else "a cycle needs two heel strikes of one foot and the toe-off between them: walk longer")
+            + ("try " + " or ".join(tries) if tries else "a cycle needs two heel strikes of one foot and the toe-off between them: walk longer")
         )
 
     fs = 1.0 / float(np.median(np.diff(t)))
