@@ -52,3 +52,23 @@ def test_cli_rerun_and_its_bad_input(tmp_path: Path) -> None:
     assert p.returncode == 2 and "nope" in p.stderr
     with pytest.raises(ConfigError):
         reflexgait.rerun(3)  # type: ignore[arg-type]
+
+
+def test_a_resolved_ground_under_the_start_is_refused_by_its_table(tmp_path: Path) -> None:
+    # named as a model folder's contact.toml is: the file and its table, not an empty name
+    run = tmp_path / "run"
+    reflexgait.simulate(duration=0.1).save(run)
+    cfg = run / "config.resolved.toml"
+    text = cfg.read_text()
+    assert "[model.contact.terrain]\npoints = [[0.0, 0.0]]\n" in text
+    cfg.write_text(text.replace("[model.contact.terrain]\npoints = [[0.0, 0.0]]\n", "[model.contact.terrain]\npoints = [[0.0, 0.0], [0.1, 0.5]]\n"))
+    with pytest.raises(ConfigError, match=r"^.*config\.resolved\.toml \[model\.contact\]: terrain: the walk starts with the stance foot flat"):
+        reflexgait.rerun(run)
+
+
+def test_a_params_files_initial_state_is_refused_by_the_file(tmp_path: Path) -> None:
+    # the file the value is in, not the core's placeholder <params>
+    f = tmp_path / "pi.toml"
+    f.write_text('format = 1\nbase = "paper"\n[values]\n"init.forward_speed" = 9.0\n')
+    with pytest.raises(ConfigError, match=r"^.*pi\.toml: init\.forward_speed: must be in \[-5, 5\] m/s, got 9$"):
+        reflexgait.simulate(params=str(f), duration=0.1)

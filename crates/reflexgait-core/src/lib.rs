@@ -62,7 +62,7 @@ pub fn load_at(model_dir: Option<&str>, controller: &str, params: Option<&str>, 
     if dt.is_some() {
         c.params_dt = dt;
     }
-    finish_load(&src, c, file, &init, overrides)
+    finish_load(&src, c, file, params.unwrap_or("<params>"), &init, overrides)
 }
 
 /// [`load`] with the parameter set given as TOML text (a set exported by the web viewer, say);
@@ -70,16 +70,18 @@ pub fn load_at(model_dir: Option<&str>, controller: &str, params: Option<&str>, 
 pub fn load_params_text(controller: &str, file: &str, text: &str) -> Result<Model> {
     let mut c = Controller::load(controller)?;
     let init = c.apply_params_text(file, text)?;
-    finish_load(&ModelSource::Builtin, c, file, &init, &[])
+    finish_load(&ModelSource::Builtin, c, file, file, &init, &[])
 }
 
-fn finish_load(src: &ModelSource, c: Controller, params_file: &str, init: &[(String, f64)], overrides: &[(String, f64)]) -> Result<Model> {
+/// `dt_file` names where the step came from (the set, or `<dt>` for a step given beside it),
+/// `params_file` the set whose `init.*` values `init` holds.
+fn finish_load(src: &ModelSource, c: Controller, dt_file: &str, params_file: &str, init: &[(String, f64)], overrides: &[(String, f64)]) -> Result<Model> {
     let mut m = Model::load(src, c)?;
     if let Some(dt) = m.controller.params_dt {
-        m = m.with_dt(dt).map_err(|e| ConfigError::new(params_file, "dt", e.msg))?;
+        m = m.with_dt(dt).map_err(|e| ConfigError::new(dt_file, "dt", e.msg))?;
     }
     for (k, v) in init {
-        m.set_value("<params>", k, *v)?;
+        m.set_value(params_file, k, *v)?;
     }
     for (k, v) in overrides {
         m.set_value("<overrides>", k, *v)?;

@@ -158,5 +158,10 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
     let _ = r.get("terrain");
     r.finish()?;
     let model = Model::load(&ModelSource::Texts(file.to_string(), files), controller)?;
+    // the model's own ground under the start, named as its table (as a model folder's names its
+    // contact.toml); a scenario's features are checked where it is applied
+    if let Some(msg) = crate::sim::Data::start_problem(&model) {
+        return Err(ConfigError::new(&format!("{} [model.contact]", file), "terrain", msg));
+    }
     Ok(Resolved { model, scenario, duration })
 }
