@@ -72,3 +72,21 @@ def test_a_params_files_initial_state_is_refused_by_the_file(tmp_path: Path) -> 
     f.write_text('format = 1\nbase = "paper"\n[values]\n"init.forward_speed" = 9.0\n')
     with pytest.raises(ConfigError, match=r"^.*pi\.toml: init\.forward_speed: must be in \[-5, 5\] m/s, got 9$"):
         reflexgait.simulate(params=str(f), duration=0.1)
+
+
+def test_a_resolved_runs_provenance_keys_must_agree_with_what_runs(tmp_path: Path) -> None:
+    # [run] dt repeats [model.simulation] dt: an edited one that says another step was kept in
+    # the rerun's copy, which then contradicted itself; [run]'s sources are text
+    run = tmp_path / "run"
+    reflexgait.simulate(duration=0.1).save(run)
+    cfg = run / "config.resolved.toml"
+    text = cfg.read_text()
+    before, after = text.split("\n[run]\n", 1)
+    assert "\ndt = 0.000125\n" in "\n" + after.split("\n[", 1)[0] + "\n"
+    for edit, message in ((("dt = 0.000125\n", "dt = 0.0\n"), r"run\.dt: says 0 s, but the run steps at 0\.000125 s"),
+                          (('params = "opt-1.3"', "params = 5"), r"run\.params: must be a string")):
+        cfg.write_text(before + "\n[run]\n" + after.replace(*edit, 1))
+        with pytest.raises(ConfigError, match=message):
+            reflexgait.rerun(run)
+    cfg.write_text(text)
+    assert reflexgait.rerun(run, record=False).summary["distance"] == reflexgait.simulate(duration=0.1, record=False).summary["distance"]

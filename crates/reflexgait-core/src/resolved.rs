@@ -106,8 +106,9 @@ pub fn write(src: &ModelSource, base: &Model, run: &Model, scenario: Option<(&st
     let body = toml::to_string(&root).map_err(|e| ConfigError::new("<resolved>", "", format!("cannot write: {}", e)))?;
     Ok(format!(
         "# Every value this run used: `reflexgait rerun` (or reflexgait.rerun) re-makes it from this file\n\
-         # alone. [run] model and params say where the values came from; [terrain] is the ground the\n\
-         # run walked on (the model's with the scenario's features).\n{}",
+         # alone. [run] model and params say where the values came from, and its dt repeats the step\n\
+         # that [model.simulation] dt sets; [terrain] is the ground the run walked on (the model's with\n\
+         # the scenario's features).\n{}",
         body
     ))
 }
@@ -119,9 +120,18 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
     r.format_version()?;
     let run = r.table("run")?;
     let duration = run.f64("duration", Range::closed(1e-6, 1e5))?;
-    for k in ["dt", "controller", "model", "params"] {
-        let _ = run.get(k);
+    // where the values came from, as text; the step is [model.simulation]'s, and [run] repeats it
+    for k in ["controller", "model", "params"] {
+        if run.get(k).is_some_and(|v| !v.is_str()) {
+            return Err(run.err(k, "must be a string (where the run's values came from)"));
+        }
     }
+    let run_dt = match run.get("dt") {
+        None => None,
+        Some(Value::Float(x)) => Some(*x),
+        Some(Value::Integer(i)) => Some(*i as f64),
+        Some(_) => return Err(run.err("dt", "must be a number [s]")),
+    };
     run.finish()?;
     let m = r.table("model")?;
     let mut files = BTreeMap::new();
@@ -158,6 +168,12 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
     let _ = r.get("terrain");
     r.finish()?;
     let model = Model::load(&ModelSource::Texts(file.to_string(), files), controller)?;
+    if let Some(x) = run_dt.filter(|x| *x != model.sim.dt) {
+        return Err(ConfigError::new(file, "run.dt", format!(
+            "says {} s, but the run steps at {} s: [model.simulation] dt sets the step, and [run] repeats it (edit both, or that one and remove this)",
+            x, model.sim.dt
+        )));
+    }
     // the model's own ground under the start, named as its table (as a model folder's names its
     // contact.toml); a scenario's features are checked where it is applied
     if let Some(msg) = crate::sim::Data::start_problem(&model) {
