@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -59,6 +60,23 @@ def test_nan_in_the_muscles_ends_the_run_as_diverged(tmp_path: Path) -> None:
     traj = r.trajectory
     assert traj is not None
     assert all(math.isfinite(x) for name, col in traj.items() if name.startswith(("stim_", "act_")) for x in col)
+
+
+def test_an_unstable_step_ends_as_diverged_while_still_finite(tmp_path: Path) -> None:
+    # a contact a thousand times stiffer at forty times the step: the hip reaches 190 m/s within
+    # 25 ms while every value is finite, which ended as a fall (hip_below_threshold at 40 m/s)
+    model = edited_model(tmp_path / "m", {"contact.toml": [("stiffness_y = 78480.0", "stiffness_y = 1e8"), ("max_relax_speed_y = 0.03", "max_relax_speed_y = 100")],
+                                          "simulation.toml": ("dt = 0.000125", "dt = 0.005")})
+    r = simulate(model=model, params="paper", duration=2.0, record=False)
+    assert r.summary["walked"] is False and r.summary["fall_reason"] == "diverged", r.summary
+    assert r.summary["sim_time"] < 0.05
+    # a walk stays far below the bound of 128 m/s or rad/s (sim::SPEED_DIVERGED): its coordinates'
+    # rates, from the 1 kHz recording, stay under a quarter of it
+    ok = simulate(duration=4.0)
+    assert ok.summary["walked"] is True and ok.trajectory is not None
+    t = ok.trajectory["time"]
+    speeds = [float(np.abs(np.diff(ok.trajectory[k]) / np.diff(t)).max()) for k in ok.trajectory if k.startswith("q_")]
+    assert len(speeds) == 9 and max(speeds) < 32.0, speeds
 
 
 @pytest.mark.parametrize(

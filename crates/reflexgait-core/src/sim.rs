@@ -358,6 +358,22 @@ fn all_finite(xs: &[f64]) -> bool {
     carry >> 63 == 0
 }
 
+/// Whether every value is below 2^`E` in magnitude (and finite): the biased exponent field of
+/// each, compared once per value, which vectorizes as [`all_finite`] does.
+#[inline]
+fn all_below_pow2<const E: u64>(xs: &[f64]) -> bool {
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    let top = xs.iter().fold(0u64, |acc, x| acc.max(x.to_bits() & EXP));
+    top < (1023 + E) << 52
+}
+
+/// The speed [m/s, rad/s] at and above which a generalized velocity counts as diverged: no
+/// segment of a walker, falling or pushed, moves at 128 m/s or turns at 128 rad/s (about 20
+/// turns a second), but an unstable step (a stiff edited contact at a long step, say) gets there
+/// within a few steps while every value is still finite, and would end as an ordinary fall.
+pub const SPEED_DIVERGED: f64 = 128.0;
+const SPEED_DIVERGED_EXP: u64 = 7; // 2^7 = SPEED_DIVERGED
+
 /// The longest time with no foot on the ground that a walk survives [s]. Walking has no flight
 /// phase, and running's lasts about 0.1 s; a body that stays up for a second was thrown (a
 /// scenario's push), and its distance is not walked.
@@ -369,7 +385,7 @@ fn termination(m: &Model, d: &Data) -> Status {
     // NaN can hide from the body state: min/max clamps turn a NaN stimulation into a bound, so the
     // muscle states and this step's sensor row (the controller's inputs) are checked as well
     if !(all_finite(&d.q)
-        && all_finite(&d.v)
+        && all_below_pow2::<SPEED_DIVERGED_EXP>(&d.v)
         && all_finite(d.act.as_flattened())
         && all_finite(d.l_ce.as_flattened())
         && all_finite(d.stim.as_flattened())
@@ -852,6 +868,18 @@ fn run(m: &Model, opts: &RolloutOpts, mut stream: Option<(usize, &mut dyn FnMut(
 
 #[cfg(test)]
 mod finite_tests {
+    #[test]
+    fn all_below_pow2_is_a_bound_on_the_magnitude() {
+        use super::{all_below_pow2, SPEED_DIVERGED, SPEED_DIVERGED_EXP};
+        assert_eq!(2f64.powi(SPEED_DIVERGED_EXP as i32), SPEED_DIVERGED);
+        let below = [0.0, -0.0, 1.0, -127.999, 127.99999999999999, f64::MIN_POSITIVE, 1e-300];
+        let not = [128.0, -128.0, 190.0, 1e300, f64::INFINITY, f64::NEG_INFINITY, f64::NAN];
+        assert!(all_below_pow2::<SPEED_DIVERGED_EXP>(&below));
+        for x in not {
+            assert!(!all_below_pow2::<SPEED_DIVERGED_EXP>(&[1.0, x, 2.0]), "{}", x);
+        }
+    }
+
     #[test]
     fn all_finite_is_is_finite_for_every_kind_of_value() {
         let finite = [0.0, -0.0, 1.0, -1.0, f64::MAX, f64::MIN, f64::MIN_POSITIVE, 5e-324, -5e-324, 1e308];
