@@ -67,9 +67,11 @@ def test_an_unstable_step_ends_as_diverged_while_still_finite(tmp_path: Path) ->
     # 25 ms while every value is finite, which ended as a fall (hip_below_threshold at 40 m/s)
     model = edited_model(tmp_path / "m", {"contact.toml": [("stiffness_y = 78480.0", "stiffness_y = 1e8"), ("max_relax_speed_y = 0.03", "max_relax_speed_y = 100")],
                                           "simulation.toml": ("dt = 0.000125", "dt = 0.005")})
-    r = simulate(model=model, params="paper", duration=2.0, record=False)
+    r = simulate(model=model, params="paper", duration=2.0)
     assert r.summary["walked"] is False and r.summary["fall_reason"] == "diverged", r.summary
     assert r.summary["sim_time"] < 0.05
+    # the speed ended it, not a NaN: every recorded value is finite to the last sample
+    assert r.trajectory is not None and all(np.isfinite(col).all() for col in r.trajectory.values())
     # a walk stays far below the bound of 128 m/s or rad/s (sim::SPEED_DIVERGED): its coordinates'
     # rates, from the 1 kHz recording, stay under a quarter of it
     ok = simulate(duration=4.0)

@@ -49,6 +49,10 @@ def test_the_controller_variants_are_the_shipped_rules_but_their_one_change() ->
     shipped = _rules(ROOT / "controllers" / "gh2010.toml")
     assert kept == [line.replace('name = "gh2010"', 'name = "gh2010-stance-prestim"') for line in shipped]
     assert sum('"S0_SOL" }' in line or '"S0_GAS" }' in line for line in pre) == 2
+    rules = tomllib.loads((DIR / "gh2010-stance-prestim.toml").read_text())["rule"]
+    for m in ("sol", "gas"):
+        (rule,) = [r for r in rules if r["muscle"] == m and r["phase"] == "stance"]
+        assert rule["terms"][0] == {"kind": "constant", "value": f"S0_{m.upper()}"}
 
 
 def test_the_gh2010_variant_at_the_papers_prestimulation_walks_as_the_shipped_controller(tmp_path: Path) -> None:
@@ -72,6 +76,16 @@ def test_the_gh2010_variant_at_the_papers_prestimulation_walks_as_the_shipped_co
         s_moved, s_shipped = moved.trajectory[f"stim_{m}_{side}"], shipped.trajectory[f"stim_{m}_{side}"]
         assert np.all((s_moved == 0.01) | (s_moved >= s0)) and np.any(s_moved > 0.01), (m, side)
         assert np.any((s_shipped > 0.01) & (s_shipped < s0)), (m, side)
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLER_OF))
+def test_a_candidate_of_a_variant_names_its_controller_file_and_needs_it(name: str) -> None:
+    # the variants keep or take a controller name of their own: without its file a set could walk
+    # under the shipped rules (the appendix_d one falls there at 0.74 s)
+    prov = tomllib.loads((DIR / name).read_text())["provenance"]
+    assert ROOT / prov["controller_file"] == CONTROLLER_OF[name]
+    with pytest.raises(reflexgait.ConfigError, match=r"provenance: controller_file: .*give that file as its controller"):
+        reflexgait.simulate(params=str(DIR / name), duration=0.1)
 
 
 @pytest.mark.parametrize("path", _params_files(), ids=lambda p: p.stem)

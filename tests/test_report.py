@@ -201,6 +201,11 @@ def test_out_replaces_only_an_earlier_output_of_its_kind(run_dir: Path, tmp_path
         assert run_main(capsys, "analyze", str(run), "--no-reference", "--transient", "3", "--out", str(tmp_path / "a.json"), "--quiet")[0] == 0
         assert run_main(capsys, "report", str(run), "--no-reference", "--transient", "3", "--out", str(tmp_path / "r.html"), "--quiet")[0] == 0
     assert json.loads((tmp_path / "a.json").read_text())["metrics"]["cycles"] >= 4
+    # at the default place the user named no file: the message says where and what to give
+    (run / "analysis.json").write_text('{"mine": 1}\n')
+    code, err = run_main(capsys, "analyze", str(run), "--no-reference", "--transient", "3")[::2]
+    assert_one_line_error(code, err, str(run / "analysis.json"), "give another place (--out FILE)")
+    assert "error: --out" not in err
 
 
 def test_a_fallen_walk_is_said_so_first(tmp_path: Path) -> None:

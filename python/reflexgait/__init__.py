@@ -31,7 +31,7 @@ from reflexgait._toml import tomllib
 
 from reflexgait import _core
 from reflexgait._core import ConfigError
-from reflexgait.io import TrajectoryWriter, atomic_dir, atomic_write_text, is_real, json_safe
+from reflexgait.io import TrajectoryWriter, atomic_dir, atomic_write_text, flag_arg, is_real, json_safe
 from reflexgait.io import short_repr as _short
 
 __all__ = [
@@ -196,8 +196,7 @@ def simulate(
             message names the file or argument, the key path and the allowed range.
         FileNotFoundError: If a given model directory, controller file or params file does not exist.
     """
-    if not isinstance(record, (bool, np.bool_)):
-        raise ConfigError(f"<arguments>: record: must be True or False, got {_short(record)}")
+    flag_arg("record", record)
     args = _walk_args(controller, params, duration, model, overrides, dt, terrain, scenario)
     with _named_as_given(params, overrides):
         summary, trajectory, config = _core.simulate(*args[:5], bool(record), *args[5:])
@@ -376,8 +375,7 @@ def rerun(run: StrPath, *, record: bool = True) -> SimResult:
     """
     if not isinstance(run, (str, os.PathLike)):
         raise ConfigError(f"<arguments>: run: must be a run folder or a resolved configuration file, got {_short(run)}")
-    if not isinstance(record, (bool, np.bool_)):
-        raise ConfigError(f"<arguments>: record: must be True or False, got {_short(record)}")
+    flag_arg("record", record)
     path = Path(run)
     if path.is_dir():
         path = path / CONFIG_FILE
@@ -465,7 +463,8 @@ def _controller_of(controller: object, params: object) -> object:
         named = data.get("controller")
         prov = data.get("provenance")
         if isinstance(prov, dict) and "controller_file" in prov:
-            raise ConfigError(f"{params}: provenance: controller_file: this set for controller {named!r} was tuned on the controller file "
+            named_as = f" for controller {named!r}" if isinstance(named, str) else ""
+            raise ConfigError(f"{params}: provenance: controller_file: this set{named_as} was tuned on the controller file "
                               f"{prov['controller_file']!r}; give that file as its controller (--controller FILE, or controller= in Python)")
         if isinstance(named, str) and named in _core.builtin_controllers():
             return named

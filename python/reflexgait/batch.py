@@ -20,7 +20,7 @@ import numpy as np
 
 from reflexgait import (ConfigError, _controller_arg, _controller_of, _core, _existing_file, _float_values, _is_path, _model_dir_arg,
                         _named_as_given, _note_partial_set, _positive_finite, _threads_arg, _walk_args)
-from reflexgait.io import short_repr
+from reflexgait.io import flag_arg, short_repr
 
 __all__ = ["simulate_batch", "BatchResult", "ROW_KEYS"]
 
@@ -172,8 +172,7 @@ def simulate_batch(
         raise ConfigError(f"<arguments>: rows: must be a sequence of mappings, got {short_repr(rows)}")
     duration = _positive_finite("duration", duration)
     threads = _threads_arg(threads)
-    if not isinstance(progress, bool):
-        raise ConfigError(f"<arguments>: progress: must be True or False, got {short_repr(progress)}")
+    progress = flag_arg("progress", progress)
     model_arg = _model_dir_arg(model)
     _check_shared(controller, params, scenario, dt, model)
     # a loop, not a comprehension: a row's notes point at the caller's line, and a comprehension

@@ -265,8 +265,9 @@ def check_own_file(path: StrPath, kind: str, flag: str = "--out") -> None:
     with open(dest, "rb") as f:
         head = f.read(max(len(h) for h in heads))
     if not any(head.startswith(h) for h in heads):
+        instead = "choose another name" if flag else "give another place (--out FILE)"
         raise FileExistsError(f"{flag + ' ' if flag else ''}{dest}: the file is there and is not an earlier {kind} a reflexgait command wrote; "
-                              "choose another name, or remove it first")
+                              f"{instead}, or remove it first")
 
 
 def check_writable(dest: Path, flag: str = "--out") -> None:

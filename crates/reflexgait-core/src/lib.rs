@@ -47,8 +47,8 @@ pub fn load_at(model_dir: Option<&str>, controller: &str, params: Option<&str>, 
         Some(p) => Some(p.to_string()),
         None => default_set(&c),
     };
-    let init = match set {
-        Some(p) => c.apply_params(&p)?,
+    let init = match &set {
+        Some(p) => c.apply_params(p)?,
         None => Vec::new(),
     };
     let src = match model_dir {
@@ -62,7 +62,10 @@ pub fn load_at(model_dir: Option<&str>, controller: &str, params: Option<&str>, 
     if dt.is_some() {
         c.params_dt = dt;
     }
-    finish_load(&src, c, file, params.unwrap_or("<params>"), &init, overrides)
+    // the default set's own values are named by it, a file's by the file (a value a base set
+    // gives is named by the file that names the base)
+    let init_file = params.or(set.as_deref()).unwrap_or("<params>");
+    finish_load(&src, c, file, init_file, &init, overrides)
 }
 
 /// [`load`] with the parameter set given as TOML text (a set exported by the web viewer, say);

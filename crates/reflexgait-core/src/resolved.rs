@@ -34,6 +34,27 @@ pub struct Resolved {
     pub scenario: Scenario,
     /// simulated duration [s]
     pub duration: f64,
+    /// the step `[run]` repeats, if it names one
+    pub run_dt: Option<f64>,
+}
+
+impl Resolved {
+    /// Whether the file can be walked again as it says (`rerun`, the viewer's replay): `[run] dt`
+    /// repeats the step `[model.simulation] dt` sets, and the model's own ground lets the walk
+    /// start (named as its table, as a model folder's names its contact.toml; a scenario's
+    /// features are checked where it is applied). Reading a walked run's values needs neither.
+    pub fn check_walkable(&self, file: &str) -> Result<()> {
+        if let Some(x) = self.run_dt.filter(|x| *x != self.model.sim.dt) {
+            return Err(ConfigError::new(file, "run.dt", format!(
+                "says {} s, but the run steps at {} s: [model.simulation] dt sets the step, and [run] repeats it (edit both, or that one and remove this)",
+                x, self.model.sim.dt
+            )));
+        }
+        if let Some(msg) = crate::sim::Data::start_problem(&self.model) {
+            return Err(ConfigError::new(&format!("{} [model.contact]", file), "terrain", msg));
+        }
+        Ok(())
+    }
 }
 
 fn points(pts: &[(f64, f64)]) -> Value {
@@ -168,16 +189,5 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
     let _ = r.get("terrain");
     r.finish()?;
     let model = Model::load(&ModelSource::Texts(file.to_string(), files), controller)?;
-    if let Some(x) = run_dt.filter(|x| *x != model.sim.dt) {
-        return Err(ConfigError::new(file, "run.dt", format!(
-            "says {} s, but the run steps at {} s: [model.simulation] dt sets the step, and [run] repeats it (edit both, or that one and remove this)",
-            x, model.sim.dt
-        )));
-    }
-    // the model's own ground under the start, named as its table (as a model folder's names its
-    // contact.toml); a scenario's features are checked where it is applied
-    if let Some(msg) = crate::sim::Data::start_problem(&model) {
-        return Err(ConfigError::new(&format!("{} [model.contact]", file), "terrain", msg));
-    }
-    Ok(Resolved { model, scenario, duration })
+    Ok(Resolved { model, scenario, duration, run_dt })
 }

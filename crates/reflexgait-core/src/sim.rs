@@ -348,23 +348,22 @@ pub fn step(m: &Model, d: &mut Data) {
     d.status = termination(m, d);
 }
 
-/// Whether every value is finite. Inf and NaN have all exponent bits set, so adding one to the
-/// exponent field carries into the sign bit exactly for them: one integer add and OR per value,
-/// which vectorizes, where a chain of `is_finite` early exits cost about 480 instructions a step.
+/// Whether every value is finite: below 2^1024, which Inf and NaN (all exponent bits set) are not.
 #[inline]
 fn all_finite(xs: &[f64]) -> bool {
-    const EXP: u64 = 0x7ff0_0000_0000_0000;
-    let carry = xs.iter().fold(0u64, |acc, x| acc | (x.to_bits() & EXP).wrapping_add(1 << 52));
-    carry >> 63 == 0
+    all_below_pow2::<1024>(xs)
 }
 
-/// Whether every value is below 2^`E` in magnitude (and finite): the biased exponent field of
-/// each, compared once per value, which vectorizes as [`all_finite`] does.
+/// Whether every value is below 2^`E` in magnitude (and finite). Adding 2^63 - (1023 + E) << 52
+/// to the exponent field carries into the sign bit exactly for the fields of 2^`E` and above:
+/// one integer add and OR per value, which vectorizes, where a chain of `is_finite` early exits
+/// cost about 480 instructions a step.
 #[inline]
 fn all_below_pow2<const E: u64>(xs: &[f64]) -> bool {
     const EXP: u64 = 0x7ff0_0000_0000_0000;
-    let top = xs.iter().fold(0u64, |acc, x| acc.max(x.to_bits() & EXP));
-    top < (1023 + E) << 52
+    let add = (1u64 << 63) - ((1023 + E) << 52);
+    let carry = xs.iter().fold(0u64, |acc, x| acc | (x.to_bits() & EXP).wrapping_add(add));
+    carry >> 63 == 0
 }
 
 /// The speed [m/s, rad/s] at and above which a generalized velocity counts as diverged: no
@@ -872,7 +871,7 @@ mod finite_tests {
     fn all_below_pow2_is_a_bound_on_the_magnitude() {
         use super::{all_below_pow2, SPEED_DIVERGED, SPEED_DIVERGED_EXP};
         assert_eq!(2f64.powi(SPEED_DIVERGED_EXP as i32), SPEED_DIVERGED);
-        let below = [0.0, -0.0, 1.0, -127.999, 127.99999999999999, f64::MIN_POSITIVE, 1e-300];
+        let below = [0.0, -0.0, 1.0, -127.999, 127.99999999999999, f64::MIN_POSITIVE, 1e-300, 5e-324, -5e-324];
         let not = [128.0, -128.0, 190.0, 1e300, f64::INFINITY, f64::NEG_INFINITY, f64::NAN];
         assert!(all_below_pow2::<SPEED_DIVERGED_EXP>(&below));
         for x in not {

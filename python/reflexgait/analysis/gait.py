@@ -16,7 +16,7 @@ from reflexgait.analysis.compare import grf_peaks, pearson_r, rmse, symmetry_ind
 from reflexgait.analysis.energetics import EnergyModel, cost_of_transport
 from reflexgait.analysis.events import EVENT_DEBOUNCE, N_POINTS, Events, _covered, _overlap, detect_events, gait_cycles, normalize_cycles
 from reflexgait.analysis.run import SIDES, AnalysisError, Run, StrPath, as_run, body_height, body_mass_of, model_facts
-from reflexgait.analysis.signal import DERIVED_UNITS, derived_channels, lowpass
+from reflexgait.analysis.signal import DERIVED_UNITS, LOWPASS_MIN_HZ, derived_channels, lowpass
 from reflexgait.io import is_real, json_safe, short_repr
 
 #: The heel-strike impact window [s]: ``impact_peak_bw`` is the largest raw vertical GRF in
@@ -26,10 +26,6 @@ IMPACT_WINDOW = 0.05
 #: at 1 kHz, so more resolve nothing, and each point costs every channel of every cycle (10^7
 #: took the whole memory of a 24 GB machine).
 N_POINTS_MAX = 1001
-
-#: The lowest GRF low-pass cutoff [Hz]: a 0.1 Hz filter already averages over about nine
-#: strides, and below about 1e-6 Hz the filter's design is singular.
-LOWPASS_MIN_HZ = 0.1
 
 #: Low-pass cutoff of ``impact_peak_50hz_bw``, the transient as a force plate reads it [Hz].
 IMPACT_LOWPASS_HZ = 50.0
@@ -73,14 +69,15 @@ class AnalysisOptions:
         _check(self.debounce, "debounce", "a number in [0, 1] s", lambda x: 0.0 <= x <= 1.0)
         if not (is_real(self.n_points) and isinstance(self.n_points, (int, np.integer)) and 3 <= self.n_points <= N_POINTS_MAX):
             raise AnalysisError(f"<options>: n_points: must be an integer in [3, {N_POINTS_MAX}], got {self.n_points!r}")
-        for value, name, rule, low in (
-            (self.max_cycle_deviation, "max_cycle_deviation", "a fraction > 0 of the median cycle or None", 0.0),
-            (self.grf_lowpass_hz, "grf_lowpass_hz", f"a frequency >= {LOWPASS_MIN_HZ:g} [Hz] or None", LOWPASS_MIN_HZ),
-            (self.body_weight, "body_weight", "a finite number > 0 [N]", 0.0),
-            (self.body_mass, "body_mass", "a finite number > 0 [kg]", 0.0),
+        positive = lambda x: x > 0.0  # noqa: E731
+        for value, name, rule, ok in (
+            (self.max_cycle_deviation, "max_cycle_deviation", "a fraction > 0 of the median cycle or None", positive),
+            (self.grf_lowpass_hz, "grf_lowpass_hz", f"a frequency >= {LOWPASS_MIN_HZ:g} [Hz] or None", lambda x: x >= LOWPASS_MIN_HZ),
+            (self.body_weight, "body_weight", "a finite number > 0 [N]", positive),
+            (self.body_mass, "body_mass", "a finite number > 0 [kg]", positive),
         ):
             if value is not None:
-                _check(value, name, rule, lambda x, low=low: x >= low if low > 0.0 else x > 0.0)
+                _check(value, name, rule, ok)
 
 
 def _check(value: object, name: str, rule: str, ok: Any) -> None:

@@ -171,6 +171,11 @@ def derived_channels(
 # --- signal helpers
 
 
+#: The lowest low-pass cutoff [Hz]: a 0.1 Hz filter already averages over about nine strides,
+#: and below about 1e-6 Hz the filter's design is singular.
+LOWPASS_MIN_HZ = 0.1
+
+
 def lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     """Zero-lag low-pass filter: a 2nd-order Butterworth run forward and backward
     (4th order overall, -3 dB at ``cutoff`` Hz at sampling rate ``fs`` Hz), the usual
@@ -179,8 +184,8 @@ def lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     from scipy import signal
 
     x = np.asarray(x, dtype=np.float64)
-    if not (math.isfinite(cutoff) and 0.0 < cutoff < fs / 2):
-        raise AnalysisError(f"low-pass cutoff must lie in (0, {fs / 2:g}) Hz, got {cutoff!r}")
+    if not (math.isfinite(cutoff) and LOWPASS_MIN_HZ <= cutoff < fs / 2):
+        raise AnalysisError(f"low-pass cutoff must lie in [{LOWPASS_MIN_HZ:g}, {fs / 2:g}) Hz, got {cutoff!r}")
     if len(x) < 3:
         return x.copy()
     # Winter's correction: a forward-backward pair attenuates twice, so each pass of order n = 2
