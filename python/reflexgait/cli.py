@@ -671,12 +671,12 @@ def _report_inputs(args: argparse.Namespace) -> Any:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from reflexgait.analysis import ANALYSIS_FILE
+    from reflexgait.analysis.run import ANALYSIS_FILE, ANALYSIS_HEAD
     from reflexgait.io import atomic_write_text, check_own_file
     from reflexgait.report import analyze_run
 
     out = Path(args.out) if args.out else Path(args.run) / ANALYSIS_FILE
-    check_own_file(out, "analysis", "--out" if args.out else "")
+    check_own_file(out, "analysis", ANALYSIS_HEAD, "--out" if args.out else "")
     ra = analyze_run(args.run, _analysis_options(args), _report_inputs(args))
     an, comparison, emg, record = ra.analysis, ra.comparison, ra.emg, ra.record()
     make_dir(out.parent)  # as report --out does

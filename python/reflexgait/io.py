@@ -242,32 +242,25 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
     check_writable(dest, flag)
 
 
-#: How the first bytes of a file that a reflexgait command wrote begin, by kind: an existing
-#: file is replaced only if it is one of them (:func:`check_own_file`).
-OWN_FILE_HEADS = {
-    "analysis": (b'{"run": ',),
-    "report": (b"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>reflexgait report: ",),
-}
-
-
-def check_own_file(path: StrPath, kind: str, flag: str = "--out") -> None:
-    """Refuse to replace a file that is not an earlier output of the same kind (``analysis``,
-    ``report``): a mistyped ``--out`` must not overwrite a run's trajectory or a script.
-    ``flag`` is the option that named the file ("" for a default place).
+def check_own_file(path: StrPath, kind: str, head: str, flag: str = "--out") -> None:
+    """Refuse to replace a file that is not an earlier output of the same ``kind`` (``analysis``,
+    ``report``), told by the ``head`` its writer begins every such file with: a mistyped
+    ``--out`` must not overwrite a run's trajectory or a script. ``flag`` is the option that named
+    the file ("" for a default place).
 
     Raises:
-        FileExistsError: If ``path`` is a file that does not begin as such an output does.
+        FileExistsError: If ``path`` is a file that does not begin with ``head``.
     """
     dest = Path(path)
     if not dest.is_file():
         return
-    heads = OWN_FILE_HEADS[kind]
+    want = head.encode()
     with open(dest, "rb") as f:
-        head = f.read(max(len(h) for h in heads))
-    if not any(head.startswith(h) for h in heads):
-        instead = "choose another name" if flag else "give another place (--out FILE)"
-        raise FileExistsError(f"{flag + ' ' if flag else ''}{dest}: the file is there and is not an earlier {kind} a reflexgait command wrote; "
-                              f"{instead}, or remove it first")
+        if f.read(len(want)) == want:
+            return
+    instead = "choose another name" if flag else "give another place (--out FILE)"
+    raise FileExistsError(f"{flag + ' ' if flag else ''}{dest}: the file is there and is not an earlier {kind} a reflexgait command wrote; "
+                          f"{instead}, or remove it first")
 
 
 def check_writable(dest: Path, flag: str = "--out") -> None:

@@ -189,7 +189,7 @@ def load_config(path: str | os.PathLike[str], user_terms: dict[str, UserTerm] | 
     if not isinstance(path, (str, os.PathLike)):
         raise ConfigError(f"<arguments>: path: must be an experiment file path, got {_short(path)}")
     file = str(path)
-    if not Path(path).is_file() and not Path(path).is_dir():
+    if not Path(path).exists():
         raise FileNotFoundError(f"experiment file not found: {file}")
     try:
         text = Path(path).read_text()

@@ -27,6 +27,8 @@ __all__ = ["Progress", "ReportInputs", "build_report", "render_html", "REPORT_FI
 StrPath = str | os.PathLike[str]
 
 REPORT_FILE = "report.html"
+#: How every report begins: an existing file at ``out`` is replaced only if it begins so
+REPORT_HEAD = '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">\n<title>reflexgait report: '
 PLOTS_DIR = "plots"
 
 
@@ -434,9 +436,7 @@ def render_html(
         info_rows.append(["reference gait parameters", _esc(f"none: {why}")])
 
     parts = [
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        f"<title>reflexgait report: {_esc(name)}</title>",
+        f"{REPORT_HEAD}{_esc(name)}</title>",
         f"<style>{CSS}</style></head><body>",
         f"<h1>reflexgait report: {_esc(name)}</h1>",
         f'<p class="note">reflexgait {_esc(reflexgait.__version__)}, '
@@ -542,7 +542,7 @@ def build_report(
     blocker = file_in_the_way(out_path)
     if blocker is not None:
         raise NotADirectoryError(f"cannot write {out_path}: {blocker} is a file, not a folder")
-    check_own_file(out_path, "report", "--out" if out is not None else "")
+    check_own_file(out_path, "report", REPORT_HEAD, "--out" if out is not None else "")
     if save_pngs and (out_path.parent / PLOTS_DIR).exists() and not (out_path.parent / PLOTS_DIR).is_dir():
         raise NotADirectoryError(f"cannot write the plots beside {out_path}: {out_path.parent / PLOTS_DIR} is a file, not a folder")
     ra = analyze_run(run_dir, options, inputs)

@@ -43,6 +43,9 @@ TRAJECTORY_NPZ = "trajectory.npz"
 TRAJECTORY_CSV = "trajectory.csv"
 CONFIG_FILE = "config.resolved.toml"
 ANALYSIS_FILE = "analysis.json"
+#: How every analysis record begins as `reflexgait analyze` writes it (compact JSON, ``run`` its
+#: first key: GaitAnalysis.to_dict)
+ANALYSIS_HEAD = '{"run": '
 
 
 class AnalysisError(ValueError):
