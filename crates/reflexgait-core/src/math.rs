@@ -1,7 +1,8 @@
 //! Transcendental functions of the model, all from the `libm` crate (musl's algorithms). std's
 //! `f64::exp` and friends call the platform's C library natively but a bundled libm on wasm32, and
 //! a walk is chaotic enough that one ulp grows into a different gait; one library everywhere makes
-//! native and WebAssembly runs bitwise identical (tests/wasm_parity in the Python suite).
+//! native and WebAssembly runs bitwise identical (tests/test_viewer.py walks every shipped set in
+//! the browser against the native walk).
 //!
 //! `f64::max` and `f64::min` compile to calls of `fmax` and `fmin` on wasm32, where no instruction
 //! has their NaN rule, and V8 does not inline those calls (a 1.08x faster walk in Node without). The step
@@ -55,4 +56,109 @@ pub fn at_most(x: f64, hi: f64) -> f64 {
     return if x < hi { x } else { hi };
     #[cfg(not(target_arch = "wasm32"))]
     return x.min(hi);
+}
+
+// The constants of libm's `exp` (FreeBSD's e_exp.c), which `exp_lanes` must round as it does.
+const EXP_LN2HI: f64 = 6.93147180369123816490e-01;
+const EXP_LN2LO: f64 = 1.90821492927058770002e-10;
+const EXP_INVLN2: f64 = 1.44269504088896338700e+00;
+const EXP_P: [f64; 5] = [1.66666666666666019037e-01, -2.77777777770155933842e-03, 6.61375632143793436117e-05, -1.65339022054652515390e-06, 4.13813679705723846039e-08];
+
+/// x rounded toward zero, for |x| < 2^51: what `x as i32 as f64` gives there. Written with the
+/// round-to-nearest of adding 2^52 and a correction, since the conversion to an integer and back
+/// does not vectorize on a baseline x86-64 (SSE2) build and `f64::trunc` is a call there.
+#[inline(always)]
+fn trunc_small(x: f64) -> f64 {
+    const TWO52: f64 = 4_503_599_627_371_496.0;
+    if x >= 0.0 {
+        let r = (x + TWO52) - TWO52;
+        if r > x { r - 1.0 } else { r }
+    } else {
+        let r = (x - TWO52) + TWO52;
+        if r < x { r + 1.0 } else { r }
+    }
+}
+
+/// e^x of every lane, bitwise [`exp`]'s value. No vector crate gives libm's rounding, so this is
+/// libm's algorithm (argument reduction, the rational approximation, the scaling by 2^k) written
+/// without branches, which the compiler vectorizes. Lanes where libm takes another path (|x| <=
+/// 2^-28, |x| >= 700, NaN) are handed to [`exp`] itself. Within the fast path every operation is
+/// libm's, in its order: the scaling by 2^k is exact there (the result is normal), as libm's
+/// `scalbn` is.
+#[inline]
+pub fn exp_lanes<const N: usize>(x: &[f64; N]) -> [f64; N] {
+    let mut y = [0.0; N];
+    let mut slow = [false; N];
+    for i in 0..N {
+        let xi = x[i];
+        let bits = xi.to_bits();
+        let hx = (bits >> 32) & 0x7fff_ffff;
+        let negative = (bits >> 63) != 0;
+        // libm's branches: |x| > 0.5 ln2 reduces, |x| >= 1.5 ln2 by k from the rounded quotient
+        let k = if hx >= 0x3ff0_a2b2 {
+            trunc_small(EXP_INVLN2 * xi + if negative { -0.5 } else { 0.5 })
+        } else if hx > 0x3fd6_2e42 {
+            if negative { -1.0 } else { 1.0 }
+        } else {
+            0.0
+        };
+        // for k = 0 these are libm's hi = x, lo = 0 exactly
+        let hi = xi - k * EXP_LN2HI;
+        let lo = k * EXP_LN2LO;
+        let r = hi - lo;
+        let rr = r * r;
+        let c = r - rr * (EXP_P[0] + rr * (EXP_P[1] + rr * (EXP_P[2] + rr * (EXP_P[3] + rr * EXP_P[4]))));
+        let e = 1.0 + (r * c / (2.0 - c) - lo + hi);
+        // 2^k from k's bits: k + 1023 sits in the low mantissa bits of k + (2^52 + 1023)
+        let two_k = f64::from_bits((k + 4_503_599_627_371_519.0).to_bits() << 52);
+        y[i] = e * two_k;
+        slow[i] = !(hx > 0x3e30_0000 && xi.abs() < 700.0);
+    }
+    for i in 0..N {
+        if slow[i] {
+            y[i] = exp(x[i]);
+        }
+    }
+    y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `exp_lanes` against `exp`, bit for bit: around each of libm's branch points, over the
+    /// muscles' range of arguments and far beyond it, and at the special values.
+    #[test]
+    fn exp_lanes_is_bitwise_libm_exp() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut xs: Vec<f64> = vec![0.0, -0.0, 1.0, -1.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, f64::MIN_POSITIVE, -5e-324, 700.0, -700.0, 709.78, -745.2, 1e300, -1e300];
+        // the high words where libm changes path, and their neighbours' bit patterns
+        for hw in [0x3e30_0000u64, 0x3fd6_2e42, 0x3ff0_a2b2, 0x4086_232b] {
+            for d in -2i64..=2 {
+                for lo in [0u64, 1, 0x7fff_ffff, 0xffff_ffff] {
+                    for sign in [0u64, 1 << 63] {
+                        xs.push(f64::from_bits(sign | (((hw as i64 + d) as u64) << 32) | lo));
+                    }
+                }
+            }
+        }
+        // every k from -1010 to 1010 at the halfway points of its rounding
+        for k in -1010..=1010 {
+            let x = (k as f64 + 0.5) / EXP_INVLN2;
+            xs.extend([x, f64::from_bits(x.to_bits() + 1), f64::from_bits(x.to_bits() - 1)]);
+        }
+        for _ in 0..400_000 {
+            xs.push(rng.gen_range(-12.0..0.5)); // c |x|^3 of the force-length law, and above it
+            xs.push(rng.gen_range(-720.0..720.0));
+            xs.push(f64::from_bits(rng.gen::<u64>())); // any bit pattern
+        }
+        for chunk in xs.chunks_exact(4) {
+            let x: [f64; 4] = chunk.try_into().unwrap();
+            let y = exp_lanes(&x);
+            for (xi, yi) in x.iter().zip(y) {
+                assert_eq!(yi.to_bits(), exp(*xi).to_bits(), "exp_lanes({:e}) = {:e}, exp gives {:e}", xi, yi, exp(*xi));
+            }
+        }
+    }
 }

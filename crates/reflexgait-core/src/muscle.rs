@@ -169,13 +169,118 @@ pub fn activation_step(act: f64, stim: f64, decay: f64) -> f64 {
 
 // ------------------------------------------------------------------ stages of a step
 
+/// Slots of the muscle stage: side * 7 + muscle, padded to a multiple of four lanes.
+pub(crate) const SLOTS: usize = 16;
+
+/// The muscles' constants laid out by slot, so that the muscle stage runs in SIMD lanes. Derived
+/// from the model when a walk's `Data` is built, as the activation decay is. The padding slots
+/// repeat slot 0 and are never read back.
+#[derive(Clone, Debug)]
+pub(crate) struct MuscleLanes {
+    f_max: [f64; SLOTS],
+    v_max: [f64; SLOTS],
+    l_opt: [f64; SLOTS],
+    inv_l_opt: [f64; SLOTS],
+    l_slack: [f64; SLOTS],
+    inv_l_slack: [f64; SLOTS],
+    // l_opt + l_slack and (1 - w) l_opt, the values `mtu_length_arms` and `buffer_force` form
+    l_base: [f64; SLOTS],
+    l_min: [f64; SLOTS],
+    // per crossing, the first and the second (a muscle crossing one joint has a second of gain 0,
+    // which adds +-0 to its length)
+    // where the crossing reads its angle: for a variable arm the sine of the joint angle, at
+    // 6 + side * 3 + joint of [phi; sin phi], and its cosine, at side * 3 + joint of [cos phi];
+    // for a constant arm the angle itself, at side * 3 + joint
+    read: [[u8; SLOTS]; 2],
+    // the slots that cross a second joint
+    second: [u8; SLOTS],
+    n_second: usize,
+    // s of each crossing, and the order in which `forces` sums the torques: (joint torque at
+    // side * 3 + joint, crossing at c * SLOTS + slot), by side, muscle and crossing
+    sign: [[f64; SLOTS]; 2],
+    torque_terms: [(u8, u8); 2 * SLOTS],
+    n_terms: usize,
+    // 1 where the arm is variable, 0 where it is constant (a compare of floats vectorizes)
+    variable: [[f64; SLOTS]; 2],
+    sin_max: [[f64; SLOTS]; 2],
+    cos_max: [[f64; SLOTS]; 2],
+    len_ref: [[f64; SLOTS]; 2],
+    len_gain: [[f64; SLOTS]; 2],
+    r0: [[f64; SLOTS]; 2],
+    // the fiber velocity beyond the clamp of f_V, in l_opt v_max
+    v_clamped: f64,
+}
+
+impl MuscleLanes {
+    pub(crate) fn new(m: &crate::model::Model) -> MuscleLanes {
+        let sh = &m.muscle_shared;
+        let z = [0.0; SLOTS];
+        let mut t = MuscleLanes {
+            f_max: z,
+            v_max: z,
+            l_opt: z,
+            inv_l_opt: z,
+            l_slack: z,
+            inv_l_slack: z,
+            l_base: z,
+            l_min: z,
+            read: [[0; SLOTS]; 2],
+            second: [0; SLOTS],
+            n_second: 0,
+            sign: [z; 2],
+            torque_terms: [(0, 0); 2 * SLOTS],
+            n_terms: 0,
+            variable: [z; 2],
+            sin_max: [z; 2],
+            cos_max: [z; 2],
+            len_ref: [z; 2],
+            len_gain: [z; 2],
+            r0: [z; 2],
+            v_clamped: inverse_force_velocity(sh.f_v_max, sh),
+        };
+        for s in 0..SLOTS {
+            let mp = &m.muscles[if s < 14 { s % 7 } else { 0 }];
+            t.f_max[s] = mp.f_max;
+            t.v_max[s] = mp.v_max;
+            t.l_opt[s] = mp.l_opt;
+            t.inv_l_opt[s] = mp.inv_l_opt;
+            t.l_slack[s] = mp.l_slack;
+            t.inv_l_slack[s] = mp.inv_l_slack;
+            t.l_base[s] = mp.l_opt + mp.l_slack;
+            t.l_min[s] = (1.0 - sh.w) * mp.l_opt;
+            for (c, j) in mp.joints.iter().enumerate() {
+                let at = if (7..14).contains(&s) { 3 } else { 0 } + j.joint;
+                t.read[c][s] = (if j.variable { 6 + at } else { at }) as u8;
+                t.variable[c][s] = if j.variable { 1.0 } else { 0.0 };
+                t.sign[c][s] = j.s;
+                if s < 14 {
+                    if c == 1 {
+                        t.second[t.n_second] = s as u8;
+                        t.n_second += 1;
+                    }
+                    t.torque_terms[t.n_terms] = (at as u8, (c * SLOTS + s) as u8);
+                    t.n_terms += 1;
+                }
+                (t.sin_max[c][s], t.cos_max[c][s]) = j.sc_max;
+                t.len_ref[c][s] = j.len_ref;
+                t.len_gain[c][s] = j.len_gain;
+                t.r0[c][s] = j.r0;
+            }
+        }
+        t
+    }
+}
+
 /// The muscle stage (B.3-B.4): from the muscle states and the joint angles, each muscle's MTU
 /// length, force, normalized force and fiber velocity, and the joint torques they make
-/// [side][ankle, knee, hip].
+/// [side][ankle, knee, hip]. The 14 muscles run as lanes of one branch-free pass, each lane
+/// rounding as [`mtu_length_arms`] and [`contraction`] do, so the values are theirs bit for bit
+/// (tests/core/muscle_curves.rs); the torques are summed in their order.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub(crate) fn forces(
     m: &crate::model::Model,
+    t: &MuscleLanes,
     k: &crate::mechanics::Kinematics,
     act: &[[f64; 7]; 2],
     l_ce: &[[f64; 7]; 2],
@@ -186,25 +291,89 @@ pub(crate) fn forces(
     tau_muscle: &mut [[f64; 3]; 2],
 ) {
     let sh = &m.muscle_shared;
+    let pad = |x: &[[f64; 7]; 2]| -> [f64; SLOTS] {
+        let mut p = [x[0][0]; SLOTS];
+        p[..14].copy_from_slice(x.as_flattened());
+        p
+    };
+    let (a, lc) = (pad(act), pad(l_ce));
+    let (mut lm, mut arm) = ([0.0; SLOTS], [[0.0; SLOTS]; 2]);
+    // the joint angles each crossing reads, or their sines and cosines, gathered (indices masked
+    // to the arrays' length, where no check is needed)
+    let (mut angle_sin, mut cos_phi) = ([0.0; 16], [0.0; 8]);
     for side in 0..2 {
-        let phi = k.phi[side];
-        let sc = k.phi_sc[side];
-        let mut tau = [0.0; 3];
-        let mut arms = [0.0; 2];
-        for mi in 0..7 {
-            let mp = &m.muscles[mi];
-            let l_mtu = mtu_length_arms(mp, &phi, &sc, &mut arms);
-            let ev = contraction(act[side][mi], l_ce[side][mi], l_mtu, mp, sh);
-            l_mtu_out[side][mi] = l_mtu;
-            force[side][mi] = ev.force;
-            f_norm[side][mi] = ev.f_norm;
-            v_ce[side][mi] = ev.v_ce;
-            for (jp, r) in mp.joints.iter().zip(arms) {
-                tau[jp.joint] -= jp.s * r * ev.force;
-            }
+        for j in 0..3 {
+            angle_sin[side * 3 + j] = k.phi[side][j];
+            (angle_sin[6 + side * 3 + j], cos_phi[side * 3 + j]) = k.phi_sc[side][j];
         }
-        tau_muscle[side] = tau;
     }
+    let mut x1 = [[0.0; SLOTS]; 2];
+    let mut x2 = [[0.0; SLOTS]; 2];
+    for s in 0..SLOTS {
+        let i = usize::from(t.read[0][s]);
+        (x1[0][s], x2[0][s]) = (angle_sin[i & 15], cos_phi[(i % 6) & 7]);
+    }
+    for &s in &t.second[..t.n_second] {
+        let (s, i) = (usize::from(s) & (SLOTS - 1), usize::from(t.read[1][usize::from(s) & (SLOTS - 1)]));
+        (x1[1][s], x2[1][s]) = (angle_sin[i & 15], cos_phi[(i % 6) & 7]);
+    }
+    for c in 0..2 {
+        for s in 0..SLOTS {
+            let (sp, cp) = (x1[c][s], x2[c][s]);
+            let (sa, ca) = (t.sin_max[c][s], t.cos_max[c][s]);
+            let d_var = sp * ca - cp * sa - t.len_ref[c][s];
+            let r_var = t.r0[c][s] * (cp * ca + sp * sa);
+            let d_const = sp - t.len_ref[c][s];
+            let (d, r) = if t.variable[c][s] != 0.0 { (d_var, r_var) } else { (d_const, t.r0[c][s]) };
+            lm[s] = if c == 0 { t.l_base[s] } else { lm[s] } + t.len_gain[c][s] * d;
+            arm[c][s] = r;
+        }
+    }
+    // the force-length law's exponent, then the rest of `contraction`
+    let mut arg = [0.0; SLOTS];
+    for s in 0..SLOTS {
+        let x = ((lc[s] * t.inv_l_opt[s] - 1.0) * sh.inv[0]).abs();
+        arg[s] = sh.c * x * x * x;
+    }
+    let e = crate::math::exp_lanes(&arg);
+    let (mut f_se, mut f_n, mut vc) = ([0.0; SLOTS], [0.0; SLOTS], [0.0; SLOTS]);
+    for s in 0..SLOTS {
+        let l = lc[s];
+        let eps = (lm[s] - l - t.l_slack[s]) * t.inv_l_slack[s];
+        let en = eps * sh.inv[1];
+        let fnorm = if eps > 0.0 { en * en } else { 0.0 };
+        let fse = t.f_max[s] * fnorm;
+        let eb = (t.l_min[s] - l) * t.inv_l_opt[s] * sh.inv[3];
+        let f_be = if l < t.l_min[s] { t.f_max[s] * eb * eb } else { 0.0 };
+        let ep = (l - t.l_opt[s]) * t.inv_l_opt[s] * sh.inv[2];
+        let f_pe = if l > t.l_opt[s] { t.f_max[s] * ep * ep } else { 0.0 };
+        let f_l = crate::math::at_least(e[s], sh.f_l_min);
+        let num = fse + f_be;
+        let den = a[s] * t.f_max[s] * f_l + f_pe;
+        let v_con = (num - den) / (sh.k * num + den);
+        let v_ecc = (num - den) / (7.56 * sh.k * (sh.n * den - num) + (sh.n - 1.0) * den);
+        let v = if num < den { v_con } else if num < sh.f_v_max * den { v_ecc } else { t.v_clamped };
+        f_se[s] = fse;
+        f_n[s] = fnorm;
+        vc[s] = v * t.v_max[s] * t.l_opt[s];
+    }
+    l_mtu_out.as_flattened_mut().copy_from_slice(&lm[..14]);
+    force.as_flattened_mut().copy_from_slice(&f_se[..14]);
+    f_norm.as_flattened_mut().copy_from_slice(&f_n[..14]);
+    v_ce.as_flattened_mut().copy_from_slice(&vc[..14]);
+    // each crossing's s r F_m, then the torques summed in the scalar law's order
+    let mut term = [0.0; 2 * SLOTS];
+    for c in 0..2 {
+        for s in 0..SLOTS {
+            term[c * SLOTS + s] = t.sign[c][s] * arm[c][s] * f_se[s];
+        }
+    }
+    let mut tau = [0.0; 8];
+    for &(j, i) in &t.torque_terms[..t.n_terms] {
+        tau[usize::from(j) & 7] -= term[usize::from(i) & (2 * SLOTS - 1)];
+    }
+    tau_muscle[0].copy_from_slice(&tau[..3]);
+    tau_muscle[1].copy_from_slice(&tau[3..6]);
 }
 
 /// The muscle states advance over the step: activation exactly for the held stimulation, fiber
@@ -241,6 +410,59 @@ pub(crate) fn advance_states(
                 }
             }
             l_ce[side][mi] = crate::math::at_least(l, 1e-3 * m.muscles[mi].l_opt);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The muscle stage's lanes against the scalar laws, bit for bit, over states far wider than
+    /// a walk's: every branch of the series, parallel and buffer forces and of the force-velocity
+    /// inverse (beyond its clamp too), and the torques summed in the scalar order.
+    #[test]
+    fn forces_in_lanes_are_the_scalar_laws_bitwise() {
+        let m = crate::load(None, "gh2010", Some("paper"), &[]).unwrap();
+        let t = MuscleLanes::new(&m);
+        let sh = &m.muscle_shared;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut k = crate::mechanics::Kinematics::default();
+        for _ in 0..20_000 {
+            let mut q = [0.0; crate::mechanics::NQ];
+            for qi in q.iter_mut().skip(2) {
+                *qi = rng.gen_range(-2.0..2.0);
+            }
+            crate::mechanics::kinematics(&m, &q, &[0.0; crate::mechanics::NQ], &mut k);
+            let (mut act, mut l_ce) = ([[0.0; 7]; 2], [[0.0; 7]; 2]);
+            for side in 0..2 {
+                for mi in 0..7 {
+                    act[side][mi] = rng.gen_range(0.0..1.0);
+                    l_ce[side][mi] = m.muscles[mi].l_opt * rng.gen_range(0.2..1.8);
+                }
+            }
+            let (mut l_mtu, mut force, mut f_norm, mut v_ce, mut tau) = ([[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 3]; 2]);
+            forces(&m, &t, &k, &act, &l_ce, &mut l_mtu, &mut force, &mut f_norm, &mut v_ce, &mut tau);
+            for side in 0..2 {
+                let mut tau_s = [0.0; 3];
+                let mut arms = [0.0; 2];
+                for mi in 0..7 {
+                    let mp = &m.muscles[mi];
+                    let l = mtu_length_arms(mp, &k.phi[side], &k.phi_sc[side], &mut arms);
+                    let ev = contraction(act[side][mi], l_ce[side][mi], l, mp, sh);
+                    let pairs = [(l_mtu[side][mi], l), (force[side][mi], ev.force), (f_norm[side][mi], ev.f_norm), (v_ce[side][mi], ev.v_ce)];
+                    for (what, (lanes, scalar)) in ["l_mtu", "force", "f_norm", "v_ce"].iter().zip(pairs) {
+                        assert_eq!(lanes.to_bits(), scalar.to_bits(), "{} of {} on side {}: {} in lanes, {} scalar", what, mp.name, side, lanes, scalar);
+                    }
+                    for (jp, r) in mp.joints.iter().zip(arms) {
+                        tau_s[jp.joint] -= jp.s * r * ev.force;
+                    }
+                }
+                for j in 0..3 {
+                    assert_eq!(tau[side][j].to_bits(), tau_s[j].to_bits(), "torque at joint {} on side {}", j, side);
+                }
+            }
         }
     }
 }

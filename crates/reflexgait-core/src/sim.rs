@@ -121,6 +121,8 @@ pub struct Data {
     // `muscle::advance_states`, and the steps between samples of the metabolic power
     decay: f64,
     energy_every: u64,
+    // the muscles' constants by slot, for the muscle stage's lanes
+    lanes: muscle::MuscleLanes,
 }
 
 pub use crate::mechanics::theta_trunk;
@@ -158,6 +160,7 @@ impl Data {
             mm: [[0.0; NQ]; NQ],
             decay: crate::math::exp(-m.sim.dt / m.muscle_shared.tau_act),
             energy_every: ((m.energy.sample_interval / m.sim.dt).round() as u64).max(1),
+            lanes: muscle::MuscleLanes::new(m),
         };
         d.set_initial_pose(m);
         let dist = &m.disturbances;
@@ -312,7 +315,7 @@ pub fn step(m: &Model, d: &mut Data) {
     let mut lims = limits::prepare(m, k);
 
     // muscles (B.3-B.4)
-    muscle::forces(m, k, &d.act, &d.l_ce, &mut d.l_mtu, &mut d.force, &mut d.f_norm, &mut d.v_ce, &mut d.tau_muscle);
+    muscle::forces(m, &d.lanes, k, &d.act, &d.l_ce, &mut d.l_mtu, &mut d.force, &mut d.f_norm, &mut d.v_ce, &mut d.tau_muscle);
     mechanics::apply_joint_torques(&d.tau_muscle, &mut qf);
 
     // sensors, gait state, reflexes (C)
