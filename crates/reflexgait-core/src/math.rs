@@ -114,9 +114,11 @@ pub fn exp_lanes<const N: usize>(x: &[f64; N]) -> [f64; N] {
         y[i] = e * two_k;
         slow[i] = !(hx > 0x3e30_0000 && xi.abs() < 700.0);
     }
-    for i in 0..N {
-        if slow[i] {
-            y[i] = exp(x[i]);
+    if slow.iter().any(|&s| s) {
+        for i in 0..N {
+            if slow[i] {
+                y[i] = exp(x[i]);
+            }
         }
     }
     y

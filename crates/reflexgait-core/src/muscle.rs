@@ -189,9 +189,10 @@ pub(crate) struct MuscleLanes {
     // per crossing, the first and the second (a muscle crossing one joint has a second of gain 0,
     // which adds +-0 to its length)
     // where the crossing reads its angle: for a variable arm the sine of the joint angle, at
-    // 6 + side * 3 + joint of [phi; sin phi], and its cosine, at side * 3 + joint of [cos phi];
-    // for a constant arm the angle itself, at side * 3 + joint
+    // 6 + side * 3 + joint of [phi; sin phi], and its cosine, at side * 3 + joint of [cos phi]
+    // (`at`); for a constant arm the angle itself, at `at`
     read: [[u8; SLOTS]; 2],
+    at: [[u8; SLOTS]; 2],
     // the slots that cross a second joint
     second: [u8; SLOTS],
     n_second: usize,
@@ -225,6 +226,7 @@ impl MuscleLanes {
             l_base: z,
             l_min: z,
             read: [[0; SLOTS]; 2],
+            at: [[0; SLOTS]; 2],
             second: [0; SLOTS],
             n_second: 0,
             sign: [z; 2],
@@ -251,6 +253,7 @@ impl MuscleLanes {
             for (c, j) in mp.joints.iter().enumerate() {
                 let at = if (7..14).contains(&s) { 3 } else { 0 } + j.joint;
                 t.read[c][s] = (if j.variable { 6 + at } else { at }) as u8;
+                t.at[c][s] = at as u8;
                 t.variable[c][s] = if j.variable { 1.0 } else { 0.0 };
                 t.sign[c][s] = j.s;
                 if s < 14 {
@@ -310,12 +313,11 @@ pub(crate) fn forces(
     let mut x1 = [[0.0; SLOTS]; 2];
     let mut x2 = [[0.0; SLOTS]; 2];
     for s in 0..SLOTS {
-        let i = usize::from(t.read[0][s]);
-        (x1[0][s], x2[0][s]) = (angle_sin[i & 15], cos_phi[(i % 6) & 7]);
+        (x1[0][s], x2[0][s]) = (angle_sin[usize::from(t.read[0][s]) & 15], cos_phi[usize::from(t.at[0][s]) & 7]);
     }
     for &s in &t.second[..t.n_second] {
-        let (s, i) = (usize::from(s) & (SLOTS - 1), usize::from(t.read[1][usize::from(s) & (SLOTS - 1)]));
-        (x1[1][s], x2[1][s]) = (angle_sin[i & 15], cos_phi[(i % 6) & 7]);
+        let s = usize::from(s) & (SLOTS - 1);
+        (x1[1][s], x2[1][s]) = (angle_sin[usize::from(t.read[1][s]) & 15], cos_phi[usize::from(t.at[1][s]) & 7]);
     }
     for c in 0..2 {
         for s in 0..SLOTS {
@@ -466,3 +468,4 @@ mod tests {
         }
     }
 }
+
