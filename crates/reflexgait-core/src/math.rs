@@ -64,9 +64,10 @@ const EXP_LN2LO: f64 = 1.90821492927058770002e-10;
 const EXP_INVLN2: f64 = 1.44269504088896338700e+00;
 const EXP_P: [f64; 5] = [1.66666666666666019037e-01, -2.77777777770155933842e-03, 6.61375632143793436117e-05, -1.65339022054652515390e-06, 4.13813679705723846039e-08];
 
-/// x rounded toward zero, for |x| < 2^51: what `x as i32 as f64` gives there. Written with the
-/// round-to-nearest of adding 2^52 and a correction, since the conversion to an integer and back
-/// does not vectorize on a baseline x86-64 (SSE2) build and `f64::trunc` is a call there.
+/// x rounded toward zero, for |x| < 2^51 (libm's `k = (int)(...)`, whose values in the fast path
+/// stay within +-1010). Written with the round-to-nearest of adding 2^52 and a correction, since
+/// the conversion to an integer and back does not vectorize on a baseline x86-64 (SSE2) build and
+/// `f64::trunc` is a call there.
 #[inline(always)]
 fn trunc_small(x: f64) -> f64 {
     const TWO52: f64 = 4_503_599_627_371_496.0;
@@ -82,9 +83,10 @@ fn trunc_small(x: f64) -> f64 {
 /// e^x of every lane, bitwise [`exp`]'s value. No vector crate gives libm's rounding, so this is
 /// libm's algorithm (argument reduction, the rational approximation, the scaling by 2^k) written
 /// without branches, which the compiler vectorizes. Lanes where libm takes another path (|x| <=
-/// 2^-28, |x| >= 700, NaN) are handed to [`exp`] itself. Within the fast path every operation is
-/// libm's, in its order: the scaling by 2^k is exact there (the result is normal), as libm's
-/// `scalbn` is.
+/// 2^-28, NaN, and its overflow and underflow tests from |x| > 708.39) are handed to [`exp`]
+/// itself, from |x| >= 700 on: that margin keeps 2^k and the result normal. Within the fast path
+/// every operation is libm's, in its order: the scaling by 2^k is exact there, as libm's `scalbn`
+/// is.
 #[inline]
 pub fn exp_lanes<const N: usize>(x: &[f64; N]) -> [f64; N] {
     let mut y = [0.0; N];

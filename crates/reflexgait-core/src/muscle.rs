@@ -171,6 +171,10 @@ pub fn activation_step(act: f64, stim: f64, decay: f64) -> f64 {
 
 /// Slots of the muscle stage: side * 7 + muscle, padded to a multiple of four lanes.
 pub(crate) const SLOTS: usize = 16;
+// the gathered joint values, by side * 3 + joint: [phi; sin phi] and [cos phi] (also the joint
+// torques), padded to powers of two so an index masked to the length needs no bounds check
+const ANGLE_SIN: usize = 16;
+const COS_PHI: usize = 8;
 
 /// The muscles' constants laid out by slot, so that the muscle stage runs in SIMD lanes. Derived
 /// from the model when a walk's `Data` is built, as the activation decay is. The padding slots
@@ -186,9 +190,8 @@ pub(crate) struct MuscleLanes {
     // l_opt + l_slack and (1 - w) l_opt, the values `mtu_length_arms` and `buffer_force` form
     l_base: [f64; SLOTS],
     l_min: [f64; SLOTS],
-    // per crossing, the first and the second (a muscle crossing one joint has a second of gain 0,
-    // which adds +-0 to its length)
-    // where the crossing reads its angle: for a variable arm the sine of the joint angle, at
+    // the fields below are per crossing, the first and the second (a muscle crossing one joint
+    // has a second of gain 0, which adds +-0 to its length). Where the crossing reads its angle: for a variable arm the sine of the joint angle, at
     // 6 + side * 3 + joint of [phi; sin phi], and its cosine, at side * 3 + joint of [cos phi]
     // (`at`); for a constant arm the angle itself, at `at`
     read: [[u8; SLOTS]; 2],
@@ -276,9 +279,10 @@ impl MuscleLanes {
 
 /// The muscle stage (B.3-B.4): from the muscle states and the joint angles, each muscle's MTU
 /// length, force, normalized force and fiber velocity, and the joint torques they make
-/// [side][ankle, knee, hip]. The 14 muscles run as lanes of one branch-free pass, each lane
+/// [side][ankle, knee, hip]. The 14 muscles run as lanes of one pass without branches on their
+/// values (only the gather of second crossings and `exp_lanes`'s rare paths branch), each lane
 /// rounding as [`mtu_length_arms`] and [`contraction`] do, so the values are theirs bit for bit
-/// (tests/core/muscle_curves.rs); the torques are summed in their order.
+/// (`tests::forces_in_lanes_are_the_scalar_laws_bitwise`); the torques are summed in their order.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub(crate) fn forces(
@@ -303,7 +307,7 @@ pub(crate) fn forces(
     let (mut lm, mut arm) = ([0.0; SLOTS], [[0.0; SLOTS]; 2]);
     // the joint angles each crossing reads, or their sines and cosines, gathered (indices masked
     // to the arrays' length, where no check is needed)
-    let (mut angle_sin, mut cos_phi) = ([0.0; 16], [0.0; 8]);
+    let (mut angle_sin, mut cos_phi) = ([0.0; ANGLE_SIN], [0.0; COS_PHI]);
     for side in 0..2 {
         for j in 0..3 {
             angle_sin[side * 3 + j] = k.phi[side][j];
@@ -313,11 +317,11 @@ pub(crate) fn forces(
     let mut x1 = [[0.0; SLOTS]; 2];
     let mut x2 = [[0.0; SLOTS]; 2];
     for s in 0..SLOTS {
-        (x1[0][s], x2[0][s]) = (angle_sin[usize::from(t.read[0][s]) & 15], cos_phi[usize::from(t.at[0][s]) & 7]);
+        (x1[0][s], x2[0][s]) = (angle_sin[usize::from(t.read[0][s]) & (ANGLE_SIN - 1)], cos_phi[usize::from(t.at[0][s]) & (COS_PHI - 1)]);
     }
     for &s in &t.second[..t.n_second] {
         let s = usize::from(s) & (SLOTS - 1);
-        (x1[1][s], x2[1][s]) = (angle_sin[usize::from(t.read[1][s]) & 15], cos_phi[usize::from(t.at[1][s]) & 7]);
+        (x1[1][s], x2[1][s]) = (angle_sin[usize::from(t.read[1][s]) & (ANGLE_SIN - 1)], cos_phi[usize::from(t.at[1][s]) & (COS_PHI - 1)]);
     }
     for c in 0..2 {
         for s in 0..SLOTS {
@@ -370,9 +374,9 @@ pub(crate) fn forces(
             term[c * SLOTS + s] = t.sign[c][s] * arm[c][s] * f_se[s];
         }
     }
-    let mut tau = [0.0; 8];
+    let mut tau = [0.0; COS_PHI];
     for &(j, i) in &t.torque_terms[..t.n_terms] {
-        tau[usize::from(j) & 7] -= term[usize::from(i) & (2 * SLOTS - 1)];
+        tau[usize::from(j) & (COS_PHI - 1)] -= term[usize::from(i) & (2 * SLOTS - 1)];
     }
     tau_muscle[0].copy_from_slice(&tau[..3]);
     tau_muscle[1].copy_from_slice(&tau[3..6]);
@@ -423,29 +427,60 @@ mod tests {
 
     /// The muscle stage's lanes against the scalar laws, bit for bit, over states far wider than
     /// a walk's: every branch of the series, parallel and buffer forces and of the force-velocity
-    /// inverse (beyond its clamp too), and the torques summed in the scalar order.
+    /// inverse (beyond its clamp too), the edges between them (no activation, a fiber at l_opt or
+    /// at the buffer's l_min, a tendon at its slack length), and the torques summed in the scalar
+    /// order. Also on a muscle layout other than the shipped one, so that the slot tables are
+    /// tested and not only the shipped geometry: a one-joint muscle given a second crossing, and
+    /// two-joint muscles with their crossings in the other order.
     #[test]
     fn forces_in_lanes_are_the_scalar_laws_bitwise() {
         let m = crate::load(None, "gh2010", Some("paper"), &[]).unwrap();
-        let t = MuscleLanes::new(&m);
+        let mut other = m.clone();
+        let gas_second = other.muscles[2].joints[1].clone();
+        other.muscles[0].joints.push(gas_second);
+        other.muscles[2].joints.reverse();
+        other.muscles[4].joints.reverse();
+        assert_eq!(other.muscles[0].joints.len(), 2, "SOL now crosses two joints");
+        for (m, seed) in [(&m, 3), (&other, 4)] {
+            lanes_against_scalar(m, seed);
+        }
+    }
+
+    fn lanes_against_scalar(m: &crate::model::Model, seed: u64) {
+        let t = MuscleLanes::new(m);
         let sh = &m.muscle_shared;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut k = crate::mechanics::Kinematics::default();
+        let mut edges = [0usize; 4];
         for _ in 0..20_000 {
             let mut q = [0.0; crate::mechanics::NQ];
             for qi in q.iter_mut().skip(2) {
                 *qi = rng.gen_range(-2.0..2.0);
             }
-            crate::mechanics::kinematics(&m, &q, &[0.0; crate::mechanics::NQ], &mut k);
+            crate::mechanics::kinematics(m, &q, &[0.0; crate::mechanics::NQ], &mut k);
             let (mut act, mut l_ce) = ([[0.0; 7]; 2], [[0.0; 7]; 2]);
             for side in 0..2 {
+                let mut arms = [0.0; 2];
                 for mi in 0..7 {
-                    act[side][mi] = rng.gen_range(0.0..1.0);
-                    l_ce[side][mi] = m.muscles[mi].l_opt * rng.gen_range(0.2..1.8);
+                    let mp = &m.muscles[mi];
+                    act[side][mi] = if rng.gen_bool(0.1) { 0.0 } else { rng.gen_range(0.0..1.0) };
+                    let edge = rng.gen_range(0..16);
+                    l_ce[side][mi] = match edge {
+                        0 => mp.l_opt,
+                        1 => (1.0 - sh.w) * mp.l_opt,
+                        2 => mtu_length_arms(mp, &k.phi[side], &k.phi_sc[side], &mut arms) - mp.l_slack,
+                        _ => mp.l_opt * rng.gen_range(0.2..1.8),
+                    };
+                    if edge < 3 {
+                        edges[edge] += 1;
+                    }
+                    if act[side][mi] == 0.0 {
+                        edges[3] += 1;
+                    }
                 }
             }
             let (mut l_mtu, mut force, mut f_norm, mut v_ce, mut tau) = ([[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 3]; 2]);
-            forces(&m, &t, &k, &act, &l_ce, &mut l_mtu, &mut force, &mut f_norm, &mut v_ce, &mut tau);
+            forces(m, &t, &k, &act, &l_ce, &mut l_mtu, &mut force, &mut f_norm, &mut v_ce, &mut tau);
             for side in 0..2 {
                 let mut tau_s = [0.0; 3];
                 let mut arms = [0.0; 2];
@@ -466,6 +501,6 @@ mod tests {
                 }
             }
         }
+        assert!(edges.iter().all(|&n| n > 1000), "each edge state was drawn: {:?}", edges);
     }
 }
-

@@ -414,7 +414,8 @@ fn simulation_muscle_torque_is_minus_s_r_f() {
 
 #[test]
 fn fast_geometry_matches_the_reference_law() {
-    // mtu_length_arms (sin/cos expanded, used by the simulation) against mtu_length and lever_arm
+    // mtu_length_arms (sin/cos expanded; the muscle stage's lanes are bitwise it) against
+    // mtu_length and lever_arm
     let m = model();
     for pose in [[90.0, 170.0, 170.0], [70.0, 100.0, 120.0], [130.0, 185.0, 230.0], [85.0, 175.0, 140.0]] {
         let phi: [f64; 3] = pose.map(|d: f64| d.to_radians());
