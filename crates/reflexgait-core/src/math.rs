@@ -62,6 +62,12 @@ pub fn at_most(x: f64, hi: f64) -> f64 {
 const EXP_LN2HI: f64 = 6.93147180369123816490e-01;
 const EXP_LN2LO: f64 = 1.90821492927058770002e-10;
 const EXP_INVLN2: f64 = 1.44269504088896338700e+00;
+// libm branches on the high word of |x|: hx >= H, and hx > H as hx >= H + 1. For a number
+// that is |x| >= the double of high word H and low word 0, a compare of floats, which a baseline
+// x86-64 (SSE2) build vectorizes; it has no compare of 64-bit integers.
+const EXP_HX_QUOTIENT: f64 = f64::from_bits(0x3ff0_a2b2 << 32);
+const EXP_HX_ONE: f64 = f64::from_bits(0x3fd6_2e43 << 32);
+const EXP_HX_TINY: f64 = f64::from_bits(0x3e30_0001 << 32);
 const EXP_P: [f64; 5] = [1.66666666666666019037e-01, -2.77777777770155933842e-03, 6.61375632143793436117e-05, -1.65339022054652515390e-06, 4.13813679705723846039e-08];
 
 /// x rounded toward zero, for |x| < 2^51 (libm's `k = (int)(...)`, whose values in the fast path
@@ -93,13 +99,13 @@ pub fn exp_lanes<const N: usize>(x: &[f64; N]) -> [f64; N] {
     let mut slow = [false; N];
     for i in 0..N {
         let xi = x[i];
-        let bits = xi.to_bits();
-        let hx = (bits >> 32) & 0x7fff_ffff;
-        let negative = (bits >> 63) != 0;
+        let ax = xi.abs();
+        // the sign as libm reads it, for every lane the fast path keeps (no zero, no NaN)
+        let negative = xi < 0.0;
         // libm's branches: |x| > 0.5 ln2 reduces, |x| >= 1.5 ln2 by k from the rounded quotient
-        let k = if hx >= 0x3ff0_a2b2 {
+        let k = if ax >= EXP_HX_QUOTIENT {
             trunc_small(EXP_INVLN2 * xi + if negative { -0.5 } else { 0.5 })
-        } else if hx > 0x3fd6_2e42 {
+        } else if ax >= EXP_HX_ONE {
             if negative { -1.0 } else { 1.0 }
         } else {
             0.0
@@ -114,7 +120,7 @@ pub fn exp_lanes<const N: usize>(x: &[f64; N]) -> [f64; N] {
         // 2^k from k's bits: k + 1023 sits in the low mantissa bits of k + (2^52 + 1023)
         let two_k = f64::from_bits((k + 4_503_599_627_371_519.0).to_bits() << 52);
         y[i] = e * two_k;
-        slow[i] = !(hx > 0x3e30_0000 && xi.abs() < 700.0);
+        slow[i] = !(ax >= EXP_HX_TINY && ax < 700.0);
     }
     if slow.iter().any(|&s| s) {
         for i in 0..N {

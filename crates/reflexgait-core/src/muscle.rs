@@ -279,13 +279,76 @@ impl MuscleLanes {
 
 /// The muscle stage (B.3-B.4): from the muscle states and the joint angles, each muscle's MTU
 /// length, force, normalized force and fiber velocity, and the joint torques they make
-/// [side][ankle, knee, hip]. The 14 muscles run as lanes of one pass without branches on their
-/// values (only the gather of second crossings and `exp_lanes`'s rare paths branch), each lane
-/// rounding as [`mtu_length_arms`] and [`contraction`] do, so the values are theirs bit for bit
-/// (`tests::forces_in_lanes_are_the_scalar_laws_bitwise`); the torques are summed in their order.
+/// [side][ankle, knee, hip]. Built for four f64 lanes (AVX2) or WebAssembly's SIMD, the 14
+/// muscles run as lanes ([`forces_in_lanes`]); elsewhere one by one ([`forces_scalar`]): on a
+/// baseline x86-64 (SSE2) or an x86-64-v2 build the lanes took 4 % and 2 % more instructions per
+/// step than the loop (two lanes a register, and a select of three instructions without AVX).
+/// The two give the same values bit for bit.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub(crate) fn forces(
+    m: &crate::model::Model,
+    t: &MuscleLanes,
+    k: &crate::mechanics::Kinematics,
+    act: &[[f64; 7]; 2],
+    l_ce: &[[f64; 7]; 2],
+    l_mtu_out: &mut [[f64; 7]; 2],
+    force: &mut [[f64; 7]; 2],
+    f_norm: &mut [[f64; 7]; 2],
+    v_ce: &mut [[f64; 7]; 2],
+    tau_muscle: &mut [[f64; 3]; 2],
+) {
+    if cfg!(any(target_feature = "avx2", target_feature = "simd128")) {
+        forces_in_lanes(m, t, k, act, l_ce, l_mtu_out, force, f_norm, v_ce, tau_muscle);
+    } else {
+        forces_scalar(m, k, act, l_ce, l_mtu_out, force, f_norm, v_ce, tau_muscle);
+    }
+}
+
+/// The muscle stage muscle by muscle: [`mtu_length_arms`] and [`contraction`] of each, and the
+/// torques summed by side, muscle and crossing.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn forces_scalar(
+    m: &crate::model::Model,
+    k: &crate::mechanics::Kinematics,
+    act: &[[f64; 7]; 2],
+    l_ce: &[[f64; 7]; 2],
+    l_mtu_out: &mut [[f64; 7]; 2],
+    force: &mut [[f64; 7]; 2],
+    f_norm: &mut [[f64; 7]; 2],
+    v_ce: &mut [[f64; 7]; 2],
+    tau_muscle: &mut [[f64; 3]; 2],
+) {
+    let sh = &m.muscle_shared;
+    for side in 0..2 {
+        let phi = k.phi[side];
+        let sc = k.phi_sc[side];
+        let mut tau = [0.0; 3];
+        let mut arms = [0.0; 2];
+        for mi in 0..7 {
+            let mp = &m.muscles[mi];
+            let l_mtu = mtu_length_arms(mp, &phi, &sc, &mut arms);
+            let ev = contraction(act[side][mi], l_ce[side][mi], l_mtu, mp, sh);
+            l_mtu_out[side][mi] = l_mtu;
+            force[side][mi] = ev.force;
+            f_norm[side][mi] = ev.f_norm;
+            v_ce[side][mi] = ev.v_ce;
+            for (jp, r) in mp.joints.iter().zip(arms) {
+                tau[jp.joint] -= jp.s * r * ev.force;
+            }
+        }
+        tau_muscle[side] = tau;
+    }
+}
+
+/// The muscle stage with the 14 muscles as lanes of one pass without branches on their values
+/// (only the gather of second crossings and `exp_lanes`'s rare paths branch), each lane rounding
+/// as [`mtu_length_arms`] and [`contraction`] do, so the values are [`forces_scalar`]'s bit for
+/// bit (`tests::forces_in_lanes_are_the_scalar_laws_bitwise`); the torques are summed in its order.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn forces_in_lanes(
     m: &crate::model::Model,
     t: &MuscleLanes,
     k: &crate::mechanics::Kinematics,
@@ -479,25 +542,20 @@ mod tests {
                     }
                 }
             }
-            let (mut l_mtu, mut force, mut f_norm, mut v_ce, mut tau) = ([[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 3]; 2]);
-            forces(m, &t, &k, &act, &l_ce, &mut l_mtu, &mut force, &mut f_norm, &mut v_ce, &mut tau);
+            let out = || ([[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 3]; 2]);
+            let (mut l_mtu, mut force, mut f_norm, mut v_ce, mut tau) = out();
+            forces_in_lanes(m, &t, &k, &act, &l_ce, &mut l_mtu, &mut force, &mut f_norm, &mut v_ce, &mut tau);
+            let (mut l_mtu_s, mut force_s, mut f_norm_s, mut v_ce_s, mut tau_s) = out();
+            forces_scalar(m, &k, &act, &l_ce, &mut l_mtu_s, &mut force_s, &mut f_norm_s, &mut v_ce_s, &mut tau_s);
             for side in 0..2 {
-                let mut tau_s = [0.0; 3];
-                let mut arms = [0.0; 2];
                 for mi in 0..7 {
-                    let mp = &m.muscles[mi];
-                    let l = mtu_length_arms(mp, &k.phi[side], &k.phi_sc[side], &mut arms);
-                    let ev = contraction(act[side][mi], l_ce[side][mi], l, mp, sh);
-                    let pairs = [(l_mtu[side][mi], l), (force[side][mi], ev.force), (f_norm[side][mi], ev.f_norm), (v_ce[side][mi], ev.v_ce)];
+                    let pairs = [(l_mtu[side][mi], l_mtu_s[side][mi]), (force[side][mi], force_s[side][mi]), (f_norm[side][mi], f_norm_s[side][mi]), (v_ce[side][mi], v_ce_s[side][mi])];
                     for (what, (lanes, scalar)) in ["l_mtu", "force", "f_norm", "v_ce"].iter().zip(pairs) {
-                        assert_eq!(lanes.to_bits(), scalar.to_bits(), "{} of {} on side {}: {} in lanes, {} scalar", what, mp.name, side, lanes, scalar);
-                    }
-                    for (jp, r) in mp.joints.iter().zip(arms) {
-                        tau_s[jp.joint] -= jp.s * r * ev.force;
+                        assert_eq!(lanes.to_bits(), scalar.to_bits(), "{} of {} on side {}: {} in lanes, {} scalar", what, m.muscles[mi].name, side, lanes, scalar);
                     }
                 }
                 for j in 0..3 {
-                    assert_eq!(tau[side][j].to_bits(), tau_s[j].to_bits(), "torque at joint {} on side {}", j, side);
+                    assert_eq!(tau[side][j].to_bits(), tau_s[side][j].to_bits(), "torque at joint {} on side {}", j, side);
                 }
             }
         }
