@@ -28,6 +28,13 @@ def test_frame_times() -> None:
     # the duration is cut at the end of the run; None shows everything from start
     assert len(frame_times(0.0, 3.0, 10.0, 1.0, 2.5, 10.0)) == 5
     assert len(frame_times(0.0, 3.0, 10.0, 1.0, 0.0, None)) == 30
+    # a slow motion that would draw more frames than FRAMES_MAX is refused before anything is made,
+    # with the least speed that fits; at that speed the frames fit
+    from reflexgait.animate import FRAMES_MAX
+
+    with pytest.raises(AnalysisError, match=r"^<arguments>: speed: 1e-09 makes 2.5e\+12 frames .* at least 0.08333"):
+        frame_times(0.0, 200.0, 25.0, 1e-9, 0.0, 100.0)
+    assert len(frame_times(0.0, 200.0, 25.0, 100.0 * 25.0 / FRAMES_MAX, 0.0, 100.0)) == FRAMES_MAX
     for bad in ({"fps": 0.0}, {"speed": -1.0}, {"start": 3.0}, {"duration": 0.0}):
         kw = {"fps": 25.0, "speed": 1.0, "start": 0.0, "duration": 1.0, **bad}
         with pytest.raises(AnalysisError, match=rf"^<arguments>: {next(iter(bad))}: must "):
@@ -105,6 +112,7 @@ def test_cli_animate(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixtur
     for argv, needle in (
         (["--start", "99"], "start"),
         (["--fps", "0"], "--fps"),
+        (["--speed", "1e-9"], "--speed: 1e-09 makes"),
         (["--no-gif", "--no-mp4"], "nothing to write"),
         (["--mp4", "out.gif"], "--mp4 out.gif: the name must end in .mp4"),
         (["--mp4", "out", "--no-gif"], "--mp4 out: the name must end in .mp4"),

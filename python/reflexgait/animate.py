@@ -26,7 +26,7 @@ from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, ground_heig
 from reflexgait.io import file_in_the_way, is_real
 
 __all__ = ["AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
-           "MP4_FILE", "GIF_FILE", "FPS_MAX"]
+           "MP4_FILE", "GIF_FILE", "FPS_MAX", "FRAMES_MAX"]
 
 StrPath = str | os.PathLike[str]
 
@@ -44,6 +44,9 @@ FPS_MAX = 240.0
 #: The most frames per second a GIF keeps: it counts delays in 10 ms, and players show a frame
 #: of less than 20 ms for about 100 ms, so a faster GIF would play in slow motion.
 GIF_FPS_MAX = 50.0
+#: The most frames one animation draws: 20 minutes of video at 25 frames/s, about a quarter of an
+#: hour of drawing. A slow motion of a long span asks for more than memory and patience hold.
+FRAMES_MAX = 30_000
 
 
 def frame_times(t_first: float, t_last: float, fps: float, speed: float, start: float, duration: float | None) -> np.ndarray:
@@ -64,7 +67,13 @@ def frame_times(t_first: float, t_last: float, fps: float, speed: float, start: 
     if duration is not None and not (is_real(duration) and math.isfinite(duration) and duration > 0.0):
         raise AnalysisError(f"<arguments>: duration: must be a finite number > 0 [s], got {duration!r}")
     span = t_last - start if duration is None else min(duration, t_last - start)
-    n = max(1, int(round(span * fps / speed + 1e-9)))
+    frames = span * fps / speed
+    if frames > FRAMES_MAX:
+        raise AnalysisError(
+            f"<arguments>: speed: {speed!r} makes {frames:.4g} frames of {span:g} s at {fps:g} fps, at most "
+            f"{FRAMES_MAX}: the speed must be at least {span * fps / FRAMES_MAX:.4g} for this span (or shorten the duration)"
+        )
+    n = max(1, int(round(frames + 1e-9)))
     return start + np.arange(n) * (speed / fps)
 
 
