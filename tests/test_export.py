@@ -118,3 +118,20 @@ def test_a_value_that_is_not_finite_is_refused_by_name(run_dir: Path, tmp_path: 
     assert cli.main(["export", str(bad), "--out", str(tmp_path / "ex")]) == 2
     assert "muscle_states.sto: column /forceset/soleus_l/activation: " in capsys.readouterr().err
     assert not (tmp_path / "ex").exists()
+
+
+def test_a_file_of_an_export_name_is_replaced_only_if_an_export_wrote_it(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # a user's own table in the folder --out names is kept, and nothing is written beside it
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "muscle_states.sto").write_text("my table\n")
+    assert cli.main(["export", str(run_dir), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "muscle_states.sto: the file is there and is not an earlier export" in err[0], err
+    assert (out / "muscle_states.sto").read_text() == "my table\n"
+    assert sorted(p.name for p in out.iterdir()) == ["muscle_states.sto"]
+    # an earlier export is replaced, as a rerun of the command expects
+    again = tmp_path / "again"
+    for _ in range(2):
+        assert cli.main(["export", str(run_dir), "--out", str(again)]) == 0
+    assert sorted(p.name for p in again.iterdir()) == ["controls.sto", "coordinates.sto", "muscle_states.sto"]

@@ -201,6 +201,15 @@ def test_out_replaces_only_an_earlier_output_of_its_kind(run_dir: Path, tmp_path
         assert run_main(capsys, "analyze", str(run), "--no-reference", "--transient", "3", "--out", str(tmp_path / "a.json"), "--quiet")[0] == 0
         assert run_main(capsys, "report", str(run), "--no-reference", "--transient", "3", "--out", str(tmp_path / "r.html"), "--quiet")[0] == 0
     assert json.loads((tmp_path / "a.json").read_text())["metrics"]["cycles"] >= 4
+    # a report's plots replace an earlier report's only: a user's file of a plot's name in a
+    # folder without a report is kept, and the refusal comes before the work
+    mine = tmp_path / "mine"
+    (mine / "plots").mkdir(parents=True)
+    (mine / "plots" / "grf.png").write_text("my picture\n")
+    code, out, err = run_main(capsys, "report", str(run), "--no-reference", "--transient", "3", "--out", str(mine / "r.html"))
+    assert_one_line_error(code, err, "plots/grf.png", "which no report beside it wrote")
+    assert out == "" and "report:" not in err
+    assert (mine / "plots" / "grf.png").read_text() == "my picture\n" and not (mine / "r.html").exists()
     # at the default place the user named no file: the message says where and what to give
     (run / "analysis.json").write_text('{"mine": 1}\n')
     code, err = run_main(capsys, "analyze", str(run), "--no-reference", "--transient", "3")[::2]

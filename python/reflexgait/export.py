@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, clinical_angles
-from reflexgait.io import atomic_open, is_real, make_dir
+from reflexgait.io import atomic_open, check_own_file, is_real, make_dir
 
 __all__ = ["OSIM_MUSCLES", "write_sto", "read_sto", "coordinates_table", "muscle_tables", "export_run"]
 
@@ -216,8 +216,10 @@ def export_run(source: Run | StrPath | Any, out_dir: StrPath | None = None, rate
         ("muscle_states", states, False),
         ("controls", controls, False),
     ]
-    # all three checked before the first is written: a refusal leaves no partial export
+    # all three checked before the first is written: a refusal leaves no partial export. A file
+    # of their names is replaced only if an earlier export wrote it (its first two lines)
     for name, cols, _ in files:
         _check_finite(out / f"{name}.sto", *_table(cols))
+        check_own_file(out / f"{name}.sto", "export", f"{name}\nversion=1\n", "--out" if out_dir is not None else "")
     make_dir(out)
     return [write_sto(out / f"{name}.sto", name, cols, deg) for name, cols, deg in files]

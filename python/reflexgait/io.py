@@ -266,10 +266,12 @@ def check_own_file(path: StrPath, kind: str, head: str, flag: str = "--out") -> 
 def check_writable(dest: Path, flag: str = "--out") -> None:
     """Refuse, before the work, a place the system will not let ``dest`` be written: a hidden
     folder is made and removed in the nearest folder on the way to it (permission bits do not
-    tell: an immutable folder or a read-only file system refuses root too)."""
+    tell: an immutable folder or a read-only file system refuses root too). ``flag`` is the
+    option that named it ("" for a default place)."""
+    where = f"{flag} {dest}" if flag else str(dest)
     blocker = file_in_the_way(dest)
     if blocker is not None:
-        raise NotADirectoryError(errno.ENOTDIR, f"{blocker} is a file, not a folder", f"{flag} {dest}")
+        raise NotADirectoryError(errno.ENOTDIR, f"{blocker} is a file, not a folder", where)
     base = next((a for a in dest.parents if a.is_dir()), Path("."))
     try:
         probe = tempfile.mkdtemp(prefix=f".{dest.name}.probe.", dir=base)
@@ -277,7 +279,7 @@ def check_writable(dest: Path, flag: str = "--out") -> None:
         # a refusal to write is the user's path; another fault (a full disk) is the system's.
         # OSError(errno, ...) is already a PermissionError for EACCES and EPERM; EROFS is not
         kind = PermissionError if e.errno in (errno.EACCES, errno.EPERM, errno.EROFS) else OSError
-        raise kind(e.errno, f"cannot write there ({e.strerror})", f"{flag} {dest}") from None
+        raise kind(e.errno, f"cannot write there ({e.strerror})", where) from None
     os.rmdir(probe)
 
 

@@ -20,7 +20,7 @@ from typing import IO, Any
 import reflexgait
 from reflexgait import humandata as hd
 from reflexgait.analysis import AnalysisError, AnalysisOptions, GaitAnalysis, analyze, load_run
-from reflexgait.io import atomic_write_bytes, atomic_write_text, check_own_file, file_in_the_way, make_dir
+from reflexgait.io import atomic_write_bytes, atomic_write_text, check_own_file, check_writable, file_in_the_way, make_dir
 
 __all__ = ["Progress", "ReportInputs", "build_report", "render_html", "REPORT_FILE", "PLOTS_DIR"]
 
@@ -542,9 +542,19 @@ def build_report(
     blocker = file_in_the_way(out_path)
     if blocker is not None:
         raise NotADirectoryError(f"cannot write {out_path}: {blocker} is a file, not a folder")
-    check_own_file(out_path, "report", REPORT_HEAD, "--out" if out is not None else "")
-    if save_pngs and (out_path.parent / PLOTS_DIR).exists() and not (out_path.parent / PLOTS_DIR).is_dir():
-        raise NotADirectoryError(f"cannot write the plots beside {out_path}: {out_path.parent / PLOTS_DIR} is a file, not a folder")
+    flag = "--out" if out is not None else ""
+    check_own_file(out_path, "report", REPORT_HEAD, flag)
+    check_writable(out_path, flag)
+    plots_dir = out_path.parent / PLOTS_DIR
+    if save_pngs and plots_dir.exists() and not plots_dir.is_dir():
+        raise NotADirectoryError(f"cannot write the plots beside {out_path}: {plots_dir} is a file, not a folder")
+    # the plots replace an earlier report's only: without the report beside them, a file of
+    # their names is someone else's
+    if save_pngs and not out_path.is_file():
+        theirs = [plots_dir / f"{key}.png" for key in plots.FIGURES if (plots_dir / f"{key}.png").exists()]
+        if theirs:
+            raise FileExistsError(f"{flag + ' ' if flag else ''}{out_path}: the report's plots would replace {theirs[0]}, which no report "
+                                  f"beside it wrote; choose another place, or remove {plots_dir} first")
     ra = analyze_run(run_dir, options, inputs)
     an, inputs, comparison, emg = ra.analysis, ra.inputs, ra.comparison, ra.emg
     prog.update(0.3)
