@@ -610,11 +610,18 @@ impl Controller {
                 Some(p) if p.free => Range::closed(p.min, p.max),
                 _ => Range::closed(-1e6, 1e6),
             };
-            let x = v.f64(k, range)?;
             if k.starts_with("init.") {
+                // the initial state's own ranges, and its names, are checked where it is set
+                // (`Model::set_value`): 1e10 m/s was told [-1e6, 1e6] here
+                let x = match v.get(k) {
+                    Some(toml::Value::Float(f)) => *f,
+                    Some(toml::Value::Integer(i)) => *i as f64,
+                    _ => v.f64(k, range)?,
+                };
                 init.push((k.clone(), x));
                 continue;
             }
+            let x = v.f64(k, range)?;
             self.set(file, k, x).map_err(|mut e| {
                 e.key = format!("values.{}", k);
                 e

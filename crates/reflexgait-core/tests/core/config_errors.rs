@@ -343,6 +343,16 @@ fn initial_state_overrides() {
     check(&e, "<overrides>", "init.forward_speed", &["finite"]);
     let e = ov("init.middle.knee_deg", 170.0).unwrap_err();
     check(&e, "<overrides>", "init.middle.knee_deg", &["unknown initial-state value"]);
+    // in a params file too, however far the value lies: the initial state's own range and names,
+    // not a generic bound of the [values] table
+    let s = Scratch::new("params-init");
+    let file = |name: &str, v: &str| s.write(name, &format!("format = 1\ncontroller = \"gh2010\"\nbase = \"paper\"\n[values]\n{}\n", v));
+    let e = reflexgait_core::load(None, "gh2010", Some(&file("fast.toml", "\"init.forward_speed\" = 1e10")), &[]).unwrap_err();
+    check(&e, "fast.toml", "init.forward_speed", &["[-5, 5] m/s", "1e10"]);
+    let e = reflexgait_core::load(None, "gh2010", Some(&file("unknown.toml", "\"init.q_x_hip\" = 1e10")), &[]).unwrap_err();
+    check(&e, "unknown.toml", "init.q_x_hip", &["unknown initial-state value"]);
+    let e = reflexgait_core::load(None, "gh2010", Some(&file("text.toml", "\"init.forward_speed\" = \"a\"")), &[]).unwrap_err();
+    check(&e, "text.toml", "values.init.forward_speed", &["must be a number"]);
 }
 
 #[test]
