@@ -192,6 +192,12 @@ def test_a_duration_rerun_could_not_read_back_is_refused(duration: float) -> Non
         simulate(duration=duration)
 
 
+def test_a_duration_under_half_a_step_walks_one_step() -> None:
+    # the least duration allowed is far under the step: it must still walk, and say so
+    s = simulate(duration=1e-6, record=False).summary
+    assert s["n_steps"] == 1 and s["sim_time"] == pytest.approx(0.000125, rel=1e-12)
+
+
 def test_bad_dt() -> None:
     with pytest.raises(ValueError, match="dt"):
         simulate(duration=0.1, dt=-1e-4)

@@ -87,6 +87,9 @@ def test_bad_time_values(tmp_path: Path, flag: str, value: str) -> None:
         (["robustness", "--phases", "1000000"], "--phases", "in [1, 100]"),
         (["robustness", "--seeds", "5000"], "--seeds", "in [1, 1000]"),
         (["animate", "RUN", "--fps", "10000"], "--fps", "in (0, 240]"),
+        # an empty place was taken as none given, and the output went to the default place
+        (["simulate", "--out", ""], "--out", "a path, got ''"),
+        (["export", "RUN", "--out", " "], "--out", "a path, got ' '"),
     ],
 )
 def test_shared_options_reject_bad_values_alike(capsys: pytest.CaptureFixture[str], argv: list[str], flag: str, allowed: str) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 from pathlib import Path
 
 import numpy as np
@@ -83,7 +84,12 @@ def test_decimation_and_cli(run_dir: Path, tmp_path: Path, capsys: pytest.Captur
     # the nearest rate as the message prints it is taken; one that gives a single sample is not
     assert cli.main(["export", str(run_dir), "--out", str(tmp_path / "third"), "--rate", "333.3333333"]) == 0
     assert cli.main(["export", str(run_dir), "--out", str(tmp_path / "none"), "--rate", "1e-300"]) == 2
-    assert "at least two samples" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "at least two samples" in err
+    # and the least rate, as that message prints it, gives its two samples
+    least = re.search(r"at least ([0-9.e+-]+) Hz", err).group(1)
+    assert cli.main(["export", str(run_dir), "--out", str(tmp_path / "two"), "--rate", least]) == 0
+    assert read_sto(tmp_path / "two" / "coordinates.sto")[0]["nRows"] == "2"
 
 
 def test_write_sto_rejects_bad_tables(tmp_path: Path) -> None:

@@ -174,7 +174,8 @@ def simulate(
             of a shipped set (see :func:`list_params`); the path of a params TOML file (a
             string containing ``/`` or ending in ``.toml``, or a path object); or a mapping
             parameter name -> value applied on top of what None gives.
-        duration: Simulated time [s], in [1e-6, 1e5]; rounded to a whole number of steps.
+        duration: Simulated time [s], in [1e-6, 1e5]; rounded to a whole number of steps, at
+            least one.
         model: Model directory (holding ``segments.toml``, ``muscles.toml`` and the other files
             of ``models/gh2010``); None for the built-in gh2010 model.
         overrides: Parameter name -> value applied last, on top of ``params``.

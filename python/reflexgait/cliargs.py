@@ -178,7 +178,14 @@ def add_run(p: argparse.ArgumentParser) -> None:
 
 def add_out(p: argparse.ArgumentParser, what: str, default: str, metavar: str = "DIR") -> None:
     """``--out``: ``what`` is written there (``output directory``), ``default`` where without it."""
-    p.add_argument("--out", metavar=metavar, default=None, help=f"{what} (default: {default})")
+    p.add_argument("--out", metavar=metavar, type=path_text, default=None, help=f"{what} (default: {default})")
+
+
+def path_text(text: str) -> str:
+    """A path given on the command line: not empty (``--out ""`` went to the default place)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"must be a path, got {text!r}")
+    return text
 
 
 def add_force(p: argparse.ArgumentParser, flag: str = "--out", note: str = "") -> None:

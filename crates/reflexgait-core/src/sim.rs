@@ -763,7 +763,7 @@ impl Trajectory {
 /// Options for a rollout.
 #[derive(Clone, Debug)]
 pub struct RolloutOpts {
-    /// simulated duration [s]
+    /// simulated duration [s], rounded to a whole number of steps (at least one when > 0)
     pub duration: f64,
     /// record a trajectory
     pub record: bool,
@@ -834,7 +834,9 @@ pub fn rollout_streamed(m: &Model, opts: &RolloutOpts, chunk: usize, sink: &mut 
 fn run(m: &Model, opts: &RolloutOpts, mut stream: Option<(usize, &mut dyn FnMut(&Trajectory) -> bool)>) -> Outcome {
     let mut d = Data::new(m);
     d.reserve_events(opts.duration);
-    let n_total = (opts.duration / m.sim.dt).round() as u64;
+    // a whole number of steps, and at least one for any time given: a duration under half a step
+    // walked none and summarized a walk of 0 s
+    let n_total = ((opts.duration / m.sim.dt).round() as u64).max(u64::from(opts.duration > 0.0));
     let every = ((opts.record_dt / m.sim.dt).round() as u64).max(1);
     let samples = (n_total / every) as usize + 2;
     let capacity = stream.as_ref().map_or(samples, |(c, _)| samples.min(*c));
