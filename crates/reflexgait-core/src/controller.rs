@@ -765,20 +765,27 @@ const MAX_BASE_DEPTH: usize = 8;
 const MAX_NUMS: usize = 8;
 const MAX_SIGNALS: usize = 4;
 
-// one rule's compiled terms in one gait state, and the sum's start: the rule's leading
-// constant terms, folded at compile time
+// one leg's compiled terms in one gait state, muscle by muscle in each rule's order, and each
+// muscle's sum's start: its rule's leading constant terms, folded at compile time. One flat run of
+// terms a state, each adding to its muscle's sum, so a step walks no per-muscle ranges
 #[derive(Clone, Copy, Debug, Default)]
-struct TermRange {
+struct StateTerms {
     start: u32,
     end: u32,
-    u0: f64,
+    u0: [f64; MUSCLE_SLOTS],
 }
+
+// the muscles' sums, padded to a power of two: a term's muscle is read as `muscle & 7`, which is
+// the muscle itself, so the hot loop needs no bounds check
+const MUSCLE_SLOTS: usize = 8;
 
 // a term compiled for one leg: its law, with the law's numbers resolved and its signals' delay
 // lines, held in the term so that evaluating it reads nothing else but the sensor ring
 #[derive(Clone, Copy, Debug)]
 struct Term {
     law: Law,
+    // the muscle whose sum the term adds to
+    muscle: u8,
     scale: f64,
     vals: [f64; MAX_NUMS],
     lines: [TermLine; MAX_SIGNALS],
@@ -818,9 +825,9 @@ pub struct Compiled {
     // rows of sensor memory a walk needs: the longest delay, plus one
     depth: usize,
     delays: Vec<usize>,
-    // [side][stance as usize][trailing as usize][muscle] -> range into `terms`: each range holds
-    // only the terms active in that state, in the rule's order, so a step tests no gate
-    ranges: [[[[TermRange; 7]; 2]; 2]; 2],
+    // [side][stance as usize][trailing as usize] -> range into `terms`: each range holds only the
+    // terms active in that state, in the rules' order, so a step tests no gate
+    states: [[[StateTerms; 2]; 2]; 2],
     terms: Vec<Term>,
     stance_line: [usize; 2],
     // steps a contact change must last to reach the stance flag
@@ -872,7 +879,8 @@ impl Compiled {
         let takeoff_line = line_of(sensor::THETA, sp.gait.takeoff_delay);
         let mut terms = Vec::new();
         let mut term_lines: Vec<[usize; MAX_SIGNALS]> = Vec::new();
-        let mut ranges = [[[[TermRange::default(); 7]; 2]; 2]; 2];
+        // each rule's terms, compiled for each leg, then laid out by state
+        let mut by_rule: Vec<Vec<Vec<(Term, When, [usize; MAX_SIGNALS])>>> = vec![Vec::new(); 2];
         for side in 0..2 {
             let own = side * sensor::PER_LEG;
             let other = (1 - side) * sensor::PER_LEG;
@@ -880,7 +888,7 @@ impl Compiled {
                 let mut compiled = Vec::new();
                 for t in &rule.terms {
                     assert!(t.nums.len() <= MAX_NUMS && t.signals.len() <= MAX_SIGNALS, "a law reads at most {} numbers and {} signals", MAX_NUMS, MAX_SIGNALS);
-                    let mut term = Term { law: t.law, scale: t.scale, vals: [0.0; MAX_NUMS], lines: [TermLine::default(); MAX_SIGNALS] };
+                    let mut term = Term { law: t.law, muscle: rule.muscle as u8, scale: t.scale, vals: [0.0; MAX_NUMS], lines: [TermLine::default(); MAX_SIGNALS] };
                     for (v, n) in term.vals.iter_mut().zip(&t.nums) {
                         *v = c.num(*n);
                     }
@@ -895,28 +903,41 @@ impl Compiled {
                     }
                     compiled.push((term, t.when, line_ids));
                 }
+                by_rule[side].push(compiled);
+            }
+        }
+        let mut states = [[[StateTerms::default(); 2]; 2]; 2];
+        for (side, rules) in by_rule.iter().enumerate() {
+            for stance in [false, true] {
                 for trailing in [false, true] {
-                    let start = terms.len() as u32;
-                    let mut u0 = 0.0;
-                    for (term, when, ids) in &compiled {
-                        let active = match when {
-                            When::Always => true,
-                            When::Trailing => trailing,
-                            When::NotTrailing => !trailing,
-                        };
-                        if !active {
+                    let st = &mut states[side][stance as usize][trailing as usize];
+                    st.start = terms.len() as u32;
+                    for (rule, compiled) in sp.rules.iter().zip(rules) {
+                        if rule.stance != stance {
                             continue;
                         }
-                        // a leading constant starts the sum (the same value the loop would add first)
-                        match term.law {
-                            Law::Constant { value } if terms.len() as u32 == start => u0 += term.scale * term.vals[value.0 as usize],
-                            _ => {
-                                terms.push(*term);
-                                term_lines.push(*ids);
+                        let mut leading = true;
+                        for (term, when, ids) in compiled {
+                            let active = match when {
+                                When::Always => true,
+                                When::Trailing => trailing,
+                                When::NotTrailing => !trailing,
+                            };
+                            if !active {
+                                continue;
+                            }
+                            // a leading constant starts the sum (the same value the loop would add first)
+                            match term.law {
+                                Law::Constant { value } if leading => st.u0[rule.muscle] += term.scale * term.vals[value.0 as usize],
+                                _ => {
+                                    leading = false;
+                                    terms.push(*term);
+                                    term_lines.push(*ids);
+                                }
                             }
                         }
                     }
-                    ranges[side][rule.stance as usize][trailing as usize][rule.muscle] = TermRange { start, end: terms.len() as u32, u0 };
+                    st.end = terms.len() as u32;
                 }
             }
         }
@@ -938,7 +959,7 @@ impl Compiled {
         // in steps of the walk: never more than the stance line's delay, whose ring rows hold the
         // samples after the one it reads
         let stance_debounce = ((sp.gait.stance_debounce / dt).round() as usize).min(lines[stance_line[0]].steps);
-        Compiled { lines, depth, delays, ranges, terms, stance_line, stance_debounce, takeoff_line, s_min: sp.s_min, s_max: sp.s_max }
+        Compiled { lines, depth, delays, states, terms, stance_line, stance_debounce, takeoff_line, s_min: sp.s_min, s_max: sp.s_max }
     }
 }
 
@@ -1074,13 +1095,13 @@ impl ControllerData {
     fn reflexes<const WARM: bool>(&self, p: &Compiled, stim: &mut [[f64; 7]; 2]) {
         for side in 0..2 {
             let g = self.gait[side];
+            let st = &p.states[side][g.stance as usize][g.trailing as usize];
+            let mut u = st.u0;
+            for t in &p.terms[st.start as usize..st.end as usize] {
+                u[usize::from(t.muscle) & (MUSCLE_SLOTS - 1)] += t.scale * self.eval::<WARM>(t, &g);
+            }
             for m in 0..7 {
-                let r = &p.ranges[side][g.stance as usize][g.trailing as usize][m];
-                let mut u = r.u0;
-                for t in &p.terms[r.start as usize..r.end as usize] {
-                    u += t.scale * self.eval::<WARM>(t, &g);
-                }
-                stim[side][m] = u.clamp(p.s_min, p.s_max);
+                stim[side][m] = u[m].clamp(p.s_min, p.s_max);
             }
         }
     }
