@@ -67,8 +67,10 @@ demo: build ## simulate 60 s of walking into runs/demo, with its report and anim
 # little gain); the browser and Ray tests keep to one worker each (--dist loadgroup)
 PYTEST_JOBS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); [ $$n -gt 4 ] && n=4; echo $$n)
 
+# the core's tests run on the instruction set the extension is built for: with AVX2 the muscle
+# stage is the lanes (muscle::forces), which the walks of these tests then take
 test: build ## run the Rust and Python test suites
-	cargo test --profile ci -p reflexgait-core
+	RUSTFLAGS="$$RUSTFLAGS $(CPU_FLAGS)" cargo test --profile ci -p reflexgait-core
 	$(BIN)/python -m pytest -q -n $(PYTEST_JOBS) --dist loadgroup
 
 bench: build ## measure single-walk and batch simulation speed

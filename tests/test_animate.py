@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -32,9 +33,10 @@ def test_frame_times() -> None:
     # with the least speed that fits; at that speed the frames fit
     from reflexgait.animate import FRAMES_MAX
 
-    with pytest.raises(AnalysisError, match=r"^<arguments>: speed: 1e-09 makes 2.5e\+12 frames .* at least 0.08333"):
+    with pytest.raises(AnalysisError, match=r"^<arguments>: speed: 1e-09 makes 2.5e\+12 frames .* at least 0.0833333333") as e:
         frame_times(0.0, 200.0, 25.0, 1e-9, 0.0, 100.0)
-    assert len(frame_times(0.0, 200.0, 25.0, 100.0 * 25.0 / FRAMES_MAX, 0.0, 100.0)) == FRAMES_MAX
+    least = float(re.search(r"at least ([0-9.e+-]+) for", str(e.value)).group(1))
+    assert len(frame_times(0.0, 200.0, 25.0, least, 0.0, 100.0)) == FRAMES_MAX
     for bad in ({"fps": 0.0}, {"speed": -1.0}, {"start": 3.0}, {"duration": 0.0}):
         kw = {"fps": 25.0, "speed": 1.0, "start": 0.0, "duration": 1.0, **bad}
         with pytest.raises(AnalysisError, match=rf"^<arguments>: {next(iter(bad))}: must "):

@@ -81,6 +81,20 @@ def test_same_seed_same_run(tmp_path: Path) -> None:
     assert resolved["simulation"]["dt"] == tomllib.loads((out / "best" / "config.resolved.toml").read_text())["run"]["dt"]
 
 
+def test_the_resolved_experiment_repeats_the_limit_the_run_took(tmp_path: Path) -> None:
+    # a limit given to optimize (--max-generations) overrides the experiment's: the resolved
+    # experiment records it, fresh and resumed, so that running that file repeats the run
+    cfg = _cfg(tmp_path, duration=2.0, popsize=4, gens=1)
+    out = tmp_path / "o"
+    opt.optimize(cfg, out, max_generations=2)
+    assert tomllib.loads((out / "config.resolved.toml").read_text())["optimizer"]["max_generations"] == 2
+    r = opt.optimize(cfg, out, resume=True, max_generations=3)
+    resolved = out / "config.resolved.toml"
+    assert tomllib.loads(resolved.read_text())["optimizer"]["max_generations"] == 3
+    again = opt.optimize(opt.load_config(resolved), tmp_path / "again")
+    assert (again.best_x, again.best_cost) == (r.best_x, r.best_cost)
+
+
 def test_best_params_file_is_accepted_by_simulate(tmp_path: Path) -> None:
     cfg = _cfg(tmp_path, gens=2)
     r = opt.optimize(cfg, tmp_path / "o")

@@ -207,9 +207,17 @@ def test_out_replaces_only_an_earlier_output_of_its_kind(run_dir: Path, tmp_path
     (mine / "plots").mkdir(parents=True)
     (mine / "plots" / "grf.png").write_text("my picture\n")
     code, out, err = run_main(capsys, "report", str(run), "--no-reference", "--transient", "3", "--out", str(mine / "r.html"))
-    assert_one_line_error(code, err, "plots/grf.png", "which no report beside it wrote")
+    assert_one_line_error(code, err, "plots/grf.png", "which no report wrote")
     assert out == "" and "report:" not in err
     assert (mine / "plots" / "grf.png").read_text() == "my picture\n" and not (mine / "r.html").exists()
+    # a report's own plots are replaced: after a report of another name in the folder, and after
+    # a report cut off between its plots and its page (the plots carry a report's mark)
+    (mine / "plots" / "grf.png").unlink()
+    for name in ("r.html", "s.html"):
+        assert run_main(capsys, "report", str(run), "--no-reference", "--transient", "3", "--out", str(mine / name), "--quiet")[0] == 0
+    for page in mine.glob("*.html"):
+        page.unlink()
+    assert run_main(capsys, "report", str(run), "--no-reference", "--transient", "3", "--out", str(mine / "t.html"), "--quiet")[0] == 0
     # at the default place the user named no file: the message says where and what to give
     (run / "analysis.json").write_text('{"mine": 1}\n')
     code, err = run_main(capsys, "analyze", str(run), "--no-reference", "--transient", "3")[::2]

@@ -68,10 +68,11 @@ def frame_times(t_first: float, t_last: float, fps: float, speed: float, start: 
         raise AnalysisError(f"<arguments>: duration: must be a finite number > 0 [s], got {duration!r}")
     span = t_last - start if duration is None else min(duration, t_last - start)
     frames = span * fps / speed
-    if frames > FRAMES_MAX:
+    # the least speed as the message prints it (10 digits) is taken
+    if frames > FRAMES_MAX * (1.0 + 1e-9):
         raise AnalysisError(
-            f"<arguments>: speed: {speed!r} makes {frames:.4g} frames of {span:g} s at {fps:g} fps, at most "
-            f"{FRAMES_MAX}: the speed must be at least {span * fps / FRAMES_MAX:.4g} for this span (or shorten the duration)"
+            f"<arguments>: speed: {speed!r} makes {frames:.10g} frames of {span:g} s at {fps:g} fps, at most "
+            f"{FRAMES_MAX}: the speed must be at least {span * fps / FRAMES_MAX:.10g} for this span (or shorten the duration)"
         )
     n = max(1, int(round(frames + 1e-9)))
     return start + np.arange(n) * (speed / fps)

@@ -28,7 +28,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -1034,8 +1034,11 @@ def _optimize(
             "fingerprint": fingerprint,
             "stopped": "",
         }
-        if out is not None:
-            atomic_write_text(out / "config.resolved.toml", resolved_config_text(cfg, space))
+    if out is not None:
+        # the run as it goes on, resumed too: the command line's limit, backend and address, which
+        # override the experiment's, are what a rerun of this file must take
+        used = replace(cfg, max_generations=limit, backend=kind, address=address or cfg.address)
+        atomic_write_text(out / "config.resolved.toml", resolved_config_text(used, space))
     es = state["es"]
     # pycma samples from numpy's global generator: restore it so a resumed run draws what an
     # uninterrupted one would have drawn

@@ -69,11 +69,24 @@ def _figure(width: float, height: float) -> Figure:
     return fig
 
 
+#: The PNG text a report's plots carry as their ``Software``: it tells a report's plot from a
+#: user's file of the same name, which the next report must not replace.
+PNG_SOFTWARE = "reflexgait report"
+
+
 def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
-    """Render ``fig`` as PNG."""
+    """Render ``fig`` as PNG, marked as a report's (``PNG_SOFTWARE``)."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": PNG_SOFTWARE})
     return buf.getvalue()
+
+
+def is_report_png(path: Path) -> bool:
+    """Whether the file at ``path`` is a PNG a report wrote: its ``Software`` text, which
+    matplotlib writes before the image data."""
+    with open(path, "rb") as f:
+        head = f.read(4096)
+    return head.startswith(b"\x89PNG") and b"Software\x00" + PNG_SOFTWARE.encode() in head
 
 
 def reference_foot_off(ref: NormativeData) -> float | None:

@@ -505,6 +505,16 @@ def render_html(
     return "\n".join(parts) + "\n"
 
 
+def _is_report(path: Path) -> bool:
+    """Whether ``path`` is a file a report wrote (``REPORT_HEAD``)."""
+    want = REPORT_HEAD.encode()
+    try:
+        with open(path, "rb") as f:
+            return f.read(len(want)) == want
+    except OSError:
+        return False
+
+
 def build_report(
     run_dir: StrPath,
     out: StrPath | None = None,
@@ -548,13 +558,15 @@ def build_report(
     plots_dir = out_path.parent / PLOTS_DIR
     if save_pngs and plots_dir.exists() and not plots_dir.is_dir():
         raise NotADirectoryError(f"cannot write the plots beside {out_path}: {plots_dir} is a file, not a folder")
-    # the plots replace an earlier report's only: without the report beside them, a file of
-    # their names is someone else's
-    if save_pngs and not out_path.is_file():
-        theirs = [plots_dir / f"{key}.png" for key in plots.FIGURES if (plots_dir / f"{key}.png").exists()]
+    # the plots replace a report's only: a file of their names that carries no report's mark
+    # (or, from before the mark, has no report beside it) is someone else's
+    if save_pngs and plots_dir.is_dir():
+        beside = any(_is_report(h) for h in out_path.parent.glob("*.html"))
+        theirs = [f for f in (plots_dir / f"{key}.png" for key in plots.FIGURES)
+                  if f.exists() and not (beside or (f.is_file() and plots.is_report_png(f)))]
         if theirs:
             raise FileExistsError(f"{flag + ' ' if flag else ''}{out_path}: the report's plots would replace {theirs[0]}, which no report "
-                                  f"beside it wrote; choose another place, or remove {plots_dir} first")
+                                  f"wrote; choose another place, or remove {plots_dir} first")
     ra = analyze_run(run_dir, options, inputs)
     an, inputs, comparison, emg = ra.analysis, ra.inputs, ra.comparison, ra.emg
     prog.update(0.3)

@@ -62,9 +62,10 @@ pub fn at_most(x: f64, hi: f64) -> f64 {
 const EXP_LN2HI: f64 = 6.93147180369123816490e-01;
 const EXP_LN2LO: f64 = 1.90821492927058770002e-10;
 const EXP_INVLN2: f64 = 1.44269504088896338700e+00;
-// libm branches on the high word of |x|: hx >= H, and hx > H as hx >= H + 1. For a number
-// that is |x| >= the double of high word H and low word 0, a compare of floats, which a baseline
-// x86-64 (SSE2) build vectorizes; it has no compare of 64-bit integers.
+// libm branches on the high word hx of |x|: hx >= H, and hx > H, which is hx >= H + 1. Unless x
+// is NaN, hx >= H holds exactly when |x| >= the double whose high word is H and low word 0, a
+// compare of floats, which a baseline x86-64 (SSE2) build vectorizes (it has no compare of
+// 64-bit integers).
 const EXP_HX_QUOTIENT: f64 = f64::from_bits(0x3ff0_a2b2 << 32);
 const EXP_HX_ONE: f64 = f64::from_bits(0x3fd6_2e43 << 32);
 const EXP_HX_TINY: f64 = f64::from_bits(0x3e30_0001 << 32);
@@ -146,7 +147,10 @@ mod tests {
         // the high words where libm changes path, and their neighbours' bit patterns
         for hw in [0x3e30_0000u64, 0x3fd6_2e42, 0x3ff0_a2b2, 0x4086_232b] {
             for d in -2i64..=2 {
-                for lo in [0u64, 1, 0x7fff_ffff, 0xffff_ffff] {
+                // the ends of the low word, and enough of it at random that a threshold moved by
+                // one high word fails (the two paths then differ for some of these)
+                let lows = [0u64, 1, 0x7fff_ffff, 0xffff_ffff].into_iter().chain((0..2000).map(|_| rng.gen::<u32>() as u64)).collect::<Vec<_>>();
+                for lo in lows {
                     for sign in [0u64, 1 << 63] {
                         xs.push(f64::from_bits(sign | (((hw as i64 + d) as u64) << 32) | lo));
                     }

@@ -831,12 +831,16 @@ pub fn rollout_streamed(m: &Model, opts: &RolloutOpts, chunk: usize, sink: &mut 
     run(m, opts, Some((chunk.max(1), sink)))
 }
 
+/// The steps a walk of `duration` [s] takes: a whole number, and at least one for any time given
+/// (a duration under half a step walked none and summarized a walk of 0 s).
+pub fn steps_in(m: &Model, duration: f64) -> u64 {
+    ((duration / m.sim.dt).round() as u64).max(u64::from(duration > 0.0))
+}
+
 fn run(m: &Model, opts: &RolloutOpts, mut stream: Option<(usize, &mut dyn FnMut(&Trajectory) -> bool)>) -> Outcome {
     let mut d = Data::new(m);
     d.reserve_events(opts.duration);
-    // a whole number of steps, and at least one for any time given: a duration under half a step
-    // walked none and summarized a walk of 0 s
-    let n_total = ((opts.duration / m.sim.dt).round() as u64).max(u64::from(opts.duration > 0.0));
+    let n_total = steps_in(m, opts.duration);
     let every = ((opts.record_dt / m.sim.dt).round() as u64).max(1);
     let samples = (n_total / every) as usize + 2;
     let capacity = stream.as_ref().map_or(samples, |(c, _)| samples.min(*c));

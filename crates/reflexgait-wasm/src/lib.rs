@@ -227,7 +227,7 @@ impl Walker {
 
     /// Step until simulated time `t` [s] (or a fall), as a native rollout of duration `t` does.
     pub fn run_until(&mut self, t: f64) -> u32 {
-        let n_total = (t / self.model.sim.dt).round() as u64;
+        let n_total = sim::steps_in(&self.model, t);
         let n = n_total.saturating_sub(self.data.n_steps).min(u32::MAX as u64) as u32;
         self.advance(n)
     }
