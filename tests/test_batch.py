@@ -80,7 +80,10 @@ def test_a_bad_row_is_named_and_nothing_runs() -> None:
         reflexgait.simulate_batch([3.0], duration=1.0)
     with pytest.raises(ConfigError, match=r"rows: must be a sequence"):
         reflexgait.simulate_batch({"G_SOL": 1.0}, duration=1.0)  # type: ignore[arg-type]
-    assert reflexgait.simulate_batch([], duration=1.0).n_rows == 0
+    # an empty batch is a table of the same columns, each empty, of the same kinds
+    empty, one = reflexgait.simulate_batch([], duration=1.0), reflexgait.simulate_batch([{}], duration=0.1)
+    assert empty.n_rows == 0 and list(empty) == list(one) and len(empty["walked"]) == 0
+    assert {k: empty[k].dtype for k in empty} == {k: one[k].dtype for k in one}
 
 
 def test_to_pandas_gives_a_frame_or_says_what_is_missing() -> None:

@@ -14,6 +14,9 @@ def partial_set_note(controller: str, file: str) -> str | None:
 def own_values_note(controller: str) -> str | None:
     """Why a controller file that kept a shipped name walks with its own values, or None."""
 
+def summary_template() -> dict[str, Any]:
+    """The summary's fields in order, each with a value of its kind (a default summary)."""
+
 def build_target() -> str:
     """The instruction set the extension was compiled for ("x86-64-v3" or the baseline)."""
 

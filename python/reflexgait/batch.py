@@ -35,15 +35,16 @@ class BatchResult(Mapping[str, np.ndarray]):
 
     def __init__(self, summaries: list[dict[str, Any]]) -> None:
         self.summaries = summaries
-        keys = list(summaries[0]) if summaries else []
+        # an empty batch has the same columns, each empty: the fields as a summary holds them
+        first = summaries[0] if summaries else _core.summary_template()
         cols: dict[str, np.ndarray] = {}
-        for k in keys:
+        for k in first:
             vals = [s[k] for s in summaries]
             if k == "walked":
                 cols[k] = np.array(vals, dtype=bool)
             elif k == "fall_reason":
                 cols[k] = np.array(vals, dtype=object)
-            elif all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
+            elif all(isinstance(v, int) and not isinstance(v, bool) for v in vals or [first[k]]):
                 cols[k] = np.array(vals, dtype=np.int64)
             else:
                 cols[k] = np.array([math.nan if v is None else float(v) for v in vals], dtype=np.float64)

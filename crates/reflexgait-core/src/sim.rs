@@ -269,8 +269,8 @@ impl Data {
         let (lo, hi) = m.terrain.extremes(heel, ball);
         if hi - ground > START_LEVEL_TOL || ground - lo > START_LEVEL_TOL {
             return Some(format!(
-                "the walk starts with the stance foot flat on level ground from x = {:.3} to {:.3} m, where this ground runs from {:.1} to {:.1} mm around the {:.1} mm under the ankle; begin terrain features after x = {:.2} m",
-                heel, ball, 1e3 * lo, 1e3 * hi, 1e3 * ground, ball + 0.05
+                "the walk starts with the stance foot flat on level ground from x = {:.3} to {:.3} m, where this ground runs from {:.1} to {:.1} mm around the {:.1} mm under the ankle; begin terrain features after x = {:.3} m, the ball",
+                heel, ball, 1e3 * lo, 1e3 * hi, 1e3 * ground, ball
             ));
         }
         // the swing foot may start below the level (an initial pose of the user's, whose foot

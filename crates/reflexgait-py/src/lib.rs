@@ -114,6 +114,13 @@ fn check_duration(duration: f64) -> PyResult<()> {
     }
 }
 
+/// The summary's fields, in order, each with a value of its kind (a default summary): the columns
+/// of an empty batch, which has no summary to take them from.
+#[pyfunction]
+fn summary_template(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    summary_dict(py, &core::Summary::default())
+}
+
 fn summary_dict<'py>(py: Python<'py>, s: &core::Summary) -> PyResult<Bound<'py, PyDict>> {
     // the fields as `Summary` declares them, in its order (serde), so that they are listed once;
     // NaN (energy not computed, no landings) becomes None, as JSON writes it null
@@ -761,6 +768,7 @@ fn side_names(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigError", config_error_type(m.py()))?;
     m.add_function(wrap_pyfunction!(build_target, m)?)?;
+    m.add_function(wrap_pyfunction!(summary_template, m)?)?;
     m.add_function(wrap_pyfunction!(partial_set_note, m)?)?;
     m.add_function(wrap_pyfunction!(own_values_note, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_controllers, m)?)?;

@@ -111,10 +111,13 @@ fn terrain_under_the_start_is_refused_naming_where_features_may_begin() {
         "format = 1\n[[terrain.step]]\nx = 0.1\nheight = 0.05\n",
         "format = 1\n[[terrain.slope]]\nx = 0.0\ngrade = 0.1\n",
         "format = 1\n[[terrain.step]]\nx = 0.05\nheight = -0.03\n",
+        "format = 1\n[[terrain.step]]\nx = 0.155\nheight = 0.05\n",
     ] {
         let e = apply(text).unwrap_err();
-        assert!(e.file == "s.toml" && e.key == "terrain" && e.msg.contains("stance foot flat on level ground") && e.msg.contains("begin terrain features after x = 0.2"), "{}", e);
+        assert!(e.file == "s.toml" && e.key == "terrain" && e.msg.contains("stance foot flat on level ground") && e.msg.contains("begin terrain features after x = 0.160 m, the ball"), "{}", e);
     }
+    // the place said is where features may begin: just after it, they do
+    assert!(apply("format = 1\n[[terrain.step]]\nx = 0.161\nheight = 0.05\n").is_ok());
     // a swing foot held under a raised ground ahead, and the place said where the foot is
     let e = apply("format = 1\n[[terrain.step]]\nx = 0.22\nheight = 0.3\n").unwrap_err();
     assert!(e.msg.contains("the swing foot starts inside this ground") && e.msg.contains("rises to 300.0 mm"), "{}", e);
