@@ -146,7 +146,7 @@ def _rows(run: Run, rate: float | None) -> np.ndarray:
     if rate > fs * (1.0 + 1e-6):
         # decimation only: a higher rate would need samples the run never recorded
         raise AnalysisError(f"rate must be at most the run's recorded {fs:.6g} Hz, got {rate:g}")
-    # the least rate as the message prints it (10 digits) is taken, as in the test below
+    # the least rate as the message prints it (10 digits) is taken, as the check below does
     if fs / rate > (len(t) - 1) * (1.0 + 1e-9):
         raise AnalysisError(f"rate must give at least two samples of the run's {float(t[-1] - t[0]):g} s (at least {fs / (len(t) - 1):.10g} Hz), got {rate:g}")
     step = max(1, int(round(fs / rate)))

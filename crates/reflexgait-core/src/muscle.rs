@@ -190,16 +190,17 @@ pub(crate) struct MuscleLanes {
     // l_opt + l_slack and (1 - w) l_opt, the values `mtu_length_arms` and `buffer_force` form
     l_base: [f64; SLOTS],
     l_min: [f64; SLOTS],
-    // the fields below are per crossing, the first and the second (a muscle crossing one joint
-    // has a second of gain 0, which adds +-0 to its length). Where the crossing reads its angle: for a variable arm the sine of the joint angle, at
-    // 6 + side * 3 + joint of [phi; sin phi], and its cosine, at side * 3 + joint of [cos phi]
-    // (`at`); for a constant arm the angle itself, at `at`
+    // the [[_; SLOTS]; 2] fields are per crossing, the first and the second (a muscle crossing
+    // one joint has a second of gain 0, which adds +-0 to its length). Where the crossing reads
+    // its angle: for a variable arm the sine of the joint angle, at 6 + side * 3 + joint of
+    // [phi; sin phi], and its cosine, at side * 3 + joint of [cos phi] (`at`); for a constant arm
+    // the angle itself, at `at`
     read: [[u8; SLOTS]; 2],
     at: [[u8; SLOTS]; 2],
     // the slots that cross a second joint
     second: [u8; SLOTS],
     n_second: usize,
-    // s of each crossing, and the order in which `forces` sums the torques: (joint torque at
+    // s of each crossing, and the order in which `forces_in_lanes` sums the torques: (joint torque at
     // side * 3 + joint, crossing at c * SLOTS + slot), by side, muscle and crossing
     sign: [[f64; SLOTS]; 2],
     torque_terms: [(u8, u8); 2 * SLOTS],

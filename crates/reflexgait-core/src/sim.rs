@@ -63,10 +63,10 @@ pub use crate::events::{Event, EVENT_DEBOUNCE};
 use crate::events::EventLeg;
 
 /// Everything that changes during a simulation. Built by [`Data::new`]; `step` allocates nothing.
-/// A `Data` walks on the Model it was built for: it keeps that Model's muscle constants by slot,
-/// its activation decay and its energy sampling, so a walk may go on with another Model only where
-/// the two differ in the controller's values alone (a retune; `ControllerData::fits` checks the
-/// delays).
+/// A `Data` keeps what it derived from the Model it was built for: the muscle constants by slot,
+/// the activation decay and the energy sampling. A walk may go on with another Model that has the
+/// same muscles, step and energy model (the viewer's live gains, terrain and pushes do);
+/// `ControllerData::fits` checks the controller's delays.
 #[derive(Clone, Debug)]
 pub struct Data {
     /// time [s]
