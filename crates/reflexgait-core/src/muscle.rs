@@ -278,6 +278,16 @@ impl MuscleLanes {
     }
 }
 
+/// What the muscle stage writes: each muscle's MTU length, force, normalized force and fiber
+/// velocity [side][muscle], and the joint torques [side][ankle, knee, hip].
+pub(crate) struct StageOut<'a> {
+    pub l_mtu: &'a mut [[f64; 7]; 2],
+    pub force: &'a mut [[f64; 7]; 2],
+    pub f_norm: &'a mut [[f64; 7]; 2],
+    pub v_ce: &'a mut [[f64; 7]; 2],
+    pub tau: &'a mut [[f64; 3]; 2],
+}
+
 /// The muscle stage (B.3-B.4): from the muscle states and the joint angles, each muscle's MTU
 /// length, force, normalized force and fiber velocity, and the joint torques they make
 /// [side][ankle, knee, hip]. Built for four f64 lanes (AVX2) or WebAssembly's SIMD, the 14
@@ -285,41 +295,24 @@ impl MuscleLanes {
 /// baseline x86-64 (SSE2) or an x86-64-v2 build the lanes took 4 % and 2 % more instructions per
 /// step than the loop (two lanes a register, and a select of three instructions without AVX).
 /// The two give the same values bit for bit.
-#[allow(clippy::too_many_arguments)]
 #[inline]
-pub(crate) fn forces(
-    m: &crate::model::Model,
-    t: &MuscleLanes,
-    k: &crate::mechanics::Kinematics,
-    act: &[[f64; 7]; 2],
-    l_ce: &[[f64; 7]; 2],
-    l_mtu_out: &mut [[f64; 7]; 2],
-    force: &mut [[f64; 7]; 2],
-    f_norm: &mut [[f64; 7]; 2],
-    v_ce: &mut [[f64; 7]; 2],
-    tau_muscle: &mut [[f64; 3]; 2],
-) {
+pub(crate) fn forces(m: &crate::model::Model, t: &MuscleLanes, k: &crate::mechanics::Kinematics, act: &[[f64; 7]; 2], l_ce: &[[f64; 7]; 2], out: StageOut) {
     if cfg!(any(target_feature = "avx2", target_feature = "simd128")) {
-        forces_in_lanes(m, t, k, act, l_ce, l_mtu_out, force, f_norm, v_ce, tau_muscle);
+        forces_in_lanes(m, t, k, act, l_ce, out);
     } else {
-        forces_scalar(m, k, act, l_ce, l_mtu_out, force, f_norm, v_ce, tau_muscle);
+        forces_scalar(m, k, act, l_ce, out);
     }
 }
 
 /// The muscle stage muscle by muscle: [`mtu_length_arms`] and [`contraction`] of each, and the
 /// torques summed by side, muscle and crossing.
-#[allow(clippy::too_many_arguments)]
 #[inline]
 pub(crate) fn forces_scalar(
     m: &crate::model::Model,
     k: &crate::mechanics::Kinematics,
     act: &[[f64; 7]; 2],
     l_ce: &[[f64; 7]; 2],
-    l_mtu_out: &mut [[f64; 7]; 2],
-    force: &mut [[f64; 7]; 2],
-    f_norm: &mut [[f64; 7]; 2],
-    v_ce: &mut [[f64; 7]; 2],
-    tau_muscle: &mut [[f64; 3]; 2],
+    out: StageOut,
 ) {
     let sh = &m.muscle_shared;
     for side in 0..2 {
@@ -331,15 +324,15 @@ pub(crate) fn forces_scalar(
             let mp = &m.muscles[mi];
             let l_mtu = mtu_length_arms(mp, &phi, &sc, &mut arms);
             let ev = contraction(act[side][mi], l_ce[side][mi], l_mtu, mp, sh);
-            l_mtu_out[side][mi] = l_mtu;
-            force[side][mi] = ev.force;
-            f_norm[side][mi] = ev.f_norm;
-            v_ce[side][mi] = ev.v_ce;
+            out.l_mtu[side][mi] = l_mtu;
+            out.force[side][mi] = ev.force;
+            out.f_norm[side][mi] = ev.f_norm;
+            out.v_ce[side][mi] = ev.v_ce;
             for (jp, r) in mp.joints.iter().zip(arms) {
                 tau[jp.joint] -= jp.s * r * ev.force;
             }
         }
-        tau_muscle[side] = tau;
+        out.tau[side] = tau;
     }
 }
 
@@ -347,7 +340,6 @@ pub(crate) fn forces_scalar(
 /// (only the gather of second crossings and `exp_lanes`'s rare paths branch), each lane rounding
 /// as [`mtu_length_arms`] and [`contraction`] do, so the values are [`forces_scalar`]'s bit for
 /// bit (`tests::forces_in_lanes_are_the_scalar_laws_bitwise`); the torques are summed in its order.
-#[allow(clippy::too_many_arguments)]
 #[inline]
 pub(crate) fn forces_in_lanes(
     m: &crate::model::Model,
@@ -355,11 +347,7 @@ pub(crate) fn forces_in_lanes(
     k: &crate::mechanics::Kinematics,
     act: &[[f64; 7]; 2],
     l_ce: &[[f64; 7]; 2],
-    l_mtu_out: &mut [[f64; 7]; 2],
-    force: &mut [[f64; 7]; 2],
-    f_norm: &mut [[f64; 7]; 2],
-    v_ce: &mut [[f64; 7]; 2],
-    tau_muscle: &mut [[f64; 3]; 2],
+    out: StageOut,
 ) {
     let sh = &m.muscle_shared;
     let pad = |x: &[[f64; 7]; 2]| -> [f64; SLOTS] {
@@ -427,10 +415,10 @@ pub(crate) fn forces_in_lanes(
         f_n[s] = fnorm;
         vc[s] = v * t.v_max[s] * t.l_opt[s];
     }
-    l_mtu_out.as_flattened_mut().copy_from_slice(&lm[..14]);
-    force.as_flattened_mut().copy_from_slice(&f_se[..14]);
-    f_norm.as_flattened_mut().copy_from_slice(&f_n[..14]);
-    v_ce.as_flattened_mut().copy_from_slice(&vc[..14]);
+    out.l_mtu.as_flattened_mut().copy_from_slice(&lm[..14]);
+    out.force.as_flattened_mut().copy_from_slice(&f_se[..14]);
+    out.f_norm.as_flattened_mut().copy_from_slice(&f_n[..14]);
+    out.v_ce.as_flattened_mut().copy_from_slice(&vc[..14]);
     // each crossing's s r F_m, then the torques summed in the scalar law's order
     let mut term = [0.0; 2 * SLOTS];
     for c in 0..2 {
@@ -442,8 +430,8 @@ pub(crate) fn forces_in_lanes(
     for &(j, i) in &t.torque_terms[..t.n_terms] {
         tau[usize::from(j) & (COS_PHI - 1)] -= term[usize::from(i) & (2 * SLOTS - 1)];
     }
-    tau_muscle[0].copy_from_slice(&tau[..3]);
-    tau_muscle[1].copy_from_slice(&tau[3..6]);
+    out.tau[0].copy_from_slice(&tau[..3]);
+    out.tau[1].copy_from_slice(&tau[3..6]);
 }
 
 /// The muscle states advance over the step: activation exactly for the held stimulation, fiber
@@ -545,9 +533,9 @@ mod tests {
             }
             let out = || ([[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 7]; 2], [[0.0; 3]; 2]);
             let (mut l_mtu, mut force, mut f_norm, mut v_ce, mut tau) = out();
-            forces_in_lanes(m, &t, &k, &act, &l_ce, &mut l_mtu, &mut force, &mut f_norm, &mut v_ce, &mut tau);
+            forces_in_lanes(m, &t, &k, &act, &l_ce, StageOut { l_mtu: &mut l_mtu, force: &mut force, f_norm: &mut f_norm, v_ce: &mut v_ce, tau: &mut tau });
             let (mut l_mtu_s, mut force_s, mut f_norm_s, mut v_ce_s, mut tau_s) = out();
-            forces_scalar(m, &k, &act, &l_ce, &mut l_mtu_s, &mut force_s, &mut f_norm_s, &mut v_ce_s, &mut tau_s);
+            forces_scalar(m, &k, &act, &l_ce, StageOut { l_mtu: &mut l_mtu_s, force: &mut force_s, f_norm: &mut f_norm_s, v_ce: &mut v_ce_s, tau: &mut tau_s });
             for side in 0..2 {
                 for mi in 0..7 {
                     let pairs = [(l_mtu[side][mi], l_mtu_s[side][mi]), (force[side][mi], force_s[side][mi]), (f_norm[side][mi], f_norm_s[side][mi]), (v_ce[side][mi], v_ce_s[side][mi])];

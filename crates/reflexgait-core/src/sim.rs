@@ -319,7 +319,7 @@ pub fn step(m: &Model, d: &mut Data) {
     let mut lims = limits::prepare(m, k);
 
     // muscles (B.3-B.4)
-    muscle::forces(m, &d.lanes, k, &d.act, &d.l_ce, &mut d.l_mtu, &mut d.force, &mut d.f_norm, &mut d.v_ce, &mut d.tau_muscle);
+    muscle::forces(m, &d.lanes, k, &d.act, &d.l_ce, muscle::StageOut { l_mtu: &mut d.l_mtu, force: &mut d.force, f_norm: &mut d.f_norm, v_ce: &mut d.v_ce, tau: &mut d.tau_muscle });
     mechanics::apply_joint_torques(&d.tau_muscle, &mut qf);
 
     // sensors, gait state, reflexes (C)
