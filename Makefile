@@ -47,11 +47,12 @@ $(WASM_BINDGEN):
 	cargo install wasm-bindgen-cli --version $(WASM_BINDGEN_VERSION) --root $(TOOLS)
 
 # a Rust without rustup (and without the wasm32 target) still builds and tests everything else:
-# the viewer then says it is not built, and its browser tests skip
+# the viewer then says it is not built, and its browser tests skip. simd128 is named here too,
+# since a RUSTFLAGS in the environment would replace .cargo/config.toml's
 web: ## build the core for the browser into python/reflexgait/web/pkg (reflexgait view)
 	@if rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown; then \
 		$(MAKE) --no-print-directory $(WASM_BINDGEN) && \
-		cargo build --profile wasm -p reflexgait-wasm --target wasm32-unknown-unknown && \
+		RUSTFLAGS="$$RUSTFLAGS -C target-feature=+simd128" cargo build --profile wasm -p reflexgait-wasm --target wasm32-unknown-unknown && \
 		$(WASM_BINDGEN) --target web --no-typescript --out-dir python/reflexgait/web/pkg $(WASM); \
 	else \
 		echo "note: no wasm32-unknown-unknown target (rustup target add wasm32-unknown-unknown); the web viewer is not built"; \

@@ -189,8 +189,11 @@ def test_a_checkpoint_with_a_foreign_generator_state_is_named(tmp_path: Path) ->
     state = pickle.loads(ck.read_bytes())
     state["rng"] = 2
     ck.write_bytes(pickle.dumps(state))
+    resolved = (out / "config.resolved.toml").read_text()
     with pytest.raises(opt.ConfigError, match="not a usable checkpoint"):
         opt.optimize(opt.load_config(p), out, resume=True, max_generations=2)
+    # the refused resume leaves the run's record as the run left it (its limit was 1, not 2)
+    assert (out / "config.resolved.toml").read_text() == resolved
 
 
 def test_a_ray_address_without_the_ray_backend_is_refused(tmp_path: Path) -> None:

@@ -134,6 +134,8 @@ def test_a_file_of_an_export_name_is_replaced_only_if_an_export_wrote_it(run_dir
     assert cli.main(["export", str(run_dir), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "muscle_states.sto: the file is there and is not an earlier export" in err[0], err
+    # the way out is another folder: export's file names are fixed
+    assert "give another folder (--out DIR)" in err[0] and "another name" not in err[0], err
     assert (out / "muscle_states.sto").read_text() == "my table\n"
     assert sorted(p.name for p in out.iterdir()) == ["muscle_states.sto"]
     # an earlier export is replaced, as a rerun of the command expects

@@ -70,7 +70,7 @@ def test_a_params_files_initial_state_is_refused_by_the_file(tmp_path: Path) -> 
     # the file the value is in, not the core's placeholder <params>
     f = tmp_path / "pi.toml"
     f.write_text('format = 1\nbase = "paper"\n[values]\n"init.forward_speed" = 9.0\n')
-    with pytest.raises(ConfigError, match=r"^.*pi\.toml: init\.forward_speed: must be in \[-5, 5\] m/s, got 9$"):
+    with pytest.raises(ConfigError, match=r"^.*pi\.toml: values\.init\.forward_speed: must be in \[-5, 5\] m/s, got 9$"):
         reflexgait.simulate(params=str(f), duration=0.1)
 
 

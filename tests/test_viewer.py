@@ -194,6 +194,8 @@ def test_every_shipped_set_walks_bitwise_the_same_in_the_browser(page) -> None: 
     with view.ViewerServer(port=0) as srv:
         page.goto(srv.url)
         page.wait_for_function("() => window.reflexgait && window.reflexgait.Walker")
+        # the module make web builds has SIMD, so these walks take the muscle stage's lanes
+        assert page.evaluate("window.reflexgait.catalog.simd128") is True
         web = page.evaluate("""(sets) => sets.map(([c, p]) => {
             const w = new window.reflexgait.Walker(c, p); w.set_energy(true); w.run_until(10.0);
             const s = w.summary(10.0); w.free(); return s; })""", sets)

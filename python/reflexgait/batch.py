@@ -35,7 +35,8 @@ class BatchResult(Mapping[str, np.ndarray]):
 
     def __init__(self, summaries: list[dict[str, Any]]) -> None:
         self.summaries = summaries
-        # an empty batch has the same columns, each empty: the fields as a summary holds them
+        # an empty batch has the same columns, each empty and of its kind, so that code written
+        # for a table of results runs on none
         first = summaries[0] if summaries else _core.summary_template()
         cols: dict[str, np.ndarray] = {}
         for k in first:

@@ -182,7 +182,8 @@ def add_out(p: argparse.ArgumentParser, what: str, default: str, metavar: str = 
 
 
 def path_text(text: str) -> str:
-    """A path given on the command line: not empty (``--out ""`` went to the default place)."""
+    """A path given on the command line: not empty, since an empty one would read as no path
+    given and the output would go to the default place unasked."""
     if not text.strip():
         raise argparse.ArgumentTypeError(f"must be a path, got {text!r}")
     return text

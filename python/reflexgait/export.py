@@ -221,6 +221,7 @@ def export_run(source: Run | StrPath | Any, out_dir: StrPath | None = None, rate
     # of their names is replaced only if an earlier export wrote it (its first two lines)
     for name, cols, _ in files:
         _check_finite(out / f"{name}.sto", *_table(cols))
-        check_own_file(out / f"{name}.sto", "export", f"{name}\nversion=1\n", "--out" if out_dir is not None else "")
+        check_own_file(out / f"{name}.sto", "export", f"{name}\nversion=1\n", "--out" if out_dir is not None else "",
+                       instead="give another folder (--out DIR)")
     make_dir(out)
     return [write_sto(out / f"{name}.sto", name, cols, deg) for name, cols, deg in files]

@@ -242,11 +242,12 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
     check_writable(dest, flag)
 
 
-def check_own_file(path: StrPath, kind: str, head: str, flag: str = "--out") -> None:
+def check_own_file(path: StrPath, kind: str, head: str, flag: str = "--out", instead: str | None = None) -> None:
     """Refuse to replace a file that is not an earlier output of the same ``kind`` (``analysis``,
     ``report``), told by the ``head`` its writer begins every such file with: a mistyped
     ``--out`` must not overwrite a run's trajectory or a script. ``flag`` is the option that named
-    the file ("" for a default place).
+    the file ("" for a default place); ``instead`` the way out the message suggests, for a writer
+    whose option names a folder of fixed file names rather than the file.
 
     Raises:
         FileExistsError: If ``path`` is a file that does not begin with ``head``.
@@ -258,7 +259,8 @@ def check_own_file(path: StrPath, kind: str, head: str, flag: str = "--out") -> 
     with open(dest, "rb") as f:
         if f.read(len(want)) == want:
             return
-    instead = "choose another name" if flag else "give another place (--out FILE)"
+    if instead is None:
+        instead = "choose another name" if flag else "give another place (--out FILE)"
     raise FileExistsError(f"{flag + ' ' if flag else ''}{dest}: the file is there and is not an earlier {kind} a reflexgait command wrote; "
                           f"{instead}, or remove it first")
 

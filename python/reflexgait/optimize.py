@@ -1034,11 +1034,6 @@ def _optimize(
             "fingerprint": fingerprint,
             "stopped": "",
         }
-    if out is not None:
-        # the run as it goes on, resumed too: the command line's limit, backend and address, which
-        # override the experiment's, are what a rerun of this file must take
-        used = replace(cfg, max_generations=limit, backend=kind, address=address or cfg.address)
-        atomic_write_text(out / "config.resolved.toml", resolved_config_text(used, space))
     es = state["es"]
     # pycma samples from numpy's global generator: restore it so a resumed run draws what an
     # uninterrupted one would have drawn
@@ -1049,6 +1044,16 @@ def _optimize(
     except (TypeError, ValueError) as e:
         be.close()
         raise _err(str(ck), "", f"not a usable checkpoint ({_short(str(e), 120)}); remove it to start over") from None
+    if out is not None:
+        # the run as it goes on, resumed too: the command line's limit, backend and address, which
+        # override the experiment's, are what a rerun of this file must take. Written once the
+        # checkpoint is known usable, so a refused resume leaves the folder's record as it was
+        used = replace(cfg, max_generations=limit, backend=kind, address=address or cfg.address)
+        try:
+            atomic_write_text(out / "config.resolved.toml", resolved_config_text(used, space))
+        except BaseException:
+            be.close()
+            raise
     emit({"event": "start", "generation": state["generation"], "parameters": len(space.names), "popsize": cfg.popsize, "backend": kind, "resumed": state["generation"] > 0})
 
     try:

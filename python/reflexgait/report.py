@@ -540,6 +540,8 @@ def build_report(
     Raises:
         FileExistsError: If ``out`` is a file that no report wrote (a mistyped name must not
             overwrite a run's trajectory or a script).
+        NotADirectoryError: If a file stands where a folder on the way to ``out`` should be.
+        PermissionError: If the system refuses to write there.
     """
     from reflexgait import plots  # matplotlib is imported only when a report is made
 

@@ -82,7 +82,7 @@ pub struct Reader<'a> {
     used: RefCell<Vec<String>>,
 }
 
-fn type_name(v: &Value) -> &'static str {
+pub(crate) fn type_name(v: &Value) -> &'static str {
     match v {
         Value::String(_) => "a string",
         Value::Integer(_) => "an integer",

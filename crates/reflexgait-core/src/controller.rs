@@ -611,12 +611,13 @@ impl Controller {
                 _ => Range::closed(-1e6, 1e6),
             };
             if k.starts_with("init.") {
-                // the initial state's own ranges, and its names, are checked where it is set
-                // (`Model::set_value`): 1e10 m/s was told [-1e6, 1e6] here
+                // the initial state's names and ranges belong to the model, which checks them
+                // where it sets them (`Model::set_value`); here only that it is a number
                 let x = match v.get(k) {
                     Some(toml::Value::Float(f)) => *f,
                     Some(toml::Value::Integer(i)) => *i as f64,
-                    _ => v.f64(k, range)?,
+                    Some(other) => return Err(v.err(k, format!("must be a number, got {}", crate::cfg::type_name(other)))),
+                    None => unreachable!("a key of the table it was listed from"),
                 };
                 init.push((k.clone(), x));
                 continue;
@@ -879,7 +880,8 @@ impl Compiled {
         let takeoff_line = line_of(sensor::THETA, sp.gait.takeoff_delay);
         let mut terms = Vec::new();
         let mut term_lines: Vec<[usize; MAX_SIGNALS]> = Vec::new();
-        // each rule's terms, compiled for each leg, then laid out by state
+        // compiled by rule first, since a term's delay lines depend on the leg, and only then
+        // laid out by state, where each muscle's terms must keep the rule order of their sum
         let mut by_rule: Vec<Vec<Vec<(Term, When, [usize; MAX_SIGNALS])>>> = vec![Vec::new(); 2];
         for side in 0..2 {
             let own = side * sensor::PER_LEG;

@@ -84,7 +84,11 @@ fn finish_load(src: &ModelSource, c: Controller, dt_file: &str, params_file: &st
         m = m.with_dt(dt).map_err(|e| ConfigError::new(dt_file, "dt", e.msg))?;
     }
     for (k, v) in init {
-        m.set_value(params_file, k, *v)?;
+        // named where the file has it, as its other values are
+        m.set_value(params_file, k, *v).map_err(|mut e| {
+            e.key = format!("values.{}", k);
+            e
+        })?;
     }
     for (k, v) in overrides {
         m.set_value("<overrides>", k, *v)?;

@@ -167,6 +167,8 @@ mod tests {
             xs.push(rng.gen_range(-720.0..720.0));
             xs.push(f64::from_bits(rng.gen::<u64>())); // any bit pattern
         }
+        // whole lane groups, so that no input drawn is left out
+        xs.resize(xs.len().next_multiple_of(4), 1.0);
         for chunk in xs.chunks_exact(4) {
             let x: [f64; 4] = chunk.try_into().unwrap();
             let y = exp_lanes(&x);

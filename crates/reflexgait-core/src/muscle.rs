@@ -179,7 +179,7 @@ const COS_PHI: usize = 8;
 /// The muscles' constants laid out by slot, so that the muscle stage runs in SIMD lanes. Derived
 /// from the model when a walk's `Data` is built, as the activation decay is. The padding slots
 /// repeat slot 0 and are never read back.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub(crate) struct MuscleLanes {
     f_max: [f64; SLOTS],
     v_max: [f64; SLOTS],
@@ -298,6 +298,9 @@ pub(crate) struct StageOut<'a> {
 #[inline]
 pub(crate) fn forces(m: &crate::model::Model, t: &MuscleLanes, k: &crate::mechanics::Kinematics, act: &[[f64; 7]; 2], l_ce: &[[f64; 7]; 2], out: StageOut) {
     if cfg!(any(target_feature = "avx2", target_feature = "simd128")) {
+        // the lanes' constants are the Data's, the loop's the Model's: a walk stepped on with a
+        // Model of other muscles would walk otherwise on these builds than on the others
+        debug_assert!(*t == MuscleLanes::new(m), "the walk's Data was built for a Model with other muscles");
         forces_in_lanes(m, t, k, act, l_ce, out);
     } else {
         forces_scalar(m, k, act, l_ce, out);
@@ -523,7 +526,8 @@ mod tests {
                         2 => mtu_length_arms(mp, &k.phi[side], &k.phi_sc[side], &mut arms) - mp.l_slack,
                         _ => mp.l_opt * rng.gen_range(0.2..1.8),
                     };
-                    if edge < 3 {
+                    // the tendon at slack counts only where the subtraction gave it exactly
+                    if edge < 2 || (edge == 2 && mtu_length_arms(mp, &k.phi[side], &k.phi_sc[side], &mut arms) - l_ce[side][mi] == mp.l_slack) {
                         edges[edge] += 1;
                     }
                     if act[side][mi] == 0.0 {
@@ -548,6 +552,6 @@ mod tests {
                 }
             }
         }
-        assert!(edges.iter().all(|&n| n > 1000), "each edge state was drawn: {:?}", edges);
+        assert!(edges.iter().all(|&n| n > 1000), "each edge state was met: {:?}", edges);
     }
 }

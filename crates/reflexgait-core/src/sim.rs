@@ -66,7 +66,7 @@ use crate::events::EventLeg;
 /// A `Data` keeps what it derived from the Model it was built for: the muscle constants by slot,
 /// the activation decay and the energy sampling. A walk may go on with another Model that has the
 /// same muscles, step and energy model (the viewer's live gains, terrain and pushes do);
-/// `ControllerData::fits` checks the controller's delays.
+/// `ControllerData::fits` checks the controller's delays, and a debug build the muscles.
 #[derive(Clone, Debug)]
 pub struct Data {
     /// time [s]
@@ -268,9 +268,12 @@ impl Data {
         let (heel, ball) = (at(st, 0)[0].min(at(st, 1)[0]), at(st, 0)[0].max(at(st, 1)[0]));
         let (lo, hi) = m.terrain.extremes(heel, ball);
         if hi - ground > START_LEVEL_TOL || ground - lo > START_LEVEL_TOL {
+            // the place it names is at or after the ball, rounded up to the mm it is printed to
+            // (a millionth of a mm below a whole mm is that mm)
+            let after = (ball * 1e3 - 1e-6).ceil() / 1e3;
             return Some(format!(
                 "the walk starts with the stance foot flat on level ground from x = {:.3} to {:.3} m, where this ground runs from {:.1} to {:.1} mm around the {:.1} mm under the ankle; begin terrain features after x = {:.3} m, the ball",
-                heel, ball, 1e3 * lo, 1e3 * hi, 1e3 * ground, ball
+                heel, ball, 1e3 * lo, 1e3 * hi, 1e3 * ground, after
             ));
         }
         // the swing foot may start below the level (an initial pose of the user's, whose foot
@@ -831,8 +834,8 @@ pub fn rollout_streamed(m: &Model, opts: &RolloutOpts, chunk: usize, sink: &mut 
     run(m, opts, Some((chunk.max(1), sink)))
 }
 
-/// The steps a walk of `duration` [s] takes: a whole number, and at least one for any time given
-/// (a duration under half a step walked none and summarized a walk of 0 s).
+/// The steps a walk of `duration` [s] takes: a whole number, and at least one for any time given,
+/// so that every walk has a summary of something walked.
 pub fn steps_in(m: &Model, duration: f64) -> u64 {
     ((duration / m.sim.dt).round() as u64).max(u64::from(duration > 0.0))
 }

@@ -21,7 +21,8 @@ fn to_json<T: serde::Serialize>(v: &T) -> String {
 }
 
 /// The shipped controllers, their parameter sets, the default set of each and the example
-/// scenarios, as JSON: `{"controllers": {name: {"sets": [...], "default": set}}, "scenarios": {name: toml}}`.
+/// scenarios, as JSON: `{"controllers": {name: {"sets": [...], "default": set}}, "scenarios": {name: toml},
+/// "version": v, "simd128": bool}`; `simd128` says whether the muscle stage runs in lanes.
 #[wasm_bindgen]
 pub fn catalog() -> String {
     let mut cs = serde_json::Map::new();
@@ -34,7 +35,7 @@ pub fn catalog() -> String {
     for s in builtin::scenarios() {
         sc.insert(s.clone(), builtin::get(&format!("scenarios/{}.toml", s)).unwrap_or("").into());
     }
-    to_json(&serde_json::json!({ "controllers": cs, "scenarios": sc, "version": env!("CARGO_PKG_VERSION") }))
+    to_json(&serde_json::json!({ "controllers": cs, "scenarios": sc, "version": env!("CARGO_PKG_VERSION"), "simd128": cfg!(target_feature = "simd128") }))
 }
 
 /// Names of the channels of [`Walker::frame`], in order, as JSON.

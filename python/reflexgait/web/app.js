@@ -630,6 +630,7 @@ try {
 // what a test (or a curious user at the console) can read
 window.reflexgait = {
   state, IX, NAMES, Walker, scene,
+  catalog: CAT,
   ready: true,
   summary: d => state.walker.summary(d),
   fps: () => {

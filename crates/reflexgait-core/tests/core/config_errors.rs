@@ -348,11 +348,13 @@ fn initial_state_overrides() {
     let s = Scratch::new("params-init");
     let file = |name: &str, v: &str| s.write(name, &format!("format = 1\ncontroller = \"gh2010\"\nbase = \"paper\"\n[values]\n{}\n", v));
     let e = reflexgait_core::load(None, "gh2010", Some(&file("fast.toml", "\"init.forward_speed\" = 1e10")), &[]).unwrap_err();
-    check(&e, "fast.toml", "init.forward_speed", &["[-5, 5] m/s", "1e10"]);
+    check(&e, "fast.toml", "values.init.forward_speed", &["[-5, 5] m/s", "1e10"]);
     let e = reflexgait_core::load(None, "gh2010", Some(&file("unknown.toml", "\"init.q_x_hip\" = 1e10")), &[]).unwrap_err();
-    check(&e, "unknown.toml", "init.q_x_hip", &["unknown initial-state value"]);
+    check(&e, "unknown.toml", "values.init.q_x_hip", &["unknown initial-state value"]);
     let e = reflexgait_core::load(None, "gh2010", Some(&file("text.toml", "\"init.forward_speed\" = \"a\"")), &[]).unwrap_err();
-    check(&e, "text.toml", "values.init.forward_speed", &["must be a number"]);
+    check(&e, "text.toml", "values.init.forward_speed", &["must be a number, got a string"]);
+    // a text says only that it is not a number: no range of the [values] table's
+    assert!(!e.msg.contains('['), "{}", e.msg);
 }
 
 #[test]
