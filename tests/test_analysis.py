@@ -11,6 +11,7 @@ import pytest
 import reflexgait
 from reflexgait import _core
 from reflexgait import analysis as ga
+from reflexgait import cli
 from reflexgait.animate import body_points
 
 BW = ga.BODY_MASS * ga.GRAVITY  # 784.8 N
@@ -376,6 +377,27 @@ def test_a_corrupt_or_truncated_trajectory_is_named_without_numpys_advice(tmp_pa
     with pytest.raises(ga.AnalysisError, match=r"trajectory.csv: not a trajectory table reflexgait wrote, or a truncated one") as e:
         ga.load_run(tmp_path / "run")
     assert "usecols" not in str(e.value)
+
+
+def test_a_value_that_is_not_finite_is_named_by_channel_and_time(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # a walk writes finite values only: a NaN put in by hand would pass into every mean and R
+    reflexgait.simulate(duration=0.3).save(tmp_path / "run")
+    npz = tmp_path / "run" / "trajectory.npz"
+    traj = dict(np.load(npz))
+    assert all(np.isfinite(v).all() for v in traj.values())
+    t = traj["time"]
+    traj["phi_knee_l"] = traj["phi_knee_l"].copy()
+    traj["phi_knee_l"][[120, 130]] = [np.nan, np.inf]
+    np.savez(npz, **traj)
+    with pytest.raises(ga.AnalysisError, match=rf"run: channel 'phi_knee_l' holds 2 value\(s\) that are not finite, the first nan at sample 120, t = {t[120]:.6g} s") as e:
+        ga.load_run(tmp_path / "run")
+    assert cli.main(["analyze", str(tmp_path / "run")]) == 2
+    # arrays in memory are checked as a folder's are, without a folder to name
+    mem = {k: v.copy() for k, v in traj.items()}
+    mem["phi_knee_l"][130] = 0.0
+    with pytest.raises(ga.AnalysisError, match=r"^channel 'phi_knee_l' holds 1 value\(s\)"):
+        ga.as_run(mem)
+    assert "run:" in str(e.value)
 
 
 def test_model_facts_come_from_the_runs_own_model(tmp_path) -> None:  # type: ignore[no-untyped-def]

@@ -213,6 +213,17 @@ def _check_trajectory(run: Run) -> None:
     for name, arr in run.trajectory.items():
         if arr.shape != t.shape:
             raise AnalysisError(f"channel {name!r} has {arr.size} samples, time has {t.size}")
+    # a walk writes finite values only (one that diverges ends before its state is not), so a
+    # NaN or an infinity was put there by hand or by another tool: every mean, event and R the
+    # analysis gives would carry it silently
+    for name, arr in run.trajectory.items():
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            where = f"{run.path}: " if run.path is not None else ""
+            i = int(bad[0])
+            at = f", t = {t[i]:.6g} s" if np.isfinite(t[i]) else ""
+            raise AnalysisError(f"{where}channel {name!r} holds {bad.size} value(s) that are not finite, the first {arr[i]} at sample {i}{at}; "
+                                "a walk writes finite values only")
     if not np.all(np.diff(t) > 0):
         raise AnalysisError("trajectory time must increase strictly")
 
