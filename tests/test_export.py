@@ -11,6 +11,7 @@ import pytest
 
 import reflexgait
 from reflexgait import cli
+from reflexgait.analysis import load_run
 from reflexgait.export import OSIM_MUSCLES, export_run, read_sto, write_sto
 
 
@@ -104,25 +105,27 @@ def test_a_value_that_is_not_finite_is_refused_by_name(run_dir: Path, tmp_path: 
     with pytest.raises(ValueError, match=r"column a: .* got nan at time 0.001 s \(row 2\)"):
         write_sto(tmp_path / "x.sto", "x", {"time": np.array([0.0, 0.001]), "a": np.array([1.0, np.nan])}, True)
     assert not (tmp_path / "x.sto").exists()
-    # a run folder whose recording holds a NaN: the command's one-line error, exit status 2
+    # a run folder whose recording holds a NaN: the command's one-line error, exit status 2,
+    # from reading the run (no walk writes one)
     bad = tmp_path / "bad"
     reflexgait.simulate(duration=0.1).save(bad)
     with open(bad / "trajectory.csv", newline="") as f:
         rows = list(csv.reader(f))
     rows[5][rows[0].index("phi_knee_l")] = "nan"
-    rows[7][rows[0].index("act_sol_l")] = "inf"
     with open(bad / "trajectory.csv", "w", newline="") as f:
         csv.writer(f).writerows(rows)
     (bad / "trajectory.npz").unlink()
     assert cli.main(["export", str(bad), "--out", str(tmp_path / "ex")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("reflexgait: error: ") and "coordinates.sto: column knee_angle_l" in err[0], err
-    # every table is checked before the first is written: no partial export
-    rows[5][rows[0].index("phi_knee_l")] = "0.5"
-    with open(bad / "trajectory.csv", "w", newline="") as f:
-        csv.writer(f).writerows(rows)
-    assert cli.main(["export", str(bad), "--out", str(tmp_path / "ex")]) == 2
-    assert "muscle_states.sto: column /forceset/soleus_l/activation: " in capsys.readouterr().err
+    assert len(err) == 1 and err[0].startswith("reflexgait: error: ") and "channel 'phi_knee_l' holds 1 value(s) that are not finite" in err[0], err
+    assert not (tmp_path / "ex").exists()
+    # a Run changed in memory after it was read: export's own check of each table, all of them
+    # before the first is written (no partial export)
+    run = load_run(run_dir)
+    run.trajectory["act_sol_l"] = run.trajectory["act_sol_l"].copy()
+    run.trajectory["act_sol_l"][7] = np.inf
+    with pytest.raises(ValueError, match=r"muscle_states.sto: column /forceset/soleus_l/activation: "):
+        export_run(run, tmp_path / "ex")
     assert not (tmp_path / "ex").exists()
 
 
