@@ -1,7 +1,7 @@
 //! Walk with a shipped controller and print the gait summary.
 //! Usage: cargo run --release --example walk -- [controller] [params] [duration_s] [dt_s]
 //! Environment: WALK_USER_PATH=1 walks as `simulate()` does, with energy and a 1 kHz recording;
-//! WALK_RECORD=0 then turns the recording off.
+//! WALK_RECORD=0 then turns the recording off; WALK_SCENARIO=FILE walks that scenario.
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let ctrl = a.get(1).map(|s| s.as_str()).unwrap_or("gh2010");
@@ -19,6 +19,10 @@ fn main() {
     if let Some(s) = a.get(4) {
         let dt = s.parse().unwrap_or_else(|_| fail(format!("not a step in s: {}", s)));
         m = m.with_dt(dt).unwrap_or_else(|e| fail(e.to_string()));
+    }
+    if let Ok(f) = std::env::var("WALK_SCENARIO") {
+        let sc = reflexgait_core::scenario::Scenario::load(&f).unwrap_or_else(|e| fail(e.to_string()));
+        m = sc.apply(&m).unwrap_or_else(|e| fail(e.to_string()));
     }
     let user_path = std::env::var("WALK_USER_PATH").is_ok_and(|v| v == "1");
     let t0 = std::time::Instant::now();

@@ -16,8 +16,57 @@ pub const MAX_ACTIVE_SET_PASSES: usize = 8;
 /// last solution, with the set it was solved with), or None when no pass could be solved (the
 /// state has diverged). `qf` holds the generalized forces so far (muscles, pushes); gravity and
 /// bias forces are added here. `mm` is scratch for the mass matrix.
-pub(crate) fn solve(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f64; NQ], qf: &mut [f64; NQ], pts: &mut Points, lims: &mut Limits) -> Option<([f64; NQ], bool)> {
-    solve_in(m, k, mm, v, qf, pts, lims, MAX_ACTIVE_SET_PASSES)
+pub(crate) fn solve(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f64; NQ], qf: &mut [f64; NQ], pts: &mut Points, lims: &mut Limits, prev: &mut Unilateral) -> Option<([f64; NQ], bool)> {
+    prev.start(pts, lims);
+    let r = solve_in(m, k, mm, v, qf, pts, lims, MAX_ACTIVE_SET_PASSES);
+    *prev = Unilateral::of(pts, lims);
+    r
+}
+
+/// Which unilateral elements were in the law and which pushed at the end of the last step. An
+/// element that was in the law and did not push starts the next step's active set outside it:
+/// a heel rising off the ground penetrates for many steps while it pulls, and starting it inside
+/// cost a second pass at each of them.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Unilateral {
+    pen: u16,
+    on: u16,
+}
+
+impl Unilateral {
+    fn of(pts: &Points, lims: &Limits) -> Unilateral {
+        let mut u = Unilateral::default();
+        for side in 0..2 {
+            for p in 0..2 {
+                u.pen |= (pts[side][p].pen as u16) << (side * 5 + p);
+                u.on |= (pts[side][p].on as u16) << (side * 5 + p);
+            }
+            for j in 0..3 {
+                u.pen |= (lims[side][j].beyond as u16) << (side * 5 + 2 + j);
+                u.on |= (lims[side][j].active as u16) << (side * 5 + 2 + j);
+            }
+        }
+        u
+    }
+
+    fn start(&self, pts: &mut Points, lims: &mut Limits) {
+        let off = self.pen & !self.on;
+        if off == 0 {
+            return;
+        }
+        for side in 0..2 {
+            for p in 0..2 {
+                if off >> (side * 5 + p) & 1 == 1 && pts[side][p].pen {
+                    pts[side][p].on = false;
+                }
+            }
+            for j in 0..3 {
+                if off >> (side * 5 + 2 + j) & 1 == 1 && lims[side][j].beyond {
+                    lims[side][j].active = false;
+                }
+            }
+        }
+    }
 }
 
 /// [`solve`] with at most `passes` active-set passes.

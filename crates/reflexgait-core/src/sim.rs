@@ -127,6 +127,8 @@ pub struct Data {
     energy_every: u64,
     // the muscles' constants by slot, for the muscle stage's lanes
     lanes: muscle::MuscleLanes,
+    // the last step's active set, where the next starts
+    unilateral: integrate::Unilateral,
 }
 
 pub use crate::mechanics::theta_trunk;
@@ -165,6 +167,7 @@ impl Data {
             decay: crate::math::exp(-m.sim.dt / m.muscle_shared.tau_act),
             energy_every: ((m.energy.sample_interval / m.sim.dt).round() as u64).max(1),
             lanes: muscle::MuscleLanes::new(m),
+            unilateral: integrate::Unilateral::default(),
         };
         d.set_initial_pose(m);
         let dist = &m.disturbances;
@@ -337,7 +340,7 @@ pub fn step(m: &Model, d: &mut Data) {
     }
 
     // the rigid body, implicitly, with the active set of contact points and limits
-    let Some((v_new, settled)) = integrate::solve(m, k, &mut d.mm, &d.v, &mut qf, &mut pts, &mut lims) else {
+    let Some((v_new, settled)) = integrate::solve(m, k, &mut d.mm, &d.v, &mut qf, &mut pts, &mut lims, &mut d.unilateral) else {
         d.status = Status::Diverged;
         return;
     };
@@ -907,5 +910,46 @@ mod finite_tests {
                 assert!(!super::all_finite(&v), "{x} at {i}");
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod active_set_start_tests {
+    use super::{step, Data, Status};
+    use crate::builtin;
+
+    /// Starting each step's active set where the last one ended (`integrate::Unilateral`) must
+    /// reach the set that starting with every penetrating element inside reached: bitwise the
+    /// same state after every step, for every shipped set, on flat ground and on every shipped
+    /// scenario (rough ground, steps, slopes and pushes change the contacts most).
+    #[test]
+    fn the_last_steps_set_as_a_start_walks_bitwise_as_the_full_set() {
+        let mut walks = 0;
+        for c in builtin::controllers() {
+            for p in builtin::params(&c) {
+                let base = crate::load(None, &c, Some(&p), &[]).unwrap();
+                let mut models = vec![("flat".to_string(), base.clone())];
+                for s in builtin::scenarios() {
+                    let text = builtin::get(&format!("scenarios/{}.toml", s)).unwrap();
+                    let sc = crate::scenario::Scenario::from_text(&s, text).unwrap();
+                    models.push((s.clone(), sc.apply(&base).unwrap()));
+                }
+                for (name, m) in &models {
+                    let (mut warm, mut cold) = (Data::new(m), Data::new(m));
+                    for _ in 0..(4.0 / m.sim.dt) as usize {
+                        if warm.status != Status::Running {
+                            break;
+                        }
+                        step(m, &mut warm);
+                        cold.unilateral = Default::default();
+                        step(m, &mut cold);
+                        let same = warm.q.iter().chain(&warm.v).zip(cold.q.iter().chain(&cold.v)).all(|(a, b)| a.to_bits() == b.to_bits());
+                        assert!(same && warm.status == cold.status, "{}/{} on {}: the states part at t = {} s", c, p, name, warm.time);
+                    }
+                    walks += 1;
+                }
+            }
+        }
+        assert!(walks >= 50, "{} walks", walks);
     }
 }
