@@ -35,36 +35,14 @@ pub struct Unilateral {
 
 impl Unilateral {
     fn of(pts: &Points, lims: &Limits) -> Unilateral {
-        let mut u = Unilateral::default();
-        for side in 0..2 {
-            for p in 0..2 {
-                u.pen |= (pts[side][p].pen as u16) << (side * 5 + p);
-                u.on |= (pts[side][p].on as u16) << (side * 5 + p);
-            }
-            for j in 0..3 {
-                u.pen |= (lims[side][j].beyond as u16) << (side * 5 + 2 + j);
-                u.on |= (lims[side][j].active as u16) << (side * 5 + 2 + j);
-            }
-        }
-        u
+        Unilateral { pen: flags(pts, lims, |p| p.pen, |l| l.beyond), on: active_set(pts, lims) }
     }
 
+    // the flags are the law's after `prepare` (every element in it starts inside)
     fn start(&self, pts: &mut Points, lims: &mut Limits) {
         let off = self.pen & !self.on;
-        if off == 0 {
-            return;
-        }
-        for side in 0..2 {
-            for p in 0..2 {
-                if off >> (side * 5 + p) & 1 == 1 && pts[side][p].pen {
-                    pts[side][p].on = false;
-                }
-            }
-            for j in 0..3 {
-                if off >> (side * 5 + 2 + j) & 1 == 1 && lims[side][j].beyond {
-                    lims[side][j].active = false;
-                }
-            }
+        if off != 0 {
+            set_active(active_set(pts, lims) & !off, pts, lims);
         }
     }
 }
@@ -133,19 +111,26 @@ fn solve_in(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f64; NQ], 
 /// The active-set flags of the contact points and the limits, as bits.
 #[inline]
 fn active_set(pts: &Points, lims: &Limits) -> u16 {
+    flags(pts, lims, |p| p.on, |l| l.active)
+}
+
+/// One flag of each contact point and limit, as the bits [`set_active`] reads.
+#[inline]
+fn flags(pts: &Points, lims: &Limits, point: impl Fn(&crate::contact::PointStep) -> bool, limit: impl Fn(&crate::limits::LimitStep) -> bool) -> u16 {
     let mut bits = 0u16;
     for side in 0..2 {
         for p in 0..2 {
-            bits |= (pts[side][p].on as u16) << (side * 5 + p);
+            bits |= (point(&pts[side][p]) as u16) << (side * 5 + p);
         }
         for j in 0..3 {
-            bits |= (lims[side][j].active as u16) << (side * 5 + 2 + j);
+            bits |= (limit(&lims[side][j]) as u16) << (side * 5 + 2 + j);
         }
     }
     bits
 }
 
 /// Restore the flags [`active_set`] took.
+#[inline]
 fn set_active(bits: u16, pts: &mut Points, lims: &mut Limits) {
     for side in 0..2 {
         for p in 0..2 {
