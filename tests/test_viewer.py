@@ -270,15 +270,23 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
     with view.ViewerServer(port=0) as srv:
         page.goto(srv.url)
         page.wait_for_function("() => window.reflexgait && window.reflexgait.state.firstFrameMs !== null", timeout=30_000)
-        first = page.evaluate("window.reflexgait.state.firstFrameMs")
+        # Speeds are asserted relative to the same page's real-time pace, never as absolute
+        # rates: a loaded test machine ran fast-forward at 9x where a quiet one runs 130x. The
+        # absolute budgets (first frame, fast-forward rate) are measured by
+        # examples/viewer_budgets.py, as a benchmark.
+        clock = "() => [window.reflexgait.state.walker.time(), performance.now() / 1000]"
+        s0, w0 = page.evaluate(clock)
         page.wait_for_timeout(2000)
-        t = page.evaluate("window.reflexgait.state.walker.time()")
-        # real time: about 2 s walked in about 2 s of wall time (headless frames are not vsynced)
-        assert 1.0 < t < 4.0, t
+        s1, w1 = page.evaluate(clock)
+        pace = (s1 - s0) / (w1 - w0)
+        # 1x never runs ahead of the wall clock (the worker owes itself at most 0.1 s), and walks
+        assert 0.25 < pace < 1.0 + 0.15 / (w1 - w0), (pace, s1 - s0, w1 - w0)
         page.select_option("#speed", "max")
         page.wait_for_timeout(3000)
         rtf = page.evaluate("window.reflexgait.state.rtf")
-        assert rtf is not None and rtf > 10.0, rtf
+        # fast-forward is not paced: several times the 1x pace, and the readout shows its rate
+        assert rtf is not None and rtf > 3.0 * pace, (rtf, pace)
+        assert re.search(r"[0-9]+x real time", page.text_content("#readout")), page.text_content("#readout")
         # the camera keeps up with the walker at this speed (a smoothed one trailed it by metres;
         # its lag is capped at 0.3 m)
         lag = page.evaluate("""() => new Promise(done => { const s = window.reflexgait.scene; let n = 0, worst = 0;
@@ -333,7 +341,6 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
             return [r.scene.camY, g, c.height - (f[r.IX.hip_y] - (r.scene.camY - 0.2)) * r.scene.scale, c.height]; }""")
         assert cam == pytest.approx(g, abs=0.05) and 0 < hip_px < h, (cam, g, hip_px, h)
         page.screenshot(path=str(SHOTS / "slope.png"))
-        assert first < 5000, first
         assert not page.errors, page.errors  # type: ignore[attr-defined]
 
 
