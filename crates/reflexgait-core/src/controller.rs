@@ -751,8 +751,6 @@ pub mod sensor {
 struct Line {
     sensor: usize,
     steps: usize,
-    // index into the distinct delays
-    delay: usize,
     // reads before the line has seen its delay (the stance flags, prefilled at reset)
     always: bool,
 }
@@ -795,9 +793,9 @@ struct Term {
 // a delay line as a term reads it: a copy of the line's fields, so a read needs no lookup
 #[derive(Clone, Copy, Debug, Default)]
 struct TermLine {
-    sensor: u32,
-    // index into the distinct delays
-    delay: u32,
+    // where its sample lies in the ring from the newest row's start: (depth - steps) rows on,
+    // then the sensor (ControllerData's ring says why that is always inside it)
+    offset: u32,
     steps: u32,
     always: bool,
 }
@@ -842,12 +840,16 @@ pub struct Compiled {
 /// Preallocated; `step` allocates nothing. The compiled controller is the Model's, passed in.
 #[derive(Clone, Debug)]
 pub struct ControllerData {
-    // the last `depth` sensor vectors, one row each: a push copies one row, and a delayed read is
-    // one load from the row `steps` behind the newest, so no line keeps a buffer of its own
-    ring: Vec<[f64; sensor::N]>,
+    // the last `depth` sensor vectors, one row of `sensor::N` each, held twice: row r at r and
+    // at r + depth. A delayed read is then one load at (head + depth - steps) rows plus the
+    // sensor, which no wrap-around test guards and which lies inside the ring for every steps
+    // from 0 to depth - 1; so no line keeps a buffer of its own, and a term's read is one index
+    // (a step copies its row once, 38 numbers, where its terms read some 40 samples)
+    ring: Vec<f64>,
+    depth: usize,
     head: usize,
-    // this step's ring row of the sensors `delays[k]` pushes old
-    delay_row: Vec<usize>,
+    // the distinct delays of the compiled controller this memory was made for
+    n_delays: usize,
     /// pushes so far
     pub n_pushed: u64,
     /// gait state per leg
@@ -857,7 +859,13 @@ pub struct ControllerData {
 impl ControllerData {
     /// Memory for a walk on `p`.
     pub fn new(p: &Compiled) -> ControllerData {
-        ControllerData { ring: vec![[0.0; sensor::N]; p.depth], head: 0, delay_row: vec![0; p.delays.len()], n_pushed: 0, gait: [LegGait::default(); 2] }
+        ControllerData { ring: vec![0.0; 2 * p.depth * sensor::N], depth: p.depth, head: 0, n_delays: p.delays.len(), n_pushed: 0, gait: [LegGait::default(); 2] }
+    }
+
+    // the sample `steps` pushes old of `sensor` (steps < depth)
+    #[inline(always)]
+    fn sample(&self, steps: usize, sensor: usize) -> f64 {
+        self.ring[(self.head + self.depth - steps) * sensor::N + sensor]
     }
 }
 
@@ -872,7 +880,7 @@ impl Compiled {
             if let Some(i) = lines.iter().position(|l| l.sensor == sensor && l.steps == st) {
                 return i;
             }
-            lines.push(Line { sensor, steps: st, delay: 0, always: false });
+            lines.push(Line { sensor, steps: st, always: false });
             lines.len() - 1
         };
         let sp = &c.spec;
@@ -948,14 +956,13 @@ impl Compiled {
         delays.sort_unstable();
         delays.dedup();
         for (i, l) in lines.iter_mut().enumerate() {
-            l.delay = delays.iter().position(|&d| d == l.steps).unwrap();
             l.always = i == stance_line[0] || i == stance_line[1];
         }
         // each term gets its lines' final fields
         for (t, ids) in terms.iter_mut().zip(&term_lines) {
             for (tl, &i) in t.lines.iter_mut().zip(ids) {
                 let l = &lines[i];
-                *tl = TermLine { sensor: l.sensor as u32, delay: l.delay as u32, steps: l.steps as u32, always: l.always };
+                *tl = TermLine { offset: ((depth - l.steps) * sensor::N + l.sensor) as u32, steps: l.steps as u32, always: l.always };
             }
         }
         // in steps of the walk: never more than the stance line's delay, whose ring rows hold the
@@ -970,7 +977,7 @@ impl ControllerData {
     /// rows hold every sensor, so which lines read them does not matter). New gains (the Model's controller compiled again after a parameter changed: a live
     /// slider in the viewer) keep the lines, so a walk goes on with its memory and gait state.
     pub fn fits(&self, p: &Compiled) -> bool {
-        self.ring.len() == p.depth && self.delay_row.len() == p.delays.len()
+        self.depth == p.depth && self.n_delays == p.delays.len()
     }
 
     /// Start: fill the stance-flag lines with the initial contact state (the flag has a defined
@@ -978,8 +985,8 @@ impl ControllerData {
     pub fn reset(&mut self, p: &Compiled, sensors: &[f64; sensor::N]) {
         assert!(self.fits(p), "the controller memory was made for another step or other delays");
         // every row holds the start state; only the stance lines may read it before their delay
-        for row in self.ring.iter_mut() {
-            *row = *sensors;
+        for row in self.ring.chunks_exact_mut(sensor::N) {
+            row.copy_from_slice(sensors);
         }
         self.n_pushed = 0;
         self.head = p.depth - 1;
@@ -995,8 +1002,7 @@ impl ControllerData {
         if (self.n_pushed as usize) <= l.steps && line != p.stance_line[0] && line != p.stance_line[1] {
             return None;
         }
-        let row = if self.head >= l.steps { self.head - l.steps } else { self.head + p.depth - l.steps };
-        Some(self.ring[row][l.sensor])
+        Some(self.sample(l.steps, l.sensor))
     }
 
     /// A leg's stance flag: its contact as the stance line reads it, delayed. A change reaches
@@ -1015,9 +1021,7 @@ impl ControllerData {
         // lasted as events.rs counts it: a sample at least the debounce after the first
         let l = &p.lines[line];
         for j in 1..=p.stance_debounce {
-            let back = l.steps - j;
-            let row = if self.head >= back { self.head - back } else { self.head + p.depth - back };
-            if (self.ring[row][l.sensor] > 0.5) != on {
+            if (self.sample(l.steps - j, l.sensor) > 0.5) != on {
                 return was;
             }
         }
@@ -1027,7 +1031,8 @@ impl ControllerData {
     /// The sensor row pushed last.
     #[inline]
     pub fn newest(&self) -> &[f64; sensor::N] {
-        &self.ring[self.head]
+        let at = self.head * sensor::N;
+        self.ring[at..at + sensor::N].try_into().expect("a ring row holds sensor::N samples")
     }
 
     /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago.
@@ -1045,9 +1050,10 @@ impl ControllerData {
     /// step copies no sensor vector). [`ControllerData::evaluate`] must follow.
     #[inline]
     pub fn push_row(&mut self) -> &mut [f64; sensor::N] {
-        self.head = if self.head + 1 == self.ring.len() { 0 } else { self.head + 1 };
+        self.head = if self.head + 1 == self.depth { 0 } else { self.head + 1 };
         self.n_pushed += 1;
-        &mut self.ring[self.head]
+        let at = self.head * sensor::N;
+        (&mut self.ring[at..at + sensor::N]).try_into().expect("a ring row holds sensor::N samples")
     }
 
     /// Finish a step begun by [`ControllerData::push_row`]: gait state and stimulations.
@@ -1055,9 +1061,9 @@ impl ControllerData {
         // a walk stepped on another controller's model would read the wrong lines
         assert!(self.fits(p), "the controller memory was made for another step or other delays");
         let n = self.n_pushed as usize;
-        for (row, &d) in self.delay_row.iter_mut().zip(&p.delays) {
-            *row = if self.head >= d { self.head - d } else { self.head + p.depth - d };
-        }
+        // the newest row's second copy, which the reads of short delays find
+        let at = self.head * sensor::N;
+        self.ring.copy_within(at..at + sensor::N, at + self.depth * sensor::N);
         // once the ring is full (after the longest delay) every line has a value
         let warm = n >= p.depth;
 
@@ -1112,12 +1118,13 @@ impl ControllerData {
     #[inline]
     fn eval<const WARM: bool>(&self, t: &Term, g: &LegGait) -> f64 {
         // a term reads its lines straight from the ring: only the lines this state's terms use
+        let base = self.head * sensor::N;
         let get = |s: Sig| -> Option<f64> {
             let l = &t.lines[s.0 as usize & (MAX_SIGNALS - 1)];
             if !WARM && self.n_pushed <= l.steps as u64 && !l.always {
                 None
             } else {
-                Some(self.ring[self.delay_row[l.delay as usize]][l.sensor as usize])
+                Some(self.ring[base + l.offset as usize])
             }
         };
         let v = |x: Val| t.vals[x.0 as usize & (MAX_NUMS - 1)];
