@@ -17,8 +17,24 @@ pub const MAX_ACTIVE_SET_PASSES: usize = 8;
 /// state has diverged). `qf` holds the generalized forces so far (muscles, pushes); gravity and
 /// bias forces are added here. `mm` is scratch for the mass matrix.
 pub(crate) fn solve(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f64; NQ], qf: &mut [f64; NQ], pts: &mut Points, lims: &mut Limits, prev: &mut Unilateral) -> Option<([f64; NQ], bool)> {
-    prev.start(pts, lims);
-    let r = solve_in(m, k, mm, v, qf, pts, lims, MAX_ACTIVE_SET_PASSES);
+    // the full start and the forces so far, kept when the step starts from a smaller set
+    let off = prev.off(pts, lims);
+    let full = (off != 0).then(|| (active_set(pts, lims), *qf));
+    if let Some((bits, _)) = full {
+        set_active(bits & !off, pts, lims);
+    }
+    let mut r = solve_in(m, k, mm, v, qf, pts, lims, MAX_ACTIVE_SET_PASSES);
+    if let Some((bits, qf0)) = full {
+        if !matches!(r, Some((_, true))) {
+            // a set that does not settle keeps the last pass's solution, which depends on where
+            // the passes began: solved again from the full start (the solve changes only the
+            // set's flags and adds to `qf`), so the step is the one a full start gives, settled
+            // or not
+            set_active(bits, pts, lims);
+            *qf = qf0;
+            r = solve_again(m, k, mm, v, qf, pts, lims);
+        }
+    }
     *prev = Unilateral::of(pts, lims);
     r
 }
@@ -38,13 +54,23 @@ impl Unilateral {
         Unilateral { pen: flags(pts, lims, |p| p.pen, |l| l.beyond), on: active_set(pts, lims) }
     }
 
-    // the flags are the law's after `prepare` (every element in it starts inside)
-    fn start(&self, pts: &mut Points, lims: &mut Limits) {
+    // the elements this step starts outside the set (after `prepare`, every element in the
+    // law starts inside)
+    fn off(&self, pts: &Points, lims: &Limits) -> u16 {
         let off = self.pen & !self.on;
-        if off != 0 {
-            set_active(active_set(pts, lims) & !off, pts, lims);
+        if off == 0 {
+            0
+        } else {
+            off & active_set(pts, lims)
         }
     }
+}
+
+// the rare second solve of a step, kept out of the step's line
+#[cold]
+#[inline(never)]
+fn solve_again(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f64; NQ], qf: &mut [f64; NQ], pts: &mut Points, lims: &mut Limits) -> Option<([f64; NQ], bool)> {
+    solve_in(m, k, mm, v, qf, pts, lims, MAX_ACTIVE_SET_PASSES)
 }
 
 /// [`solve`] with at most `passes` active-set passes.

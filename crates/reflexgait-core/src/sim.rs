@@ -952,4 +952,53 @@ mod active_set_start_tests {
         }
         assert!(walks >= 50, "{} walks", walks);
     }
+
+    /// A step whose active set does not settle keeps its last pass's solution, and which that is
+    /// depends on where the passes began: such a step is solved again from the full start. The
+    /// shipped walks have no such step, so these are walks of random sets (each free value
+    /// within +-60 % of the default set's, within its bounds; every third walk pushed at 1.5 s),
+    /// picked from the first 1000 of each controller as the ones whose warm and full starts
+    /// parted at such a step before it was solved again (3e-6 to 2e-3 m/s).
+    #[test]
+    fn a_step_that_does_not_settle_is_the_full_starts_step() {
+        use rand::{Rng, SeedableRng};
+        let picked = [("gh2010", [17, 84, 205, 267, 314, 397].as_slice()), ("appendix_d", [25, 332, 414].as_slice())];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut unsettled = Vec::new();
+        for (c, walks) in picked {
+            let base = crate::load(None, c, None, &[]).unwrap();
+            for i in 0..1000 {
+                let spec = &base.controller.spec;
+                let values: Vec<(usize, f64)> = (0..spec.params.len()).filter(|&pi| spec.params[pi].free).map(|pi| (pi, rng.gen_range(-1.0..1.0))).collect();
+                let push = (i % 3 == 1).then(|| [rng.gen_range(-400.0..400.0), rng.gen_range(-400.0..400.0)]);
+                if !walks.contains(&i) {
+                    continue;
+                }
+                let mut m = base.clone();
+                for (pi, r) in values {
+                    let p = &spec.params[pi];
+                    m.set_value("<test>", &p.name, (base.controller.values[pi] * (1.0 + 0.6 * r)).clamp(p.min, p.max)).unwrap();
+                }
+                if let Some(force) = push {
+                    m.disturbances.pushes.push(crate::disturbance::Push { time: 1.5, duration: 0.2, force });
+                }
+                let (mut warm, mut cold) = (Data::new(&m), Data::new(&m));
+                for _ in 0..(6.0 / m.sim.dt) as usize {
+                    if warm.status != Status::Running {
+                        break;
+                    }
+                    step(&m, &mut warm);
+                    cold.unilateral = Default::default();
+                    step(&m, &mut cold);
+                    let same = warm.q.iter().chain(&warm.v).zip(cold.q.iter().chain(&cold.v)).all(|(a, b)| a.to_bits() == b.to_bits());
+                    assert!(same && warm.status == cold.status, "{} walk {}: the states part at t = {} s", c, i, warm.time);
+                }
+                assert_eq!(warm.unsettled_steps, cold.unsettled_steps, "{} walk {}", c, i);
+                unsettled.push(warm.unsettled_steps);
+            }
+        }
+        // the walks still have the steps they were picked for (else pick again with the
+        // generator above, from walks whose warm and full starts part without the second solve)
+        assert!(unsettled.len() == 9 && unsettled.iter().all(|&n| n > 0), "unsettled steps per walk: {:?}", unsettled);
+    }
 }
