@@ -500,7 +500,7 @@ fn load_muscles(src: &ModelSource) -> Result<(MuscleShared, Vec<MuscleParams>)> 
                 phi_ref: j.f64("phi_ref_deg", Range::closed(0.0, 360.0))?.to_radians(),
                 rho: j.f64("rho", Range::positive(2.0))?,
                 s: if j.bool_or("increases_angle", false)? { -1.0 } else { 1.0 },
-                sc_max: phi_max.sin_cos(),
+                sc_max: crate::math::sincos(phi_max),
                 len_ref: 0.0,
                 len_gain: 0.0,
             });

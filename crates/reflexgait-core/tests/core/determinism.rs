@@ -267,3 +267,26 @@ fn a_walk_on_a_model_with_other_delays_is_refused() {
     let mut d = Data::new(&m1);
     reflexgait_core::step(&m2, &mut d);
 }
+
+/// Native and WebAssembly walks are bitwise the same only if every transcendental comes from one
+/// library (`math`, over the `libm` crate): std's methods call the platform's C library
+/// natively and a bundled one on wasm32. The core's sources call none of them (a model constant
+/// computed with std's `sin_cos` once agreed with libm's only by the luck of the shipped angles).
+#[test]
+fn the_core_calls_no_std_transcendental() {
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let banned = [".sin()", ".cos()", ".tan()", ".sin_cos()", ".exp()", ".exp2()", ".exp_m1()", ".ln()", ".log10()", ".log2()", ".ln_1p()", ".powf(", ".cbrt()", ".hypot(", ".atan2(", ".asin()", ".acos()", ".atan()", ".sinh()", ".cosh()", ".tanh()"];
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(&src).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "rs") {
+            for (i, line) in std::fs::read_to_string(&path).unwrap().lines().enumerate() {
+                let code = line.split("//").next().unwrap();
+                for b in banned.iter().filter(|b| code.contains(**b)) {
+                    found.push(format!("{}:{}: {}", path.display(), i + 1, b));
+                }
+            }
+        }
+    }
+    assert!(found.is_empty(), "std transcendentals in the core (use crate::math): {:?}", found);
+}
