@@ -77,13 +77,30 @@ impl EnergyParams {
 /// (positive lengthening), `f_ce` contractile force [N], `f_iso` = f_L, `st` slow-twitch fraction.
 #[allow(clippy::too_many_arguments)]
 pub fn muscle_power(p: &EnergyParams, l_opt: f64, v_max: f64, mass: f64, st: f64, stim: f64, act: f64, l_norm: f64, v_ce: f64, f_ce: f64, f_iso: f64) -> f64 {
+    let a = effective_activation(stim, act);
+    let a06 = crate::math::exp(0.6 * crate::math::ln(a));
+    muscle_power_at(p, l_opt, v_max, mass, st, a, a06, l_norm, v_ce, f_ce, f_iso)
+}
+
+/// The activation Umberger's heat rates take: the excitation while it exceeds the activation,
+/// else their mean (never below 0).
+#[inline]
+pub fn effective_activation(stim: f64, act: f64) -> f64 {
+    at_least(if stim > act { stim } else { 0.5 * (stim + act) }, 0.0)
+}
+
+/// [`muscle_power`] of the effective activation `a` and `a06` = a^0.6, which the walk computes
+/// for its fourteen muscles at once (`sim::metabolic_power`) as e^(0.6 ln a), in lanes
+/// (`math::log_lanes`, `math::exp_lanes`): libm's `pow` has no lane-wise port and took 200
+/// instructions a call, 40 % of the energy's cost. That product is within 3 ulp of pow's, and
+/// bitwise the scalar `exp(0.6 * ln(a))` that [`muscle_power`] takes.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn muscle_power_at(p: &EnergyParams, l_opt: f64, v_max: f64, mass: f64, st: f64, a: f64, a06: f64, l_norm: f64, v_ce: f64, f_ce: f64, f_iso: f64) -> f64 {
     let ft = 1.0 - st;
     let s = p.aerobic_scale;
-    // effective activation: the excitation while it exceeds the activation, else the mean
-    let a = if stim > act { stim } else { 0.5 * (stim + act) };
-    let a = at_least(a, 0.0);
     // activation-maintenance heat [W/kg]
-    let mut h_am = (128.0 * ft + 25.0) * crate::math::pow(a, 0.6) * s;
+    let mut h_am = (128.0 * ft + 25.0) * a06 * s;
     // shortening-lengthening heat [W/kg], velocity in l_opt/s
     let v = v_ce / l_opt;
     let v_max_ft = v_max;

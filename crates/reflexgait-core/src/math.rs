@@ -36,11 +36,6 @@ pub fn cos(x: f64) -> f64 {
 pub fn sincos(x: f64) -> (f64, f64) {
     libm::sincos(x)
 }
-/// x^y
-#[inline]
-pub fn pow(x: f64, y: f64) -> f64 {
-    libm::pow(x, y)
-}
 /// x, but not below `lo`: a NaN x gives `lo`, as `x.max(lo)` does (`lo` is never NaN).
 #[inline(always)]
 pub fn at_least(x: f64, lo: f64) -> f64 {
@@ -77,7 +72,7 @@ const EXP_P: [f64; 5] = [1.66666666666666019037e-01, -2.77777777770155933842e-03
 /// `f64::trunc` is a call there.
 #[inline(always)]
 fn trunc_small(x: f64) -> f64 {
-    const TWO52: f64 = 4_503_599_627_371_496.0;
+    const TWO52: f64 = 4_503_599_627_370_496.0;
     if x >= 0.0 {
         let r = (x + TWO52) - TWO52;
         if r > x { r - 1.0 } else { r }
@@ -133,6 +128,51 @@ pub fn exp_lanes<const N: usize>(x: &[f64; N]) -> [f64; N] {
     y
 }
 
+// The constants of libm's `log` (FreeBSD's e_log.c), which `log_lanes` must round as it does.
+const LOG_LN2_HI: f64 = 6.93147180369123816490e-01;
+const LOG_LN2_LO: f64 = 1.90821492927058770002e-10;
+const LOG_LG: [f64; 7] = [6.666666666666735130e-01, 3.999999999940941908e-01, 2.857142874366239149e-01, 2.222219843214978396e-01, 1.818357216161805012e-01, 1.531383769920937332e-01, 1.479819860511658591e-01];
+
+/// ln x of every lane, bitwise [`ln`]'s value: libm's algorithm (the reduction of x to 2^k (1 +
+/// f) with 1 + f in [sqrt(2)/2, sqrt(2)], and its polynomial in s = f / (2 + f)) without
+/// branches, as [`exp_lanes`] is, for the same reason. Lanes where libm takes another path
+/// (x below the least normal, zero, negative, infinite or NaN) are handed to [`ln`] itself.
+/// The exponent k is read as a float from the bits (an integer below 2^20 added into the
+/// mantissa of 2^52), since the conversion of a 64-bit integer does not vectorize before AVX-512.
+#[inline]
+pub fn log_lanes<const N: usize>(x: &[f64; N]) -> [f64; N] {
+    const TWO52: u64 = 0x4330_0000_0000_0000;
+    let mut y = [0.0; N];
+    let mut slow = [false; N];
+    for i in 0..N {
+        let ui = x[i].to_bits();
+        // libm's high word, moved so that its exponent field counts from sqrt(2)/2
+        let hx = (ui >> 32) + (0x3ff0_0000 - 0x3fe6_a09e);
+        let k = f64::from_bits(TWO52 | (hx >> 20)) - 4_503_599_627_371_519.0;
+        let xr = f64::from_bits((((hx & 0x000f_ffff) + 0x3fe6_a09e) << 32) | (ui & 0xffff_ffff));
+        let f = xr - 1.0;
+        let hfsq = 0.5 * f * f;
+        let s = f / (2.0 + f);
+        let z = s * s;
+        let w = z * z;
+        let t1 = w * (LOG_LG[1] + w * (LOG_LG[3] + w * LOG_LG[5]));
+        let t2 = z * (LOG_LG[0] + w * (LOG_LG[2] + w * (LOG_LG[4] + w * LOG_LG[6])));
+        let r = t2 + t1;
+        y[i] = s * (hfsq + r) + k * LOG_LN2_LO - hfsq + f + k * LOG_LN2_HI;
+        // libm's early returns: below the least normal or negative (the sign bit), or infinite
+        // or NaN; its exact 1 gives 0 on the path as well
+        slow[i] = !(x[i] >= f64::MIN_POSITIVE && x[i] < f64::INFINITY);
+    }
+    if slow.iter().any(|&s| s) {
+        for i in 0..N {
+            if slow[i] {
+                y[i] = ln(x[i]);
+            }
+        }
+    }
+    y
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -174,6 +214,39 @@ mod tests {
             let y = exp_lanes(&x);
             for (xi, yi) in x.iter().zip(y) {
                 assert_eq!(yi.to_bits(), exp(*xi).to_bits(), "exp_lanes({:e}) = {:e}, exp gives {:e}", xi, yi, exp(*xi));
+            }
+        }
+    }
+
+    /// `log_lanes` against `ln`, bit for bit: at the reduction's boundary (sqrt(2)/2 in every
+    /// binade), about 1, over the activations' range and any bit pattern, and at the special
+    /// values.
+    #[test]
+    fn log_lanes_is_bitwise_libm_log() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut xs: Vec<f64> = vec![0.0, -0.0, 1.0, -1.0, 2.0, 0.5, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, f64::MIN_POSITIVE, 5e-324, f64::MAX, 0.01, 0.6];
+        for e in -1022i64..=1023 {
+            for m in [0x6_a09e_u64, 0x6_a09d, 0x6_a09f, 0, 0xf_ffff] {
+                let hw = (((e + 1023) as u64) << 20) | m;
+                for lo in [0u64, 1, 0xffff_ffff, rng.gen::<u32>() as u64] {
+                    xs.push(f64::from_bits((hw << 32) | lo));
+                }
+            }
+        }
+        for d in 1..2000u64 {
+            xs.extend([f64::from_bits(1f64.to_bits() + d), f64::from_bits(1f64.to_bits() - d)]);
+        }
+        for _ in 0..400_000 {
+            xs.push(rng.gen_range(0.0..1.0));
+            xs.push(f64::from_bits(rng.gen::<u64>()));
+        }
+        xs.resize(xs.len().next_multiple_of(4), 1.0);
+        for chunk in xs.chunks_exact(4) {
+            let x: [f64; 4] = chunk.try_into().unwrap();
+            let y = log_lanes(&x);
+            for (xi, yi) in x.iter().zip(y) {
+                assert_eq!(yi.to_bits(), ln(*xi).to_bits(), "log_lanes({:e}) = {:e}, ln gives {:e}", xi, yi, ln(*xi));
             }
         }
     }

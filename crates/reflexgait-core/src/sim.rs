@@ -463,6 +463,15 @@ pub const SHORT_PHASE: f64 = 0.02;
 /// Metabolic power of all muscles at the current state [W] (Umberger 2010, energy.rs).
 pub fn metabolic_power(m: &Model, d: &Data) -> f64 {
     let sh = &m.muscle_shared;
+    // a^0.6 of the fourteen effective activations at once (energy::muscle_power_at)
+    let mut a = [1.0; 16];
+    for side in 0..2 {
+        for mi in 0..7 {
+            a[side * 7 + mi] = crate::energy::effective_activation(d.stim[side][mi], d.act[side][mi]);
+        }
+    }
+    let ln_a = crate::math::log_lanes(&a);
+    let a06 = crate::math::exp_lanes(&ln_a.map(|l| 0.6 * l));
     let mut p = 0.0;
     for side in 0..2 {
         for mi in 0..7 {
@@ -474,7 +483,8 @@ pub fn metabolic_power(m: &Model, d: &Data) -> f64 {
             // contractile share of the fibre force: the CE and PE are scaled by f_V together (F5)
             let f_ce = (d.force[side][mi] + muscle::buffer_force(d.l_ce[side][mi], mp, sh)) * active / (active + f_pe);
             let mass = m.energy.muscle_mass(mp.f_max, mp.l_opt);
-            p += crate::energy::muscle_power(&m.energy, mp.l_opt, mp.v_max, mass, m.energy.slow_twitch[mi], d.stim[side][mi], d.act[side][mi], l_norm, d.v_ce[side][mi], f_ce, f_l);
+            let (ai, a06i) = (a[side * 7 + mi], a06[side * 7 + mi]);
+            p += crate::energy::muscle_power_at(&m.energy, mp.l_opt, mp.v_max, mass, m.energy.slow_twitch[mi], ai, a06i, l_norm, d.v_ce[side][mi], f_ce, f_l);
         }
     }
     p
