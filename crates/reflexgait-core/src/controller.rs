@@ -1035,7 +1035,8 @@ impl ControllerData {
         self.ring[at..at + sensor::N].try_into().expect("a ring row holds sensor::N samples")
     }
 
-    /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago.
+    /// Delayed value of a line: the sensor value pushed exactly `steps` pushes ago (read after
+    /// a step's `evaluate`, which writes the newest row's second copy).
     pub fn delayed(&self, p: &Compiled, sensor: usize, delay_steps: usize) -> Option<f64> {
         p.lines.iter().position(|l| l.sensor == sensor && l.steps == delay_steps).and_then(|i| self.read(p, i))
     }

@@ -92,8 +92,9 @@ pub fn effective_activation(stim: f64, act: f64) -> f64 {
 /// [`muscle_power`] of the effective activation `a` and `a06` = a^0.6, which the walk computes
 /// for its fourteen muscles at once (`sim::metabolic_power`) as e^(0.6 ln a), in lanes
 /// (`math::log_lanes`, `math::exp_lanes`): libm's `pow` has no lane-wise port and took 200
-/// instructions a call, 40 % of the energy's cost. That product is within 3 ulp of pow's, and
-/// bitwise the scalar `exp(0.6 * ln(a))` that [`muscle_power`] takes.
+/// instructions a call, 40 % of the energy's cost. That product is within 4 ulp of pow's for
+/// activations from the shipped 0.01 floor up (9 ulp at 1e-3, more only far below: a negligible
+/// absolute error), and bitwise the scalar `exp(0.6 * ln(a))` that [`muscle_power`] takes.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub fn muscle_power_at(p: &EnergyParams, l_opt: f64, v_max: f64, mass: f64, st: f64, a: f64, a06: f64, l_norm: f64, v_ce: f64, f_ce: f64, f_iso: f64) -> f64 {

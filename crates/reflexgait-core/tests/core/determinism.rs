@@ -274,16 +274,26 @@ fn a_walk_on_a_model_with_other_delays_is_refused() {
 /// computed with std's `sin_cos` once agreed with libm's only by the luck of the shipped angles).
 #[test]
 fn the_core_calls_no_std_transcendental() {
-    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let banned = [".sin()", ".cos()", ".tan()", ".sin_cos()", ".exp()", ".exp2()", ".exp_m1()", ".ln()", ".log10()", ".log2()", ".ln_1p()", ".powf(", ".cbrt()", ".hypot(", ".atan2(", ".asin()", ".acos()", ".atan()", ".sinh()", ".cosh()", ".tanh()"];
+    const NAMES: [&str; 26] = [
+        "sin", "cos", "tan", "sin_cos", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh", "acosh", "atanh", "exp", "exp2", "exp_m1", "ln", "log", "log10", "log2", "ln_1p", "powf", "cbrt", "hypot", "mul_add",
+    ];
+    // a method call (`x.sin()`, also across a line break: the text is read whole) or a path
+    // (`f64::sin(x)`)
+    let calls = |code: &str, name: &str| {
+        code.contains(&format!(".{}(", name)) || code.contains(&format!("f64::{}(", name)) || code.contains(&format!("f32::{}(", name))
+    };
     let mut found = Vec::new();
-    for entry in std::fs::read_dir(&src).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "rs") {
-            for (i, line) in std::fs::read_to_string(&path).unwrap().lines().enumerate() {
-                let code = line.split("//").next().unwrap();
-                for b in banned.iter().filter(|b| code.contains(**b)) {
-                    found.push(format!("{}:{}: {}", path.display(), i + 1, b));
+    let mut dirs = vec![std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src")];
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                dirs.push(path);
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                // the code without its comments, its lines joined (a call may be split over two)
+                let code: String = std::fs::read_to_string(&path).unwrap().lines().map(|l| l.split("//").next().unwrap().trim()).collect();
+                for name in NAMES.iter().filter(|n| calls(&code, n)) {
+                    found.push(format!("{}: {}", path.display(), name));
                 }
             }
         }
