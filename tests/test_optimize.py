@@ -95,6 +95,19 @@ def test_the_resolved_experiment_repeats_the_limit_the_run_took(tmp_path: Path) 
     assert (again.best_x, again.best_cost) == (r.best_x, r.best_cost)
 
 
+def test_the_resolved_experiment_of_a_local_run_names_no_cluster(tmp_path: Path) -> None:
+    # an experiment for a Ray cluster run on the local backend (--backend local) used no address:
+    # its resolved experiment records the local run, which a rerun then repeats without a cluster
+    p = tmp_path / "exp.toml"
+    p.write_text(TINY.format(duration=2.0, popsize=4, gens=1) + '[backend]\nkind = "ray"\naddress = "10.0.0.1:6379"\n')
+    cfg = opt.load_config(p)
+    assert (cfg.backend, cfg.address) == ("ray", "10.0.0.1:6379")
+    out = tmp_path / "o"
+    opt.optimize(cfg, out, backend="local")
+    resolved = tomllib.loads((out / "config.resolved.toml").read_text())
+    assert resolved["backend"]["kind"] == "local" and "address" not in resolved["backend"], resolved["backend"]
+
+
 def test_best_params_file_is_accepted_by_simulate(tmp_path: Path) -> None:
     cfg = _cfg(tmp_path, gens=2)
     r = opt.optimize(cfg, tmp_path / "o")

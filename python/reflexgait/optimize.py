@@ -1046,9 +1046,10 @@ def _optimize(
         raise _err(str(ck), "", f"not a usable checkpoint ({_short(str(e), 120)}); remove it to start over") from None
     if out is not None:
         # the run as it goes on, resumed too: the command line's limit, backend and address, which
-        # override the experiment's, are what a rerun of this file must take. Written once the
-        # checkpoint is known usable, so a refused resume leaves the folder's record as it was
-        used = replace(cfg, max_generations=limit, backend=kind, address=address or cfg.address)
+        # override the experiment's, are what a rerun of this file must take (a cluster's address
+        # only with the Ray backend, which alone used it). Written once the checkpoint is known
+        # usable, so a refused resume leaves the folder's record as it was
+        used = replace(cfg, max_generations=limit, backend=kind, address=(address or cfg.address) if kind == "ray" else None)
         try:
             atomic_write_text(out / "config.resolved.toml", resolved_config_text(used, space))
         except BaseException:
