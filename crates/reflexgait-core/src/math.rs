@@ -207,13 +207,17 @@ mod tests {
             xs.push(rng.gen_range(-720.0..720.0));
             xs.push(f64::from_bits(rng.gen::<u64>())); // any bit pattern
         }
-        // whole lane groups, so that no input drawn is left out
+        lanes_are_bitwise(xs, exp_lanes, exp, "exp");
+    }
+
+    // `lanes` over xs in groups of four (xs padded with 1, so that no input drawn is left out)
+    // against `scalar`, bit for bit
+    fn lanes_are_bitwise(mut xs: Vec<f64>, lanes: fn(&[f64; 4]) -> [f64; 4], scalar: fn(f64) -> f64, name: &str) {
         xs.resize(xs.len().next_multiple_of(4), 1.0);
         for chunk in xs.chunks_exact(4) {
             let x: [f64; 4] = chunk.try_into().unwrap();
-            let y = exp_lanes(&x);
-            for (xi, yi) in x.iter().zip(y) {
-                assert_eq!(yi.to_bits(), exp(*xi).to_bits(), "exp_lanes({:e}) = {:e}, exp gives {:e}", xi, yi, exp(*xi));
+            for (xi, yi) in x.iter().zip(lanes(&x)) {
+                assert_eq!(yi.to_bits(), scalar(*xi).to_bits(), "{}_lanes({:e}) = {:e}, {} gives {:e}", name, xi, yi, name, scalar(*xi));
             }
         }
     }
@@ -241,13 +245,6 @@ mod tests {
             xs.push(rng.gen_range(0.0..1.0));
             xs.push(f64::from_bits(rng.gen::<u64>()));
         }
-        xs.resize(xs.len().next_multiple_of(4), 1.0);
-        for chunk in xs.chunks_exact(4) {
-            let x: [f64; 4] = chunk.try_into().unwrap();
-            let y = log_lanes(&x);
-            for (xi, yi) in x.iter().zip(y) {
-                assert_eq!(yi.to_bits(), ln(*xi).to_bits(), "log_lanes({:e}) = {:e}, ln gives {:e}", xi, yi, ln(*xi));
-            }
-        }
+        lanes_are_bitwise(xs, log_lanes, ln, "log");
     }
 }
