@@ -966,18 +966,18 @@ mod active_set_start_tests {
     /// A step whose active set does not settle keeps its last pass's solution, and which that is
     /// depends on where the passes began: such a step is solved again from the full start. The
     /// shipped walks have no such step, so these are walks of random sets (each free value
-    /// within +-60 % of the default set's, within its bounds; every third walk pushed at 1.5 s),
-    /// picked from the first 1000 of each controller as the ones whose warm and full starts
-    /// parted at such a step before it was solved again (3e-6 to 2e-3 m/s).
+    /// within +-60 % of the `paper` set's, which does not change, within its bounds; every third
+    /// walk pushed at 1.5 s), picked from the generator's walks (1000 of gh2010, then appendix_d's)
+    /// as the ones whose warm and full starts parted at such a step before it was solved again.
     #[test]
     fn a_step_that_does_not_settle_is_the_full_starts_step() {
         use rand::{Rng, SeedableRng};
-        let picked = [("gh2010", [17, 84, 205, 267, 314, 397].as_slice()), ("appendix_d", [25, 332, 414].as_slice())];
+        let picked = [("gh2010", 1000, [30, 586, 682]), ("appendix_d", 2069, [1138, 1949, 2068])];
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let mut unsettled = Vec::new();
-        for (c, walks) in picked {
-            let base = crate::load(None, c, None, &[]).unwrap();
-            for i in 0..1000 {
+        for (c, draws, walks) in picked {
+            let base = crate::load(None, c, Some("paper"), &[]).unwrap();
+            for i in 0..draws {
                 let spec = &base.controller.spec;
                 let values: Vec<(usize, f64)> = (0..spec.params.len()).filter(|&pi| spec.params[pi].free).map(|pi| (pi, rng.gen_range(-1.0..1.0))).collect();
                 let push = (i % 3 == 1).then(|| [rng.gen_range(-400.0..400.0), rng.gen_range(-400.0..400.0)]);
@@ -1009,6 +1009,6 @@ mod active_set_start_tests {
         }
         // the walks still have the steps they were picked for (else pick again with the
         // generator above, from walks whose warm and full starts part without the second solve)
-        assert!(unsettled.len() == 9 && unsettled.iter().all(|&n| n > 0), "unsettled steps per walk: {:?}", unsettled);
+        assert!(unsettled.len() == 6 && unsettled.iter().all(|&n| n > 0), "unsettled steps per walk: {:?}", unsettled);
     }
 }
