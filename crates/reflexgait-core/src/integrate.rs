@@ -18,11 +18,7 @@ pub const MAX_ACTIVE_SET_PASSES: usize = 8;
 /// bias forces are added here. `mm` is scratch for the mass matrix.
 pub(crate) fn solve(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f64; NQ], qf: &mut [f64; NQ], pts: &mut Points, lims: &mut Limits, prev: &mut Unilateral) -> Option<([f64; NQ], bool)> {
     // the full start and the forces so far, kept when the step starts from a smaller set
-    let off = prev.off(pts, lims);
-    let full = (off != 0).then(|| (active_set(pts, lims), *qf));
-    if let Some((bits, _)) = full {
-        set_active(bits & !off, pts, lims);
-    }
+    let full = prev.start(pts, lims).map(|bits| (bits, *qf));
     let mut r = solve_in(m, k, mm, v, qf, pts, lims, MAX_ACTIVE_SET_PASSES);
     if let Some((bits, qf0)) = full {
         if !matches!(r, Some((_, true))) {
@@ -54,15 +50,19 @@ impl Unilateral {
         Unilateral { pen: flags(pts, lims, |p| p.pen, |l| l.beyond), on: active_set(pts, lims) }
     }
 
-    // the elements this step starts outside the set (after `prepare`, every element in the
-    // law starts inside)
-    fn off(&self, pts: &Points, lims: &Limits) -> u16 {
+    // start this step's set with the elements that were in the law and did not push left out
+    // (after `prepare`, every element in the law is inside); the full start's set when that
+    // changed it, for a second solve
+    fn start(&self, pts: &mut Points, lims: &mut Limits) -> Option<u16> {
         let off = self.pen & !self.on;
         if off == 0 {
-            0
-        } else {
-            off & active_set(pts, lims)
+            return None;
         }
+        let full = active_set(pts, lims);
+        (full & off != 0).then(|| {
+            set_active(full & !off, pts, lims);
+            full
+        })
     }
 }
 
