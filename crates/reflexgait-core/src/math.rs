@@ -89,7 +89,7 @@ fn trunc_small(x: f64) -> f64 {
 /// itself, from |x| >= 700 on: that margin keeps 2^k and the result normal. Within the fast path
 /// every operation is libm's, in its order: the scaling by 2^k is exact there, as libm's `scalbn`
 /// is.
-#[inline]
+#[inline(always)]
 pub fn exp_lanes<const N: usize>(x: &[f64; N]) -> [f64; N] {
     let mut y = [0.0; N];
     let mut slow = [false; N];
