@@ -350,3 +350,21 @@ def test_the_api_names_an_argument_of_the_wrong_type(tmp_path: Path) -> None:
         with pytest.raises(kind, match=message):
             call()
     assert not (tmp_path / "o").exists()
+
+
+def test_a_params_file_named_without_toml_or_a_folder_still_picks_its_controller(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the shipped appendix_d set, whose controller key names appendix_d, under names the core reads
+    # as files: the controller must come from that key, not default to gh2010
+    values = (Path(__file__).parents[1] / "controllers" / "params" / "appendix_d" / "opt-1.0.toml").read_text()
+    assert 'controller = "appendix_d"' in values
+    monkeypatch.chdir(tmp_path)
+    want = simulate("appendix_d", "opt-1.0", duration=0.3, record=False).summary
+    for name in ("SET.TOML", "myset"):
+        (tmp_path / name).write_text(values)
+        assert simulate(params=name, duration=0.3, record=False).summary == want, name
+        p = subprocess.run([sys.executable, "-m", "reflexgait", "simulate", "--params", name, "--duration", "0.3", "--quiet", "--out", str(tmp_path / f"run-{name}")],
+                           capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+    # a shipped name stays the shipped set, even with a file of that name beside it
+    (tmp_path / "paper").write_text(values)
+    assert simulate(params="paper", duration=0.3, record=False).summary == simulate("gh2010", "paper", duration=0.3, record=False).summary

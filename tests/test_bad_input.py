@@ -175,6 +175,25 @@ def test_resume_with_nothing_to_resume_says_so_and_cleans_temporaries(tmp_path: 
     assert not list(out.glob(".*.tmp"))
 
 
+def test_resume_into_a_folder_without_a_checkpoint_keeps_what_it_holds(tmp_path: Path) -> None:
+    p = tmp_path / "exp.toml"
+    p.write_text(EXPERIMENT)
+    run = tmp_path / "walk"
+    simulate(duration=0.5).save(run)
+    before = {f.name: f.read_bytes() for f in run.iterdir()}
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "notes.txt").write_text("mine")
+    for out, keep in ((run, before), (notes, {"notes.txt": b"mine"})):
+        with pytest.raises(FileExistsError, match="holds files but no checkpoint.pkl to resume"):
+            opt.optimize(opt.load_config(p), out, resume=True, max_generations=1)
+        assert {f.name: f.read_bytes() for f in out.iterdir()} == keep
+    r = subprocess.run([sys.executable, "-m", "reflexgait", "optimize", str(p), "--out", str(run), "--resume", "--quiet"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "no checkpoint.pkl to resume" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert {f.name: f.read_bytes() for f in run.iterdir()} == before
+
+
 @pytest.mark.parametrize(
     ("old", "new", "message"),
     [
@@ -287,6 +306,12 @@ def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (["animate", "{run}", "--no-mp4", "--mp4", "{tmp}/a.mp4"], "reflexgait: error: --no-mp4 writes no MP4 and --mp4 names one"),
     (["animate", "{run}", "--no-mp4", "--gif", "{tmp}/nofolder/a.gif"], "reflexgait: error: {tmp}/nofolder/a.gif: no folder {tmp}/nofolder to write it in"),
     (["animate", "{run}", "--start", "1e4"], "reflexgait: error: --start: must lie in [0, "),
+    # an empty path would read as none and write the default place unasked
+    (["animate", "{run}", "--mp4", ""], "reflexgait: error: argument --mp4: must be a path, got ''"),
+    (["animate", "{run}", "--no-mp4", "--gif", ""], "reflexgait: error: argument --gif: must be a path, got ''"),
+    (["view", "--export", ""], "reflexgait: error: argument --export: must be a path, got ''"),
+    # half of a 1 kHz recording is 500 Hz, however the sample times round
+    (["analyze", "{run}", "--transient", "1", "--grf-lowpass", "500"], "reflexgait: error: --grf-lowpass: must be below half the run's recorded 1000 Hz"),
     (["export", "{run}", "--out", "{tmp}/afile"], "reflexgait: error: --out {tmp}/afile: a file is there, not a folder"),
     (["export", "{run}", "--out", "{tmp}/afile/sub"], "reflexgait: error: --out {tmp}/afile/sub: {tmp}/afile is a file, not a folder"),
     (["simulate", "--duration", "0.1", "--out", "{tmp}/notes", "--force"],

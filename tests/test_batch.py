@@ -186,6 +186,13 @@ def test_cli_batch_finds_row_files_beside_the_csv_and_keeps_an_existing_result(t
     # refused before any walk: a folder as --out; a CSV in a missing folder is named as the CSV
     p = cli("batch", str(rows), "--out", str(tmp_path), "--force", "--quiet")
     assert p.returncode == 2 and f"--out {tmp_path} is a folder" in p.stderr and ".tmp" not in p.stderr
+    # --force replaces an earlier result, not any file: a user's notes or params stay
+    for name, text in (("notes.csv", "important,data\n"), ("base.toml", 'format = 1\ncontroller = "gh2010"\n')):
+        mine = tmp_path / "study" / name
+        mine.write_text(text)
+        p = cli("batch", str(rows), "--out", str(mine), "--force", "--quiet")
+        assert p.returncode == 2 and "is not an earlier batch result a reflexgait command wrote" in p.stderr, p.stderr
+        assert mine.read_text() == text
     # nor the rows file itself, even with --force
     before = rows.read_text()
     for spelled in (str(rows), str(rows.parent / "." / rows.name)):

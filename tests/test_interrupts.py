@@ -50,3 +50,37 @@ def _stops(p: subprocess.Popen[str], out: Path, tmp_path: Path, sig: int, status
     # 0.2 s is the promise; the margin covers a loaded test machine
     assert waited < 1.0, waited
     assert not (out / "summary.json").exists()
+
+
+def test_a_ctrl_c_that_an_extension_turns_into_its_own_error_is_still_an_interrupt(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import os
+
+    from reflexgait import cli
+
+    def render(args: object) -> int:
+        # as matplotlib's C code does while an animation renders: the interrupt comes back as a ValueError
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+        except KeyboardInterrupt:
+            raise ValueError("Invalid bounding box") from None
+        return 0
+
+    monkeypatch.setattr(cli, "_cmd_animate", render)
+    assert cli.main(["animate", "somewhere"]) == 130
+    assert capsys.readouterr().err == "reflexgait: interrupted\n"
+    # a ValueError with no Ctrl-C before it stays an error of the input, and the handler is put back
+    monkeypatch.setattr(cli, "_cmd_animate", lambda args: (_ for _ in ()).throw(ValueError("bad value")))
+    assert cli.main(["animate", "somewhere"]) == 2
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_ctrl_c_while_the_command_line_is_built_is_an_interrupt(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    from reflexgait import cli
+
+    def build() -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", build)
+    assert cli.main(["simulate"]) == 130
+    assert capsys.readouterr().err == "reflexgait: interrupted\n"

@@ -477,8 +477,17 @@ def _is_path(value: object) -> bool:
     if isinstance(value, os.PathLike):
         return True
     if isinstance(value, str):
-        return "/" in value or os.sep in value or value.endswith(".toml")
+        if "/" in value or os.sep in value or value.lower().endswith(".toml"):
+            return True
+        # a bare name is a shipped one first, as the core reads it, else a file that is there
+        # (`EXPPARAMS`): the two must agree, or the file's controller key goes unread
+        return os.path.isfile(value) and not _shipped_name(value)
     return False
+
+
+def _shipped_name(value: str) -> bool:
+    """Whether ``value`` is a shipped controller's name or a set shipped for one."""
+    return value in _core.builtin_controllers() or any(value in _core.builtin_params(c) for c in _core.builtin_controllers())
 
 
 def _existing_file(what: str, value: object, where: str | None = None) -> str:

@@ -367,6 +367,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         raise ValueError(f"{named} is the rows file itself; --out names another file, which the results go to")
     if out.exists() and not args.force:
         raise FileExistsError(f"{named} exists; give --force to replace it, or choose another --out")
+    if out.is_file() and not _is_batch_results(out):
+        raise FileExistsError(f"{named}: the file is there and is not an earlier batch result a reflexgait command wrote; "
+                              "choose another --out, or remove it first")
     if not out.parent.is_dir():
         raise FileNotFoundError(f"{named}: no folder {out.parent} to write it in")
     check_writable(out, "--out" if args.out else "the results file")
@@ -392,6 +395,16 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         walked = int(table["walked"].sum()) if table.n_rows else 0
         print(f"{out}: {table.n_rows} rows, {walked} walked {args.duration:g} s")
     return 0
+
+
+def _is_batch_results(path: Path) -> bool:
+    """Whether ``path`` begins as `batch` writes its results: a header line that holds the
+    summary's first fields in their order (the first three, which a later version that adds
+    fields keeps, so that its --force replaces this version's results too)."""
+    first = ",".join(list(reflexgait._core.summary_template())[:3])
+    with open(path, "rb") as f:
+        head = f.readline(1 << 16).decode("utf-8", "replace").rstrip("\r\n")
+    return f",{first}," in f",{head},"
 
 
 def _csv_cell(v: object) -> str:
@@ -583,8 +596,8 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
     )
     p.add_argument("--start", metavar="S", type=ca.nonnegative_seconds, default=0.0, help="first frame's time [s] (default: 0)")
     ca.add_duration(p, 10.0, "simulated time shown", note="cut at the end of the run")
-    p.add_argument("--mp4", metavar="FILE", help="MP4 file (default: RUN/animation.mp4)")
-    p.add_argument("--gif", metavar="FILE", help="GIF file (default: RUN/animation.gif)")
+    p.add_argument("--mp4", metavar="FILE", type=ca.path_text, help="MP4 file (default: RUN/animation.mp4)")
+    p.add_argument("--gif", metavar="FILE", type=ca.path_text, help="GIF file (default: RUN/animation.gif)")
     p.add_argument("--no-mp4", action="store_true", help="write no MP4")
     p.add_argument("--no-gif", action="store_true", help="write no GIF")
     ca.add_quiet(p, progress=True)
@@ -629,7 +642,7 @@ def _add_analysis_commands(sub: Any, fmt: type[argparse.HelpFormatter]) -> None:
     p.add_argument("run", metavar="RUN", nargs="?", default=None, help="run folder to replay (default: the live walker)")
     p.add_argument("--port", type=ca.int_at_least(0, 65535), default=None, metavar="N", help="port on 127.0.0.1 (default: 8765; 0 picks a free one)")
     p.add_argument("--no-open", action="store_true", help="do not open a browser")
-    p.add_argument("--export", metavar="DIR", default=None, help="write a self-contained static site into DIR and exit")
+    p.add_argument("--export", metavar="DIR", type=ca.path_text, default=None, help="write a self-contained static site into DIR and exit")
     ca.add_force(p, "--export")
     ca.add_reference(p)
     p.set_defaults(func=_cmd_view)
@@ -893,11 +906,14 @@ def _show_note(message: Warning | str, category: type[Warning], filename: str, l
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default: ``sys.argv[1:]``) and return the exit status."""
-    parser = build_parser()
     try:
+        parser = build_parser()  # imports the analysis: a Ctrl-C may come before any command runs
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version and usage errors
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
 
     # the library's warnings (a partial parameter set, say) as one line each, without the
     # source line Python would print under them
@@ -905,11 +921,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     _QUIET = bool(getattr(args, "quiet", False))
     shown, warnings.showwarning = warnings.showwarning, _show_note
     previous = signal.getsignal(signal.SIGTERM)
+    previous_int = signal.getsignal(signal.SIGINT)
+    _INTERRUPTED.clear()
     try:
         # SIGTERM stops a run the way Ctrl-C does (the core checks for both within ~20 ms)
         signal.signal(signal.SIGTERM, _raise_terminated)
+        signal.signal(signal.SIGINT, _raise_interrupted)
     except ValueError:  # not the main thread (main() called from a thread): keep the default
-        previous = None
+        previous = previous_int = None
     try:
         return int(args.func(args))
     except Terminated:
@@ -921,6 +940,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         # a path the user named that is not there, in the way, or not to be written: bad input
         return _fail(_os_message(exc))
     except ValueError as exc:
+        if _INTERRUPTED:
+            # a C extension that a Ctrl-C stopped may raise its own error for it (matplotlib's
+            # "Invalid bounding box" while an animation renders): the interrupt is the cause
+            print(f"{PROG}: interrupted", file=sys.stderr)
+            return 130
         return _fail(_as_option(str(exc), argv))
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
@@ -938,6 +962,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.showwarning = shown
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if previous_int is not None:
+            signal.signal(signal.SIGINT, previous_int)
 
 
 class Terminated(BaseException):
@@ -946,6 +972,15 @@ class Terminated(BaseException):
 
 def _raise_terminated(signum: int, frame: object) -> None:
     raise Terminated()
+
+
+# set once a Ctrl-C arrived during the command (a list, so that main() clears it in place)
+_INTERRUPTED: list[bool] = []
+
+
+def _raise_interrupted(signum: int, frame: object) -> None:
+    _INTERRUPTED.append(True)
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

@@ -880,7 +880,8 @@ def optimize(
     Args:
         cfg: The experiment (see :func:`load_config`).
         out_dir: Folder for checkpoints and results; None keeps everything in memory.
-        resume: Continue from ``out_dir/checkpoint.pkl`` if it exists.
+        resume: Continue from ``out_dir/checkpoint.pkl`` if it exists; without one, a new run
+            starts in a folder that is missing or empty, and a folder that holds files is refused.
         callback: Called with one event dict per generation (and at start and end).
         backend: ``"local"`` or ``"ray"``; overrides the config.
         address: Ray cluster address (``ray`` backend); None starts a local Ray.
@@ -894,8 +895,9 @@ def optimize(
         best_params.toml, best/ (summary and trajectory of the best candidate), convergence.png.
 
     Raises:
-        FileExistsError: If ``out_dir`` holds files and neither ``resume`` nor ``force`` is
-            given, or ``force`` is given for a folder that holds no optimization run.
+        FileExistsError: If ``out_dir`` holds files and neither ``resume`` (with a checkpoint
+            there) nor ``force`` is given, or ``force`` is given for a folder that holds no
+            optimization run.
     """
     if not isinstance(cfg, Config):
         raise ConfigError(f"<arguments>: cfg: must be an experiment as load_config or config_from_dict return it, got {_short(cfg)}")
@@ -905,7 +907,10 @@ def optimize(
     if resume and force:
         raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
     out = Path(out_dir) if out_dir is not None else None
-    if out is None or resume:
+    # a folder without a checkpoint has nothing to resume: what it holds is kept as without
+    # resume, but for the hidden temporaries of an interrupted write, which the run clears
+    if out is None or (resume and ((out / CHECKPOINT).is_file() or
+                                   (out.is_dir() and all(p.name.startswith(".") and p.name.endswith(".tmp") for p in out.iterdir())))):
         return _optimize(cfg, out, resume, callback, backend, address, max_generations)
     if not (out.is_dir() and any(out.iterdir())):
         existed = out.exists()
@@ -926,6 +931,9 @@ def optimize(
                     if not existed:
                         out.rmdir()
             raise
+    if resume:
+        raise FileExistsError(f"--out {out} holds files but no {CHECKPOINT} to resume; choose another folder, or give --force instead of "
+                              "--resume to replace an optimization run there")
     if not force:
         # an optimization writes into its folder as it goes: a run there would be overwritten piecemeal
         hint = f"give {'--resume to continue it, ' if (out / CHECKPOINT).is_file() else ''}--force to replace it, or choose another"

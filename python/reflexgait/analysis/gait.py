@@ -251,7 +251,9 @@ def analyze(
             + ("try " + " or ".join(tries) if tries else "a cycle needs two heel strikes of one foot and the toe-off between them: walk longer")
         )
 
-    fs = 1.0 / float(np.median(np.diff(t)))
+    # the rate as recorded, to 9 digits: the sample times' rounding puts 1/dt a hair above 1 kHz,
+    # and half of it above 500 Hz
+    fs = float(f"{1.0 / float(np.median(np.diff(t))):.9g}")
     if opts.grf_lowpass_hz is not None and opts.grf_lowpass_hz >= fs / 2.0:
         raise AnalysisError(f"<options>: grf_lowpass_hz: must be below half the run's recorded {fs:g} Hz, got {opts.grf_lowpass_hz!r}")
     curves: dict[str, dict[str, np.ndarray]] = {}
