@@ -208,24 +208,25 @@ def _read_trajectory_csv(path: Path) -> dict[str, np.ndarray]:
 
 def _check_trajectory(run: Run) -> None:
     t = run.time
+    where = f"{run.path}: " if run.path is not None else ""
     if t.ndim != 1 or len(t) < 2:
-        raise AnalysisError("trajectory must hold at least two samples")
+        n = t.size if t.ndim == 1 else "no row of"
+        raise AnalysisError(f"{where}trajectory must hold at least two samples, got {n}; record a longer walk")
     for name, arr in run.trajectory.items():
         if arr.shape != t.shape:
-            raise AnalysisError(f"channel {name!r} has {arr.size} samples, time has {t.size}")
+            raise AnalysisError(f"{where}channel {name!r} has {arr.size} samples, time has {t.size}")
     # a walk writes finite values only (one that diverges ends before its state is not), so a
     # NaN or an infinity was put there by hand or by another tool: every mean, event and R the
     # analysis gives would carry it silently
     for name, arr in run.trajectory.items():
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
-            where = f"{run.path}: " if run.path is not None else ""
             i = int(bad[0])
             at = f", t = {t[i]:.6g} s" if np.isfinite(t[i]) else ""
             raise AnalysisError(f"{where}channel {name!r} holds {bad.size} value(s) that are not finite, the first {arr[i]} at sample {i}{at}; "
                                 "a walk writes finite values only")
     if not np.all(np.diff(t) > 0):
-        raise AnalysisError("trajectory time must increase strictly")
+        raise AnalysisError(f"{where}trajectory time must increase strictly")
 
 
 def ground_height(points: np.ndarray | Sequence[Sequence[float]], x: np.ndarray | float) -> np.ndarray:
