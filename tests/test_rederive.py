@@ -117,3 +117,39 @@ def test_a_stopped_search_keeps_its_best_set(tmp_path: Path) -> None:
     assert isinstance(params["provenance"]["generations"], int) and (out / "best.json").exists()
     r = reflexgait.simulate(params=str(out / "best_params.toml"), duration=1.0, record=False)
     assert r.summary["sim_time"] > 0.5
+
+
+def _feasible_search() -> ModuleType:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("feasible_search", ROOT / "experiments" / "feasible_search.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_feasible_search_keeps_only_sets_that_meet_every_target() -> None:
+    fs = _feasible_search()
+    good = {"walked": True, "short_phases": 0, "r_hip": 0.975, "r_knee": 0.99, "r_ankle": 0.95, "r_grf": 0.97,
+            "cadence": 108.0, "stance": 0.61, "peak1": 1.1, "impact50": 1.4, "impact_raw": 2.0}
+    assert fs.meets_targets(good)
+    for key, bad in (("r_hip", 0.971), ("r_knee", 0.95), ("r_ankle", 0.924), ("r_grf", None), ("cadence", 120.0), ("stance", 0.58),
+                     ("peak1", 1.4), ("impact50", 1.6), ("impact_raw", 3.1), ("short_phases", 1), ("walked", False)):
+        assert not fs.meets_targets({**good, key: bad}), key
+
+
+def test_the_feasible_search_writes_its_rounds_and_continues_them(tmp_path: Path) -> None:
+    out = tmp_path / "s.pkl"
+    cmd = [sys.executable, str(ROOT / "experiments" / "feasible_search.py"), "--duration", "6", "--per-round", "2", "--scenarios", "robust",
+           "--seed", "2", "--out", str(out)]
+    for rounds in ("1", "2"):
+        p = subprocess.run([*cmd, "--rounds", rounds], capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stderr[-2000:]
+        # the second command continues the first's search: round 1 only
+        assert f"round {int(rounds) - 1}: " in p.stdout
+        assert ("round 0: " in p.stdout) == (rounds == "1")
+    import pickle
+
+    state = pickle.loads(out.read_bytes())
+    assert len(state["walked"]) == 2 and state["names"][0] == "G_GAS" and all(0 <= n <= 2 for n in state["walked"])

@@ -1,0 +1,130 @@
+"""Search near a set for sets that meet every fidelity target, then rank them by robustness.
+
+CMA-ES (experiments/rederive.py) weighs the targets against each other in one cost, so a set it
+returns can trade one target for another. This search treats the targets as constraints instead:
+each round draws candidates around the best sets found so far (each value times 1 + N(0,
+--sigma), within its bounds; a quarter of the draws around the start), walks each `--duration`
+seconds, and keeps those that meet every target of docs/validation.md with a small margin (R
+against Bovi natural, cadence, stance, first GRF peak, the transient at 50 Hz and raw, no stance
+phase under 20 ms). The kept sets then walk the disturbed grounds of rederive.py's
+`phased-gentle` (steps and slopes met at three points of the stride, rough and undulating
+ground; seeds none of the robustness suite's) and rank by their falls there, then by their R
+against Winter's subject (a data set none of the targets is set on; docs/validation.md says why
+the hip's R against one data set alone misleads), then GLU's EMG timing.
+
+Usage (from the repository root, in the project's environment):
+    python experiments/feasible_search.py --start opt-1.3 --out runs/feasible.pkl --minutes 25
+Every round is written to OUT (a pickle: the names, the kept sets with their walks and falls, and
+the number of draws that walked per round), from which the same command continues. The kept sets
+are starts for a closer look (the step check, the robustness suite), not results.
+Needs the human data folder ($REFLEXGAIT_HUMANDATA or ../shared/humandata).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pickle
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from rederive import R_TARGETS, SCENARIOS, Scorer  # noqa: E402
+
+from reflexgait import _core  # noqa: E402
+
+# each R a little above its target of docs/validation.md (hip and knee 0.97, ankle 0.92, vertical
+# GRF 0.95), so that a set kept over a 30 s walk still meets it over 60 s (a walk's R moves by a
+# few thousandths between the two)
+R_MIN = {"r_hip": 0.972, "r_knee": 0.972, "r_ankle": 0.925, "r_grf": 0.952}
+BANDS = {"cadence": (102.0, 118.0), "stance": (0.595, 0.655), "peak1": (1.02, 1.33), "impact50": (0.0, 1.57), "impact_raw": (0.0, 2.9)}
+
+
+def meets_targets(w: dict) -> bool:
+    """Whether a walk (rederive's Scorer.walk) meets every target with the margins above."""
+    if not w["walked"] or w.get("short_phases", 1) != 0:
+        return False
+    if any(w.get(k) is None or not w[k] >= R_MIN[k] for k in R_TARGETS):
+        return False
+    return all(w.get(k) is not None and lo <= w[k] <= hi for k, (lo, hi) in BANDS.items())
+
+
+def winter_sum(w: dict) -> float:
+    return sum(w[f"{k}_also"] for k in R_TARGETS)
+
+
+def rank(e: dict) -> tuple[int, float]:
+    glu_ok = e["w"].get("emg_err", {}).get("GLU", 50.0) <= 10.0
+    return e["falls"], -winter_sum(e["w"]) - (0.01 if glu_ok else 0.0)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--controller", default="gh2010")
+    ap.add_argument("--start", default="opt-1.3")
+    ap.add_argument("--speed", type=float, default=1.2, help="the speed the Scorer's walk is told (not a constraint here)")
+    ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--sigma", type=float, default=0.015, help="relative step of each draw")
+    ap.add_argument("--per-round", type=int, default=200)
+    ap.add_argument("--rounds", type=int, default=100)
+    ap.add_argument("--elite", type=int, default=6, help="best kept sets drawn around")
+    ap.add_argument("--minutes", type=float, default=None, help="also stop after the round that ends past this wall time")
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--scenarios", choices=sorted(SCENARIOS), default="phased-gentle")
+    ap.add_argument("--out", type=Path, required=True)
+    a = ap.parse_args()
+    for key in ("duration", "sigma"):
+        if not getattr(a, key) > 0:
+            ap.error(f"--{key} must be > 0, got {getattr(a, key)}")
+    if a.per_round < 1 or a.rounds < 1 or a.elite < 1:
+        ap.error("--per-round, --rounds and --elite must be at least 1")
+    decl = [p for p in _core.controller_params(a.controller, a.start) if p["free"]]
+    names = [p["name"] for p in decl]
+    x0 = np.array([p["value"] for p in decl])
+    lo, hi = np.array([p["min"] for p in decl]), np.array([p["max"] for p in decl])
+    sc = Scorer(a.controller, a.start, names, a.speed, a.duration, [], also_reference="winter2009_appendixA_subject.csv")
+    scen = SCENARIOS[a.scenarios]
+    state = pickle.loads(a.out.read_bytes()) if a.out.is_file() else {"names": names, "feasible": [], "walked": [], "rng": None}
+    if state["names"] != names:
+        ap.error(f"--out {a.out} holds a search over other parameters")
+    rng = np.random.default_rng(a.seed)
+    if state["rng"] is not None:
+        rng.bit_generator.state = state["rng"]
+
+    def falls(X: list[np.ndarray]) -> list[int]:
+        res = _core.evaluate_scenarios(None, a.controller, a.start, names, [list(map(float, x)) for x in X], scen, a.duration, False, None, None)
+        return [sum(0 if s["walked"] else 1 for s in g) for g in res]
+
+    print(f"the start falls on {falls([x0])[0]} of the {len(scen)} disturbed walks", flush=True)
+    t0 = time.time()
+    with ThreadPoolExecutor(2) as pool:
+        for r in range(len(state["walked"]), a.rounds):
+            elite = sorted(state["feasible"], key=rank)[: a.elite]
+            X = []
+            for _ in range(a.per_round):
+                c = x0 if not elite or rng.random() < 0.25 else elite[rng.integers(len(elite))]["x"]
+                X.append(np.clip(c * (1 + a.sigma * rng.standard_normal(len(x0))), lo, hi))
+            W = list(pool.map(sc.walk, X))
+            kept = [(x, w) for x, w in zip(X, W) if meets_targets(w)]
+            if kept:
+                for (x, w), f in zip(kept, falls([x for x, _ in kept])):
+                    state["feasible"].append({"x": x, "w": w, "falls": f})
+            state["walked"].append(sum(w["walked"] for w in W))
+            state["rng"] = rng.bit_generator.state
+            tmp = a.out.with_name(a.out.name + ".tmp")
+            tmp.write_bytes(pickle.dumps(state))
+            os.replace(tmp, a.out)
+            best = [(e["falls"], round(winter_sum(e["w"]), 3), round(e["w"]["r_hip"], 3)) for e in sorted(state["feasible"], key=rank)[:3]]
+            print(f"round {r}: {state['walked'][-1]}/{a.per_round} walked, {len(kept)} meet the targets ({len(state['feasible'])} in all); "
+                  f"best (falls, R sum against Winter, R hip): {best}", flush=True)
+            if a.minutes is not None and time.time() - t0 > 60 * a.minutes:
+                break
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
