@@ -90,3 +90,15 @@ def test_a_resolved_runs_provenance_keys_must_agree_with_what_runs(tmp_path: Pat
             reflexgait.rerun(run)
     cfg.write_text(text)
     assert reflexgait.rerun(run, record=False).summary["distance"] == reflexgait.simulate(duration=0.1, record=False).summary["distance"]
+
+
+def test_rerun_of_an_optimizations_folder_says_what_it_holds(tmp_path: Path) -> None:
+    from reflexgait import optimize as opt
+
+    exp = tmp_path / "exp.toml"
+    exp.write_text('format = 1\n[controller]\nparams = "paper"\n[simulation]\nduration = 0.5\n[[objective.term]]\nkind = "speed"\ntarget = 1.2\n'
+                   '[optimizer]\npopsize = 4\nmax_generations = 1\nfree = ["G_SOL"]\n')
+    out = tmp_path / "o"
+    opt.optimize(opt.load_config(exp), out)
+    with pytest.raises(ConfigError, match=r"config.resolved.toml: run: this is an optimization's resolved experiment, not a run's"):
+        reflexgait.rerun(out)

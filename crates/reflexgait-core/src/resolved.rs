@@ -139,6 +139,15 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
     let t = parse(file, text)?;
     let r = Reader::new(file, &t);
     r.format_version()?;
+    if t.get("run").is_none() && t.contains_key("objective") && t.contains_key("simulation") {
+        // an optimization's folder holds its experiment, resolved, under the same name
+        return Err(ConfigError::new(
+            file,
+            "run",
+            "this is an optimization's resolved experiment, not a run's: `reflexgait optimize FILE --out DIR` repeats the optimization, \
+             and its best set walks again with `reflexgait simulate --params DIR/best_params.toml`",
+        ));
+    }
     let run = r.table("run")?;
     let duration = run.f64("duration", Range::closed(1e-6, 1e5))?;
     // where the values came from, as text; the step is [model.simulation]'s, and [run] repeats it
