@@ -121,6 +121,8 @@ def test_directories_and_unknown_names(tmp_path: Path) -> None:
         ('[controller]\nparams = 1\n', "controller.params"),
         ('controller = 5\n', "controller"),
         ('[model]\ndir = 5\n', "model.dir"),
+        ('[model]\ndir = "nosuch"\n', "model.dir: no such model directory: .*nosuch"),
+        ('[model]\ndir = "exp.toml"\n', "model.dir: is a file, not a model directory: .*exp.toml"),
         ('[optimizer]\nextra = [1]\n', "optimizer.extra\\[0\\]"),
         ('[[optimizer.extra]]\nname = "init.foo"\nmin = 0.8\nmax = 1.8\n',
          "optimizer.extra\\[0\\].name: must be an initial-state value: init.forward_speed or init.<left\\|right>.<ankle\\|knee\\|hip>_deg, got 'init.foo'"),

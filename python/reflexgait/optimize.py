@@ -255,6 +255,9 @@ def config_from_dict(
         raise _err(file, "model.dir", f"must be a model directory path (a string), got {_short(model)}")
     if model is not None:
         model = _beside(base, model)
+        if not Path(model).is_dir():
+            what = "is a file, not a model directory" if Path(model).exists() else "no such model directory"
+            raise _err(file, "model.dir", f"{what}: {model}")
     s = _table(file, raw, "simulation", "")
     _check_keys(file, s, ["duration", "dt", "also_dt"], "simulation.")
     duration = _num(file, s, "duration", "simulation.", 0.1, 3600.0, 20.0)
