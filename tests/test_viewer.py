@@ -312,9 +312,13 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
         x = float(re.search(r"\nx = ([0-9.]+)\n", placed["text"]).group(1))
         assert x > placed["hip_x"], placed
         assert page.evaluate("window.reflexgait.state.walker.status()") in ("running", "hip_below_threshold", "trunk_pitch_limit")
-        # paused, the page's frame is the worker's: the step lies exactly 1.5 m ahead of it
+        # paused, the page's frame is the worker's: the step lies exactly 1.5 m ahead of it (a
+        # walk that ended just before the click walks again from its start: paused by a second)
         page.click("#play")
         page.wait_for_timeout(300)
+        if page.evaluate("window.reflexgait.state.playing"):
+            page.click("#play")
+            page.wait_for_timeout(300)
         if page.evaluate("window.reflexgait.state.walker.status()") != "running":
             # a walker that tripped over the step up takes no more terrain until a reset
             page.select_option("#terrain", "step:-0.05")
@@ -328,6 +332,17 @@ def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no
         assert x == pytest.approx(hip + 1.5, abs=6e-4), (x, hip)
         assert page.evaluate(f"window.reflexgait.state.walker.ground({x + 0.01})") == pytest.approx(page.evaluate(f"window.reflexgait.state.walker.ground({x - 0.01})") - 0.05)
         page.screenshot(path=str(SHOTS / "fast-forward.png"))
+        # from the keyboard the arrows move through the presets without adding each; Enter adds
+        # the one shown (the third: slope up 5 %)
+        before = page.evaluate("window.reflexgait.state.lastTerrain.text")
+        page.focus("#terrain")
+        for _ in range(3):
+            page.keyboard.press("ArrowDown")
+        page.wait_for_timeout(200)
+        assert page.evaluate("window.reflexgait.state.lastTerrain.text") == before
+        page.keyboard.press("Enter")
+        page.wait_for_function("() => window.reflexgait.state.lastTerrain.text.includes('grade = 0.05')")
+        assert page.input_value("#terrain") == ""
         # down a slope, the camera follows the ground under the hip: the walker stays in the picture
         # (a fresh walk on flat ground first: the default set may trip at the 5 cm step down)
         page.select_option("#terrain", "flat")
@@ -449,6 +464,12 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         page.wait_for_function("() => document.getElementById('note').textContent === 'loaded ad.toml (controller appendix_d)'")
         assert page.input_value("#controller") == "appendix_d"
         page.select_option("#controller", "gh2010")
+        # the key as a TOML literal string, as the command line reads it
+        ad.write_text("format = 1\ncontroller = 'appendix_d'\nbase = 'opt-1.0'\n[values]\nG_SOL = 1.0\n")
+        page.set_input_files("#load", str(ad))
+        page.wait_for_function("() => document.getElementById('note').textContent === 'loaded ad.toml (controller appendix_d)'")
+        assert page.input_value("#controller") == "appendix_d"
+        page.select_option("#controller", "gh2010")
         # a push needs numbers, and says so in words of its own
         page.fill("#push-force", "")
         page.click("#push")
@@ -470,6 +491,12 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         assert page.text_content("#note") == f"push: the walk has ended ({badge}); reset first"
         page.select_option("#terrain", "step:0.05")
         assert page.text_content("#note") == f"terrain: the walk has ended ({badge}); reset first"
+        # the button of an ended walk reads play, and walks again from the start
+        assert page.text_content("#play") == "play"
+        page.click("#play")
+        assert page.evaluate("window.reflexgait.state.playing") and page.text_content("#note") == ""
+        page.wait_for_function("() => window.reflexgait.state.walker.time() > 0.5", timeout=30_000)
+        assert page.evaluate("window.reflexgait.state.walker.status()") == "running"
         assert not page.errors, page.errors  # type: ignore[attr-defined]
     # speed and until of the address are checked as the controls are; a stop at until is said
     with view.ViewerServer(port=0) as srv:

@@ -314,7 +314,16 @@ function setupLive() {
     }
     note('');
   });
-  $('terrain').addEventListener('change', () => {
+  // a pick with the pointer adds its feature at once; the keyboard's arrows and letters only move
+  // through the presets (each would add one), and Enter adds the one shown
+  let terrainKeys = false;
+  $('terrain').addEventListener('keydown', e => {
+    if (e.key === 'Enter' && terrainKeys) { terrainKeys = false; addTerrain(); }
+    else if (/^(Arrow|Page|Home$|End$)/.test(e.key) || (e.key.length === 1 && e.key !== ' ')) terrainKeys = true;
+  });
+  $('terrain').addEventListener('blur', () => { terrainKeys = false; $('terrain').value = ''; });
+  $('terrain').addEventListener('change', () => { if (!terrainKeys) addTerrain(); });
+  function addTerrain() {
     const k = $('terrain').value;
     $('terrain').value = '';
     try {
@@ -331,7 +340,7 @@ function setupLive() {
     } catch (e) {
       note(String(e.message || e));
     }
-  });
+  }
   $('scenario').addEventListener('change', () => {
     const s = $('scenario').value;
     try {
@@ -358,7 +367,9 @@ function setupLive() {
     const text = await file.text();
     $('load').value = '';
     // a file for the other shipped controller switches to it (its `controller` key says which)
-    const named = /^\s*controller\s*=\s*"([^"]+)"/m.exec(text)?.[1];
+    // (a TOML basic or literal string, as the core reads it)
+    const key = /^\s*controller\s*=\s*(?:"([^"]+)"|'([^']+)')/m.exec(text);
+    const named = key?.[1] ?? key?.[2];
     const was = { controller: $('controller').value, set: $('set').value };
     const ctrl = named && named in CAT.controllers ? named : was.controller;
     if (ctrl !== was.controller) { $('controller').value = ctrl; fillSets(); }
@@ -584,14 +595,13 @@ function ffMeter(now) {
 }
 
 $('play').addEventListener('click', () => {
-  // an ended replay plays again from its start; on a live walk that ended the click still pauses
-  // or plays what a reset or another set starts (a click meant as pause, as the walk ends, must
-  // not start one), and the note says how to walk again
+  // an ended walk reads "play", and plays again from its start: a replay, and a live walk (a
+  // reset that walks)
   if (state.replay && !state.playing && state.replay.i + 1 >= state.replay.n) $('reset').click();
-  else {
-    setPlaying(!state.playing);
-    if (!state.replay && state.walker && ended()) note(ended());
-  }
+  else if (!state.replay && state.walker && ended()) {
+    setPlaying(true);
+    restart();
+  } else setPlaying(!state.playing);
 });
 $('reset').addEventListener('click', () => {
   if (state.replay) { state.replay.i = 0; state.replay.t = state.replay.tr.time[0]; state.cycles.reset(); state.series = []; setPlaying(true); }
