@@ -491,12 +491,14 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         assert page.text_content("#note") == f"push: the walk has ended ({badge}); reset first"
         page.select_option("#terrain", "step:0.05")
         assert page.text_content("#note") == f"terrain: the walk has ended ({badge}); reset first"
-        # the button of an ended walk reads play, and walks again from the start
+        # the button of an ended walk reads play, and walks again from the start (at 1x, so that
+        # this set, which falls at 3.1 s, is seen walking before it falls again)
         assert page.text_content("#play") == "play"
+        page.select_option("#speed", "1")
         page.click("#play")
         assert page.evaluate("window.reflexgait.state.playing") and page.text_content("#note") == ""
-        page.wait_for_function("() => window.reflexgait.state.walker.time() > 0.5", timeout=30_000)
-        assert page.evaluate("window.reflexgait.state.walker.status()") == "running"
+        page.wait_for_function("() => window.reflexgait.state.walker.time() > 0.3", timeout=30_000)
+        assert page.evaluate("[window.reflexgait.state.walker.status(), window.reflexgait.state.walker.time() < 2.5]") == ["running", True]
         assert not page.errors, page.errors  # type: ignore[attr-defined]
     # speed and until of the address are checked as the controls are; a stop at until is said
     with view.ViewerServer(port=0) as srv:
