@@ -321,6 +321,7 @@ function setupLive() {
     if (e.key === 'Enter' && terrainKeys) { terrainKeys = false; addTerrain(); }
     else if (/^(Arrow|Page|Home$|End$)/.test(e.key) || (e.key.length === 1 && e.key !== ' ')) terrainKeys = true;
   });
+  $('terrain').addEventListener('pointerdown', () => { terrainKeys = false; });
   $('terrain').addEventListener('blur', () => { terrainKeys = false; $('terrain').value = ''; });
   $('terrain').addEventListener('change', () => { if (!terrainKeys) addTerrain(); });
   function addTerrain() {
