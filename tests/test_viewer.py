@@ -266,6 +266,24 @@ def test_the_browser_walks_the_native_walk_bitwise_and_the_controls_work(page, t
 
 
 @needs_browser
+def test_the_plotted_cycle_is_the_same_at_1x_and_fast_forward(page) -> None:  # type: ignore[no-untyped-def]
+    # the cycle begins at the walk's own touchdown, not at the first frame that shows a force:
+    # frames are 10 ms apart at "fastest" and 2 ms at 1x, and a short contact fell between them
+    bounds = []
+    with view.ViewerServer(port=0) as srv:
+        for speed in ("1", "max"):
+            page.goto(srv.url + f"?set=opt-1.3&until=3&speed={speed}")
+            page.wait_for_function("() => window.reflexgait && window.reflexgait.state.walker && window.reflexgait.state.walker.time() >= 3 - 1e-9",
+                                   timeout=60_000)
+            bounds.append(page.evaluate("""() => { const r = window.reflexgait, c = r.state.cycles.last, td = r.state.walker.touchdowns_right();
+                return [c[0].t, c[c.length - 1].t, r.state.cycles.cycles, td]; }"""))
+    (a0, a1, na, td), (b0, b1, nb, _) = bounds
+    assert na == nb >= 1, bounds
+    # each begins at the first frame at or after a touchdown of the core's: within one frame of it
+    assert any(0 <= a0 - t < 0.002 + 1e-9 for t in td) and any(0 <= b0 - t < 0.01 + 1e-9 for t in td), bounds
+    assert abs(a0 - b0) < 0.01 + 1e-9 and abs(a1 - b1) < 0.01 + 1e-9, bounds
+
+
 def test_live_page_runs_at_1x_and_fast_forward(page) -> None:  # type: ignore[no-untyped-def]
     with view.ViewerServer(port=0) as srv:
         page.goto(srv.url)

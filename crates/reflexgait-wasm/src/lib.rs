@@ -259,6 +259,12 @@ impl Walker {
         self.data.events.iter().filter(|e| e.touchdown).map(|e| e.t).collect()
     }
 
+    /// Times of the right leg's touchdowns so far [s], where the plots' gait cycles begin: the
+    /// page's frames, 10 ms apart when it fast-forwards, would miss a short contact.
+    pub fn touchdowns_right(&self) -> Vec<f64> {
+        self.data.events.iter().filter(|e| e.touchdown && e.side == 1).map(|e| e.t).collect()
+    }
+
     /// The current instant, laid out as [`frame_names`].
     pub fn frame(&self) -> Vec<f64> {
         let (m, d) = (&self.model, &self.data);

@@ -59,7 +59,9 @@ function sampleOf(f) {
 }
 
 function record(f) {
-  state.cycles.add(sampleOf(f), f[IX.grf_y_r] > 0);
+  // a live walk's cycles begin at the core's touchdowns, a replay's where its recorded force rises
+  if (state.replay) state.cycles.add(sampleOf(f), f[IX.grf_y_r] > 0);
+  else state.cycles.addAt(sampleOf(f), state.walker.touchdowns_right());
   const t = f[IX.time], s = state.series;
   if (!s.length) state.x0 = f[IX.x_com]; // the walk's start: the series itself keeps only the last 30-40 s
   if (!s.length || t - s[s.length - 1].t >= 0.02) {
@@ -84,7 +86,7 @@ class LiveWalker {
   constructor(spec) {
     this.copy = spec.text === undefined ? new Walker(spec.controller, spec.set) : Walker.from_params_text(spec.controller, spec.file, spec.text);
     if (spec.energy) this.copy.set_energy(true);
-    this.t = 0; this.st = 'running'; this.td = [];
+    this.t = 0; this.st = 'running'; this.td = []; this.tdr = [];
     this.epoch = ++LiveWalker.epoch;
     // the ground's own epoch: a reset keeps the terrain added to it, a scenario replaces it
     this.groundEpoch = this.epoch;
@@ -92,17 +94,18 @@ class LiveWalker {
   }
   restarted(m) {
     this.epoch = ++LiveWalker.epoch;
-    this.t = 0; this.st = 'running'; this.td = [];
+    this.t = 0; this.st = 'running'; this.td = []; this.tdr = [];
     toWorker({ ...m, epoch: this.epoch });
   }
   take(m) {
     if (m.epoch !== this.epoch) return false; // a report of a walk left since
-    this.t = m.time; this.st = m.status; this.td = m.td;
+    this.t = m.time; this.st = m.status; this.td = m.td; this.tdr = m.tdr;
     return true;
   }
   time() { return this.t; }
   status() { return this.st; }
   touchdowns() { return this.td; }
+  touchdowns_right() { return this.tdr; }
   dt() { return this.copy.dt(); }
   frame() { return this.copy.frame(); } // at a (re)start, where the copy and the walk agree
   body_weight() { return this.copy.body_weight(); }

@@ -3,10 +3,11 @@
 // library (uPlot, Chart.js) would have to ship inside the package, since the page works offline
 // and has no build step, and each plot here is a band and two polylines.
 
-// One gait cycle of the right leg, from touchdown (its vertical GRF rising from zero) to the next.
+// One gait cycle of the right leg, from touchdown to the next: the walk's own touchdowns (addAt), or
+// a recorded run's vertical GRF rising from zero (add).
 export class CycleRecorder {
   constructor() { this.reset(); }
-  reset() { this.current = []; this.last = null; this.cycles = 0; this.wasOn = null; this.started = false; }
+  reset() { this.current = []; this.last = null; this.cycles = 0; this.wasOn = null; this.started = false; this.lastTd = -Infinity; this.pending = []; }
   // sample: {t, ankle_dorsiflexion, knee_flexion, hip_flexion, grf}; on: the right foot is loaded
   add(sample, on) {
     if (this.wasOn === false && on) {
@@ -21,6 +22,28 @@ export class CycleRecorder {
     }
     this.wasOn = on;
     if (this.started) this.current.push(sample);
+  }
+  // the same from the walk's own touchdown times (td, ascending; the latest few): a cycle begins
+  // at the first sample at or after each, so it does not depend on how far apart the samples are.
+  // A touchdown is known only once its debounce has passed, samples after it: they move to the
+  // cycle it begins (before the first, they wait in `pending`, which is not drawn).
+  addAt(sample, td) {
+    let k = td.length - 1;
+    while (k >= 0 && td[k] > sample.t) k--;
+    if (k >= 0 && td[k] > this.lastTd) {
+      const t0 = td[k], buf = this.started ? this.current : this.pending;
+      this.lastTd = t0;
+      const keep = buf.filter(s => s.t < t0);
+      if (this.started && keep.length) {
+        this.last = keep;
+        this.cycles += 1;
+      }
+      this.started = true;
+      this.current = buf.filter(s => s.t >= t0);
+      this.pending = [];
+    }
+    if (this.started) this.current.push(sample);
+    else if (this.pending.push(sample) > 1000) this.pending.shift();
   }
 }
 
