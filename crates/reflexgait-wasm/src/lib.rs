@@ -254,15 +254,14 @@ impl Walker {
         to_json(&sim::summarize(&self.model, &self.data, duration, &self.metrics, self.energy))
     }
 
-    /// Times of the touchdowns so far [s] (gait events, debounced as natively).
-    pub fn touchdowns(&self) -> Vec<f64> {
-        self.data.events.iter().filter(|e| e.touchdown).map(|e| e.t).collect()
-    }
-
-    /// Times of the right leg's touchdowns so far [s], where the plots' gait cycles begin: the
-    /// page's frames, 10 ms apart when it fast-forwards, would miss a short contact.
-    pub fn touchdowns_right(&self) -> Vec<f64> {
-        self.data.events.iter().filter(|e| e.touchdown && e.side == 1).map(|e| e.t).collect()
+    /// Times of the last `n` touchdowns [s], oldest first (gait events, debounced as natively), of
+    /// both legs or of the right one alone (where the plots' gait cycles begin: the page's frames,
+    /// 10 ms apart when it fast-forwards, would miss a short contact). Read from the end, so that
+    /// a report of a long walk does not copy all of its events.
+    pub fn last_touchdowns(&self, n: usize, right_only: bool) -> Vec<f64> {
+        let mut t: Vec<f64> = self.data.events.iter().rev().filter(|e| e.touchdown && (!right_only || e.side == 1)).take(n).map(|e| e.t).collect();
+        t.reverse();
+        t
     }
 
     /// The current instant, laid out as [`frame_names`].

@@ -19,8 +19,8 @@ const kick = new MessageChannel();
 kick.port1.onmessage = () => loop();
 
 function report(frames) {
-  const td = w.touchdowns(), tdr = w.touchdowns_right();
-  self.postMessage({ op: 'frames', epoch, frames, time: w.time(), status: w.status(), td: Array.from(td.slice(-8)), tdr: Array.from(tdr.slice(-8)) });
+  const td = Array.from(w.last_touchdowns(8, false)), tdr = Array.from(w.last_touchdowns(8, true));
+  self.postMessage({ op: 'frames', epoch, frames, time: w.time(), status: w.status(), td, tdr });
 }
 
 function schedule() {
