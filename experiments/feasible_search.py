@@ -35,6 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from rederive import R_TARGETS, SCENARIOS, Scorer  # noqa: E402
 
+import reflexgait  # noqa: E402
 from reflexgait import _core  # noqa: E402
 
 # each R a little above its target of docs/validation.md (hip and knee 0.97, ankle 0.92, vertical
@@ -44,11 +45,11 @@ R_MIN = {"r_hip": 0.972, "r_knee": 0.972, "r_ankle": 0.925, "r_grf": 0.952}
 BANDS = {"cadence": (102.0, 118.0), "stance": (0.595, 0.655), "peak1": (1.02, 1.33), "impact50": (0.0, 1.57), "impact_raw": (0.0, 2.9)}
 
 
-def meets_targets(w: dict) -> bool:
+def meets_targets(w: dict, r_min: dict[str, float] = R_MIN) -> bool:
     """Whether a walk (rederive's Scorer.walk) meets every target with the margins above."""
     if not w["walked"] or w.get("short_phases", 1) != 0:
         return False
-    if any(w.get(k) is None or not w[k] >= R_MIN[k] for k in R_TARGETS):
+    if any(w.get(k) is None or not w[k] >= r_min[k] for k in R_TARGETS):
         return False
     return all(w.get(k) is not None and lo <= w[k] <= hi for k, (lo, hi) in BANDS.items())
 
@@ -57,9 +58,24 @@ def winter_sum(w: dict) -> float:
     return sum(w[f"{k}_also"] for k in R_TARGETS)
 
 
-def rank(e: dict) -> tuple[int, float]:
+def rank(e: dict) -> tuple[int, int, float]:
     glu_ok = e["w"].get("emg_err", {}).get("GLU", 50.0) <= 10.0
-    return e["falls"], -winter_sum(e["w"]) - (0.01 if glu_ok else 0.0)
+    return e.get("fragile", 0), e["falls"], -winter_sum(e["w"]) - (0.01 if glu_ok else 0.0)
+
+
+def start_targets(w: dict, slack: float) -> dict[str, float]:
+    """The `--targets start` R floors: each target of docs/validation.md that the start meets, and
+    the start's own R less `slack` where it misses one (so a kept set is no further from the targets
+    than the start, within the slack)."""
+    if not w["walked"] or any(w.get(k) is None for k in R_TARGETS):
+        raise SystemExit("the start does not walk the search's walk, so it sets no targets")
+    return {k: min(R_MIN[k], w[k] - slack) for k in R_TARGETS}
+
+
+def perturbations(n: int, size: int, sigma: float, seed: int) -> np.ndarray:
+    """The relative moves of the fragility test, the same for every candidate (common random numbers,
+    so that two candidates' counts differ by the sets and not by the draws)."""
+    return np.random.default_rng(seed).standard_normal((n, size)) * sigma
 
 
 def main() -> int:
@@ -75,13 +91,24 @@ def main() -> int:
     ap.add_argument("--minutes", type=float, default=None, help="also stop after the round that ends past this wall time")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--scenarios", choices=sorted(SCENARIOS), default="phased-gentle")
+    ap.add_argument("--targets", choices=("validation", "start"), default="validation",
+                    help="R floors: those of docs/validation.md with a margin, or, where the start misses one, the "
+                         "start's own R less --slack (a search for a set as human-like as the start that is more robust)")
+    ap.add_argument("--slack", type=float, default=0.004, help="with --targets start: how far below the start's R a kept set may be")
+    ap.add_argument("--max-falls", type=int, default=None, help="keep only sets that fall on at most this many disturbed walks")
+    ap.add_argument("--fragility", type=int, default=0, metavar="N",
+                    help="also walk each kept set N times with every free value moved by 1 + N(0, --fragility-sigma) "
+                         "and rank first by how many of those fall (0: off)")
+    ap.add_argument("--fragility-sigma", type=float, default=0.02)
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
-    for key in ("duration", "sigma"):
+    for key in ("duration", "sigma", "fragility_sigma"):
         if not getattr(a, key) > 0:
             ap.error(f"--{key} must be > 0, got {getattr(a, key)}")
     if a.per_round < 1 or a.rounds < 1 or a.elite < 1:
         ap.error("--per-round, --rounds and --elite must be at least 1")
+    if a.fragility < 0 or not a.slack >= 0 or (a.max_falls is not None and a.max_falls < 0):
+        ap.error("--fragility, --slack and --max-falls must not be negative")
     decl = [p for p in _core.controller_params(a.controller, a.start) if p["free"]]
     names = [p["name"] for p in decl]
     x0 = np.array([p["value"] for p in decl])
@@ -99,7 +126,22 @@ def main() -> int:
         res = _core.evaluate_scenarios(None, a.controller, a.start, names, [list(map(float, x)) for x in X], scen, a.duration, False, None, None)
         return [sum(0 if s["walked"] else 1 for s in g) for g in res]
 
-    print(f"the start falls on {falls([x0])[0]} of the {len(scen)} disturbed walks", flush=True)
+    dX = perturbations(a.fragility, len(x0), a.fragility_sigma, a.seed + 1)
+
+    def fragile(X: list[np.ndarray]) -> list[int]:
+        if not a.fragility:
+            return [0] * len(X)
+        rows = [dict(zip(names, map(float, np.clip(x * (1 + d), lo, hi)))) for x in X for d in dX]
+        t = reflexgait.simulate_batch(rows, controller=a.controller, params=a.start, duration=a.duration, progress=False)
+        return [int((~t["walked"][i * a.fragility:(i + 1) * a.fragility]).sum()) for i in range(len(X))]
+
+    f0 = falls([x0])[0]
+    r_min = R_MIN
+    if a.targets == "start":
+        r_min = start_targets(sc.walk(x0), a.slack)
+        print("R floors (each target the start meets, else the start's R less the slack): " + ", ".join(f"{k} {v:.3f}" for k, v in r_min.items()), flush=True)
+    print(f"the start falls on {f0} of the {len(scen)} disturbed walks"
+          + (f" and on {fragile([x0])[0]} of {a.fragility} moved by {a.fragility_sigma:g}" if a.fragility else ""), flush=True)
     t0 = time.time()
     with ThreadPoolExecutor(2) as pool:
         for r in range(len(state["walked"]), a.rounds):
@@ -109,18 +151,20 @@ def main() -> int:
                 c = x0 if not elite or rng.random() < 0.25 else elite[rng.integers(len(elite))]["x"]
                 X.append(np.clip(c * (1 + a.sigma * rng.standard_normal(len(x0))), lo, hi))
             W = list(pool.map(sc.walk, X))
-            kept = [(x, w) for x, w in zip(X, W) if meets_targets(w)]
+            kept = [(x, w) for x, w in zip(X, W) if meets_targets(w, r_min)]
             if kept:
-                for (x, w), f in zip(kept, falls([x for x, _ in kept])):
-                    state["feasible"].append({"x": x, "w": w, "falls": f})
+                kept = [(x, w, f) for (x, w), f in zip(kept, falls([x for x, _ in kept])) if a.max_falls is None or f <= a.max_falls]
+            if kept:
+                for (x, w, f), g in zip(kept, fragile([x for x, _, _ in kept])):
+                    state["feasible"].append({"x": x, "w": w, "falls": f, "fragile": g})
             state["walked"].append(sum(w["walked"] for w in W))
             state["rng"] = rng.bit_generator.state
             tmp = a.out.with_name(a.out.name + ".tmp")
             tmp.write_bytes(pickle.dumps(state))
             os.replace(tmp, a.out)
-            best = [(e["falls"], round(winter_sum(e["w"]), 3), round(e["w"]["r_hip"], 3)) for e in sorted(state["feasible"], key=rank)[:3]]
+            best = [(e.get("fragile", 0), e["falls"], round(winter_sum(e["w"]), 3), round(e["w"]["r_hip"], 3)) for e in sorted(state["feasible"], key=rank)[:3]]
             print(f"round {r}: {state['walked'][-1]}/{a.per_round} walked, {len(kept)} meet the targets ({len(state['feasible'])} in all); "
-                  f"best (falls, R sum against Winter, R hip): {best}", flush=True)
+                  f"best (moved falls, disturbed falls, R sum against Winter, R hip): {best}", flush=True)
             if a.minutes is not None and time.time() - t0 > 60 * a.minutes:
                 break
     return 0

@@ -3,12 +3,14 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import tomllib
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
 import pytest
 
 import reflexgait
@@ -153,3 +155,35 @@ def test_the_feasible_search_writes_its_rounds_and_continues_them(tmp_path: Path
 
     state = pickle.loads(out.read_bytes())
     assert len(state["walked"]) == 2 and state["names"][0] == "G_GAS" and all(0 <= n <= 2 for n in state["walked"])
+
+
+def test_the_feasible_search_start_targets_keep_what_the_start_meets() -> None:
+    fs = _feasible_search()
+    start = {"walked": True, "r_hip": 0.960, "r_knee": 0.993, "r_ankle": 0.956, "r_grf": 0.971}
+    floors = fs.start_targets(start, 0.004)
+    # a target the start meets stays the target's floor; one it misses becomes the start's R less the slack
+    assert floors == {"r_hip": pytest.approx(0.956), "r_knee": fs.R_MIN["r_knee"], "r_ankle": fs.R_MIN["r_ankle"], "r_grf": fs.R_MIN["r_grf"]}
+    good = {"walked": True, "short_phases": 0, "r_hip": 0.957, "r_knee": 0.98, "r_ankle": 0.93, "r_grf": 0.96,
+            "cadence": 108.0, "stance": 0.61, "peak1": 1.1, "impact50": 1.4, "impact_raw": 2.0}
+    assert fs.meets_targets(good, floors) and not fs.meets_targets(good)
+    assert not fs.meets_targets({**good, "r_hip": 0.955}, floors)
+    with pytest.raises(SystemExit):
+        fs.start_targets({"walked": False}, 0.004)
+
+
+def test_the_feasible_search_moves_every_candidate_by_the_same_draws() -> None:
+    fs = _feasible_search()
+    a, b = fs.perturbations(50, 40, 0.02, 8), fs.perturbations(50, 40, 0.02, 8)
+    assert a.shape == (50, 40) and np.array_equal(a, b)
+    assert abs(a.std() - 0.02) < 0.002 and not np.array_equal(a, fs.perturbations(50, 40, 0.02, 9))
+
+
+def test_the_feasible_search_counts_the_starts_falls_when_moved(tmp_path: Path) -> None:
+    cmd = [sys.executable, str(ROOT / "experiments" / "feasible_search.py"), "--duration", "8", "--per-round", "2", "--scenarios", "robust",
+           "--targets", "start", "--fragility", "3", "--fragility-sigma", "0.3", "--rounds", "1", "--out", str(tmp_path / "f.pkl")]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    # values moved by 30 % make the default fall: the count comes from walks, not from the start's own
+    m = re.search(r"and on (\d) of 3 moved by 0.3", p.stdout)
+    assert m is not None and int(m.group(1)) >= 1, p.stdout
+    assert re.search(r"R floors .*r_hip 0\.9\d\d", p.stdout), p.stdout
