@@ -38,6 +38,10 @@ def main() -> None:
     row("`paper-literal`: Table I, k_bw = 1.2 per BW", "gh2010", "paper-literal", {}, d, dt)
     for kbw in (1.3, 1.4, 1.5, 2.5, 5.0):
         row(f"Table I, k_bw = {kbw} per BW", "gh2010", "paper", {"k_bw": kbw}, d, dt)
+    # the thigh sheet's quasi-static share: it carries the 68.45 kg above its split (80 kg less the
+    # foot's 1.25, the shank's 3.5 and the lower thigh's 6.8; reference A.1), in HAT weights
+    row("Table I, k_bw = 1.2 per HAT weight of the sheet's static load (1.2 * 68.45 / 53.5 = 1.535 per BW)",
+        "gh2010", "paper", {"k_bw": 1.2 * 68.45 / 53.5}, d, dt)
     row("Simulink 2006 gains (F1)", "gh2010", "simulink2006", {}, d, dt)
     # F8: the stance flag on any contact force, no touchdown threshold
     text = (REPO / "controllers" / "gh2010.toml").read_text().replace("stance_on_load = 0.1", "stance_on_load = 0.0")

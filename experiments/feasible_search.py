@@ -46,10 +46,11 @@ BANDS = {"cadence": (102.0, 118.0), "stance": (0.595, 0.655), "peak1": (1.02, 1.
 
 
 def meets_targets(w: dict, r_min: dict[str, float] = R_MIN) -> bool:
-    """Whether a walk (rederive's Scorer.walk) meets every target with the margins above."""
+    """Whether a walk (rederive's Scorer.walk) meets every target with the margins above, and every
+    further floor in `r_min` (the `_also` keys: R against the second data set)."""
     if not w["walked"] or w.get("short_phases", 1) != 0:
         return False
-    if any(w.get(k) is None or not w[k] >= r_min[k] for k in R_TARGETS):
+    if any(w.get(k) is None or not w[k] >= v for k, v in r_min.items()):
         return False
     return all(w.get(k) is not None and lo <= w[k] <= hi for k, (lo, hi) in BANDS.items())
 
@@ -63,13 +64,23 @@ def rank(e: dict) -> tuple[int, int, float]:
     return e.get("fragile", 0), e["falls"], -winter_sum(e["w"]) - (0.01 if glu_ok else 0.0)
 
 
-def start_targets(w: dict, slack: float) -> dict[str, float]:
+MOMENTS = ("r_hip_moment", "r_knee_moment", "r_ankle_moment")
+
+
+def start_targets(w: dict, slack: float, also_slack: float | None = None, moment_slack: float | None = None) -> dict[str, float]:
     """The `--targets start` R floors: each target of docs/validation.md that the start meets, and
     the start's own R less `slack` where it misses one (so a kept set is no further from the targets
-    than the start, within the slack)."""
+    than the start, within the slack). With `also_slack`, also the start's R against the second data
+    set less that slack, curve by curve (so that a kept set is not fitted to the first alone); with
+    `moment_slack`, the start's joint-moment R against the first less that one."""
     if not w["walked"] or any(w.get(k) is None for k in R_TARGETS):
         raise SystemExit("the start does not walk the search's walk, so it sets no targets")
-    return {k: min(R_MIN[k], w[k] - slack) for k in R_TARGETS}
+    floors = {k: min(R_MIN[k], w[k] - slack) for k in R_TARGETS}
+    if also_slack is not None:
+        floors.update({f"{k}_also": w[f"{k}_also"] - also_slack for k in R_TARGETS})
+    if moment_slack is not None:
+        floors.update({k: w[k] - moment_slack for k in MOMENTS})
+    return floors
 
 
 def perturbations(n: int, size: int, sigma: float, seed: int) -> np.ndarray:
@@ -95,6 +106,10 @@ def main() -> int:
                     help="R floors: those of docs/validation.md with a margin, or, where the start misses one, the "
                          "start's own R less --slack (a search for a set as human-like as the start that is more robust)")
     ap.add_argument("--slack", type=float, default=0.004, help="with --targets start: how far below the start's R a kept set may be")
+    ap.add_argument("--also-slack", type=float, default=None,
+                    help="with --targets start: keep only sets whose R against Winter's subject is at most this far below the start's, on every curve")
+    ap.add_argument("--moment-slack", type=float, default=None,
+                    help="with --targets start: keep only sets whose joint-moment R is at most this far below the start's")
     ap.add_argument("--max-falls", type=int, default=None, help="keep only sets that fall on at most this many disturbed walks")
     ap.add_argument("--fragility", type=int, default=0, metavar="N",
                     help="also walk each kept set N times with every free value moved by 1 + N(0, --fragility-sigma) "
@@ -107,8 +122,8 @@ def main() -> int:
             ap.error(f"--{key} must be > 0, got {getattr(a, key)}")
     if a.per_round < 1 or a.rounds < 1 or a.elite < 1:
         ap.error("--per-round, --rounds and --elite must be at least 1")
-    if a.fragility < 0 or not a.slack >= 0 or (a.max_falls is not None and a.max_falls < 0):
-        ap.error("--fragility, --slack and --max-falls must not be negative")
+    if a.fragility < 0 or not a.slack >= 0 or (a.max_falls is not None and a.max_falls < 0) or any(v is not None and not v >= 0 for v in (a.also_slack, a.moment_slack)):
+        ap.error("--fragility, --slack, --also-slack, --moment-slack and --max-falls must not be negative")
     decl = [p for p in _core.controller_params(a.controller, a.start) if p["free"]]
     names = [p["name"] for p in decl]
     x0 = np.array([p["value"] for p in decl])
@@ -138,8 +153,8 @@ def main() -> int:
     f0 = falls([x0])[0]
     r_min = R_MIN
     if a.targets == "start":
-        r_min = start_targets(sc.walk(x0), a.slack)
-        print("R floors (each target the start meets, else the start's R less the slack): " + ", ".join(f"{k} {v:.3f}" for k, v in r_min.items()), flush=True)
+        r_min = start_targets(sc.walk(x0), a.slack, a.also_slack, a.moment_slack)
+        print("R floors (each target the start meets, else the start's R less the slack; _also: Winter's subject): " + ", ".join(f"{k} {v:.3f}" for k, v in r_min.items()), flush=True)
     print(f"the start falls on {f0} of the {len(scen)} disturbed walks"
           + (f" and on {fragile([x0])[0]} of {a.fragility} moved by {a.fragility_sigma:g}" if a.fragility else ""), flush=True)
     t0 = time.time()

@@ -9,6 +9,7 @@ mod determinism;
 mod diverged;
 mod energy_rate;
 mod events;
+mod flight;
 mod gait_state;
 mod muscle_curves;
 mod resolved;
