@@ -336,9 +336,12 @@ def test_the_cli_refuses_before_the_work_naming_what_is_wrong(args: list[str], m
 def test_an_unwritable_output_is_refused_before_the_walks(tmp_path: Path) -> None:
     ro = tmp_path / "ro"
     ro.mkdir()
-    # an immutable folder refuses root too, where permission bits do not
-    if subprocess.run(["chattr", "+i", str(ro)], capture_output=True).returncode != 0:
-        pytest.skip("chattr +i is not available here")
+    # an immutable folder refuses root too, where permission bits do not; for anyone else the bits do
+    root = os.geteuid() == 0
+    if root and subprocess.run(["chattr", "+i", str(ro)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not available here, and root passes permission bits")
+    if not root:
+        ro.chmod(0o500)
     try:
         rows = tmp_path / "rows.csv"
         rows.write_text("G_SOL\n1.2\n")
@@ -346,7 +349,10 @@ def test_an_unwritable_output_is_refused_before_the_walks(tmp_path: Path) -> Non
             r = subprocess.run([sys.executable, "-m", "reflexgait", *args], capture_output=True, text=True, timeout=60)
             assert r.returncode == 2 and "cannot write there" in r.stderr and r.stderr.count("\n") == 1, r.stderr
     finally:
-        subprocess.run(["chattr", "-i", str(ro)])
+        if root:
+            subprocess.run(["chattr", "-i", str(ro)])
+        else:
+            ro.chmod(0o700)
 
 
 # --- fuzzing
@@ -403,7 +409,10 @@ FILES = {
     # a run's resolved configuration, which `rerun` reads (written at collection, below)
     "resolved": Path("config.resolved.toml"),
 }
-FUZZ = settings(max_examples=70, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+# the same examples every run and no example database in the working folder, so that a run of the
+# suite is reproducible (a new mutation is found by raising max_examples locally, not by CI's luck)
+FUZZ = settings(max_examples=70, deadline=None, derandomize=True, database=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 
 def _base_text(kind: str) -> str:
@@ -491,7 +500,7 @@ WALKED: list[bool] = []
 
 
 # the same examples every run, so that the share that reaches the core is a fixed number
-@settings(FUZZ, derandomize=True)
+@settings(FUZZ)
 @given(data=st.data(), name=st.sampled_from(sorted(VALID_CALL)))
 def test_fuzz_api_arguments_never_panic(data: st.DataObject, name: str) -> None:
     kw = dict(VALID_CALL)

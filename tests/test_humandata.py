@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -250,3 +251,66 @@ def test_compare_emg_with_synthetic_activation(tmp_path: Path) -> None:
     envelope = np.where((p >= 10) & (p <= 50), 1.0, 0.1)
     assert row["r"] == pytest.approx(float(np.corrcoef(an.mean("act_sol"), envelope)[0, 1]))
     assert row["r"] == pytest.approx(0.805, abs=0.03)
+
+
+def test_an_analysis_on_another_grid_compares_with_the_table_resampled(tmp_path: Path) -> None:
+    from test_analysis import synthetic_walk
+
+    tr = synthetic_walk()
+    t = tr["time"]
+    for s, off in (("l", 0.0), ("r", 0.6)):
+        phase = ((t - 0.3 - off) % 1.2) / 1.2 * 100
+        tr[f"act_sol_{s}"] = np.where((phase >= 20) & (phase <= 50), 0.8, 0.01)
+    ref = _table(tmp_path)
+    for n in (51, 201):
+        an = ga.analyze(tr, transient=1.0, n_points=n)
+        (r,) = hd.compare_kinematics(an, ref)
+        grid = np.linspace(0.0, 100.0, n)
+        expect = 30.0 * np.cos(2 * np.pi * grid / 100) + 1.0
+        # the table's 101 points interpolated to the analysis's n: its chord error is under 0.03 deg
+        assert r["rmse"] == pytest.approx(float(np.sqrt(np.mean((an.mean("hip_flexion") - expect) ** 2))), abs=0.03)
+        assert r["r"] > 0.999
+        (e,) = hd.compare_emg(an, ref, None)
+        assert e["emg_bursts"] == [Burst(10.0, 50.0)] or all(abs(b.on - 10.0) <= 1.0 and abs(b.off - 50.0) <= 1.0 for b in e["emg_bursts"])
+
+
+def test_a_force_plate_offset_in_swing_keeps_the_stance_comparison() -> None:
+    pct = np.arange(101.0)
+    a = np.where(pct < 60, np.sin(np.pi * pct / 60), 0.0)
+    # a table whose swing reads 0.02 BW: its stance still ends where its force falls to that level
+    assert ga.stance_end(a + 0.02, 0.01) == ga.stance_end(a, 0.01) == 60
+    assert ga.stance_pearson_r(a, a + 0.02, 60, ga.stance_end(a + 0.02, 0.01)) > 0.9999
+
+
+def test_other_labs_layouts_are_read_or_named(tmp_path: Path) -> None:
+    base = _sine_table(tmp_path / "t.csv", 101).read_text()
+    header, *rows = [ln for ln in base.splitlines() if not ln.startswith("#")]
+    # percentages rounded to what the file wrote (61 points: 1.67 for 5/3), an indented comment,
+    # a label column and a spreadsheet's trailing empty rows are read as meant
+    pct = np.linspace(0.0, 100.0, 61)
+    text = "  # indented comment\ngait_cycle_percent,x_deg,subject\n" + "".join(f"{p:.2f},{np.sin(2 * np.pi * p / 100):.6f},S01\n" for p in pct) + ",,\n,,\n"
+    (tmp_path / "lab.csv").write_text(text)
+    t = hd.load_normative(tmp_path / "lab.csv")
+    assert set(t.columns) == {"gait_cycle_percent", "x_deg"} and np.array_equal(t.percent, np.linspace(0.0, 100.0, 101))
+    assert np.max(np.abs(t.mean("x_deg") - np.sin(2 * np.pi * t.percent / 100))) < 3e-3
+    # a point out of place is named with what it should be
+    bad = rows.copy()
+    bad[3] = bad[3].replace("3,", "3.5,", 1)
+    (tmp_path / "moved.csv").write_text(header + "\n" + "\n".join(bad) + "\n")
+    with pytest.raises(ga.AnalysisError, match=r"moved.csv: data row 4, column 'gait_cycle_percent': 101 rows must run evenly from 0 to 100, so this one should be 3, got 3.5"):
+        hd.load_normative(tmp_path / "moved.csv")
+    # another delimiter or comment character is said as such, not as a missing column
+    for name, content, message in (
+        ("semi.csv", base.replace(",", ";"), "separated by semicolons"),
+        ("tab.csv", base.replace(",", "\t"), "separated by tabs"),
+        ("pct.csv", "% exported\n" + header + "\n" + "\n".join(rows) + "\n", "'% exported' is not a header; comment lines start with '#'"),
+    ):
+        (tmp_path / name).write_text(content)
+        with pytest.raises(ga.AnalysisError, match=re.escape(f"{name}: ") + ".*" + re.escape(message)):
+            hd.load_normative(tmp_path / name)
+    # a column of numbers with one word in it is still refused by its cell
+    typo = [header] + rows
+    typo[20] = typo[20].split(",")[0] + ",n/a,1"
+    (tmp_path / "word.csv").write_text("\n".join(typo) + "\n")
+    with pytest.raises(ga.AnalysisError, match=r"word.csv: data row 20, column 'x_deg': not a number: 'n/a'"):
+        hd.load_normative(tmp_path / "word.csv")

@@ -180,12 +180,20 @@ def _read_commented_csv(path: Path, kind: str = "reference file") -> tuple[list[
         lines = path.read_text(encoding="utf-8-sig").splitlines()
     except UnicodeDecodeError as exc:
         raise AnalysisError(f"{path}: not a UTF-8 text file ({exc.reason})") from None
-    comments = [ln[1:].strip() for ln in lines if ln.startswith("#")]
-    body = [ln for ln in lines if ln.strip() and not ln.startswith("#")]
-    rows = list(csv.reader(body))
+    # a comment may be indented; a row of empty cells (a spreadsheet's trailing ",,,,") is no row
+    comments = [ln.lstrip()[1:].strip() for ln in lines if ln.lstrip().startswith("#")]
+    body = [ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
+    rows = [r for r in csv.reader(body) if any(c.strip() for c in r)]
     if not rows:
         raise AnalysisError(f"{path}: no header row")
     header = [h.strip() for h in rows[0]]
+    if len(header) == 1:
+        # one column: most likely another delimiter than this reader's
+        for sep, name in ((";", "semicolons"), ("\t", "tabs")):
+            if sep in header[0]:
+                raise AnalysisError(f"{path}: the header row is separated by {name}; a {kind} is comma-separated (CSV)")
+    if header[0][:1] in ("%", "/", ";"):
+        raise AnalysisError(f"{path}: the first row {rows[0][0][:30]!r} is not a header; comment lines start with '#'")
     return comments, header, rows[1:]
 
 
@@ -242,6 +250,10 @@ class NormativeData:
 
 #: The fewest points per cycle a reference table may have.
 MIN_POINTS = 11
+#: How far a table's gait_cycle_percent may lie from the even grid [% of the cycle]: a table's
+#: percentages written to one decimal (0.7 for 2/3) are 0.034 off, so rounding passes while a
+#: row out of place (a point at 2 % where 2.5 % belongs) does not.
+PERCENT_TOLERANCE = 0.05
 
 
 def _data_path(path: StrPath | None, what: str) -> Path:
@@ -253,6 +265,14 @@ def _data_path(path: StrPath | None, what: str) -> Path:
             f"or place it at <source root>/../shared/humandata"
         )
     return Path(path)
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
 
 
 def load_normative(path: StrPath | None) -> NormativeData:
@@ -279,9 +299,13 @@ def load_normative(path: StrPath | None) -> NormativeData:
     for i, row in enumerate(rows):
         if len(row) != len(header):
             raise AnalysisError(f"{p}: data row {i + 1} has {len(row)} cells, the header {len(header)}")
+    # a column with no number in it (a subject's name, a condition) is a label, not a curve: not read
+    text_columns = {j for j, h in enumerate(header) if h != "gait_cycle_percent" and any(r[j].strip() for r in rows)
+                    and not any(_is_number(r[j]) for r in rows)}
+    for i, row in enumerate(rows):
         for j, cell in enumerate(row):
             cell = cell.strip()
-            if cell:
+            if cell and j not in text_columns:
                 try:
                     data[i, j] = float(cell)
                 except ValueError:
@@ -290,6 +314,8 @@ def load_normative(path: StrPath | None) -> NormativeData:
                     raise AnalysisError(f"{p}: data row {i + 1}, column {header[j]!r}: not a finite number: {cell!r}")
     cols = {}
     for j, h in enumerate(header):
+        if j in text_columns:
+            continue
         missing = np.flatnonzero(np.isnan(data[:, j]))
         if len(missing) == len(rows):
             continue
@@ -297,8 +323,16 @@ def load_normative(path: StrPath | None) -> NormativeData:
             raise AnalysisError(f"{p}: data row {missing[0] + 1}, column {h!r}: no value (a curve needs a value at every point)")
         cols[h] = data[:, j]
     pct = cols.get("gait_cycle_percent", np.array([]))
-    if len(pct) < 3 or not np.allclose(pct, np.linspace(0.0, 100.0, len(pct))):
-        raise AnalysisError(f"{p}: gait_cycle_percent must run evenly from 0 to 100")
+    if len(pct) < 3:
+        raise AnalysisError(f"{p}: gait_cycle_percent must run evenly from 0 to 100, in at least {MIN_POINTS} rows")
+    even = np.linspace(0.0, 100.0, len(pct))
+    off = np.abs(pct - even)
+    if not np.all(off <= PERCENT_TOLERANCE):
+        k = int(np.argmax(off > PERCENT_TOLERANCE))
+        raise AnalysisError(f"{p}: data row {k + 1}, column 'gait_cycle_percent': {len(pct)} rows must run evenly from 0 to 100, "
+                            f"so this one should be {even[k]:.4g}, got {pct[k]:g}")
+    # the nominal grid: a table that wrote its percentages rounded (1.67 for 5/3) means these
+    pct = cols["gait_cycle_percent"] = even
     if len(pct) < MIN_POINTS:
         # a curve of a few points, interpolated to 101, would be compared as if it had been measured there
         raise AnalysisError(f"{p}: {len(pct)} points per cycle; a reference needs at least {MIN_POINTS} (every 10 % of the cycle)")
@@ -488,6 +522,14 @@ def timing_errors(model: Sequence[Burst], reference: Sequence[Burst], n_points: 
 # --- comparisons
 
 
+def on_grid(curve: np.ndarray, n: int) -> np.ndarray:
+    """A reference curve over 0..100 % on an analysis's grid of ``n`` points (linear): a table is
+    read on :data:`N_POINTS`, an analysis may ask for another number (``n_points``)."""
+    if len(curve) == n:
+        return curve
+    return np.interp(np.linspace(0.0, 100.0, n), np.linspace(0.0, 100.0, len(curve)), curve)
+
+
 def compare_kinematics(
     an: GaitAnalysis, ref: NormativeData, variables: Mapping[str, Sequence[str]] | None = None
 ) -> list[dict[str, Any]]:
@@ -506,17 +548,17 @@ def compare_kinematics(
     # where each mean vertical GRF's stance ends, for the GRF's R over stance
     v_col = ref.pick(COMPARED_VARIABLES["grf_vertical"])
     th = an.options.threshold
-    ends = (stance_end(an.mean("grf_vertical"), th), stance_end(ref.mean(v_col), th)) if v_col is not None and an.has("grf_vertical") else None
+    n = an.options.n_points
+    ends = (stance_end(an.mean("grf_vertical"), th), stance_end(on_grid(ref.mean(v_col), n), th)) if v_col is not None and an.has("grf_vertical") else None
     rows: list[dict[str, Any]] = []
     for name, candidates in variables.items():
         col = ref.pick(candidates)
         if col is None or not an.has(name):
             continue
         model = an.mean(name)
-        mean = ref.mean(col)
-        if len(mean) != len(model):
-            raise AnalysisError(f"{ref.path.name} has {len(mean)} points per cycle, the analysis {len(model)}")
+        mean = on_grid(ref.mean(col), len(model))
         sd = ref.sd(col)
+        sd = None if sd is None else on_grid(sd, len(model))
         r = pearson_r(model, mean)
         # the targets are set against the natural-speed adults' curves, not against any table
         target = TARGETS.get(name) if ref.path.name == REFERENCE_FILE else None
@@ -567,7 +609,7 @@ def compare_emg(
         row: dict[str, Any] = {"muscle": m, "signal": key, "model_bursts": model_b, "model_peak": float(curve.max())}
         col = EMG_COLUMNS.get(m)
         if ref is not None and col is not None and ref.has(col):
-            env = ref.mean(col)
+            env = on_grid(ref.mean(col), len(curve))
             ref_b = onoff_bursts(env, threshold)
             te = timing_errors(model_b, ref_b, len(curve))
             row.update({
