@@ -129,6 +129,25 @@ def band(x: float, lo: float, hi: float) -> float:
     return max(0.0, lo - x, x - hi)
 
 
+#: the reference curves the cost scores by R, and the joint moments with --moment-weight
+SCORED_CURVES = ("hip_flexion", "knee_flexion", "ankle_dorsiflexion", "grf_vertical")
+SCORED_MOMENTS = ("hip_moment", "knee_moment", "ankle_moment")
+
+
+def scored_reference(folder: Path, name: str, variables: list[str]) -> hd.NormativeData:
+    """The reference table `name`: a path as given where it exists (or is absolute), else a file of
+    the human data folder. Refused, naming the file, when it lacks a curve the cost scores: a cost
+    with no R to score would rank every set alike and still exit as if it had optimized."""
+    p = Path(name)
+    path = p if p.is_absolute() or p.exists() else folder / p
+    ref = hd.load_normative(path)
+    missing = [v for v in variables if ref.pick(hd.COMPARED_VARIABLES[v]) is None]
+    if missing:
+        wanted = "; ".join(f"{v}: one of {', '.join(hd.COMPARED_VARIABLES[v])}" for v in missing)
+        raise ValueError(f"{path}: no column for a curve the cost scores ({wanted})")
+    return ref
+
+
 class Scorer:
     def __init__(self, controller: str, start: str, names: list[str], speed: float, duration: float,
                  scenarios: list[tuple[str, str]], cadence: tuple[float, float] = (103.0, 117.0),
@@ -151,12 +170,11 @@ class Scorer:
         ref_path = hd.default_reference_file()
         if ref_path is None:
             raise SystemExit("no human data folder (set REFLEXGAIT_HUMANDATA)")
-        if reference is not None:
-            ref_path = ref_path.parent / reference
-        self.ref = hd.load_normative(ref_path)
+        scored = list(SCORED_CURVES) + (list(SCORED_MOMENTS) if moment_weight > 0 else [])
+        self.ref = scored_reference(ref_path.parent, reference, scored) if reference is not None else scored_reference(ref_path.parent, ref_path.name, scored)
         # a second data set scored beside the first: a set fitted to one data set's conventions
         # (Bovi's hip against the pelvis of a marker protocol) can lose another's
-        self.ref2 = hd.load_normative(ref_path.parent / also_reference) if also_reference else None
+        self.ref2 = scored_reference(ref_path.parent, also_reference, list(SCORED_CURVES)) if also_reference else None
         self.also_weight = also_weight
         onoff = hd.default_onoff_file()
         self.onoff = hd.load_onoff(onoff) if onoff is not None else None
@@ -313,7 +331,7 @@ def run() -> int:
     ap.add_argument("--duration", type=float, default=16.0)
     ap.add_argument("--robust", action="store_true", help="score the six disturbed walks too")
     ap.add_argument("--scenarios", choices=sorted(SCENARIOS), help="disturbed walks to score (overrides --robust)")
-    ap.add_argument("--reference", help="normative data file in the human data folder (default: Bovi natural speed)")
+    ap.add_argument("--reference", help="normative data file: a path, else a file of the human data folder (default: Bovi natural speed)")
     ap.add_argument("--emg-weight", type=float, default=0.3, help="cost per %% cycle of EMG timing error beyond 8 %%")
     ap.add_argument("--popsize", type=int, default=12)
     ap.add_argument("--sigma", type=float, default=0.08, help="initial step, relative to each value")

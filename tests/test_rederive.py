@@ -187,3 +187,17 @@ def test_the_feasible_search_counts_the_starts_falls_when_moved(tmp_path: Path) 
     m = re.search(r"and on (\d) of 3 moved by 0.3", p.stdout)
     assert m is not None and int(m.group(1)) >= 1, p.stdout
     assert re.search(r"R floors .*r_hip 0\.9\d\d", p.stdout), p.stdout
+
+
+def test_a_reference_without_a_scored_curve_is_refused(tmp_path: Path) -> None:
+    # Bovi's table without its GRF columns: the cost would score no GRF R and rank every set alike
+    src = hd.default_reference_file()
+    assert src is not None
+    lines = [ln for ln in src.read_text().splitlines() if not ln.startswith("#")]
+    header = lines[0].split(",")
+    keep = [j for j, h in enumerate(header) if not h.startswith("grf_")]
+    (tmp_path / "angles.csv").write_text("\n".join(",".join(ln.split(",")[j] for j in keep) for ln in lines) + "\n")
+    p = subprocess.run([sys.executable, str(ROOT / "experiments" / "rederive.py"), "--duration", "6", "--popsize", "4", "--generations", "1",
+                        "--reference", str(tmp_path / "angles.csv"), "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2 and p.stderr.strip().endswith("angles.csv: no column for a curve the cost scores (grf_vertical: one of grf_vertical_bw)"), p.stderr
+    assert not (tmp_path / "out").exists()
