@@ -145,7 +145,10 @@ pub fn combine(base: &Terrain, f: &TerrainFeatures) -> Result<Terrain> {
     if f.steps.is_empty() && f.slopes.is_empty() && f.rough.is_empty() {
         return Ok(base.clone());
     }
-    let mut xs: Vec<f64> = base.points().iter().map(|p| p.0).collect();
+    // the base profile's own breakpoints are kept exactly: a user's near-vertical face (two points
+    // 1e-10 m apart) would otherwise merge into one point and turn into a ramp to the next
+    let base_xs: Vec<f64> = base.points().iter().map(|p| p.0).collect();
+    let mut xs: Vec<f64> = Vec::new();
     for &(x, _) in &f.steps {
         xs.push(x - STEP_RAMP);
         xs.push(x);
@@ -166,11 +169,37 @@ pub fn combine(base: &Terrain, f: &TerrainFeatures) -> Result<Terrain> {
     for &(x, _) in &f.slopes {
         xs.push(x);
     }
-    let far = xs.iter().cloned().fold(0.0, f64::max) + 500.0;
-    xs.push(far);
-    xs.push(xs.iter().cloned().fold(f64::INFINITY, f64::min) - 1.0);
-    xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    xs.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    let last = xs.iter().chain(&base_xs).cloned().fold(0.0, f64::max);
+    xs.push(last + 500.0);
+    // a slope goes on as far as a walk can go (1e5 s at 1 m/s), not only the 500 m past the last
+    // feature that the point above gives (kept, so the profile up to it is what it was), within the
+    // height a profile may have
+    let grades: f64 = f.slopes.iter().map(|s| s.1.abs()).sum();
+    if grades > 0.0 {
+        let reach = 1e5f64.min(0.9 * crate::terrain::Y_MAX / grades);
+        if reach > 500.0 {
+            xs.push(last + reach);
+        }
+    }
+    xs.push(xs.iter().chain(&base_xs).cloned().fold(f64::INFINITY, f64::min) - 1.0);
+    // sorted, a feature's point within 1e-9 m of the point before it dropped, and one just before a
+    // base point giving way to it
+    let mut all: Vec<(f64, bool)> = xs.iter().map(|&x| (x, false)).chain(base_xs.iter().map(|&x| (x, true))).collect();
+    all.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap().then(b.1.cmp(&a.1)));
+    let mut kept: Vec<(f64, bool)> = Vec::with_capacity(all.len());
+    for (x, is_base) in all {
+        match kept.last_mut() {
+            Some(l) if x - l.0 < 1e-9 => {
+                if is_base && l.1 {
+                    kept.push((x, true));
+                } else if is_base {
+                    *l = (x, true);
+                }
+            }
+            _ => kept.push((x, is_base)),
+        }
+    }
+    let xs: Vec<f64> = kept.into_iter().map(|p| p.0).collect();
     let rough_terrains: Vec<Terrain> = rough_pts.iter().map(|p| Terrain::from_points("<scenario>", "terrain.rough", p)).collect::<Result<_>>()?;
     let pts: Vec<(f64, f64)> = xs
         .iter()

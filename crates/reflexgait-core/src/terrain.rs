@@ -58,6 +58,9 @@ pub struct Face {
     pub slope: f64,
 }
 
+/// The largest |height| a profile's point may have [m].
+pub const Y_MAX: f64 = 1e4;
+
 impl Terrain {
     /// y = 0 everywhere.
     pub fn flat() -> Terrain {
@@ -75,7 +78,7 @@ impl Terrain {
             }
         }
         for (i, p) in pts.iter().enumerate() {
-            if !(p.0.is_finite() && p.1.is_finite() && p.1.abs() <= 1e4) {
+            if !(p.0.is_finite() && p.1.is_finite() && p.1.abs() <= Y_MAX) {
                 return Err(ConfigError::new(file, format!("{}[{}]", key, i), "must be finite, with |y| <= 10 km"));
             }
         }

@@ -35,6 +35,30 @@ fn step_slope_and_rough_ground_add_up() {
 }
 
 #[test]
+fn features_keep_the_profiles_own_points_and_a_slope_goes_on() {
+    // a user's face 1e-10 m wide stays a face with a feature far away (it merged into a 5 m ramp)
+    let wall = Terrain::from_points("t.csv", "points", &[(0.0, 0.0), (5.0, 0.0), (5.0 + 1e-10, 0.2), (10.0, 0.2)]).unwrap();
+    let t = combine(&wall, &TerrainFeatures { steps: vec![(50.0, 0.01)], ..Default::default() }).unwrap();
+    assert!(t.points().contains(&(5.0, 0.0)) && t.points().contains(&(5.0 + 1e-10, 0.2)), "{:?}", &t.points()[..5]);
+    assert_eq!(t.height(7.0), 0.2);
+    // a feature's point at a base point, or within 1e-9 m of one, gives way to it
+    let t = combine(&wall, &TerrainFeatures { steps: vec![(5.0 + 2e-10 + STEP_RAMP, 0.01)], ..Default::default() }).unwrap();
+    let near: Vec<f64> = t.points().iter().map(|p| p.0).filter(|x| (x - 5.0).abs() < 1e-6).collect();
+    assert_eq!(near, vec![5.0, 5.0 + 1e-10], "{:?}", near);
+    // a slope goes on far beyond the 500 m past its start that the profile once ended at, and the
+    // first 500 m are the points they were
+    let down = combine(&Terrain::flat(), &TerrainFeatures { slopes: vec![(1.0, -0.02)], ..Default::default() }).unwrap();
+    for x in [100.0, 600.0, 5000.0, 90_000.0] {
+        assert!((down.height(x) + 0.02 * (x - 1.0)).abs() < 1e-9 * x, "{} at {}", down.height(x), x);
+    }
+    assert!(down.points().contains(&(501.0, -0.02 * 500.0)), "{:?}", down.points());
+    // as far as the profile's heights allow: a 30 % grade reaches 0.9 * 10 km of rise
+    let steep = combine(&Terrain::flat(), &TerrainFeatures { slopes: vec![(1.0, 0.3)], ..Default::default() }).unwrap();
+    let top = *steep.points().last().unwrap();
+    assert!((top.1 - 9000.0).abs() < 1e-6 && (steep.height(20_000.0) - 0.3 * 19_999.0).abs() < 1e-6, "{:?}", top);
+}
+
+#[test]
 fn scenario_files_are_checked() {
     let ok = Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 5.0\nheight = 0.05\n[[push]]\ntime = 3.0\nduration = 0.1\nforce = 100.0\ndirection_deg = 180.0\n[sensor_noise]\nstd = 0.01\nseed = 2\n[neural_delay]\nextra = 0.005\n").unwrap();
     assert_eq!(ok.terrain.steps, vec![(5.0, 0.05)]);
