@@ -188,6 +188,16 @@ def test_analyze_synthetic_walk_metrics() -> None:
     json.dumps(an.to_dict(), allow_nan=False)
 
 
+def test_the_transient_counts_from_the_first_sample() -> None:
+    # a recording whose clock started at 100 s: the same cycles as from 0, the same metrics
+    tr = synthetic_walk(duration=12.0)
+    late = {**tr, "time": tr["time"] + 100.0}
+    a, b = ga.analyze(tr, transient=1.0), ga.analyze(late, transient=1.0)
+    assert b.n_cycles("l") == a.n_cycles("l") == 8
+    assert b.metrics["cadence"] == pytest.approx(a.metrics["cadence"], rel=1e-9)
+    assert np.allclose(b.mean("hip_flexion"), a.mean("hip_flexion"), atol=1e-6)
+
+
 def test_asymmetric_walk_symmetry_index() -> None:
     an = ga.analyze(synthetic_walk(stance_r=0.84), transient=1.0)
     sl, sr = an.metrics["per_side"]["l"]["stance_fraction"], an.metrics["per_side"]["r"]["stance_fraction"]
@@ -458,3 +468,8 @@ def test_speed_and_stride_per_body_height_are_at_the_models_own_size() -> None:
     assert m["body_height"] == ga.body_height(facts) == pytest.approx(1.8)
     assert m["speed_per_height"] == pytest.approx(m["speed"] / h)
     assert m["stride_length_per_height"] == pytest.approx(m["stride_length"] / h)
+    # arrays carry no model: their body's height is given, as its mass is
+    m2 = ga.analyze(synthetic_walk(), transient=1.0, body_height=1.72).metrics
+    assert m2["body_height"] == 1.72 and m2["speed_per_height"] == pytest.approx(m["speed"] / 1.72)
+    with pytest.raises(ga.AnalysisError, match=r"<options>: body_height: must be a finite number > 0 \[m\]"):
+        ga.analyze(synthetic_walk(), transient=1.0, body_height=-1.0)

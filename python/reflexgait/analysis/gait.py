@@ -36,7 +36,7 @@ class AnalysisOptions:
     """Options of :func:`analyze`.
 
     Attributes:
-        transient: Initial time [s] to skip; cycles must start at or after it.
+        transient: Initial time [s] to skip, from the first sample; cycles must start at or after it.
         threshold: Contact threshold on the vertical GRF, as a fraction of body weight.
         debounce: Minimum duration [s] of a contact or flight for it to count.
         n_points: Samples per normalized cycle.
@@ -50,6 +50,8 @@ class AnalysisOptions:
             moments and powers; the cost of transport stays per the run's model's mass, whose
             muscles' power it divides), else the run's model's mass (a mapping of arrays carries
             no model: the built-in 80 kg).
+        body_height: Body height [m] the speed and stride length per body height are per; None
+            for the run's model's (a mapping of arrays: the built-in model's 1.8 m).
     """
 
     transient: float = 5.0
@@ -60,6 +62,7 @@ class AnalysisOptions:
     grf_lowpass_hz: float | None = None
     body_weight: float | None = None
     body_mass: float | None = None
+    body_height: float | None = None
 
     def validate(self) -> None:
         """Raise :class:`AnalysisError` for values of the wrong type or out of range; the message
@@ -75,6 +78,7 @@ class AnalysisOptions:
             (self.grf_lowpass_hz, "grf_lowpass_hz", f"a frequency >= {LOWPASS_MIN_HZ:g} [Hz] or None", lambda x: x >= LOWPASS_MIN_HZ),
             (self.body_weight, "body_weight", "a finite number > 0 [N]", positive),
             (self.body_mass, "body_mass", "a finite number > 0 [kg]", positive),
+            (self.body_height, "body_height", "a finite number > 0 [m]", positive),
         ):
             if value is not None:
                 _check(value, name, rule, ok)
@@ -160,6 +164,7 @@ class GaitAnalysis:
                 "grf_lowpass_hz": self.options.grf_lowpass_hz,
                 "body_weight_n": self.body_weight,
                 "body_mass_kg": self.options.body_mass,
+                "body_height_m": self.options.body_height,
             },
             "metrics": self.metrics,
             "events": {
@@ -235,7 +240,9 @@ def analyze(
 
     events = {s: detect_events(t, run.channel(f"grf_y_{s}"), opts.threshold * bw, opts.debounce, side=s) for s in SIDES}
     cycles = {
-        s: gait_cycles(events[s].heel_strikes, opts.transient, float(t[-1]), events[s].toe_offs, opts.max_cycle_deviation)
+        # the transient counts from the recording's first sample: a walk recorded from t = 0, as
+        # every simulated one is, or a recording whose clock started elsewhere
+        s: gait_cycles(events[s].heel_strikes, float(t[0]) + opts.transient, float(t[-1]), events[s].toe_offs, opts.max_cycle_deviation)
         for s in SIDES
     }
     if sum(len(c) for c in cycles.values()) == 0:
@@ -247,7 +254,7 @@ def analyze(
         tries = [w for w, on in (("a shorter transient", opts.transient > 0), (f"a shorter debounce ({opts.debounce:g} s drops every contact or flight shorter than that)", opts.debounce > EVENT_DEBOUNCE)) if on]
         raise AnalysisError(
             f"no complete gait cycle after the {opts.transient:g} s transient "
-            f"(run of {float(t[-1]):g} s with {n_hs} heel strikes{fell}); "
+            f"(run of {float(t[-1] - t[0]):g} s with {n_hs} heel strikes{fell}); "
             + ("try " + " or ".join(tries) if tries else "a cycle needs two heel strikes of one foot and the toe-off between them: walk longer")
         )
 
@@ -393,7 +400,7 @@ def _metrics(an: GaitAnalysis, mass: float, energy_model: EnergyModel | None, en
     _add_cycle_means(m, pooled)
     # the people's speed and stride per body height, as Bovi's table gives them: a model of
     # another size than theirs is compared at its own scale
-    h = body_height(model_facts(run))
+    h = float(an.options.body_height) if an.options.body_height is not None else body_height(model_facts(run))
     m["body_height"] = h
     m["speed_per_height"] = speed / h
     m["stride_length_per_height"] = m["stride_length"] / h
