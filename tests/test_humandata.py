@@ -314,3 +314,38 @@ def test_other_labs_layouts_are_read_or_named(tmp_path: Path) -> None:
     (tmp_path / "word.csv").write_text("\n".join(typo) + "\n")
     with pytest.raises(ga.AnalysisError, match=r"word.csv: data row 20, column 'x_deg': not a number: 'n/a'"):
         hd.load_normative(tmp_path / "word.csv")
+
+
+def test_an_onoff_table_in_lower_case_reads_and_one_in_fractions_or_of_other_codes_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "lower.csv").write_text("muscle_code,on1,off1\nsoleus,7,54\ntibant,0,14\n")
+    t = hd.load_onoff(tmp_path / "lower.csv")
+    assert t.bursts("SOLEUS") == [Burst(7.0, 54.0)] and t.bursts("soleus") == [Burst(7.0, 54.0)]
+    for name, text, message in (
+        ("frac.csv", "muscle_code,on1,off1\nSOLEUS,0.07,0.54\n", "every on and off value is at most 1; the table is in % of the cycle"),
+        ("other.csv", "muscle_code,on1,off1\nRECFEM,0,10\n", "none of the muscle codes the comparison reads (GASTRO, GLUMAX, HAMSTR, ILIOPS, SOLEUS, TIBANT, VASMEDLON)"),
+    ):
+        (tmp_path / name).write_text(text)
+        with pytest.raises(ga.AnalysisError, match=re.escape(f"{name}: {message}")):
+            hd.load_onoff(tmp_path / name)
+
+
+@needs_data
+def test_a_curve_in_another_unit_is_noted(tmp_path: Path) -> None:
+    import warnings
+
+    import reflexgait
+
+    # the shipped table raises no note
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        hd.load_normative(BOVI)
+    # Bovi's table with its vertical GRF in N/kg and its knee in radians
+    lines = [ln for ln in BOVI.read_text().splitlines() if not ln.startswith("#")]
+    header = lines[0].split(",")
+    scale = {"grf_vertical_bw": 9.81, "knee_flexion_deg": 1 / 57.3}
+    out = [lines[0]] + [",".join(f"{float(c) * scale.get(h, 1.0)!r}" if c else c for h, c in zip(header, ln.split(","))) for ln in lines[1:]]
+    (tmp_path / "units.csv").write_text("\n".join(out) + "\n")
+    with pytest.warns(reflexgait.ReferenceWarning) as got:
+        hd.load_normative(tmp_path / "units.csv")
+    said = sorted(str(w.message).split(": ")[1].split(" ")[0] for w in got)
+    assert said == ["grf_vertical_bw", "knee_flexion_deg"], said

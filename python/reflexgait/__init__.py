@@ -41,6 +41,7 @@ __all__ = [
     "PartialSetWarning",
     "StepWarning",
     "ExportWarning",
+    "ReferenceWarning",
     "SimResult",
     "simulate",
     "simulate_batch",
@@ -260,8 +261,13 @@ class ExportWarning(UserWarning):
     bands, when no human data folder is found)."""
 
 
+class ReferenceWarning(UserWarning):
+    """A human reference table is read, but a curve of it looks like another unit than the one
+    its column names (a GRF in N/kg where body weights are meant, angles in radians)."""
+
+
 #: The library's notes: what a walk (or an export) takes from where a user might not expect it.
-NOTES: tuple[type[Warning], ...] = (OwnValuesWarning, PartialSetWarning, StepWarning, ExportWarning)
+NOTES: tuple[type[Warning], ...] = (OwnValuesWarning, PartialSetWarning, StepWarning, ExportWarning, ReferenceWarning)
 
 
 def _resolved_config(model: str | None, controller: str, params: str | None, dt: float | None = None) -> dict[str, Any]:

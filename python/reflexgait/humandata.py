@@ -267,6 +267,24 @@ def _data_path(path: StrPath | None, what: str) -> Path:
     return Path(path)
 
 
+def _check_units(p: Path, cols: Mapping[str, np.ndarray]) -> None:
+    """Notes on curves whose size fits another unit than their column's: a mean vertical GRF of
+    people walking peaks at 1-1.5 BW (in N/kg, 9.81 times that), and a walking hip, knee or
+    ankle moves through 20-70 deg (in radians, 0.3-1.2)."""
+    import warnings
+
+    from reflexgait import ReferenceWarning
+
+    v = cols.get("grf_vertical_bw")
+    if v is not None and float(np.max(v)) > 3.0:
+        warnings.warn(f"{p}: grf_vertical_bw peaks at {float(np.max(v)):.3g}; in body weights a walk's "
+                      "peaks near 1.1 (a GRF in N/kg reads 9.81 times that)", ReferenceWarning, stacklevel=3)
+    for h, c in cols.items():
+        if h.endswith("_deg") and re.match(r"(hip|knee|ankle)_", h) and float(np.ptp(c)) < 3.0:
+            warnings.warn(f"{p}: {h} spans {float(np.ptp(c)):.3g} over the cycle; in degrees a walking joint "
+                          "spans 20-70 (radians read 57 times less)", ReferenceWarning, stacklevel=3)
+
+
 def _is_number(cell: str) -> bool:
     try:
         float(cell)
@@ -340,6 +358,7 @@ def load_normative(path: StrPath | None) -> NormativeData:
         if h.endswith("_sd") and np.any(v < 0):
             k = int(np.flatnonzero(v < 0)[0])
             raise AnalysisError(f"{p}: data row {k + 1}, column {h!r}: a standard deviation must be >= 0, got {v[k]:g}")
+    _check_units(p, cols)
     if len(pct) != N_POINTS:
         grid = np.linspace(0.0, 100.0, N_POINTS)
         cols = {h: (grid if h == "gait_cycle_percent" else np.interp(grid, pct, v)) for h, v in cols.items()}
@@ -380,7 +399,7 @@ class OnOffTable:
         strike. With ``foot_off_pct``, stance and swing are warped separately so that the
         table's foot-off lands there (the procedure the table was made for)."""
         try:
-            iv = self.intervals[code]
+            iv = self.intervals[code.upper()]
         except KeyError:
             raise AnalysisError(f"{self.path.name} has no muscle {code!r}") from None
         if foot_off_pct is not None:
@@ -397,7 +416,8 @@ def warp_onoff(pct: float, stance_from: float, stance_to: float) -> float:
 
 
 def load_onoff(path: StrPath | None) -> OnOffTable:
-    """Read an EMG on/off table: ``muscle_code,on1,off1,on2,off2,...`` in % cycle.
+    """Read an EMG on/off table: ``muscle_code,on1,off1,on2,off2,...`` in % cycle, the codes
+    of :data:`ONOFF_CODES` (in any case).
 
     The reference stance phase is read from a comment ``stance phase of NN.NN %``
     (default 56.21 %).
@@ -425,7 +445,15 @@ def load_onoff(path: StrPath | None) -> OnOffTable:
         for a, b in pairs:
             if not (0.0 <= a <= b <= 100.0):
                 raise AnalysisError(f"{p}: row {i + 1} ({cells[0]}): need 0 <= on <= off <= 100, got {a:g}, {b:g}")
-        table[cells[0]] = pairs
+        # codes as the table's own spelling or in lower case (soleus for SOLEUS)
+        table[cells[0].upper()] = pairs
+    known = sorted(set(ONOFF_CODES.values()))
+    if table and not any(c in table for c in known):
+        raise AnalysisError(f"{p}: none of the muscle codes the comparison reads ({', '.join(known)})")
+    values = [v for pairs in table.values() for pair in pairs for v in pair]
+    if values and max(values) <= 1.0:
+        # every on and off within the first 1 % of the cycle: fractions of it, not percent
+        raise AnalysisError(f"{p}: every on and off value is at most 1; the table is in % of the cycle (0-100), not in fractions of it")
     stance = 56.21
     for c in comments:
         m = re.search(r"stance phase of\s*([0-9.]+)\s*%", c)
