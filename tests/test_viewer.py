@@ -110,7 +110,10 @@ def test_cli_view_bad_input_exits_2_with_a_message(tmp_path: Path) -> None:
         busy.listen()
         port = str(busy.getsockname()[1])
         p = subprocess.run([sys.executable, "-m", "reflexgait", "view", "--port", port, "--no-open"], capture_output=True, text=True, timeout=60)
-    if MISSING is None or "web viewer" not in str(MISSING):
+    if MISSING is not None and "web viewer" in str(MISSING):
+        # the rest needs the built page: a failure where it is required, as the browser tests are
+        pytest.fail(MISSING) if REQUIRE else pytest.skip(f"the port and export checks: {MISSING}")
+    else:
         assert p.returncode == 2 and f"127.0.0.1:{port}: cannot serve the viewer there" in p.stderr, p.stderr
         (tmp_path / "site").mkdir()
         (tmp_path / "site" / "keep").write_text("")
