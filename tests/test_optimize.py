@@ -198,9 +198,9 @@ def test_resume_after_sigkill_reaches_the_uninterrupted_result(tmp_path: Path) -
 
 
 @pytest.mark.xdist_group("ray")  # one Ray at a time on the machine's two cores
-def test_ray_backend_gives_the_local_result(tmp_path: Path) -> None:
+def test_ray_backend_gives_the_local_result(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     ray = pytest.importorskip("ray") if os.environ.get("REFLEXGAIT_ALLOW_NO_RAY") else __import__("ray")
-    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+    monkeypatch.setenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     cfg = _cfg(tmp_path, gens=2)
     local = opt.optimize(cfg, tmp_path / "local")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1")
