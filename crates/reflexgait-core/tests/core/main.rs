@@ -12,6 +12,7 @@ mod events;
 mod flight;
 mod gait_state;
 mod muscle_curves;
+mod reference_tables;
 mod resolved;
 mod rigid_body;
 mod scenarios;
