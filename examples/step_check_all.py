@@ -10,8 +10,9 @@ from reflexgait import _core
 
 argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()  # --help, and no stray arguments
 
-SETS = [("gh2010", "paper"), ("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.4"), ("gh2010", "opt-1.7"), ("gh2010", "robust"),
-        ("gh2010", "simulink2006"), ("appendix_d", "opt-1.0")]
+# every shipped set but the two kept to reproduce a reading that falls (docs/paper-gains.md)
+FALLS = {("gh2010", "paper-literal"), ("appendix_d", "paper")}
+SETS = [(c, p) for c in ("gh2010", "appendix_d") for p in _core.builtin_params(c) if (c, p) not in FALLS]
 
 print("| set | deviation |")
 print("|---|---|")

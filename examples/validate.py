@@ -291,7 +291,7 @@ def main() -> None:
     ap.add_argument("--transient", type=float, default=5.0, help="skipped initial time [s] (default: 5)")
     ap.add_argument("--lowpass", type=float, default=20.0, help="GRF low-pass cutoff of the diagnostic column [Hz]")
     ap.add_argument("--params", help="parameter set of the walk (default: the controller's default)")
-    ap.add_argument("--compare", default="paper,paper-literal,opt-0.9,opt-1.3,opt-1.4,opt-1.7,robust,simulink2006,appendix_d:opt-1.0,appendix_d:paper",
+    ap.add_argument("--compare", default="paper,paper-literal,opt-0.9,opt-1.3,opt-1.3-tolerant,opt-1.4,opt-1.7,robust,simulink2006,appendix_d:opt-1.0,appendix_d:paper",
                     help="other parameter sets for the summary table, comma separated, CONTROLLER:SET for another controller ('' for none)")
     ap.add_argument("--write", action="store_true", help="update the generated block of docs/validation.md")
     a = ap.parse_args()

@@ -196,3 +196,24 @@ def test_an_empty_family_list_means_no_families_and_run_suite_checks_its_argumen
         rb.run_suite(params={"G_SOL": 1.0})  # type: ignore[arg-type]
     with pytest.raises(reflexgait.ConfigError, match=r"threads: must be an integer in \[1, 1024\]"):
         rb.run_suite(threads=0)
+
+
+def test_the_tolerant_set_tolerates_its_values_moved_together() -> None:
+    # every free value times 1 + N(0, 0.02), the same 100 relative draws for both sets, 20 s walks:
+    # measured 3 falls of opt-1.3-tolerant against 23 of the default (docs/validation.md, where
+    # 200 draws of 30 s walks give 6 against 48)
+    import numpy as np
+
+    from reflexgait import _core
+
+    def falls(params: str) -> int:
+        decl = [p for p in _core.controller_params("gh2010", params) if p["free"]]
+        x0 = np.array([p["value"] for p in decl])
+        lo, hi = np.array([p["min"] for p in decl]), np.array([p["max"] for p in decl])
+        moves = np.random.default_rng(11).standard_normal((100, len(decl)))
+        rows = [{p["name"]: float(v) for p, v in zip(decl, np.clip(x0 * (1 + 0.02 * g), lo, hi))} for g in moves]
+        t = reflexgait.simulate_batch(rows, params=params, duration=20.0, progress=False)
+        return int((~t["walked"]).sum())
+
+    tolerant, default = falls("opt-1.3-tolerant"), falls("opt-1.3")
+    assert tolerant <= 8 and default >= tolerant + 10, (tolerant, default)

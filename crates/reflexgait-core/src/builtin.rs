@@ -25,6 +25,7 @@ pub static FILES: &[(&str, &str)] = files!(
     "controllers/params/gh2010/simulink2006.toml",
     "controllers/params/gh2010/opt-0.9.toml",
     "controllers/params/gh2010/opt-1.3.toml",
+    "controllers/params/gh2010/opt-1.3-tolerant.toml",
     "controllers/params/gh2010/opt-1.4.toml",
     "controllers/params/gh2010/opt-1.7.toml",
     "controllers/params/gh2010/robust.toml",

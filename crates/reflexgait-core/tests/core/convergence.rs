@@ -24,7 +24,9 @@ fn paper_gains_converge_at_the_default_step() {
 
 #[test]
 fn every_shipped_walking_set_converges_at_the_default_step() {
-    for (c, s) in [("gh2010", "opt-1.3"), ("gh2010", "opt-0.9"), ("gh2010", "opt-1.4"), ("gh2010", "opt-1.7"), ("gh2010", "robust"), ("gh2010", "simulink2006"), ("appendix_d", "opt-1.0")] {
+    let sets = crate::walking_sets();
+    assert!(sets.len() >= 9, "{:?}", sets);
+    for (c, s) in sets.iter().filter(|(c, s)| !(c == "gh2010" && s == "paper")) {
         check(c, s);
     }
 }

@@ -9,18 +9,9 @@ use reflexgait_core::mechanics::{self, Kinematics};
 use reflexgait_core::sim::Status;
 use reflexgait_core::{load, step, Data, Model};
 
-// every shipped set; `simulink2006`'s heels bounce off the ground for 6-8 ms at a few heel
-// strikes, which the stance flag's debounce ([gait] stance_debounce) keeps in stance
-const SETS: [(&str, &str); 8] = [
-    ("gh2010", "paper"),
-    ("gh2010", "opt-1.3"),
-    ("gh2010", "opt-0.9"),
-    ("gh2010", "opt-1.4"),
-    ("gh2010", "opt-1.7"),
-    ("gh2010", "robust"),
-    ("gh2010", "simulink2006"),
-    ("appendix_d", "opt-1.0"),
-];
+// every shipped set that walks (crate::walking_sets); `simulink2006`'s heels bounce off the ground
+// for 6-8 ms at a few heel strikes, which the stance flag's debounce ([gait] stance_debounce) keeps
+// in stance
 
 #[derive(Default, Debug)]
 struct Counts {
@@ -102,7 +93,8 @@ fn walk(m: &Model, duration: f64) -> (Counts, Data) {
 
 #[test]
 fn no_dropped_compressive_point_and_no_stance_chatter_in_any_shipped_set() {
-    for (c, set) in SETS {
+    for (c, set) in crate::walking_sets() {
+        let (c, set) = (c.as_str(), set.as_str());
         let m = load(None, c, Some(set), &[]).unwrap();
         let (n, d) = walk(&m, 20.0);
         assert_eq!(d.status, Status::Running, "{}/{} must walk 20 s", c, set);

@@ -17,3 +17,19 @@ mod resolved;
 mod rigid_body;
 mod scenarios;
 mod walks;
+
+/// Every shipped parameter set that walks, by controller: all but the two kept to reproduce a
+/// reading that falls (gh2010's `paper-literal`, appendix_d's `paper`; docs/paper-gains.md), so
+/// that a set added to the library is checked without a list here to extend.
+pub fn walking_sets() -> Vec<(String, String)> {
+    let falls = [("gh2010", "paper-literal"), ("appendix_d", "paper")];
+    let mut out = Vec::new();
+    for c in reflexgait_core::builtin::controllers() {
+        for s in reflexgait_core::builtin::params(&c) {
+            if !falls.iter().any(|&(fc, fs)| fc == c && fs == s) {
+                out.push((c.clone(), s));
+            }
+        }
+    }
+    out
+}
