@@ -7,6 +7,7 @@ the API and every kind of input file with hypothesis.
 from __future__ import annotations
 
 import math
+import os
 import re
 import pickle
 import shutil
