@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -107,7 +108,8 @@ def test_robustness_names_a_too_short_duration_by_its_option(capsys: pytest.Capt
     assert cli.main(["robustness", "--duration", "5", "--out", str(tmp_path / "rb")]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("reflexgait: error: --duration: 5 s: the suite's pushes"), lines
-    assert "give at least 8.1625 s" in lines[0], lines[0]
+    # and the walk's reach: the least duration for both
+    assert "short of the suite's terrain" in lines[0] and re.search(r"give at least 1[0-9] s", lines[0]), lines[0]
     assert not (tmp_path / "rb").exists()
 
 

@@ -139,7 +139,9 @@ def test_simulate_scenario_cli_and_bad_scenario(tmp_path: Path) -> None:
 
 def test_a_suite_that_ends_before_its_disturbances_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
     # pushes at 5-6 s: a 3 s walk meets none of them, and "survived 800 N" would be meaningless
-    with pytest.raises(ValueError, match=r"duration: 3 s: .* at least 8.1625 s"):
+    # nor gets past the terrain: one message, with the least duration that meets both (the walk's
+    # reach, at its speed, is the longer here)
+    with pytest.raises(ValueError, match=r"duration: 3 s: the suite's pushes .*; the undisturbed walk covers .*; give at least 1[0-9] s \(about, at its speed\)"):
         rb.run_suite(suite=rb.Suite(duration=3.0))
     # long enough in time, but the walk does not get past the terrain (5-6.19 m ahead)
     monkeypatch.setattr(rb, "_walks", lambda c, p, scenarios, *a: [{"walked": True, "distance": 6.0, "mean_speed": 0.6} for _ in scenarios])
@@ -154,6 +156,8 @@ def test_a_suite_that_ends_before_its_disturbances_is_refused(monkeypatch: pytes
     small = dict(rough_levels=(), grid_points=2, refine_steps=0, phases=1)
     rb.run_suite(suite=rb.Suite(duration=10.0, at_x=1.0, families=grounds, **small))
     rb.run_suite(suite=rb.Suite(duration=8.5, at_x=50.0, families=pushes, **small))
+    with pytest.raises(ValueError, match=r"duration: 7 s: the suite's pushes of 0.2 s start at 5-5 s, .* give at least 7.2 s \(default 20\)$"):
+        rb.run_suite(suite=rb.Suite(duration=7.0, at_x=50.0, families=pushes, **small))
     # met at one point of the stride, the onset: a step is left behind after 2 s (5 + 1.8 m), a
     # slope must be walked on for 5 s (5 + 4.5 m); at 12 points the last comes 1.3 11/12 m later
     rb.run_suite(suite=rb.Suite(duration=10.0, at_x=5.0, families=steps, **small))
@@ -162,7 +166,10 @@ def test_a_suite_that_ends_before_its_disturbances_is_refused(monkeypatch: pytes
     with pytest.raises(ValueError, match=r"short of the suite's terrain at 5-6.19 m and 5 s of walking on it \(10.7 m\)"):
         rb.run_suite(suite=rb.Suite(duration=10.0, at_x=5.0, families=grounds, **{**small, "phases": 12}))
     r = subprocess.run([sys.executable, "-m", "reflexgait", "robustness", "--duration", "3"], capture_output=True, text=True)
-    assert r.returncode == 2 and "at least 8.1625 s" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and re.search(r"give at least 1[0-9] s", r.stderr) and "Traceback" not in r.stderr, r.stderr
+    # the least duration it names is one the suite takes
+    least = float(re.search(r"give at least ([0-9.]+) s", r.stderr).group(1))
+    rb._check_duration(rb.Suite(duration=least), {"walked": True, "distance": 1.3 * least, "mean_speed": 1.3})
 
 
 def test_cli_refuses_an_existing_folder_without_force(tmp_path: Path) -> None:

@@ -172,23 +172,24 @@ def _last_onset(f: Family, s: Suite) -> float:
     return f.phase_span * (s.phases - 1) / s.phases if f.phase_magnitudes else 0.0
 
 
-def _check_duration(s: Suite) -> None:
-    """Refuse a suite whose walks end before its pushes (the CLI's --duration)."""
+def _push_shortfall(s: Suite) -> tuple[str, float] | None:
+    """Why a suite's walks end before its pushes do (the CLI's --duration), and the least duration
+    that holds them; None when they fit."""
     if not _pushes(s):
-        return
+        return None
     last = s.at_t + max(_last_onset(f, s) for f in _pushes(s))
     need = last + s.push_duration + AFTER_S
-    if s.duration < need:
-        raise ValueError(
-            f"<suite>: duration: {s.duration:g} s: the suite's pushes of {s.push_duration:g} s start at {s.at_t:g}-{last:g} s, "
-            f"and the walk needs {AFTER_S:g} s after the last ends; give at least {need:g} s (default {Suite.duration:g})"
-        )
+    if s.duration >= need:
+        return None
+    return (f"the suite's pushes of {s.push_duration:g} s start at {s.at_t:g}-{last:g} s, "
+            f"and the walk needs {AFTER_S:g} s after the last ends", need)
 
 
-def _check_reach(s: Suite, nominal: dict[str, Any]) -> None:
-    """Refuse a suite whose undisturbed walk does not get past its terrain (steps, slopes, rough)."""
+def _reach_shortfall(s: Suite, nominal: dict[str, Any]) -> tuple[str, float | None] | None:
+    """Why a suite's undisturbed walk does not get past its terrain (steps, slopes, rough), and
+    about how long it would have to walk at its speed; None when it does."""
     if not _grounds(s) and not s.rough_levels:
-        return
+        return None
     v = float(nominal["mean_speed"])
     # a step is crossed and left behind; slopes and rough ground go on
     needs = [(s.at_x + _last_onset(f, s), GROUND_AFTER_S if f.goes_on else AFTER_S) for f in _grounds(s)]
@@ -196,14 +197,28 @@ def _check_reach(s: Suite, nominal: dict[str, Any]) -> None:
     end, after = max(needs, key=lambda e: e[0] + e[1] * v)
     need = end + after * v
     covered = float(nominal["distance"])
-    if covered < need:
-        # the walk goes on at its mean speed: the rest of the way takes (need - covered) / v more
-        more = math.ceil(s.duration + (need - covered) / v) if v > 0 else None
-        raise ValueError(
-            f"<suite>: duration: {s.duration:g} s: the undisturbed walk covers {covered:.1f} m, short of "
-            f"the suite's terrain at {s.at_x:g}{f'-{end:.2f}' if end > s.at_x else ''} m and {after:g} s of walking on it "
-            f"({need:.1f} m); give a longer duration{f' (about {more} s at its speed)' if more else ''}"
-        )
+    if covered >= need:
+        return None
+    # the walk goes on at its mean speed: the rest of the way takes (need - covered) / v more
+    more = math.ceil(s.duration + (need - covered) / v) if v > 0 else None
+    return (f"the undisturbed walk covers {covered:.1f} m, short of the suite's terrain at "
+            f"{s.at_x:g}{f'-{end:.2f}' if end > s.at_x else ''} m and {after:g} s of walking on it ({need:.1f} m)", more)
+
+
+def _check_duration(s: Suite, nominal: dict[str, Any]) -> None:
+    """Refuse a suite whose walks end before its pushes or whose undisturbed walk does not get past
+    its terrain, in one message with the least duration that meets both (the second is known only
+    once the undisturbed walk has run, at its speed)."""
+    push = _push_shortfall(s)
+    reach = _reach_shortfall(s, nominal) if nominal["walked"] else None
+    short = [r for r in (push, reach) if r is not None]
+    if not short:
+        return
+    known = [need for _, need in short if need is not None]
+    least = max(known) if known else None
+    about = " (about, at its speed)" if reach is not None and least is not None and reach[1] == least else ""
+    give = f"give at least {least:g} s{about}" if least is not None else "give a longer duration"
+    raise ValueError(f"<suite>: duration: {s.duration:g} s: " + "; ".join(why for why, _ in short) + f"; {give} (default {Suite.duration:g})")
 
 
 def run_suite(
@@ -261,10 +276,13 @@ def run_suite(
             progress(walked / total)
         return res
 
-    _check_duration(s)
-    nominal = walks([("nominal", "format = 1\n")])[0]
-    if nominal["walked"]:
-        _check_reach(s, nominal)
+    # the undisturbed walk first, unreported: a suite too short for its disturbances is refused
+    # before any progress is shown
+    nominal = _walks(controller, params, [("nominal", "format = 1\n")], s, model, threads)[0]
+    _check_duration(s, nominal)
+    walked += 1
+    if progress is not None:
+        progress(walked / total)
 
     # Survival is not monotone in the magnitude: a walker can fall at 10 cm and survive 12 cm (its
     # step timing lands differently on the edge). So every family is first scanned on a grid, all
