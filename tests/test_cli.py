@@ -328,3 +328,18 @@ def test_robustness_takes_the_controller_its_params_file_names(tmp_path: Path) -
     suite = rb.Suite(duration=14.0, grid_points=2, refine_steps=0, rough_levels=(0.01,), seeds=1, phases=1)
     result = rb.run_suite(None, str(f), suite)
     assert result["controller"] == "appendix_d" and result["nominal_walks"]
+
+
+def test_bench_says_when_its_recording_cost_is_noise() -> None:
+    from reflexgait import bench
+
+    def text(n: int, cost: float) -> str:
+        walks = {"rtf_median": 100.0, "rtf_all": [100.0] * n}
+        r = {"duration": 10.0, "repeats": n, "user": walks, "no_record": walks, "recording_cost": cost, "step_check": None, "batch": None,
+             "batch_size": 0, "single": {"rtf_median": 120.0, "rtf_all": [120.0] * n, "steps_per_s": 1e6, "dt": 1.25e-4}}
+        machine = bench.machine_info()
+        return next(line for line in bench.format_bench(r, machine).splitlines() if line.startswith("no record"))
+
+    assert text(1, 0.19).endswith("(median of 1 interleaved pairs; within the noise of so few pairs)")
+    assert text(5, -0.02).endswith("below zero: the noise of this machine, not a gain)")
+    assert text(5, 0.06).endswith("(median of 5 interleaved pairs)")

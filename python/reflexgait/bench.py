@@ -169,7 +169,10 @@ def format_bench(r: dict[str, Any], machine: dict[str, Any]) -> str:
         lines.append(f"{'step':<10} {dt_ms:g} ms (not checked)")
     u, nr, b = r["user"], r["no_record"], r["single"]
     lines.append(f"{'simulate':<10} {n} x {d:g} s, energy and recording on (the user path): {u['rtf_median']:.1f}x real time (median; {_spread(u['rtf_all'])})")
-    lines.append(f"{'no record':<10} {n} x {d:g} s, energy on, record=False: {nr['rtf_median']:.1f}x ({_spread(nr['rtf_all'])}); recording costs {100 * r['recording_cost']:.0f} % (median of {n} interleaved pairs)")
+    # a cost below zero, or from fewer than five pairs, is this machine's noise more than the
+    # recording's price (docs/performance.md counts instructions for it)
+    noisy = "; within the noise of so few pairs" if n < 5 else ("; below zero: the noise of this machine, not a gain" if r["recording_cost"] < 0 else "")
+    lines.append(f"{'no record':<10} {n} x {d:g} s, energy on, record=False: {nr['rtf_median']:.1f}x ({_spread(nr['rtf_all'])}); recording costs {100 * r['recording_cost']:.0f} % (median of {n} interleaved pairs{noisy})")
     lines.append(
         f"{'bare':<10} {n} x {d:g} s, energy and recording off, in the core: {float(b['rtf_median']):.1f}x "
         f"({_spread([float(x) for x in b['rtf_all']])}), {float(b['steps_per_s']):.3g} steps/s"
