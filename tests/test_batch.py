@@ -143,6 +143,9 @@ def test_cli_batch_writes_a_row_per_input_row(tmp_path: Path) -> None:
         ("G_SOL\n1.0\n\n9\n", "data row 2 (line 4): G_SOL: must be in [0, 5], got 9"),
         # a byte-order mark is not part of the first name
         ("\ufeffG_XX\n1\n", "data row 1 (line 2): G_XX: unknown parameter"),
+        # a spreadsheet's other separators are named as such
+        ("G_SOL;G_VAS\n1.2;1.1\n", "the header row is separated by semicolons; a batch file is comma-separated (CSV)"),
+        ("G_SOL\tG_VAS\n1.2\t1.1\n", "the header row is separated by tabs"),
     ],
 )
 def test_cli_batch_bad_rows_exit_2_naming_the_row(tmp_path: Path, text: str, message: str) -> None:

@@ -75,7 +75,7 @@ def test_decimation_and_cli(run_dir: Path, tmp_path: Path, capsys: pytest.Captur
     # decimation only: above the recorded 1 kHz there are no samples to write
     code = cli.main(["export", str(run_dir), "--out", str(tmp_path / "hi"), "--rate", "3000"])
     err = capsys.readouterr().err
-    assert code == 2 and "rate must be at most the run's recorded 1000 Hz, got 3000" in err and not (tmp_path / "hi").exists()
+    assert code == 2 and "error: --rate: must be at most the run's recorded 1000 Hz, got 3000" in err and not (tmp_path / "hi").exists()
     # every n-th sample, or nothing: 700 Hz would have been 1000 Hz, 400 Hz 333 Hz
     for rate, near in (("700", "1000 and 500 Hz"), ("400", "500 and 333.3333333 Hz")):
         code = cli.main(["export", str(run_dir), "--out", str(tmp_path / rate), "--rate", rate])

@@ -321,6 +321,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         raise ValueError(f"{src}: not a valid CSV file: {exc}") from None
     if not header:
         raise ValueError(f"{src}: empty; the first line must name the columns")
+    for sep, name in ((";", "semicolons"), ("\t", "tabs")):
+        if len(header) == 1 and sep in header[0]:
+            raise ValueError(f"{src}: the header row is separated by {name}; a batch file is comma-separated (CSV)")
     if len(set(header)) != len(header) or any(not h.strip() for h in header):
         raise ValueError(f"{src}: the header must name every column once, got {header}")
     rows = []

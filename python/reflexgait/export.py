@@ -141,20 +141,20 @@ def _rows(run: Run, rate: float | None) -> np.ndarray:
     if rate is None:
         return np.arange(len(t))
     if not (is_real(rate) and np.isfinite(rate) and rate > 0.0):
-        raise AnalysisError(f"rate must be a finite number > 0 [Hz], got {rate!r}")
+        raise AnalysisError(f"<options>: rate: must be a finite number > 0 [Hz], got {rate!r}")
     fs = 1.0 / float(np.median(np.diff(t)))
     if rate > fs * (1.0 + 1e-6):
         # decimation only: a higher rate would need samples the run never recorded
-        raise AnalysisError(f"rate must be at most the run's recorded {fs:.6g} Hz, got {rate:g}")
+        raise AnalysisError(f"<options>: rate: must be at most the run's recorded {fs:.6g} Hz, got {rate:g}")
     # the least rate as the message prints it (10 digits) is taken, as the check below does
     if fs / rate > (len(t) - 1) * (1.0 + 1e-9):
-        raise AnalysisError(f"rate must give at least two samples of the run's {float(t[-1] - t[0]):g} s (at least {fs / (len(t) - 1):.10g} Hz), got {rate:g}")
+        raise AnalysisError(f"<options>: rate: must give at least two samples of the run's {float(t[-1] - t[0]):g} s (at least {fs / (len(t) - 1):.10g} Hz), got {rate:g}")
     step = max(1, int(round(fs / rate)))
     # a rate between two decimations would be another rate than asked for, said nowhere; the
     # tolerance takes the nearest rates as the message prints them (10 digits)
     if abs(fs / step - rate) > 1e-9 * rate:
         lo, hi = fs / (int(fs / rate) + 1), fs / max(1, int(fs / rate))
-        raise AnalysisError(f"rate must be the run's recorded {fs:.10g} Hz divided by a whole number, got {rate:g}; the nearest are {hi:.10g} and {lo:.10g} Hz")
+        raise AnalysisError(f"<options>: rate: must be the run's recorded {fs:.10g} Hz divided by a whole number, got {rate:g}; the nearest are {hi:.10g} and {lo:.10g} Hz")
     return np.arange(0, len(t), step)
 
 
