@@ -177,6 +177,27 @@ def test_listing() -> None:
     assert isinstance(reflexgait.__version__, str)
 
 
+def test_free_params_are_the_sets_values_within_the_controllers_bounds(tmp_path: Path) -> None:
+    root = Path(__file__).resolve().parents[1]
+    declared = tomllib.loads((root / "controllers" / "gh2010.toml").read_text())["params"]
+    for name in ("opt-1.3", "opt-1.3-tolerant", "paper"):
+        free = reflexgait.free_params(params=name)
+        values = tomllib.loads((root / "controllers" / "params" / "gh2010" / f"{name}.toml").read_text())["values"]
+        assert list(free) == sorted(k for k, d in declared.items() if d.get("free"))
+        for k, (v, lo, hi) in free.items():
+            assert (lo, hi) == (declared[k]["min"], declared[k]["max"]) and lo <= v <= hi, k
+            assert v == values.get(k, declared[k]["value"]), (name, k)
+    # a params file names its controller; the default set when none is given
+    f = tmp_path / "mine.toml"
+    f.write_text('format = 1\ncontroller = "appendix_d"\nbase = "opt-1.0"\n[values]\nG_SOL = 1.25\n')
+    assert reflexgait.free_params(params=f)["G_SOL"][0] == 1.25
+    assert reflexgait.free_params("appendix_d") == reflexgait.free_params("appendix_d", "opt-1.0")
+    with pytest.raises(reflexgait.ConfigError, match="neither a parameter set shipped for gh2010"):
+        reflexgait.free_params(params="nope")
+    with pytest.raises(reflexgait.ConfigError, match="<arguments>: params: must be a set name or a params file path"):
+        reflexgait.free_params(params=3)  # type: ignore[arg-type]
+
+
 # --- errors
 
 

@@ -51,6 +51,7 @@ __all__ = [
     "list_controllers",
     "list_params",
     "default_params",
+    "free_params",
     "__version__",
 ]
 
@@ -423,6 +424,35 @@ def default_params(controller: str = "gh2010") -> str:
         ConfigError: If the controller is unknown.
     """
     return str(_core.default_params(_known_controller(controller)))
+
+
+def free_params(controller: str | None = None, params: str | os.PathLike[str] | None = None) -> dict[str, tuple[float, float, float]]:
+    """The free parameters of a walk's controller under a parameter set, as a study moves them:
+    name -> (value, lower bound, upper bound), sorted by name. A value moved
+    outside its bounds is refused by :func:`simulate` and :func:`simulate_batch`.
+
+    Args:
+        controller: As :func:`simulate` takes it (None: the controller a params file names, else
+            ``gh2010``).
+        params: A shipped set's name or a params file path; None for the controller's default set.
+
+    Example: every value moved at random by 2 %, clipped to its bounds, 200 walks::
+
+        free = reflexgait.free_params(params="opt-1.3-tolerant")
+        rng = numpy.random.default_rng(11)
+        rows = [{n: min(max(v * (1 + 0.02 * rng.standard_normal()), lo), hi) for n, (v, lo, hi) in free.items()}
+                for _ in range(200)]
+        table = reflexgait.simulate_batch(rows, params="opt-1.3-tolerant", duration=30.0)
+
+    Raises:
+        ConfigError: If the controller or set is unknown, or a file is malformed.
+        FileNotFoundError: If a params or controller file does not exist.
+    """
+    if params is not None and not isinstance(params, (str, os.PathLike)):
+        raise ConfigError(f"<arguments>: params: must be a set name or a params file path, got {_short(params)}")
+    controller_arg = _controller_arg(_controller_of(controller, params), params, stacklevel=3)
+    params_arg = None if params is None else (_existing_file("params file", params) if _is_path(params) else str(params))
+    return {p["name"]: (float(p["value"]), float(p["min"]), float(p["max"])) for p in _core.controller_params(controller_arg, params_arg) if p["free"]}
 
 
 def _known_controller(controller: object, or_file: bool = False) -> str:
