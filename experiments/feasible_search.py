@@ -12,6 +12,12 @@ ground; seeds none of the robustness suite's) and rank by their falls there, the
 against Winter's subject (a data set none of the targets is set on; docs/validation.md says why
 the hip's R against one data set alone misleads), then GLU's EMG timing.
 
+With `--targets start` the floors are the start's own where it misses a target (less `--slack`),
+so that a kept set is as human-like as the start; `--fragility N` then walks each kept set N times
+with every value moved at random (the same moves for every set) and ranks first by how many of
+those fall: a search for a set that tolerates its values moved together (`opt-1.3-tolerant`'s
+provenance has the command).
+
 Usage (from the repository root, in the project's environment):
     python experiments/feasible_search.py --start opt-1.3 --out runs/feasible.pkl --minutes 25
 Every round is written to OUT (a pickle: the names, the kept sets with their walks and falls, and
@@ -89,19 +95,40 @@ def perturbations(n: int, size: int, sigma: float, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).standard_normal((n, size)) * sigma
 
 
+#: The options that define a search: continuing one in OUT with others is refused.
+SEARCH_KEYS = ("controller", "start", "speed", "duration", "sigma", "per_round", "elite", "seed", "scenarios", "targets", "slack",
+               "also_slack", "moment_slack", "max_falls", "fragility", "fragility_sigma")
+
+#: The shortest walk a search takes: the analysis skips its first 5 s, and R needs whole cycles after.
+DURATION_MIN = 10.0
+
+
+class _Help(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    pass
+
+
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--controller", default="gh2010")
-    ap.add_argument("--start", default="opt-1.3")
+    try:
+        return run()
+    except (reflexgait.ConfigError, ValueError, OSError) as exc:
+        # bad input is said in one line, as the reflexgait command says it
+        print(f"feasible_search.py: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def run() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=_Help)
+    ap.add_argument("--controller", default="gh2010", help="the controller whose free values are searched")
+    ap.add_argument("--start", default="opt-1.3", help="the set the search starts from and draws around (a name or a params file)")
     ap.add_argument("--speed", type=float, default=1.2, help="the speed the Scorer's walk is told (not a constraint here)")
-    ap.add_argument("--duration", type=float, default=30.0)
-    ap.add_argument("--sigma", type=float, default=0.015, help="relative step of each draw")
-    ap.add_argument("--per-round", type=int, default=200)
-    ap.add_argument("--rounds", type=int, default=100)
+    ap.add_argument("--duration", type=float, default=30.0, help=f"each candidate's walk [s], at least {DURATION_MIN:g}")
+    ap.add_argument("--sigma", type=float, default=0.015, help="relative step of each draw: each value times 1 + N(0, sigma)")
+    ap.add_argument("--per-round", type=int, default=200, help="candidates drawn and walked per round")
+    ap.add_argument("--rounds", type=int, default=100, help="rounds in all, those in OUT counted")
     ap.add_argument("--elite", type=int, default=6, help="best kept sets drawn around")
     ap.add_argument("--minutes", type=float, default=None, help="also stop after the round that ends past this wall time")
-    ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--scenarios", choices=sorted(SCENARIOS), default="phased-gentle")
+    ap.add_argument("--seed", type=int, default=7, help="seed of the draws (the fragility test's moves take seed + 1)")
+    ap.add_argument("--scenarios", choices=sorted(SCENARIOS), default="phased-gentle", help="the disturbed walks a kept set is counted on")
     ap.add_argument("--targets", choices=("validation", "start"), default="validation",
                     help="R floors: those of docs/validation.md with a margin, or, where the start misses one, the "
                          "start's own R less --slack (a search for a set as human-like as the start that is more robust)")
@@ -114,12 +141,16 @@ def main() -> int:
     ap.add_argument("--fragility", type=int, default=0, metavar="N",
                     help="also walk each kept set N times with every free value moved by 1 + N(0, --fragility-sigma) "
                          "and rank first by how many of those fall (0: off)")
-    ap.add_argument("--fragility-sigma", type=float, default=0.02)
-    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--fragility-sigma", type=float, default=0.02, help="the relative size of the fragility test's moves")
+    ap.add_argument("--out", type=Path, required=True, help="the search's pickle: written after every round, continued from when it exists")
     a = ap.parse_args()
     for key in ("duration", "sigma", "fragility_sigma"):
         if not getattr(a, key) > 0:
-            ap.error(f"--{key} must be > 0, got {getattr(a, key)}")
+            ap.error(f"--{key.replace('_', '-')} must be > 0, got {getattr(a, key)}")
+    if a.duration < DURATION_MIN:
+        ap.error(f"--duration must be at least {DURATION_MIN:g} s (the analysis skips the first 5 s and needs whole cycles after), got {a.duration:g}")
+    if not a.out.parent.is_dir():
+        ap.error(f"--out {a.out}: no folder {a.out.parent} to write it in")
     if a.per_round < 1 or a.rounds < 1 or a.elite < 1:
         ap.error("--per-round, --rounds and --elite must be at least 1")
     if a.fragility < 0 or not a.slack >= 0 or (a.max_falls is not None and a.max_falls < 0) or any(v is not None and not v >= 0 for v in (a.also_slack, a.moment_slack)):
@@ -130,9 +161,14 @@ def main() -> int:
     lo, hi = np.array([p["min"] for p in decl]), np.array([p["max"] for p in decl])
     sc = Scorer(a.controller, a.start, names, a.speed, a.duration, [], also_reference="winter2009_appendixA_subject.csv")
     scen = SCENARIOS[a.scenarios]
-    state = pickle.loads(a.out.read_bytes()) if a.out.is_file() else {"names": names, "feasible": [], "walked": [], "rng": None}
+    given = {k: getattr(a, k) for k in SEARCH_KEYS}
+    state = pickle.loads(a.out.read_bytes()) if a.out.is_file() else {"names": names, "feasible": [], "walked": [], "rng": None, "args": given}
     if state["names"] != names:
         ap.error(f"--out {a.out} holds a search over other parameters")
+    # a search continues as it began: its kept sets were judged by its own targets and walks
+    for k, v in state.get("args", {}).items():
+        if given.get(k) != v:
+            ap.error(f"--out {a.out} holds a search with --{k.replace('_', '-')} {v}; continue it with that, or give another --out")
     rng = np.random.default_rng(a.seed)
     if state["rng"] is not None:
         rng.bit_generator.state = state["rng"]

@@ -143,7 +143,7 @@ def test_the_feasible_search_keeps_only_sets_that_meet_every_target() -> None:
 
 def test_the_feasible_search_writes_its_rounds_and_continues_them(tmp_path: Path) -> None:
     out = tmp_path / "s.pkl"
-    cmd = [sys.executable, str(ROOT / "experiments" / "feasible_search.py"), "--duration", "6", "--per-round", "2", "--scenarios", "robust",
+    cmd = [sys.executable, str(ROOT / "experiments" / "feasible_search.py"), "--duration", "10", "--per-round", "2", "--scenarios", "robust",
            "--seed", "2", "--out", str(out)]
     for rounds in ("1", "2"):
         p = subprocess.run([*cmd, "--rounds", rounds], capture_output=True, text=True, timeout=300)
@@ -155,6 +155,10 @@ def test_the_feasible_search_writes_its_rounds_and_continues_them(tmp_path: Path
 
     state = pickle.loads(out.read_bytes())
     assert len(state["walked"]) == 2 and state["names"][0] == "G_GAS" and all(0 <= n <= 2 for n in state["walked"])
+    # a search continues as it began: another seed is refused, naming it
+    p = subprocess.run([*cmd[:-4], "--seed", "3", "--out", str(out), "--rounds", "3"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2 and f"--out {out} holds a search with --seed 2" in p.stderr, p.stderr
+    assert len(pickle.loads(out.read_bytes())["walked"]) == 2
 
 
 def test_the_feasible_search_start_targets_keep_what_the_start_meets() -> None:
@@ -179,7 +183,7 @@ def test_the_feasible_search_moves_every_candidate_by_the_same_draws() -> None:
 
 
 def test_the_feasible_search_counts_the_starts_falls_when_moved(tmp_path: Path) -> None:
-    cmd = [sys.executable, str(ROOT / "experiments" / "feasible_search.py"), "--duration", "8", "--per-round", "2", "--scenarios", "robust",
+    cmd = [sys.executable, str(ROOT / "experiments" / "feasible_search.py"), "--duration", "10", "--per-round", "2", "--scenarios", "robust",
            "--targets", "start", "--fragility", "3", "--fragility-sigma", "0.3", "--rounds", "1", "--out", str(tmp_path / "f.pkl")]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
@@ -201,3 +205,14 @@ def test_a_reference_without_a_scored_curve_is_refused(tmp_path: Path) -> None:
                         "--reference", str(tmp_path / "angles.csv"), "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
     assert p.returncode == 2 and p.stderr.strip().endswith("angles.csv: no column for a curve the cost scores (grf_vertical: one of grf_vertical_bw)"), p.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_the_feasible_search_refuses_bad_input_in_one_line(tmp_path: Path) -> None:
+    script = str(ROOT / "experiments" / "feasible_search.py")
+    for args, message in (
+        (["--start", "nope", "--out", str(tmp_path / "a.pkl")], 'params: "nope" is neither a parameter set shipped for gh2010'),
+        (["--duration", "5", "--out", str(tmp_path / "a.pkl")], "--duration must be at least 10 s"),
+        (["--out", str(tmp_path / "no" / "a.pkl")], f"--out {tmp_path / 'no' / 'a.pkl'}: no folder {tmp_path / 'no'} to write it in"),
+    ):
+        p = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=120)
+        assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr, p.stderr
