@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from rederive import R_TARGETS, SCENARIOS, Scorer  # noqa: E402
+from rederive import R_TARGETS, SCENARIOS, Scorer, in_one_line  # noqa: E402
 
 import reflexgait  # noqa: E402
 from reflexgait import _core  # noqa: E402
@@ -108,12 +108,7 @@ class _Help(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpF
 
 
 def main() -> int:
-    try:
-        return run()
-    except (reflexgait.ConfigError, ValueError, OSError) as exc:
-        # bad input is said in one line, as the reflexgait command says it
-        print(f"feasible_search.py: error: {exc}", file=sys.stderr)
-        return 2
+    return in_one_line("feasible_search.py", run)
 
 
 def run() -> int:

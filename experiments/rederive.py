@@ -39,6 +39,7 @@ import math
 import pickle
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -313,13 +314,18 @@ def _band(text: str) -> tuple[float, float]:
     return lo, hi
 
 
-def main() -> int:
+def in_one_line(script: str, run: Callable[[], int]) -> int:
+    """Run a script's `run`, saying bad input in one line with status 2, as the reflexgait
+    command says it."""
     try:
         return run()
     except (reflexgait.ConfigError, ValueError, OSError) as exc:
-        # bad input is said in one line, as the reflexgait command says it
-        print(f"rederive.py: error: {exc}", file=sys.stderr)
+        print(f"{script}: error: {exc}", file=sys.stderr)
         return 2
+
+
+def main() -> int:
+    return in_one_line("rederive.py", run)
 
 
 def run() -> int:

@@ -231,7 +231,8 @@ def test_compare_kinematics_hand_computed(tmp_path: Path) -> None:
     assert r["target_r"] == 0.9 and r["meets_target"] is True
 
 
-def test_compare_emg_with_synthetic_activation(tmp_path: Path) -> None:
+def _walk_with_soleus() -> dict:
+    """The synthetic walk with SOL on from 20 to 50 % of each leg's cycle."""
     from test_analysis import synthetic_walk
 
     tr = synthetic_walk()
@@ -239,6 +240,11 @@ def test_compare_emg_with_synthetic_activation(tmp_path: Path) -> None:
     for s, off in (("l", 0.0), ("r", 0.6)):
         phase = ((t - 0.3 - off) % 1.2) / 1.2 * 100
         tr[f"act_sol_{s}"] = np.where((phase >= 20) & (phase <= 50), 0.8, 0.01)
+    return tr
+
+
+def test_compare_emg_with_synthetic_activation(tmp_path: Path) -> None:
+    tr = _walk_with_soleus()
     an = ga.analyze(tr, transient=1.0)
     (row,) = hd.compare_emg(an, _table(tmp_path), None)
     assert row["muscle"] == "sol" and row["emg_column"] == "emg_soleus"
@@ -254,13 +260,7 @@ def test_compare_emg_with_synthetic_activation(tmp_path: Path) -> None:
 
 
 def test_an_analysis_on_another_grid_compares_with_the_table_resampled(tmp_path: Path) -> None:
-    from test_analysis import synthetic_walk
-
-    tr = synthetic_walk()
-    t = tr["time"]
-    for s, off in (("l", 0.0), ("r", 0.6)):
-        phase = ((t - 0.3 - off) % 1.2) / 1.2 * 100
-        tr[f"act_sol_{s}"] = np.where((phase >= 20) & (phase <= 50), 0.8, 0.01)
+    tr = _walk_with_soleus()
     ref = _table(tmp_path)
     for n in (51, 201):
         an = ga.analyze(tr, transient=1.0, n_points=n)
