@@ -81,7 +81,7 @@ def start_targets(w: dict, slack: float, also_slack: float | None = None, moment
     `moment_slack`, the start's joint-moment R against the first less that one."""
     if not w["walked"] or any(w.get(k) is None for k in R_TARGETS):
         raise SystemExit("the start does not walk the search's walk, so it sets no targets")
-    floors = {k: min(R_MIN[k], w[k] - slack) for k in R_TARGETS}
+    floors = {k: R_MIN[k] if w[k] >= R_MIN[k] else w[k] - slack for k in R_TARGETS}
     if also_slack is not None:
         floors.update({f"{k}_also": w[f"{k}_also"] - also_slack for k in R_TARGETS})
     if moment_slack is not None:
@@ -161,7 +161,9 @@ def run() -> int:
     if state["names"] != names:
         ap.error(f"--out {a.out} holds a search over other parameters")
     # a search continues as it began: its kept sets were judged by its own targets and walks
-    for k, v in state.get("args", {}).items():
+    if "args" not in state:
+        ap.error(f"--out {a.out} holds a search of an earlier version of this script, which kept no options; give another --out")
+    for k, v in state["args"].items():
         if given.get(k) != v:
             ap.error(f"--out {a.out} holds a search with --{k.replace('_', '-')} {v}; continue it with that, or give another --out")
     rng = np.random.default_rng(a.seed)

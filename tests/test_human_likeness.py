@@ -69,7 +69,7 @@ def test_gait_measures_lie_in_the_physiological_bands(walk) -> None:  # type: ig
 
 # muscle -> (largest |onset| and |offset| difference from the EMG on/off table [% cycle], least
 # agreement with it): the target's 10 % where it is met; where not, the measured over this test's
-# 30 s less a margin (SOL +14.6 / +4.9, GAS +16.4 / -1.3, VAS +15.1 / +4.6, GLU +7.7 / +10.1:
+# 30 s plus a margin (and the agreement the measured less one) (SOL +14.6 / +4.9, GAS +16.4 / -1.3, VAS +15.1 / +4.6, GLU +7.7 / +10.1:
 # docs/validation.md says why the stance muscles start late), agreement measured 0.81 / 0.95 /
 # 0.83 / 0.70 / 0.76
 EMG_BOUNDS = {

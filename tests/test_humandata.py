@@ -279,6 +279,10 @@ def test_a_force_plate_offset_in_swing_keeps_the_stance_comparison() -> None:
     a = np.where(pct < 60, np.sin(np.pi * pct / 60), 0.0)
     # a table whose swing reads 0.02 BW: its stance still ends where its force falls to that level
     assert ga.stance_end(a + 0.02, 0.01) == ga.stance_end(a, 0.01) == 60
+    # also where the plate was zeroed at heel strike (the first sample reads 0)
+    zeroed = a + 0.02
+    zeroed[0] = 0.0
+    assert ga.stance_end(zeroed, 0.01) == 60
     assert ga.stance_pearson_r(a, a + 0.02, 60, ga.stance_end(a + 0.02, 0.01)) > 0.9999
 
 
@@ -293,6 +297,10 @@ def test_other_labs_layouts_are_read_or_named(tmp_path: Path) -> None:
     t = hd.load_normative(tmp_path / "lab.csv")
     assert set(t.columns) == {"gait_cycle_percent", "x_deg"} and np.array_equal(t.percent, np.linspace(0.0, 100.0, 101))
     assert np.max(np.abs(t.mean("x_deg") - np.sin(2 * np.pi * t.percent / 100))) < 3e-3
+    # a 0.25 % grid written to one decimal (0.75 as 0.8) is as meant too
+    fine = np.linspace(0.0, 100.0, 401)
+    (tmp_path / "fine.csv").write_text("gait_cycle_percent,x_deg\n" + "".join(f"{p:.1f},{np.sin(2 * np.pi * p / 100):.6f}\n" for p in fine))
+    assert len(hd.load_normative(tmp_path / "fine.csv").percent) == 101
     # a point out of place is named with what it should be
     bad = rows.copy()
     bad[3] = bad[3].replace("3,", "3.5,", 1)
@@ -323,6 +331,7 @@ def test_an_onoff_table_in_lower_case_reads_and_one_in_fractions_or_of_other_cod
     for name, text, message in (
         ("frac.csv", "muscle_code,on1,off1\nSOLEUS,0.07,0.54\n", "every on and off value is at most 1; the table is in % of the cycle"),
         ("other.csv", "muscle_code,on1,off1\nRECFEM,0,10\n", "none of the muscle codes the comparison reads (GASTRO, GLUMAX, HAMSTR, ILIOPS, SOLEUS, TIBANT, VASMEDLON)"),
+        ("header.csv", "muscle_code,on1,off1\n", "none of the muscle codes the comparison reads"),
     ):
         (tmp_path / name).write_text(text)
         with pytest.raises(ga.AnalysisError, match=re.escape(f"{name}: {message}")):
@@ -349,3 +358,32 @@ def test_a_curve_in_another_unit_is_noted(tmp_path: Path) -> None:
         hd.load_normative(tmp_path / "units.csv")
     said = sorted(str(w.message).split(": ")[1].split(" ")[0] for w in got)
     assert said == ["grf_vertical_bw", "knee_flexion_deg"], said
+
+
+def test_unit_notes_keep_to_the_compared_curves_and_catch_a_grf_upside_down(tmp_path: Path) -> None:
+    import warnings
+
+    import reflexgait
+
+    pct = np.arange(101.0)
+    hip = 30.0 * np.cos(2 * np.pi * pct / 100)
+    grf = np.where(pct < 60, np.sin(np.pi * pct / 60), 0.0)
+
+    def table(name: str, extra: str, col) -> Path:  # type: ignore[no-untyped-def]
+        rows = [f"{p:g},{h:.6f},{g:.6f},{e:.6f}" for p, h, g, e in zip(pct, hip, grf, col)]
+        path = tmp_path / name
+        path.write_text(f"gait_cycle_percent,hip_flexion_deg,grf_vertical_bw,{extra}\n" + "\n".join(rows) + "\n")
+        return path
+
+    # a hip rotation of a degree or two is no radians; a header cell starting with % is a name
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        hd.load_normative(table("rot.csv", "hip_rotation_deg", 1.5 * np.sin(2 * np.pi * pct / 100)))
+        (tmp_path / "pct.csv").write_text("%GC,x_deg\n" + "".join(f"{p:g},{p:g}\n" for p in pct))
+        with pytest.raises(ga.AnalysisError, match="no gait_cycle_percent column"):
+            hd.load_normative(tmp_path / "pct.csv")
+    down = tmp_path / "down.csv"
+    rows = [f"{p:g},{h:.6f},{-g:.6f}" for p, h, g in zip(pct, hip, grf)]
+    down.write_text("gait_cycle_percent,hip_flexion_deg,grf_vertical_bw\n" + "\n".join(rows) + "\n")
+    with pytest.warns(reflexgait.ReferenceWarning, match="the vertical GRF is positive upward"):
+        hd.load_normative(down)

@@ -171,6 +171,8 @@ def test_the_feasible_search_start_targets_keep_what_the_start_meets() -> None:
             "cadence": 108.0, "stance": 0.61, "peak1": 1.1, "impact50": 1.4, "impact_raw": 2.0}
     assert fs.meets_targets(good, floors) and not fs.meets_targets(good)
     assert not fs.meets_targets({**good, "r_hip": 0.955}, floors)
+    # a target the start meets by less than the slack keeps the target as its floor
+    assert fs.start_targets({**start, "r_knee": 0.973}, 0.004)["r_knee"] == fs.R_MIN["r_knee"]
     with pytest.raises(SystemExit):
         fs.start_targets({"walked": False}, 0.004)
 

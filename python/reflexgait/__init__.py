@@ -450,7 +450,7 @@ def free_params(controller: str | None = None, params: str | os.PathLike[str] | 
     """
     if params is not None and not isinstance(params, (str, os.PathLike)):
         raise ConfigError(f"<arguments>: params: must be a set name or a params file path, got {_short(params)}")
-    controller_arg = _controller_arg(_controller_of(controller, params), params, stacklevel=3)
+    controller_arg = _controller_arg(_controller_of(controller, params), params, stacklevel=2)  # user -> free_params -> here
     params_arg = None if params is None else (_existing_file("params file", params) if _is_path(params) else str(params))
     return {p["name"]: (float(p["value"]), float(p["min"]), float(p["max"])) for p in _core.controller_params(controller_arg, params_arg) if p["free"]}
 

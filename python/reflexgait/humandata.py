@@ -192,7 +192,7 @@ def _read_commented_csv(path: Path, kind: str = "reference file") -> tuple[list[
         for sep, name in ((";", "semicolons"), ("\t", "tabs")):
             if sep in header[0]:
                 raise AnalysisError(f"{path}: the header row is separated by {name}; a {kind} is comma-separated (CSV)")
-    if header[0][:1] in ("%", "/", ";"):
+    if rows[0][0].lstrip().startswith(("% ", "%%", "//")) or (len(header) == 1 and header[0][:1] in ("%", "/", ";")):
         raise AnalysisError(f"{path}: the first row {rows[0][0][:30]!r} is not a header; comment lines start with '#'")
     return comments, header, rows[1:]
 
@@ -278,9 +278,13 @@ def _check_units(p: Path, cols: Mapping[str, np.ndarray]) -> None:
     v = cols.get("grf_vertical_bw")
     if v is not None and float(np.max(v)) > 3.0:
         warnings.warn(f"{p}: grf_vertical_bw peaks at {float(np.max(v)):.3g}; in body weights a walk's "
-                      "peaks near 1.1 (a GRF in N/kg reads 9.81 times that)", ReferenceWarning, stacklevel=3)
+                      "peaks near 1.1 (a GRF in N/kg reads 9.81 times that, in % of body weight 100 times)", ReferenceWarning, stacklevel=3)
+    elif v is not None and float(np.max(v)) < -float(np.min(v)):
+        warnings.warn(f"{p}: grf_vertical_bw reaches {float(np.min(v)):.3g} and no more than {float(np.max(v)):.3g}; "
+                      "the vertical GRF is positive upward (a table written downward-positive needs its sign changed)", ReferenceWarning, stacklevel=3)
+    compared = {c for cs in ANGLE_VARIABLES.values() for c in cs}
     for h, c in cols.items():
-        if h.endswith("_deg") and re.match(r"(hip|knee|ankle)_", h) and float(np.ptp(c)) < 3.0:
+        if h in compared and float(np.ptp(c)) < 3.0:
             warnings.warn(f"{p}: {h} spans {float(np.ptp(c)):.3g} over the cycle; in degrees a walking joint "
                           "spans 20-70 (radians read 57 times less)", ReferenceWarning, stacklevel=3)
 
@@ -345,8 +349,9 @@ def load_normative(path: StrPath | None) -> NormativeData:
         raise AnalysisError(f"{p}: gait_cycle_percent must run evenly from 0 to 100, in at least {MIN_POINTS} rows")
     even = np.linspace(0.0, 100.0, len(pct))
     off = np.abs(pct - even)
-    if not np.all(off <= PERCENT_TOLERANCE):
-        k = int(np.argmax(off > PERCENT_TOLERANCE))
+    # (the float error of a rounded decimal, 0.75 written 0.8, on top of the tolerance)
+    if not np.all(off <= PERCENT_TOLERANCE + 1e-9):
+        k = int(np.argmax(off > PERCENT_TOLERANCE + 1e-9))
         raise AnalysisError(f"{p}: data row {k + 1}, column 'gait_cycle_percent': {len(pct)} rows must run evenly from 0 to 100, "
                             f"so this one should be {even[k]:.4g}, got {pct[k]:g}")
     # the nominal grid: a table that wrote its percentages rounded (1.67 for 5/3) means these
@@ -448,7 +453,7 @@ def load_onoff(path: StrPath | None) -> OnOffTable:
         # codes as the table's own spelling or in lower case (soleus for SOLEUS)
         table[cells[0].upper()] = pairs
     known = sorted(set(ONOFF_CODES.values()))
-    if table and not any(c in table for c in known):
+    if not any(c in table for c in known):
         raise AnalysisError(f"{p}: none of the muscle codes the comparison reads ({', '.join(known)})")
     values = [v for pairs in table.values() for pair in pairs for v in pair]
     if values and max(values) <= 1.0:

@@ -174,11 +174,13 @@ pub fn combine(base: &Terrain, f: &TerrainFeatures) -> Result<Terrain> {
     // a slope goes on as far as a walk can go (1e5 s at 1 m/s), not only the 500 m past the last
     // feature that the point above gives (kept, so the profile up to it is what it was), within the
     // height a profile may have
+    // (the slopes' rise at x is at most the sum of |grade| times x less the first slope's start)
     let grades: f64 = f.slopes.iter().map(|s| s.1.abs()).sum();
     if grades > 0.0 {
-        let reach = 1e5f64.min(0.9 * crate::terrain::Y_MAX / grades);
-        if reach > 500.0 {
-            xs.push(last + reach);
+        let first = f.slopes.iter().map(|s| s.0).fold(f64::INFINITY, f64::min);
+        let far = (last + 1e5).min(first + 0.9 * crate::terrain::Y_MAX / grades);
+        if far > last + 500.0 {
+            xs.push(far);
         }
     }
     xs.push(xs.iter().chain(&base_xs).cloned().fold(f64::INFINITY, f64::min) - 1.0);

@@ -20,12 +20,13 @@ def pearson_r(a: np.ndarray, b: np.ndarray) -> float:
 def stance_end(vertical: np.ndarray, threshold: float = 0.01) -> int:
     """Index of the point where a mean vertical GRF curve [BW] ends its stance: where it falls
     below ``threshold`` [BW] above its swing baseline after its peak (the analysis's contact
-    threshold, with which its events were found). The baseline is the curve's least value where
-    that is above zero: a force plate's offset (a table whose swing reads 0.02 BW) would
-    otherwise never end its stance; a curve that is zero in swing is thresholded as it is."""
+    threshold, with which its events were found). The baseline is the least value after the
+    peak where that is above zero: a force plate's offset (a table whose swing reads 0.02 BW)
+    would otherwise never end its stance, and a sample zeroed at heel strike does not undo that;
+    a curve that is zero in swing is thresholded as it is."""
     v = np.asarray(vertical, dtype=np.float64)
     k = int(np.argmax(v))
-    below = np.nonzero(v[k:] < max(float(v.min()), 0.0) + threshold)[0]
+    below = np.nonzero(v[k:] < max(float(v[k:].min()), 0.0) + threshold)[0]
     return k + int(below[0]) if len(below) else len(v) - 1
 
 

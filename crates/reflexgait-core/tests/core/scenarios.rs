@@ -56,6 +56,11 @@ fn features_keep_the_profiles_own_points_and_a_slope_goes_on() {
     let steep = combine(&Terrain::flat(), &TerrainFeatures { slopes: vec![(1.0, 0.3)], ..Default::default() }).unwrap();
     let top = *steep.points().last().unwrap();
     assert!((top.1 - 9000.0).abs() < 1e-6 && (steep.height(20_000.0) - 0.3 * 19_999.0).abs() < 1e-6, "{:?}", top);
+    // and with a feature far past the slope's start, still within that rise (it once went past the
+    // profile's height bound, and a scenario that had walked was refused)
+    let later = combine(&Terrain::flat(), &TerrainFeatures { slopes: vec![(5.0, 0.3)], steps: vec![(4000.0, 0.05)], ..Default::default() }).unwrap();
+    let top = *later.points().last().unwrap();
+    assert!(top.1 <= 9000.0 + 0.05 + 1e-6 && top.0 > 4500.0, "{:?}", top);
 }
 
 #[test]
