@@ -96,7 +96,8 @@ fn dropped_body_settles_at_static_penetration() {
     }
     let pen = pen_sum / count as f64;
     let fy = fy_sum / count as f64;
-    assert!((pen - target).abs() < 0.1 * target, "mean penetration {} vs BW/(4 k_y) = {}", pen, target);
+    // measured 0.05 % off
+    assert!((pen - target).abs() < 0.01 * target, "mean penetration {} vs BW/(4 k_y) = {}", pen, target);
     assert!((fy - bw).abs() < 0.01 * bw, "vertical GRF {} vs BW {}", fy, bw);
     // at the end: every point in contact and near the same depth, the body nearly at rest
     let k = kin(&m, &d);
@@ -104,7 +105,9 @@ fn dropped_body_settles_at_static_penetration() {
     assert!((fy_now - bw).abs() < 0.01 * bw, "vertical GRF now {}", fy_now);
     for (s, p) in POINTS {
         let pen = -k.contact[s][p].pos(k.hip)[1];
-        assert!((pen - target).abs() < 0.25 * target, "point {} {} at {}", s, p, pen);
+        // heel and ball carry unequal shares, the COM lying off the middle of the feet: measured
+        // -4.2 % and +4.2 % from the mean
+        assert!((pen - target).abs() < 0.1 * target, "point {} {} at {}", s, p, pen);
         assert!(d.contact[s][p].force[1] > 0.0);
     }
     assert!(d.v.iter().all(|v| v.abs() < 0.02), "still moving: {:?}", d.v);
@@ -166,7 +169,8 @@ fn stick_slip_cycle() {
     let k = kin(&m, &d);
     let disp: f64 = POINTS.iter().enumerate().map(|(j, &(s, p))| k.contact[s][p].pos(k.hip)[0] - x0[j]).sum::<f64>() / 4.0;
     let want = f1 / (4.0 * c.stiffness_x);
-    assert!((disp - want).abs() < 0.05 * want, "stick displacement {} vs F/(4 k_x) = {}", disp, want);
+    // measured -0.2 % off (the limit springs give a little too)
+    assert!((disp - want).abs() < 0.01 * want, "stick displacement {} vs F/(4 k_x) = {}", disp, want);
     assert!((fsum(&d, 0) + f1).abs() < 0.02 * f1, "friction {} vs push {}", fsum(&d, 0), f1);
 
     // 2. a push above mu_stick F_y: every point breaks loose and slides with F_x = -mu_slide F_y
@@ -222,10 +226,12 @@ fn stick_slip_cycle() {
             }
         }
     }
-    let t_stop = speed / (c.mu_slide * m.gravity); // Coulomb deceleration mu g
+    // Coulomb deceleration mu g, and the latch closes once the speed is below v_lim, v_lim / (mu g)
+    // before the stop: 0.1051 s; measured 0.1050 s, the step it falls in
+    let t_stop = (speed - c.v_stick) / (c.mu_slide * m.gravity);
     for (j, t) in stuck_at.iter().enumerate() {
         let t = t.expect("every point sticks again") as f64 * dt;
-        assert!((t - t_stop).abs() < 0.2 * t_stop + 0.005, "point {} stuck after {} s, Coulomb stop {} s", j, t, t_stop);
+        assert!((t - t_stop).abs() < 2.0 * dt, "point {} stuck after {} s, Coulomb stop {} s", j, t, t_stop);
     }
     for (s, p) in POINTS {
         assert!(!d.contact[s][p].sliding);
