@@ -7,10 +7,14 @@ fn default_parameters_walk_sixty_seconds() {
     let m = load(None, "gh2010", None, &[]).unwrap();
     let s = rollout(&m, &RolloutOpts { duration: 60.0, record: false, record_dt: 0.001, energy: false, cancel: None }).summary;
     assert!(s.walked, "{:?}", s);
-    assert!(s.mean_speed > 0.9 && s.mean_speed < 1.5, "{:?}", s);
-    // a human-like step: 0.5-0.9 m, and 50-70 % of the cycle in stance
-    assert!(s.step_length > 0.5 && s.step_length < 0.9, "{:?}", s);
-    assert!(s.stance_fraction > 0.5 && s.stance_fraction < 0.7, "{:?}", s);
+    // the reference's band for a reproduction (gh2010.md D: 1.1-1.4 m/s); measured 1.17
+    assert!(s.mean_speed > 1.1 && s.mean_speed < 1.4, "{:?}", s);
+    // a human step: D's 0.65-0.75 m is people's at 1.3 m/s; at this speed Bovi's adults step
+    // 0.663 +- 0.060 m, so the lower bound is their mean less one SD (measured 0.654 m); stance
+    // 55-66 % of the cycle (measured 59.9 %; this summary's flag has no force threshold, the
+    // analysis's 1 % of body weight gives 59.7, docs/validation.md)
+    assert!(s.step_length > 0.60 && s.step_length < 0.75, "{:?}", s);
+    assert!(s.stance_fraction > 0.55 && s.stance_fraction < 0.66, "{:?}", s);
     assert!(s.steps as f64 > 60.0, "{:?}", s);
 }
 
@@ -21,7 +25,9 @@ fn appendix_d_default_walks_sixty_seconds() {
     let m = load(None, "appendix_d", None, &[]).unwrap();
     let s = rollout(&m, &RolloutOpts::new(60.0)).summary;
     assert!(s.walked, "{:?}", s);
-    assert!(s.mean_speed > 0.9 && s.mean_speed < 1.4, "{:?}", s);
+    // below D's 1.1-1.4 m/s (measured 1.04): appendix_d's default is far from human, and
+    // docs/validation.md says why; the band guards what it reaches
+    assert!(s.mean_speed > 0.95 && s.mean_speed < 1.4, "{:?}", s);
     let p = load(None, "appendix_d", Some("paper"), &[]).unwrap();
     assert!(!rollout(&p, &RolloutOpts::new(5.0)).summary.walked);
 }
