@@ -63,6 +63,51 @@ fn features_keep_the_profiles_own_points_and_a_slope_goes_on() {
     assert!(top.1 <= 9000.0 + 0.05 + 1e-6 && top.0 > 4500.0, "{:?}", top);
 }
 
+/// The sum that `combine` must equal: the base profile plus each feature's own height at x.
+fn features_height(base: &Terrain, f: &TerrainFeatures, x: f64) -> f64 {
+    let mut h = base.height(x);
+    for &(xs, dh) in &f.steps {
+        h += if x >= xs { dh } else if x > xs - STEP_RAMP { dh * (x - (xs - STEP_RAMP)) / STEP_RAMP } else { 0.0 };
+    }
+    for &(x0, g) in &f.slopes {
+        h += if x > x0 { g * (x - x0) } else { 0.0 };
+    }
+    h
+}
+
+#[test]
+fn combined_ground_is_the_sum_of_its_parts_for_random_profiles_and_features() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for case in 0..200 {
+        // a base profile of random points (some 1e-10 m apart: faces), random steps and slopes
+        let mut pts = vec![(0.0, 0.0)];
+        let mut x = 0.0;
+        for _ in 0..rng.gen_range(0..12) {
+            x += if rng.gen_bool(0.2) { 1e-10 } else { rng.gen_range(0.01..3.0) };
+            pts.push((x, rng.gen_range(-0.3..0.3)));
+        }
+        let base = Terrain::from_points("t.csv", "points", &pts).unwrap();
+        let f = TerrainFeatures {
+            steps: (0..rng.gen_range(0..3)).map(|_| (rng.gen_range(1.0..40.0), rng.gen_range(-0.2..0.2))).collect(),
+            slopes: (0..rng.gen_range(0..3)).map(|_| (rng.gen_range(1.0..40.0), rng.gen_range(-0.3..0.3))).collect(),
+            ..Default::default()
+        };
+        let t = combine(&base, &f).unwrap();
+        // every point of the base profile is a point of the sum
+        let tp = t.points();
+        for p in &pts {
+            assert!(tp.iter().any(|q| q.0 == p.0), "case {}: base point {:?} lost", case, p);
+        }
+        // and the sum equals the parts wherever it is looked at, up to 2 km beyond the features
+        for _ in 0..200 {
+            let x = rng.gen_range(-1.0..2000.0);
+            let (got, want) = (t.height(x), features_height(&base, &f, x));
+            assert!((got - want).abs() < 1e-9 * (1.0 + want.abs()), "case {}: at {} m {} against {}", case, x, got, want);
+        }
+    }
+}
+
 #[test]
 fn scenario_files_are_checked() {
     let ok = Scenario::from_text("s.toml", "format = 1\n[[terrain.step]]\nx = 5.0\nheight = 0.05\n[[push]]\ntime = 3.0\nduration = 0.1\nforce = 100.0\ndirection_deg = 180.0\n[sensor_noise]\nstd = 0.01\nseed = 2\n[neural_delay]\nextra = 0.005\n").unwrap();
