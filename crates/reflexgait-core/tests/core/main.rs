@@ -16,6 +16,7 @@ mod reference_tables;
 mod resolved;
 mod rigid_body;
 mod scenarios;
+mod sensors;
 mod walks;
 
 /// Every shipped parameter set that walks, by controller: all but the two kept to reproduce a
