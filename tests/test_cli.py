@@ -343,3 +343,19 @@ def test_bench_says_when_its_recording_cost_is_noise() -> None:
     assert text(1, 0.19).endswith("(median of 1 interleaved pairs; within the noise of so few pairs)")
     assert text(5, -0.02).endswith("below zero: the noise of this machine, not a gain)")
     assert text(5, 0.06).endswith("(median of 5 interleaved pairs)")
+
+
+def test_params_list_long_gives_each_sets_description(tmp_path: Path) -> None:
+    import tomllib
+
+    from reflexgait import _core
+
+    proc = run_cli("params", "list", "--long", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    names = _core.builtin_params("gh2010")
+    assert len(lines) == len(names)
+    for line, name in zip(lines, names):
+        described = tomllib.loads(_core.builtin_file(f"controllers/params/gh2010/{name}.toml"))["description"]
+        assert line.split()[0] == name and line.endswith(described), line
+    assert sum("(default)" in line for line in lines) == 1

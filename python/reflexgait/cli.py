@@ -17,6 +17,7 @@ import re
 import signal
 import sys
 import time
+import tomllib
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -105,10 +106,11 @@ def build_parser() -> argparse.ArgumentParser:
         "list",
         help="list shipped parameter set names",
         description="Print one shipped parameter set name per line; the default set is marked '(default)'.",
-        epilog="Example:\n  reflexgait params list",
+        epilog="Example:\n  reflexgait params list\n  reflexgait params list --long",
         formatter_class=fmt,
     )
     ca.add_controller(pl, files=False)
+    pl.add_argument("--long", action="store_true", help="also print each set's description (its file's description key)")
     pl.set_defaults(func=_cmd_params_list)
 
     # bench
@@ -467,7 +469,11 @@ def _cmd_params_list(args: argparse.Namespace) -> int:
     names = reflexgait.list_params(args.controller)
     default = reflexgait.default_params(args.controller)
     for name in names:
-        print(f"{name} (default)" if name == default else name)
+        label = f"{name} (default)" if name == default else name
+        if args.long:
+            text = reflexgait._core.builtin_file(f"controllers/params/{args.controller}/{name}.toml")
+            label = f"{label:<28} {tomllib.loads(text).get('description', '')}"
+        print(label)
     return 0
 
 
