@@ -248,7 +248,7 @@ def test_bench_json(tmp_path: Path) -> None:
     assert record["machine"]["nproc"] >= 1
 
 
-@pytest.mark.parametrize("command", [[], ["simulate"], ["params"], ["params", "list"], ["bench"]])
+@pytest.mark.parametrize("command", [[], ["simulate"], ["params"], ["params", "list"], ["params", "show"], ["bench"]])
 def test_help_has_example(tmp_path: Path, command: list[str]) -> None:
     proc = run_cli(*command, "--help", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
@@ -359,3 +359,27 @@ def test_params_list_long_gives_each_sets_description(tmp_path: Path) -> None:
         described = tomllib.loads(_core.builtin_file(f"controllers/params/gh2010/{name}.toml"))["description"]
         assert line.split()[0] == name and line.endswith(described), line
     assert sum("(default)" in line for line in lines) == 1
+
+
+def test_params_show_prints_a_sets_free_values_with_their_bounds(tmp_path: Path) -> None:
+    import reflexgait
+
+    proc = run_cli("params", "show", "opt-1.3-tolerant", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    head, *rows = proc.stdout.strip().splitlines()
+    assert head.startswith("gh2010 / opt-1.3-tolerant: the default's gait")
+    free = reflexgait.free_params(params="opt-1.3-tolerant")
+    assert [r.split()[0] for r in rows] == list(free)
+    for r in rows:
+        name, value, bounds = r.split(maxsplit=2)
+        v, lo, hi = free[name]
+        # the value as stored, to the last digit, and the bounds a file or row must keep
+        assert float(value) == v and bounds == f"[{lo:g}, {hi:g}]", r
+    # a params file names its controller; a missing file or unknown name is one line and status 2
+    (tmp_path / "mine.toml").write_text('format = 1\ncontroller = "appendix_d"\nbase = "opt-1.0"\n[values]\nG_SOL = 1.25\n')
+    proc = run_cli("params", "show", "mine.toml", cwd=tmp_path)
+    assert proc.returncode == 0 and proc.stdout.startswith("appendix_d / mine.toml") and "  G_SOL" in proc.stdout, proc.stdout
+    assert float(next(r for r in proc.stdout.splitlines() if r.split()[0] == "G_SOL").split()[1]) == 1.25
+    for bad in ("nope", "missing.toml"):
+        proc = run_cli("params", "show", bad, cwd=tmp_path)
+        assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr, proc.stderr

@@ -112,6 +112,17 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_controller(pl, files=False)
     pl.add_argument("--long", action="store_true", help="also print each set's description (its file's description key)")
     pl.set_defaults(func=_cmd_params_list)
+    ps = psub.add_parser(
+        "show",
+        help="print a set's free values with their bounds",
+        description="Print a parameter set's description and its free values, one per line with the bounds a "
+                    "params file, an override or a batch row must keep.",
+        epilog="Example:\n  reflexgait params show opt-1.3-tolerant\n  reflexgait params show my_set.toml",
+        formatter_class=fmt,
+    )
+    ps.add_argument("params", nargs="?", default=None, metavar="NAME|FILE", help="a shipped set or a params TOML file (default: the controller's default set)")
+    ca.add_controller(ps)
+    ps.set_defaults(func=_cmd_params_show)
 
     # bench
     p = sub.add_parser(
@@ -474,6 +485,22 @@ def _cmd_params_list(args: argparse.Namespace) -> int:
             text = reflexgait._core.builtin_file(f"controllers/params/{args.controller}/{name}.toml")
             label = f"{label:<28} {tomllib.loads(text).get('description', '')}"
         print(label)
+    return 0
+
+
+def _cmd_params_show(args: argparse.Namespace) -> int:
+    free = reflexgait.free_params(args.controller, args.params)
+    controller = reflexgait._controller_of(args.controller, args.params)
+    name = args.params if args.params is not None else reflexgait.default_params(str(controller))
+    if reflexgait._is_path(name):
+        text = Path(name).read_text(encoding="utf-8")
+    else:
+        text = reflexgait._core.builtin_file(f"controllers/params/{controller}/{name}.toml")
+    description = tomllib.loads(text).get("description")
+    print(f"{controller} / {name}" + (f": {description}" if description else ""))
+    width = max(len(n) for n in free)
+    for n, (v, lo, hi) in free.items():
+        print(f"  {n:<{width}}  {v!r:<20}  [{lo:g}, {hi:g}]")
     return 0
 
 
