@@ -387,3 +387,19 @@ def test_unit_notes_keep_to_the_compared_curves_and_catch_a_grf_upside_down(tmp_
     down.write_text("gait_cycle_percent,hip_flexion_deg,grf_vertical_bw\n" + "\n".join(rows) + "\n")
     with pytest.warns(reflexgait.ReferenceWarning, match="the vertical GRF is positive upward"):
         hd.load_normative(down)
+
+
+@needs_data
+def test_a_table_of_ones_own_takes_the_gait_parameters_beside_it(tmp_path: Path) -> None:
+    from reflexgait.report import default_inputs
+
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    (lab / "my_lab.csv").write_text(BOVI.read_text())
+    # without a parameter table beside it, the folder's has no rows of source my_lab
+    assert not default_inputs(reference=lab / "my_lab.csv").parameters
+    (lab / "gait_parameters.csv").write_text('source,parameter,mean,sd\nmy_lab,"Cadence [steps / min]",101.5,4.0\nother,"Cadence [steps / min]",90,1\n')
+    inputs = default_inputs(reference=lab / "my_lab.csv")
+    assert inputs.parameters == {"cadence": (101.5, 4.0)} and inputs.parameters_source == "my_lab"
+    # the shipped tables keep their named sources
+    assert hd.parameters_source_for(BOVI) == "Bovi2011_adult_Natural"

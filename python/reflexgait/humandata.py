@@ -720,10 +720,12 @@ PARAMETER_MAP: dict[str, tuple[str, float]] = {
 }
 
 
-def parameters_source_for(reference: StrPath) -> str | None:
-    """The gait-parameter rows of the people behind ``reference`` (by its file name), or None
-    for a table the human data folder does not describe."""
-    return PARAMETERS_SOURCES.get(Path(reference).name)
+def parameters_source_for(reference: StrPath) -> str:
+    """The gait-parameter rows of the people behind ``reference``: those the human data folder
+    gives its own tables (by file name), else the rows whose source is the table's file stem
+    (``my_lab`` for ``my_lab.csv``), which a table of one's own may have in a
+    ``gait_parameters.csv`` beside it."""
+    return PARAMETERS_SOURCES.get(Path(reference).name, Path(reference).stem)
 
 
 #: Where a source gives a metric under another name (Winter's speed in m/s, not body heights/s).

@@ -120,8 +120,10 @@ def default_inputs(
     not exist are skipped, given files that do not exist raise FileNotFoundError.
 
     The gait parameters are the rows ``parameters_source`` of the table: by default those of
-    the people behind the reference (:func:`reflexgait.humandata.parameters_source_for`), and
-    none for a reference table the human data folder does not describe."""
+    the people behind the reference (:func:`reflexgait.humandata.parameters_source_for`: for a
+    table of one's own, the rows named by its file stem). The table is ``parameters``, else the
+    ``gait_parameters.csv`` beside the reference where there is one, else the human data
+    folder's."""
     if not use_reference:
         return ReportInputs()
     env = os.environ.get(hd.ENV_VAR)
@@ -129,7 +131,8 @@ def default_inputs(
         raise AnalysisError(f"${hd.ENV_VAR} names {env}, which has no {hd.REFERENCE_FILE}; give --reference FILE, or --no-reference")
     ref_path = Path(reference) if reference is not None else hd.default_reference_file()
     onoff_path = Path(onoff) if onoff is not None else hd.default_onoff_file()
-    par_path = Path(parameters) if parameters is not None else hd.default_parameters_file()
+    beside = ref_path.parent / hd.PARAMETERS_FILE if ref_path is not None else None
+    par_path = Path(parameters) if parameters is not None else (beside if beside is not None and beside.is_file() else hd.default_parameters_file())
     # the spatio-temporal values of the people whose curves the walk is compared with; a table
     # of the user's own has none in the folder's table (the Bovi adults' would be another group's)
     if parameters is not None and not par_path.is_file():  # type: ignore[union-attr]
@@ -432,7 +435,8 @@ def render_html(
         info_rows.append(["reference gait parameters", _esc(f"{inputs.parameters_path} ({inputs.parameters_source or 'rows given'})")])
     elif inputs.reference is not None:
         why = (f"no gait-parameter table ({hd.PARAMETERS_FILE}) found" if hd.default_parameters_file() is None and inputs.parameters_path is None
-               else f"the table has no rows for {inputs.reference.path.name}")
+               else f"{inputs.parameters_path.name if inputs.parameters_path is not None else hd.PARAMETERS_FILE} has no rows of source "
+               f"{inputs.parameters_source} for {inputs.reference.path.name}")
         info_rows.append(["reference gait parameters", _esc(f"none: {why}")])
 
     parts = [
