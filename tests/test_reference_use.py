@@ -60,7 +60,8 @@ def test_the_gait_parameters_are_those_of_the_references_people(tmp_path: Path) 
     own = tmp_path / "lab.csv"
     own.write_text((HUMANDATA / "bovi2011_adult_natural.csv").read_text())
     lab = default_inputs(own)
-    assert lab.parameters is None and lab.parameters_source is None  # another group's values would mislead
+    # another group's values would mislead: the rows of its own name, which the folder's table has none of
+    assert not lab.parameters and lab.parameters_source == "lab"
 
 
 @needs_data
