@@ -25,7 +25,7 @@ from typing import Any, NoReturn
 
 import reflexgait
 from reflexgait import cliargs as ca
-from reflexgait.io import atomic_dir, check_replaceable, check_writable, json_safe, make_dir
+from reflexgait.io import atomic_dir, check_replaceable, check_writable, json_safe, make_dir, other_separator
 
 PROG = "reflexgait"
 
@@ -334,9 +334,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         raise ValueError(f"{src}: not a valid CSV file: {exc}") from None
     if not header:
         raise ValueError(f"{src}: empty; the first line must name the columns")
-    for sep, name in ((";", "semicolons"), ("\t", "tabs")):
-        if len(header) == 1 and sep in header[0]:
-            raise ValueError(f"{src}: the header row is separated by {name}; a batch file is comma-separated (CSV)")
+    sep = other_separator(header)
+    if sep is not None:
+        raise ValueError(f"{src}: the header row is separated by {sep}; a batch file is comma-separated (CSV)")
     if len(set(header)) != len(header) or any(not h.strip() for h in header):
         raise ValueError(f"{src}: the header must name every column once, got {header}")
     rows = []
@@ -482,21 +482,22 @@ def _cmd_params_list(args: argparse.Namespace) -> int:
     for name in names:
         label = f"{name} (default)" if name == default else name
         if args.long:
-            text = reflexgait._core.builtin_file(f"controllers/params/{args.controller}/{name}.toml")
-            label = f"{label:<28} {tomllib.loads(text).get('description', '')}"
+            label = f"{label:<28} {_set_description(args.controller, name) or ''}"
         print(label)
     return 0
+
+
+def _set_description(controller: str, name: str) -> str | None:
+    """The `description` key of a shipped set or a params file (checked readable by the caller)."""
+    text = Path(name).read_text(encoding="utf-8") if reflexgait._is_path(name) else reflexgait._core.builtin_file(f"controllers/params/{controller}/{name}.toml")
+    return tomllib.loads(text).get("description")
 
 
 def _cmd_params_show(args: argparse.Namespace) -> int:
     free = reflexgait.free_params(args.controller, args.params)
     controller = reflexgait._controller_of(args.controller, args.params)
     name = args.params if args.params is not None else reflexgait.default_params(str(controller))
-    if reflexgait._is_path(name):
-        text = Path(name).read_text(encoding="utf-8")
-    else:
-        text = reflexgait._core.builtin_file(f"controllers/params/{controller}/{name}.toml")
-    description = tomllib.loads(text).get("description")
+    description = _set_description(str(controller), name)
     print(f"{controller} / {name}" + (f": {description}" if description else ""))
     width = max(len(n) for n in free)
     for n, (v, lo, hi) in free.items():

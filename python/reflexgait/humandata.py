@@ -24,6 +24,7 @@ import csv
 import math
 import os
 import re
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +32,9 @@ from typing import Any
 
 import numpy as np
 
+from reflexgait import ReferenceWarning
 from reflexgait.analysis import MUSCLES, N_POINTS, AnalysisError, GaitAnalysis, fraction_within, pearson_r, rmse, stance_end, stance_pearson_r
+from reflexgait.io import other_separator
 
 __all__ = [
     "NormativeData",
@@ -187,11 +190,9 @@ def _read_commented_csv(path: Path, kind: str = "reference file") -> tuple[list[
     if not rows:
         raise AnalysisError(f"{path}: no header row")
     header = [h.strip() for h in rows[0]]
-    if len(header) == 1:
-        # one column: most likely another delimiter than this reader's
-        for sep, name in ((";", "semicolons"), ("\t", "tabs")):
-            if sep in header[0]:
-                raise AnalysisError(f"{path}: the header row is separated by {name}; a {kind} is comma-separated (CSV)")
+    sep = other_separator(header)
+    if sep is not None:
+        raise AnalysisError(f"{path}: the header row is separated by {sep}; a {kind} is comma-separated (CSV)")
     if rows[0][0].lstrip().startswith(("% ", "%%", "//")) or (len(header) == 1 and header[0][:1] in ("%", "/", ";")):
         raise AnalysisError(f"{path}: the first row {rows[0][0][:30]!r} is not a header; comment lines start with '#'")
     return comments, header, rows[1:]
@@ -271,10 +272,6 @@ def _check_units(p: Path, cols: Mapping[str, np.ndarray]) -> None:
     """Notes on curves whose size fits another unit than their column's: a mean vertical GRF of
     people walking peaks at 1-1.5 BW (in N/kg, 9.81 times that), and a walking hip, knee or
     ankle moves through 20-70 deg (in radians, 0.3-1.2)."""
-    import warnings
-
-    from reflexgait import ReferenceWarning
-
     v = cols.get("grf_vertical_bw")
     if v is not None and float(np.max(v)) > 3.0:
         warnings.warn(f"{p}: grf_vertical_bw peaks at {float(np.max(v)):.3g}; in body weights a walk's "

@@ -205,6 +205,16 @@ def atomic_savez(path: StrPath, arrays: Mapping[str, np.ndarray], *, compressed:
 OUTPUT_MARKERS = ("summary.json", "config.resolved.toml", "checkpoint.pkl", "history.csv", "robustness.csv", "viewer.json")
 
 
+def other_separator(header: list[str]) -> str | None:
+    """What separates a CSV header read as one column, where that is not a comma: "semicolons" or
+    "tabs" (a spreadsheet's other exports), else None."""
+    if len(header) == 1:
+        for sep, name in ((";", "semicolons"), ("\t", "tabs")):
+            if sep in header[0]:
+                return name
+    return None
+
+
 def flag_arg(name: str, value: object) -> bool:
     """A True/False argument of the API, checked: a string such as "no" is truthy, and for
     ``force`` that would replace a run the user meant to keep."""
