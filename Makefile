@@ -15,7 +15,7 @@ WASM_BINDGEN := $(or $(shell p=$$(command -v wasm-bindgen) && [ "$$($$p --versio
 WASM   := target/wasm32-unknown-unknown/wasm/reflexgait_wasm.wasm
 
 .DEFAULT_GOAL := help
-.PHONY: help .venv build web demo test bench clean distclean
+.PHONY: help .venv build web demo test bench lint clean distclean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_.-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -76,6 +76,13 @@ test: build ## run the Rust and Python test suites
 
 bench: build ## measure single-walk and batch simulation speed
 	$(BIN)/reflexgait bench
+
+# clippy on every crate, the WebAssembly one for its own target; warnings fail. The core allows
+# two lints, with the reasons beside them (crates/reflexgait-core/src/lib.rs, math.rs)
+lint: ## run clippy on the Rust crates (needs rustup's clippy component)
+	cargo clippy --profile ci -p reflexgait-core -p reflexgait-py -p reflexgait-bench --all-targets -- -D warnings
+	@if rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown; then \
+		cargo clippy --profile ci -p reflexgait-wasm --target wasm32-unknown-unknown -- -D warnings; fi
 
 clean: ## remove build outputs and caches (keeps .venv and runs/)
 	rm -rf target .pytest_cache

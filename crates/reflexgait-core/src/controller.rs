@@ -131,10 +131,13 @@ pub struct TermSpec {
     pub signals: Vec<Signal>,
 }
 
+/// How a term's parse reads a number: the reader, the key, and whether it may be missing.
+type NumOf<'r> = dyn Fn(&Reader, &str, bool) -> Result<Option<Num>> + 'r;
+
 /// What a term's parse reads keys through: each number and signal it reads gets the next slot.
 struct TermReader<'r, 'a> {
     tr: &'r Reader<'a>,
-    num_of: &'r dyn Fn(&Reader, &str, bool) -> Result<Option<Num>>,
+    num_of: &'r NumOf<'r>,
     delay_of: &'r dyn Fn(&Reader, &str) -> Result<f64>,
     nums: Vec<Num>,
     signals: Vec<Signal>,
@@ -942,7 +945,8 @@ impl Compiled {
         let mut term_lines: Vec<[usize; MAX_SIGNALS]> = Vec::new();
         // compiled by rule first, since a term's delay lines depend on the leg, and only then
         // laid out by state, where each muscle's terms must keep the rule order of their sum
-        let mut by_rule: Vec<Vec<Vec<(Term, When, [usize; MAX_SIGNALS])>>> = vec![Vec::new(); 2];
+        type RuleTerm = (Term, When, [usize; MAX_SIGNALS]);
+        let mut by_rule: Vec<Vec<Vec<RuleTerm>>> = vec![Vec::new(); 2];
         for side in 0..2 {
             let own = side * sensor::PER_LEG;
             let other = (1 - side) * sensor::PER_LEG;

@@ -54,6 +54,9 @@ impl fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
+/// Result alias for loading.
+pub type Result<T> = std::result::Result<T, ConfigError>;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -71,5 +74,3 @@ mod tests {
     }
 }
 
-/// Result alias for loading.
-pub type Result<T> = std::result::Result<T, ConfigError>;

@@ -16,6 +16,9 @@ pub const MAX_ACTIVE_SET_PASSES: usize = 8;
 /// last solution, with the set it was solved with), or None when no pass could be solved (the
 /// state has diverged). `qf` holds the generalized forces so far (muscles, pushes); gravity and
 /// bias forces are added here. `mm` is scratch for the mass matrix.
+// the step's stages hand their state to the solve as separate borrows, since `Data` is split
+// among them; a struct of them would only rename these
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn solve(m: &Model, k: &Kinematics, mm: &mut [[f64; NQ]; NQ], v: &[f64; NQ], qf: &mut [f64; NQ], pts: &mut Points, lims: &mut Limits, prev: &mut Unilateral) -> Option<([f64; NQ], bool)> {
     // the full start and the forces so far, kept when the step starts from a smaller set
     let full = prev.start(pts, lims).map(|bits| (bits, *qf));

@@ -4,6 +4,10 @@
 //! controller; `Data` holds every mutable state. `sim::step` advances one accepted step;
 //! `sim::rollout` runs a whole simulation; `batch` evaluates many in parallel.
 #![warn(missing_docs)]
+// `!(a > b)` is written where NaN must take the rejecting branch (a bound, a divisor, a terrain
+// point), which `a <= b` would not; the equations index parallel per-side and per-joint arrays by
+// one loop variable, as the paper writes them.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 pub mod batch;
 pub mod builtin;

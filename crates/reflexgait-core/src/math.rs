@@ -11,6 +11,9 @@
 //! x86-64). Both give the same result for a bound that is not NaN, but where x and the bound are
 //! zeros of opposite sign.
 
+// libm's constants are written with its source's digits, so they can be read against it.
+#![allow(clippy::approx_constant, clippy::excessive_precision)]
+
 /// e^x
 #[inline]
 pub fn exp(x: f64) -> f64 {
@@ -116,7 +119,7 @@ pub fn exp_lanes<const N: usize>(x: &[f64; N]) -> [f64; N] {
         // 2^k from k's bits: k + 1023 sits in the low mantissa bits of k + (2^52 + 1023)
         let two_k = f64::from_bits((k + 4_503_599_627_371_519.0).to_bits() << 52);
         y[i] = e * two_k;
-        slow[i] = !(ax >= EXP_HX_TINY && ax < 700.0);
+        slow[i] = !(EXP_HX_TINY..700.0).contains(&ax);
     }
     if slow.iter().any(|&s| s) {
         for i in 0..N {

@@ -38,7 +38,7 @@ impl ModelSource {
             }
             ModelSource::Texts(file, files) => {
                 let disp = format!("{} [model.{}]", file, name.trim_end_matches(".toml"));
-                let text = files.get(name).ok_or_else(|| ConfigError::new(file, &format!("model.{}", name.trim_end_matches(".toml")), "missing model table"))?;
+                let text = files.get(name).ok_or_else(|| ConfigError::new(file, format!("model.{}", name.trim_end_matches(".toml")), "missing model table"))?;
                 Ok((disp, text.clone()))
             }
         }

@@ -56,12 +56,12 @@ impl Resolved {
             )));
         }
         if let Some(msg) = crate::sim::Data::start_problem(&self.model) {
-            return Err(ConfigError::new(&format!("{} [model.contact]", file), "terrain", msg));
+            return Err(ConfigError::new(format!("{} [model.contact]", file), "terrain", msg));
         }
         if let Some(first) = self.missing_params.first() {
             // the file lists every value the run used; one gone would be taken silently from the
             // controller's text, which is not what the run walked with
-            return Err(ConfigError::new(&format!("{} [params]", file), first, format!(
+            return Err(ConfigError::new(format!("{} [params]", file), first, format!(
                 "missing required key: [params] lists every value the run used ({} of them missing: {})",
                 self.missing_params.len(),
                 self.missing_params.join(", ")

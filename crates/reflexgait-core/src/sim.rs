@@ -13,6 +13,7 @@
 //!   7. `limits::applied` and `contact::latch` (stick-slip), then `muscle::advance_states`:
 //!      activation (exact for a held stimulation) and fiber length (explicit sub-steps);
 //!   8. `termination`: a fall, or a non-finite value anywhere.
+//!
 //! The per-step scratch of each stage (contact `PointStep`s, `Limits`, the generalized forces) lives
 //! on the stack of `step`; `Data` holds the state and what the recording and bindings read.
 //! Every memory (delays, activations, fiber lengths, gait state, latches) advances exactly once
@@ -853,7 +854,10 @@ pub fn steps_in(m: &Model, duration: f64) -> u64 {
     ((duration / m.sim.dt).round() as u64).max(u64::from(duration > 0.0))
 }
 
-fn run(m: &Model, opts: &RolloutOpts, mut stream: Option<(usize, &mut dyn FnMut(&Trajectory) -> bool)>) -> Outcome {
+/// A streamed rollout's sink: every how many samples it is called, and the call (false stops the walk).
+type Stream<'s> = (usize, &'s mut dyn FnMut(&Trajectory) -> bool);
+
+fn run(m: &Model, opts: &RolloutOpts, mut stream: Option<Stream>) -> Outcome {
     let mut d = Data::new(m);
     d.reserve_events(opts.duration);
     let n_total = steps_in(m, opts.duration);
@@ -885,7 +889,7 @@ fn run(m: &Model, opts: &RolloutOpts, mut stream: Option<(usize, &mut dyn FnMut(
         }
     }
     if let (Some((_, sink)), Some(t)) = (stream.as_mut(), traj.as_mut()) {
-        if t.len() > 0 && !sink(t) && d.status == Status::Running {
+        if !t.is_empty() && !sink(t) && d.status == Status::Running {
             d.status = Status::Interrupted;
         }
         traj = None;

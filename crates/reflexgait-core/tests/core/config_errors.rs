@@ -27,7 +27,7 @@ impl Scratch {
         let s = Scratch::new(tag);
         for e in std::fs::read_dir(MODEL_DIR).unwrap() {
             let p = e.unwrap().path();
-            if p.extension().map_or(false, |x| x == "toml") {
+            if p.extension().is_some_and(|x| x == "toml") {
                 std::fs::copy(&p, s.0.join(p.file_name().unwrap())).unwrap();
             }
         }

@@ -1,6 +1,9 @@
 //! The core's integration tests, one binary (one link, and one thread pool across them all);
 //! `no_alloc` keeps its own binary for its counting global allocator.
 
+// the tests index per-side and per-muscle arrays by one loop variable, as the core does
+#![allow(clippy::needless_range_loop)]
+
 mod config_errors;
 mod contact;
 mod controller_rules;

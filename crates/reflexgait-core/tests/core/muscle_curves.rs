@@ -180,7 +180,8 @@ fn mtu_length_at_reference_angles() {
 #[test]
 fn muscle_geometry_is_the_reference_table() {
     // (muscle, joint, r0, phi_max deg or None for a constant arm, phi_ref deg, rho, s)
-    let table: [(&str, usize, f64, Option<f64>, f64, f64, f64); 9] = [
+    type Row<'a> = (&'a str, usize, f64, Option<f64>, f64, f64, f64);
+    let table: [Row; 9] = [
         ("sol", 0, 0.05, Some(110.0), 80.0, 0.5, -1.0),
         ("ta", 0, 0.04, Some(80.0), 110.0, 0.7, 1.0),
         ("gas", 0, 0.05, Some(110.0), 80.0, 0.7, -1.0),
