@@ -224,3 +224,28 @@ def test_the_tolerant_set_tolerates_its_values_moved_together() -> None:
 
     tolerant, default = falls("opt-1.3-tolerant"), falls("opt-1.3")
     assert tolerant <= 8 and default >= tolerant + 10, (tolerant, default)
+
+
+def test_the_scenario_helpers_write_toml_a_walk_takes_and_name_a_bad_argument(tmp_path: Path) -> None:
+    import numpy as np
+
+    # numpy scalars, as a sweep over np.linspace gives them: their numpy 2 repr is no TOML
+    texts = [
+        rb.step_scenario(np.float64(0.03), np.float64(2.0)),
+        rb.slope_scenario(np.float32(-0.02), 2),
+        rb.push_scenario(np.float64(50.0), 0, np.float64(2.0), 0.2),
+        rb.rough_scenario(0.01, np.int64(3), 2.0, 4.0, 0.5),
+    ]
+    for i, text in enumerate(texts):
+        assert "np." not in text, text
+        (tmp_path / f"{i}.toml").write_text(text)
+        r = reflexgait.simulate(duration=3.0, scenario=tmp_path / f"{i}.toml", record=False)
+        assert r.summary["walked"], text
+    for call, name in [
+        (lambda: rb.step_scenario(float("nan"), 5.0), "height"),
+        (lambda: rb.slope_scenario(0.02, math.inf), "x"),
+        (lambda: rb.push_scenario(100.0, 0.0, "5", 0.2), "t"),
+        (lambda: rb.rough_scenario(0.01, 1.5, 5.0, 20.0, 0.5), "seed"),
+    ]:
+        with pytest.raises(ValueError, match=f"^{name} must be"):
+            call()

@@ -48,29 +48,45 @@ class Family:
     goes_on: bool = False
 
 
+def _reals(**values: Any) -> list[float]:
+    # the scenario text would carry a NaN or an infinity as TOML's nan and inf, which only the walk
+    # refuses; the argument's name is told here instead. Python floats, since numpy 2's repr
+    # (np.float64(0.05)) is no TOML
+    for name, v in values.items():
+        if not is_real(v) or not math.isfinite(v):
+            raise ValueError(f"{name} must be a finite number, got {short_repr(v)}")
+    return [float(v) for v in values.values()]
+
+
 def step_scenario(height: float, x: float) -> str:
     """A single step of ``height`` metres (negative: down) at ``x``."""
-    return f'format = 1\nname = "step {height:+.4f} m"\n[[terrain.step]]\nx = {x}\nheight = {height!r}\n'
+    height, x = _reals(height=height, x=x)
+    return f'format = 1\nname = "step {height:+.4f} m"\n[[terrain.step]]\nx = {x!r}\nheight = {height!r}\n'
 
 
 def slope_scenario(grade: float, x: float) -> str:
     """A slope of ``grade`` (rise over run; negative: downhill) starting at ``x``."""
-    return f'format = 1\nname = "slope {grade:+.4f}"\n[[terrain.slope]]\nx = {x}\ngrade = {grade!r}\n'
+    grade, x = _reals(grade=grade, x=x)
+    return f'format = 1\nname = "slope {grade:+.4f}"\n[[terrain.slope]]\nx = {x!r}\ngrade = {grade!r}\n'
 
 
 def push_scenario(force: float, direction_deg: float, t: float, duration: float) -> str:
     """A push of ``force`` newtons on the trunk for ``duration`` seconds from ``t``."""
+    force, direction_deg, t, duration = _reals(force=force, direction_deg=direction_deg, t=t, duration=duration)
     return (
-        f'format = 1\nname = "push {force:.1f} N at {direction_deg:g} deg"\n[[push]]\ntime = {t}\nduration = {duration}\n'
-        f"force = {force!r}\ndirection_deg = {direction_deg}\n"
+        f'format = 1\nname = "push {force:.1f} N at {direction_deg:g} deg"\n[[push]]\ntime = {t!r}\nduration = {duration!r}\n'
+        f"force = {force!r}\ndirection_deg = {direction_deg!r}\n"
     )
 
 
 def rough_scenario(amplitude: float, seed: int, x0: float, x1: float, segment: float) -> str:
     """Rough ground of +-``amplitude`` metres in segments of ``segment`` metres between x0 and x1."""
+    amplitude, x0, x1, segment = _reals(amplitude=amplitude, x0=x0, x1=x1, segment=segment)
+    if not isinstance(seed, numbers.Integral) or isinstance(seed, bool):
+        raise ValueError(f"seed must be an integer, got {short_repr(seed)}")
     return (
-        f'format = 1\nname = "rough {amplitude:.3f} m seed {seed}"\n[[terrain.rough]]\nx_start = {x0}\nx_end = {x1}\n'
-        f"amplitude = {amplitude!r}\nsegment = {segment}\nseed = {seed}\n"
+        f'format = 1\nname = "rough {amplitude:.3f} m seed {seed}"\n[[terrain.rough]]\nx_start = {x0!r}\nx_end = {x1!r}\n'
+        f"amplitude = {amplitude!r}\nsegment = {segment!r}\nseed = {int(seed)}\n"
     )
 
 
