@@ -4,7 +4,7 @@
 
 use crate::mechanics::{Chain, Kinematics, NQ};
 use crate::model::{ContactParams, Model};
-use crate::terrain::{Face, Nearer};
+use crate::terrain::{Face, Nearer, FACE_SLOPE};
 
 /// Stick-slip latch of one contact point.
 #[derive(Clone, Copy, Debug, Default)]
@@ -123,7 +123,17 @@ pub(crate) fn prepare(m: &Model, k: &Kinematics, v: &[f64; NQ], latches: &[[Cont
             // loaded foot alternated between full and zero force on successive steps.
             ps.pen = true;
             ps.on = true;
-            match m.terrain.face(ps.pos[0], ps.pos[1], delta) {
+            // a point that stood on the ground last step, and is over a tread (not over a face's
+            // ramp), stays on that tread rather than meet a face: near the edge of a step down
+            // the face was nearer horizontally than the tread above, and a loaded ball that had
+            // sunk its few millimetres there lost its support and slid down into the step. A
+            // point below a face's foot is still held by the level it came from
+            let stood = !cp.face && cp.force[1] > 0.0 && slope.abs() <= FACE_SLOPE;
+            let near = match m.terrain.face(ps.pos[0], ps.pos[1], delta) {
+                Some(Nearer::Face(_)) if stood => None,
+                near => near,
+            };
+            match near {
                 Some(Nearer::Face(f)) => face_law(c, &f, cp, ps, inv_vy, inv_vx),
                 Some(Nearer::Foot { depth }) => ground_law(c, cp, ps, depth, 0.0, inv_vy, inv_vx),
                 None => ground_law(c, cp, ps, delta, slope, inv_vy, inv_vx),

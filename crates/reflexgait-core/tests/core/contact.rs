@@ -548,3 +548,50 @@ fn joint_limit_law_during_walking() {
     }
     assert!(n_pushing > 1000 && n_released > 0, "{} pushing and {} released limit-steps", n_pushing, n_released);
 }
+
+#[test]
+fn a_loaded_foot_at_the_edge_of_a_step_down_stays_on_its_tread() {
+    // A 5 cm step down met at 13 places across one stride. A loaded point sinks its few
+    // millimetres (k_y = 1 BW per cm); within that distance of a step down's edge the face is
+    // nearer horizontally than the tread above it. Taken as on the face, a ball that had stood on
+    // the tread lost its vertical support, slid down the face and stood 5-6 cm deep inside the
+    // step, carrying a body weight (`robust` at one of these 27 places). A point that stood on the
+    // ground stays on its tread while it is over it. (A ball on the level
+    // below that creeps back into the face's foot is held by that level, as a heel at the foot of
+    // a step up is: that contact began below.)
+    let (mut deepest, mut at_edge) = (0.0f64, 0);
+    for (set, i) in ["opt-1.3", "robust"].into_iter().flat_map(|set| (0..27).map(move |i| (set, i))) {
+        let m0 = reflexgait_core::load(None, "gh2010", Some(set), &[]).unwrap();
+        let bw = m0.body_weight();
+        let x_step = 5.0 + 0.05 * i as f64;
+        let sc = reflexgait_core::scenario::Scenario::from_text("s.toml", &format!("format = 1\n[[terrain.step]]\nx = {}\nheight = -0.05\n", x_step)).unwrap();
+        let m = sc.apply(&m0).unwrap();
+        // the face is the 1 mm before x_step
+        let edge = x_step - 0.001;
+        // whether each point's contact began on the upper tread, while it lasts
+        let mut began_above = [[None::<bool>; 2]; 2];
+        let mut d = Data::new(&m);
+        while d.time < 8.0 && d.status == reflexgait_core::sim::Status::Running {
+            step(&m, &mut d);
+            for (s, p) in POINTS {
+                let pos = d.kin.contact[s][p].pos(d.kin.hip);
+                let cp = &d.contact[s][p];
+                if cp.force == [0.0, 0.0] {
+                    began_above[s][p] = None;
+                    continue;
+                }
+                let above = *began_above[s][p].get_or_insert(pos[0] < edge && pos[1] > -0.02);
+                if !above || cp.force[1] <= 0.01 * bw {
+                    continue;
+                }
+                if pos[0] < edge {
+                    // below the upper tread, whose height is 0
+                    deepest = deepest.max(-pos[1]);
+                    at_edge += usize::from(edge - pos[0] < -pos[1]);
+                }
+            }
+        }
+    }
+    assert!(at_edge > 0, "no loaded point came within its depth of an edge");
+    assert!(deepest < 0.03, "a loaded point whose contact began on the upper tread stood {:.1} mm below it", 1e3 * deepest);
+}
