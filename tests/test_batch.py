@@ -209,6 +209,14 @@ def test_cli_batch_finds_row_files_beside_the_csv_and_keeps_an_existing_result(t
     rows.write_text("scenario\nstudy/up.toml\n")
     p = subprocess.run([sys.executable, "-m", "reflexgait", "batch", str(rows), "--quiet", "--force"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert p.returncode == 2 and "relative to the CSV's folder; study/up.toml is a file relative to the working directory" in p.stderr, p.stderr
+    # a shipped scenario by name, where no file of that name is beside the CSV, as --scenario takes it
+    rows.write_text("scenario\nstep_up_5cm\nnot_shipped\n")
+    p = cli("batch", str(rows), "--quiet", "--force")
+    assert p.returncode == 2 and "data row 2 (line 3), column scenario: no such file" in p.stderr and "nor a shipped scenario: step_up_5cm" in p.stderr, p.stderr
+    rows.write_text("scenario\nstep_up_5cm\n")
+    assert cli("batch", str(rows), "--duration", "2", "--quiet", "--force").returncode == 0
+    got = next(csv.DictReader(out.read_text().splitlines()))
+    assert got["scenario"] == "step_up_5cm" and float(got["distance"]) == alone({"scenario": "step_up_5cm"}, 2.0)["distance"]
 
 
 def test_bench_times_the_user_path_beside_the_bare_one() -> None:

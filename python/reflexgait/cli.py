@@ -206,11 +206,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="simulate every row of a CSV of parameter values, into a CSV of results",
         description=(
             "Read ROWS.csv: a header row, then one simulation per row. The columns controller,\n"
-            "params (set name or file), scenario (file) and dt set those of the row; every other\n"
-            "column is a parameter value (a controller parameter or an init.* value). An empty\n"
-            "cell leaves the default. A relative file path in a cell is found beside ROWS.csv.\n"
-            "The rows run in parallel; the results (the row's own cells, then every summary\n"
-            "field) go to --out, in row order."
+            "params (set name or file), scenario (file or shipped name) and dt set those of the\n"
+            "row; every other column is a parameter value (a controller parameter or an init.*\n"
+            "value). An empty cell leaves the default. A relative file path in a cell is found\n"
+            "beside ROWS.csv. The rows run in parallel; the results (the row's own cells, then\n"
+            "every summary field) go to --out, in row order."
         ),
         epilog="Example:\n  reflexgait batch sweep.csv --out sweep-results.csv --duration 20",
         formatter_class=fmt,
@@ -375,12 +375,15 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                                  "values); give --model DIR for every row")
             if k in ROW_KEYS and k != "dt":
                 if k == "scenario" or _is_path(v):
-                    # files named in the rows are found beside the CSV, as an experiment file's are
+                    # files named in the rows are found beside the CSV, as an experiment file's are;
+                    # a scenario cell may name a shipped scenario where no such file is there
                     path = Path(v) if Path(v).is_absolute() else src.parent / v
-                    if not path.is_file():
+                    shipped = k == "scenario" and not path.exists() and v in reflexgait._core.builtin_scenarios()
+                    if not path.is_file() and not shipped:
                         hint = f" (a path in a cell is relative to the CSV's folder; {v} is a file relative to the working directory)" if not Path(v).is_absolute() and Path(v).is_file() else ""
-                        raise ValueError(f"{where}, column {k}: {'no such file' if not path.exists() else 'not a file'}: {path}{hint}")
-                    v = str(path)
+                        also = f" (nor a shipped scenario: {', '.join(reflexgait._core.builtin_scenarios())})" if k == "scenario" else ""
+                        raise ValueError(f"{where}, column {k}: {'no such file' if not path.exists() else 'not a file'}: {path}{hint}{also}")
+                    v = v if shipped else str(path)
                 row[k] = v
                 continue
             x = ca.parse_number(v)
