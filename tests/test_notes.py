@@ -35,6 +35,20 @@ def test_a_model_folders_own_step_that_the_set_replaces_is_noted(tmp_path: Path)
         reflexgait.simulate(model=_model(tmp_path / "same", "0.000125"), duration=0.5, record=False)  # the same step: none
 
 
+def test_the_step_is_read_from_the_run_table_alone(tmp_path: Path) -> None:
+    # the note reads [run] without parsing the terrain's points, which may be millions; it must
+    # read what the whole file says, whatever the run carried
+    import tomllib
+
+    terrain = tmp_path / "ground.csv"
+    terrain.write_text("x,y\n" + "".join(f"{0.01 * i:.2f},{0.001 * (i % 7):.3f}\n" for i in range(500, 5000)))
+    step = tmp_path / "s.toml"
+    step.write_text("format = 1\n[[terrain.step]]\nx = 3.0\nheight = 0.02\n")
+    for kw in ({}, {"terrain": str(terrain)}, {"scenario": str(step)}, {"params": "robust", "dt": 0.0000625}):
+        config = reflexgait.simulate(duration=0.01, record=False, **kw).config
+        assert reflexgait._run_table(config) == tomllib.loads(config)["run"], kw
+
+
 def test_quiet_silences_the_notes(tmp_path: Path) -> None:
     m = _model(tmp_path / "m", "0.00025")
     loud = cli("simulate", "--model", str(m), "--duration", "0.5", "--out", str(tmp_path / "a"))

@@ -279,6 +279,18 @@ def _resolved_config(model: str | None, controller: str, params: str | None, dt:
     return tomllib.loads(text)
 
 
+def _run_table(config: str) -> dict[str, Any]:
+    """The ``[run]`` table of a run's resolved configuration, parsed alone: the configuration
+    holds the terrain's points, and Python's TOML parser took a minute over a profile of a
+    million. The writer escapes every newline inside a string, so a line that opens with ``[``
+    begins the next table."""
+    start = config.find("\n[run]\n")
+    if start < 0:
+        return tomllib.loads(config).get("run", {})
+    end = config.find("\n[", start + 1)
+    return tomllib.loads(config[start:] if end < 0 else config[start:end]).get("run", {})
+
+
 def _note_step(args: tuple[Any, ...], config: str) -> None:
     """Warn when the parameter set's step replaced a step the model folder gives otherwise: the
     walk's own resolved configuration says which step it took (``args`` as :func:`_walk_args`
@@ -289,7 +301,7 @@ def _note_step(args: tuple[Any, ...], config: str) -> None:
     try:
         with open(Path(model) / "simulation.toml", "rb") as fh:
             own = tomllib.load(fh).get("dt")
-        taken = tomllib.loads(config)["run"]["dt"]
+        taken = _run_table(config)["dt"]
     except (OSError, ValueError, KeyError, TypeError):
         return
     if isinstance(own, (int, float)) and not isinstance(own, bool) and float(own) != float(taken):
