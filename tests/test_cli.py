@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import reflexgait
+
 SUMMARY_KEYS = {
     "walked",
     "fall_reason",
@@ -210,6 +212,22 @@ def test_simulate_json_and_default_out_dir(tmp_path: Path) -> None:
     runs = list((tmp_path / "runs").glob("simulate-*"))
     assert len(runs) == 1
     assert OUTPUT_FILES <= {p.name for p in runs[0].iterdir()}
+
+
+def test_simulate_walks_on_a_terrain_file_as_the_api_does(tmp_path: Path) -> None:
+    ground = tmp_path / "ground.csv"
+    ground.write_text("x,y\n0,0\n3,0\n8,0.1\n20,0.1\n")  # 2 % uphill from 3 m
+    proc = run_cli("simulate", "--terrain", "ground.csv", "--duration", "6", "--json", "--out", "t", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    api = reflexgait.simulate(duration=6.0, terrain=str(ground), record=False).summary
+    flat = reflexgait.simulate(duration=6.0, record=False).summary
+    assert json.loads(proc.stdout)["distance"] == api["distance"] != flat["distance"]
+    # the run replays from its folder, the ground with it
+    proc = run_cli("rerun", "t", "--json", "--out", "r", cwd=tmp_path)
+    assert proc.returncode == 0 and json.loads(proc.stdout)["distance"] == api["distance"], proc.stderr
+    (tmp_path / "bad.csv").write_text("x,y\n0,0\n0,1\n")
+    assert_usage_error(run_cli("simulate", "--terrain", "bad.csv", "--duration", "1", "--out", "b", cwd=tmp_path), "bad.csv: line 3", "x must increase")
+    assert_usage_error(run_cli("simulate", "--terrain", "none.csv", "--duration", "1", "--out", "b", cwd=tmp_path), "terrain file not found", "none.csv")
 
 
 def test_simulate_quiet(tmp_path: Path) -> None:

@@ -85,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_params(p)
     ca.add_duration(p, 10.0)
     ca.add_dt(p)
+    p.add_argument("--terrain", metavar="FILE", default=None,
+                   help="ground height profile CSV (two columns x,y in m, an optional x,y header), replacing the "
+                   "model's ground (docs/scenarios.md); a scenario's features go on top of it")
     ca.add_scenario(p)
     ca.add_out(p, "output directory", "runs/simulate-YYYYmmdd-HHMMSS")
     ca.add_force(p, note=_RUN_FOLDER_GOES)
@@ -298,6 +301,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         duration=args.duration,
         model=args.model,
         dt=args.dt,
+        terrain=args.terrain,
         scenario=args.scenario,
         force=args.force,
     )
