@@ -584,7 +584,7 @@ def test_a_terrain_profile_under_the_start_is_refused(tmp_path: Path) -> None:
     # deep from the first step, and a walk that falls from it says nothing of the terrain
     p = tmp_path / "under.csv"
     p.write_text("x,y\n-1,0\n0.1,0\n0.101,0.05\n20,0.05\n")
-    _rejects(r"under.csv: points: the walk starts with the stance foot flat on level ground from x = -0.040 to 0.160 m, "
+    _rejects(r"under.csv: the walk starts with the stance foot flat on level ground from x = -0.040 to 0.160 m, "
              r"where this ground runs from 0.0 to 50.0 mm .*; begin terrain features after x = 0.160 m, the ball$", terrain=p, duration=0.1)
     p.write_text("x,y\n-1,0\n0.3,0\n0.301,0.05\n20,0.05\n")
     assert simulate(terrain=p, duration=0.1, record=False).summary["sim_time"] > 0

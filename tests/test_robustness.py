@@ -249,3 +249,17 @@ def test_the_scenario_helpers_write_toml_a_walk_takes_and_name_a_bad_argument(tm
     ]:
         with pytest.raises(ValueError, match=f"^{name} must be"):
             call()
+
+
+def test_a_suite_on_a_model_with_its_own_ground_says_so(tmp_path: Path) -> None:
+    from modelcopy import edited_model
+
+    # 2 % uphill from 8 m, past the suite's terrain at 5 m: the report must not read as level ground
+    m = edited_model(tmp_path / "m", {"contact.toml": ("points = [[0.0, 0.0]]", "points = [[0.0, 0.0], [8.0, 0.0], [58.0, 1.0]]")})
+    suite = rb.Suite(families=[], rough_levels=(0.01,), seeds=1, duration=11.0)
+    r = rb.run_suite(params="robust", model=str(m), suite=suite)
+    assert r["ground"] == {"lowest": 0.0, "highest": 1.0, "points": 3}
+    assert "its own ground is not level: 3 points from 0 to 1 m high" in rb.to_markdown(r)
+    flat = rb.run_suite(params="robust", model=str(edited_model(tmp_path / "flat")), suite=suite)
+    assert flat["ground"]["lowest"] == flat["ground"]["highest"] and "not level" not in rb.to_markdown(flat)
+    assert rb.run_suite(params="robust", suite=suite)["ground"] is None

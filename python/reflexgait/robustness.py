@@ -158,6 +158,17 @@ AFTER_S = 2.0
 GROUND_AFTER_S = 5.0
 
 
+def _ground(model: str | None, controller: str, params: str | None) -> dict[str, Any] | None:
+    """The model folder's own ground, which every walk of the suite takes with its disturbances
+    added: lowest and highest point and the number of points; None for the built-in model."""
+    if model is None:
+        return None
+    _, _, config = _core.simulate(model, controller, params, None, 1e-3, False, None)
+    facts = _core.model_facts(config)
+    lowest, highest = facts["ground_extremes"]
+    return {"lowest": lowest, "highest": highest, "points": facts["ground_points"]}
+
+
 def _params_label(result: dict[str, Any]) -> str:
     """The set a result was walked with: given, or the controller's default by name."""
     if result["params"]:
@@ -306,6 +317,7 @@ def run_suite(
     # before any progress is shown
     nominal = _walks(controller, params, [("nominal", "format = 1\n")], s, model, threads)[0]
     _check_duration(s, nominal)
+    ground = _ground(model, controller, params)
     walked += 1
     if progress is not None:
         progress(walked / total)
@@ -381,6 +393,7 @@ def run_suite(
         "controller": controller,
         "params": params,
         "model": model,
+        "ground": ground,
         "nominal_walks": bool(nominal["walked"]),
         "families": families,
         "phased": phased,
@@ -403,6 +416,11 @@ def to_markdown(result: dict[str, Any]) -> str:
     """The suite's tables as markdown."""
     st = result.get("settings", {})
     model = f", model `{result['model']}`" if result.get("model") else ""
+    g = result.get("ground")
+    if g and g["lowest"] != g["highest"]:
+        # the disturbances are met on the model's ground, not on level ground
+        model += (f" (its own ground is not level: {g['points']} points from {g['lowest']:g} to {g['highest']:g} m high; "
+                  "every walk below takes it, the disturbances added to it)")
     plural = lambda n, word: f"{n} {word}" + ("" if n == 1 else "s")  # noqa: E731
     lines = [
         f"Controller `{result['controller']}`, parameters `{_params_label(result)}`{model}; nominal walk: {'yes' if result['nominal_walks'] else 'NO'}.",

@@ -98,7 +98,8 @@ fn load_model(model: Option<&str>, controller: &str, params: Option<&str>, overr
     if let Some(t) = terrain {
         m.terrain = core::terrain::Terrain::from_csv(std::path::Path::new(t)).map_err(cfg_err)?;
         if let Some(msg) = core::sim::Data::start_problem(&m) {
-            return Err(cfg_err(core::ConfigError::new(t, "points", msg)));
+            // a CSV has no keys: the file and the place the message names say where
+            return Err(cfg_err(core::ConfigError::new(t, "", msg)));
         }
     }
     Ok(m)
@@ -380,6 +381,9 @@ fn model_facts<'py>(py: Python<'py>, config: Option<&str>) -> PyResult<Bound<'py
     d.set_item("foot_length", m.foot.length)?;
     d.set_item("ankle_from_ball", m.foot.ankle_from_ball)?;
     d.set_item("dt", m.sim.dt)?;
+    // the model's own ground: a report on a model whose ground is not level says so
+    d.set_item("ground_extremes", m.terrain.extremes(f64::NEG_INFINITY, f64::INFINITY))?;
+    d.set_item("ground_points", m.terrain.points().len())?;
     Ok(d)
 }
 
