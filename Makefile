@@ -77,8 +77,9 @@ test: build ## run the Rust and Python test suites
 bench: build ## measure single-walk and batch simulation speed
 	$(BIN)/reflexgait bench
 
-# clippy on every crate, the WebAssembly one for its own target; warnings fail. The core allows
-# two lints, with the reasons beside them (crates/reflexgait-core/src/lib.rs, math.rs)
+# clippy on every crate, the WebAssembly one for its own target (skipped without rustup's wasm32
+# target); warnings fail. The lints the core allows have their reasons beside them (lib.rs,
+# math.rs, integrate.rs)
 lint: ## run clippy on the Rust crates (needs rustup's clippy component)
 	cargo clippy --profile ci -p reflexgait-core -p reflexgait-py -p reflexgait-bench --all-targets -- -D warnings
 	@if rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown; then \

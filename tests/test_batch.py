@@ -217,6 +217,10 @@ def test_cli_batch_finds_row_files_beside_the_csv_and_keeps_an_existing_result(t
     assert cli("batch", str(rows), "--duration", "2", "--quiet", "--force").returncode == 0
     got = next(csv.DictReader(out.read_text().splitlines()))
     assert got["scenario"] == "step_up_5cm" and float(got["distance"]) == alone({"scenario": "step_up_5cm"}, 2.0)["distance"]
+    # a file or folder of that name in the working directory would be read instead: refused
+    (tmp_path / "step_up_5cm").mkdir()
+    p = subprocess.run([sys.executable, "-m", "reflexgait", "batch", str(rows), "--quiet", "--force"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert p.returncode == 2 and "step_up_5cm names a shipped scenario, but" in p.stderr and "would be read instead" in p.stderr, p.stderr
 
 
 def test_bench_times_the_user_path_beside_the_bare_one() -> None:

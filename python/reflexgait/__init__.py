@@ -282,8 +282,9 @@ def _resolved_config(model: str | None, controller: str, params: str | None, dt:
 def _run_table(config: str) -> dict[str, Any]:
     """The ``[run]`` table of a run's resolved configuration, parsed alone: the configuration
     holds the terrain's points, and Python's TOML parser took a minute over a profile of a
-    million. The writer escapes every newline inside a string, so a line that opens with ``[``
-    begins the next table."""
+    million. ``[run]``'s own values are one line each, so the next line that opens with ``[``
+    begins the next table (the controller's text before it is a multi-line string, read from
+    its own line ``[run]`` on only if that text held one)."""
     start = config.find("\n[run]\n")
     if start < 0:
         return tomllib.loads(config).get("run", {})

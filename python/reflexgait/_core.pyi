@@ -86,6 +86,9 @@ def rerun(file: str, text: str, record: bool = True) -> tuple[dict[str, Any], di
 def model_facts(config: str | None = None) -> dict[str, float]:
     """gravity, total_mass, body_weight, basal_rate, segment lengths and dt of a resolved configuration's model (None: built-in)."""
 
+def model_ground(config: str) -> tuple[float, float, int]:
+    """Lowest and highest point of a resolved configuration's own ground, and how many points it has."""
+
 def step_check(controller: str = "gh2010", params: str | None = None, dt: float | None = None) -> dict[str, Any]:
     """Speed, cadence and step length over 5-25 s at dt against 1/64 ms; keys relative, converged, ..."""
 

@@ -2,9 +2,10 @@
 
 :func:`simulate_batch` runs its rows in parallel in the core (rayon, GIL released) and returns a
 :class:`BatchResult`, a table of summaries as a dict of numpy arrays. Each row is a mapping:
-``controller``, ``params`` (a set name or params file), ``scenario`` (a scenario file) and ``dt``
-override the call's defaults, and every other key is a parameter value (a controller parameter
-or an ``init.*`` value) applied on top. A row's result is bitwise the one ``simulate()`` gives
+``controller``, ``params`` (a set name or params file), ``scenario`` (a scenario file, or a
+shipped scenario's name where no such file is) and ``dt`` override the call's defaults, and
+every other key is a parameter value (a controller parameter or an ``init.*`` value) applied
+on top. A row's result is bitwise the one ``simulate()`` gives
 for it, whatever the batch, its order or the thread count.
 """
 

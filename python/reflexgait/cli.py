@@ -387,6 +387,11 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                         hint = f" (a path in a cell is relative to the CSV's folder; {v} is a file relative to the working directory)" if not Path(v).is_absolute() and Path(v).is_file() else ""
                         also = f" (nor a shipped scenario: {', '.join(reflexgait._core.builtin_scenarios())})" if k == "scenario" else ""
                         raise ValueError(f"{where}, column {k}: {'no such file' if not path.exists() else 'not a file'}: {path}{hint}{also}")
+                    if shipped and Path(v).exists():
+                        # the walk would read the working directory's file of that name, not the
+                        # shipped scenario the row names
+                        raise ValueError(f"{where}, column {k}: {v} names a shipped scenario, but {Path(v).resolve()} is there too and "
+                                         "would be read instead; give a path to the file, or run from another folder")
                     v = v if shipped else str(path)
                 row[k] = v
                 continue

@@ -53,7 +53,11 @@ def _reals(**values: Any) -> list[float]:
     # refuses; the argument's name is told here instead. Python floats, since numpy 2's repr
     # (np.float64(0.05)) is no TOML
     for name, v in values.items():
-        if not is_real(v) or not math.isfinite(v):
+        try:
+            finite = is_real(v) and math.isfinite(float(v))
+        except OverflowError:  # an int too large for a float
+            finite = False
+        if not finite:
             raise ValueError(f"{name} must be a finite number, got {short_repr(v)}")
     return [float(v) for v in values.values()]
 
@@ -164,9 +168,8 @@ def _ground(model: str | None, controller: str, params: str | None) -> dict[str,
     if model is None:
         return None
     _, _, config = _core.simulate(model, controller, params, None, 1e-3, False, None)
-    facts = _core.model_facts(config)
-    lowest, highest = facts["ground_extremes"]
-    return {"lowest": lowest, "highest": highest, "points": facts["ground_points"]}
+    lowest, highest, points = _core.model_ground(config)
+    return {"lowest": lowest, "highest": highest, "points": points}
 
 
 def _params_label(result: dict[str, Any]) -> str:
@@ -271,7 +274,8 @@ def run_suite(
     names, else gh2010.
 
     Returns:
-        ``{"controller", "params", "model" (as walked), "nominal_walks" (bool: without it the
+        ``{"controller", "params", "model" (as walked), "ground" (a model folder's own ground:
+        ``{"lowest", "highest", "points"}``; None for the built-in model), "nominal_walks" (bool: without it the
         rest counts as fallen),
         "families": [{"family", "unit", "max_survived" (every magnitude up to it survived),
         "first_fall", "largest_survived" (anywhere on the grid), "searched_up_to", "grid_step",
@@ -480,6 +484,9 @@ def to_csv(result: dict[str, Any]) -> str:
     w.writerow(["walked", "controller", result["controller"], "", "", "", "", ""])
     w.writerow(["walked", "params", _params_label(result), "", "", "", "", ""])
     w.writerow(["walked", "model", result.get("model") or "built-in gh2010", "", "", "", "", ""])
+    g = result.get("ground")
+    if g:
+        w.writerow(["walked", "ground", f"{g['lowest']:g} to {g['highest']:g}", "m", "", "", g["points"], ""])
     return buf.getvalue()
 
 

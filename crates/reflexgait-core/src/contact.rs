@@ -4,7 +4,7 @@
 
 use crate::mechanics::{Chain, Kinematics, NQ};
 use crate::model::{ContactParams, Model};
-use crate::terrain::{Face, Nearer, FACE_SLOPE};
+use crate::terrain::{self, Face, Nearer};
 
 /// Stick-slip latch of one contact point.
 #[derive(Clone, Copy, Debug, Default)]
@@ -17,6 +17,9 @@ pub struct ContactPoint {
     pub force: [f64; 2],
     /// whether the point is on a face (its anchor is a y)
     pub face: bool,
+    /// whether the ground under the point itself held it in the last step (the vertical law at
+    /// its own x, neither a face nor the level at a face's foot)
+    pub tread: bool,
 }
 
 /// One contact point within one step: the scratch of the contact stages and the solve.
@@ -36,6 +39,8 @@ pub(crate) struct PointStep {
     pub sgn: f64,
     // friction from sliding (no stiction anchor on this surface this step)
     pub unlatched: bool,
+    // held by the vertical law at its own x (not a face, not a face's foot)
+    pub tread: bool,
 }
 
 impl PointStep {
@@ -123,16 +128,18 @@ pub(crate) fn prepare(m: &Model, k: &Kinematics, v: &[f64; NQ], latches: &[[Cont
             // loaded foot alternated between full and zero force on successive steps.
             ps.pen = true;
             ps.on = true;
-            // a point that stood on the ground last step, and is over a tread (not over a face's
-            // ramp), stays on that tread rather than meet a face: near the edge of a step down
-            // the face was nearer horizontally than the tread above, and a loaded ball that had
-            // sunk its few millimetres there lost its support and slid down into the step. A
-            // point below a face's foot is still held by the level it came from
-            let stood = !cp.face && cp.force[1] > 0.0 && slope.abs() <= FACE_SLOPE;
+            // a point that the ground under it held last step, and that is over a tread (not
+            // over a face's ramp), stays on that tread rather than meet a face: near the edge of
+            // a step down the face was nearer horizontally than the tread above, and a loaded
+            // ball that had sunk its few millimetres there lost its support and slid down into
+            // the step. A point below a face's foot is still held by the level it came from (and
+            // is no tread's: from there, the tread above is the whole step away)
+            let stood = cp.tread && cp.force[1] > 0.0 && !terrain::is_face_slope(slope);
             let near = match m.terrain.face(ps.pos[0], ps.pos[1], delta) {
                 Some(Nearer::Face(_)) if stood => None,
                 near => near,
             };
+            ps.tread = near.is_none();
             match near {
                 Some(Nearer::Face(f)) => face_law(c, &f, cp, ps, inv_vy, inv_vx),
                 Some(Nearer::Foot { depth }) => ground_law(c, cp, ps, depth, 0.0, inv_vy, inv_vx),
@@ -160,6 +167,7 @@ pub(crate) fn latch(m: &Model, k: &Kinematics, v: &[f64; NQ], pts: &Points, latc
                 cp.force = [0.0, 0.0];
                 cp.sliding = true;
                 cp.face = false;
+                cp.tread = false;
                 cp.x0 = ps.pos[0] + dt * vn[0];
                 continue;
             }
@@ -168,6 +176,7 @@ pub(crate) fn latch(m: &Model, k: &Kinematics, v: &[f64; NQ], pts: &Points, latc
             } else {
                 latch_along::<0, 1>(c, dt, ps, vn, cp);
             }
+            cp.tread = ps.tread;
         }
     }
 }

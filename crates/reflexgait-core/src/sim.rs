@@ -152,7 +152,7 @@ impl Data {
             f_norm: [[0.0; 7]; 2],
             v_ce: [[0.0; 7]; 2],
             l_mtu: [[0.0; 7]; 2],
-            contact: [[ContactPoint { sliding: true, x0: 0.0, force: [0.0; 2], face: false }; 2]; 2],
+            contact: [[ContactPoint { sliding: true, x0: 0.0, force: [0.0; 2], face: false, tread: false }; 2]; 2],
             tau_limit: [[0.0; 3]; 2],
             tau_muscle: [[0.0; 3]; 2],
             ctrl: ControllerData::new(&m.compiled),

@@ -25,6 +25,13 @@ fn is_face(rise: f64, run: f64) -> bool {
     rise.abs() > FACE_SLOPE * run * (1.0 + 1e-9)
 }
 
+/// Whether a segment of slope dh/dx `slope` is a face, as the profile decides it for its own
+/// segments (`FACE_SLOPE` with the same margin for rounding).
+#[inline]
+pub fn is_face_slope(slope: f64) -> bool {
+    is_face(slope, 1.0)
+}
+
 /// What a point below the ground meets near a face, when that is nearer than the ground above it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Nearer {
@@ -244,6 +251,11 @@ impl Terrain {
     pub fn extremes(&self, x0: f64, x1: f64) -> (f64, f64) {
         let (i0, i1) = (self.xs.partition_point(|&x| x <= x0), self.xs.partition_point(|&x| x < x1));
         self.ys[i0..i1.max(i0)].iter().chain([self.height(x0), self.height(x1)].iter()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &y| (lo.min(y), hi.max(y)))
+    }
+
+    /// How many points the profile has.
+    pub fn n_points(&self) -> usize {
+        self.xs.len()
     }
 
     /// The profile points.

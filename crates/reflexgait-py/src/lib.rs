@@ -381,10 +381,16 @@ fn model_facts<'py>(py: Python<'py>, config: Option<&str>) -> PyResult<Bound<'py
     d.set_item("foot_length", m.foot.length)?;
     d.set_item("ankle_from_ball", m.foot.ankle_from_ball)?;
     d.set_item("dt", m.sim.dt)?;
-    // the model's own ground: a report on a model whose ground is not level says so
-    d.set_item("ground_extremes", m.terrain.extremes(f64::NEG_INFINITY, f64::INFINITY))?;
-    d.set_item("ground_points", m.terrain.points().len())?;
     Ok(d)
+}
+
+/// A resolved configuration's own ground: its lowest and highest point and how many points it
+/// has (a report on a model whose ground is not level says so).
+#[pyfunction]
+fn model_ground(config: &str) -> PyResult<(f64, f64, usize)> {
+    let m = core::resolved::load("config.resolved.toml", config).map_err(cfg_err)?.model;
+    let (lo, hi) = m.terrain.extremes(f64::NEG_INFINITY, f64::INFINITY);
+    Ok((lo, hi, m.terrain.n_points()))
 }
 
 /// A recorded array as a slice, copied only when it is not contiguous.
@@ -798,6 +804,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(step_check, m)?)?;
     m.add_function(wrap_pyfunction!(rerun, m)?)?;
     m.add_function(wrap_pyfunction!(model_facts, m)?)?;
+    m.add_function(wrap_pyfunction!(model_ground, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_stream, m)?)?;
     m.add_function(wrap_pyfunction!(params_file, m)?)?;
     m.add_function(wrap_pyfunction!(pose_points, m)?)?;

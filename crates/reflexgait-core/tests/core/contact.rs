@@ -50,17 +50,14 @@ fn com_ahead_of_foot_middle(m: &Model) -> f64 {
 
 const POINTS: [(usize, usize); 4] = [(0, 0), (0, 1), (1, 0), (1, 1)];
 
-#[test]
-fn dropped_body_settles_at_static_penetration() {
-    // The paper body, standing straight on flat feet with both legs side by side, leaned forward
-    // about the ankles until its COM is above the middle of the feet. The heel and ball springs
-    // are alike, so the four points then share the weight equally and the penetration is the same
-    // everywhere: BW / (4 k_y). (Upright, the COM would sit 4 cm in front of the heels but 16 cm
-    // behind the balls: the drop's equal initial penetrations would give the body a backward spin
-    // and, with the stiff joints, it tips over its heels -- a true result, but not this test.)
+/// The paper body, passive and rigid, standing straight on flat feet with both legs side by side,
+/// leaned forward about the ankles by `beta` [rad] until its COM is above the middle of the feet
+/// (the four points then share its weight), and dropped from 5 mm above the ground (-1 x the
+/// two-point static sinking).
+fn standing_body() -> (Model, f64) {
     let mut m = paper();
     passive(&mut m);
-    let mut beta = 0.0; // forward lean [rad]; Newton on the COM offset
+    let mut beta = 0.0; // Newton on the COM offset
     for _ in 0..4 {
         rigid(&mut m, [FRAC_PI_2 - beta, PI, PI]);
         let e0 = com_ahead_of_foot_middle(&m);
@@ -69,10 +66,21 @@ fn dropped_body_settles_at_static_penetration() {
         beta -= e0 / ((e1 - e0) / 1e-4);
     }
     rigid(&mut m, [FRAC_PI_2 - beta, PI, PI]);
+    m.init.stance_penetration_fraction = -1.0;
+    (m, beta)
+}
+
+#[test]
+fn dropped_body_settles_at_static_penetration() {
+    // The paper body, standing straight on flat feet with both legs side by side, leaned forward
+    // about the ankles until its COM is above the middle of the feet. The heel and ball springs
+    // are alike, so the four points then share the weight equally and the penetration is the same
+    // everywhere: BW / (4 k_y). (Upright, the COM would sit 4 cm in front of the heels but 16 cm
+    // behind the balls: the drop's equal initial penetrations would give the body a backward spin
+    // and, with the stiff joints, it tips over its heels -- a true result, but not this test.)
+    let (m, beta) = standing_body();
     assert!(com_ahead_of_foot_middle(&m).abs() < 1e-9);
     assert!(beta > 0.04 && beta < 0.07, "lean {}", beta);
-    // dropped from 5 mm above the ground (-1 x the two-point static sinking)
-    m.init.stance_penetration_fraction = -1.0;
     let mut d = Data::new(&m);
     let k0 = kin(&m, &d);
     for (s, p) in POINTS {
@@ -112,6 +120,47 @@ fn dropped_body_settles_at_static_penetration() {
     }
     assert!(d.v.iter().all(|v| v.abs() < 0.02), "still moving: {:?}", d.v);
     assert!((d.q[2] + beta).abs() < 0.01, "trunk turned from {} to {}", -beta, d.q[2]);
+}
+
+#[test]
+fn balls_that_stand_within_their_sinking_of_a_step_downs_edge_stay_on_the_tread() {
+    // The standing body's balls 1.5 mm behind the edge of a 5 cm step down. Each point sinks BW /
+    // (4 k_y) = 2.5 mm, more than its distance from the edge, so the face becomes nearer
+    // horizontally than the tread above. Taken as on the face, the balls lost their vertical
+    // support and the body pitched forward off the edge; a point that the tread held stays on it.
+    let (mut m, _) = standing_body();
+    let d0 = Data::new(&m);
+    let ball_x = d0.kin.contact[0][1].pos(d0.kin.hip)[0];
+    assert_eq!(ball_x, d0.kin.contact[1][1].pos(d0.kin.hip)[0]);
+    let edge = ball_x + 0.0015;
+    m.terrain = reflexgait_core::terrain::Terrain::from_points("t", "points", &[(-10.0, 0.0), (edge, 0.0), (edge + 0.001, -0.05), (10.0, -0.05)]).unwrap();
+    let (bw, c) = (m.body_weight(), m.contact.clone());
+    let target = bw / (4.0 * c.stiffness_y);
+    let mut d = Data::new(&m);
+    let mut within = 0;
+    for _ in 0..(2.0 / m.sim.dt).round() as usize {
+        let was = d.contact;
+        step(&m, &mut d);
+        assert_eq!(d.status, reflexgait_core::sim::Status::Running);
+        for side in 0..2 {
+            let ch = &d.kin.contact[side][1];
+            let pos = ch.pos(d.kin.hip);
+            let cp = &d.contact[side][1];
+            if was[side][1].force[1] > 0.0 && edge - pos[0] < -pos[1] {
+                within += 1;
+                let fy = c.stiffness_y * -pos[1] * (1.0 - ch.vel(&d.v)[1] / c.max_relax_speed_y);
+                assert!(!cp.face && (cp.force[1] - fy).abs() <= 1e-9 * fy.abs().max(1.0), "t {}: ball {:.2} mm deep: F {:?}, face {}, the tread's law {}", d.time, -1e3 * pos[1], cp.force, cp.face, fy);
+            }
+        }
+    }
+    assert!(within > 1000, "{} ball-steps within their depth of the edge", within);
+    // it stands: each ball at the static sinking, carrying its share, the body at rest (measured
+    // +4.2 % deep and +4.9 % of a quarter BW: the COM lies off the feet's middle, as on flat ground)
+    for side in 0..2 {
+        let pen = -d.kin.contact[side][1].pos(d.kin.hip)[1];
+        assert!((pen - target).abs() < 0.1 * target && (d.contact[side][1].force[1] - 0.25 * bw).abs() < 0.1 * 0.25 * bw, "ball {} mm deep, {} N", 1e3 * pen, d.contact[side][1].force[1]);
+    }
+    assert!(d.v.iter().all(|v| v.abs() < 0.02), "still moving: {:?}", d.v);
 }
 
 /// A squat block: the paper's masses on legs of 2 cm with the HAT COM at the hip, both feet side by
@@ -551,18 +600,20 @@ fn joint_limit_law_during_walking() {
 
 #[test]
 fn a_loaded_foot_at_the_edge_of_a_step_down_stays_on_its_tread() {
-    // A 5 cm step down met at 13 places across one stride. A loaded point sinks its few
-    // millimetres (k_y = 1 BW per cm); within that distance of a step down's edge the face is
-    // nearer horizontally than the tread above it. Taken as on the face, a ball that had stood on
-    // the tread lost its vertical support, slid down the face and stood 5-6 cm deep inside the
-    // step, carrying a body weight (`robust` at one of these 27 places). A point that stood on the
-    // ground stays on its tread while it is over it. (A ball on the level
+    // A 5 cm step down met at 27 places across one stride, by the default and `robust`. A loaded
+    // point sinks its few millimetres (k_y = 1 BW per cm); within that distance of a step down's
+    // edge the face is nearer horizontally than the tread above it. Taken as on the face, a ball
+    // that had stood on the tread got the face's horizontal law, lost its vertical support, and
+    // once (`robust` at one of these places) slid down the face and stood 5.6 cm deep inside the
+    // step, carrying a body weight. A point that the tread held stays on it while it is over it:
+    // every such step near an edge gets the vertical law at its own depth. (A ball on the level
     // below that creeps back into the face's foot is held by that level, as a heel at the foot of
     // a step up is: that contact began below.)
     let (mut deepest, mut at_edge) = (0.0f64, 0);
     for (set, i) in ["opt-1.3", "robust"].into_iter().flat_map(|set| (0..27).map(move |i| (set, i))) {
         let m0 = reflexgait_core::load(None, "gh2010", Some(set), &[]).unwrap();
         let bw = m0.body_weight();
+        let c = m0.contact.clone();
         let x_step = 5.0 + 0.05 * i as f64;
         let sc = reflexgait_core::scenario::Scenario::from_text("s.toml", &format!("format = 1\n[[terrain.step]]\nx = {}\nheight = -0.05\n", x_step)).unwrap();
         let m = sc.apply(&m0).unwrap();
@@ -572,26 +623,33 @@ fn a_loaded_foot_at_the_edge_of_a_step_down_stays_on_its_tread() {
         let mut began_above = [[None::<bool>; 2]; 2];
         let mut d = Data::new(&m);
         while d.time < 8.0 && d.status == reflexgait_core::sim::Status::Running {
+            let was = d.contact;
             step(&m, &mut d);
             for (s, p) in POINTS {
-                let pos = d.kin.contact[s][p].pos(d.kin.hip);
+                // the step's own start: the position its contact law was taken at
+                let ch = &d.kin.contact[s][p];
+                let pos = ch.pos(d.kin.hip);
                 let cp = &d.contact[s][p];
                 if cp.force == [0.0, 0.0] {
                     began_above[s][p] = None;
                     continue;
                 }
                 let above = *began_above[s][p].get_or_insert(pos[0] < edge && pos[1] > -0.02);
-                if !above || cp.force[1] <= 0.01 * bw {
+                if !above || pos[0] >= edge || was[s][p].force[1] <= 0.01 * bw {
                     continue;
                 }
-                if pos[0] < edge {
-                    // below the upper tread, whose height is 0
-                    deepest = deepest.max(-pos[1]);
-                    at_edge += usize::from(edge - pos[0] < -pos[1]);
+                // over the upper tread, whose height is 0, and loaded in the step before
+                deepest = deepest.max(-pos[1]);
+                if edge - pos[0] < -pos[1] {
+                    at_edge += 1;
+                    let fy = c.stiffness_y * -pos[1] * (1.0 - ch.vel(&d.v)[1] / c.max_relax_speed_y);
+                    assert!(!cp.face && (cp.force[1] - fy).abs() <= 1e-9 * fy.abs().max(1.0),
+                        "{} step at {}: t {}: a point {:.1} mm from the edge, {:.1} mm deep: F {:?}, face {}, the tread's law {}",
+                        set, x_step, d.time, 1e3 * (edge - pos[0]), -1e3 * pos[1], cp.force, cp.face, fy);
                 }
             }
         }
     }
-    assert!(at_edge > 0, "no loaded point came within its depth of an edge");
-    assert!(deepest < 0.03, "a loaded point whose contact began on the upper tread stood {:.1} mm below it", 1e3 * deepest);
+    assert!(at_edge > 100, "{} point-steps of a loaded point within its depth of an edge", at_edge);
+    assert!(deepest < 0.015, "a loaded point whose contact began on the upper tread stood {:.1} mm below it", 1e3 * deepest);
 }
