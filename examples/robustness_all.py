@@ -82,9 +82,9 @@ tests/test_robustness.py checks every aim.
 A single set's thresholds say little about its neighbourhood. Sets on the line between an earlier
 default (`experiments/candidates/opt-1.3-former.toml`) and `experiments/candidates/opt-1.3-stage4.toml` (their values interpolated at 0.4, 0.5 and 0.6 of
 the way) walk alike, with R against Bovi within 0.005 of each other and transients of 1.56-1.59 BW,
-yet they survive steps up to 1.8, 5.8 and 1.2 cm and backward pushes up to 82, 208 and 82 N: where
+yet they survive steps up to 1.8, 5.9 and 2.8 cm and backward pushes up to 82, 208 and 82 N: where
 the disturbance meets the stride decides. Their rough-ground rates, over 10 seeds each, vary less
-(+-2 cm: 3, 3 and 5 of 10). So the suite also runs a phase test: fixed magnitudes met at 12
+(+-2 cm: 4, 5 and 5 of 10). So the suite also runs a phase test: fixed magnitudes met at 12
 points spread over one stride, with the walks survived counted. Compare sets by those counts and
 the rough-ground rates rather than by one threshold.
 """
