@@ -73,5 +73,5 @@ def test_robustness_names_the_model_and_an_edited_controllers_own_values(tmp_pat
     md = rb.to_markdown(res)
     assert md.startswith(f"Controller `{ctrl}`, parameters `the controller file's own values`, model `{m}`;")
     assert "1 point of the stride; 1 seed of rough ground" in md
-    assert rb.to_csv(res).splitlines()[-1] == f"walked,model,{m},,,,,"
+    assert rb.to_csv(res).splitlines()[-2:] == [f"walked,model,{m},,,,,", "walked,ground,0 to 0,m,,,,"]
     assert rb.to_csv(rb.run_suite("gh2010", "opt-1.3", suite)).splitlines()[-1] == "walked,model,built-in gh2010,,,,,"

@@ -486,7 +486,8 @@ def to_csv(result: dict[str, Any]) -> str:
     w.writerow(["walked", "model", result.get("model") or "built-in gh2010", "", "", "", "", ""])
     g = result.get("ground")
     if g:
-        w.writerow(["walked", "ground", f"{g['lowest']:g} to {g['highest']:g}", "m", "", "", g["points"], ""])
+        # the model folder's own ground, lowest to highest point
+        w.writerow(["walked", "ground", f"{g['lowest']:g} to {g['highest']:g}", "m", "", "", "", ""])
     return buf.getvalue()
 
 
