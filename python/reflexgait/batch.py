@@ -5,8 +5,8 @@
 ``controller``, ``params`` (a set name or params file), ``scenario`` (a scenario file, or a
 shipped scenario's name where no such file is) and ``dt`` override the call's defaults, and
 every other key is a parameter value (a controller parameter or an ``init.*`` value) applied
-on top. A row's result is bitwise the one ``simulate()`` gives
-for it, whatever the batch, its order or the thread count.
+on top. A row's result is bitwise the one ``simulate()`` gives for it, whatever the batch, its
+order or the thread count.
 """
 
 from __future__ import annotations

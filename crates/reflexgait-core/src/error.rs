@@ -73,4 +73,3 @@ mod tests {
         assert_eq!(e.to_string(), "f.toml: format: must be 1, got \"\"\"\\n\\r\\n\"\"\"");
     }
 }
-
