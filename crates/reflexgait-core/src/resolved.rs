@@ -48,7 +48,9 @@ impl Resolved {
     /// repeats the step `[model.simulation] dt` sets, and the model's own ground lets the walk
     /// start (named as its table, as a model folder's names its contact.toml; a scenario's
     /// features are checked where it is applied). Reading a walked run's values needs neither.
-    pub fn check_walkable(&self, file: &str) -> Result<()> {
+    /// Returns the model to walk: `model` with the scenario applied (applied once, here, since
+    /// the check compares the ground it makes with `[terrain]`).
+    pub fn walkable(&self, file: &str) -> Result<Model> {
         if let Some(x) = self.run_dt.filter(|x| *x != self.model.sim.dt) {
             return Err(ConfigError::new(file, "run.dt", format!(
                 "says {} s, but the run steps at {} s: [model.simulation] dt sets the step, and [run] repeats it (edit both, or that one and remove this)",
@@ -67,13 +69,14 @@ impl Resolved {
                 self.missing_params.join(", ")
             )));
         }
+        let run = self.scenario.apply(&self.model)?;
         // [terrain] is the record of the ground the model's terrain and the scenario make, not an
         // input: an edited one would be walked past as if it were not there
         match &self.terrain {
             None => {}
             Some(Err(e)) => return Err(e.clone()),
             Some(Ok(rec)) => {
-                let walked = self.scenario.apply(&self.model)?.terrain.points();
+                let walked = run.terrain.points();
                 let first = (0..rec.len().max(walked.len())).find(|&i| match (rec.get(i), walked.get(i)) {
                     (Some(a), Some(b)) => a.0 != b.0 || a.1 != b.1,
                     _ => true,
@@ -89,7 +92,7 @@ impl Resolved {
                 }
             }
         }
-        Ok(())
+        Ok(run)
     }
 }
 
@@ -233,7 +236,7 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
         }
     };
     // read, not judged: a walked run's values are read whatever its record of the ground says,
-    // and `check_walkable` refuses to walk it again where that record is broken or edited
+    // and `walkable` refuses to walk it again where that record is broken or edited
     let terrain = r.get("terrain").map(|g| terrain_record(file, g));
     r.finish()?;
     let model = Model::load(&ModelSource::Texts(file.to_string(), files), controller)?;

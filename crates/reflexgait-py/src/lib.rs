@@ -475,8 +475,7 @@ fn pose_points<'py>(py: Python<'py>, q: numpy::PyReadonlyArray2<'py, f64>, confi
 #[pyo3(signature = (file, text, record=true))]
 fn rerun<'py>(py: Python<'py>, file: &str, text: &str, record: bool) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
     let r = core::resolved::load(file, text).map_err(cfg_err)?;
-    r.check_walkable(file).map_err(cfg_err)?;
-    let m = r.scenario.apply(&r.model).map_err(cfg_err)?;
+    let m = r.walkable(file).map_err(cfg_err)?;
     let cancel = Arc::new(AtomicBool::new(false));
     let opts = RolloutOpts { duration: r.duration, record, record_dt: 0.001, energy: true, cancel: Some(cancel.clone()) };
     if record {

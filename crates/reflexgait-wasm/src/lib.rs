@@ -118,9 +118,9 @@ impl Walker {
     /// files they came from (a replay draws the run's own segments, and weighs its own body).
     pub fn from_resolved(text: &str) -> Result<Walker, JsError> {
         let r = reflexgait_core::resolved::load("config.resolved.toml", text).map_err(js_err)?;
-        r.check_walkable("config.resolved.toml").map_err(js_err)?;
+        let run = r.walkable("config.resolved.toml").map_err(js_err)?;
         let mut w = Walker::of_model(r.model);
-        w.model = r.scenario.apply(&w.base).map_err(js_err)?;
+        w.model = run;
         w.scenario = r.scenario;
         w.reset();
         Ok(w)
