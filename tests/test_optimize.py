@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
+import pickle
 import shutil
 import signal
 import subprocess
@@ -94,6 +96,38 @@ def test_the_resolved_experiment_repeats_the_limit_the_run_took(tmp_path: Path) 
     assert tomllib.loads(resolved.read_text())["optimizer"]["max_generations"] == 3
     again = opt.optimize(opt.load_config(resolved), tmp_path / "again")
     assert (again.best_x, again.best_cost) == (r.best_x, r.best_cost)
+
+
+def test_a_run_resumes_from_its_own_resolved_experiment_and_from_an_earlier_checkpoint(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the resolved file is the experiment with its defaults filled in and its paths absolute: the
+    # same run, so it resumes it (a start set named by a relative path, read from elsewhere)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "start.toml").write_text('format = 1\ncontroller = "gh2010"\nbase = "paper"\n[values]\nG_SOL = 1.2\n')
+    exp = tmp_path / "exp.toml"
+    exp.write_text(TINY.format(duration=2.0, popsize=4, gens=3).replace('params = "paper"', 'params = "start.toml"'))
+    ref = opt.optimize(opt.load_config(exp), tmp_path / "ref")
+    out = tmp_path / "o"
+    opt.optimize(opt.load_config(exp), out, max_generations=1)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    r = opt.optimize(opt.load_config(out / "config.resolved.toml"), out, resume=True, max_generations=2)
+    assert r.generations == 2
+    # a checkpoint written before the resolved values were its fingerprint resumes as before
+    monkeypatch.chdir(tmp_path)
+    cfg = opt.load_config(exp)
+    with open(out / opt.CHECKPOINT, "rb") as f:
+        state = pickle.load(f)
+    state["fingerprint"] = opt._legacy_fingerprint(cfg, opt.make_space(cfg))
+    with open(out / opt.CHECKPOINT, "wb") as f:
+        pickle.dump(state, f)
+    r = opt.optimize(cfg, out, resume=True)
+    assert (r.best_x, r.best_cost, _trace(out)) == (ref.best_x, ref.best_cost, _trace(tmp_path / "ref"))
+    # and an edited value is still another experiment, by either fingerprint
+    changed = opt.load_config(exp)
+    changed = dataclasses.replace(changed, seed=8)
+    with pytest.raises(opt.ConfigError, match=r"belongs to a different experiment \(the experiment's values \(optimizer.seed\)"):
+        opt.optimize(changed, out, resume=True, max_generations=4)
 
 
 def test_the_resolved_experiment_of_a_local_run_names_no_cluster(tmp_path: Path) -> None:

@@ -615,18 +615,34 @@ def check_config(cfg: Config, space: Space) -> None:
 
 
 def _fingerprint(cfg: Config, space: Space) -> dict[str, Any]:
-    """What makes a run the same run: the experiment (its backend aside, which changes no
-    number), the values and bounds of the search space, and everything the walks read (the model,
-    controller and start set as the core resolved them, and the scenarios' text). A checkpoint
-    resumes only under the same fingerprint."""
-    raw = {k: v for k, v in cfg.raw.items() if k != "backend"}
+    """What makes a run the same run: the experiment's values as its ``config.resolved.toml``
+    has them (every default filled in; its backend aside, which changes no number, and the
+    files it names, whose content is compared instead), the values and bounds of the search
+    space, and everything the walks read (the model, controller and start set as the core
+    resolved them, and the scenarios' text). A checkpoint resumes only under the same
+    fingerprint, so the run's own ``config.resolved.toml`` resumes it as its experiment file
+    does."""
+    values = tomllib.loads(resolved_config_text(cfg, space))
+    for k in ("backend", "controller", "model"):
+        values.pop(k, None)
+    values["objective"].pop("scenarios", None)
+    fp = _walks_fingerprint(cfg, space)
+    return {"format": 2, **fp, "experiment": values, "terms": [_function_spec(t) if t.kind == "python" else t.spec for t in cfg.terms]}
+
+
+def _legacy_fingerprint(cfg: Config, space: Space) -> dict[str, Any]:
+    """The fingerprint of checkpoints written before ``format`` 2: the experiment file's own
+    values, so that a resume of them compares as it did."""
+    return {**_walks_fingerprint(cfg, space), "experiment": {k: v for k, v in cfg.raw.items() if k != "backend"}, "terms": [t.spec for t in cfg.terms]}
+
+
+def _walks_fingerprint(cfg: Config, space: Space) -> dict[str, Any]:
     run = resolved_run(cfg)
     run.pop("run", None)  # the 1 ms probe's duration
     # where the controller file was found depends on the working directory; its text is compared
     if isinstance(run.get("controller"), dict):
         run["controller"].pop("file", None)
     return {
-        "experiment": raw,
         "names": list(space.names),
         "x0": [float(v) for v in space.x0],
         "lo": [float(v) for v in space.lo],
@@ -634,7 +650,6 @@ def _fingerprint(cfg: Config, space: Space) -> dict[str, Any]:
         "run": run,
         "scenarios": [text for _, text in cfg.scenarios],
         "also_dt": list(cfg.also_dt),
-        "terms": [t.spec for t in cfg.terms],
     }
 
 
@@ -1114,8 +1129,11 @@ def _optimize(
                 raise _err(cfg.file, "", f"{ck} belongs to a different experiment; remove it or use another --out")
             state["fingerprint"] = fingerprint  # checked from the next resume on
         elif _without_limit(old) != _without_limit(fingerprint):
-            raise _err(cfg.file, "", f"{ck} belongs to a different experiment ({_differs(_without_limit(old), _without_limit(fingerprint))} changed since it was "
-                       "written); remove it or use another --out")
+            now = fingerprint if old.get("format") == 2 else _legacy_fingerprint(cfg, space)
+            if _without_limit(old) != _without_limit(now):
+                raise _err(cfg.file, "", f"{ck} belongs to a different experiment ({_differs(_without_limit(old), _without_limit(now))} changed since it was "
+                           "written); remove it or use another --out")
+            state["fingerprint"] = fingerprint  # an earlier version's, of the same experiment
     # the metabolic model costs about an eighth of a walk: it runs where a term may read it (a
     # Python term gets the whole summary, cost of transport included)
     energy = any(t.kind in ("energy", "python") for t in cfg.terms)
