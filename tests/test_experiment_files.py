@@ -6,6 +6,7 @@ from __future__ import annotations
 import pickle
 import sys
 import textwrap
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -232,5 +233,7 @@ def test_one_free_value_may_step_a_third_of_its_range(tmp_path: Path) -> None:
     cfg = opt.load_config(p)
     space = opt.make_space(cfg)
     width = space.bounds_u()[1][0] - space.bounds_u()[0][0]
-    cfg.sigma0 = 0.32 * width
+    cfg.sigma0 = 0.32 * width  # a numpy value, as set through the API
     assert opt.optimize(cfg, tmp_path / "o").generations == 1
+    # and its record is TOML that repeats the run (a numpy scalar's repr is none)
+    assert tomllib.loads((tmp_path / "o" / "config.resolved.toml").read_text())["optimizer"]["sigma0"] == float(cfg.sigma0)

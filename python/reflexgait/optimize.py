@@ -1428,6 +1428,11 @@ def _toml_str(v: str) -> str:
     return json.dumps(v)  # a TOML basic string is a JSON string for every path and name here
 
 
+def _real(v: float) -> str:
+    # a value set through the API may be a numpy scalar, whose repr is no TOML
+    return repr(float(v))
+
+
 def resolved_config_text(cfg: Config, space: Space) -> str:
     """The experiment with every default filled in and every path absolute, as TOML: the file
     ``reflexgait optimize`` reads back to repeat the run (Python terms named through
@@ -1438,31 +1443,31 @@ def resolved_config_text(cfg: Config, space: Space) -> str:
     if cfg.params:
         out.append(f"params = {_toml_str(absolute(cfg.params))}")
     out += ["", "[model]", f"dir = {_toml_str(str(Path(cfg.model).resolve()) if cfg.model else '')}", "", "[simulation]",
-            f"duration = {cfg.duration!r}"]
+            f"duration = {_real(cfg.duration)}"]
     # the step the walks took, also where it came from the start set or the model, so a start
     # set edited later does not change what the resolved experiment repeats
-    out.append(f"dt = {run_dt(cfg)!r}")
+    out.append(f"dt = {_real(run_dt(cfg))}")
     if cfg.also_dt:
-        out.append("also_dt = [" + ", ".join(repr(v) for v in cfg.also_dt) + "]")
+        out.append("also_dt = [" + ", ".join(_real(v) for v in cfg.also_dt) + "]")
     out += ["", "[objective]", f'stage = "{cfg.stage}"']
     if cfg.scenarios:
         out.append("scenarios = [" + ", ".join(_toml_str(str(Path(p).resolve())) for p, _ in cfg.scenarios) + "]")
     for t in cfg.terms:
-        out += ["", "[[objective.term]]", f'kind = "{t.kind}"', f"weight = {t.weight!r}", f"name = {_toml_str(t.name)}"]
+        out += ["", "[[objective.term]]", f'kind = "{t.kind}"', f"weight = {_real(t.weight)}", f"name = {_toml_str(t.name)}"]
         if t.target is not None:
-            out += [f"target = {t.target!r}", f"band = {t.band!r}"]
+            out += [f"target = {_real(t.target)}", f"band = {_real(t.band)}"]
         if t.kind == "python":
             out.append(f"function = {_toml_str(_function_spec(t))}")
-    out += ["", "[optimizer]", f"popsize = {cfg.popsize}", f"sigma0 = {cfg.sigma0!r}", f"max_generations = {cfg.max_generations}", f"seed = {cfg.seed}"]
+    out += ["", "[optimizer]", f"popsize = {cfg.popsize}", f"sigma0 = {_real(cfg.sigma0)}", f"max_generations = {cfg.max_generations}", f"seed = {cfg.seed}"]
     out.append("free = [" + ", ".join(f'"{n}"' for n in space.names if not n.startswith("init.")) + "]")
     if cfg.stop_walk_duration is not None:
-        out.append(f"stop_walk_duration = {cfg.stop_walk_duration!r}")
+        out.append(f"stop_walk_duration = {_real(cfg.stop_walk_duration)}")
     if cfg.stop_speed_tol is not None:
-        out.append(f"stop_speed_tol = {cfg.stop_speed_tol!r}")
+        out.append(f"stop_speed_tol = {_real(cfg.stop_speed_tol)}")
     for e in cfg.extras:
-        out += ["", "[[optimizer.extra]]", f'name = "{e.name}"', f"min = {e.min!r}", f"max = {e.max!r}"]
+        out += ["", "[[optimizer.extra]]", f'name = "{e.name}"', f"min = {_real(e.min)}", f"max = {_real(e.max)}"]
         if e.value is not None:
-            out.append(f"value = {e.value!r}")
+            out.append(f"value = {_real(e.value)}")
     out += ["", "[backend]", f'kind = "{cfg.backend}"', f"threads = {cfg.threads or 0}"]
     if cfg.address:
         out.append(f"address = {_toml_str(cfg.address)}")
