@@ -261,6 +261,29 @@ def test_cost_of_transport_is_the_summarys_formula() -> None:
     assert c["cot_muscles"] == pytest.approx(300.0 / (80.0 * ga.GRAVITY * 1.25), rel=1e-15)
 
 
+def test_a_dragging_swing_toe_is_no_step_in_the_summary_or_the_analysis(tmp_path: Path) -> None:
+    # a weak TA (F_max x 0.4): the swing toe drags with about 5 N (0.6 % of body weight) for 30 ms
+    # after each lift-off. The summary counted each drag as a step (185 steps/min) where the
+    # analysis, at 1 % of body weight, counts 99; both now read contact by the same threshold
+    from modelcopy import edited_model
+
+    model = edited_model(tmp_path / "m", {"muscles.toml": ("[ta]\nf_max = 800.0", "[ta]\nf_max = 320.0")})
+    sim = reflexgait.simulate(model=str(model), params="opt-1.3-tolerant", duration=25.0)
+    s = sim.summary
+    assert s["walked"], s
+    sim.save(tmp_path / "run")
+    m = ga.analyze(tmp_path / "run").metrics
+    # the summary counts the transient too (docs/analysis.md): within 3 %, where it was 87 % off
+    assert s["cadence"] == pytest.approx(m["cadence"], rel=0.03), (s["cadence"], m["cadence"])
+    assert s["stance_fraction"] == pytest.approx(m["stance_fraction"], abs=0.02), (s["stance_fraction"], m["stance_fraction"])
+    # as many steps as the distance walked holds at the step length
+    assert s["steps"] * s["step_length"] == pytest.approx(s["distance"], rel=0.05), s
+    # a drag is there: contact under 1 % of body weight, in the swing the controller has
+    bw = ga.model_facts()["total_mass"] * ga.model_facts()["gravity"]
+    f, stance = sim.trajectory["grf_y_l"], sim.trajectory["stance_l"]
+    assert np.any((f > 0) & (f < 0.01 * bw) & (stance == 0)), "the drag this test is about is gone"
+
+
 # --- statistics against hand-computed values
 
 

@@ -259,6 +259,11 @@ def test_cli_batch_takes_one_model_for_every_row(tmp_path: Path) -> None:
     assert p.returncode == 2 and "column model: not a column of a batch" in p.stderr and "--model DIR" in p.stderr
     with pytest.raises(ConfigError, match=r"rows\[0\]: model: not a key of a row"):
         reflexgait.simulate_batch([{"model": str(m)}], duration=1.0)
+    # a bad value in that folder is every row's: named by its file and key, not blamed on a row
+    bad = edited_model(tmp_path / "bad", {"segments.toml": ("mass = 1.25", "mass = -1.25")})
+    rows.write_text("G_SOL\n1.2\n1.3\n")
+    p = cli("batch", str(rows), "--duration", "2", "--quiet", "--force", "--model", str(bad), "--out", str(tmp_path / "bad.csv"))
+    assert p.returncode == 2 and p.stderr.startswith(f"reflexgait: error: {bad / 'segments.toml'}: foot.mass: ") and "row" not in p.stderr, p.stderr
 
 
 def test_a_row_takes_the_controller_its_params_file_names(tmp_path: Path) -> None:

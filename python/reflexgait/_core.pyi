@@ -112,6 +112,7 @@ def side_names() -> list[str]:
 
 #: The simulator's debounce of gait events [s], also the analysis's default.
 EVENT_DEBOUNCE: float
+EVENT_THRESHOLD: float
 
 def gait_events(
     time: npt.NDArray[np.float64], force: npt.NDArray[np.float64], threshold: float, debounce: float

@@ -9,13 +9,14 @@
 //! drops it, and a change still pending when the record ends does not count. The change is dated
 //! at the sample that began it. The first sample's contact is the initial state, not an event.
 //!
-//! The two users pass different parameters, each for a reason. The simulator counts any load as
-//! contact (threshold 0 N), because its contact model's force is exactly zero in flight; the
-//! analysis puts its threshold at 1 % of body weight, as force-plate studies threshold measured
-//! forces, so that its events are timed as the normative data's are. And a recording, 1 ms between
-//! samples, dates a change at the threshold crossing, interpolated linearly between the sample
-//! before and the sample that began it ([`Change::t`]); the simulator's steps are 1/8 ms apart and
-//! it dates a change at its step.
+//! Both users put the threshold at [`EVENT_THRESHOLD`] of body weight, as force-plate studies
+//! threshold measured forces, so that events are timed as the normative data's are. The simulator
+//! once counted any load (its contact force is exactly zero in flight), and then a swing foot that
+//! dragged its toe with a few newtons for longer than the debounce was a step: a walk with a weak
+//! TA (F_max x 0.4) dragged 5 N for 30 ms after each lift-off, and its summary said 185 steps/min
+//! where it took 99. A recording, 1 ms between samples, dates a change at the threshold crossing,
+//! interpolated linearly between the sample before and the sample that began it ([`Change::t`]);
+//! the simulator's steps are 1/8 ms apart and it dates a change at its step.
 
 use crate::mechanics::Kinematics;
 
@@ -146,17 +147,21 @@ pub(crate) struct EventLeg {
     pending: Option<(f64, f64, f64)>,
 }
 
+/// Contact, for gait events, is a leg's vertical force above this fraction of body weight (the
+/// simulator's and the analysis's default).
+pub const EVENT_THRESHOLD: f64 = 0.01;
+
 /// Minimum time a contact change must persist to count as a gait event [s]: filters flicker of a
 /// grazing foot without shifting the event time (the event is dated at the start of the change).
 pub const EVENT_DEBOUNCE: f64 = 0.02;
 
-/// Gait events from the actual contact of each leg, debounced: a change counts once it has
-/// lasted [`EVENT_DEBOUNCE`], dated at its start.
+/// Gait events from the actual contact of each leg (a force above [`EVENT_THRESHOLD`] of the body
+/// weight `bw` [N]), debounced: a change counts once it has lasted [`EVENT_DEBOUNCE`], dated at its
+/// start.
 #[inline]
-pub(crate) fn step_events(k: &Kinematics, leg_fy: &[f64; 2], time: f64, ev: &mut [EventLeg; 2], events: &mut Vec<Event>) {
+pub(crate) fn step_events(k: &Kinematics, leg_fy: &[f64; 2], bw: f64, time: f64, ev: &mut [EventLeg; 2], events: &mut Vec<Event>) {
     let x_ankle = [k.ankle[0].pos(k.hip)[0], k.ankle[1].pos(k.hip)[0]];
-    // the rule above, at any load (the module comment gives the parameters' reasons)
-    let rule = Rule { threshold: 0.0, debounce: EVENT_DEBOUNCE };
+    let rule = Rule { threshold: EVENT_THRESHOLD * bw, debounce: EVENT_DEBOUNCE };
     for side in 0..2 {
         let e = &mut ev[side];
         if let Some((t0, xa, xo)) = rule.feed(&mut e.state, &mut e.pending, leg_fy[side], time, || (time, x_ankle[side], x_ankle[1 - side])) {

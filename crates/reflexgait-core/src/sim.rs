@@ -60,7 +60,7 @@ impl Status {
     }
 }
 
-pub use crate::events::{Event, EVENT_DEBOUNCE};
+pub use crate::events::{Event, EVENT_DEBOUNCE, EVENT_THRESHOLD};
 use crate::events::EventLeg;
 
 /// Everything that changes during a simulation. Built by [`Data::new`]; `step` allocates nothing.
@@ -333,7 +333,7 @@ pub fn step(m: &Model, d: &mut Data) {
     sensors::sense(m, k, &d.q, &d.v, &d.f_norm, &d.l_ce, &leg_fy, &mut d.foot_on, &mut d.noise, &mut d.ctrl);
     d.ctrl.evaluate(&m.compiled, &mut d.stim);
 
-    crate::events::step_events(k, &leg_fy, d.time, &mut d.ev, &mut d.events);
+    crate::events::step_events(k, &leg_fy, m.body_weight(), d.time, &mut d.ev, &mut d.events);
 
     // external force on the HAT
     if d.f_ext_hat != [0.0, 0.0] {

@@ -547,6 +547,10 @@ fn simulate_batch<'py>(py: Python<'py>, model: Option<&str>, rows: Vec<BatchRow>
         // named as the Python caller indexes it (rows[i]); the core's pseudo-files for a walk's
         // own values are the row itself here, and any other file (a scenario's) stays named
         let row_err = |e: core::ConfigError| {
+            // a file of the batch's model folder is every row's, not this one's
+            if model.is_some_and(|dir| std::path::Path::new(&e.file).starts_with(dir)) {
+                return ConfigError::new_err(e.to_string());
+            }
             let own = matches!(e.file.as_str(), "<overrides>" | "<dt>" | "<params>" | "<controller>");
             let file = if own { format!("<arguments>: rows[{}]", i) } else { format!("<arguments>: rows[{}]: {}", i, e.file) };
             ConfigError::new_err(core::ConfigError { file, ..e }.to_string())
@@ -821,5 +825,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cost_of_transport, m)?)?;
     // the simulator's debounce of gait events [s], also the analysis's default
     m.add("EVENT_DEBOUNCE", core::sim::EVENT_DEBOUNCE)?;
+    m.add("EVENT_THRESHOLD", core::sim::EVENT_THRESHOLD)?;
     Ok(())
 }

@@ -15,6 +15,8 @@ from reflexgait.analysis.run import AnalysisError
 N_POINTS = 101
 #: The shortest contact or flight that counts as one [s]: the simulator's, from the core.
 EVENT_DEBOUNCE: float = _core.EVENT_DEBOUNCE
+#: Contact is a vertical GRF above this fraction of body weight: the simulator's, from the core.
+EVENT_THRESHOLD: float = _core.EVENT_THRESHOLD
 
 
 @dataclass(frozen=True)
@@ -69,9 +71,9 @@ def detect_events(
     An event's time is the threshold crossing, interpolated linearly between the last sample
     before the change and the first of it. Contact at the first sample is not an event.
 
-    The simulator applies the same rule to the force at every step, with a threshold of 0 N (its
-    contact force is exactly zero in flight); the analysis defaults to 1 % of body weight
-    (:class:`~reflexgait.analysis.AnalysisOptions`), as force plates are thresholded.
+    The simulator applies the same rule to the force at every step, at the analysis's default
+    threshold of 1 % of body weight (``EVENT_THRESHOLD``; :class:`~reflexgait.analysis.AnalysisOptions`),
+    as force plates are thresholded.
     """
     t = np.asarray(time, dtype=np.float64)
     g = np.asarray(grf_y, dtype=np.float64)

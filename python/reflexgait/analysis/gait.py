@@ -14,7 +14,7 @@ import numpy as np
 
 from reflexgait.analysis.compare import grf_peaks, pearson_r, rmse, symmetry_index
 from reflexgait.analysis.energetics import EnergyModel, cost_of_transport
-from reflexgait.analysis.events import EVENT_DEBOUNCE, N_POINTS, Events, _covered, _overlap, detect_events, gait_cycles, normalize_cycles
+from reflexgait.analysis.events import EVENT_DEBOUNCE, EVENT_THRESHOLD, N_POINTS, Events, _covered, _overlap, detect_events, gait_cycles, normalize_cycles
 from reflexgait.analysis.run import SIDES, AnalysisError, Run, StrPath, as_run, body_height, body_mass_of, model_facts
 from reflexgait.analysis.signal import DERIVED_UNITS, LOWPASS_MIN_HZ, derived_channels, lowpass
 from reflexgait.io import is_real, json_safe, short_repr
@@ -55,7 +55,7 @@ class AnalysisOptions:
     """
 
     transient: float = 5.0
-    threshold: float = 0.01
+    threshold: float = EVENT_THRESHOLD
     debounce: float = EVENT_DEBOUNCE
     n_points: int = N_POINTS
     max_cycle_deviation: float | None = 0.5

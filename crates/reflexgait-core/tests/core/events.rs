@@ -3,7 +3,7 @@
 //! transport is `energy::cost_of_transport`'s, bit for bit.
 
 use reflexgait_core::events::{detect, Rule};
-use reflexgait_core::sim::{step, Data, Status, EVENT_DEBOUNCE};
+use reflexgait_core::sim::{step, Data, Status, EVENT_DEBOUNCE, EVENT_THRESHOLD};
 use reflexgait_core::{energy, load, rollout, RolloutOpts};
 
 #[test]
@@ -25,7 +25,7 @@ fn a_walks_events_are_the_ones_detect_finds_in_its_force() {
         }
         assert_eq!(d.status, Status::Running, "{} {:?}", controller, params);
         for (side, f) in force.iter().enumerate() {
-            let (_, changes) = detect(&time, f, Rule { threshold: 0.0, debounce: EVENT_DEBOUNCE });
+            let (_, changes) = detect(&time, f, Rule { threshold: EVENT_THRESHOLD * m.body_weight(), debounce: EVENT_DEBOUNCE });
             let walked: Vec<(u64, bool)> = d.events.iter().filter(|e| e.side == side).map(|e| (e.t.to_bits(), e.touchdown)).collect();
             let found: Vec<(u64, bool)> = changes.iter().map(|c| (time[c.index].to_bits(), c.touchdown)).collect();
             assert!(walked.len() > 10, "{} {:?}: {} events", controller, params, walked.len());
