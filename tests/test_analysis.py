@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -395,6 +396,35 @@ def test_load_run_and_terrain(tmp_path) -> None:  # type: ignore[no-untyped-def]
     np.testing.assert_allclose(run_csv.time, run.time)
     with pytest.raises(FileNotFoundError):
         ga.load_run(tmp_path / "missing")
+
+
+def test_a_summary_that_is_no_summary_and_a_trajectory_cut_at_a_row_are_named(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import shutil
+
+    run = tmp_path / "run"
+    reflexgait.simulate(duration=1.0).save(run)
+    s = run / "summary.json"
+    good = s.read_text()
+    for text, message in (("[1, 2, 3]", "not a run summary reflexgait wrote (a JSON object of its keys), got a JSON list"),
+                          ("null", "got a JSON NoneType"),
+                          ('{"walked": "banana"}', "walked: must be true or false, got 'banana'"),
+                          ('{"walked": true, "sim_time": -1}', "sim_time: must be at least 0, got -1"),
+                          ('{"sim_time": "8"}', "sim_time: must be a finite number, got '8'"),
+                          ('{"fall_reason": 3}', "fall_reason: must be null or a reason, got 3")):
+        s.write_text(text)
+        with pytest.raises(ga.AnalysisError, match=re.escape(f"{s}") + ".*" + re.escape(message)):
+            ga.load_run(run)
+    s.write_text(good)
+    # a CSV cut at a row's end parses, and would read as a shorter walk: the summary's length tells
+    (run / "trajectory.npz").unlink()
+    lines = (run / "trajectory.csv").read_text().splitlines(keepends=True)
+    (run / "trajectory.csv").write_text("".join(lines[:501]))
+    with pytest.raises(ga.AnalysisError, match=re.escape(f"{run / 'trajectory.csv'}: ends at t = 0.499 s, but {s} says the walk lasted 1 s: the file is cut short")):
+        ga.load_run(run)
+    # the whole file, less its last sample's row, is within one sample of the end: read
+    (run / "trajectory.csv").write_text("".join(lines[:-1]))
+    assert ga.load_run(run).time[-1] == pytest.approx(0.999)
+    shutil.rmtree(run)
 
 
 def test_a_corrupt_or_truncated_trajectory_is_named_without_numpys_advice(tmp_path) -> None:  # type: ignore[no-untyped-def]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -156,3 +157,25 @@ def test_a_place_that_cannot_hold_the_video_is_refused_before_any_frame(run_dir:
             render_animation(run_dir, mp4, gif, fps=10.0, duration=0.2, width=320, height=180)
         assert words in str(e.value)
     assert not (tmp_path / "nofolder").exists() and sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_a_file_it_did_not_write_is_not_replaced_and_what_a_killed_run_left_is_cleared(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # analyze, report and export refuse to replace a file no such command wrote; so does animate
+    # (its files carry a comment that says who wrote them)
+    mine = tmp_path / "talk.mp4"
+    mine.write_text("my own video")
+    gif = tmp_path / "talk.gif"
+    code = cli.main(["animate", str(run_dir), "--fps", "5", "--duration", "0.4", "--mp4", str(mine), "--gif", str(gif), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "is not an animation a reflexgait command wrote" in err and str(mine) in err, err
+    assert mine.read_text() == "my own video" and not gif.exists()
+    # its own files it replaces; a temporary whose writer is gone (no such process) is removed,
+    # one of a process that lives (this one) is left
+    mine.unlink()
+    dead = [tmp_path / ".talk.mp4.999999999.0123abcd.tmp.mp4", tmp_path / ".talk.gif.999999999.0123abcd.tmp"]
+    alive = tmp_path / f".talk.mp4.{os.getpid()}.0123abcd.tmp.mp4"
+    for p in (*dead, alive):
+        p.write_bytes(b"")
+    for _ in range(2):
+        assert cli.main(["animate", str(run_dir), "--fps", "5", "--duration", "0.4", "--mp4", str(mine), "--gif", str(gif), "--quiet"]) == 0
+    assert mp4_frames(mine) == 2 and not any(p.exists() for p in dead) and alive.exists()

@@ -350,9 +350,16 @@ def test_an_unwritable_output_is_refused_before_the_walks(tmp_path: Path) -> Non
     try:
         rows = tmp_path / "rows.csv"
         rows.write_text("G_SOL\n1.2\n")
-        for args in (["batch", str(rows), "--out", f"{ro}/x.csv"], ["simulate", "--duration", "0.1", "--out", f"{ro}/run"]):
+        exp = tmp_path / "exp.toml"
+        exp.write_text('format = 1\n[simulation]\nduration = 1.0\n[[objective.term]]\nkind = "speed"\ntarget = 1.2\nweight = 1.0\n'
+                       '[optimizer]\npopsize = 4\nmax_generations = 1\nfree = ["G_SOL"]\n')
+        # the optimizer writes into its folder: the folder itself must take files, and is probed
+        # before the first generation (it ran one and failed at its checkpoint)
+        for args in (["batch", str(rows), "--out", f"{ro}/x.csv"], ["simulate", "--duration", "0.1", "--out", f"{ro}/run"],
+                     ["optimize", str(exp), "--out", str(ro), "--json"]):
             r = subprocess.run([sys.executable, "-m", "reflexgait", *args], capture_output=True, text=True, timeout=60)
             assert r.returncode == 2 and "cannot write there" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+            assert '"generation"' not in r.stdout, r.stdout
     finally:
         if root:
             subprocess.run(["chattr", "-i", str(ro)])

@@ -23,7 +23,7 @@ import numpy as np
 
 from reflexgait import _core
 from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, ground_height, model_config, model_facts
-from reflexgait.io import file_in_the_way, is_real
+from reflexgait.io import file_in_the_way, is_real, remove_stale
 
 __all__ = ["AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
            "MP4_FILE", "GIF_FILE", "FPS_MAX", "FRAMES_MAX"]
@@ -277,7 +277,23 @@ class _Scene:
 
 
 def _tmp_path(path: Path) -> Path:
-    return path.with_name(f".{path.stem}.{os.getpid()}.{secrets.token_hex(4)}.tmp{path.suffix}")
+    # the name io.stale_siblings knows (a later run removes what a killed one left), with the
+    # suffix ffmpeg picks the container by
+    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp{path.suffix}")
+
+
+#: Written into every MP4 (its comment, at the file's start) and GIF (a comment block) this
+#: module makes: a file at an output's name without it is not replaced.
+MARKER = b"written by reflexgait animate"
+
+
+def _check_own(dst: Path) -> None:
+    if not dst.is_file():
+        return
+    with open(dst, "rb") as f:
+        head = f.read(1 << 20)  # the MP4's moov, which holds the comment, comes first (faststart)
+    if MARKER not in head:
+        raise FileExistsError(errno.EEXIST, "the file is there and is not an animation a reflexgait command wrote; choose another name, or remove it first", str(dst))
 
 
 class _GifWriter:
@@ -314,7 +330,7 @@ class _GifWriter:
         if not self.frames:
             return
         first, rest = self.frames[0], self.frames[1:]
-        first.save(self.path, format="GIF", save_all=True, append_images=rest, duration=self.duration_ms, loop=0)
+        first.save(self.path, format="GIF", save_all=True, append_images=rest, duration=self.duration_ms, loop=0, comment=MARKER)
         self.frames = []
 
 
@@ -401,6 +417,10 @@ def render_animation(
     # both places checked before either writer starts (the MP4's is an ffmpeg process)
     mp4_dst = None if mp4 is None else _into_folder(mp4)
     gif_dst = None if gif is None else _into_folder(gif)
+    for dst in (mp4_dst, gif_dst):
+        if dst is not None:
+            _check_own(dst)
+            remove_stale(dst)
     outs: list[tuple[Path, Path]] = []
     writers: list[tuple[Any, int]] = []
     try:
@@ -409,7 +429,8 @@ def render_animation(
             tmp = _tmp_path(dst)
             outs.append((tmp, dst))
             writers.append((iio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264", quality=7,
-                                           pixelformat="yuv420p", macro_block_size=2, ffmpeg_log_level="error"), 1))
+                                           pixelformat="yuv420p", macro_block_size=2, ffmpeg_log_level="error",
+                                           output_params=["-metadata", f"comment={MARKER.decode()}", "-movflags", "+faststart"]), 1))
         if gif_dst is not None:
             dst = gif_dst
             tmp = _tmp_path(dst)

@@ -54,6 +54,7 @@ def atomic_open(path: StrPath, mode: str = "w", *, encoding: str = "utf-8") -> I
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_open: mode must be 'w' or 'wb', got {mode!r}")
     path = Path(path)
+    remove_stale(path)  # what a writer of this file killed before its rename left
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
     try:
@@ -275,16 +276,17 @@ def check_own_file(path: StrPath, kind: str, head: str, flag: str = "--out", ins
                           f"{instead}, or remove it first")
 
 
-def check_writable(dest: Path, flag: str = "--out") -> None:
+def check_writable(dest: Path, flag: str = "--out", *, inside: bool = False) -> None:
     """Refuse, before the work, a place the system will not let ``dest`` be written: a hidden
     folder is made and removed in the nearest folder on the way to it (permission bits do not
-    tell: an immutable folder or a read-only file system refuses root too). ``flag`` is the
-    option that named it ("" for a default place)."""
+    tell: an immutable folder or a read-only file system refuses root too); with ``inside``, in
+    ``dest`` itself where it is a folder (a writer that writes into it rather than replacing it).
+    ``flag`` is the option that named it ("" for a default place)."""
     where = f"{flag} {dest}" if flag else str(dest)
     blocker = file_in_the_way(dest)
     if blocker is not None:
         raise NotADirectoryError(errno.ENOTDIR, f"{blocker} is a file, not a folder", where)
-    base = next((a for a in dest.parents if a.is_dir()), Path("."))
+    base = dest if inside and dest.is_dir() else next((a for a in dest.parents if a.is_dir()), Path("."))
     try:
         probe = tempfile.mkdtemp(prefix=f".{dest.name}.probe.", dir=base)
     except OSError as e:
@@ -321,7 +323,8 @@ def stale_siblings(dest: Path) -> list[tuple[Path, str]]:
         return []
     out = []
     for p in siblings:
-        m = re.fullmatch(r"([0-9]+)\.[0-9a-f]{8}\.(tmp|old)", p.name[len(dest.name) + 2 :])
+        # a temporary may end in its destination's suffix too (an MP4's, for ffmpeg)
+        m = re.fullmatch(r"([0-9]+)\.[0-9a-f]{8}\.(tmp|old)(\.[A-Za-z0-9]{1,8})?", p.name[len(dest.name) + 2 :])
         if m is None:
             continue  # not a name this module makes: a user's file, or another folder's
         try:
@@ -335,7 +338,7 @@ def stale_siblings(dest: Path) -> list[tuple[Path, str]]:
     return out
 
 
-def _remove_stale(dest: Path) -> None:
+def remove_stale(dest: Path) -> None:
     """Remove what :func:`stale_siblings` lists beside ``dest``, but for the only copy of a
     folder that a writer moved aside and died before replacing."""
     for p, kind in stale_siblings(dest):
@@ -393,7 +396,7 @@ def atomic_dir(path: StrPath, *, force: bool = False, flag: str = "--out", hint:
     """
     check_replaceable(path, force=force, flag=flag, hint=hint)
     dest = Path(path)
-    _remove_stale(dest)
+    remove_stale(dest)
     tag = f"{os.getpid()}.{secrets.token_hex(4)}"
     tmp = dest.with_name(f".{dest.name}.{tag}.tmp")
     try:

@@ -39,7 +39,7 @@ import numpy as np
 
 from reflexgait import THREADS_MAX, _core
 from reflexgait import _is_path  # the rule of reflexgait.simulate: a file, not a shipped name
-from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, flag_arg, make_dir, move_aside, refuse_working_directory, stale_siblings
+from reflexgait.io import atomic_write_bytes, atomic_write_text, check_replaceable, check_writable, flag_arg, make_dir, move_aside, refuse_working_directory, stale_siblings
 from reflexgait.io import short_repr as _short
 
 from reflexgait._toml import tomllib
@@ -1140,6 +1140,9 @@ def _optimize(
     be: LocalBackend | RayBackend = RayBackend(cfg, address or cfg.address) if kind == "ray" else LocalBackend(cfg)
     if out is not None:
         make_dir(out)
+        # the run writes into the folder: one the system will not let it write is refused now,
+        # not after a generation's walks at its first checkpoint
+        check_writable(out, "--out", inside=True)
     try:
         hold.take()  # a folder made now
     except BaseException:

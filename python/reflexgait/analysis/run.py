@@ -9,6 +9,7 @@ come from the core (:func:`model_facts`), not from copies.
 from __future__ import annotations
 
 import json
+import math
 import os
 import warnings
 from collections.abc import Mapping, Sequence
@@ -20,7 +21,7 @@ import numpy as np
 
 from reflexgait import _core
 from reflexgait._toml import tomllib
-from reflexgait.io import short_repr
+from reflexgait.io import is_real, short_repr
 
 StrPath = str | os.PathLike[str]
 
@@ -161,9 +162,41 @@ def load_run(path: StrPath) -> Run:
             config = tomllib.loads(text)
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise AnalysisError(f"cannot read {run_dir / CONFIG_FILE}: {exc}") from None
-    run = Run(traj, summary if isinstance(summary, dict) else {}, config, run_dir, text)
+    _check_summary(run_dir / SUMMARY_FILE, summary)
+    run = Run(traj, summary, config, run_dir, text)
     _check_trajectory(run)
+    _check_length(run, npz if npz.is_file() else csv)
     return run
+
+
+def _check_summary(path: Path, summary: Any) -> None:
+    # a report prints the summary's values and the analysis reads its walk's length: a file that
+    # is JSON but no summary (a list, or "walked": "banana") is named, not shown as the run's
+    if not isinstance(summary, dict):
+        raise AnalysisError(f"cannot read {path}: not a run summary reflexgait wrote (a JSON object of its keys), got a JSON {type(summary).__name__}; simulate the run again")
+    if "walked" in summary and not isinstance(summary["walked"], bool):
+        raise AnalysisError(f"{path}: walked: must be true or false, got {short_repr(summary['walked'])}")
+    for key in ("sim_time", "distance", "mean_speed"):
+        v = summary.get(key)
+        if key in summary and not (is_real(v) and math.isfinite(v)):
+            raise AnalysisError(f"{path}: {key}: must be a finite number, got {short_repr(v)}")
+    if "sim_time" in summary and summary["sim_time"] < 0:
+        raise AnalysisError(f"{path}: sim_time: must be at least 0, got {summary['sim_time']}")
+    if "fall_reason" in summary and not (summary["fall_reason"] is None or isinstance(summary["fall_reason"], str)):
+        raise AnalysisError(f"{path}: fall_reason: must be null or a reason, got {short_repr(summary['fall_reason'])}")
+
+
+def _check_length(run: Run, file: Path) -> None:
+    # a trajectory cut at a row's end still parses: it would be analysed, exported and drawn as
+    # a shorter walk. A walk records its last sample within one interval of its end
+    end = run.summary.get("sim_time")
+    if end is None:
+        return
+    t = run.time
+    interval = float(np.median(np.diff(t)))
+    if t[-1] < end - 1.5 * interval - 1e-9:
+        raise AnalysisError(f"{file}: ends at t = {t[-1]:.6g} s, but {run.path / SUMMARY_FILE if run.path else SUMMARY_FILE} says the walk "
+                            f"lasted {end:.6g} s: the file is cut short; simulate the run again")
 
 
 def as_run(source: Run | StrPath | Mapping[str, Any] | Any) -> Run:
