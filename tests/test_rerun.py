@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -102,3 +104,21 @@ def test_rerun_of_an_optimizations_folder_says_what_it_holds(tmp_path: Path) -> 
     opt.optimize(opt.load_config(exp), out)
     with pytest.raises(ConfigError, match=r"config.resolved.toml: run: this is an optimization's resolved experiment, not a run's"):
         reflexgait.rerun(out)
+
+
+def test_a_record_of_another_build_is_walked_and_said_so(tmp_path: Path) -> None:
+    # a walk is bitwise its record on the build that wrote it; another build (changed code, or
+    # another libm) may move its last digits, so a rerun there says so, and its record is its own
+    run = tmp_path / "run"
+    reflexgait.simulate(duration=0.5).save(run)
+    text = (run / "config.resolved.toml").read_text()
+    assert f'build = "{reflexgait.BUILD}"' in text and reflexgait.BUILD.startswith(reflexgait.__version__ + "-")
+    (run / "config.resolved.toml").write_text(text.replace(reflexgait.BUILD, "0.0.1-0123456789abcdef"))
+    with pytest.warns(reflexgait.BuildWarning, match="written by build 0.0.1-0123456789abcdef, and this is " + re.escape(reflexgait.BUILD)):
+        again = reflexgait.rerun(run)
+    assert again.config == text
+    # a record from before builds were recorded walks without a word
+    (run / "config.resolved.toml").write_text(text.replace(f'build = "{reflexgait.BUILD}"\n', ""))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert reflexgait.rerun(run).summary == again.summary

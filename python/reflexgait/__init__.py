@@ -37,6 +37,8 @@ from reflexgait.io import short_repr as _short
 __all__ = [
     "ConfigError",
     "NOTES",
+    "BUILD",
+    "BuildWarning",
     "OwnValuesWarning",
     "PartialSetWarning",
     "StepWarning",
@@ -268,8 +270,18 @@ class ReferenceWarning(UserWarning):
     its column names (a GRF in N/kg where body weights are meant, angles in radians)."""
 
 
+class BuildWarning(UserWarning):
+    """A run is made again on another build than the one that wrote its record: the same values
+    walk bitwise alike on one build, and a change of the core's code or of its locked libraries
+    (``libm``'s last bits) may move them."""
+
+
+#: This build's identity: the version and a hash of the core's sources and locked dependencies.
+#: Every run's ``config.resolved.toml`` records it (``[run] build``).
+BUILD: str = _core.BUILD
+
 #: The library's notes: what a walk (or an export) takes from where a user might not expect it.
-NOTES: tuple[type[Warning], ...] = (OwnValuesWarning, PartialSetWarning, StepWarning, ExportWarning, ReferenceWarning)
+NOTES: tuple[type[Warning], ...] = (OwnValuesWarning, PartialSetWarning, StepWarning, ExportWarning, ReferenceWarning, BuildWarning)
 
 
 def _resolved_config(model: str | None, controller: str, params: str | None, dt: float | None = None) -> dict[str, Any]:
@@ -407,7 +419,12 @@ def rerun(run: StrPath, *, record: bool = True) -> SimResult:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: not a UTF-8 text file ({exc.reason})") from None
-    summary, trajectory, config = _core.rerun(str(path), text, bool(record))
+    summary, trajectory, config, build = _core.rerun(str(path), text, bool(record))
+    if build is not None and build != BUILD:
+        warnings.warn(f"{path} was written by build {build}, and this is {BUILD}: the walk is bitwise its record on the same build, "
+                      "and may differ in its last digits on another", BuildWarning, stacklevel=2)
+        # the new record is this build's walk (the id, a hash, stands nowhere else in the file)
+        config = config.replace(f"build = {json.dumps(build)}", f"build = {json.dumps(BUILD)}", 1)
     return SimResult(summary, trajectory if record else None, config)
 
 

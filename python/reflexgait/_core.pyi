@@ -80,7 +80,7 @@ def simulate_batch(
 ) -> list[dict[str, Any]]:
     """Simulate rows (controller, params, overrides, scenario, dt) in parallel; one summary per row."""
 
-def rerun(file: str, text: str, record: bool = True) -> tuple[dict[str, Any], dict[str, Any] | None, str]:
+def rerun(file: str, text: str, record: bool = True) -> tuple[dict[str, Any], dict[str, Any] | None, str, str | None]:
     """Re-make a run from its resolved configuration text."""
 
 def model_facts(config: str | None = None) -> dict[str, float]:
@@ -113,6 +113,7 @@ def side_names() -> list[str]:
 #: The simulator's debounce of gait events [s], also the analysis's default.
 EVENT_DEBOUNCE: float
 EVENT_THRESHOLD: float
+BUILD: str
 
 def gait_events(
     time: npt.NDArray[np.float64], force: npt.NDArray[np.float64], threshold: float, debounce: float

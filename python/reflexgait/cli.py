@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Example:\n  reflexgait simulate --duration 20 --out runs/walk20",
         formatter_class=fmt,
     )
-    parser.add_argument("--version", action="version", version=f"{PROG} {reflexgait.__version__}")
+    parser.add_argument("--version", action="version", version=f"{PROG} {reflexgait.__version__} (build {reflexgait.BUILD})")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     # simulate

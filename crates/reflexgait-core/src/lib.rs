@@ -32,6 +32,10 @@ pub mod sim;
 pub mod stepcheck;
 pub mod terrain;
 
+/// This build's identity: the crate's version and a hash of its sources and locked dependencies
+/// (build.rs). Runs record it, so that a rerun on another build can say its walk may differ.
+pub const BUILD: &str = env!("REFLEXGAIT_BUILD");
+
 pub use controller::Controller;
 pub use error::{ConfigError, Result};
 pub use model::{Model, ModelSource};

@@ -41,6 +41,9 @@ pub struct Resolved {
     pub terrain: Option<std::result::Result<Vec<(f64, f64)>, ConfigError>>,
     /// the controller's parameters `[params]` does not list
     pub missing_params: Vec<String>,
+    /// the build that wrote the file (`[run] build`; files written before it was recorded have
+    /// none): a walk is bitwise its record on the same build only
+    pub build: Option<String>,
 }
 
 impl Resolved {
@@ -148,6 +151,7 @@ pub fn write(src: &ModelSource, base: &Model, run: &Model, scenario: Option<(&st
     r.insert("controller".into(), Value::String(c.spec.name.clone()));
     r.insert("model".into(), Value::String(origin.model.clone()));
     r.insert("params".into(), Value::String(origin.params.clone()));
+    r.insert("build".into(), Value::String(crate::BUILD.into()));
     let mut root = Table::new();
     root.insert("format".into(), Value::Integer(1));
     root.insert("run".into(), Value::Table(r));
@@ -195,6 +199,11 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
             return Err(run.err(k, "must be a string (where the run's values came from)"));
         }
     }
+    let build = match run.get("build") {
+        None => None,
+        Some(Value::String(b)) => Some(b.clone()),
+        Some(_) => return Err(run.err("build", "must be a string (the build that wrote the file)")),
+    };
     let run_dt = match run.get("dt") {
         None => None,
         Some(Value::Float(x)) => Some(*x),
@@ -241,7 +250,7 @@ pub fn load(file: &str, text: &str) -> Result<Resolved> {
     r.finish()?;
     let model = Model::load(&ModelSource::Texts(file.to_string(), files), controller)?;
     let missing_params = model.controller.spec.params.iter().map(|q| q.name.clone()).filter(|n| p_keys.iter().all(|k| k != n)).collect();
-    Ok(Resolved { model, scenario, duration, run_dt, terrain, missing_params })
+    Ok(Resolved { model, scenario, duration, run_dt, terrain, missing_params, build })
 }
 
 /// The points of a `[terrain]` record, or why they are none.

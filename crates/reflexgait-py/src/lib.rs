@@ -470,10 +470,11 @@ fn pose_points<'py>(py: Python<'py>, q: numpy::PyReadonlyArray2<'py, f64>, confi
 }
 
 /// Re-make a run from its resolved configuration (`text`, read from `file`); returns (summary,
-/// trajectory or None, the configuration).
+/// trajectory or None, the configuration, the build that wrote it or None).
 #[pyfunction]
 #[pyo3(signature = (file, text, record=true))]
-fn rerun<'py>(py: Python<'py>, file: &str, text: &str, record: bool) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String)> {
+#[allow(clippy::type_complexity)]
+fn rerun<'py>(py: Python<'py>, file: &str, text: &str, record: bool) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>, String, Option<String>)> {
     let r = core::resolved::load(file, text).map_err(cfg_err)?;
     let m = r.walkable(file).map_err(cfg_err)?;
     let cancel = Arc::new(AtomicBool::new(false));
@@ -487,7 +488,7 @@ fn rerun<'py>(py: Python<'py>, file: &str, text: &str, record: bool) -> PyResult
         None => None,
         Some(t) => Some(trajectory_dict(py, t)?),
     };
-    Ok((summary, traj, text.to_string()))
+    Ok((summary, traj, text.to_string(), r.build))
 }
 
 /// The base model of a batch, after checking the batch's shape and duration.
@@ -826,5 +827,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // the simulator's debounce of gait events [s], also the analysis's default
     m.add("EVENT_DEBOUNCE", core::sim::EVENT_DEBOUNCE)?;
     m.add("EVENT_THRESHOLD", core::sim::EVENT_THRESHOLD)?;
+    m.add("BUILD", core::BUILD)?;
     Ok(())
 }
