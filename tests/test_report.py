@@ -154,6 +154,14 @@ def test_cli_bad_input(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixt
     empty = tmp_path / "empty"
     empty.mkdir()
     assert_one_line_error(*run_main(capsys, "report", str(empty))[::2], "not a run folder")
+    # a file given as the run is told as the other commands tell it, not as a place to write
+    note = tmp_path / "exp.toml"
+    note.write_text("format = 1\n")
+    for cmd in ("report", "analyze", "animate", "export"):
+        assert_one_line_error(*run_main(capsys, cmd, str(note))[::2], f"run folder is not a directory: {note}")
+    # an empty trajectory table is named by its file
+    (empty / "trajectory.csv").write_text("")
+    assert_one_line_error(*run_main(capsys, "analyze", str(empty))[::2], f"cannot read {empty / 'trajectory.csv'}: the file is empty")
     assert_one_line_error(*run_main(capsys, "analyze", str(run_dir), "--transient", "-1")[::2], "--transient")
     assert_one_line_error(*run_main(capsys, "analyze", str(run_dir), "--threshold", "2")[::2], "--threshold")
     assert_one_line_error(*run_main(capsys, "analyze", str(run_dir), "--transient", "100")[::2], "no complete gait cycle")

@@ -554,6 +554,8 @@ def build_report(
     prog = progress or Progress("report", enabled=False)
     # everything that can reject the input comes before the first progress line, so that an
     # error is the only thing printed: the place to write to as well as the run
+    if out is None and isinstance(run_dir, (str, os.PathLike)) and Path(run_dir).exists() and not Path(run_dir).is_dir():
+        raise NotADirectoryError(f"run folder is not a directory: {run_dir}")  # as load_run says it, not as a place to write
     out_path = Path(out) if out is not None else Path(run_dir) / REPORT_FILE
     if out_path.is_dir():
         raise IsADirectoryError(f"{out_path} is a folder; --out names the report's HTML file (its plots go in plots/ beside it)")

@@ -240,6 +240,8 @@ def _read_trajectory_csv(path: Path) -> dict[str, np.ndarray]:
     except (ValueError, UnicodeDecodeError) as exc:
         what = "not UTF-8 text" if isinstance(exc, UnicodeDecodeError) else _first_bad_line(path)
         raise AnalysisError(f"cannot read {path}: not a trajectory table reflexgait wrote, or a truncated one ({what}); simulate the run again") from None
+    if header == [""]:
+        raise AnalysisError(f"cannot read {path}: the file is empty, not a trajectory table reflexgait wrote; simulate the run again")
     if table.shape[1] != len(header):
         raise AnalysisError(f"cannot read {path}: {len(header)} header names but {table.shape[1]} columns")
     return {name: np.ascontiguousarray(table[:, j]) for j, name in enumerate(header)}
