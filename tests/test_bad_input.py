@@ -572,9 +572,11 @@ def test_a_value_that_is_not_a_number_is_told_its_range() -> None:
     _rejects(r"^<params>: G_SOL: must be a finite number in \[0, 5\], got 'abc'$", params={"G_SOL": "abc"})
     _rejects(r"^<overrides>: G_SOL: must be in \[0, 5\], got 7$", overrides={"G_SOL": 7.0})
     _rejects(r"^<overrides>: 'init.vx': must be a finite number, got None$", overrides={"init.vx": None})
-    # large values in the short notation, fixed values with no bounds of their own, names not empty
+    # large values in the short notation, fixed values by the range their controller declares,
+    # names not empty
     _rejects(r"^<overrides>: G_SOL: must be in \[0, 5\], got 1e300$", overrides={"G_SOL": 1e300})
-    _rejects(r"^<overrides>: S0: must be a finite number, got -inf$", overrides={"S0": -math.inf})
+    _rejects(r"^<overrides>: S0: must be a finite number in \[0, 1\], got -inf$", overrides={"S0": -math.inf})
+    _rejects(r"^<overrides>: S0: must be in \[0, 1\], got -5$", overrides={"S0": -5.0})
     _rejects(r"^<overrides>: parameter names must be non-empty strings, got ''$", overrides={"": 1.0})
 
 

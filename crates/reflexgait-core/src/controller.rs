@@ -41,9 +41,10 @@ pub struct ParamDecl {
     pub value: f64,
     /// true when an optimizer may change it
     pub free: bool,
-    /// lower bound (free parameters)
+    /// lower bound: the search's for a free parameter, the values a fixed one may take where it
+    /// declares them (else -inf)
     pub min: f64,
-    /// upper bound (free parameters)
+    /// upper bound, as `min` (else +inf)
     pub max: f64,
     /// citation
     pub source: String,
@@ -350,7 +351,10 @@ impl ControllerSpec {
             let v = pt.get(k).unwrap();
             let p = pt.sub(pt.key_path(k), v)?;
             let free = p.bool_or("free", false)?;
-            let (min, max) = if free {
+            // a free parameter's bounds are the search's; a fixed one may declare the values it can
+            // take (a stimulation within [0, 1]), checked wherever a value is given, not searched
+            let bounded = free || p.has("min") || p.has("max");
+            let (min, max) = if bounded {
                 let min = p.f64("min", Range::closed(-1e6, 1e6))?;
                 let max = p.f64("max", Range::closed(-1e6, 1e6))?;
                 if !(max > min) {
@@ -360,7 +364,7 @@ impl ControllerSpec {
             } else {
                 (f64::NEG_INFINITY, f64::INFINITY)
             };
-            let value = if free { p.f64("value", Range::closed(min, max))? } else { p.f64("value", Range::closed(-1e6, 1e6))? };
+            let value = if bounded { p.f64("value", Range::closed(min, max))? } else { p.f64("value", Range::closed(-1e6, 1e6))? };
             let source = p.str_opt("source")?.unwrap_or("").to_string();
             p.finish()?;
             params.push(ParamDecl { name: k.clone(), value, free, min, max, source });
@@ -509,7 +513,7 @@ impl Controller {
         })?;
         let p = &self.spec.params[i];
         if !value.is_finite() || value < p.min || value > p.max {
-            let rule = if p.free { format!("be in [{}, {}]", fmt_num(p.min), fmt_num(p.max)) } else { "be a finite number".into() };
+            let rule = if p.min.is_finite() { format!("be in [{}, {}]", fmt_num(p.min), fmt_num(p.max)) } else { "be a finite number".into() };
             return Err(ConfigError::new(file, name, format!("must {}, got {}", rule, fmt_num(value))));
         }
         self.values[i] = value;
@@ -644,7 +648,7 @@ impl Controller {
             // a declared parameter is checked against its own bounds (a NaN once was told
             // [-1e6, 1e6] for G_SOL, whose range is [0, 5]); other keys are named by `set`
             let range = match self.spec.param_index(k).map(|i| &self.spec.params[i]) {
-                Some(p) if p.free => Range::closed(p.min, p.max),
+                Some(p) if p.min.is_finite() => Range::closed(p.min, p.max),
                 _ => Range::closed(-1e6, 1e6),
             };
             if k == "init" || k.starts_with("init.") {

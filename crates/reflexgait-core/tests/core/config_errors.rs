@@ -294,6 +294,21 @@ fn override_out_of_bounds_and_unknown() {
     check(&e, "<overrides>", "G_NOPE", &["unknown parameter"]);
 }
 
+#[test]
+fn a_fixed_parameter_takes_the_values_its_controller_declares() {
+    // a stimulation outside [0, 1] was taken silently: fixed parameters had no range
+    for (controller, name, bad) in [("gh2010", "S0", -5.0), ("gh2010", "S0", 100.0), ("gh2010", "c_GLU", 1e6), ("appendix_d", "S_MAX", 2.0)] {
+        let e = reflexgait_core::load(None, controller, None, &[(name.into(), bad)]).unwrap_err();
+        check(&e, "<overrides>", name, &["must be in [0, ", &format!("got {}", bad)]);
+    }
+    assert!(reflexgait_core::load(None, "gh2010", None, &[("S0".into(), 0.02)]).is_ok());
+    // a controller file gives both bounds of a fixed parameter, or neither
+    let (path, e) = ctrl_err("ctrl-fixed-min", |t| replace_once(t, "S0       = { value = 0.01,  min = 0.0, max = 1.0,", "S0       = { value = 0.01,  min = 0.0,"));
+    check(&e, &path, "params.S0.max", &["missing required key"]);
+    let (path, e) = ctrl_err("ctrl-fixed-value", |t| replace_once(t, "S0       = { value = 0.01,  min = 0.0, max = 1.0,", "S0       = { value = 1.5,  min = 0.0, max = 1.0,"));
+    check(&e, &path, "params.S0.value", &["[0, 1]", "1.5"]);
+}
+
 // ------------------------------------------------------------------ delays and the time step
 
 #[test]
