@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import tomllib
 import json
 import subprocess
 import sys
@@ -264,6 +265,28 @@ def test_cli_batch_takes_one_model_for_every_row(tmp_path: Path) -> None:
     rows.write_text("G_SOL\n1.2\n1.3\n")
     p = cli("batch", str(rows), "--duration", "2", "--quiet", "--force", "--model", str(bad), "--out", str(tmp_path / "bad.csv"))
     assert p.returncode == 2 and p.stderr.startswith(f"reflexgait: error: {bad / 'segments.toml'}: foot.mass: ") and "row" not in p.stderr, p.stderr
+
+
+def test_a_model_files_value_is_a_column_as_a_parameter_is(tmp_path: Path) -> None:
+    # a weakness or mass sweep without a copied model folder per row: model.<file>.<key>
+    from modelcopy import edited_model
+
+    weak = edited_model(tmp_path / "weak", {"muscles.toml": ("[ta]\nf_max = 800.0", "[ta]\nf_max = 320.0")})
+    rows = tmp_path / "w.csv"
+    rows.write_text("model.muscles.ta.f_max,G_SOL\n320,1.2\n800,1.2\n")
+    p = cli("batch", str(rows), "--duration", "2", "--quiet", "--out", str(tmp_path / "w-out.csv"))
+    assert p.returncode == 0, p.stderr
+    got = list(csv.DictReader((tmp_path / "w-out.csv").read_text().splitlines()))
+    alone = reflexgait.simulate(model=str(weak), duration=2.0, overrides={"G_SOL": 1.2}, record=False).summary
+    assert float(got[0]["distance"]) == alone["distance"] and float(got[1]["distance"]) != alone["distance"]
+    # the run's record holds the value in its file: rerun walks it again
+    r = reflexgait.simulate(duration=1.0, overrides={"model.muscles.ta.f_max": 320.0})
+    r.save(tmp_path / "run")
+    assert reflexgait.rerun(tmp_path / "run").summary == r.summary
+    assert tomllib.loads((tmp_path / "run" / "config.resolved.toml").read_text())["model"]["muscles"]["ta"]["f_max"] == 320.0
+    rows.write_text("model.muscles.ta.fmax\n320\n")
+    p = cli("batch", str(rows), "--duration", "2", "--quiet", "--force", "--out", str(tmp_path / "w-out.csv"))
+    assert p.returncode == 2 and "data row 1 (line 2): model.muscles.ta.fmax: muscles.toml has no number at ta.fmax" in p.stderr, p.stderr
 
 
 def test_a_row_takes_the_controller_its_params_file_names(tmp_path: Path) -> None:

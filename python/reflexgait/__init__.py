@@ -183,7 +183,9 @@ def simulate(
             least one.
         model: Model directory (holding ``segments.toml``, ``muscles.toml`` and the other files
             of ``models/gh2010``); None for the built-in gh2010 model.
-        overrides: Parameter name -> value applied last, on top of ``params``.
+        overrides: Parameter name -> value applied last, on top of ``params``: a controller
+            parameter, an ``init.*`` value, or a model file's number as ``model.<file>.<key>``
+            (``model.muscles.ta.f_max``; docs/model.md).
         dt: Integration time step [s]; None for the step the parameter set was found at
             (its ``dt``), else the model's (a :class:`StepWarning` says when the set's step
             replaces a model folder's own).

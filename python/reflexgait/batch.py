@@ -4,7 +4,8 @@
 :class:`BatchResult`, a table of summaries as a dict of numpy arrays. Each row is a mapping:
 ``controller``, ``params`` (a set name or params file), ``scenario`` (a scenario file, or a
 shipped scenario's name where no such file is) and ``dt`` override the call's defaults, and
-every other key is a parameter value (a controller parameter or an ``init.*`` value) applied
+every other key is a parameter value (a controller parameter, an ``init.*`` value or a model file's
+number, ``model.muscles.ta.f_max``) applied
 on top. A row's result is bitwise the one ``simulate()`` gives for it, whatever the batch, its
 order or the thread count.
 """

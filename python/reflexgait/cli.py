@@ -210,8 +210,9 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Read ROWS.csv: a header row, then one simulation per row. The columns controller,\n"
             "params (set name or file), scenario (file or shipped name) and dt set those of the\n"
-            "row; every other column is a parameter value (a controller parameter or an init.*\n"
-            "value). An empty cell leaves the default. A relative file path in a cell is found\n"
+            "row; every other column is a parameter value (a controller parameter, an init.*\n"
+            "value, or a model file's number as model.<file>.<key>: model.muscles.ta.f_max).\n"
+            "An empty cell leaves the default. A relative file path in a cell is found\n"
             "beside ROWS.csv. The rows run in parallel; the results (the row's own cells, then\n"
             "every summary field) go to --out, in row order."
         ),

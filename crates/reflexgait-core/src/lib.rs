@@ -87,7 +87,27 @@ pub fn load_params_text(controller: &str, file: &str, text: &str) -> Result<Mode
 /// `dt_file` names where the step came from (the set, or `<dt>` for a step given beside it),
 /// `params_file` the set whose `init.*` values `init` holds.
 fn finish_load(src: &ModelSource, c: Controller, dt_file: &str, params_file: &str, init: &[(String, f64)], overrides: &[(String, f64)]) -> Result<Model> {
-    let mut m = Model::load(src, c)?;
+    // a model file's values given as overrides are read with the file, by its own checks; an
+    // error about one of them names the override, not the file
+    let mut file_overrides = Vec::new();
+    for (k, v) in overrides {
+        if let Some(o) = model::FileOverride::parse("<overrides>", k, *v)? {
+            file_overrides.push(o);
+        }
+    }
+    let mut m = if file_overrides.is_empty() {
+        Model::load(src, c)?
+    } else {
+        let overlay = ModelSource::Overlay(Box::new(src.clone()), file_overrides.clone());
+        let mut m = Model::load(&overlay, c).map_err(|e| {
+            match file_overrides.iter().find(|o| e.key == o.key && src.read(&o.file).is_ok_and(|(disp, _)| disp == e.file)) {
+                Some(o) => ConfigError::new("<overrides>", &o.name, e.msg),
+                None => e,
+            }
+        })?;
+        m.file_overrides = file_overrides;
+        m
+    };
     if let Some(dt) = m.controller.params_dt {
         m = m.with_dt(dt).map_err(|e| ConfigError::new(dt_file, "dt", e.msg))?;
     }
@@ -98,7 +118,7 @@ fn finish_load(src: &ModelSource, c: Controller, dt_file: &str, params_file: &st
             e
         })?;
     }
-    for (k, v) in overrides {
+    for (k, v) in overrides.iter().filter(|(k, _)| !k.starts_with("model.")) {
         m.set_value("<overrides>", k, *v)?;
     }
     // the model's own terrain (a model folder's) under the start, once the initial state is set

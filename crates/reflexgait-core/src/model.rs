@@ -18,6 +18,67 @@ pub enum ModelSource {
     Dir(PathBuf),
     /// The files' texts by name, from a resolved configuration (`resolved.rs`).
     Texts(String, std::collections::BTreeMap<String, String>),
+    /// Another source with some of its files' values given beside them (overrides named
+    /// `model.<file>.<key>`, [`FileOverride`]).
+    Overlay(Box<ModelSource>, Vec<FileOverride>),
+}
+
+/// A value of a model file given beside it, as an override `model.<file>.<key>`: say
+/// `model.muscles.ta.f_max` for `f_max` in `[ta]` of `muscles.toml`. It replaces a number the
+/// file has, and is then checked by the file's own ranges, as if the file said it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FileOverride {
+    /// the override's name, `model.muscles.ta.f_max`
+    pub name: String,
+    /// the file, `muscles.toml`
+    pub file: String,
+    /// the key within it, `ta.f_max`
+    pub key: String,
+    /// the value
+    pub value: f64,
+}
+
+impl FileOverride {
+    /// The override `name` = `value`, if its name is a model file's value (`model.` first).
+    pub fn parse(file: &str, name: &str, value: f64) -> Result<Option<FileOverride>> {
+        let Some(rest) = name.strip_prefix("model.") else { return Ok(None) };
+        let known = crate::resolved::MODEL_FILES.map(|f| f.trim_end_matches(".toml")).join(", ");
+        let (stem, key) = rest.split_once('.').ok_or_else(|| ConfigError::new(file, name, format!("must be model.<file>.<key>, a number of one of the model's files ({}): model.muscles.ta.f_max, say", known)))?;
+        let f = format!("{}.toml", stem);
+        if !crate::resolved::MODEL_FILES.contains(&f.as_str()) {
+            return Err(ConfigError::new(file, name, format!("unknown model file {:?} (the model's files: {})", stem, known)));
+        }
+        if !value.is_finite() {
+            return Err(ConfigError::new(file, name, format!("must be a finite number, got {}", value)));
+        }
+        Ok(Some(FileOverride { name: name.to_string(), file: f, key: key.to_string(), value }))
+    }
+
+    /// `text` of model file `name` (`disp` in errors) with the overrides of that file in it.
+    pub fn apply(disp: &str, name: &str, text: &str, overrides: &[FileOverride]) -> Result<String> {
+        let mine: Vec<&FileOverride> = overrides.iter().filter(|o| o.file == name).collect();
+        if mine.is_empty() {
+            return Ok(text.to_string());
+        }
+        let mut t = parse(disp, text)?;
+        for o in mine {
+            let not_there = || ConfigError::new("<overrides>", &o.name, format!("{} has no number at {} (the key as the file has it: [ta] f_max of muscles.toml is model.muscles.ta.f_max)", o.file, o.key));
+            let mut parts: Vec<&str> = o.key.split('.').collect();
+            let last = parts.pop().expect("split gives one part at least");
+            let mut table = &mut t;
+            for part in parts {
+                table = match table.get_mut(part) {
+                    Some(toml::Value::Table(sub)) => sub,
+                    _ => return Err(not_there()),
+                };
+            }
+            match table.get_mut(last) {
+                Some(v @ (toml::Value::Float(_) | toml::Value::Integer(_))) => *v = toml::Value::Float(o.value),
+                _ => return Err(not_there()),
+            }
+        }
+        toml::to_string(&t).map_err(|e| ConfigError::new(disp, "", format!("cannot write with the overrides: {}", e)))
+    }
 }
 
 impl ModelSource {
@@ -41,6 +102,11 @@ impl ModelSource {
                 let text = files.get(name).ok_or_else(|| ConfigError::new(file, format!("model.{}", name.trim_end_matches(".toml")), "missing model table"))?;
                 Ok((disp, text.clone()))
             }
+            ModelSource::Overlay(base, overrides) => {
+                let (disp, text) = base.read(name)?;
+                let text = FileOverride::apply(&disp, name, &text, overrides)?;
+                Ok((disp, text))
+            }
         }
     }
     /// Directory for resolving relative paths (terrain files).
@@ -48,6 +114,7 @@ impl ModelSource {
         match self {
             ModelSource::Builtin | ModelSource::Texts(..) => None,
             ModelSource::Dir(d) => Some(d.as_path()),
+            ModelSource::Overlay(base, _) => base.dir(),
         }
     }
 }
@@ -253,6 +320,9 @@ pub struct Model {
     pub energy: crate::energy::EnergyParams,
     /// pushes and sensor noise of the walk (none unless a scenario is applied: `Scenario::apply`)
     pub disturbances: crate::disturbance::Disturbances,
+    /// values of its files given beside them when it was loaded (`model.<file>.<key>`), which a
+    /// run's record writes into those files
+    pub file_overrides: Vec<FileOverride>,
 }
 
 pub use crate::names::{JOINT_NAMES, MUSCLE_NAMES, SIDES};
@@ -280,18 +350,15 @@ impl Model {
             crate::energy::EnergyParams::parse(&file, &text)?
         };
         let compiled = std::sync::Arc::new(crate::controller::Compiled::new(&controller, sim.dt));
-        let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, compiled, energy, disturbances: Default::default() };
+        let m = Model { gravity, hat, thigh, shank, foot, limits, contact, terrain, muscle_shared, muscles, init, sim, controller, compiled, energy, disturbances: Default::default(), file_overrides: Vec::new() };
         let dt = m.sim.dt;
         if m.controller.params_dt.is_some() {
             // another step is taken (a parameter file's, or one given), and checked there
             return Ok(m);
         }
         m.controller.check_dt(dt).map_err(|mut e| {
-            let file = match src {
-                ModelSource::Builtin => "models/gh2010/simulation.toml".to_string(),
-                ModelSource::Dir(d) => d.join("simulation.toml").display().to_string(),
-                ModelSource::Texts(f, _) => format!("{} [model.simulation]", f),
-            };
+            // the name a read of the file gives it
+            let file = src.read("simulation.toml").map(|(disp, _)| disp).unwrap_or_else(|_| "simulation.toml".into());
             e.msg = format!("{} (the step is dt in {})", e.msg, file);
             e
         })?;
@@ -328,6 +395,9 @@ impl Model {
                 }
                 _ => Err(bad("unknown initial-state value (init.forward_speed or init.<left|right>.<ankle|knee|hip>_deg)".into())),
             };
+        }
+        if name.starts_with("model.") {
+            return Err(ConfigError::new(file, name, "a model file's value is read with the model: give it where the model is loaded (simulate's overrides, a batch row), not per candidate"));
         }
         self.controller.set(file, name, value)?;
         self.recompile();

@@ -110,6 +110,8 @@ pub fn write(src: &ModelSource, base: &Model, run: &Model, scenario: Option<(&st
     let mut model = Table::new();
     for name in MODEL_FILES {
         let (disp, text) = src.read(name)?;
+        // the values given beside the files are the run's: written into them
+        let text = crate::model::FileOverride::apply(&disp, name, &text, &base.file_overrides)?;
         let mut t = parse(&disp, &text)?;
         match name {
             // the ground as it was (a terrain file or a --terrain CSV becomes its points)

@@ -498,3 +498,29 @@ fn a_partial_set_is_noted_only_where_it_walks_and_where_no_set_meant_it() {
     let n = note(&edited, "sim2.toml", sim).unwrap();
     assert!(!n.contains("the paper's") && n.contains("controller file's own"), "{}", n);
 }
+
+#[test]
+fn a_model_files_value_given_beside_it_is_the_edited_file() {
+    // `model.<file>.<key>`: the study of a weaker muscle or a heavier trunk without a copied folder
+    let s = Scratch::model("file-override");
+    s.edit("muscles.toml", "[ta]\nf_max = 800.0", "[ta]\nf_max = 320.0");
+    s.edit("segments.toml", "mass = 53.5 ", "mass = 60.0 ");
+    let edited = load_dir(s.dir()).unwrap();
+    let given = reflexgait_core::load(None, "gh2010", Some("paper"), &[("model.muscles.ta.f_max".into(), 320.0), ("model.segments.hat.mass".into(), 60.0)]).unwrap();
+    let opts = reflexgait_core::RolloutOpts { duration: 2.0, ..Default::default() };
+    let (a, b) = (reflexgait_core::rollout(&edited, &opts).summary, reflexgait_core::rollout(&given, &opts).summary);
+    // bitwise (the Debug form, whose NaN equals NaN: no energy was integrated)
+    assert_eq!(format!("{:?}", a), format!("{:?}", b));
+    assert!(a.walked && a.distance > 0.5, "{:?}", a);
+    // checked by the file's own ranges, and named as the override
+    let e = reflexgait_core::load(None, "gh2010", None, &[("model.segments.hat.mass".into(), -1.0)]).unwrap_err();
+    check(&e, "<overrides>", "model.segments.hat.mass", &["(0, 1000]", "-1"]);
+    let e = reflexgait_core::load(None, "gh2010", None, &[("model.muscles.ta.fmax".into(), 1.0)]).unwrap_err();
+    check(&e, "<overrides>", "model.muscles.ta.fmax", &["muscles.toml has no number at ta.fmax"]);
+    let e = reflexgait_core::load(None, "gh2010", None, &[("model.body.hat.mass".into(), 1.0)]).unwrap_err();
+    check(&e, "<overrides>", "model.body.hat.mass", &["unknown model file \"body\"", "segments"]);
+    // a candidate's values are the controller's: a model value there is refused, not ignored
+    let mut m = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
+    let e = m.set_value("<candidate>", "model.segments.hat.mass", 60.0).unwrap_err();
+    check(&e, "<candidate>", "model.segments.hat.mass", &["read with the model"]);
+}
