@@ -7,6 +7,7 @@ reference data, and the plots (PNG embedded as base64 data URIs).
 from __future__ import annotations
 
 import base64
+import contextlib
 import datetime as _dt
 import html
 import math
@@ -589,9 +590,18 @@ def build_report(
         prog.update(0.3 + 0.6 * (i + 1) / len(figures))
     make_dir(out_path.parent)
     if save_pngs:
-        (out_path.parent / PLOTS_DIR).mkdir(exist_ok=True)
-        for key, png in images.items():
-            atomic_write_bytes(out_path.parent / PLOTS_DIR / f"{key}.png", png)
+        plots_dir = out_path.parent / PLOTS_DIR
+        made = not plots_dir.exists()
+        plots_dir.mkdir(exist_ok=True)
+        try:
+            for key, png in images.items():
+                atomic_write_bytes(plots_dir / f"{key}.png", png)
+        except BaseException:
+            # interrupted (Ctrl-C) or refused: a folder this call made and left empty goes with it
+            if made:
+                with contextlib.suppress(OSError):
+                    plots_dir.rmdir()
+            raise
         for key in plots.FIGURES:
             if key not in images:  # an earlier report's figure this run has none of
                 (out_path.parent / PLOTS_DIR / f"{key}.png").unlink(missing_ok=True)
