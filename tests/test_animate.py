@@ -167,7 +167,7 @@ def test_a_file_it_did_not_write_is_not_replaced_and_what_a_killed_run_left_is_c
     gif = tmp_path / "talk.gif"
     code = cli.main(["animate", str(run_dir), "--fps", "5", "--duration", "0.4", "--mp4", str(mine), "--gif", str(gif), "--quiet"])
     err = capsys.readouterr().err
-    assert code == 2 and "is not an animation a reflexgait command wrote" in err and str(mine) in err, err
+    assert code == 2 and "the file is there and is not an earlier animation a reflexgait command wrote; choose another name" in err and str(mine) in err, err
     assert mine.read_text() == "my own video" and not gif.exists()
     # its own files it replaces; a temporary whose writer is gone (no such process) is removed,
     # one of a process that lives (this one) is left

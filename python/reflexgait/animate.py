@@ -23,7 +23,7 @@ import numpy as np
 
 from reflexgait import _core
 from reflexgait.analysis import MUSCLES, AnalysisError, Run, as_run, ground_height, model_config, model_facts
-from reflexgait.io import file_in_the_way, is_real, remove_stale
+from reflexgait.io import check_own_file, file_in_the_way, is_real, remove_stale
 
 __all__ = ["AnimationResult", "frame_times", "body_points", "muscle_paths", "render_animation",
            "MP4_FILE", "GIF_FILE", "FPS_MAX", "FRAMES_MAX"]
@@ -287,15 +287,6 @@ def _tmp_path(path: Path) -> Path:
 MARKER = b"written by reflexgait animate"
 
 
-def _check_own(dst: Path) -> None:
-    if not dst.is_file():
-        return
-    with open(dst, "rb") as f:
-        head = f.read(1 << 20)  # the MP4's moov, which holds the comment, comes first (faststart)
-    if MARKER not in head:
-        raise FileExistsError(errno.EEXIST, "the file is there and is not an animation a reflexgait command wrote; choose another name, or remove it first", str(dst))
-
-
 class _GifWriter:
     """GIF output through Pillow with one fixed palette (from the first frame and the
     activation colormap), mapped without dithering: fast and free of palette flicker."""
@@ -419,7 +410,8 @@ def render_animation(
     gif_dst = None if gif is None else _into_folder(gif)
     for dst in (mp4_dst, gif_dst):
         if dst is not None:
-            _check_own(dst)
+            # the MP4's moov, which holds the comment, comes first (faststart)
+            check_own_file(dst, "animation", MARKER.decode(), "", "choose another name", within=1 << 20)
             remove_stale(dst)
     outs: list[tuple[Path, Path]] = []
     writers: list[tuple[Any, int]] = []

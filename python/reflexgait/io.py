@@ -253,12 +253,14 @@ def check_replaceable(path: StrPath, *, force: bool = False, flag: str = "--out"
     check_writable(dest, flag)
 
 
-def check_own_file(path: StrPath, kind: str, head: str, flag: str = "--out", instead: str | None = None) -> None:
+def check_own_file(path: StrPath, kind: str, head: str, flag: str = "--out", instead: str | None = None, *, within: int = 0) -> None:
     """Refuse to replace a file that is not an earlier output of the same ``kind`` (``analysis``,
     ``report``), told by the ``head`` its writer begins every such file with: a mistyped
     ``--out`` must not overwrite a run's trajectory or a script. ``flag`` is the option that named
     the file ("" for a default place); ``instead`` the way out the message suggests, for a writer
-    whose option names a folder of fixed file names rather than the file.
+    whose option names a folder of fixed file names rather than the file. With ``within``, the
+    mark may stand anywhere in the file's first ``within`` bytes (a video's comment, which its
+    container puts after a header of its own).
 
     Raises:
         FileExistsError: If ``path`` is a file that does not begin with ``head``.
@@ -268,7 +270,7 @@ def check_own_file(path: StrPath, kind: str, head: str, flag: str = "--out", ins
         return
     want = head.encode()
     with open(dest, "rb") as f:
-        if f.read(len(want)) == want:
+        if (want in f.read(within)) if within else f.read(len(want)) == want:
             return
     if instead is None:
         instead = "choose another name" if flag else "give another place (--out FILE)"
