@@ -287,6 +287,10 @@ def test_a_model_files_value_is_a_column_as_a_parameter_is(tmp_path: Path) -> No
     rows.write_text("model.muscles.ta.fmax\n320\n")
     p = cli("batch", str(rows), "--duration", "2", "--quiet", "--force", "--out", str(tmp_path / "w-out.csv"))
     assert p.returncode == 2 and "data row 1 (line 2): model.muscles.ta.fmax: muscles.toml has no number at ta.fmax" in p.stderr, p.stderr
+    # a rule across keys of the batch's model folder that a row's value broke is the row's
+    rows.write_text("model.joints.ankle.lower_deg\n140\n")
+    p = cli("batch", str(rows), "--model", str(weak), "--duration", "2", "--quiet", "--force", "--out", str(tmp_path / "w-out.csv"))
+    assert p.returncode == 2 and f"data row 1 (line 2): model.joints.ankle.lower_deg: with this value, {weak / 'joints.toml'}: ankle.upper_deg" in p.stderr, p.stderr
 
 
 def test_a_row_takes_the_controller_its_params_file_names(tmp_path: Path) -> None:

@@ -118,7 +118,13 @@ def test_a_run_resumes_from_its_own_resolved_experiment_and_from_an_earlier_chec
     cfg = opt.load_config(exp)
     with open(out / opt.CHECKPOINT, "rb") as f:
         state = pickle.load(f)
-    state["fingerprint"] = opt._legacy_fingerprint(cfg, opt.make_space(cfg))
+    legacy = opt._legacy_fingerprint(cfg, opt.make_space(cfg))
+    # ... whose controller text is as the shipped one was then: without the ranges its fixed
+    # parameters have now, which move no walk
+    text = legacy["run"]["controller"]["text"]
+    legacy["run"]["controller"]["text"] = text.replace("min = 0.0, max = 1.0, source", "source").replace("min = 0.0, max = 5.0, source", "source")
+    assert legacy["run"]["controller"]["text"] != text
+    state["fingerprint"] = legacy
     with open(out / opt.CHECKPOINT, "wb") as f:
         pickle.dump(state, f)
     r = opt.optimize(cfg, out, resume=True)

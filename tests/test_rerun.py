@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+import tomllib
 import warnings
 from pathlib import Path
 
@@ -121,4 +122,7 @@ def test_a_record_of_another_build_is_walked_and_said_so(tmp_path: Path) -> None
     (run / "config.resolved.toml").write_text(text.replace(f'build = "{reflexgait.BUILD}"\n', ""))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert reflexgait.rerun(run).summary == again.summary
+        old = reflexgait.rerun(run)
+    # and its new record names this build, in [run]
+    assert old.summary == again.summary and old.config.replace(f'build = "{reflexgait.BUILD}"\n', "") == text.replace(f'build = "{reflexgait.BUILD}"\n', "")
+    assert tomllib.loads(old.config)["run"]["build"] == reflexgait.BUILD

@@ -425,9 +425,25 @@ def rerun(run: StrPath, *, record: bool = True) -> SimResult:
     if build is not None and build != BUILD:
         warnings.warn(f"{path} was written by build {build}, and this is {BUILD}: the walk is bitwise its record on the same build, "
                       "and may differ in its last digits on another", BuildWarning, stacklevel=2)
-        # the new record is this build's walk (the id, a hash, stands nowhere else in the file)
-        config = config.replace(f"build = {json.dumps(build)}", f"build = {json.dumps(BUILD)}", 1)
+    if build != BUILD:
+        config = _with_build(config)
     return SimResult(summary, trajectory if record else None, config)
+
+
+def _with_build(text: str) -> str:
+    """A run's record ``text`` naming this build in ``[run]``: a rerun's record is this build's
+    walk (a record from before builds were recorded gains the line)."""
+    lines = text.split("\n")
+    head = next((i for i, line in enumerate(lines) if line.strip() == "[run]"), None)
+    if head is None:
+        return text
+    end = next((i for i in range(head + 1, len(lines)) if lines[i].lstrip().startswith("[")), len(lines))
+    at = next((i for i in range(head + 1, end) if re.match(r"\s*build\s*=", lines[i])), None)
+    if at is None:
+        lines.insert(head + 1, f"build = {json.dumps(BUILD)}")
+    else:
+        lines[at] = f"build = {json.dumps(BUILD)}"
+    return "\n".join(lines)
 
 
 def list_controllers() -> list[str]:

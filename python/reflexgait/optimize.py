@@ -515,7 +515,7 @@ def make_space(cfg: Config) -> Space:
         if d is None:
             raise _err(cfg.file, "optimizer.free", f"unknown parameter {n!r} of controller {cfg.controller}")
         if not d["free"]:
-            raise _err(cfg.file, "optimizer.free", f"parameter {n!r} is not declared free (no bounds) in the controller")
+            raise _err(cfg.file, "optimizer.free", f"parameter {n!r} is not declared free (free = true, with the bounds of its search) in the controller")
         names.append(n)
         x0.append(d["value"])
         lo.append(d["min"])
@@ -651,6 +651,30 @@ def _walks_fingerprint(cfg: Config, space: Space) -> dict[str, Any]:
         "scenarios": [text for _, text in cfg.scenarios],
         "also_dt": list(cfg.also_dt),
     }
+
+
+def _comparable(fp: dict[str, Any]) -> dict[str, Any]:
+    """A fingerprint as two are compared: without the generation limit (:func:`_without_limit`),
+    and with the controller's text read as TOML, less what moves no walk (comments, and the
+    ranges of fixed parameters, which only refuse values: the shipped controllers gained theirs
+    after runs were checkpointed with them)."""
+    fp = _without_limit(fp)
+    run = fp.get("run")
+    ctrl = run.get("controller") if isinstance(run, dict) else None
+    text = ctrl.get("text") if isinstance(ctrl, dict) else None
+    if not isinstance(text, str):
+        return fp
+    try:
+        spec = tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        return fp
+    params = spec.get("params")
+    if isinstance(params, dict):
+        for p in params.values():
+            if isinstance(p, dict) and not p.get("free", False):
+                p.pop("min", None)
+                p.pop("max", None)
+    return {**fp, "run": {**run, "controller": {**ctrl, "text": spec}}}
 
 
 def _without_limit(fp: dict[str, Any]) -> dict[str, Any]:
@@ -1128,10 +1152,10 @@ def _optimize(
             if state.get("names") != space.names or not _same_toml(state.get("config_text"), cfg.text):
                 raise _err(cfg.file, "", f"{ck} belongs to a different experiment; remove it or use another --out")
             state["fingerprint"] = fingerprint  # checked from the next resume on
-        elif _without_limit(old) != _without_limit(fingerprint):
+        elif _comparable(old) != _comparable(fingerprint):
             now = fingerprint if old.get("format") == 2 else _legacy_fingerprint(cfg, space)
-            if _without_limit(old) != _without_limit(now):
-                raise _err(cfg.file, "", f"{ck} belongs to a different experiment ({_differs(_without_limit(old), _without_limit(now))} changed since it was "
+            if _comparable(old) != _comparable(now):
+                raise _err(cfg.file, "", f"{ck} belongs to a different experiment ({_differs(_comparable(old), _comparable(now))} changed since it was "
                            "written); remove it or use another --out")
             state["fingerprint"] = fingerprint  # an earlier version's, of the same experiment
     # the metabolic model costs about an eighth of a walk: it runs where a term may read it (a

@@ -100,9 +100,16 @@ fn finish_load(src: &ModelSource, c: Controller, dt_file: &str, params_file: &st
     } else {
         let overlay = ModelSource::Overlay(Box::new(src.clone()), file_overrides.clone());
         let mut m = Model::load(&overlay, c).map_err(|e| {
-            match file_overrides.iter().find(|o| e.key == o.key && src.read(&o.file).is_ok_and(|(disp, _)| disp == e.file)) {
-                Some(o) => ConfigError::new("<overrides>", &o.name, e.msg),
-                None => e,
+            // an error in a file with overrides in it is the overrides': the value itself, or a
+            // rule across keys that one of them broke (lower_deg above upper_deg)
+            let in_file: Vec<&model::FileOverride> = file_overrides.iter().filter(|o| src.read(&o.file).is_ok_and(|(disp, _)| disp == e.file)).collect();
+            match (in_file.iter().find(|o| o.key == e.key), in_file.first()) {
+                (Some(o), _) => ConfigError::new("<overrides>", &o.name, e.msg),
+                (None, Some(_)) => {
+                    let names: Vec<&str> = in_file.iter().map(|o| o.name.as_str()).collect();
+                    ConfigError::new("<overrides>", names.join(", "), format!("with this value, {}", e))
+                }
+                (None, None) => e,
             }
         })?;
         m.file_overrides = file_overrides;

@@ -48,6 +48,16 @@ impl FileOverride {
         if !crate::resolved::MODEL_FILES.contains(&f.as_str()) {
             return Err(ConfigError::new(file, name, format!("unknown model file {:?} (the model's files: {})", stem, known)));
         }
+        // the step and the initial state have names of their own, which win over a set's own
+        // step and init.* values; given here they would lose to them without a word
+        let own = match (stem, key) {
+            ("simulation", "dt") => Some("the step is given as dt (simulate's dt=, a batch's dt column), which wins over the set's".to_string()),
+            ("initial_state", k) if k == "forward_speed" || k.ends_with("_deg") => Some(format!("the initial state is given as init.{} (an override of that name), which wins over the set's init.* values", k)),
+            _ => None,
+        };
+        if let Some(why) = own {
+            return Err(ConfigError::new(file, name, why));
+        }
         if !value.is_finite() {
             return Err(ConfigError::new(file, name, format!("must be a finite number, got {}", value)));
         }
@@ -73,6 +83,8 @@ impl FileOverride {
                 };
             }
             match table.get_mut(last) {
+                // a whole number stays an integer where the file has one (fiber_substeps)
+                Some(v @ toml::Value::Integer(_)) if o.value.fract() == 0.0 && o.value.abs() < 9.0e15 => *v = toml::Value::Integer(o.value as i64),
                 Some(v @ (toml::Value::Float(_) | toml::Value::Integer(_))) => *v = toml::Value::Float(o.value),
                 _ => return Err(not_there()),
             }

@@ -548,8 +548,10 @@ fn simulate_batch<'py>(py: Python<'py>, model: Option<&str>, rows: Vec<BatchRow>
         // named as the Python caller indexes it (rows[i]); the core's pseudo-files for a walk's
         // own values are the row itself here, and any other file (a scenario's) stays named
         let row_err = |e: core::ConfigError| {
-            // a file of the batch's model folder is every row's, not this one's
-            if model.is_some_and(|dir| std::path::Path::new(&e.file).starts_with(dir)) {
+            // a model file of the batch's folder is every row's, not this one's (an error a row's
+            // own model.* override made is named <overrides>, and is the row's)
+            let path = std::path::Path::new(&e.file);
+            if model.is_some_and(|dir| path.parent() == Some(std::path::Path::new(dir)) && path.file_name().is_some_and(|n| core::resolved::MODEL_FILES.iter().any(|f| n == *f))) {
                 return ConfigError::new_err(e.to_string());
             }
             let own = matches!(e.file.as_str(), "<overrides>" | "<dt>" | "<params>" | "<controller>");

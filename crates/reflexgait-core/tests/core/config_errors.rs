@@ -519,6 +519,17 @@ fn a_model_files_value_given_beside_it_is_the_edited_file() {
     check(&e, "<overrides>", "model.muscles.ta.fmax", &["muscles.toml has no number at ta.fmax"]);
     let e = reflexgait_core::load(None, "gh2010", None, &[("model.body.hat.mass".into(), 1.0)]).unwrap_err();
     check(&e, "<overrides>", "model.body.hat.mass", &["unknown model file \"body\"", "segments"]);
+    // a rule across keys that an override broke names the override, and the file's rule
+    let e = reflexgait_core::load(None, "gh2010", None, &[("model.joints.ankle.lower_deg".into(), 140.0)]).unwrap_err();
+    check(&e, "<overrides>", "model.joints.ankle.lower_deg", &["with this value, models/gh2010/joints.toml: ankle.upper_deg: must be greater than"]);
+    // the step and the initial state have names that win over a set's own; these would lose
+    let e = reflexgait_core::load(None, "gh2010", None, &[("model.simulation.dt".into(), 1e-4)]).unwrap_err();
+    check(&e, "<overrides>", "model.simulation.dt", &["the step is given as dt"]);
+    let e = reflexgait_core::load(None, "gh2010", None, &[("model.initial_state.left.knee_deg".into(), 170.0)]).unwrap_err();
+    check(&e, "<overrides>", "model.initial_state.left.knee_deg", &["init.left.knee_deg"]);
+    // a whole number stays one where the file has an integer
+    let m = reflexgait_core::load(None, "gh2010", None, &[("model.simulation.fiber_substeps".into(), 2.0)]).unwrap();
+    assert_eq!(m.file_overrides[0].value, 2.0);
     // a candidate's values are the controller's: a model value there is refused, not ignored
     let mut m = reflexgait_core::load(None, "gh2010", None, &[]).unwrap();
     let e = m.set_value("<candidate>", "model.segments.hat.mass", 60.0).unwrap_err();
