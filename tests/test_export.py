@@ -33,13 +33,14 @@ def test_sto_header_and_columns(run_dir: Path, tmp_path: Path) -> None:
         # the header as OpenSim writes it
         assert lines[0] == p.stem
         assert lines[1] == "version=1"
-        assert lines[2] == f"nRows={n}"
-        assert lines[3] == f"nColumns={expected_cols[p.name]}"
-        assert lines[4] == ("inDegrees=yes" if p.name == "coordinates.sto" else "inDegrees=no")
-        assert lines[5] == "endheader"
-        labels = lines[6].split("\t")
+        assert lines[2] == "source=reflexgait export"  # a key=value line, kept by OpenSim as metadata
+        assert lines[3] == f"nRows={n}"
+        assert lines[4] == f"nColumns={expected_cols[p.name]}"
+        assert lines[5] == ("inDegrees=yes" if p.name == "coordinates.sto" else "inDegrees=no")
+        assert lines[6] == "endheader"
+        labels = lines[7].split("\t")
         assert labels[0] == "time" and len(labels) == expected_cols[p.name]
-        assert all(len(row.split("\t")) == len(labels) for row in lines[7:])
+        assert all(len(row.split("\t")) == len(labels) for row in lines[8:])
         header, labels2, data = read_sto(p)
         assert labels2 == labels and data.shape == (n, len(labels))
         np.testing.assert_allclose(data[:, 0], traj["time"], atol=1e-9)
@@ -134,13 +135,18 @@ def test_a_file_of_an_export_name_is_replaced_only_if_an_export_wrote_it(run_dir
     out = tmp_path / "mine"
     out.mkdir()
     (out / "muscle_states.sto").write_text("my table\n")
+    # an OpenSim file of the same name begins as an export's does, but for its source line
+    (out / "controls.sto").write_text("controls\nversion=1\nnRows=1\nnColumns=2\ninDegrees=no\nendheader\ntime\tx\n0\t1\n")
     assert cli.main(["export", str(run_dir), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "muscle_states.sto: the file is there and is not an earlier export" in err[0], err
     # the way out is another folder: export's file names are fixed
     assert "give another folder (--out DIR)" in err[0] and "another name" not in err[0], err
     assert (out / "muscle_states.sto").read_text() == "my table\n"
-    assert sorted(p.name for p in out.iterdir()) == ["muscle_states.sto"]
+    assert sorted(p.name for p in out.iterdir()) == ["controls.sto", "muscle_states.sto"]
+    (out / "muscle_states.sto").unlink()
+    assert cli.main(["export", str(run_dir), "--out", str(out)]) == 2
+    assert "controls.sto: the file is there and is not an earlier export" in capsys.readouterr().err
     # an earlier export is replaced, as a rerun of the command expects
     again = tmp_path / "again"
     for _ in range(2):

@@ -20,6 +20,7 @@ A file is::
 
     coordinates
     version=1
+    source=reflexgait export
     nRows=<rows>
     nColumns=<columns including time>
     inDegrees=yes
@@ -55,6 +56,10 @@ OSIM_MUSCLES: dict[str, str] = {
     "hfl": "iliopsoas",
 }
 OSIM_SIDES = {"l": "l", "r": "r"}
+
+
+#: The header line every file of an export carries after ``version=1``.
+SOURCE_LINE = "source=reflexgait export"
 
 
 def _table(columns: Mapping[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
@@ -97,7 +102,8 @@ def write_sto(path: StrPath, name: str, columns: Mapping[str, np.ndarray], in_de
     _check_finite(path, labels, data)
     out = Path(path)
     with atomic_open(out, "w") as f:
-        f.write(f"{name}\nversion=1\nnRows={data.shape[0]}\nnColumns={data.shape[1]}\n")
+        # a key=value line OpenSim keeps as metadata; by it a later export knows the file its own
+        f.write(f"{name}\nversion=1\n{SOURCE_LINE}\nnRows={data.shape[0]}\nnColumns={data.shape[1]}\n")
         f.write(f"inDegrees={'yes' if in_degrees else 'no'}\nendheader\n")
         f.write("\t".join(labels) + "\n")
         np.savetxt(f, data, fmt="%.8g", delimiter="\t")
@@ -218,10 +224,11 @@ def export_run(source: Run | StrPath | Any, out_dir: StrPath | None = None, rate
         ("controls", controls, False),
     ]
     # all three checked before the first is written: a refusal leaves no partial export. A file
-    # of their names is replaced only if an earlier export wrote it (its first two lines)
+    # of their names is replaced only if an earlier export wrote it (its first three lines: an
+    # OpenSim file of the same name begins with the first two too)
     for name, cols, _ in files:
         _check_finite(out / f"{name}.sto", *_table(cols))
-        check_own_file(out / f"{name}.sto", "export", f"{name}\nversion=1\n", "--out" if out_dir is not None else "",
+        check_own_file(out / f"{name}.sto", "export", f"{name}\nversion=1\n{SOURCE_LINE}\n", "--out" if out_dir is not None else "",
                        instead="give another folder (--out DIR)")
     make_dir(out)
     return [write_sto(out / f"{name}.sto", name, cols, deg) for name, cols, deg in files]
