@@ -165,7 +165,7 @@ def browser():  # type: ignore[no-untyped-def]
 def page(browser):  # type: ignore[no-untyped-def]
     ctx = browser.new_context(viewport={"width": 1440, "height": 900})
     # nothing leaves 127.0.0.1
-    ctx.route("**/*", lambda route: route.continue_() if route.request.url.startswith("http://127.0.0.1") else route.abort())
+    ctx.route("**/*", lambda route: route.continue_() if route.request.url.startswith(("http://127.0.0.1", "file://")) else route.abort())
     pg = ctx.new_page()
     errors: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))
@@ -528,9 +528,45 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         assert page.text_content("#note") == ("speed=abc in the address is not 0.1 to 50 or max; walking at 1x; "
                                               "until=-1 in the address is not a time > 0 s; walking on")
         page.goto(srv.url + "?speed=3&until=0.5")
-        page.wait_for_function("() => document.getElementById('status').textContent === 'stopped at until=0.5 s'", timeout=30_000)
+        page.wait_for_function("() => document.getElementById('status').textContent === 'stopped at until=0.5 s (play walks on)'", timeout=30_000)
         assert page.input_value("#speed") == "3" and page.text_content("#note") == ""
+        # stopped there, the button says play, and play walks on past it
+        page.wait_for_function("() => document.getElementById('play').textContent === 'play'")
+        page.click("#play")
+        page.wait_for_function("() => window.reflexgait.state.walker.time() > 0.8", timeout=30_000)
+        assert page.evaluate("window.reflexgait.state.until") is None and page.text_content("#play") == "pause"
         assert not page.errors, page.errors  # type: ignore[attr-defined]
+
+
+@needs_browser
+def test_a_bouncing_start_reads_no_steps_and_a_reset_no_negative_rate(page, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    # appendix_d's opt-1.0 bounces its heels at its start: touchdowns 0.07-0.09 s apart read 849
+    # steps/min and drew a 66 ms "cycle"; a bounce is no step and starts no cycle
+    with view.ViewerServer(port=0) as srv:
+        page.goto(srv.url + "?controller=appendix_d&set=opt-1.0&speed=2&until=6")
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.walker")
+        # every cycle drawn on the way, frame by frame
+        spans = page.evaluate("""() => new Promise(done => { const r = window.reflexgait, seen = [];
+            const tick = () => { const c = r.state.cycles.last; if (c) seen.push(c[c.length - 1].t - c[0].t);
+                if (r.state.walker.time() >= 6 - 1e-9) done(seen); else requestAnimationFrame(tick); };
+            requestAnimationFrame(tick); })""")
+        assert spans and min(spans) > 0.6, min(spans or [0])
+        cads = page.evaluate("window.reflexgait.state.series.map(s => s.cad).filter(c => c !== null)")
+        # (before: 229, 849 and 408 steps/min in its first 3 s; after, its first steps are quick ones)
+        assert cads and max(cads) < 200, sorted(set(round(c) for c in cads))
+        # at "fastest", a reset walks from t = 0 again: the rate read across it is never negative
+        page.click("#play")  # walks on past until
+        rates = page.evaluate("""() => new Promise(done => { const r = window.reflexgait, seen = []; let n = 0;
+            document.getElementById('reset').click();
+            const tick = () => { seen.push(r.state.rtf); if (++n < 40) requestAnimationFrame(tick); else done(seen); };
+            requestAnimationFrame(tick); })""")
+        assert all(x is None or x >= 0 for x in rates), rates
+        assert not page.errors, page.errors  # type: ignore[attr-defined]
+    # a static site opened from a file says how to open it, instead of loading for ever
+    view.export_site(tmp_path / "site")
+    page.goto((tmp_path / "site" / "index.html").as_uri())
+    page.wait_for_function("() => document.getElementById('status').textContent === 'not served'", timeout=10_000)
+    assert "python -m http.server" in page.text_content("#note")
 
 
 @needs_browser
@@ -556,7 +592,7 @@ def test_a_scenario_stays_across_sets_and_its_pushes_are_drawn(page) -> None:  #
 @needs_browser
 def test_a_narrow_window_puts_the_controls_below_the_stage(browser) -> None:  # type: ignore[no-untyped-def]
     ctx = browser.new_context(viewport={"width": 800, "height": 900})
-    ctx.route("**/*", lambda route: route.continue_() if route.request.url.startswith("http://127.0.0.1") else route.abort())
+    ctx.route("**/*", lambda route: route.continue_() if route.request.url.startswith(("http://127.0.0.1", "file://")) else route.abort())
     pg = ctx.new_page()
     try:
         with view.ViewerServer(port=0) as srv:

@@ -481,12 +481,18 @@ function stepReplay(wall) {
   state.frame = state.replayFrame(i);
 }
 
-// steps per minute over the last six steps (a replay: over the last right-leg cycle); null before
+// steps per minute over the last six steps (a replay: over the last right-leg cycle); null before.
+// A touchdown within STEP_MIN of the one before it (either leg) is a bounce of the same landing,
+// not a step: a bouncing start (appendix_d's opt-1.0) read 849 steps/min
+const STEP_MIN = 0.2;
 function cadence() {
   if (!state.replay) {
-    const td = state.walker.touchdowns();
-    const k = Math.min(td.length, 7);
-    return k >= 3 ? 60 * (k - 1) / (td[td.length - 1] - td[td.length - k]) : null;
+    const all = state.walker.touchdowns(), td = [];
+    for (let i = all.length - 1; i >= 0 && td.length < 7; i--) {
+      if (!td.length || td[td.length - 1] - all[i] >= STEP_MIN) td.push(all[i]);
+    }
+    const k = td.length;
+    return k >= 3 ? 60 * (k - 1) / (td[0] - td[k - 1]) : null;
   }
   const c = state.cycles.last;
   return c ? 120 / (c[c.length - 1].t - c[0].t) : null;
@@ -511,6 +517,11 @@ function setPlaying(on) {
   $('play').textContent = on ? 'pause' : 'play';
 }
 
+// a live walk stopped at the address's until (play walks on past it)
+function atUntil() {
+  return !state.replay && state.until !== null && state.walker.status() === 'running' && state.walker.time() >= state.until - 0.5 * state.walker.dt();
+}
+
 // what the header's badge says, and whether the walk ended without walking on
 function statusOf() {
   if (state.replay) {
@@ -523,7 +534,7 @@ function statusOf() {
   }
   const st = state.walker.status();
   // the worker stops within half a step of until, as it rounds it to the step
-  if (st === 'running' && state.until !== null && state.walker.time() >= state.until - 0.5 * state.walker.dt()) return [`stopped at until=${state.until} s`, false];
+  if (atUntil()) return [`stopped at until=${state.until} s (play walks on)`, false];
   if (st === 'running') return [state.playing ? 'walking' : 'paused', false];
   return [ENDED[st] || st, true];
 }
@@ -549,7 +560,7 @@ function readout() {
   $('status').className = 'status' + (ended ? ' fell' : '');
   // a walk that ended steps no more: the button says so, and says pause again once a reset or
   // another set walks on (playing is kept, so that they do)
-  const label = state.playing && !(ended && !state.replay) ? 'pause' : 'play';
+  const label = state.playing && !(ended && !state.replay) && !atUntil() ? 'pause' : 'play';
   if ($('play').textContent !== label) $('play').textContent = label;
 }
 
@@ -585,6 +596,11 @@ function tick(now) {
 let ffLast = null;
 function ffMeter(now) {
   const going = state.until === null || state.walker.time() < state.until - 1e-9;
+  if (ffLast && state.walker.time() < ffLast.t) {
+    // a reset or another set walks from t = 0: a new measurement, not a step back in time
+    ffLast = null;
+    state.ffSim = state.ffWall = 0;
+  }
   if (metered() && state.playing && !state.replay && state.walker.status() === 'running' && going) {
     if (ffLast) {
       state.ffSim = 0.9 * (state.ffSim || 0) + 0.1 * (state.walker.time() - ffLast.t);
@@ -605,6 +621,9 @@ $('play').addEventListener('click', () => {
   else if (!state.replay && state.walker && ended()) {
     setPlaying(true);
     restart();
+  } else if (state.walker && atUntil()) {
+    state.until = null;
+    setPlaying(true);
   } else setPlaying(!state.playing);
 });
 $('reset').addEventListener('click', () => {

@@ -7,7 +7,7 @@
 // a recorded run's vertical GRF rising from zero (add).
 export class CycleRecorder {
   constructor() { this.reset(); }
-  reset() { this.current = []; this.last = null; this.cycles = 0; this.wasOn = null; this.started = false; this.lastTd = -Infinity; this.pending = []; }
+  reset() { this.current = []; this.last = null; this.cycles = 0; this.wasOn = null; this.started = false; this.lastTd = -Infinity; this.cycleStart = -Infinity; this.pending = []; }
   // sample: {t, ankle_dorsiflexion, knee_flexion, hip_flexion, grf}; on: the right foot is loaded
   add(sample, on) {
     if (this.wasOn === false && on) {
@@ -30,9 +30,13 @@ export class CycleRecorder {
   addAt(sample, td) {
     let k = td.length - 1;
     while (k >= 0 && td[k] > sample.t) k--;
-    if (k >= 0 && td[k] > this.lastTd) {
+    if (k >= 0 && td[k] > this.lastTd && this.started && td[k] - this.cycleStart <= 0.6) {
+      // a heel that bounces starts no cycle, as in add (a bouncing start drew a 66 ms "cycle")
+      this.lastTd = td[k];
+    } else if (k >= 0 && td[k] > this.lastTd) {
       const t0 = td[k], buf = this.started ? this.current : this.pending;
       this.lastTd = t0;
+      this.cycleStart = t0;
       const keep = buf.filter(s => s.t < t0);
       if (this.started && keep.length) {
         this.last = keep;
