@@ -495,6 +495,9 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
         page.fill("#push-force", "")
         page.click("#push")
         assert page.text_content("#note") == "push: the force must be a number of newtons, from -10000 to 10000"
+        page.fill("#push-force", "20000")  # beyond the range: the same words, not the core's
+        page.click("#push")
+        assert page.text_content("#note") == "push: the force must be a number of newtons, from -10000 to 10000"
         page.fill("#push-force", "250")
         page.fill("#push-time", "")
         page.click("#push")

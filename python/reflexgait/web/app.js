@@ -307,7 +307,7 @@ function setupLive() {
   $('push').addEventListener('click', () => {
     if (ended()) { note(`push: ${ended()}`); return; }
     const f = Number($('push-force').value), d = Number($('push-time').value);
-    if ($('push-force').value.trim() === '' || !Number.isFinite(f)) { note('push: the force must be a number of newtons, from -10000 to 10000'); return; }
+    if ($('push-force').value.trim() === '' || !Number.isFinite(f) || Math.abs(f) > 1e4) { note('push: the force must be a number of newtons, from -10000 to 10000'); return; }
     if ($('push-time').value.trim() === '' || !Number.isFinite(d)) { note('push: the duration must be a number of seconds, above 0 and at most 100'); return; }
     try {
       state.walker.push(f, 0, d);
@@ -551,7 +551,7 @@ function readout() {
   const s = state.series;
   const mean = s.length ? s[s.length - 1].mean : null;
   const c = s.length ? s[s.length - 1].cad : null;
-  const cad = c === null ? '' : `${c.toFixed(1)} steps/min`;
+  const cad = c === null ? '- steps/min' : `${c.toFixed(1)} steps/min`;
   const travelled = f[IX.x_com] - (state.x0 ?? f[IX.x_com]);
   $('readout').textContent = `t ${t.toFixed(2)} s   speed ${mean === null ? '-' : mean.toFixed(2) + ' m/s'}   ${cad}   ` +
     `distance ${travelled.toFixed(2)} m   ${rate()}`;
