@@ -542,6 +542,28 @@ def test_bad_address_options_and_files_are_said_and_cleared(page, tmp_path: Path
 
 
 @needs_browser
+def test_the_sets_values_button_undoes_every_slider(page) -> None:  # type: ignore[no-untyped-def]
+    # a reset keeps slider edits; the only way back to a set's own values was to pick another set
+    # and then this one again
+    with view.ViewerServer(port=0) as srv:
+        page.goto(srv.url + "?set=opt-1.3&speed=1")
+        page.wait_for_function("() => window.reflexgait && window.reflexgait.state.walker && window.reflexgait.state.walker.time() > 1.0", timeout=30_000)
+        base = page.evaluate("window.reflexgait.state.base")
+        page.fill("#value-G_SOL", "0.5")
+        page.dispatch_event("#value-G_SOL", "change")
+        page.fill("#value-k_bw", "2.5")
+        page.dispatch_event("#value-k_bw", "change")
+        assert page.get_attribute("#value-G_SOL", "class") == "changed"
+        page.click("#revert")
+        now = page.evaluate("Object.fromEntries(JSON.parse(window.reflexgait.state.walker.params()).map(p => [p.name, p.value]))")
+        assert now == base
+        assert page.get_attribute("#value-G_SOL", "class") in (None, "") and page.text_content("#note").startswith("the set's own values")
+        # from its start: at 1x, well under the second it had walked
+        assert page.evaluate("window.reflexgait.state.walker.time()") < 0.9
+        assert not page.errors, page.errors  # type: ignore[attr-defined]
+
+
+@needs_browser
 def test_a_bouncing_start_reads_no_steps_and_a_reset_no_negative_rate(page, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     # appendix_d's opt-1.0 bounces its heels at its start: touchdowns 0.07-0.09 s apart read 849
     # steps/min and drew a 66 ms "cycle"; a bounce is no step and starts no cycle

@@ -304,6 +304,15 @@ function setupLive() {
     for (const o of [...$('set').options]) if (o.value.startsWith('file:')) o.remove();
     newWalker(named());
   });
+  // back to the set's own values (a reset keeps slider edits), on the same ground, from the start
+  $('revert').addEventListener('click', () => {
+    for (const p of JSON.parse(state.walker.params())) {
+      if (p.value !== state.base[p.name]) state.walker.set_param(p.name, state.base[p.name]);
+    }
+    buildSliders();
+    restart();
+    note("the set's own values, from the start");
+  });
   $('push').addEventListener('click', () => {
     if (ended()) { note(`push: ${ended()}`); return; }
     const f = Number($('push-force').value), d = Number($('push-time').value);
